@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.25)
+project(starcal LANGUAGES CXX VERSION 0.1.0)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(STARCAL_WERROR "Treat compiler warnings as errors" OFF)
+option(STARCAL_BUILD_BENCH "Build the Google Benchmark programs" ON)
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+if(STARCAL_WERROR)
+  add_compile_options(-Werror)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc calib3d)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+# OpenImageIO's own CMake config needs python3-imath and openimageio-tools; pkg-config does not.
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+
+# Where the bundled catalog and sensor presets live, so the binary finds them from any directory.
+set(STARCAL_ASSET_DIR "${CMAKE_CURRENT_SOURCE_DIR}/assets")
+
+add_subdirectory(core)
+add_subdirectory(render)
+add_subdirectory(detect)
+add_subdirectory(identify)
+add_subdirectory(calibrate)
+add_subdirectory(app)
+
+enable_testing()
+add_subdirectory(tests)
+if(STARCAL_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

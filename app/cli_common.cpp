@@ -1,0 +1,67 @@
+#include "cli_common.hpp"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "starcal/error.hpp"
+
+namespace starcal::cli {
+
+Attitude parsePointing(const std::string& text) {
+  std::vector<double> values;
+  std::stringstream stream(text);
+  std::string item;
+  while (std::getline(stream, item, ',')) {
+    try {
+      std::size_t used = 0;
+      values.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      throw InputError("--pointing: '" + text + "' is not RA,DEC,ROLL in degrees");
+    }
+  }
+  if (values.size() != 3) throw InputError("--pointing: '" + text + "' is not RA,DEC,ROLL in degrees");
+  for (double v : values) {
+    if (!std::isfinite(v)) throw InputError("--pointing: values must be finite");
+  }
+  if (std::abs(values[1]) > 90.0) throw InputError("--pointing: DEC must lie in [-90, 90]");
+  return {values[0], values[1], values[2]};
+}
+
+void ensureDirectory(const std::string& path) {
+  std::error_code error;
+  std::filesystem::create_directories(path, error);
+  if (!std::filesystem::is_directory(path, error)) {
+    throw InputError(path + ": cannot create output folder");
+  }
+}
+
+Progress::Progress(std::string label, int total, bool quiet)
+    : label_(std::move(label)), total_(total), quiet_(quiet), terminal_(::isatty(STDERR_FILENO) != 0) {}
+
+void Progress::step() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++done_;
+  if (quiet_ || total_ <= 0) return;
+  const int percent = 100 * done_ / total_;
+  if (terminal_) {
+    if (percent == last_percent_) return;
+    const int filled = percent / 4;
+    std::fprintf(stderr, "\r%-10s [%s%s] %3d%% (%d/%d)", label_.c_str(), std::string(filled, '#').c_str(),
+                 std::string(25 - filled, '.').c_str(), percent, done_, total_);
+    std::fflush(stderr);
+  } else if (percent / 25 != last_percent_ / 25 || done_ == total_) {
+    std::fprintf(stderr, "%s: %d/%d\n", label_.c_str(), done_, total_);
+  }
+  last_percent_ = percent;
+}
+
+void Progress::finish() {
+  if (!quiet_ && terminal_ && total_ > 0) std::fprintf(stderr, "\n");
+}
+
+}  // namespace starcal::cli

@@ -1,0 +1,12 @@
+#pragma once
+#include <CLI/CLI.hpp>
+#include <memory>
+
+namespace starcal::cli {
+
+struct Commands;  // option storage of every subcommand (shared_ptr: it stays incomplete here)
+std::shared_ptr<Commands> registerCommands(CLI::App& app);
+// Runs the subcommand that was parsed; returns the process exit code.
+int runSelected(const CLI::App& app, Commands& commands);
+
+}  // namespace starcal::cli

@@ -1,0 +1,38 @@
+// starcal: render -> detect -> identify -> calibrate for wide-field star sensors.
+// Thin CLI: each subcommand maps its flags onto a library call in commands.cpp.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <exception>
+
+#include "commands.hpp"
+#include "starcal/error.hpp"
+
+int main(int argc, char** argv) {
+  using starcal::ExitCode;
+  CLI::App app{"starcal: star sensor rendering, detection, identification and calibration"};
+  app.require_subcommand(1);
+  app.set_help_all_flag("--help-all", "Show help for every subcommand");
+  auto commands = starcal::cli::registerCommands(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& help) {
+    return app.exit(help);
+  } catch (const CLI::CallForAllHelp& help) {
+    return app.exit(help);
+  } catch (const CLI::ParseError& error) {
+    std::fprintf(stderr, "starcal: %s (see --help)\n", error.what());
+    return static_cast<int>(ExitCode::kUsage);
+  }
+  try {
+    return starcal::cli::runSelected(app, *commands);
+  } catch (const starcal::InputError& error) {
+    std::fprintf(stderr, "starcal: error: %s\n", error.what());
+    return static_cast<int>(ExitCode::kBadInput);
+  } catch (const starcal::NoSolutionError& error) {
+    std::fprintf(stderr, "starcal: no solution: %s\n", error.what());
+    return static_cast<int>(ExitCode::kNoSolution);
+  } catch (const std::exception& error) {
+    std::fprintf(stderr, "starcal: internal error: %s\n", error.what());
+    return static_cast<int>(ExitCode::kInternal);
+  }
+}

@@ -1,0 +1,70 @@
+#pragma once
+// The one camera model of starcal, used by render, identify and calibrate alike.
+//
+// Frames and units (see README, "Conventions"):
+//  - pixel (0,0) is the centre of the top-left pixel, x right along a row, y down;
+//  - detector millimetres are relative to the detector centre, same axis directions as pixels;
+//  - "ideal" and "distorted" image points are in mm relative to the principal point (cx, cy);
+//  - distortion is the paper's eqs. 7-8: distorted = ideal * (1 + q1 r^2 + q2 r^4 + q3 r^6),
+//    r = |ideal| in mm;
+//  - the measurement vector of an ideal image point (x, y) is the paper's eq. 1,
+//    w = (-x, -y, f) / |(-x, -y, f)|, boresight is camera +z.
+#include <Eigen/Core>
+#include <optional>
+#include <opencv2/core.hpp>
+
+namespace starcal {
+
+struct CameraModel {
+  double focal_mm = 0.0;
+  double cx_mm = 0.0;  // principal point, relative to the detector centre
+  double cy_mm = 0.0;
+  double pitch_mm = 0.0;
+  int width_px = 0;
+  int height_px = 0;
+  double q1 = 0.0;  // mm^-2
+  double q2 = 0.0;  // mm^-4
+  double q3 = 0.0;  // mm^-6
+};
+
+// Detector-centred millimetres <-> pixels.
+Eigen::Vector2d mmFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel);
+Eigen::Vector2d pixelFromMm(const CameraModel& camera, const Eigen::Vector2d& mm);
+
+// Radial distortion factor 1 + q1 r^2 + q2 r^4 + q3 r^6 at squared ideal radius r2 (mm^2).
+double radialDistortionFactor(const CameraModel& camera, double r2);
+Eigen::Vector2d distortedFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal);
+// Newton iteration on the radius; exact to ~1e-12 mm wherever the distortion is invertible.
+Eigen::Vector2d idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d& distorted);
+
+// Eq. 1 and its inverse. idealFromBearing is empty for directions at or behind the image plane.
+Eigen::Vector3d bearingFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal);
+std::optional<Eigen::Vector2d> idealFromBearing(const CameraModel& camera,
+                                                const Eigen::Vector3d& bearing);
+
+// Whole chains: camera-frame direction <-> distorted pixel position.
+std::optional<Eigen::Vector2d> pixelFromBearing(const CameraModel& camera,
+                                                const Eigen::Vector3d& bearing);
+Eigen::Vector3d bearingFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel);
+Eigen::Vector2d idealPixelFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel);
+
+// True when the pixel position lies on the detector's light-sensitive area.
+bool isOnDetector(const CameraModel& camera, const Eigen::Vector2d& pixel);
+// Largest angle between the boresight and any direction that images onto the detector.
+double maxFieldAngleRad(const CameraModel& camera);
+// The radial mapping r -> r * factor(r^2) must be monotonic up to the detector corners,
+// otherwise two directions share one pixel and the inverse is ambiguous.
+bool isDistortionInvertibleOnDetector(const CameraModel& camera);
+
+// OpenCV's camera frame is ours rotated 180 degrees about the boresight (OpenCV's image
+// coordinates grow with +X/Z, ours with -X/Z); with that rotation applied to object points,
+// cv::projectPoints(K, dist) gives the same pixels as pixelFromBearing.
+struct OpenCvCamera {
+  cv::Matx33d camera_matrix;
+  cv::Mat distortion;  // 1x5: k1 k2 p1 p2 k3, with k1 = q1 f^2, k2 = q2 f^4, k3 = q3 f^6
+};
+OpenCvCamera toOpenCv(const CameraModel& camera);
+// Rotation from starcal's camera frame to OpenCV's.
+Eigen::Matrix3d openCvFromCameraRotation();
+
+}  // namespace starcal

@@ -1,0 +1,41 @@
+#pragma once
+// Runs independent work items on a few threads. Items are claimed in order; each writes only
+// its own result slot, so the outcome does not depend on the thread count.
+#include <algorithm>
+#include <atomic>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace starcal {
+
+inline int defaultThreadCount() {
+  return std::max(1u, std::min(2u, std::thread::hardware_concurrency()));
+}
+
+// Calls work(i) for i in [0, count). The first exception thrown by any item is rethrown.
+inline void parallelFor(int count, int threads, const std::function<void(int)>& work) {
+  threads = std::clamp(threads, 1, std::max(1, count));
+  std::atomic<int> next{0};
+  std::exception_ptr failure;
+  std::mutex failure_mutex;
+  auto worker = [&] {
+    for (int i = next++; i < count; i = next++) {
+      try {
+        work(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(failure_mutex);
+        if (!failure) failure = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& thread : pool) thread.join();
+  if (failure) std::rethrow_exception(failure);
+}
+
+}  // namespace starcal

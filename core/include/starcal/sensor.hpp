@@ -1,0 +1,54 @@
+#pragma once
+// A star sensor as described by a sensor JSON file (assets/sensors/*.json).
+//
+// The nominal camera is what the design says and all the later stages know; the true camera is
+// what the renderer images through and only the truth sidecars reveal.
+#include <Eigen/Core>
+#include <string>
+
+#include "starcal/camera.hpp"
+
+namespace starcal {
+
+struct Photometry {
+  // V-band photon flux of a magnitude-0 star above the atmosphere. 3640 Jy at 550 nm over an
+  // 86 nm V bandwidth gives 8.6e5 photons s^-1 cm^-2 (Bessell 1979 zero point).
+  double zero_point_photons_per_s_cm2 = 8.6e5;
+  double aperture_diameter_mm = 0.0;
+  double optical_throughput = 0.0;  // fraction of photons reaching the detector
+  double quantum_efficiency = 0.0;
+  double exposure_s = 0.0;
+  double sky_background_e_per_px_s = 0.0;  // diffuse sky + stray light
+};
+
+struct Detector {
+  double psf_sigma_px = 1.0;  // Gaussian PSF, sigma in pixels (star sensors defocus slightly)
+  double dark_current_e_per_px_s = 0.0;
+  double read_noise_e = 0.0;
+  double gain_e_per_adu = 1.0;
+  double bias_adu = 0.0;
+  double full_well_e = 0.0;
+  int adc_bits = 12;
+  double hot_pixel_fraction = 0.0;          // fixed-pattern hot pixels, fraction of all pixels
+  double hot_pixel_dark_e_per_s = 0.0;      // their dark current
+  unsigned long long hot_pixel_seed = 1;    // fixes their places: same sensor, same hot pixels
+};
+
+struct Sensor {
+  std::string name;
+  CameraModel nominal;
+  CameraModel truth;
+  double magnitude_limit = 6.0;  // design limit: stars at least this bright must be detectable
+  Photometry photometry;
+  Detector detector;
+  Eigen::Vector3d angular_rate_deg_per_s = Eigen::Vector3d::Zero();  // camera frame, for smear
+};
+
+// Electrons collected from a star of V magnitude `vmag` in one exposure.
+double electronsFromMagnitude(const Photometry& photometry, double vmag);
+// Mean background electrons per pixel per exposure (sky + dark).
+double backgroundElectronsPerPixel(const Sensor& sensor);
+// Expected SNR of a star of `vmag` through an ideal aperture of 4 pi sigma^2 pixels.
+double expectedSnr(const Sensor& sensor, double vmag);
+
+}  // namespace starcal

@@ -1,0 +1,80 @@
+#pragma once
+// Plain value types that the stages hand to each other (and write as JSON).
+#include <string>
+#include <vector>
+
+#include "starcal/attitude.hpp"
+#include "starcal/camera.hpp"
+
+namespace starcal {
+
+// One star of a rendered frame, as the renderer put it there.
+struct TruthStar {
+  int catalog_id = 0;  // HR number
+  double mag = 0.0;
+  double x_px = 0.0;  // distorted (where the light lands)
+  double y_px = 0.0;
+  double x_ideal_px = 0.0;  // undistorted pinhole position through the true camera
+  double y_ideal_px = 0.0;
+  double electrons = 0.0;  // expected total signal
+};
+
+struct FrameTruth {
+  std::string image;  // file name of the frame, relative to the truth file's folder
+  std::string sensor;
+  CameraModel true_camera;
+  CameraModel nominal_camera;
+  Attitude attitude;
+  unsigned long long seed = 0;
+  double psf_sigma_px = 0.0;
+  double background_e_per_px = 0.0;  // sky + dark, mean per exposure
+  double read_noise_e = 0.0;
+  double gain_e_per_adu = 1.0;
+  double bias_adu = 0.0;
+  std::vector<TruthStar> stars;
+};
+
+struct Spot {
+  double x_px = 0.0;
+  double y_px = 0.0;
+  double flux = 0.0;  // background-subtracted integrated signal, ADU
+  double peak = 0.0;  // background-subtracted peak pixel, ADU
+  double snr = 0.0;
+  int npix = 0;  // pixels above the detection threshold
+  bool saturated = false;
+  bool blended = false;  // one of several maxima in one connected region
+};
+
+struct SpotList {
+  std::string image;
+  int width_px = 0;
+  int height_px = 0;
+  std::string method;  // centroid method used for every spot
+  double background_adu = 0.0;  // median background level
+  double noise_adu = 0.0;       // median background noise sigma
+  std::vector<Spot> spots;      // brightest first
+};
+
+struct StarMatch {
+  int spot = 0;        // index into SpotList::spots
+  int catalog_id = 0;  // HR number
+  double x_px = 0.0;
+  double y_px = 0.0;
+};
+
+struct Identification {
+  std::string spots_file;
+  std::string image;
+  int width_px = 0;
+  int height_px = 0;
+  bool solved = false;
+  std::string reason;  // why it failed, empty when solved
+  Attitude attitude;
+  double focal_scale = 1.0;    // estimated focal length / nominal focal length
+  CameraModel camera_estimate;  // the identifier's rough camera (f, principal point, q1)
+  double residual_rms_px = 0.0;
+  double time_ms = 0.0;
+  std::vector<StarMatch> matches;
+};
+
+}  // namespace starcal

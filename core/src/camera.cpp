@@ -1,0 +1,125 @@
+#include "starcal/camera.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace starcal {
+namespace {
+
+Eigen::Vector2d detectorCentrePx(const CameraModel& camera) {
+  return {0.5 * (camera.width_px - 1), 0.5 * (camera.height_px - 1)};
+}
+
+// d/dr of r * factor(r^2).
+double radialMappingSlope(const CameraModel& c, double r) {
+  const double r2 = r * r;
+  return 1.0 + r2 * (3.0 * c.q1 + r2 * (5.0 * c.q2 + r2 * 7.0 * c.q3));
+}
+
+double detectorCornerRadiusMm(const CameraModel& camera) {
+  const double half_w = 0.5 * camera.width_px * camera.pitch_mm;
+  const double half_h = 0.5 * camera.height_px * camera.pitch_mm;
+  const double dx = half_w + std::abs(camera.cx_mm);
+  const double dy = half_h + std::abs(camera.cy_mm);
+  return std::hypot(dx, dy);
+}
+
+}  // namespace
+
+Eigen::Vector2d mmFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel) {
+  return (pixel - detectorCentrePx(camera)) * camera.pitch_mm;
+}
+
+Eigen::Vector2d pixelFromMm(const CameraModel& camera, const Eigen::Vector2d& mm) {
+  return mm / camera.pitch_mm + detectorCentrePx(camera);
+}
+
+double radialDistortionFactor(const CameraModel& c, double r2) {
+  return 1.0 + r2 * (c.q1 + r2 * (c.q2 + r2 * c.q3));
+}
+
+Eigen::Vector2d distortedFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal) {
+  return ideal * radialDistortionFactor(camera, ideal.squaredNorm());
+}
+
+Eigen::Vector2d idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d& distorted) {
+  const double rd = distorted.norm();
+  if (rd == 0.0) return distorted;
+  // Solve r * factor(r^2) = rd for r by Newton's method, starting from r = rd.
+  double r = rd;
+  for (int iteration = 0; iteration < 30; ++iteration) {
+    const double residual = r * radialDistortionFactor(camera, r * r) - rd;
+    const double step = residual / radialMappingSlope(camera, r);
+    r -= step;
+    if (std::abs(step) < 1e-15 * std::max(1.0, rd)) break;
+  }
+  return distorted * (r / rd);
+}
+
+Eigen::Vector3d bearingFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal) {
+  return Eigen::Vector3d(-ideal.x(), -ideal.y(), camera.focal_mm).normalized();
+}
+
+std::optional<Eigen::Vector2d> idealFromBearing(const CameraModel& camera,
+                                                const Eigen::Vector3d& bearing) {
+  if (bearing.z() <= 1e-12) return std::nullopt;
+  return Eigen::Vector2d(-camera.focal_mm * bearing.x() / bearing.z(),
+                         -camera.focal_mm * bearing.y() / bearing.z());
+}
+
+std::optional<Eigen::Vector2d> pixelFromBearing(const CameraModel& camera,
+                                                const Eigen::Vector3d& bearing) {
+  const auto ideal = idealFromBearing(camera, bearing);
+  if (!ideal) return std::nullopt;
+  const Eigen::Vector2d principal(camera.cx_mm, camera.cy_mm);
+  return pixelFromMm(camera, distortedFromIdeal(camera, *ideal) + principal);
+}
+
+Eigen::Vector2d idealPixelFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel) {
+  const Eigen::Vector2d principal(camera.cx_mm, camera.cy_mm);
+  const Eigen::Vector2d ideal = idealFromDistorted(camera, mmFromPixel(camera, pixel) - principal);
+  return pixelFromMm(camera, ideal + principal);
+}
+
+Eigen::Vector3d bearingFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel) {
+  const Eigen::Vector2d principal(camera.cx_mm, camera.cy_mm);
+  return bearingFromIdeal(camera,
+                          idealFromDistorted(camera, mmFromPixel(camera, pixel) - principal));
+}
+
+bool isOnDetector(const CameraModel& camera, const Eigen::Vector2d& pixel) {
+  return pixel.x() >= -0.5 && pixel.y() >= -0.5 && pixel.x() <= camera.width_px - 0.5 &&
+         pixel.y() <= camera.height_px - 0.5;
+}
+
+double maxFieldAngleRad(const CameraModel& camera) {
+  const double ideal_r = idealFromDistorted(camera, {detectorCornerRadiusMm(camera), 0.0}).x();
+  return std::atan2(ideal_r, camera.focal_mm);
+}
+
+bool isDistortionInvertibleOnDetector(const CameraModel& camera) {
+  // Sample the mapping's slope densely out to the corner radius (with a little margin).
+  const double r_max = 1.05 * detectorCornerRadiusMm(camera);
+  constexpr int kSamples = 2000;
+  for (int i = 0; i <= kSamples; ++i) {
+    if (radialMappingSlope(camera, r_max * i / kSamples) <= 0.0) return false;
+  }
+  return true;
+}
+
+OpenCvCamera toOpenCv(const CameraModel& camera) {
+  const double f_px = camera.focal_mm / camera.pitch_mm;
+  const Eigen::Vector2d principal_px = pixelFromMm(camera, {camera.cx_mm, camera.cy_mm});
+  OpenCvCamera out;
+  out.camera_matrix = cv::Matx33d(f_px, 0, principal_px.x(), 0, f_px, principal_px.y(), 0, 0, 1);
+  const double f2 = camera.focal_mm * camera.focal_mm;
+  out.distortion = (cv::Mat_<double>(1, 5) << camera.q1 * f2, camera.q2 * f2 * f2, 0.0, 0.0,
+                    camera.q3 * f2 * f2 * f2);
+  return out;
+}
+
+Eigen::Matrix3d openCvFromCameraRotation() {
+  return Eigen::Vector3d(-1.0, -1.0, 1.0).asDiagonal();
+}
+
+}  // namespace starcal

@@ -1,0 +1,81 @@
+#include "starcal/files.hpp"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "starcal/error.hpp"
+
+namespace starcal {
+namespace {
+
+std::string temporaryPathFor(const std::string& path) {
+  // Unique per process and call, so parallel writers never share a temporary.
+  static std::atomic<unsigned long> counter{0};
+  const std::filesystem::path target(path);
+  const std::string stem = target.stem().string();
+  const std::string extension = target.extension().string();
+  const std::string unique = ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
+  return (target.parent_path() / ("." + stem + unique + extension)).string();
+}
+
+}  // namespace
+
+void writeAtomicallyWith(const std::string& path,
+                         const std::function<void(const std::string&)>& write) {
+  const std::string temporary = temporaryPathFor(path);
+  try {
+    write(temporary);
+    std::filesystem::rename(temporary, path);
+  } catch (...) {
+    std::error_code ignored;
+    std::filesystem::remove(temporary, ignored);
+    throw;
+  }
+}
+
+void writeFileAtomically(const std::string& path, const std::string& content) {
+  writeAtomicallyWith(path, [&](const std::string& temporary) {
+    std::FILE* file = std::fopen(temporary.c_str(), "wb");
+    if (!file) throw InputError(path + ": cannot create file");
+    const bool written = std::fwrite(content.data(), 1, content.size(), file) == content.size();
+    const bool flushed = std::fflush(file) == 0 && ::fsync(::fileno(file)) == 0;
+    const bool closed = std::fclose(file) == 0;
+    if (!written || !flushed || !closed) throw InputError(path + ": write failed (disk full?)");
+  });
+}
+
+std::string readTextFile(const std::string& path) {
+  std::error_code error;
+  if (std::filesystem::is_directory(path, error)) throw InputError(path + ": is a directory, not a file");
+  std::ifstream file(path, std::ios::binary);
+  if (!file) throw InputError(path + ": cannot open file");
+  std::ostringstream content;
+  content << file.rdbuf();
+  if (file.bad()) throw InputError(path + ": read error");
+  return content.str();
+}
+
+std::string stripExtension(const std::string& path) {
+  const std::filesystem::path p(path);
+  return (p.parent_path() / p.stem()).string();
+}
+
+std::string joinPath(const std::string& directory, const std::string& name) {
+  return (std::filesystem::path(directory) / name).string();
+}
+
+std::string fileName(const std::string& path) {
+  return std::filesystem::path(path).filename().string();
+}
+
+std::string parentDirectory(const std::string& path) {
+  const auto parent = std::filesystem::path(path).parent_path();
+  return parent.empty() ? "." : parent.string();
+}
+
+}  // namespace starcal

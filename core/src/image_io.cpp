@@ -1,0 +1,109 @@
+#include "starcal/image_io.hpp"
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "starcal/error.hpp"
+#include "starcal/files.hpp"
+
+namespace starcal {
+namespace {
+
+std::string lowerExtension(const std::string& path) {
+  std::string extension = std::filesystem::path(path).extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return extension;
+}
+
+std::string oiioError(const std::string& fallback) {
+  std::string message = OIIO::geterror();
+  if (message.empty()) return fallback;
+  std::replace(message.begin(), message.end(), '\n', ' ');
+  return message;
+}
+
+}  // namespace
+
+LoadedImage loadImage(const std::string& path) {
+  std::error_code error;
+  if (!std::filesystem::exists(path, error)) throw InputError(path + ": no such file");
+  if (std::filesystem::is_directory(path, error)) throw InputError(path + ": is a directory, not an image");
+  if (std::filesystem::file_size(path, error) == 0) throw InputError(path + ": file is empty");
+  auto input = OIIO::ImageInput::open(path);
+  if (!input) throw InputError(path + ": cannot read image (" + oiioError("unknown format") + ")");
+  const OIIO::ImageSpec spec = input->spec();
+  const long long pixel_count = static_cast<long long>(spec.width) * spec.height;
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) {
+    throw InputError(path + ": image has no pixels");
+  }
+  if (spec.width > 50000 || spec.height > 50000 || pixel_count > kMaxImagePixels || spec.depth > 1) {
+    throw InputError(path + ": image of " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+                     " pixels is larger than starcal accepts (50000 px a side, 400 Mpx)");
+  }
+  LoadedImage loaded;
+  loaded.channels = spec.nchannels;
+  loaded.bits = static_cast<int>(spec.format.size() * 8);
+  const bool is_integer = spec.format.basetype != OIIO::TypeDesc::FLOAT &&
+                          spec.format.basetype != OIIO::TypeDesc::DOUBLE &&
+                          spec.format.basetype != OIIO::TypeDesc::HALF;
+  // OpenImageIO normalises integer types to [0, 1] when converting to float; undo that.
+  const double scale = is_integer ? std::ldexp(1.0, loaded.bits) - 1.0 : 1.0;
+  loaded.max_value = is_integer ? scale : 0.0;
+  const int colour_channels = std::min(spec.nchannels, 3);
+  std::vector<float> data(static_cast<std::size_t>(pixel_count) * colour_channels);
+  if (!input->read_image(0, 0, 0, colour_channels, OIIO::TypeDesc::FLOAT, data.data())) {
+    throw InputError(path + ": truncated or corrupt image (" + oiioError("read failed") + ")");
+  }
+  input->close();
+  Image& image = loaded.image;
+  image.width = spec.width;
+  image.height = spec.height;
+  image.pixels.resize(static_cast<std::size_t>(pixel_count));
+  for (long long i = 0; i < pixel_count; ++i) {
+    const float* px = &data[static_cast<std::size_t>(i) * colour_channels];
+    double value = px[0];
+    if (colour_channels == 3) value = 0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2];
+    if (colour_channels == 2) value = px[0];  // grey + alpha
+    if (!std::isfinite(value)) throw InputError(path + ": image holds NaN or infinite pixel values");
+    image.pixels[static_cast<std::size_t>(i)] = static_cast<float>(value * scale);
+  }
+  return loaded;
+}
+
+void writeImage16(const std::string& path, int width, int height, const std::vector<std::uint16_t>& pixels) {
+  const std::string extension = lowerExtension(path);
+  const bool as_float = extension == ".fits" || extension == ".fit";
+  writeAtomicallyWith(path, [&](const std::string& temporary) {
+    auto output = OIIO::ImageOutput::create(temporary);
+    if (!output) throw InputError(path + ": cannot write this image format (" + oiioError("unknown") + ")");
+    OIIO::ImageSpec spec(width, height, 1, as_float ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT16);
+    if (!output->open(temporary, spec)) throw InputError(path + ": cannot create image (" + oiioError("open") + ")");
+    bool ok = false;
+    if (as_float) {
+      std::vector<float> values(pixels.begin(), pixels.end());
+      ok = output->write_image(OIIO::TypeDesc::FLOAT, values.data());
+    } else {
+      ok = output->write_image(OIIO::TypeDesc::UINT16, pixels.data());
+    }
+    ok = output->close() && ok;
+    if (!ok) throw InputError(path + ": image write failed (" + oiioError("write") + ")");
+  });
+}
+
+void writeImageRgb8(const std::string& path, int width, int height, const std::vector<std::uint8_t>& rgb) {
+  writeAtomicallyWith(path, [&](const std::string& temporary) {
+    auto output = OIIO::ImageOutput::create(temporary);
+    if (!output) throw InputError(path + ": cannot write this image format");
+    OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
+    if (!output->open(temporary, spec)) throw InputError(path + ": cannot create image");
+    bool ok = output->write_image(OIIO::TypeDesc::UINT8, rgb.data());
+    ok = output->close() && ok;
+    if (!ok) throw InputError(path + ": image write failed");
+  });
+}
+
+}  // namespace starcal

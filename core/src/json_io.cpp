@@ -1,0 +1,473 @@
+#include "starcal/json_io.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "starcal/error.hpp"
+#include "starcal/files.hpp"
+
+namespace starcal {
+
+// ---------------------------------------------------------------- FieldReader
+
+FieldReader::FieldReader(const Json& object, std::string file, std::string prefix)
+    : object_(object), file_(std::move(file)), prefix_(std::move(prefix)) {
+  if (!object_.is_object()) {
+    throw InputError(file_ + ": " + (prefix_.empty() ? std::string("top level") : "field '" + prefix_ + "'") +
+                     " must be a JSON object");
+  }
+}
+
+std::string FieldReader::fieldName(const char* key) const {
+  return prefix_.empty() ? std::string(key) : prefix_ + "." + key;
+}
+
+void FieldReader::fail(const char* key, const std::string& problem) const {
+  throw InputError(file_ + ": field '" + fieldName(key) + "' " + problem);
+}
+
+const Json* FieldReader::find(const char* key) const {
+  const auto it = object_.find(key);
+  return it == object_.end() || it->is_null() ? nullptr : &*it;
+}
+
+bool FieldReader::has(const char* key) const { return find(key) != nullptr; }
+
+double FieldReader::number(const char* key) const {
+  const Json* value = find(key);
+  if (!value) fail(key, "is missing");
+  if (!value->is_number()) fail(key, "must be a number");
+  const double number = value->get<double>();
+  if (!std::isfinite(number)) fail(key, "must be finite");
+  return number;
+}
+
+double FieldReader::number(const char* key, double fallback) const {
+  return has(key) ? number(key) : fallback;
+}
+
+int FieldReader::integer(const char* key) const {
+  const double value = number(key);
+  if (value != std::floor(value) || std::abs(value) > std::numeric_limits<int>::max()) {
+    fail(key, "must be an integer");
+  }
+  return static_cast<int>(value);
+}
+
+int FieldReader::integer(const char* key, int fallback) const {
+  return has(key) ? integer(key) : fallback;
+}
+
+std::string FieldReader::text(const char* key) const {
+  const Json* value = find(key);
+  if (!value) fail(key, "is missing");
+  if (!value->is_string()) fail(key, "must be a string");
+  return value->get<std::string>();
+}
+
+std::string FieldReader::text(const char* key, const std::string& fallback) const {
+  return has(key) ? text(key) : fallback;
+}
+
+bool FieldReader::boolean(const char* key, bool fallback) const {
+  const Json* value = find(key);
+  if (!value) return fallback;
+  if (!value->is_boolean()) fail(key, "must be true or false");
+  return value->get<bool>();
+}
+
+FieldReader FieldReader::object(const char* key) const {
+  const Json* value = find(key);
+  if (!value) fail(key, "is missing");
+  if (!value->is_object()) fail(key, "must be a JSON object");
+  return FieldReader(*value, file_, fieldName(key));
+}
+
+const Json& FieldReader::array(const char* key) const {
+  const Json* value = find(key);
+  if (!value) fail(key, "is missing");
+  if (!value->is_array()) fail(key, "must be an array");
+  return *value;
+}
+
+FieldReader FieldReader::element(const Json& item, const char* array_key, std::size_t index) const {
+  const std::string name = fieldName(array_key) + "[" + std::to_string(index) + "]";
+  if (!item.is_object()) throw InputError(file_ + ": field '" + name + "' must be a JSON object");
+  return FieldReader(item, file_, name);
+}
+
+// ---------------------------------------------------------------- files
+
+Json readJsonFile(const std::string& path) {
+  const std::string text = readTextFile(path);
+  if (text.find_first_not_of(" \t\r\n") == std::string::npos) throw InputError(path + ": file is empty");
+  try {
+    return Json::parse(text);
+  } catch (const Json::parse_error& error) {
+    throw InputError(path + ": not valid JSON (at byte " + std::to_string(error.byte) + ")");
+  }
+}
+
+void writeJsonFile(const std::string& path, const Json& value) {
+  writeFileAtomically(path, value.dump(2) + "\n");
+}
+
+// ---------------------------------------------------------------- camera, attitude
+
+Json toJson(const CameraModel& c) {
+  return {{"focal_mm", c.focal_mm}, {"cx_mm", c.cx_mm},       {"cy_mm", c.cy_mm},
+          {"pitch_mm", c.pitch_mm}, {"width_px", c.width_px}, {"height_px", c.height_px},
+          {"q1", c.q1},             {"q2", c.q2},             {"q3", c.q3}};
+}
+
+CameraModel cameraFromJson(const FieldReader& f) {
+  CameraModel c;
+  c.focal_mm = f.number("focal_mm");
+  c.cx_mm = f.number("cx_mm", 0.0);
+  c.cy_mm = f.number("cy_mm", 0.0);
+  c.pitch_mm = f.number("pitch_mm");
+  c.width_px = f.integer("width_px");
+  c.height_px = f.integer("height_px");
+  c.q1 = f.number("q1", 0.0);
+  c.q2 = f.number("q2", 0.0);
+  c.q3 = f.number("q3", 0.0);
+  return c;
+}
+
+Json toJson(const Attitude& a) {
+  const Eigen::Quaterniond q = quaternionFromAttitude(a);
+  return {{"ra_deg", a.ra_deg},
+          {"dec_deg", a.dec_deg},
+          {"roll_deg", a.roll_deg},
+          {"quaternion_wxyz", {q.w(), q.x(), q.y(), q.z()}}};
+}
+
+Attitude attitudeFromJson(const FieldReader& f) {
+  Attitude a;
+  a.ra_deg = f.number("ra_deg");
+  a.dec_deg = f.number("dec_deg");
+  a.roll_deg = f.number("roll_deg");
+  if (std::abs(a.dec_deg) > 90.0) f.fail("dec_deg", "must lie in [-90, 90]");
+  return a;
+}
+
+// ---------------------------------------------------------------- sensor
+
+void validateCamera(const CameraModel& c, const std::string& file, const std::string& section) {
+  auto bad = [&](const std::string& field, const std::string& problem) {
+    throw InputError(file + ": field '" + section + "." + field + "' " + problem);
+  };
+  if (!(c.focal_mm > 0.0) || c.focal_mm > 1e5) bad("focal_mm", "must be positive (mm)");
+  if (!(c.pitch_mm > 0.0) || c.pitch_mm > 1.0) bad("pitch_mm", "must be in (0, 1] mm");
+  if (c.width_px < 1 || c.width_px > 50000) bad("width_px", "must be in [1, 50000]");
+  if (c.height_px < 1 || c.height_px > 50000) bad("height_px", "must be in [1, 50000]");
+  const double half_diagonal = 0.5 * std::hypot(c.width_px, c.height_px) * c.pitch_mm;
+  if (std::abs(c.cx_mm) > half_diagonal) bad("cx_mm", "puts the principal point off the detector");
+  if (std::abs(c.cy_mm) > half_diagonal) bad("cy_mm", "puts the principal point off the detector");
+  if (!isDistortionInvertibleOnDetector(c)) {
+    bad("q1", "(with q2, q3) makes the distortion non-invertible on the detector");
+  }
+  // Full field: must stay below 180 degrees, i.e. the corner half-angle below 90.
+  if (!(maxFieldAngleRad(c) < 0.5 * 3.14159265358979 * 0.999)) {
+    bad("focal_mm", "gives a field of view of 180 degrees or more");
+  }
+}
+
+void validateSensor(const Sensor& s, const std::string& file) {
+  validateCamera(s.nominal, file, "nominal_camera");
+  validateCamera(s.truth, file, "true_camera");
+  if (s.nominal.width_px != s.truth.width_px || s.nominal.height_px != s.truth.height_px ||
+      s.nominal.pitch_mm != s.truth.pitch_mm) {
+    throw InputError(file + ": nominal_camera and true_camera must share width_px, height_px and pitch_mm");
+  }
+  auto check = [&](double value, const char* field, double low, double high) {
+    if (!(value >= low && value <= high)) {
+      throw InputError(file + ": field '" + field + "' must lie in [" + Json(low).dump() + ", " +
+                       Json(high).dump() + "]");
+    }
+  };
+  const auto& p = s.photometry;
+  const auto& d = s.detector;
+  check(p.zero_point_photons_per_s_cm2, "photometry.zero_point_photons_per_s_cm2", 1.0, 1e12);
+  check(p.aperture_diameter_mm, "photometry.aperture_diameter_mm", 1e-3, 1e4);
+  check(p.optical_throughput, "photometry.optical_throughput", 1e-6, 1.0);
+  check(p.quantum_efficiency, "photometry.quantum_efficiency", 1e-6, 1.0);
+  check(p.exposure_s, "photometry.exposure_s", 1e-6, 3600.0);
+  check(p.sky_background_e_per_px_s, "photometry.sky_background_e_per_px_s", 0.0, 1e7);
+  check(d.psf_sigma_px, "detector.psf_sigma_px", 0.2, 20.0);
+  check(d.dark_current_e_per_px_s, "detector.dark_current_e_per_px_s", 0.0, 1e7);
+  check(d.read_noise_e, "detector.read_noise_e", 0.0, 1e5);
+  check(d.gain_e_per_adu, "detector.gain_e_per_adu", 1e-3, 1e5);
+  check(d.adc_bits, "detector.adc_bits", 1, 16);
+  check(d.bias_adu, "detector.bias_adu", 0.0, std::ldexp(1.0, d.adc_bits) - 1.0);
+  check(d.full_well_e, "detector.full_well_e", 1.0, 1e9);
+  check(d.hot_pixel_fraction, "detector.hot_pixel_fraction", 0.0, 0.01);
+  check(d.hot_pixel_dark_e_per_s, "detector.hot_pixel_dark_e_per_s", 0.0, 1e9);
+  check(s.magnitude_limit, "magnitude_limit", -2.0, 20.0);
+  for (int axis = 0; axis < 3; ++axis) {
+    check(s.angular_rate_deg_per_s[axis], "angular_rate_deg_per_s", -90.0, 90.0);
+  }
+}
+
+Json toJson(const Sensor& s) {
+  const auto& p = s.photometry;
+  const auto& d = s.detector;
+  return {{"name", s.name},
+          {"magnitude_limit", s.magnitude_limit},
+          {"nominal_camera", toJson(s.nominal)},
+          {"true_camera", toJson(s.truth)},
+          {"photometry",
+           {{"zero_point_photons_per_s_cm2", p.zero_point_photons_per_s_cm2},
+            {"aperture_diameter_mm", p.aperture_diameter_mm},
+            {"optical_throughput", p.optical_throughput},
+            {"quantum_efficiency", p.quantum_efficiency},
+            {"exposure_s", p.exposure_s},
+            {"sky_background_e_per_px_s", p.sky_background_e_per_px_s}}},
+          {"detector",
+           {{"psf_sigma_px", d.psf_sigma_px},
+            {"dark_current_e_per_px_s", d.dark_current_e_per_px_s},
+            {"read_noise_e", d.read_noise_e},
+            {"gain_e_per_adu", d.gain_e_per_adu},
+            {"bias_adu", d.bias_adu},
+            {"full_well_e", d.full_well_e},
+            {"adc_bits", d.adc_bits},
+            {"hot_pixel_fraction", d.hot_pixel_fraction},
+            {"hot_pixel_dark_e_per_s", d.hot_pixel_dark_e_per_s},
+            {"hot_pixel_seed", d.hot_pixel_seed}}},
+          {"angular_rate_deg_per_s",
+           {s.angular_rate_deg_per_s.x(), s.angular_rate_deg_per_s.y(), s.angular_rate_deg_per_s.z()}}};
+}
+
+Sensor sensorFromJson(const Json& json, const std::string& file) {
+  const FieldReader top(json, file);
+  Sensor s;
+  s.name = top.text("name", "unnamed");
+  s.magnitude_limit = top.number("magnitude_limit", 6.0);
+  s.nominal = cameraFromJson(top.object("nominal_camera"));
+  // A sensor without a separate truth (e.g. a real camera) is imaged through its nominal model.
+  s.truth = top.has("true_camera") ? cameraFromJson(top.object("true_camera")) : s.nominal;
+  if (top.has("photometry")) {
+    const FieldReader f = top.object("photometry");
+    auto& p = s.photometry;
+    p.zero_point_photons_per_s_cm2 = f.number("zero_point_photons_per_s_cm2", p.zero_point_photons_per_s_cm2);
+    p.aperture_diameter_mm = f.number("aperture_diameter_mm");
+    p.optical_throughput = f.number("optical_throughput");
+    p.quantum_efficiency = f.number("quantum_efficiency");
+    p.exposure_s = f.number("exposure_s");
+    p.sky_background_e_per_px_s = f.number("sky_background_e_per_px_s", 0.0);
+  } else {
+    // Identification-only sensors need no photometry; give harmless values for validation.
+    s.photometry = {8.6e5, 30.0, 0.7, 0.6, 0.1, 0.0};
+  }
+  if (top.has("detector")) {
+    const FieldReader f = top.object("detector");
+    auto& d = s.detector;
+    d.psf_sigma_px = f.number("psf_sigma_px", d.psf_sigma_px);
+    d.dark_current_e_per_px_s = f.number("dark_current_e_per_px_s", 0.0);
+    d.read_noise_e = f.number("read_noise_e", 0.0);
+    d.gain_e_per_adu = f.number("gain_e_per_adu", 1.0);
+    d.bias_adu = f.number("bias_adu", 0.0);
+    d.full_well_e = f.number("full_well_e", 1e5);
+    d.adc_bits = f.integer("adc_bits", 12);
+    d.hot_pixel_fraction = f.number("hot_pixel_fraction", 0.0);
+    d.hot_pixel_dark_e_per_s = f.number("hot_pixel_dark_e_per_s", 0.0);
+    const double seed = f.number("hot_pixel_seed", 1.0);
+    if (seed < 0 || seed != std::floor(seed)) f.fail("hot_pixel_seed", "must be a non-negative integer");
+    d.hot_pixel_seed = static_cast<unsigned long long>(seed);
+  } else {
+    s.detector.full_well_e = 1e5;
+  }
+  if (top.has("angular_rate_deg_per_s")) {
+    const Json& rate = top.array("angular_rate_deg_per_s");
+    if (rate.size() != 3 || !rate[0].is_number() || !rate[1].is_number() || !rate[2].is_number()) {
+      top.fail("angular_rate_deg_per_s", "must be an array of 3 numbers");
+    }
+    s.angular_rate_deg_per_s = {rate[0].get<double>(), rate[1].get<double>(), rate[2].get<double>()};
+  }
+  validateSensor(s, file);
+  return s;
+}
+
+Sensor loadSensor(const std::string& path) { return sensorFromJson(readJsonFile(path), path); }
+
+// ---------------------------------------------------------------- truth
+
+Json toJson(const FrameTruth& t) {
+  Json stars = Json::array();
+  for (const auto& s : t.stars) {
+    stars.push_back({{"catalog_id", s.catalog_id},
+                     {"mag", s.mag},
+                     {"x_px", s.x_px},
+                     {"y_px", s.y_px},
+                     {"x_ideal_px", s.x_ideal_px},
+                     {"y_ideal_px", s.y_ideal_px},
+                     {"electrons", s.electrons}});
+  }
+  return {{"image", t.image},
+          {"sensor", t.sensor},
+          {"seed", t.seed},
+          {"true_camera", toJson(t.true_camera)},
+          {"nominal_camera", toJson(t.nominal_camera)},
+          {"attitude", toJson(t.attitude)},
+          {"psf_sigma_px", t.psf_sigma_px},
+          {"background_e_per_px", t.background_e_per_px},
+          {"read_noise_e", t.read_noise_e},
+          {"gain_e_per_adu", t.gain_e_per_adu},
+          {"bias_adu", t.bias_adu},
+          {"stars", stars}};
+}
+
+FrameTruth truthFromJson(const Json& json, const std::string& file) {
+  const FieldReader top(json, file);
+  FrameTruth t;
+  t.image = top.text("image");
+  t.sensor = top.text("sensor", "");
+  if (json.contains("seed") && !json["seed"].is_number_unsigned()) top.fail("seed", "must be a non-negative integer");
+  t.seed = json.value("seed", 0ULL);
+  t.true_camera = cameraFromJson(top.object("true_camera"));
+  t.nominal_camera = cameraFromJson(top.object("nominal_camera"));
+  validateCamera(t.true_camera, file, "true_camera");
+  validateCamera(t.nominal_camera, file, "nominal_camera");
+  t.attitude = attitudeFromJson(top.object("attitude"));
+  t.psf_sigma_px = top.number("psf_sigma_px");
+  t.background_e_per_px = top.number("background_e_per_px");
+  t.read_noise_e = top.number("read_noise_e");
+  t.gain_e_per_adu = top.number("gain_e_per_adu");
+  t.bias_adu = top.number("bias_adu", 0.0);
+  const Json& stars = top.array("stars");
+  for (std::size_t i = 0; i < stars.size(); ++i) {
+    const FieldReader f = top.element(stars[i], "stars", i);
+    TruthStar s;
+    s.catalog_id = f.integer("catalog_id");
+    s.mag = f.number("mag");
+    s.x_px = f.number("x_px");
+    s.y_px = f.number("y_px");
+    s.x_ideal_px = f.number("x_ideal_px");
+    s.y_ideal_px = f.number("y_ideal_px");
+    s.electrons = f.number("electrons");
+    t.stars.push_back(s);
+  }
+  return t;
+}
+
+FrameTruth loadTruth(const std::string& path) { return truthFromJson(readJsonFile(path), path); }
+
+// ---------------------------------------------------------------- spots
+
+Json toJson(const SpotList& list) {
+  Json spots = Json::array();
+  for (const auto& s : list.spots) {
+    spots.push_back({{"x_px", s.x_px},
+                     {"y_px", s.y_px},
+                     {"flux", s.flux},
+                     {"peak", s.peak},
+                     {"snr", s.snr},
+                     {"npix", s.npix},
+                     {"saturated", s.saturated},
+                     {"blended", s.blended}});
+  }
+  return {{"image", list.image},         {"width_px", list.width_px},
+          {"height_px", list.height_px}, {"method", list.method},
+          {"background_adu", list.background_adu}, {"noise_adu", list.noise_adu},
+          {"spots", spots}};
+}
+
+SpotList spotListFromJson(const Json& json, const std::string& file) {
+  const FieldReader top(json, file);
+  SpotList list;
+  list.image = top.text("image", "");
+  list.width_px = top.integer("width_px");
+  list.height_px = top.integer("height_px");
+  if (list.width_px < 1 || list.height_px < 1 || list.width_px > 50000 || list.height_px > 50000) {
+    top.fail("width_px", "and height_px must be in [1, 50000]");
+  }
+  list.method = top.text("method", "");
+  list.background_adu = top.number("background_adu", 0.0);
+  list.noise_adu = top.number("noise_adu", 0.0);
+  const Json& spots = top.array("spots");
+  for (std::size_t i = 0; i < spots.size(); ++i) {
+    const FieldReader f = top.element(spots[i], "spots", i);
+    Spot s;
+    s.x_px = f.number("x_px");
+    s.y_px = f.number("y_px");
+    if (s.x_px < -0.5 || s.y_px < -0.5 || s.x_px > list.width_px - 0.5 || s.y_px > list.height_px - 0.5) {
+      f.fail("x_px", "(with y_px) lies outside the " + std::to_string(list.width_px) + "x" +
+                         std::to_string(list.height_px) + " image");
+    }
+    s.flux = f.number("flux", 0.0);
+    s.peak = f.number("peak", 0.0);
+    s.snr = f.number("snr", 0.0);
+    s.npix = f.integer("npix", 0);
+    s.saturated = f.boolean("saturated", false);
+    s.blended = f.boolean("blended", false);
+    list.spots.push_back(s);
+  }
+  return list;
+}
+
+SpotList loadSpots(const std::string& path) { return spotListFromJson(readJsonFile(path), path); }
+
+// ---------------------------------------------------------------- identification
+
+Json toJson(const Identification& id) {
+  Json matches = Json::array();
+  for (const auto& m : id.matches) {
+    matches.push_back({{"spot", m.spot}, {"catalog_id", m.catalog_id}, {"x_px", m.x_px}, {"y_px", m.y_px}});
+  }
+  Json out = {{"spots_file", id.spots_file},
+              {"image", id.image},
+              {"width_px", id.width_px},
+              {"height_px", id.height_px},
+              {"status", id.solved ? "solved" : "failed"},
+              {"time_ms", id.time_ms},
+              {"matches", matches}};
+  if (id.solved) {
+    out["attitude"] = toJson(id.attitude);
+    out["focal_scale"] = id.focal_scale;
+    out["camera_estimate"] = toJson(id.camera_estimate);
+    out["residual_rms_px"] = id.residual_rms_px;
+  } else {
+    out["reason"] = id.reason;
+  }
+  return out;
+}
+
+Identification identificationFromJson(const Json& json, const std::string& file) {
+  const FieldReader top(json, file);
+  Identification id;
+  id.spots_file = top.text("spots_file", "");
+  id.image = top.text("image", "");
+  id.width_px = top.integer("width_px");
+  id.height_px = top.integer("height_px");
+  const std::string status = top.text("status");
+  if (status != "solved" && status != "failed") top.fail("status", "must be \"solved\" or \"failed\"");
+  id.solved = status == "solved";
+  id.time_ms = top.number("time_ms", 0.0);
+  if (id.solved) {
+    id.attitude = attitudeFromJson(top.object("attitude"));
+    id.focal_scale = top.number("focal_scale", 1.0);
+    id.residual_rms_px = top.number("residual_rms_px", 0.0);
+  } else {
+    id.reason = top.text("reason", "");
+  }
+  const Json& matches = top.array("matches");
+  for (std::size_t i = 0; i < matches.size(); ++i) {
+    const FieldReader f = top.element(matches[i], "matches", i);
+    StarMatch m;
+    m.spot = f.integer("spot");
+    m.catalog_id = f.integer("catalog_id");
+    m.x_px = f.number("x_px");
+    m.y_px = f.number("y_px");
+    if (m.x_px < -0.5 || m.y_px < -0.5 || m.x_px > id.width_px - 0.5 || m.y_px > id.height_px - 0.5) {
+      f.fail("x_px", "(with y_px) lies outside the image");
+    }
+    id.matches.push_back(m);
+  }
+  return id;
+}
+
+Identification loadIdentification(const std::string& path) {
+  return identificationFromJson(readJsonFile(path), path);
+}
+
+}  // namespace starcal

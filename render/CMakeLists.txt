@@ -1,0 +1,3 @@
+add_library(starcal_render src/render.cpp)
+target_include_directories(starcal_render PUBLIC include)
+target_link_libraries(starcal_render PUBLIC starcal_core)

@@ -1,0 +1,12 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+function(starcal_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE starcal_core starcal_render starcal_detect starcal_identify
+                        starcal_calibrate GTest::gtest_main opencv_calib3d)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_catalog.cpp)
+starcal_test(render_tests render/test_render.cpp)
