@@ -1,1 +1,9 @@
 find_package(benchmark REQUIRED)
+
+function(starcal_bench name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE starcal_core starcal_render starcal_detect starcal_identify
+                        starcal_calibrate benchmark::benchmark)
+endfunction()
+
+starcal_bench(bench_render bench_render.cpp)

@@ -81,6 +81,8 @@ void writeImage16(const std::string& path, int width, int height, const std::vec
     auto output = OIIO::ImageOutput::create(temporary);
     if (!output) throw InputError(path + ": cannot write this image format (" + oiioError("unknown") + ")");
     OIIO::ImageSpec spec(width, height, 1, as_float ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT16);
+    // Star frames are mostly flat noise: heavier zlib levels cost 4x the time for ~5 % smaller files.
+    spec.attribute("png:compressionLevel", 1);
     if (!output->open(temporary, spec)) throw InputError(path + ": cannot create image (" + oiioError("open") + ")");
     bool ok = false;
     if (as_float) {

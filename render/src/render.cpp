@@ -4,12 +4,12 @@
 #include <cmath>
 #include <random>
 
+#include "starcal/random.hpp"
+
 namespace starcal {
 namespace {
 
 double normalCdf(double z) { return 0.5 * std::erfc(-z / std::sqrt(2.0)); }
-
-double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
 // Exact distribution of the ADC count of a pixel holding only background (Poisson electrons,
 // Gaussian read noise, rounding, clipping), sampled by inverse CDF with a guide table. Sampling
@@ -37,30 +37,35 @@ class BackgroundSampler {
         pmf[k - low_] += poisson * (upper - lower);
       }
     }
-    cdf_.resize(pmf.size());
+    // 32-bit thresholds: a uniform 32-bit integer u picks the first k with u < threshold[k].
     double total = 0.0;
-    for (std::size_t i = 0; i < pmf.size(); ++i) cdf_[i] = (total += pmf[i]);
-    for (double& c : cdf_) c /= total;
-    cdf_.back() = 1.0;
+    for (double p : pmf) total += p;
+    thresholds_.resize(pmf.size());
+    double cumulative = 0.0;
+    for (std::size_t i = 0; i < pmf.size(); ++i) {
+      cumulative += pmf[i] / total;
+      thresholds_[i] = static_cast<std::uint64_t>(std::min(cumulative, 1.0) * 4294967296.0);
+    }
+    thresholds_.back() = 4294967296ULL;
     guide_.resize(kGuideSize);
     std::size_t index = 0;
-    for (int g = 0; g < kGuideSize; ++g) {
-      while (cdf_[index] < static_cast<double>(g) / kGuideSize) ++index;
+    for (std::uint64_t g = 0; g < kGuideSize; ++g) {
+      while (thresholds_[index] <= (g << kGuideShift)) ++index;
       guide_[g] = static_cast<std::uint32_t>(index);
     }
   }
 
-  std::uint16_t sample(std::mt19937_64& rng) const {
-    const double u = uniform01(rng);
-    std::size_t index = guide_[static_cast<std::size_t>(u * kGuideSize)];
-    while (cdf_[index] < u) ++index;
+  std::uint16_t sample(std::uint32_t u) const {
+    std::size_t index = guide_[u >> kGuideShift];
+    while (thresholds_[index] <= u) ++index;
     return static_cast<std::uint16_t>(low_ + static_cast<int>(index));
   }
 
  private:
-  static constexpr int kGuideSize = 1024;
+  static constexpr int kGuideShift = 22;
+  static constexpr std::uint64_t kGuideSize = 1ULL << (32 - kGuideShift);
   int low_ = 0;
-  std::vector<double> cdf_;
+  std::vector<std::uint64_t> thresholds_;
   std::vector<std::uint32_t> guide_;
 };
 
@@ -157,7 +162,7 @@ RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, cons
   const int max_adu = (1 << detector.adc_bits) - 1;
   const double exposure = sensor.photometry.exposure_s;
   const double background_e = backgroundElectronsPerPixel(sensor);
-  std::mt19937_64 rng(seed);
+  FastRng rng(seed);
 
   RenderedFrame frame;
   frame.width = width;
@@ -214,7 +219,12 @@ RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, cons
   }
   const BackgroundSampler background(background_e, detector.read_noise_e, detector.gain_e_per_adu,
                                      detector.bias_adu, max_adu);
-  for (std::size_t i = 0; i < pixel_count; ++i) frame.adu[i] = background.sample(rng);
+  // Two 32-bit uniforms per 64-bit draw.
+  for (std::size_t i = 0; i < pixel_count; i += 2) {
+    const std::uint64_t bits = rng();
+    frame.adu[i] = background.sample(static_cast<std::uint32_t>(bits));
+    if (i + 1 < pixel_count) frame.adu[i + 1] = background.sample(static_cast<std::uint32_t>(bits >> 32));
+  }
   // Pixels with star light or hot-pixel charge are simulated in full: Poisson(background) +
   // Poisson(signal) is Poisson(total); charge saturates at the full well before read-out.
   std::normal_distribution<double> read_noise(0.0, 1.0);
