@@ -1,6 +1,9 @@
 #include "pipeline.hpp"
 
+#include <cmath>
 #include <cstdio>
+
+#include "starcal/error.hpp"
 
 #include "starcal/files.hpp"
 #include "starcal/image_io.hpp"
@@ -34,6 +37,32 @@ std::vector<RenderedFile> renderToDirectory(const Sensor& sensor, const std::str
   });
   progress.finish();
   return files;
+}
+
+DetectOptions detectOptionsFor(const Sensor& sensor, CentroidMethod method) {
+  DetectOptions options;
+  options.method = method;
+  options.gain_e_per_adu = sensor.detector.gain_e_per_adu;
+  options.psf_sigma_px = sensor.detector.psf_sigma_px;
+  const double adc_max = std::ldexp(1.0, sensor.detector.adc_bits) - 1.0;
+  const double full_well_adu = sensor.detector.bias_adu + sensor.detector.full_well_e / sensor.detector.gain_e_per_adu;
+  options.saturation_adu = std::min(adc_max, std::floor(full_well_adu));
+  return options;
+}
+
+Image loadFrameFor(const std::string& path, const Sensor* sensor, double* saturation_adu) {
+  LoadedImage loaded = loadImage(path);
+  if (sensor && (loaded.image.width != sensor->nominal.width_px || loaded.image.height != sensor->nominal.height_px)) {
+    throw InputError(path + ": image is " + std::to_string(loaded.image.width) + "x" +
+                     std::to_string(loaded.image.height) + " but the sensor is " +
+                     std::to_string(sensor->nominal.width_px) + "x" + std::to_string(sensor->nominal.height_px));
+  }
+  if (saturation_adu && !sensor) *saturation_adu = loaded.max_value;
+  return std::move(loaded.image);
+}
+
+std::string sidecarPath(const std::string& out_dir, const std::string& image_path, const std::string& suffix) {
+  return joinPath(out_dir, fileName(stripExtension(image_path)) + suffix);
 }
 
 }  // namespace starcal::cli

@@ -5,6 +5,7 @@
 
 #include "cli_common.hpp"
 #include "starcal/catalog.hpp"
+#include "starcal/detect.hpp"
 #include "starcal/render.hpp"
 #include "starcal/sensor.hpp"
 
@@ -30,5 +31,12 @@ struct RenderedFile {
 std::vector<RenderedFile> renderToDirectory(const Sensor& sensor, const std::string& sensor_path,
                                             const StarCatalog& catalog, const RenderJob& job);
 std::string frameStem(int index);
+
+// Detection settings a sensor implies: gain, saturation level, PSF width.
+DetectOptions detectOptionsFor(const Sensor& sensor, CentroidMethod method);
+// Loads an image for `sensor` (when given), refusing a size that does not belong to it.
+Image loadFrameFor(const std::string& path, const Sensor* sensor, double* saturation_adu);
+// <dir>/<image stem><suffix>, e.g. spots file of frame_0001.png.
+std::string sidecarPath(const std::string& out_dir, const std::string& image_path, const std::string& suffix);
 
 }  // namespace starcal::cli

@@ -7,3 +7,4 @@ function(starcal_bench name)
 endfunction()
 
 starcal_bench(bench_render bench_render.cpp)
+starcal_bench(bench_detect bench_detect.cpp)

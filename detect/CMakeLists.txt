@@ -1,1 +1,3 @@
-add_library(starcal_detect INTERFACE)
+add_library(starcal_detect src/background.cpp src/detect.cpp src/centroid.cpp src/detect_eval.cpp)
+target_include_directories(starcal_detect PUBLIC include)
+target_link_libraries(starcal_detect PUBLIC starcal_core)

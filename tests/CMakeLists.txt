@@ -10,3 +10,4 @@ endfunction()
 
 starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_catalog.cpp)
 starcal_test(render_tests render/test_render.cpp)
+starcal_test(detect_tests detect/test_detect.cpp)

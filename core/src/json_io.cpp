@@ -301,7 +301,8 @@ Json toJson(const FrameTruth& t) {
                      {"y_px", s.y_px},
                      {"x_ideal_px", s.x_ideal_px},
                      {"y_ideal_px", s.y_ideal_px},
-                     {"electrons", s.electrons}});
+                     {"electrons", s.electrons},
+                     {"on_detector", s.on_detector}});
   }
   return {{"image", t.image},
           {"sensor", t.sensor},
@@ -345,6 +346,7 @@ FrameTruth truthFromJson(const Json& json, const std::string& file) {
     s.x_ideal_px = f.number("x_ideal_px");
     s.y_ideal_px = f.number("y_ideal_px");
     s.electrons = f.number("electrons");
+    s.on_detector = f.boolean("on_detector", true);
     t.stars.push_back(s);
   }
   return t;

@@ -123,6 +123,7 @@ TEST(Render, TruthPositionsAgreeWithIndependentOpenCvProjection) {
     const OpenCvCamera cv_camera = toOpenCv(sensor.truth);
     const Eigen::Matrix3d rotation = openCvFromCameraRotation() * cameraFromInertial(attitude);
     for (const auto& star : frame.truth.stars) {
+      if (!star.on_detector) continue;
       const Eigen::Vector3d v = rotation * catalog.stars()[catalog.indexOfHr(star.catalog_id)].unit;
       std::vector<cv::Point2d> projected;
       cv::projectPoints(std::vector<cv::Point3d>{{v.x(), v.y(), v.z()}}, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0),

@@ -17,6 +17,7 @@ struct TruthStar {
   double x_ideal_px = 0.0;  // undistorted pinhole position through the true camera
   double y_ideal_px = 0.0;
   double electrons = 0.0;  // expected total signal
+  bool on_detector = true;  // false: just off the edge, but some of its light falls on it
 };
 
 struct FrameTruth {

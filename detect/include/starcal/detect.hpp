@@ -1,0 +1,45 @@
+#pragma once
+// The detect stage: background, segmentation into spots, sub-pixel centroids.
+#include <string>
+
+#include "starcal/image_io.hpp"
+#include "starcal/types.hpp"
+
+namespace starcal {
+
+enum class CentroidMethod {
+  kCentreOfGravity,   // "cog": background-subtracted centre of gravity over the window
+  kWeightedCog,       // "iwcog": iteratively Gaussian-weighted centre of gravity
+  kGaussianFit,       // "gauss": pixel-integrated 2-D Gaussian least squares (default)
+};
+std::string toString(CentroidMethod method);
+// Throws InputError for an unknown name.
+CentroidMethod centroidMethodFromString(const std::string& name);
+
+struct DetectOptions {
+  CentroidMethod method = CentroidMethod::kGaussianFit;
+  double threshold_sigma = 5.0;  // a spot needs a pixel this many noise sigmas above background
+  double grow_sigma = 3.0;       // its region grows over pixels above this
+  int min_area_px = 3;           // pixels above grow_sigma; fewer is noise or a hot pixel
+  int max_area_px = 5000;        // larger regions are not stars (glints, the Moon, a bright edge)
+  int tile_px = 64;              // background tiles (for gradients and vignetting)
+  double min_neighbour_ratio = 0.25;  // mean 4-neighbour / peak; below: a hot pixel or spike
+  double saturation_adu = 0.0;   // pixels at or above are saturated (<= 0: never)
+  double gain_e_per_adu = 0.0;   // for the star's own shot noise in the SNR (<= 0: unknown)
+  double psf_sigma_px = 1.0;     // starting width for the Gaussian fit and IWCoG weights
+  int max_spots = 2000;          // brightest kept when more are found
+};
+
+// Robust per-tile background level and noise (sigma-clipped mean and standard deviation).
+struct BackgroundModel {
+  int tiles_x = 0, tiles_y = 0, tile_px = 64;
+  std::vector<float> level;  // ADU, per tile
+  std::vector<float> noise;  // ADU, per tile
+  double levelAt(double x, double y) const;  // bilinear between tile centres
+  double noiseAt(double x, double y) const;
+};
+BackgroundModel estimateBackground(const Image& image, int tile_px);
+
+SpotList detectSpots(const Image& image, const DetectOptions& options = {});
+
+}  // namespace starcal

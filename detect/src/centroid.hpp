@@ -1,0 +1,42 @@
+#pragma once
+// Centroid estimators on a window of a frame (internal to the detect stage).
+#include <vector>
+
+#include "starcal/detect.hpp"
+
+namespace starcal::detail {
+
+struct Window {
+  int x0 = 0, y0 = 0, width = 0, height = 0;  // pixel bounds, clipped to the image
+};
+
+struct CentroidInput {
+  const Image* image = nullptr;
+  Window window;
+  double background = 0.0;  // ADU under the star
+  double noise = 0.0;       // background noise sigma, ADU
+  double saturation_adu = 0.0;
+  double gain_e_per_adu = 0.0;
+  double psf_sigma_px = 1.0;
+  std::vector<int> excluded;  // linear indices of pixels to ignore (hot pixels, spikes)
+  // Stars next to this one (from an earlier pass of the fit); their modelled light is taken out
+  // of the window before this star is measured, which is how blended pairs are separated.
+  struct Neighbour {
+    double x, y, flux, sigma;
+  };
+  std::vector<Neighbour> neighbours;
+  double start_x = -1.0, start_y = -1.0;  // optional starting position (< 0: from the data)
+};
+
+struct CentroidResult {
+  double x = 0.0, y = 0.0;
+  double flux = 0.0;
+  double sigma = 0.0;  // fitted PSF width (Gaussian fit), else the input's
+  bool ok = false;
+};
+
+CentroidResult centreOfGravity(const CentroidInput& input);
+CentroidResult weightedCentreOfGravity(const CentroidInput& input);
+CentroidResult gaussianFit(const CentroidInput& input);
+
+}  // namespace starcal::detail

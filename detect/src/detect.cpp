@@ -1,0 +1,312 @@
+#include <algorithm>
+#include <cmath>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
+
+#include "centroid.hpp"
+#include "starcal/detect.hpp"
+#include "starcal/error.hpp"
+
+namespace starcal {
+namespace {
+
+struct Region {
+  std::vector<int> pixels;  // linear indices
+  int peak_index = 0;
+  float peak_value = 0.0f;
+  bool saturated = false;
+  bool too_large = false;
+};
+
+// Grows a region over 8-connected pixels above `grow` starting at `seed`, marking them visited.
+Region growRegion(const Image& image, int seed, const std::vector<float>& grow_threshold, int tile_px,
+                  int tiles_x, double saturation, int max_area, std::vector<std::uint8_t>& visited,
+                  std::vector<int>& stack) {
+  Region region;
+  stack.clear();
+  stack.push_back(seed);
+  visited[seed] = 1;
+  region.peak_value = -1e30f;
+  while (!stack.empty()) {
+    const int index = stack.back();
+    stack.pop_back();
+    const float value = image.pixels[index];
+    if (static_cast<int>(region.pixels.size()) < max_area) {
+      region.pixels.push_back(index);
+    } else {
+      region.too_large = true;
+    }
+    if (value > region.peak_value) {
+      region.peak_value = value;
+      region.peak_index = index;
+    }
+    if (saturation > 0.0 && value >= saturation) region.saturated = true;
+    const int x = index % image.width;
+    const int y = index / image.width;
+    for (int dy = -1; dy <= 1; ++dy) {
+      const int ny = y + dy;
+      if (ny < 0 || ny >= image.height) continue;
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int nx = x + dx;
+        if ((dx == 0 && dy == 0) || nx < 0 || nx >= image.width) continue;
+        const int neighbour = ny * image.width + nx;
+        if (visited[neighbour]) continue;
+        const float threshold = grow_threshold[(ny / tile_px) * tiles_x + nx / tile_px];
+        if (image.pixels[neighbour] > threshold) {
+          visited[neighbour] = 1;
+          stack.push_back(neighbour);
+        }
+      }
+    }
+  }
+  return region;
+}
+
+// A bright pixel whose neighbours are nearly dark is a hot pixel or a cosmic-ray hit, not a
+// star: any optical PSF (sigma >= 0.7 px) puts at least a quarter of the peak, on average, into
+// the four neighbours.
+bool isSpike(const Image& image, int index, double background, double min_ratio) {
+  const int x = index % image.width;
+  const int y = index / image.width;
+  const double peak = image.pixels[index] - background;
+  double sum = 0.0;
+  int count = 0;
+  const int offsets[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+  for (const auto& o : offsets) {
+    const int nx = x + o[0], ny = y + o[1];
+    if (nx < 0 || ny < 0 || nx >= image.width || ny >= image.height) continue;
+    sum += static_cast<double>(image.at(nx, ny)) - background;
+    ++count;
+  }
+  return count > 0 && sum / count < min_ratio * peak;
+}
+
+// Spikes inside a centroid window, so that they do not pull the centroid.
+std::vector<int> spikesIn(const Image& image, int x0, int y0, int width, int height, double background,
+                          double threshold, double min_ratio) {
+  std::vector<int> spikes;
+  for (int y = y0; y < y0 + height; ++y) {
+    for (int x = x0; x < x0 + width; ++x) {
+      const int index = y * image.width + x;
+      if (image.pixels[index] - background > threshold && isSpike(image, index, background, min_ratio)) {
+        spikes.push_back(index);
+      }
+    }
+  }
+  return spikes;
+}
+
+// Local maxima of a region that are separate stars: a maximum counts when the light dips by at
+// least a fifth on the straight path to every brighter maximum already kept.
+std::vector<int> separateMaxima(const Image& image, const Region& region, double background, double min_peak) {
+  std::vector<int> maxima;
+  for (int index : region.pixels) {
+    const float value = image.pixels[index];
+    if (value - background < min_peak) continue;
+    const int x = index % image.width, y = index / image.width;
+    bool is_max = true;
+    for (int dy = -1; dy <= 1 && is_max; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int nx = x + dx, ny = y + dy;
+        if ((dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= image.width || ny >= image.height) continue;
+        const float other = image.at(nx, ny);
+        // Ties go to the earlier pixel so a flat top yields one maximum.
+        if (other > value || (other == value && ny * image.width + nx < index)) {
+          is_max = false;
+          break;
+        }
+      }
+    }
+    if (is_max) maxima.push_back(index);
+  }
+  std::sort(maxima.begin(), maxima.end(), [&](int a, int b) { return image.pixels[a] > image.pixels[b]; });
+  std::vector<int> kept;
+  for (int candidate : maxima) {
+    const int cx = candidate % image.width, cy = candidate / image.width;
+    const double height = image.pixels[candidate] - background;
+    bool separate = true;
+    for (int brighter : kept) {
+      const int bx = brighter % image.width, by = brighter / image.width;
+      const int steps = std::max(std::abs(bx - cx), std::abs(by - cy));
+      if (steps < 2) {
+        separate = false;
+        break;
+      }
+      double lowest = height;
+      for (int s = 1; s < steps; ++s) {
+        const int x = cx + static_cast<int>(std::lround(double(bx - cx) * s / steps));
+        const int y = cy + static_cast<int>(std::lround(double(by - cy) * s / steps));
+        lowest = std::min(lowest, static_cast<double>(image.at(x, y)) - background);
+      }
+      if (lowest > 0.8 * height) {
+        separate = false;
+        break;
+      }
+    }
+    if (separate) kept.push_back(candidate);
+  }
+  return kept;
+}
+
+// First index in [x, end) whose value exceeds threshold, or end. SSE2 (x86-64 baseline) checks
+// eight pixels per step; GCC does not vectorise the early-exit loop by itself.
+int firstAbove(const float* row, int x, int end, float threshold) {
+#ifdef __SSE2__
+  const __m128 limit = _mm_set1_ps(threshold);
+  while (x + 8 <= end) {
+    const __m128 a = _mm_cmpgt_ps(_mm_loadu_ps(row + x), limit);
+    const __m128 b = _mm_cmpgt_ps(_mm_loadu_ps(row + x + 4), limit);
+    if (_mm_movemask_ps(_mm_or_ps(a, b)) != 0) break;
+    x += 8;
+  }
+#endif
+  while (x < end && !(row[x] > threshold)) ++x;
+  return x;
+}
+
+detail::Window windowAround(const Image& image, int x, int y, int radius) {
+  detail::Window w;
+  w.x0 = std::max(0, x - radius);
+  w.y0 = std::max(0, y - radius);
+  w.width = std::min(image.width, x + radius + 1) - w.x0;
+  w.height = std::min(image.height, y + radius + 1) - w.y0;
+  return w;
+}
+
+detail::CentroidResult measure(CentroidMethod method, const detail::CentroidInput& input) {
+  switch (method) {
+    case CentroidMethod::kCentreOfGravity: return detail::centreOfGravity(input);
+    case CentroidMethod::kWeightedCog: return detail::weightedCentreOfGravity(input);
+    case CentroidMethod::kGaussianFit: return detail::gaussianFit(input);
+  }
+  return {};
+}
+
+}  // namespace
+
+std::string toString(CentroidMethod method) {
+  switch (method) {
+    case CentroidMethod::kCentreOfGravity: return "cog";
+    case CentroidMethod::kWeightedCog: return "iwcog";
+    case CentroidMethod::kGaussianFit: return "gauss";
+  }
+  return "?";
+}
+
+CentroidMethod centroidMethodFromString(const std::string& name) {
+  if (name == "cog") return CentroidMethod::kCentreOfGravity;
+  if (name == "iwcog") return CentroidMethod::kWeightedCog;
+  if (name == "gauss") return CentroidMethod::kGaussianFit;
+  throw InputError("unknown centroid method '" + name + "' (use cog, iwcog or gauss)");
+}
+
+SpotList detectSpots(const Image& image, const DetectOptions& options) {
+  SpotList list;
+  list.width_px = image.width;
+  list.height_px = image.height;
+  list.method = toString(options.method);
+  if (image.width <= 0 || image.height <= 0) return list;
+  const BackgroundModel background = estimateBackground(image, options.tile_px);
+  std::vector<float> sorted_level = background.level, sorted_noise = background.noise;
+  std::nth_element(sorted_level.begin(), sorted_level.begin() + sorted_level.size() / 2, sorted_level.end());
+  std::nth_element(sorted_noise.begin(), sorted_noise.begin() + sorted_noise.size() / 2, sorted_noise.end());
+  list.background_adu = sorted_level[sorted_level.size() / 2];
+  list.noise_adu = sorted_noise[sorted_noise.size() / 2];
+
+  const int tile = background.tile_px;
+  const std::size_t tiles = background.level.size();
+  std::vector<float> detect_threshold(tiles), grow_threshold(tiles);
+  for (std::size_t t = 0; t < tiles; ++t) {
+    detect_threshold[t] = background.level[t] + static_cast<float>(options.threshold_sigma) * background.noise[t];
+    grow_threshold[t] = background.level[t] + static_cast<float>(options.grow_sigma) * background.noise[t];
+  }
+  std::vector<std::uint8_t> visited(image.pixels.size(), 0);
+  std::vector<int> stack;
+  const int radius = std::max(2, static_cast<int>(std::ceil(3.0 * options.psf_sigma_px)));
+  for (int y = 0; y < image.height; ++y) {
+    const float* row = &image.pixels[static_cast<std::size_t>(y) * image.width];
+    const float* row_threshold = &detect_threshold[(y / tile) * background.tiles_x];
+    for (int x = 0; x < image.width; ++x) {
+      // Skip to the next pixel above threshold, a tile-long run at a time: this scan is the
+      // only pass over every pixel, so it has to be a plain compare.
+      const int tile_end = std::min(image.width, (x / tile + 1) * tile);
+      const float threshold = row_threshold[x / tile];
+      x = firstAbove(row, x, tile_end, threshold);
+      if (x == tile_end) {
+        --x;
+        continue;
+      }
+      const int seed = y * image.width + x;
+      if (visited[seed]) continue;
+      const Region region = growRegion(image, seed, grow_threshold, tile, background.tiles_x,
+                                       options.saturation_adu, options.max_area_px, visited, stack);
+      if (region.too_large || static_cast<int>(region.pixels.size()) < options.min_area_px) continue;
+      const int px = region.peak_index % image.width, py = region.peak_index / image.width;
+      const double level = background.levelAt(px, py);
+      const double noise = std::max(background.noiseAt(px, py), 1e-6);
+      std::vector<int> maxima = region.saturated ? std::vector<int>{region.peak_index}
+                                                 : separateMaxima(image, region, level, options.threshold_sigma * noise);
+      std::erase_if(maxima, [&](int index) { return isSpike(image, index, level, options.min_neighbour_ratio); });
+      if (maxima.empty()) continue;
+      if (maxima.size() > 4) maxima.resize(4);  // brightest four of a crowded clump
+      // Saturated and large spots get a window that covers their whole extent.
+      const int extent = static_cast<int>(std::ceil(std::sqrt(region.pixels.size() / 3.14159))) + 1;
+      const int spot_radius = region.saturated ? std::min(15, std::max(radius, extent)) : radius;
+      // Blended maxima are measured together: each is refitted with its neighbours' fitted
+      // light taken out of its window, twice, so a faint star beside a bright one is not
+      // pulled onto it.
+      const int passes = maxima.size() > 1 ? 3 : 1;
+      std::vector<detail::CentroidResult> results(maxima.size());
+      for (int pass = 0; pass < passes; ++pass) {
+        std::vector<detail::CentroidResult> updated(maxima.size());
+        for (std::size_t k = 0; k < maxima.size(); ++k) {
+          detail::CentroidInput input;
+          input.image = &image;
+          input.window = windowAround(image, maxima[k] % image.width, maxima[k] / image.width, spot_radius);
+          input.background = level;
+          input.noise = noise;
+          input.saturation_adu = options.saturation_adu;
+          input.gain_e_per_adu = options.gain_e_per_adu;
+          input.psf_sigma_px = options.psf_sigma_px;
+          input.excluded = spikesIn(image, input.window.x0, input.window.y0, input.window.width, input.window.height,
+                                    level, options.threshold_sigma * noise, options.min_neighbour_ratio);
+          if (pass > 0) {
+            for (std::size_t other = 0; other < maxima.size(); ++other) {
+              if (other != k && results[other].ok) {
+                input.neighbours.push_back({results[other].x, results[other].y, results[other].flux, results[other].sigma});
+              }
+            }
+            if (results[k].ok) {
+              input.start_x = results[k].x;
+              input.start_y = results[k].y;
+            }
+          }
+          updated[k] = measure(options.method, input);
+        }
+        results = updated;
+      }
+      for (std::size_t k = 0; k < maxima.size(); ++k) {
+        const detail::CentroidResult& c = results[k];
+        if (!c.ok) continue;
+        Spot spot;
+        spot.x_px = c.x;
+        spot.y_px = c.y;
+        spot.flux = c.flux;
+        spot.peak = image.pixels[maxima[k]] - level;
+        spot.npix = static_cast<int>(region.pixels.size());
+        spot.saturated = region.saturated;
+        spot.blended = maxima.size() > 1;
+        const double aperture_px = 4.0 * 3.14159265 * options.psf_sigma_px * options.psf_sigma_px;
+        const double shot = options.gain_e_per_adu > 0 ? c.flux / options.gain_e_per_adu : 0.0;
+        spot.snr = c.flux / std::sqrt(shot + aperture_px * noise * noise);
+        list.spots.push_back(spot);
+      }
+    }
+  }
+  std::sort(list.spots.begin(), list.spots.end(), [](const Spot& a, const Spot& b) { return a.flux > b.flux; });
+  if (static_cast<int>(list.spots.size()) > options.max_spots) list.spots.resize(options.max_spots);
+  return list;
+}
+
+}  // namespace starcal

@@ -1,0 +1,199 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "starcal/detect.hpp"
+#include "starcal/detect_eval.hpp"
+#include "starcal/json_io.hpp"
+#include "starcal/render.hpp"
+
+namespace starcal {
+namespace {
+
+constexpr double kBackground = 100.0;
+
+// A synthetic frame: flat background with Gaussian noise and pixel-integrated Gaussian stars.
+struct SyntheticFrame {
+  Image image;
+  std::mt19937_64 rng{1};
+  SyntheticFrame(int width, int height, double noise_sigma) {
+    image.width = width;
+    image.height = height;
+    image.pixels.assign(static_cast<std::size_t>(width) * height, static_cast<float>(kBackground));
+    std::normal_distribution<double> noise(0.0, noise_sigma);
+    if (noise_sigma > 0) {
+      for (auto& p : image.pixels) p = static_cast<float>(p + noise(rng));
+    }
+  }
+  void addStar(double x, double y, double flux, double sigma = 1.0, double clip = 0.0) {
+    for (int j = int(y) - 8; j <= int(y) + 8; ++j) {
+      for (int i = int(x) - 8; i <= int(x) + 8; ++i) {
+        if (i < 0 || j < 0 || i >= image.width || j >= image.height) continue;
+        float& p = image.pixels[j * image.width + i];
+        p = static_cast<float>(p + flux * pixelFraction1d(i, x, sigma) * pixelFraction1d(j, y, sigma));
+        if (clip > 0 && p > clip) p = static_cast<float>(clip);
+      }
+    }
+  }
+};
+
+const Spot* nearest(const SpotList& list, double x, double y, double radius = 2.0) {
+  const Spot* best = nullptr;
+  double best_d = radius;
+  for (const auto& s : list.spots) {
+    const double d = std::hypot(s.x_px - x, s.y_px - y);
+    if (d < best_d) {
+      best_d = d;
+      best = &s;
+    }
+  }
+  return best;
+}
+
+TEST(Detect, GaussianFitRecoversSubPixelPositionsIncludingEdgesAndCorners) {
+  SyntheticFrame frame(256, 256, 0.0);
+  const std::vector<std::pair<double, double>> positions = {
+      {100.3, 50.7}, {10.0, 200.25}, {128.5, 128.5}, {2.2, 3.6}, {253.4, 252.9}, {1.1, 128.0}, {200.77, 1.3}};
+  for (auto [x, y] : positions) frame.addStar(x, y, 20000.0);
+  frame.image.pixels[0] += 0.0f;
+  DetectOptions options;
+  const SpotList spots = detectSpots(frame.image, options);
+  EXPECT_EQ(spots.spots.size(), positions.size());
+  for (auto [x, y] : positions) {
+    const Spot* s = nearest(spots, x, y);
+    ASSERT_NE(s, nullptr) << x << "," << y;
+    EXPECT_NEAR(s->x_px, x, 1e-3) << x << "," << y;
+    EXPECT_NEAR(s->y_px, y, 1e-3) << x << "," << y;
+  }
+}
+
+TEST(Detect, GaussianFitHasNoSCurveAcrossSubPixelPhase) {
+  double worst = 0.0;
+  for (int k = 0; k < 11; ++k) {
+    SyntheticFrame frame(64, 64, 0.0);
+    const double x = 30.0 + k / 10.0 - 0.5, y = 31.0 + k / 20.0;
+    frame.addStar(x, y, 5000.0);
+    const SpotList spots = detectSpots(frame.image, {});
+    ASSERT_EQ(spots.spots.size(), 1u);
+    worst = std::max({worst, std::abs(spots.spots[0].x_px - x), std::abs(spots.spots[0].y_px - y)});
+  }
+  EXPECT_LT(worst, 1e-4);
+}
+
+TEST(Detect, CentreOfGravityHasTheKnownSCurveTheFitAvoids) {
+  SyntheticFrame frame(64, 64, 0.0);
+  frame.addStar(30.25, 30.0, 5000.0, 0.6);  // a sharp PSF shows the CoG window bias clearly
+  DetectOptions cog;
+  cog.method = CentroidMethod::kCentreOfGravity;
+  cog.psf_sigma_px = 0.6;
+  cog.min_neighbour_ratio = 0.05;
+  const double cog_error = detectSpots(frame.image, cog).spots.at(0).x_px - 30.25;
+  DetectOptions fit = cog;
+  fit.method = CentroidMethod::kGaussianFit;
+  const double fit_error = detectSpots(frame.image, fit).spots.at(0).x_px - 30.25;
+  EXPECT_LT(std::abs(fit_error), 1e-4);
+  EXPECT_LT(std::abs(fit_error), std::abs(cog_error));
+}
+
+TEST(Detect, HotPixelIsRejectedButStarBesideItIsKeptAndUnbiased) {
+  SyntheticFrame frame(128, 128, 2.0);
+  frame.image.pixels[40 * 128 + 40] += 800.0f;  // isolated hot pixel
+  frame.addStar(80.3, 80.6, 8000.0);
+  frame.image.pixels[80 * 128 + 83] += 800.0f;  // hot pixel on the star's wing
+  const SpotList spots = detectSpots(frame.image, {});
+  ASSERT_EQ(spots.spots.size(), 1u);
+  EXPECT_NEAR(spots.spots[0].x_px, 80.3, 0.05);
+  EXPECT_NEAR(spots.spots[0].y_px, 80.6, 0.05);
+}
+
+TEST(Detect, SaturatedStarIsFlaggedAndCentredFromItsWings) {
+  SyntheticFrame frame(128, 128, 2.0);
+  frame.addStar(60.4, 70.2, 300000.0, 1.2, 4095.0);
+  DetectOptions options;
+  options.saturation_adu = 4095.0;
+  options.psf_sigma_px = 1.2;
+  const SpotList spots = detectSpots(frame.image, options);
+  ASSERT_EQ(spots.spots.size(), 1u);
+  EXPECT_TRUE(spots.spots[0].saturated);
+  EXPECT_NEAR(spots.spots[0].x_px, 60.4, 0.05);
+  EXPECT_NEAR(spots.spots[0].y_px, 70.2, 0.05);
+}
+
+TEST(Detect, TwoTouchingStarsAreSplitAndFlaggedAsBlended) {
+  SyntheticFrame frame(128, 128, 2.0);
+  frame.addStar(60.0, 60.0, 20000.0);
+  frame.addStar(64.5, 61.0, 8000.0);
+  const SpotList spots = detectSpots(frame.image, {});
+  ASSERT_EQ(spots.spots.size(), 2u);
+  EXPECT_TRUE(spots.spots[0].blended);
+  EXPECT_TRUE(spots.spots[1].blended);
+  const Spot* bright = nearest(spots, 60.0, 60.0, 0.3);
+  const Spot* faint = nearest(spots, 64.5, 61.0, 0.3);
+  ASSERT_NE(bright, nullptr);
+  ASSERT_NE(faint, nullptr);
+  EXPECT_GT(bright->flux, faint->flux);
+}
+
+TEST(Detect, EmptyBlackUniformAndPureNoiseFramesGiveNoSpots) {
+  Image black{512, 512, std::vector<float>(512 * 512, 0.0f)};
+  EXPECT_TRUE(detectSpots(black, {}).spots.empty());
+  Image bright{512, 512, std::vector<float>(512 * 512, 4095.0f)};
+  DetectOptions saturating;
+  saturating.saturation_adu = 4095.0;
+  EXPECT_TRUE(detectSpots(bright, saturating).spots.empty());
+  Image empty;
+  EXPECT_TRUE(detectSpots(empty, {}).spots.empty());
+  int false_spots = 0;
+  for (int seed = 0; seed < 5; ++seed) {
+    SyntheticFrame noise(1024, 1024, 3.0);
+    noise.rng.seed(seed);
+    false_spots += static_cast<int>(detectSpots(noise.image, {}).spots.size());
+  }
+  EXPECT_EQ(false_spots, 0);
+}
+
+TEST(Detect, BackgroundModelFollowsAGradient) {
+  SyntheticFrame frame(512, 512, 2.0);
+  for (int y = 0; y < 512; ++y) {
+    for (int x = 0; x < 512; ++x) frame.image.pixels[y * 512 + x] += static_cast<float>(0.1 * x);
+  }
+  const BackgroundModel model = estimateBackground(frame.image, 64);
+  EXPECT_NEAR(model.levelAt(32, 200), kBackground + 3.2, 0.5);
+  EXPECT_NEAR(model.levelAt(480, 200), kBackground + 48.0, 0.5);
+  // Within one 64 px tile the ramp spans 6.4 ADU, which adds 6.4/sqrt(12) to the noise.
+  EXPECT_NEAR(model.noiseAt(256, 256), std::sqrt(4.0 + 6.4 * 6.4 / 12.0), 0.2);
+}
+
+TEST(Detect, CrlbFormulaMatchesMortensen) {
+  // Shot-noise limit with no background: var = s_a^2 / N * 16/9.
+  EXPECT_NEAR(centroidCrlbVariance(1.0, 1000.0, 0.0), (1.0 + 1.0 / 12.0) / 1000.0 * 16.0 / 9.0, 1e-15);
+}
+
+TEST(Detect, AccuracyAgainstRenderTruthOnASeededBatch) {
+  const Sensor sensor = loadSensor(assetPath("sensors/he2016.json"));
+  const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
+  DetectOptions options;
+  options.gain_e_per_adu = sensor.detector.gain_e_per_adu;
+  options.saturation_adu = 4095;
+  std::mt19937_64 rng(77);
+  std::vector<FrameDetection> frames;
+  for (int i = 0; i < 20; ++i) {
+    RenderedFrame frame = renderFrame(sensor, catalog, randomAttitude(rng), 1000 + i);
+    frames.push_back({frame.truth, detectSpots(imageFromFrame(frame), options)});
+  }
+  const DetectionEvaluation evaluation = evaluateDetection(frames);
+  EXPECT_GE(evaluation.report["completeness_snr_ge_10"].get<double>(), 0.98);
+  EXPECT_LE(evaluation.report["false_detections_per_frame"].get<double>(), 0.5);
+  const auto& centroid = evaluation.report["centroid_snr_ge_20"];
+  EXPECT_LE(centroid["rms_per_axis_px"].get<double>(), 0.035);
+  EXPECT_LE(std::abs(centroid["bias_x_px"].get<double>()), 0.005);
+  EXPECT_LE(std::abs(centroid["bias_y_px"].get<double>()), 0.005);
+  for (const auto& bin : evaluation.report["by_snr"]) {
+    if (bin["centroid_stars"].get<int>() >= 100) {
+      EXPECT_LE(bin["rms_over_crlb"].get<double>(), 1.3) << bin.dump();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace starcal
