@@ -10,6 +10,9 @@
 #include "pipeline.hpp"
 #include "starcal/error.hpp"
 #include "starcal/detect_eval.hpp"
+#include "starcal/files.hpp"
+#include "starcal/identify.hpp"
+#include "starcal/identify_eval.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
 
@@ -165,10 +168,148 @@ struct EvalDetectCommand {
   }
 };
 
+struct IdentifyCommand {
+  std::vector<std::string> spot_files;
+  std::string sensor = assetPath("sensors/he2016.json");
+  std::string catalog = defaultCatalogPath();
+  std::string out = ".";
+  bool quiet = false;
+  CLI::App* app = nullptr;
+
+  void add(CLI::App& parent) {
+    app = parent.add_subcommand("identify", "Identify detected spots with catalog stars (lost in space)");
+    app->add_option("spots", spot_files, "Spot files from 'starcal detect'")->required();
+    app->add_option("--sensor", sensor, "Sensor JSON (only its nominal camera is used)")->capture_default_str();
+    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--out", out, "Output folder for <frame>.id.json")->capture_default_str();
+    app->add_flag("--quiet", quiet, "No progress output");
+  }
+
+  int run() const {
+    ensureDirectory(out);
+    const Sensor sensor_model = loadSensor(sensor);
+    const StarCatalog stars = StarCatalog::load(catalog);
+    const PatternDatabase database = PatternDatabase::build(stars, {});
+    Progress progress("identify", static_cast<int>(spot_files.size()), quiet);
+    std::atomic<int> solved{0}, failures{0};
+    parallelFor(static_cast<int>(spot_files.size()), defaultThreadCount(), [&](int i) {
+      try {
+        const SpotList spots = loadSpots(spot_files[i]);
+        checkSpotsBelongToSensor(spots, sensor_model, spot_files[i]);
+        Identification id = identifyStars(spots, sensor_model.nominal, stars, database);
+        id.spots_file = spot_files[i];
+        solved += id.solved;
+        std::string name = fileName(spot_files[i]);
+        const std::string suffix = ".spots.json";
+        if (name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0) {
+          name.resize(name.size() - suffix.size());
+        } else {
+          name = fileName(stripExtension(spot_files[i]));
+        }
+        writeJsonFile(joinPath(out, name + ".id.json"), toJson(id));
+      } catch (const InputError& error) {
+        std::fprintf(stderr, "starcal: error: %s (frame skipped)\n", error.what());
+        ++failures;
+      }
+      progress.step();
+    });
+    progress.finish();
+    if (!quiet) std::printf("identified %d of %zu frames\n", solved.load(), spot_files.size());
+    return failures ? static_cast<int>(ExitCode::kBadInput) : 0;
+  }
+};
+
+struct EvalIdentifyCommand {
+  std::string sensor = assetPath("sensors/he2016.json");
+  std::string catalog = defaultCatalogPath();
+  int random = 1000;
+  std::uint64_t seed = 1;
+  double focal_error_percent = 0.0;
+  int false_spots = 0;
+  double drop_fraction = 0.0;
+  bool mirror = false;
+  std::string out;
+  CLI::App* app = nullptr;
+
+  void add(CLI::App& parent) {
+    app = parent.add_subcommand("eval-identify", "Render, detect and identify frames in memory; compare with the truth");
+    app->add_option("--sensor", sensor, "Sensor JSON file")->capture_default_str();
+    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--random", random, "Frames at uniform random attitudes")->check(CLI::Range(1, 100000))->capture_default_str();
+    app->add_option("--seed", seed, "Random seed")->capture_default_str();
+    app->add_option("--focal-error", focal_error_percent, "Make the nominal focal length wrong by this many %")
+        ->check(CLI::Range(-20.0, 20.0));
+    app->add_option("--false-spots", false_spots, "Add this many false spots per frame")->check(CLI::Range(0, 1000));
+    app->add_option("--drop-fraction", drop_fraction, "Remove this fraction of the spots per frame")->check(CLI::Range(0.0, 0.9));
+    app->add_flag("--mirror", mirror, "Mirror every frame left-right (nothing should be solved)");
+    app->add_option("--out", out, "Write the report as JSON to this file");
+  }
+
+  int run() const {
+    Sensor sensor_model = loadSensor(sensor);
+    const StarCatalog stars = StarCatalog::load(catalog);
+    const auto build_start = std::chrono::steady_clock::now();
+    const PatternDatabase database = PatternDatabase::build(stars, {});
+    const double build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - build_start).count();
+    const DetectOptions detect_options = detectOptionsFor(sensor_model, CentroidMethod::kGaussianFit);
+    CameraModel believed = sensor_model.nominal;
+    believed.focal_mm *= 1.0 + focal_error_percent / 100.0;
+    std::mt19937_64 rng(seed);
+    std::vector<Attitude> attitudes;
+    for (int i = 0; i < random; ++i) attitudes.push_back(randomAttitude(rng));
+    std::vector<FrameIdentification> frames(random);
+    parallelFor(random, defaultThreadCount(), [&](int i) {
+      RenderedFrame frame = renderFrame(sensor_model, stars, attitudes[i], frameSeed(seed, i));
+      SpotList spots = detectSpots(imageFromFrame(frame), detect_options);
+      perturbSpots(spots, frameSeed(seed ^ 0x5bd1e995ULL, i));
+      frames[i].identification = identifyStars(spots, believed, stars, database);
+      frames[i].truth = std::move(frame.truth);
+    });
+    IdentifyEvaluation evaluation = evaluateIdentification(frames);
+    evaluation.report["seed"] = seed;
+    evaluation.report["focal_error_percent"] = focal_error_percent;
+    evaluation.report["false_spots_per_frame"] = false_spots;
+    evaluation.report["drop_fraction"] = drop_fraction;
+    evaluation.report["mirrored"] = mirror;
+    evaluation.report["database_patterns"] = database.size();
+    evaluation.report["database_megabytes"] = database.memoryBytes() / 1e6;
+    evaluation.report["database_build_ms"] = build_ms;
+    std::printf("pattern database: %zu patterns, %.1f MB, built in %.0f ms\n", database.size(),
+                database.memoryBytes() / 1e6, build_ms);
+    std::printf("%s", evaluation.text.c_str());
+    if (!out.empty()) writeJsonFile(out, evaluation.report);
+    return 0;
+  }
+
+  // Test conditions: false spots, missing spots, mirrored frames.
+  void perturbSpots(SpotList& spots, std::uint64_t frame_seed) const {
+    std::mt19937_64 rng(frame_seed);
+    if (drop_fraction > 0.0) {
+      std::uniform_real_distribution<double> unit(0.0, 1.0);
+      std::erase_if(spots.spots, [&](const Spot&) { return unit(rng) < drop_fraction; });
+    }
+    std::uniform_real_distribution<double> x(0.0, spots.width_px - 1.0), y(0.0, spots.height_px - 1.0);
+    for (int k = 0; k < false_spots; ++k) {
+      Spot fake;
+      fake.x_px = x(rng);
+      fake.y_px = y(rng);
+      // As bright as a typical real spot, so that false spots compete for the patterns.
+      fake.flux = spots.spots.empty() ? 1000.0 : spots.spots[std::min<std::size_t>(spots.spots.size() - 1, 3 + k)].flux;
+      spots.spots.push_back(fake);
+    }
+    std::stable_sort(spots.spots.begin(), spots.spots.end(), [](const Spot& a, const Spot& b) { return a.flux > b.flux; });
+    if (mirror) {
+      for (auto& spot : spots.spots) spot.x_px = spots.width_px - 1.0 - spot.x_px;
+    }
+  }
+};
+
 struct Commands {
   RenderCommand render;
   DetectCommand detect;
   EvalDetectCommand eval_detect;
+  IdentifyCommand identify;
+  EvalIdentifyCommand eval_identify;
 };
 
 std::shared_ptr<Commands> registerCommands(CLI::App& app) {
@@ -176,6 +317,8 @@ std::shared_ptr<Commands> registerCommands(CLI::App& app) {
   commands->render.add(app);
   commands->detect.add(app);
   commands->eval_detect.add(app);
+  commands->identify.add(app);
+  commands->eval_identify.add(app);
   return commands;
 }
 
@@ -183,6 +326,8 @@ int runSelected(const CLI::App& /*app*/, Commands& commands) {
   if (commands.render.app->parsed()) return commands.render.run();
   if (commands.detect.app->parsed()) return commands.detect.run();
   if (commands.eval_detect.app->parsed()) return commands.eval_detect.run();
+  if (commands.identify.app->parsed()) return commands.identify.run();
+  if (commands.eval_identify.app->parsed()) return commands.eval_identify.run();
   throw InputError("no subcommand given");
 }
 

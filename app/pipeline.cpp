@@ -61,6 +61,14 @@ Image loadFrameFor(const std::string& path, const Sensor* sensor, double* satura
   return std::move(loaded.image);
 }
 
+void checkSpotsBelongToSensor(const SpotList& spots, const Sensor& sensor, const std::string& file) {
+  if (spots.width_px != sensor.nominal.width_px || spots.height_px != sensor.nominal.height_px) {
+    throw InputError(file + ": spots come from a " + std::to_string(spots.width_px) + "x" +
+                     std::to_string(spots.height_px) + " image but the sensor is " +
+                     std::to_string(sensor.nominal.width_px) + "x" + std::to_string(sensor.nominal.height_px));
+  }
+}
+
 std::string sidecarPath(const std::string& out_dir, const std::string& image_path, const std::string& suffix) {
   return joinPath(out_dir, fileName(stripExtension(image_path)) + suffix);
 }

@@ -1,0 +1,137 @@
+#include <gtest/gtest.h>
+
+#include "starcal/detect.hpp"
+#include "starcal/identify.hpp"
+#include "starcal/identify_eval.hpp"
+#include "starcal/json_io.hpp"
+#include "starcal/render.hpp"
+
+namespace starcal {
+namespace {
+
+struct World {
+  Sensor sensor = loadSensor(assetPath("sensors/he2016.json"));
+  StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
+  PatternDatabase database = PatternDatabase::build(catalog, {});
+};
+
+const World& world() {
+  static const World w;
+  return w;
+}
+
+struct Frame {
+  FrameTruth truth;
+  SpotList spots;
+};
+
+std::vector<Frame> renderAndDetect(int count, std::uint64_t seed) {
+  const auto& w = world();
+  DetectOptions options;
+  options.gain_e_per_adu = w.sensor.detector.gain_e_per_adu;
+  options.saturation_adu = 4095;
+  std::mt19937_64 rng(seed);
+  std::vector<Frame> frames;
+  for (int i = 0; i < count; ++i) {
+    RenderedFrame frame = renderFrame(w.sensor, w.catalog, randomAttitude(rng), seed * 1000 + i);
+    frames.push_back({frame.truth, detectSpots(imageFromFrame(frame), options)});
+  }
+  return frames;
+}
+
+IdentifyEvaluation identifyAll(const std::vector<Frame>& frames, const CameraModel& believed) {
+  std::vector<FrameIdentification> results;
+  for (const auto& f : frames) {
+    results.push_back({f.truth, identifyStars(f.spots, believed, world().catalog, world().database)});
+  }
+  return evaluateIdentification(results);
+}
+
+TEST(Identify, DatabaseIsSmallAndQuick) {
+  EXPECT_GT(world().database.size(), 100000u);
+  EXPECT_LT(world().database.memoryBytes(), 200u * 1000 * 1000);
+}
+
+TEST(Identify, SolvesSeededFramesWithTheUncalibratedNominalCameraAndNoWrongMatch) {
+  const auto frames = renderAndDetect(40, 5);
+  const IdentifyEvaluation evaluation = identifyAll(frames, world().sensor.nominal);
+  EXPECT_GE(evaluation.solved, 39);
+  EXPECT_EQ(evaluation.frames_with_wrong, 0);
+  EXPECT_GE(evaluation.report["matches_per_solved_frame_median"].get<double>(), 30.0);
+}
+
+TEST(Identify, ToleratesNominalFocalLengthFivePercentOffEitherWay) {
+  const auto frames = renderAndDetect(30, 6);
+  for (double factor : {0.95, 1.05}) {
+    CameraModel believed = world().sensor.nominal;
+    believed.focal_mm *= factor;
+    const IdentifyEvaluation evaluation = identifyAll(frames, believed);
+    EXPECT_GE(evaluation.solved, 29) << factor;
+    EXPECT_EQ(evaluation.frames_with_wrong, 0) << factor;
+  }
+}
+
+TEST(Identify, ToleratesFalseAndMissingSpots) {
+  auto frames = renderAndDetect(30, 7);
+  std::mt19937_64 rng(3);
+  for (auto& f : frames) {
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    std::erase_if(f.spots.spots, [&](const Spot&) { return unit(rng) < 0.1; });
+    for (int k = 0; k < 3; ++k) {
+      Spot fake;
+      fake.x_px = 1023.0 * unit(rng);
+      fake.y_px = 1023.0 * unit(rng);
+      fake.flux = f.spots.spots[3 + k].flux;
+      f.spots.spots.push_back(fake);
+    }
+    std::stable_sort(f.spots.spots.begin(), f.spots.spots.end(), [](auto& a, auto& b) { return a.flux > b.flux; });
+  }
+  const IdentifyEvaluation evaluation = identifyAll(frames, world().sensor.nominal);
+  EXPECT_GE(evaluation.solved, 29);
+  EXPECT_EQ(evaluation.frames_with_wrong, 0);
+}
+
+TEST(Identify, MirroredFrameIsNotSolved) {
+  auto frames = renderAndDetect(10, 8);
+  for (auto& f : frames) {
+    for (auto& s : f.spots.spots) s.x_px = 1023.0 - s.x_px;
+  }
+  for (const auto& f : frames) {
+    EXPECT_FALSE(identifyStars(f.spots, world().sensor.nominal, world().catalog, world().database).solved);
+  }
+}
+
+TEST(Identify, TooFewStarsFailsCleanlyWithAReason) {
+  SpotList spots;
+  spots.width_px = spots.height_px = 1024;
+  spots.spots = {{100, 100, 1000}, {500, 500, 900}, {900, 200, 800}};
+  const Identification id = identifyStars(spots, world().sensor.nominal, world().catalog, world().database);
+  EXPECT_FALSE(id.solved);
+  EXPECT_NE(id.reason.find("too few spots"), std::string::npos);
+  EXPECT_TRUE(id.matches.empty());
+}
+
+TEST(Identify, AttitudeAndFocalScaleAgreeWithTruth) {
+  const auto frames = renderAndDetect(10, 9);
+  for (const auto& f : frames) {
+    const Identification id = identifyStars(f.spots, world().sensor.nominal, world().catalog, world().database);
+    ASSERT_TRUE(id.solved);
+    // The boresight moves with the fitted principal point, so allow about 1 px of it.
+    EXPECT_LT(boresightSeparationDeg(id.attitude, f.truth.attitude) * 3600.0, 90.0);
+    EXPECT_LT(std::abs(rollDifferenceDeg(id.attitude, f.truth.attitude)) * 3600.0, 120.0);
+    EXPECT_NEAR(id.focal_scale, 44.43 / 43.56, 0.002);
+    EXPECT_NEAR(id.camera_estimate.q1, 5e-4, 1e-4);
+  }
+}
+
+TEST(Identify, WahbaRecoversAKnownRotation) {
+  const Eigen::Matrix3d truth = cameraFromInertial({33.0, -12.0, 77.0});
+  std::vector<Eigen::Vector3d> inertial = {unitVectorFromRaDec(30, -10), unitVectorFromRaDec(36, -14),
+                                           unitVectorFromRaDec(31, -15)};
+  std::vector<Eigen::Vector3d> camera;
+  for (const auto& v : inertial) camera.push_back(truth * v);
+  EXPECT_NEAR((solveWahba(camera, inertial) - truth).norm(), 0.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace starcal
