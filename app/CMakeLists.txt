@@ -1,4 +1,4 @@
-add_executable(starcal main.cpp commands.cpp cli_common.cpp pipeline.cpp)
+add_executable(starcal main.cpp commands.cpp cli_common.cpp pipeline.cpp experiment.cpp)
 target_link_libraries(starcal PRIVATE starcal_core starcal_render starcal_detect starcal_identify
                       starcal_calibrate CLI11::CLI11 Threads::Threads)
 # The binary lives at build/starcal, as the README promises.

@@ -7,7 +7,9 @@
 #include <random>
 
 #include "cli_common.hpp"
+#include "experiment.hpp"
 #include "pipeline.hpp"
+#include "starcal/calibrate.hpp"
 #include "starcal/error.hpp"
 #include "starcal/detect_eval.hpp"
 #include "starcal/files.hpp"
@@ -304,12 +306,104 @@ struct EvalIdentifyCommand {
   }
 };
 
+struct CalibrateCommand {
+  std::vector<std::string> id_files;
+  std::string sensor = assetPath("sensors/he2016.json");
+  std::string catalog = defaultCatalogPath();
+  std::string model = "joint";
+  std::string select = "all";
+  double epsilon = 0.05;
+  double gamma = 1.0;
+  int distortion_terms = 1;
+  std::string out = "calibration.json";
+  CLI::App* app = nullptr;
+
+  void add(CLI::App& parent) {
+    app = parent.add_subcommand("calibrate", "Calibrate f, principal point (and distortion) from identified stars");
+    app->add_option("ids", id_files, "Identification files from 'starcal identify'")->required();
+    app->add_option("--sensor", sensor, "Sensor JSON (its nominal camera is the starting point)")->capture_default_str();
+    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--model", model, "paper: f, cx, cy (eqs. 1-6); joint: also q1 (q2, q3)")
+        ->check(CLI::IsMember({"paper", "joint"}))->capture_default_str();
+    app->add_option("--select", select, "Stars by incidence angle vs beta_max")
+        ->check(CLI::IsMember({"case1", "case2", "case3", "all"}))->capture_default_str();
+    app->add_option("--epsilon", epsilon, "Tolerated equivalent focal error for beta_max (mm)")->check(CLI::PositiveNumber)->capture_default_str();
+    app->add_option("--gamma", gamma, "Case-2 band half-width (deg)")->check(CLI::PositiveNumber)->capture_default_str();
+    app->add_option("--distortion-terms", distortion_terms, "Joint model: radial terms q1..qN")->check(CLI::Range(1, 3))->capture_default_str();
+    app->add_option("--out", out, "Calibrated camera JSON; an OpenCV YAML is written beside it")->capture_default_str();
+  }
+
+  int run() const {
+    const Sensor sensor_model = loadSensor(sensor);
+    const StarCatalog stars = StarCatalog::load(catalog);
+    std::vector<Identification> ids;
+    for (const auto& file : id_files) {
+      Identification id = loadIdentification(file);
+      if (id.width_px != sensor_model.nominal.width_px || id.height_px != sensor_model.nominal.height_px) {
+        throw InputError(file + ": identification is for a " + std::to_string(id.width_px) + "x" +
+                         std::to_string(id.height_px) + " image, not this sensor");
+      }
+      ids.push_back(std::move(id));
+    }
+    CalibrationOptions options;
+    options.model = calibrationModelFromString(model);
+    options.selection = starSelectionFromString(select);
+    options.epsilon_mm = epsilon;
+    options.gamma_deg = gamma;
+    options.distortion_terms = distortion_terms;
+    const CalibrationResult result = calibrate(calibrationFrames(ids, stars), sensor_model.nominal, options);
+    writeJsonFile(out, toJson(result));
+    writeOpenCvYaml(stripExtension(out) + ".yaml", result.camera);
+    std::printf("%s model, %s stars: %d frames, %d stars, %d pairs; f = %.5f mm, cx = %.5f mm, cy = %.5f mm, q1 = %.4e; "
+                "residual rms %.2f\" -> %.2f\"\n",
+                model.c_str(), select.c_str(), result.frames, result.stars, result.pairs, result.camera.focal_mm,
+                result.camera.cx_mm, result.camera.cy_mm, result.camera.q1, result.rms_before_arcsec, result.rms_after_arcsec);
+    return 0;
+  }
+};
+
+struct ExperimentCommand {
+  std::string name;
+  std::string sensor = assetPath("sensors/he2016.json");
+  std::string catalog = defaultCatalogPath();
+  int frames = 100;
+  int seeds = 5;
+  std::uint64_t seed = 1;
+  std::string out = "experiment-he2016";
+  CLI::App* app = nullptr;
+
+  void add(CLI::App& parent) {
+    app = parent.add_subcommand("experiment", "Reproduce a paper's experiment end to end (he2016: Table 2)");
+    app->add_option("name", name, "Experiment name")->check(CLI::IsMember({"he2016"}))->required();
+    app->add_option("--sensor", sensor, "Sensor JSON file")->capture_default_str();
+    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--frames", frames, "Frames per run")->check(CLI::Range(2, 10000))->capture_default_str();
+    app->add_option("--seeds", seeds, "Repetitions of Variant B with seeds seed, seed+1, ...")->check(CLI::Range(1, 100))->capture_default_str();
+    app->add_option("--seed", seed, "First seed")->capture_default_str();
+    app->add_option("--out", out, "Output folder (table.md, table.json)")->capture_default_str();
+  }
+
+  int run() const {
+    const Sensor sensor_model = loadSensor(sensor);
+    const StarCatalog stars = StarCatalog::load(catalog);
+    ensureDirectory(out);
+    const auto rows = runHe2016Experiment(sensor_model, stars, frames, seeds, seed);
+    const std::string markdown = tableMarkdown(rows, sensor_model);
+    writeFileAtomically(joinPath(out, "table.md"), markdown);
+    writeJsonFile(joinPath(out, "table.json"), tableJson(rows));
+    std::printf("%s", markdown.c_str());
+    return 0;
+  }
+};
+
 struct Commands {
   RenderCommand render;
   DetectCommand detect;
   EvalDetectCommand eval_detect;
   IdentifyCommand identify;
   EvalIdentifyCommand eval_identify;
+  CalibrateCommand calibrate;
+  ExperimentCommand experiment;
 };
 
 std::shared_ptr<Commands> registerCommands(CLI::App& app) {
@@ -319,6 +413,8 @@ std::shared_ptr<Commands> registerCommands(CLI::App& app) {
   commands->eval_detect.add(app);
   commands->identify.add(app);
   commands->eval_identify.add(app);
+  commands->calibrate.add(app);
+  commands->experiment.add(app);
   return commands;
 }
 
@@ -328,6 +424,8 @@ int runSelected(const CLI::App& /*app*/, Commands& commands) {
   if (commands.eval_detect.app->parsed()) return commands.eval_detect.run();
   if (commands.identify.app->parsed()) return commands.identify.run();
   if (commands.eval_identify.app->parsed()) return commands.eval_identify.run();
+  if (commands.calibrate.app->parsed()) return commands.calibrate.run();
+  if (commands.experiment.app->parsed()) return commands.experiment.run();
   throw InputError("no subcommand given");
 }
 

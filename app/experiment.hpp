@@ -1,0 +1,42 @@
+#pragma once
+// In-memory render -> detect -> identify for many frames, and the paper's Table 2 experiment.
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "starcal/calibrate.hpp"
+#include "starcal/catalog.hpp"
+#include "starcal/detect.hpp"
+#include "starcal/identify.hpp"
+#include "starcal/sensor.hpp"
+
+namespace starcal::cli {
+
+struct SimulatedFrame {
+  FrameTruth truth;
+  SpotList spots;
+  Identification identification;
+};
+
+std::vector<SimulatedFrame> simulateFrames(const Sensor& sensor, const StarCatalog& catalog,
+                                           const PatternDatabase& database, const std::vector<Attitude>& attitudes,
+                                           std::uint64_t seed, CentroidMethod method);
+
+struct TableRow {
+  std::string variant, selection, model;
+  int seeds = 0, frames = 0, pairs = 0;
+  bool determined = false;
+  std::string reason;                   // when not determined
+  double df_mm = 0, error_mm = 0, standard_error_mm = 0, spread_mm = 0;  // means over seeds
+  double q1 = 0, cx_error_mm = 0, cy_error_mm = 0, rms_after_arcsec = 0;
+  double rms_true_camera_arcsec = 0;  // the centroid-noise floor on the same stars
+  double paper_df_mm = -1, paper_accuracy_mm = -1;
+};
+
+// Runs Variant A (fixed pointing) and Variant B (random attitudes, `seeds` repetitions).
+std::vector<TableRow> runHe2016Experiment(const Sensor& sensor, const StarCatalog& catalog, int frames, int seeds,
+                                          std::uint64_t first_seed);
+std::string tableMarkdown(const std::vector<TableRow>& rows, const Sensor& sensor);
+nlohmann::json tableJson(const std::vector<TableRow>& rows);
+
+}  // namespace starcal::cli

@@ -1,0 +1,91 @@
+#pragma once
+// The calibrate stage: focal length, principal point and radial distortion from inter-star
+// angular distances (He et al. 2016, eqs. 1-6), with the paper's incidence-angle star selection
+// (eq. 15) and a joint model that estimates the distortion instead of avoiding it.
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "starcal/camera.hpp"
+#include "starcal/catalog.hpp"
+#include "starcal/types.hpp"
+
+namespace starcal {
+
+// One identified star: where it was measured and where the catalog says it is.
+struct CalibrationStar {
+  int catalog_id = 0;
+  double x_px = 0.0, y_px = 0.0;
+  Eigen::Vector3d reference;  // eq. 2, inertial unit vector
+};
+struct CalibrationFrame {
+  std::string name;
+  std::vector<CalibrationStar> stars;
+};
+
+// Builds calibration frames from identifications (unsolved ones are skipped).
+std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification>& identifications,
+                                                const StarCatalog& catalog);
+
+enum class CalibrationModel { kPaper, kJoint };
+enum class StarSelection { kCase1, kCase2, kCase3, kAll };
+std::string toString(CalibrationModel model);
+std::string toString(StarSelection selection);
+CalibrationModel calibrationModelFromString(const std::string& name);  // throws InputError
+StarSelection starSelectionFromString(const std::string& name);        // throws InputError
+
+// Eq. 15: beta_max = atan(sqrt(epsilon / (q1 f^3))), radians.
+double betaMaxRad(double q1_per_mm2, double focal_mm, double epsilon_mm);
+
+struct CalibrationOptions {
+  CalibrationModel model = CalibrationModel::kJoint;
+  StarSelection selection = StarSelection::kAll;
+  double epsilon_mm = 0.05;     // tolerated equivalent focal error for beta_max
+  double gamma_deg = 1.0;       // half-width of the case-2 band
+  double q1_for_beta = 5e-4;    // q1 used in eq. 15 (the paper's assumed distortion)
+  int distortion_terms = 1;     // joint model: q1, or q1..q2, or q1..q3
+  bool fit_principal_point = true;
+  bool robust = true;           // Huber weights against the odd bad match
+  int max_iterations = 50;
+};
+
+struct CalibrationResult {
+  CalibrationModel model = CalibrationModel::kJoint;
+  StarSelection selection = StarSelection::kAll;
+  double beta_max_deg = 0.0;
+  CameraModel camera;                    // the estimate (starts from the nominal camera)
+  std::vector<std::string> parameters;   // names of the free parameters, in order
+  Eigen::VectorXd values, standard_errors;
+  Eigen::MatrixXd correlations;
+  int frames = 0, stars = 0, pairs = 0, iterations = 0;
+  double rms_before_arcsec = 0.0, rms_after_arcsec = 0.0;
+  struct Outlier {
+    std::string frame;
+    int catalog_id;
+    double median_residual_arcsec;
+  };
+  std::vector<Outlier> outliers;
+};
+
+// Gauss-Newton from the nominal camera. Throws NoSolutionError (with the reason) when the data
+// do not determine the free parameters: too few pairs, degenerate geometry, or divergence.
+CalibrationResult calibrate(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                            const CalibrationOptions& options = {});
+
+// RMS inter-star angle error (arcsec) of all in-frame pairs seen through `camera`. Through the
+// true camera this is what the centroid errors alone produce: the floor for any calibration.
+double pairAngleRmsArcsec(const std::vector<CalibrationFrame>& frames, const CameraModel& camera);
+
+// Residual R_ij = v_i.v_j - w_i.w_j of one pair and its gradient (eq. 4-5), for tests.
+struct PairResidual {
+  double residual;
+  Eigen::VectorXd gradient;  // d residual / d (f, cx, cy, q1, q2, q3)
+};
+PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, const CalibrationStar& b);
+
+// Exports: the project's JSON and OpenCV's YAML (readable by cv::FileStorage).
+nlohmann::json toJson(const CalibrationResult& result);
+void writeOpenCvYaml(const std::string& path, const CameraModel& camera);
+
+}  // namespace starcal

@@ -1,0 +1,389 @@
+#include "starcal/calibrate.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "starcal/error.hpp"
+
+namespace starcal {
+namespace {
+
+using Vector6 = Eigen::Matrix<double, 6, 1>;
+using Matrix6 = Eigen::Matrix<double, 6, 6>;
+using Jacobian = Eigen::Matrix<double, 3, 6>;  // d w / d (f, cx, cy, q1, q2, q3)
+const char* const kParameterNames[6] = {"f_mm", "cx_mm", "cy_mm", "q1", "q2", "q3"};
+
+// Measurement vector of one star (eq. 1, after removing the current distortion estimate) and
+// its exact derivatives, by implicit differentiation of distorted = ideal * factor(|ideal|^2).
+struct Measured {
+  Eigen::Vector3d w;
+  Jacobian jacobian;
+};
+
+Measured measure(const CameraModel& camera, const CalibrationStar& star) {
+  const Eigen::Vector2d distorted = mmFromPixel(camera, {star.x_px, star.y_px}) - Eigen::Vector2d(camera.cx_mm, camera.cy_mm);
+  const Eigen::Vector2d p = idealFromDistorted(camera, distorted);
+  const double r2 = p.squaredNorm();
+  const double factor = radialDistortionFactor(camera, r2);
+  const double slope = camera.q1 + r2 * (2.0 * camera.q2 + 3.0 * r2 * camera.q3);
+  const Eigen::Matrix2d a = factor * Eigen::Matrix2d::Identity() + 2.0 * slope * p * p.transpose();
+  const Eigen::Matrix2d a_inv = a.inverse();
+  // dp/dc = -A^-1, dp/dq_k = -A^-1 p r^(2k).
+  Eigen::Matrix<double, 2, 6> dp = Eigen::Matrix<double, 2, 6>::Zero();
+  dp.block<2, 2>(0, 1) = -a_inv;
+  dp.col(3) = -a_inv * p * r2;
+  dp.col(4) = -a_inv * p * r2 * r2;
+  dp.col(5) = -a_inv * p * r2 * r2 * r2;
+  const Eigen::Vector3d u(-p.x(), -p.y(), camera.focal_mm);
+  const double norm = u.norm();
+  Measured m;
+  m.w = u / norm;
+  Jacobian du = Jacobian::Zero();
+  du(2, 0) = 1.0;
+  du.row(0) = -dp.row(0);
+  du.row(1) = -dp.row(1);
+  du(2, 0) = 1.0;
+  m.jacobian = (Eigen::Matrix3d::Identity() - m.w * m.w.transpose()) / norm * du;
+  return m;
+}
+
+double incidenceAngle(const CameraModel& nominal, const CalibrationStar& star) {
+  const Eigen::Vector2d m = mmFromPixel(nominal, {star.x_px, star.y_px}) - Eigen::Vector2d(nominal.cx_mm, nominal.cy_mm);
+  return std::atan2(m.norm(), nominal.focal_mm);
+}
+
+bool selected(StarSelection selection, double alpha, double beta, double gamma) {
+  switch (selection) {
+    case StarSelection::kCase1: return alpha < beta;
+    case StarSelection::kCase2: return std::abs(alpha - beta) <= gamma;
+    case StarSelection::kCase3: return alpha > beta;
+    case StarSelection::kAll: return true;
+  }
+  return false;
+}
+
+double pairAngleErrorArcsec(const Eigen::Vector3d& wi, const Eigen::Vector3d& wj, const Eigen::Vector3d& vi,
+                            const Eigen::Vector3d& vj) {
+  const double measured = std::atan2(wi.cross(wj).norm(), wi.dot(wj));
+  const double reference = std::atan2(vi.cross(vj).norm(), vi.dot(vj));
+  return (measured - reference) * kRadToArcsec;
+}
+
+CameraModel withParameters(const CameraModel& base, const Vector6& theta) {
+  CameraModel c = base;
+  c.focal_mm = theta[0];
+  c.cx_mm = theta[1];
+  c.cy_mm = theta[2];
+  c.q1 = theta[3];
+  c.q2 = theta[4];
+  c.q3 = theta[5];
+  return c;
+}
+
+double median(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  const std::size_t mid = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + mid, values.end());
+  return values[mid];
+}
+
+}  // namespace
+
+std::string toString(CalibrationModel model) { return model == CalibrationModel::kPaper ? "paper" : "joint"; }
+
+std::string toString(StarSelection selection) {
+  switch (selection) {
+    case StarSelection::kCase1: return "case1";
+    case StarSelection::kCase2: return "case2";
+    case StarSelection::kCase3: return "case3";
+    case StarSelection::kAll: return "all";
+  }
+  return "?";
+}
+
+CalibrationModel calibrationModelFromString(const std::string& name) {
+  if (name == "paper") return CalibrationModel::kPaper;
+  if (name == "joint") return CalibrationModel::kJoint;
+  throw InputError("unknown calibration model '" + name + "' (use paper or joint)");
+}
+
+StarSelection starSelectionFromString(const std::string& name) {
+  if (name == "case1") return StarSelection::kCase1;
+  if (name == "case2") return StarSelection::kCase2;
+  if (name == "case3") return StarSelection::kCase3;
+  if (name == "all") return StarSelection::kAll;
+  throw InputError("unknown star selection '" + name + "' (use case1, case2, case3 or all)");
+}
+
+double betaMaxRad(double q1, double focal_mm, double epsilon_mm) {
+  return std::atan(std::sqrt(epsilon_mm / (q1 * focal_mm * focal_mm * focal_mm)));
+}
+
+std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification>& identifications,
+                                                const StarCatalog& catalog) {
+  std::vector<CalibrationFrame> frames;
+  for (const auto& id : identifications) {
+    if (!id.solved) continue;
+    CalibrationFrame frame;
+    frame.name = id.image.empty() ? id.spots_file : id.image;
+    for (const auto& match : id.matches) {
+      const int index = catalog.indexOfHr(match.catalog_id);
+      if (index < 0) throw InputError(frame.name + ": HR " + std::to_string(match.catalog_id) + " is not in the catalog");
+      frame.stars.push_back({match.catalog_id, match.x_px, match.y_px, catalog.stars()[index].unit});
+    }
+    frames.push_back(std::move(frame));
+  }
+  return frames;
+}
+
+double pairAngleRmsArcsec(const std::vector<CalibrationFrame>& frames, const CameraModel& camera) {
+  double sum = 0.0;
+  long count = 0;
+  for (const auto& frame : frames) {
+    std::vector<Eigen::Vector3d> w;
+    for (const auto& star : frame.stars) w.push_back(measure(camera, star).w);
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      for (std::size_t j = i + 1; j < w.size(); ++j) {
+        const double e = pairAngleErrorArcsec(w[i], w[j], frame.stars[i].reference, frame.stars[j].reference);
+        sum += e * e;
+        ++count;
+      }
+    }
+  }
+  return count ? std::sqrt(sum / count) : 0.0;
+}
+
+PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, const CalibrationStar& b) {
+  const Measured ma = measure(camera, a), mb = measure(camera, b);
+  PairResidual out;
+  out.residual = a.reference.dot(b.reference) - ma.w.dot(mb.w);
+  out.gradient = -(mb.w.transpose() * ma.jacobian + ma.w.transpose() * mb.jacobian).transpose();
+  return out;
+}
+
+CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
+                            const CalibrationOptions& options) {
+  CalibrationResult result;
+  result.model = options.model;
+  result.selection = options.selection;
+  const double beta = betaMaxRad(options.q1_for_beta, nominal.focal_mm, options.epsilon_mm);
+  result.beta_max_deg = beta * kRadToDeg;
+  const double gamma = options.gamma_deg * kDegToRad;
+
+  // Stars chosen by incidence angle (measured with the nominal camera, as the paper does).
+  std::vector<CalibrationFrame> frames;
+  for (const auto& frame : input_frames) {
+    CalibrationFrame kept{frame.name, {}};
+    for (const auto& star : frame.stars) {
+      if (selected(options.selection, incidenceAngle(nominal, star), beta, gamma)) kept.stars.push_back(star);
+    }
+    if (kept.stars.size() >= 2) frames.push_back(std::move(kept));
+  }
+  std::vector<int> free = {0};
+  if (options.fit_principal_point) free.insert(free.end(), {1, 2});
+  if (options.model == CalibrationModel::kJoint) {
+    for (int k = 0; k < std::clamp(options.distortion_terms, 1, 3); ++k) free.push_back(3 + k);
+  }
+  const int n_free = static_cast<int>(free.size());
+  for (int p : free) result.parameters.push_back(kParameterNames[p]);
+  result.frames = static_cast<int>(frames.size());
+  for (const auto& f : frames) {
+    result.stars += static_cast<int>(f.stars.size());
+    result.pairs += static_cast<int>(f.stars.size() * (f.stars.size() - 1) / 2);
+  }
+  const std::string what = toString(options.model) + " model, " + toString(options.selection) + " stars";
+  std::vector<int> distinct;
+  for (const auto& f : frames) {
+    for (const auto& star : f.stars) distinct.push_back(star.catalog_id);
+  }
+  std::sort(distinct.begin(), distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+  if (!frames.empty() && distinct.size() < 3) {
+    throw NoSolutionError(what + ": degenerate geometry, the selection holds only " + std::to_string(distinct.size()) +
+                          " distinct stars (" + std::to_string(result.pairs) + " pairs of the same stars in " +
+                          std::to_string(result.frames) + " frames cannot separate f, cx and cy)");
+  }
+  if (result.pairs < 3 * n_free) {
+    throw NoSolutionError(what + ": only " + std::to_string(result.pairs) + " star pairs in " +
+                          std::to_string(result.frames) + " frames, too few to determine " + std::to_string(n_free) +
+                          " parameters");
+  }
+
+  Vector6 theta;
+  theta << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, 0.0, 0.0, 0.0;
+  if (options.model == CalibrationModel::kPaper) theta.tail<3>().setZero();
+  std::vector<Measured> measured;
+  std::vector<double> residuals;
+  double robust_scale = 0.0;
+  Eigen::MatrixXd normal(n_free, n_free);
+  double weighted_sum_sq = 0.0;
+
+  // One pass over all pairs: normal equations of the free parameters, residuals, angle errors.
+  auto accumulate = [&](const Vector6& t, Eigen::MatrixXd* normal_out, Eigen::VectorXd* rhs_out,
+                        std::vector<double>* angle_errors) {
+    const CameraModel camera = withParameters(nominal, t);
+    Matrix6 full_normal = Matrix6::Zero();
+    Vector6 full_rhs = Vector6::Zero();
+    residuals.clear();
+    weighted_sum_sq = 0.0;
+    for (const auto& frame : frames) {
+      measured.clear();
+      for (const auto& star : frame.stars) measured.push_back(measure(camera, star));
+      const int n = static_cast<int>(frame.stars.size());
+      for (int i = 0; i < n; ++i) {
+        for (int j = i + 1; j < n; ++j) {
+          const Eigen::Vector3d& wi = measured[i].w;
+          const Eigen::Vector3d& wj = measured[j].w;
+          const double r = frame.stars[i].reference.dot(frame.stars[j].reference) - wi.dot(wj);
+          residuals.push_back(r);
+          if (angle_errors) {
+            angle_errors->push_back(pairAngleErrorArcsec(wi, wj, frame.stars[i].reference, frame.stars[j].reference));
+          }
+          if (!normal_out) continue;
+          const Vector6 g = -(wj.transpose() * measured[i].jacobian + wi.transpose() * measured[j].jacobian).transpose();
+          // Huber weights: full weight within 3 robust sigmas.
+          double weight = 1.0;
+          if (robust_scale > 0.0 && std::abs(r) > 3.0 * robust_scale) weight = 3.0 * robust_scale / std::abs(r);
+          full_normal.selfadjointView<Eigen::Lower>().rankUpdate(g, weight);
+          full_rhs += weight * r * g;
+          weighted_sum_sq += weight * r * r;
+        }
+      }
+    }
+    if (!normal_out) return;
+    const Matrix6 symmetric = full_normal.selfadjointView<Eigen::Lower>();
+    normal_out->resize(n_free, n_free);
+    rhs_out->resize(n_free);
+    for (int a = 0; a < n_free; ++a) {
+      (*rhs_out)[a] = full_rhs[free[a]];
+      for (int b = 0; b < n_free; ++b) (*normal_out)(a, b) = symmetric(free[a], free[b]);
+    }
+  };
+
+  std::vector<double> before;
+  accumulate(theta, nullptr, nullptr, &before);
+  double sum = 0;
+  for (double e : before) sum += e * e;
+  result.rms_before_arcsec = std::sqrt(sum / before.size());
+
+  Eigen::VectorXd rhs;
+  for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
+    accumulate(theta, &normal, &rhs, nullptr);
+    if (iteration == 0) {
+      // Degenerate geometry shows as a (near-)singular normal matrix once it is scaled to unit
+      // diagonal: e.g. one star pair seen 100 times fixes one combination of f, cx, cy only.
+      Eigen::VectorXd scale = normal.diagonal().cwiseSqrt();
+      if ((scale.array() <= 0.0).any()) {
+        throw NoSolutionError(what + ": the star positions carry no information on some parameters");
+      }
+      const Eigen::MatrixXd scaled = scale.cwiseInverse().asDiagonal() * normal * scale.cwiseInverse().asDiagonal();
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(scaled);
+      const double ratio = eigen.eigenvalues().minCoeff() / eigen.eigenvalues().maxCoeff();
+      if (!(ratio > 1e-8)) {
+        throw NoSolutionError(what + ": degenerate geometry (" + std::to_string(result.pairs) + " pairs from " +
+                              std::to_string(result.stars) + " star images cannot separate " +
+                              std::to_string(n_free) + " parameters; normal-matrix conditioning " +
+                              std::to_string(ratio) + ")");
+      }
+    }
+    const Eigen::VectorXd delta = -normal.ldlt().solve(rhs);
+    if (!delta.allFinite()) throw NoSolutionError(what + ": the least-squares step is not finite");
+    for (int a = 0; a < n_free; ++a) theta[free[a]] += delta[a];
+    result.iterations = iteration + 1;
+    if (!(theta[0] > 0.5 * nominal.focal_mm && theta[0] < 2.0 * nominal.focal_mm) ||
+        !std::isfinite(theta[0])) {
+      throw NoSolutionError(what + ": diverged (focal length " + std::to_string(theta[0]) + " mm)");
+    }
+    if (options.robust && iteration >= 1) {
+      std::vector<double> absolute;
+      absolute.reserve(residuals.size());
+      for (double r : residuals) absolute.push_back(std::abs(r));
+      robust_scale = 1.4826 * median(absolute);
+    }
+    const bool small = std::abs(delta[0]) < 1e-9 && (n_free < 3 || delta.segment(1, std::min(2, n_free - 1)).norm() < 1e-9);
+    if (small && iteration >= 2) break;
+    if (iteration == options.max_iterations - 1) throw NoSolutionError(what + ": did not converge");
+  }
+  accumulate(theta, &normal, &rhs, nullptr);
+  const int m = static_cast<int>(residuals.size());
+  const double variance = weighted_sum_sq / std::max(1, m - n_free);
+  const Eigen::MatrixXd covariance = variance * normal.inverse();
+  result.values.resize(n_free);
+  result.standard_errors.resize(n_free);
+  result.correlations.resize(n_free, n_free);
+  for (int a = 0; a < n_free; ++a) {
+    result.values[a] = theta[free[a]];
+    result.standard_errors[a] = std::sqrt(covariance(a, a));
+    for (int b = 0; b < n_free; ++b) {
+      result.correlations(a, b) = covariance(a, b) / std::sqrt(covariance(a, a) * covariance(b, b));
+    }
+  }
+  result.camera = withParameters(nominal, theta);
+
+  std::vector<double> after;
+  accumulate(theta, nullptr, nullptr, &after);
+  sum = 0;
+  for (double e : after) sum += e * e;
+  result.rms_after_arcsec = std::sqrt(sum / after.size());
+  // Outliers: stars whose pairs disagree with the fit far more than the rest.
+  std::vector<double> absolute_after;
+  for (double e : after) absolute_after.push_back(std::abs(e));
+  const double typical = 1.4826 * median(absolute_after);
+  std::size_t offset = 0;
+  for (const auto& frame : frames) {
+    const int n = static_cast<int>(frame.stars.size());
+    std::vector<std::vector<double>> per_star(n);
+    for (int i = 0; i < n; ++i) {
+      for (int j = i + 1; j < n; ++j) {
+        const double e = std::abs(after[offset++]);
+        per_star[i].push_back(e);
+        per_star[j].push_back(e);
+      }
+    }
+    for (int i = 0; i < n; ++i) {
+      const double med = median(per_star[i]);
+      if (med > 5.0 * typical && med > 1.0) result.outliers.push_back({frame.name, frame.stars[i].catalog_id, med});
+    }
+  }
+  return result;
+}
+
+nlohmann::json toJson(const CalibrationResult& r) {
+  nlohmann::json parameters = nlohmann::json::object();
+  for (std::size_t a = 0; a < r.parameters.size(); ++a) {
+    parameters[r.parameters[a]] = {{"value", r.values[a]}, {"standard_error", r.standard_errors[a]}};
+  }
+  nlohmann::json correlations = nlohmann::json::array();
+  for (Eigen::Index a = 0; a < r.correlations.rows(); ++a) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index b = 0; b < r.correlations.cols(); ++b) row.push_back(r.correlations(a, b));
+    correlations.push_back(row);
+  }
+  nlohmann::json outliers = nlohmann::json::array();
+  for (const auto& o : r.outliers) {
+    outliers.push_back({{"frame", o.frame}, {"catalog_id", o.catalog_id}, {"median_residual_arcsec", o.median_residual_arcsec}});
+  }
+  const auto& c = r.camera;
+  return {{"model", toString(r.model)},
+          {"selection", toString(r.selection)},
+          {"beta_max_deg", r.beta_max_deg},
+          {"camera",
+           {{"focal_mm", c.focal_mm}, {"cx_mm", c.cx_mm}, {"cy_mm", c.cy_mm}, {"pitch_mm", c.pitch_mm},
+            {"width_px", c.width_px}, {"height_px", c.height_px}, {"q1", c.q1}, {"q2", c.q2}, {"q3", c.q3}}},
+          {"parameters", parameters},
+          {"parameter_order", r.parameters},
+          {"correlations", correlations},
+          {"frames", r.frames},
+          {"stars", r.stars},
+          {"pairs", r.pairs},
+          {"iterations", r.iterations},
+          {"residual_rms_before_arcsec", r.rms_before_arcsec},
+          {"residual_rms_after_arcsec", r.rms_after_arcsec},
+          {"standard_errors_note", "formal (from the pair covariance; pairs sharing a star are treated as independent)"},
+          {"outliers", outliers}};
+}
+
+}  // namespace starcal
