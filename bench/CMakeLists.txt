@@ -8,3 +8,4 @@ endfunction()
 
 starcal_bench(bench_render bench_render.cpp)
 starcal_bench(bench_detect bench_detect.cpp)
+starcal_bench(bench_identify_calibrate bench_identify_calibrate.cpp)

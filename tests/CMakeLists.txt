@@ -12,3 +12,4 @@ starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_ca
 starcal_test(render_tests render/test_render.cpp)
 starcal_test(detect_tests detect/test_detect.cpp)
 starcal_test(identify_tests identify/test_identify.cpp)
+starcal_test(calibrate_tests calibrate/test_calibrate.cpp)

@@ -1,0 +1,182 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <opencv2/core/persistence.hpp>
+#include <random>
+
+#include "starcal/calibrate.hpp"
+#include "starcal/error.hpp"
+
+namespace starcal {
+namespace {
+
+const CameraModel kNominal{43.56, 0.0, 0.0, 0.015, 1024, 1024, 0.0, 0.0, 0.0};
+
+// Frames of stars imaged exactly through `truth` (optionally with centroid noise in px).
+std::vector<CalibrationFrame> syntheticFrames(const CameraModel& truth, int frames, int stars_per_frame,
+                                              double noise_px, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> pixel(5.0, 1018.0);
+  std::normal_distribution<double> noise(0.0, noise_px);
+  std::vector<CalibrationFrame> out;
+  for (int f = 0; f < frames; ++f) {
+    const Eigen::Matrix3d inertial_from_camera = cameraFromInertial(randomAttitude(rng)).transpose();
+    CalibrationFrame frame{"synthetic" + std::to_string(f), {}};
+    for (int s = 0; s < stars_per_frame; ++s) {
+      const Eigen::Vector2d px(pixel(rng), pixel(rng));
+      const Eigen::Vector3d reference = inertial_from_camera * bearingFromPixel(truth, px);
+      frame.stars.push_back({s + 1, px.x() + (noise_px > 0 ? noise(rng) : 0.0), px.y() + (noise_px > 0 ? noise(rng) : 0.0),
+                             reference});
+    }
+    out.push_back(frame);
+  }
+  return out;
+}
+
+TEST(Calibrate, BetaMaxOfThePaperIsTwoDegrees) {
+  EXPECT_NEAR(betaMaxRad(5e-4, 43.56, 0.05) * 180.0 / kPi, 1.99, 0.01);
+}
+
+TEST(Calibrate, PaperModelRecoversFocalAndPrincipalPointExactlyWithoutDistortion) {
+  const CameraModel truth{44.43, 0.15, -0.12, 0.015, 1024, 1024, 0.0, 0.0, 0.0};
+  CalibrationOptions options;
+  options.model = CalibrationModel::kPaper;
+  const CalibrationResult r = calibrate(syntheticFrames(truth, 20, 15, 0.0, 1), kNominal, options);
+  EXPECT_NEAR(r.camera.focal_mm, 44.43, 1e-8);
+  EXPECT_NEAR(r.camera.cx_mm, 0.15, 1e-8);
+  EXPECT_NEAR(r.camera.cy_mm, -0.12, 1e-8);
+  EXPECT_LT(r.rms_after_arcsec, 1e-4);
+}
+
+TEST(Calibrate, JointModelRecoversAllFourWithDistortion) {
+  const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  const CalibrationResult r = calibrate(syntheticFrames(truth, 20, 15, 0.0, 2), kNominal, {});
+  EXPECT_NEAR(r.camera.focal_mm, 44.43, 1e-7);
+  EXPECT_NEAR(r.camera.cx_mm, 0.15, 1e-7);
+  EXPECT_NEAR(r.camera.cy_mm, 0.15, 1e-7);
+  EXPECT_NEAR(r.camera.q1, 5e-4, 1e-10);
+  // The paper's model on the same data is pulled by the distortion it ignores.
+  CalibrationOptions paper;
+  paper.model = CalibrationModel::kPaper;
+  const CalibrationResult p = calibrate(syntheticFrames(truth, 20, 15, 0.0, 2), kNominal, paper);
+  EXPECT_GT(std::abs(p.camera.focal_mm - 44.43), 0.1);
+}
+
+TEST(Calibrate, JointModelWithCentroidNoiseReachesSubMicronFocalAccuracy) {
+  const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  const CalibrationResult r = calibrate(syntheticFrames(truth, 100, 40, 0.05, 3), kNominal, {});
+  EXPECT_NEAR(r.camera.focal_mm, 44.43, 1e-3);
+  EXPECT_NEAR(r.camera.q1, 5e-4, 2.5e-6);
+  // The formal error is consistent with the actual error (within 5 sigma).
+  EXPECT_LT(std::abs(r.camera.focal_mm - 44.43), 5.0 * r.standard_errors[0]);
+}
+
+TEST(Calibrate, AnalyticJacobianMatchesFiniteDifferences) {
+  const CameraModel camera{44.0, 0.1, -0.2, 0.015, 1024, 1024, 4e-4, 2e-6, -1e-8};
+  const CalibrationStar a{1, 100.0, 900.0, unitVectorFromRaDec(10, 20)};
+  const CalibrationStar b{2, 800.0, 300.0, unitVectorFromRaDec(14, 28)};
+  const PairResidual analytic = pairResidual(camera, a, b);
+  const double steps[6] = {1e-5, 1e-6, 1e-6, 1e-9, 1e-11, 1e-13};
+  for (int p = 0; p < 6; ++p) {
+    CameraModel plus = camera, minus = camera;
+    double* fields_plus[6] = {&plus.focal_mm, &plus.cx_mm, &plus.cy_mm, &plus.q1, &plus.q2, &plus.q3};
+    double* fields_minus[6] = {&minus.focal_mm, &minus.cx_mm, &minus.cy_mm, &minus.q1, &minus.q2, &minus.q3};
+    *fields_plus[p] += steps[p];
+    *fields_minus[p] -= steps[p];
+    const double numeric = (pairResidual(plus, a, b).residual - pairResidual(minus, a, b).residual) / (2 * steps[p]);
+    EXPECT_NEAR(analytic.gradient[p], numeric, 1e-6 * std::max(1.0, std::abs(numeric))) << "parameter " << p;
+  }
+}
+
+TEST(Calibrate, DegenerateInputsGiveAClearErrorNotAWrongAnswer) {
+  const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  // One pair.
+  auto one_pair = syntheticFrames(truth, 1, 2, 0.0, 4);
+  EXPECT_THROW(calibrate(one_pair, kNominal, {}), NoSolutionError);
+  // The same two stars seen in 100 frames.
+  std::vector<CalibrationFrame> repeated(100, one_pair[0]);
+  try {
+    calibrate(repeated, kNominal, {});
+    FAIL();
+  } catch (const NoSolutionError& e) {
+    EXPECT_NE(std::string(e.what()).find("degenerate"), std::string::npos) << e.what();
+  }
+  // Collinear stars through the centre: their radii fix f and q1 poorly together with cx, cy.
+  auto collinear = syntheticFrames(truth, 30, 10, 0.0, 5);
+  for (auto& frame : collinear) {
+    for (auto& star : frame.stars) star.y_px = 511.5;
+  }
+  EXPECT_THROW(calibrate(collinear, kNominal, {}), NoSolutionError);
+  // All stars at one point.
+  auto one_point = syntheticFrames(truth, 30, 10, 0.0, 6);
+  for (auto& frame : one_point) {
+    for (auto& star : frame.stars) {
+      star.x_px = 300.0;
+      star.y_px = 400.0;
+    }
+  }
+  EXPECT_THROW(calibrate(one_point, kNominal, {}), NoSolutionError);
+}
+
+TEST(Calibrate, SelectionCasesFollowTheIncidenceAngle) {
+  const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  const auto frames = syntheticFrames(truth, 200, 30, 0.0, 7);
+  CalibrationOptions options;
+  options.model = CalibrationModel::kPaper;
+  options.selection = StarSelection::kCase1;
+  const CalibrationResult inner = calibrate(frames, kNominal, options);
+  options.selection = StarSelection::kCase3;
+  const CalibrationResult outer = calibrate(frames, kNominal, options);
+  EXPECT_LT(inner.stars, outer.stars);
+  EXPECT_LT(std::abs(inner.camera.focal_mm - 44.43), std::abs(outer.camera.focal_mm - 44.43));
+}
+
+TEST(Calibrate, OpenCvYamlIsReadBackByFileStorage) {
+  const CameraModel camera{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  const std::string path = (std::filesystem::temp_directory_path() / "starcal_camera.yaml").string();
+  writeOpenCvYaml(path, camera);
+  cv::FileStorage storage(path, cv::FileStorage::READ);
+  ASSERT_TRUE(storage.isOpened());
+  cv::Mat k, d;
+  storage["camera_matrix"] >> k;
+  storage["distortion_coefficients"] >> d;
+  EXPECT_NEAR(k.at<double>(0, 0), 44.43 / 0.015, 1e-9);
+  EXPECT_NEAR(k.at<double>(0, 2), 511.5 + 10.0, 1e-9);
+  EXPECT_NEAR(d.at<double>(0), 5e-4 * 44.43 * 44.43, 1e-12);
+  EXPECT_EQ(static_cast<int>(storage["image_width"]), 1024);
+}
+
+}  // namespace
+}  // namespace starcal
+
+#include "starcal/detect.hpp"
+#include "starcal/identify.hpp"
+#include "starcal/json_io.hpp"
+#include "starcal/render.hpp"
+
+namespace starcal {
+namespace {
+
+TEST(Calibrate, EndToEndSeededRunMeetsTheJointModelAccuracy) {
+  const Sensor sensor = loadSensor(assetPath("sensors/he2016.json"));
+  const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
+  const PatternDatabase database = PatternDatabase::build(catalog, {});
+  DetectOptions detect;
+  detect.gain_e_per_adu = sensor.detector.gain_e_per_adu;
+  detect.saturation_adu = 4095;
+  std::mt19937_64 rng(21);
+  std::vector<Identification> ids;
+  for (int i = 0; i < 40; ++i) {
+    const RenderedFrame frame = renderFrame(sensor, catalog, randomAttitude(rng), 500 + i);
+    ids.push_back(identifyStars(detectSpots(imageFromFrame(frame), detect), sensor.nominal, catalog, database));
+  }
+  const CalibrationResult r = calibrate(calibrationFrames(ids, catalog), sensor.nominal, {});
+  EXPECT_NEAR(r.camera.focal_mm, sensor.truth.focal_mm, 1e-3);  // 1 um
+  EXPECT_NEAR(r.camera.cx_mm, sensor.truth.cx_mm, 2e-3);
+  EXPECT_NEAR(r.camera.cy_mm, sensor.truth.cy_mm, 2e-3);
+  EXPECT_NEAR(r.camera.q1, sensor.truth.q1, 0.005 * sensor.truth.q1);
+  EXPECT_LT(r.rms_after_arcsec, 1.5 * pairAngleRmsArcsec(calibrationFrames(ids, catalog), sensor.truth));
+}
+
+}  // namespace
+}  // namespace starcal
