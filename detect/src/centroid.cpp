@@ -181,9 +181,9 @@ CentroidResult gaussianFit(const CentroidInput& in) {
     if (trial_cost < cost) {
       p = trial;
       lambda = std::max(lambda * 0.3, 1e-7);
-      const bool converged = std::abs(step[0]) < 1e-6 && std::abs(step[1]) < 1e-6;
+      // 1e-4 px is far below any centroid noise; the normal matrix is not needed after the last step.
+      if (std::abs(step[0]) < 1e-4 && std::abs(step[1]) < 1e-4) break;
       cost = cost_and_normal(p, &normal, &gradient);
-      if (converged) break;
     } else {
       lambda *= 10.0;
       if (lambda > 1e6) break;
