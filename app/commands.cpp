@@ -7,9 +7,12 @@
 #include <cstdio>
 #include <optional>
 #include <random>
+#include <tuple>
 
 #include "cli_common.hpp"
 #include "experiment.hpp"
+#include "inspect.hpp"
+#include "report.hpp"
 #include "pipeline.hpp"
 #include "starcal/calibrate.hpp"
 #include "starcal/error.hpp"
@@ -432,6 +435,43 @@ struct RunCommand {
     Identification id;
   };
 
+  void writeReport(const std::vector<FrameRecord>& records, const nlohmann::json& summary,
+                   const std::optional<DetectionEvaluation>& detection, const std::optional<IdentifyEvaluation>& identification,
+                   const nlohmann::json& calibrations, const std::vector<CalibrationFrame>& calibration_frames,
+                   const std::optional<CalibrationResult>& joint, const Sensor& sensor_model, const StarCatalog& stars) const {
+    ReportInput input;
+    input.sensor = &sensor_model;
+    input.has_truth = detection.has_value();
+    input.summary = summary;
+    input.detection = detection ? &*detection : nullptr;
+    input.identification = identification ? &*identification : nullptr;
+    for (const auto& r : records) {
+      if (!r.ok) continue;
+      input.matches_per_frame.push_back(static_cast<int>(r.id.matches.size()));
+      input.identify_ms.push_back(r.id.time_ms);
+    }
+    input.calibrations = calibrations;
+    input.residuals_before = pairAngleErrors(calibration_frames, sensor_model.nominal);
+    if (joint) {
+      input.residuals_after = pairAngleErrors(calibration_frames, joint->camera);
+      input.joint_camera = &joint->camera;
+    }
+    const auto first = std::find_if(records.begin(), records.end(), [](const FrameRecord& r) { return r.ok; });
+    if (first != records.end()) {
+      const Image image = loadImage(first->image).image;
+      FrameOverlay overlay;
+      overlay.spots = &first->spots;
+      overlay.identification = &first->id;
+      overlay.truth = first->truth ? &*first->truth : nullptr;
+      overlay.catalog = &stars;
+      input.thumbnail_png = encodePng(inspectionView(image, overlay, 640.0 / std::max(image.width, image.height)));
+      input.thumbnail_caption = fileName(first->image) +
+                                ": green circles detected spots, yellow labels identified stars (HR and name), red crosses "
+                                "truth positions.";
+    }
+    writeFileAtomically(joinPath(out, "report.html"), reportHtml(input));
+  }
+
   std::vector<std::string> imagesIn(const std::string& dir) const {
     std::error_code error;
     if (!std::filesystem::is_directory(dir, error)) throw InputError(dir + ": not a folder");
@@ -529,7 +569,9 @@ struct RunCommand {
       options.selection = fit.selection;
       const std::string name = "calibration_" + toString(fit.model) + "_" + toString(fit.selection);
       try {
-        const CalibrationResult result = calibrate(calibration_frames, sensor_model.nominal, options);
+        const CalibrationResult result = fit.model == CalibrationModel::kJoint
+                                             ? calibrateWhatTheDataDetermine(calibration_frames, sensor_model.nominal, options)
+                                             : calibrate(calibration_frames, sensor_model.nominal, options);
         nlohmann::json j = toJson(result);
         if (simulate) {
           j["error_vs_truth"] = {{"f_mm", result.camera.focal_mm - sensor_model.truth.focal_mm},
@@ -566,6 +608,8 @@ struct RunCommand {
     }
     summary["cpu_ms"] = {{"render_or_load_and_write", sums[0]}, {"detect", sums[1]}, {"identify", sums[2]}, {"calibrate_wall", calibrate_ms}};
     std::string detection_line, identify_line;
+    std::optional<DetectionEvaluation> detection;
+    std::optional<IdentifyEvaluation> identification;
     if (simulate) {
       std::vector<FrameDetection> detections;
       std::vector<FrameIdentification> identifications;
@@ -574,24 +618,25 @@ struct RunCommand {
         detections.push_back({*r.truth, r.spots});
         identifications.push_back({*r.truth, r.id});
       }
-      const DetectionEvaluation detection = evaluateDetection(detections);
-      const IdentifyEvaluation identification = evaluateIdentification(identifications);
-      summary["detection"] = detection.report;
-      summary["identification"] = identification.report;
+      detection = evaluateDetection(detections);
+      identification = evaluateIdentification(identifications);
+      summary["detection"] = detection->report;
+      summary["identification"] = identification->report;
       summary["residual_rms_true_camera_arcsec"] = pairAngleRmsArcsec(calibration_frames, sensor_model.truth);
-      const auto& c = detection.report["centroid_snr_ge_20"];
+      const auto& c = detection->report["centroid_snr_ge_20"];
       char line[256];
       std::snprintf(line, sizeof line, "centroids: completeness (SNR >= 10) %.2f %%, rms/axis %.4f px (SNR >= 20), %.2f false/frame\n",
-                    100 * detection.report["completeness_snr_ge_10"].get<double>(), c["rms_per_axis_px"].get<double>(),
-                    detection.report["false_detections_per_frame"].get<double>());
+                    100 * detection->report["completeness_snr_ge_10"].get<double>(), c["rms_per_axis_px"].get<double>(),
+                    detection->report["false_detections_per_frame"].get<double>());
       detection_line = line;
       std::snprintf(line, sizeof line, "identification: %d/%d solved, %d with a wrong match, median %.3f ms\n",
-                    identification.solved, count, identification.frames_with_wrong, identification.report["time_ms_median"].get<double>());
+                    identification->solved, count, identification->frames_with_wrong, identification->report["time_ms_median"].get<double>());
       identify_line = line;
     }
     const double wall_s = elapsed(wall_start) / 1000.0;
     summary["wall_s"] = wall_s;
     writeJsonFile(joinPath(out, "summary.json"), summary);
+    writeReport(records, summary, detection, identification, calibrations, calibration_frames, joint, sensor_model, stars);
     if (quiet) return 0;
     std::printf("starcal run: %d frames (%s) into %s/\n", count, simulate ? "rendered" : "from images", out.c_str());
     std::printf("%s%s", detection_line.c_str(), identify_line.c_str());
@@ -610,15 +655,86 @@ struct RunCommand {
         std::printf("  (f error %+.2f um)", c["error_vs_truth"]["f_mm"].get<double>() * 1e3);
       }
       std::printf("\n");
+      if (!c.value("note", std::string()).empty()) std::printf("    note: %s\n", c["note"].get<std::string>().c_str());
     }
     if (simulate) {
       std::printf("  truth: f %.5f  cx %+.5f  cy %+.5f mm  q1 %.4e; centroid-noise floor %.2f\"\n", sensor_model.truth.focal_mm,
                   sensor_model.truth.cx_mm, sensor_model.truth.cy_mm, sensor_model.truth.q1,
                   summary["residual_rms_true_camera_arcsec"].get<double>());
     }
+    std::printf("report: %s\n", joinPath(out, "report.html").c_str());
     std::printf("time: render/load+write %.2f s, detect %.2f s, identify %.2f s (CPU, 2 threads), calibrate %.2f s; wall %.2f s\n",
                 sums[0] / 1000, sums[1] / 1000, sums[2] / 1000, calibrate_ms / 1000, wall_s);
     return failed_frames ? static_cast<int>(ExitCode::kBadInput) : 0;
+  }
+};
+
+struct InspectCommand {
+  std::string frame;
+  std::string spots, id, truth;
+  std::string catalog = defaultCatalogPath();
+  bool distortion = false;
+  double scale = 1.0;
+  std::string out;
+  CLI::App* app = nullptr;
+
+  void add(CLI::App& parent) {
+    app = parent.add_subcommand("inspect", "Display view of a frame with spots, identified stars and truth drawn on it");
+    app->add_option("frame", frame, "Image file (any format OpenImageIO reads)")->required();
+    app->add_option("--spots", spots, "Spot file (default: <frame>.spots.json beside the frame, if present)");
+    app->add_option("--id", id, "Identification file (default: <frame>.id.json beside the frame, if present)");
+    app->add_option("--truth", truth, "Truth sidecar (default: <frame>.truth.json beside the frame, if present)");
+    app->add_option("--catalog", catalog, "Star catalog CSV (for star names)")->capture_default_str();
+    app->add_flag("--distortion-arrows", distortion, "Draw the true (or identified) distortion as arrows, x10");
+    app->add_option("--scale", scale, "Output scale")->check(CLI::Range(0.1, 4.0))->capture_default_str();
+    app->add_option("--out", out, "Output PNG")->required();
+  }
+
+  // An explicit path must exist; a default sidecar is used only when it is there.
+  static std::string sidecar(const std::string& given, const std::string& frame_path, const std::string& suffix) {
+    if (!given.empty()) return given;
+    const std::string guess = stripExtension(frame_path) + suffix;
+    std::error_code error;
+    return std::filesystem::exists(guess, error) ? guess : "";
+  }
+
+  int run() const {
+    const Image image = loadImage(frame).image;
+    FrameOverlay overlay;
+    std::optional<SpotList> spot_list;
+    std::optional<Identification> identification;
+    std::optional<FrameTruth> frame_truth;
+    std::optional<StarCatalog> stars;
+    if (const auto path = sidecar(spots, frame, ".spots.json"); !path.empty()) {
+      spot_list = loadSpots(path);
+      overlay.spots = &*spot_list;
+    }
+    if (const auto path = sidecar(id, frame, ".id.json"); !path.empty()) {
+      identification = loadIdentification(path);
+      overlay.identification = &*identification;
+      stars = StarCatalog::load(catalog);
+      overlay.catalog = &*stars;
+    }
+    if (const auto path = sidecar(truth, frame, ".truth.json"); !path.empty()) {
+      frame_truth = loadTruth(path);
+      overlay.truth = &*frame_truth;
+    }
+    for (const auto& [w, h, what] : {std::tuple{spot_list ? spot_list->width_px : image.width, spot_list ? spot_list->height_px : image.height, "spots"},
+                                     std::tuple{identification ? identification->width_px : image.width,
+                                                identification ? identification->height_px : image.height, "identification"}}) {
+      if (w != image.width || h != image.height) {
+        throw InputError(frame + ": the " + std::string(what) + " file is for a " + std::to_string(w) + "x" + std::to_string(h) +
+                         " image, this one is " + std::to_string(image.width) + "x" + std::to_string(image.height));
+      }
+    }
+    if (distortion) {
+      if (frame_truth) overlay.distortion_camera = &frame_truth->true_camera;
+      else if (identification && identification->solved) overlay.distortion_camera = &identification->camera_estimate;
+      else throw InputError("--distortion-arrows needs a truth sidecar or a solved identification");
+    }
+    writeInspection(out, inspectionView(image, overlay, scale));
+    std::printf("wrote %s\n", out.c_str());
+    return 0;
   }
 };
 
@@ -631,6 +747,7 @@ struct Commands {
   CalibrateCommand calibrate;
   ExperimentCommand experiment;
   RunCommand run;
+  InspectCommand inspect;
 };
 
 std::shared_ptr<Commands> registerCommands(CLI::App& app) {
@@ -643,6 +760,7 @@ std::shared_ptr<Commands> registerCommands(CLI::App& app) {
   commands->calibrate.add(app);
   commands->experiment.add(app);
   commands->run.add(app);
+  commands->inspect.add(app);
   return commands;
 }
 
@@ -655,6 +773,7 @@ int runSelected(const CLI::App& /*app*/, Commands& commands) {
   if (commands.calibrate.app->parsed()) return commands.calibrate.run();
   if (commands.experiment.app->parsed()) return commands.experiment.run();
   if (commands.run.app->parsed()) return commands.run.run();
+  if (commands.inspect.app->parsed()) return commands.inspect.run();
   throw InputError("no subcommand given");
 }
 

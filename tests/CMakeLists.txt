@@ -13,3 +13,9 @@ starcal_test(render_tests render/test_render.cpp)
 starcal_test(detect_tests detect/test_detect.cpp)
 starcal_test(identify_tests identify/test_identify.cpp)
 starcal_test(calibrate_tests calibrate/test_calibrate.cpp)
+
+# The report in a real browser (needs Debian's chromium; skipped with a message without it).
+add_test(NAME Report.RendersInHeadlessChromium
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/report/report_in_chromium.sh $<TARGET_FILE:starcal>
+                 ${CMAKE_BINARY_DIR}/test-artifacts)
+set_tests_properties(Report.RendersInHeadlessChromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)

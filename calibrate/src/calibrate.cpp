@@ -156,6 +156,26 @@ double pairAngleRmsArcsec(const std::vector<CalibrationFrame>& frames, const Cam
   return count ? std::sqrt(sum / count) : 0.0;
 }
 
+std::vector<PairAngleError> pairAngleErrors(const std::vector<CalibrationFrame>& frames, const CameraModel& camera) {
+  std::vector<PairAngleError> out;
+  const Eigen::Vector2d centre(0.5 * (camera.width_px - 1), 0.5 * (camera.height_px - 1));
+  for (const auto& frame : frames) {
+    std::vector<Eigen::Vector3d> w;
+    std::vector<double> radius;
+    for (const auto& star : frame.stars) {
+      w.push_back(measure(camera, star).w);
+      radius.push_back((Eigen::Vector2d(star.x_px, star.y_px) - centre).norm());
+    }
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      for (std::size_t j = i + 1; j < w.size(); ++j) {
+        out.push_back({radius[i], radius[j],
+                       pairAngleErrorArcsec(w[i], w[j], frame.stars[i].reference, frame.stars[j].reference)});
+      }
+    }
+  }
+  return out;
+}
+
 PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, const CalibrationStar& b) {
   const Measured ma = measure(camera, a), mb = measure(camera, b);
   PairResidual out;
@@ -351,6 +371,26 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   return result;
 }
 
+CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                                                const CalibrationOptions& options) {
+  try {
+    return calibrate(frames, nominal, options);
+  } catch (const NoSolutionError& first) {
+    CalibrationOptions fewer = options;
+    fewer.fit_principal_point = false;
+    try {
+      CalibrationResult result = calibrate(frames, nominal, fewer);
+      result.note = std::string("principal point fixed at its nominal value: ") + first.what();
+      return result;
+    } catch (const NoSolutionError&) {
+      fewer.model = CalibrationModel::kPaper;
+      CalibrationResult result = calibrate(frames, nominal, fewer);
+      result.note = std::string("focal length only (principal point and distortion fixed): ") + first.what();
+      return result;
+    }
+  }
+}
+
 nlohmann::json toJson(const CalibrationResult& r) {
   nlohmann::json parameters = nlohmann::json::object();
   for (std::size_t a = 0; a < r.parameters.size(); ++a) {
@@ -383,7 +423,8 @@ nlohmann::json toJson(const CalibrationResult& r) {
           {"residual_rms_before_arcsec", r.rms_before_arcsec},
           {"residual_rms_after_arcsec", r.rms_after_arcsec},
           {"standard_errors_note", "formal (from the pair covariance; pairs sharing a star are treated as independent)"},
-          {"outliers", outliers}};
+          {"outliers", outliers},
+          {"note", r.note}};
 }
 
 }  // namespace starcal

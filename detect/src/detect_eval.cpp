@@ -176,6 +176,8 @@ DetectionEvaluation evaluateDetection(const std::vector<FrameDetection>& frames,
         }
       }
       matched.push_back(m);
+      result.records.push_back({star.x_px, star.y_px, m.dx, m.dy, snr, star.mag, std::sqrt(m.crlb_variance),
+                                m.saturated, m.blended, m.crowded});
     }
   }
 

@@ -66,6 +66,7 @@ struct CalibrationResult {
     double median_residual_arcsec;
   };
   std::vector<Outlier> outliers;
+  std::string note;  // set when fewer parameters were fitted than asked for, and why
 };
 
 // Gauss-Newton from the nominal camera. Throws NoSolutionError (with the reason) when the data
@@ -76,6 +77,20 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& frames, const C
 // RMS inter-star angle error (arcsec) of all in-frame pairs seen through `camera`. Through the
 // true camera this is what the centroid errors alone produce: the floor for any calibration.
 double pairAngleRmsArcsec(const std::vector<CalibrationFrame>& frames, const CameraModel& camera);
+
+// Every in-frame pair's angle error (arcsec) through `camera`, with the two stars' distances from
+// the detector centre (px), for residual-versus-radius plots.
+struct PairAngleError {
+  double radius_a_px, radius_b_px, error_arcsec;
+};
+std::vector<PairAngleError> pairAngleErrors(const std::vector<CalibrationFrame>& frames, const CameraModel& camera);
+
+// Like calibrate(), but when the data cannot determine every requested parameter (a narrow field
+// with a dozen stars, say) it fits fewer: first without the principal point, then the focal
+// length alone. The result's note says what was left out and why. Throws when even f is not
+// determined.
+CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                                                const CalibrationOptions& options = {});
 
 // Residual R_ij = v_i.v_j - w_i.w_j of one pair and its gradient (eq. 4-5), for tests.
 struct PairResidual {

@@ -13,6 +13,12 @@ namespace starcal {
 // Mortensen et al. 2010, var = (s_a^2/N)(16/9 + 8 pi s_a^2 b / N), s_a^2 = s^2 + 1/12.
 double centroidCrlbVariance(double sigma_px, double electrons, double background_e_per_px);
 
+// One detected truth star: its centroid error and conditions, for plots.
+struct CentroidRecord {
+  double x_px = 0, y_px = 0, dx = 0, dy = 0, snr = 0, mag = 0, crlb_px = 0;
+  bool saturated = false, blended = false, crowded = false;
+};
+
 struct DetectionEvaluation {
   int frames = 0;
   int truth_stars = 0;
@@ -22,6 +28,7 @@ struct DetectionEvaluation {
   double match_radius_px = 2.0;
   nlohmann::json report;  // all the tables below, for JSON output
   std::string text;       // the same, as a printable table
+  std::vector<CentroidRecord> records;
 };
 
 struct FrameDetection {

@@ -1,0 +1,269 @@
+#include "svg.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+namespace starcal::cli {
+namespace {
+
+constexpr double kLeft = 62, kRight = 16, kTop = 30, kBottom = 46;
+
+std::string number(double v) {
+  char text[32];
+  if (v != 0 && (std::abs(v) < 1e-3 || std::abs(v) >= 1e5)) {
+    std::snprintf(text, sizeof text, "%.1e", v);
+  } else {
+    std::snprintf(text, sizeof text, "%.4g", v);
+  }
+  return text;
+}
+
+// About five round tick values covering [low, high].
+std::vector<double> ticks(double low, double high) {
+  const double span = high - low;
+  if (!(span > 0)) return {low};
+  const double raw = span / 5.0;
+  const double magnitude = std::pow(10.0, std::floor(std::log10(raw)));
+  double step = magnitude;
+  for (double m : {1.0, 2.0, 5.0, 10.0}) {
+    if (m * magnitude >= raw) {
+      step = m * magnitude;
+      break;
+    }
+  }
+  std::vector<double> out;
+  for (double t = std::ceil(low / step) * step; t <= high + 1e-9 * span; t += step) out.push_back(std::abs(t) < 1e-12 * span ? 0.0 : t);
+  return out;
+}
+
+}  // namespace
+
+SvgPlot::SvgPlot(std::string title, std::string x_label, std::string y_label, double width, double height)
+    : title_(std::move(title)), x_label_(std::move(x_label)), y_label_(std::move(y_label)), width_(width), height_(height) {}
+
+void SvgPlot::setRange(double x0, double x1, double y0, double y1) {
+  x0_ = x0;
+  x1_ = x1;
+  y0_ = y0;
+  y1_ = y1;
+  fixed_range_ = true;
+}
+
+void SvgPlot::include(double x, double y) {
+  if (fixed_range_ || !std::isfinite(x) || !std::isfinite(y)) return;
+  if (log_x_ && x <= 0) return;
+  x0_ = std::min(x0_, x);
+  x1_ = std::max(x1_, x);
+  y0_ = std::min(y0_, y);
+  y1_ = std::max(y1_, y);
+}
+
+void SvgPlot::points(const std::vector<std::pair<double, double>>& xy, const std::string& colour, double radius,
+                     const std::string& label) {
+  Item item{"points", colour, label, {}, {}, {}, {}, radius, false};
+  for (auto [x, y] : xy) {
+    item.a.push_back(x);
+    item.b.push_back(y);
+    include(x, y);
+  }
+  items_.push_back(item);
+}
+
+void SvgPlot::line(const std::vector<std::pair<double, double>>& xy, const std::string& colour, bool dashed,
+                   const std::string& label) {
+  Item item{"line", colour, label, {}, {}, {}, {}, 1.5, dashed};
+  for (auto [x, y] : xy) {
+    item.a.push_back(x);
+    item.b.push_back(y);
+    include(x, y);
+  }
+  items_.push_back(item);
+}
+
+void SvgPlot::histogram(const std::vector<double>& edges, const std::vector<double>& counts, const std::string& colour,
+                        const std::string& label) {
+  Item item{"bars", colour, label, edges, counts, {}, {}, 1.0, false};
+  for (std::size_t i = 0; i + 1 < edges.size() && i < counts.size(); ++i) {
+    include(edges[i], 0.0);
+    include(edges[i + 1], counts[i]);
+  }
+  items_.push_back(item);
+}
+
+void SvgPlot::errorBars(const std::vector<std::pair<double, double>>& xy, const std::vector<double>& errors,
+                        const std::string& colour, const std::string& label) {
+  Item item{"errorbars", colour, label, {}, {}, errors, {}, 3.0, false};
+  for (std::size_t i = 0; i < xy.size(); ++i) {
+    item.a.push_back(xy[i].first);
+    item.b.push_back(xy[i].second);
+    include(xy[i].first, xy[i].second - errors[i]);
+    include(xy[i].first, xy[i].second + errors[i]);
+  }
+  items_.push_back(item);
+}
+
+void SvgPlot::arrows(const std::vector<Arrow>& arrows, const std::string& colour, const std::string& label) {
+  Item item{"arrows", colour, label, {}, {}, {}, {}, 1.0, false};
+  for (const auto& a : arrows) {
+    item.a.push_back(a.x);
+    item.b.push_back(a.y);
+    item.c.push_back(a.dx);
+    item.d.push_back(a.dy);
+    include(a.x, a.y);
+    include(a.x + a.dx, a.y + a.dy);
+  }
+  items_.push_back(item);
+}
+
+double SvgPlot::px(double x) const {
+  const double plot_w = width_ - kLeft - kRight;
+  if (log_x_) return kLeft + plot_w * (std::log10(x) - std::log10(x0_)) / (std::log10(x1_) - std::log10(x0_));
+  return kLeft + plot_w * (x - x0_) / (x1_ - x0_);
+}
+
+double SvgPlot::py(double y) const {
+  const double plot_h = height_ - kTop - kBottom;
+  const double f = (y - y0_) / (y1_ - y0_);
+  return flip_y_ ? kTop + plot_h * f : kTop + plot_h * (1.0 - f);
+}
+
+std::string SvgPlot::render() const {
+  SvgPlot copy = *this;
+  if (!(copy.x1_ > copy.x0_)) {
+    copy.x0_ -= 1;
+    copy.x1_ += 1;
+  }
+  if (!(copy.y1_ > copy.y0_)) {
+    copy.y0_ -= 1;
+    copy.y1_ += 1;
+  }
+  if (!fixed_range_) {
+    const double pad = 0.04 * (copy.y1_ - copy.y0_);
+    copy.y0_ -= pad;
+    copy.y1_ += pad;
+  }
+  if (equal_aspect_) {
+    const double plot_w = width_ - kLeft - kRight, plot_h = height_ - kTop - kBottom;
+    const double scale = std::max((copy.x1_ - copy.x0_) / plot_w, (copy.y1_ - copy.y0_) / plot_h);
+    const double cx = 0.5 * (copy.x0_ + copy.x1_), cy = 0.5 * (copy.y0_ + copy.y1_);
+    copy.x0_ = cx - 0.5 * scale * plot_w;
+    copy.x1_ = cx + 0.5 * scale * plot_w;
+    copy.y0_ = cy - 0.5 * scale * plot_h;
+    copy.y1_ = cy + 0.5 * scale * plot_h;
+  }
+  std::ostringstream s;
+  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"plot\" width=\"" << width_ << "\" height=\"" << height_
+    << "\" viewBox=\"0 0 " << width_ << " " << height_ << "\" font-family=\"sans-serif\" font-size=\"11\">\n";
+  s << "<text x=\"" << width_ / 2 << "\" y=\"16\" text-anchor=\"middle\" font-size=\"13\" font-weight=\"bold\">"
+    << escapeHtml(title_) << "</text>\n";
+  const double left = kLeft, right = width_ - kRight, top = kTop, bottom = height_ - kBottom;
+  s << "<rect x=\"" << left << "\" y=\"" << top << "\" width=\"" << right - left << "\" height=\"" << bottom - top
+    << "\" fill=\"none\" stroke=\"#444\"/>\n";
+  std::vector<double> xt;
+  if (copy.log_x_) {
+    for (double d = std::pow(10.0, std::floor(std::log10(copy.x0_))); d <= copy.x1_; d *= 10) {
+      for (double m : {1.0, 2.0, 5.0}) {
+        if (m * d >= copy.x0_ && m * d <= copy.x1_) xt.push_back(m * d);
+      }
+    }
+  } else {
+    xt = ticks(copy.x0_, copy.x1_);
+  }
+  for (double t : xt) {
+    const double x = copy.px(t);
+    s << "<line x1=\"" << x << "\" y1=\"" << bottom << "\" x2=\"" << x << "\" y2=\"" << bottom + 4 << "\" stroke=\"#444\"/>"
+      << "<text x=\"" << x << "\" y=\"" << bottom + 16 << "\" text-anchor=\"middle\">" << number(t) << "</text>\n";
+  }
+  for (double t : ticks(copy.y0_, copy.y1_)) {
+    const double y = copy.py(t);
+    s << "<line x1=\"" << left - 4 << "\" y1=\"" << y << "\" x2=\"" << left << "\" y2=\"" << y << "\" stroke=\"#444\"/>"
+      << "<text x=\"" << left - 6 << "\" y=\"" << y + 4 << "\" text-anchor=\"end\">" << number(t) << "</text>\n";
+  }
+  s << "<text x=\"" << (left + right) / 2 << "\" y=\"" << height_ - 8 << "\" text-anchor=\"middle\">" << escapeHtml(x_label_)
+    << "</text>\n";
+  s << "<text transform=\"translate(14," << (top + bottom) / 2 << ") rotate(-90)\" text-anchor=\"middle\">"
+    << escapeHtml(y_label_) << "</text>\n";
+  s << "<svg x=\"" << left << "\" y=\"" << top << "\" width=\"" << right - left << "\" height=\"" << bottom - top
+    << "\" overflow=\"hidden\"><g transform=\"translate(" << -left << "," << -top << ")\">\n";
+  int legend_row = 0;
+  std::ostringstream legend;
+  for (const auto& item : items_) {
+    if (item.kind == "points") {
+      for (std::size_t i = 0; i < item.a.size(); ++i) {
+        if (copy.log_x_ && item.a[i] <= 0) continue;
+        s << "<circle cx=\"" << copy.px(item.a[i]) << "\" cy=\"" << copy.py(item.b[i]) << "\" r=\"" << item.size
+          << "\" fill=\"" << item.colour << "\" fill-opacity=\"0.6\"/>";
+      }
+    } else if (item.kind == "line") {
+      s << "<polyline fill=\"none\" stroke=\"" << item.colour << "\" stroke-width=\"1.5\""
+        << (item.dashed ? " stroke-dasharray=\"5,3\"" : "") << " points=\"";
+      for (std::size_t i = 0; i < item.a.size(); ++i) s << copy.px(item.a[i]) << "," << copy.py(item.b[i]) << " ";
+      s << "\"/>";
+    } else if (item.kind == "bars") {
+      for (std::size_t i = 0; i + 1 < item.a.size() && i < item.b.size(); ++i) {
+        const double x = copy.px(item.a[i]), w = copy.px(item.a[i + 1]) - x;
+        const double y = copy.py(item.b[i]), base = copy.py(0.0);
+        s << "<rect x=\"" << x << "\" y=\"" << std::min(y, base) << "\" width=\"" << std::max(0.5, w - 0.5) << "\" height=\""
+          << std::abs(base - y) << "\" fill=\"" << item.colour << "\" fill-opacity=\"0.55\"/>";
+      }
+    } else if (item.kind == "errorbars") {
+      for (std::size_t i = 0; i < item.a.size(); ++i) {
+        const double x = copy.px(item.a[i]);
+        s << "<line x1=\"" << x << "\" y1=\"" << copy.py(item.b[i] - item.c[i]) << "\" x2=\"" << x << "\" y2=\""
+          << copy.py(item.b[i] + item.c[i]) << "\" stroke=\"" << item.colour << "\"/>"
+          << "<circle cx=\"" << x << "\" cy=\"" << copy.py(item.b[i]) << "\" r=\"3\" fill=\"" << item.colour << "\"/>";
+      }
+    } else if (item.kind == "arrows") {
+      for (std::size_t i = 0; i < item.a.size(); ++i) {
+        const double x0 = copy.px(item.a[i]), y0 = copy.py(item.b[i]);
+        const double x1 = copy.px(item.a[i] + item.c[i]), y1 = copy.py(item.b[i] + item.d[i]);
+        const double angle = std::atan2(y1 - y0, x1 - x0);
+        s << "<line x1=\"" << x0 << "\" y1=\"" << y0 << "\" x2=\"" << x1 << "\" y2=\"" << y1 << "\" stroke=\"" << item.colour
+          << "\" stroke-width=\"1.2\"/><polygon fill=\"" << item.colour << "\" points=\"" << x1 << "," << y1 << " "
+          << x1 - 5 * std::cos(angle - 0.4) << "," << y1 - 5 * std::sin(angle - 0.4) << " " << x1 - 5 * std::cos(angle + 0.4)
+          << "," << y1 - 5 * std::sin(angle + 0.4) << "\"/>";
+      }
+    }
+    s << "\n";
+    if (!item.label.empty()) {
+      legend << "<rect x=\"" << right - 170 << "\" y=\"" << top + 8 + 15 * legend_row << "\" width=\"10\" height=\"10\" fill=\""
+             << item.colour << "\"/><text x=\"" << right - 155 << "\" y=\"" << top + 17 + 15 * legend_row << "\">"
+             << escapeHtml(item.label) << "</text>\n";
+      ++legend_row;
+    }
+  }
+  s << "</g></svg>\n" << legend.str() << "</svg>\n";
+  return s.str();
+}
+
+std::string escapeHtml(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    switch (c) {
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '&': out += "&amp;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+std::string base64(const std::vector<unsigned char>& bytes) {
+  static const char* alphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((bytes.size() + 2) / 3 * 4);
+  for (std::size_t i = 0; i < bytes.size(); i += 3) {
+    const unsigned v = (bytes[i] << 16) | ((i + 1 < bytes.size() ? bytes[i + 1] : 0) << 8) | (i + 2 < bytes.size() ? bytes[i + 2] : 0);
+    out += alphabet[(v >> 18) & 63];
+    out += alphabet[(v >> 12) & 63];
+    out += i + 1 < bytes.size() ? alphabet[(v >> 6) & 63] : '=';
+    out += i + 2 < bytes.size() ? alphabet[v & 63] : '=';
+  }
+  return out;
+}
+
+}  // namespace starcal::cli
