@@ -64,4 +64,26 @@ void Progress::finish() {
   if (!quiet_ && terminal_ && total_ > 0) std::fprintf(stderr, "\n");
 }
 
+namespace {
+volatile std::sig_atomic_t interrupt_flag = 0;
+extern "C" void raiseInterruptFlag(int) { interrupt_flag = 1; }
+}  // namespace
+
+InterruptGuard::InterruptGuard() : previous_(new struct sigaction[2]) {
+  interrupt_flag = 0;
+  struct sigaction action {};
+  action.sa_handler = raiseInterruptFlag;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, &previous_[0]);
+  sigaction(SIGTERM, &action, &previous_[1]);
+}
+
+InterruptGuard::~InterruptGuard() {
+  sigaction(SIGINT, &previous_[0], nullptr);
+  sigaction(SIGTERM, &previous_[1], nullptr);
+  delete[] previous_;
+}
+
+bool InterruptGuard::requested() const { return interrupt_flag != 0; }
+
 }  // namespace starcal::cli

@@ -1,6 +1,7 @@
 #pragma once
 // Small helpers shared by the CLI subcommands.
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -28,6 +29,21 @@ class Progress {
   bool terminal_;
   int last_percent_ = -1;
   std::mutex mutex_;
+};
+
+// While alive, SIGINT and SIGTERM only raise a flag, so that work in hand finishes and every
+// file is either whole or absent. (The flag is the one piece of process-wide state: a signal
+// handler can reach nothing else.)
+class InterruptGuard {
+ public:
+  InterruptGuard();
+  ~InterruptGuard();
+  InterruptGuard(const InterruptGuard&) = delete;
+  InterruptGuard& operator=(const InterruptGuard&) = delete;
+  bool requested() const;
+
+ private:
+  struct sigaction* previous_ = nullptr;
 };
 
 }  // namespace starcal::cli

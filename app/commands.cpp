@@ -12,7 +12,7 @@
 #include "cli_common.hpp"
 #include "experiment.hpp"
 #include "inspect.hpp"
-#include "report.hpp"
+#include "run_pipeline.hpp"
 #include "pipeline.hpp"
 #include "starcal/calibrate.hpp"
 #include "starcal/error.hpp"
@@ -356,7 +356,14 @@ struct CalibrateCommand {
     options.epsilon_mm = epsilon;
     options.gamma_deg = gamma;
     options.distortion_terms = distortion_terms;
-    const CalibrationResult result = calibrate(calibrationFrames(ids, stars), sensor_model.nominal, options);
+    CalibrationResult result;
+    try {
+      result = calibrate(calibrationFrames(ids, stars), sensor_model.nominal, options);
+    } catch (const NoSolutionError& error) {
+      const std::string inputs = id_files.size() == 1 ? id_files[0]
+                                                      : id_files[0] + " and " + std::to_string(id_files.size() - 1) + " more";
+      throw NoSolutionError(inputs + ": " + error.what());
+    }
     writeJsonFile(out, toJson(result));
     writeOpenCvYaml(stripExtension(out) + ".yaml", result.camera);
     std::printf("%s model, %s stars: %d frames, %d stars, %d pairs; f = %.5f mm, cx = %.5f mm, cy = %.5f mm, q1 = %.4e; "
@@ -402,270 +409,27 @@ struct ExperimentCommand {
 };
 
 struct RunCommand {
-  std::string sensor = assetPath("sensors/he2016.json");
-  std::string catalog = defaultCatalogPath();
-  int frames = 100;
-  std::uint64_t seed = 1;
+  RunOptions options;
   std::string pointing;
-  std::string method = "gauss";
-  std::string out = "starcal-out";
-  std::string from_images;
-  bool quiet = false;
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent) {
     app = parent.add_subcommand("run", "The whole pipeline: render -> detect -> identify -> calibrate, into one folder");
-    app->add_option("--sensor", sensor, "Sensor JSON file")->capture_default_str();
-    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
-    app->add_option("--frames", frames, "Frames to render")->check(CLI::Range(1, 100000))->capture_default_str();
-    app->add_option("--seed", seed, "Random seed")->capture_default_str();
+    app->add_option("--sensor", options.sensor, "Sensor JSON file")->capture_default_str();
+    app->add_option("--catalog", options.catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--frames", options.frames, "Frames to render")->check(CLI::Range(1, 100000))->capture_default_str();
+    app->add_option("--seed", options.seed, "Random seed")->capture_default_str();
     app->add_option("--pointing", pointing, "Fixed pointing RA,DEC,ROLL (deg) instead of random attitudes");
-    app->add_option("--method", method, "Centroid method")->check(CLI::IsMember({"cog", "iwcog", "gauss"}))->capture_default_str();
-    app->add_option("--out", out, "Output folder")->capture_default_str();
-    app->add_option("--from-images", from_images, "Run detect -> identify -> calibrate on the images in this folder");
-    app->add_flag("--quiet", quiet, "No progress output");
+    app->add_option("--method", options.method, "Centroid method")->check(CLI::IsMember({"cog", "iwcog", "gauss"}))->capture_default_str();
+    app->add_option("--out", options.out, "Output folder")->capture_default_str();
+    app->add_option("--from-images", options.from_images, "Run detect -> identify -> calibrate on the images in this folder");
+    app->add_flag("--resume", options.resume, "Keep frames already complete in --out and do the rest");
+    app->add_flag("--quiet", options.quiet, "No progress output");
   }
 
-  struct FrameRecord {
-    std::string image;
-    bool ok = false;
-    std::string error;
-    std::optional<FrameTruth> truth;
-    SpotList spots;
-    Identification id;
-  };
-
-  void writeReport(const std::vector<FrameRecord>& records, const nlohmann::json& summary,
-                   const std::optional<DetectionEvaluation>& detection, const std::optional<IdentifyEvaluation>& identification,
-                   const nlohmann::json& calibrations, const std::vector<CalibrationFrame>& calibration_frames,
-                   const std::optional<CalibrationResult>& joint, const Sensor& sensor_model, const StarCatalog& stars) const {
-    ReportInput input;
-    input.sensor = &sensor_model;
-    input.has_truth = detection.has_value();
-    input.summary = summary;
-    input.detection = detection ? &*detection : nullptr;
-    input.identification = identification ? &*identification : nullptr;
-    for (const auto& r : records) {
-      if (!r.ok) continue;
-      input.matches_per_frame.push_back(static_cast<int>(r.id.matches.size()));
-      input.identify_ms.push_back(r.id.time_ms);
-    }
-    input.calibrations = calibrations;
-    input.residuals_before = pairAngleErrors(calibration_frames, sensor_model.nominal);
-    if (joint) {
-      input.residuals_after = pairAngleErrors(calibration_frames, joint->camera);
-      input.joint_camera = &joint->camera;
-    }
-    const auto first = std::find_if(records.begin(), records.end(), [](const FrameRecord& r) { return r.ok; });
-    if (first != records.end()) {
-      const Image image = loadImage(first->image).image;
-      FrameOverlay overlay;
-      overlay.spots = &first->spots;
-      overlay.identification = &first->id;
-      overlay.truth = first->truth ? &*first->truth : nullptr;
-      overlay.catalog = &stars;
-      input.thumbnail_png = encodePng(inspectionView(image, overlay, 640.0 / std::max(image.width, image.height)));
-      input.thumbnail_caption = fileName(first->image) +
-                                ": green circles detected spots, yellow labels identified stars (HR and name), red crosses "
-                                "truth positions.";
-    }
-    writeFileAtomically(joinPath(out, "report.html"), reportHtml(input));
-  }
-
-  std::vector<std::string> imagesIn(const std::string& dir) const {
-    std::error_code error;
-    if (!std::filesystem::is_directory(dir, error)) throw InputError(dir + ": not a folder");
-    std::vector<std::string> images;
-    for (const auto& entry : std::filesystem::directory_iterator(dir)) {
-      std::string ext = entry.path().extension().string();
-      std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-      if (ext == ".png" || ext == ".tif" || ext == ".tiff" || ext == ".fits" || ext == ".fit" || ext == ".jpg" ||
-          ext == ".jpeg") {
-        images.push_back(entry.path().string());
-      }
-    }
-    std::sort(images.begin(), images.end());
-    if (images.empty()) throw InputError(dir + ": holds no PNG, TIFF, FITS or JPEG images");
-    return images;
-  }
-
-  int run() const {
-    const auto wall_start = std::chrono::steady_clock::now();
-    const Sensor sensor_model = loadSensor(sensor);
-    const StarCatalog stars = StarCatalog::load(catalog);
-    ensureDirectory(out);
-    const PatternDatabase database = PatternDatabase::build(stars, {});
-    const bool simulate = from_images.empty();
-    std::vector<std::string> images;
-    std::vector<Attitude> attitudes;
-    if (simulate) {
-      std::mt19937_64 rng(seed);
-      for (int i = 0; i < frames; ++i) attitudes.push_back(pointing.empty() ? randomAttitude(rng) : parsePointing(pointing));
-    } else {
-      images = imagesIn(from_images);
-    }
-    const int count = simulate ? frames : static_cast<int>(images.size());
-    const DetectOptions detect_options = detectOptionsFor(sensor_model, centroidMethodFromString(method));
-    std::vector<FrameRecord> records(count);
-    std::vector<double> stage_ms(3 * count, 0.0);
-    Progress progress("frames", count, quiet);
-    auto elapsed = [](auto since) { return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since).count(); };
-    parallelFor(count, defaultThreadCount(), [&](int i) {
-      FrameRecord& record = records[i];
-      try {
-        Image image;
-        auto t0 = std::chrono::steady_clock::now();
-        if (simulate) {
-          RenderedFrame frame = renderFrame(sensor_model, stars, attitudes[i], frameSeed(seed, i));
-          record.image = joinPath(out, frameStem(i) + ".png");
-          frame.truth.image = fileName(record.image);
-          frame.truth.sensor = sensor;
-          writeImage16(record.image, frame.width, frame.height, frame.adu);
-          writeJsonFile(joinPath(out, frameStem(i) + ".truth.json"), toJson(frame.truth));
-          image = imageFromFrame(frame);
-          record.truth = std::move(frame.truth);
-        } else {
-          record.image = images[i];
-          DetectOptions unused = detect_options;
-          image = loadFrameFor(images[i], &sensor_model, &unused.saturation_adu);
-        }
-        stage_ms[3 * i] = elapsed(t0);
-        t0 = std::chrono::steady_clock::now();
-        record.spots = detectSpots(image, detect_options);
-        record.spots.image = fileName(record.image);
-        const std::string stem = joinPath(out, fileName(stripExtension(record.image)));
-        writeJsonFile(stem + ".spots.json", toJson(record.spots));
-        stage_ms[3 * i + 1] = elapsed(t0);
-        t0 = std::chrono::steady_clock::now();
-        record.id = identifyStars(record.spots, sensor_model.nominal, stars, database);
-        record.id.spots_file = fileName(stem) + ".spots.json";
-        writeJsonFile(stem + ".id.json", toJson(record.id));
-        stage_ms[3 * i + 2] = elapsed(t0);
-        record.ok = true;
-      } catch (const InputError& error) {
-        record.error = error.what();
-        std::fprintf(stderr, "starcal: error: %s (frame skipped)\n", error.what());
-      }
-      progress.step();
-    });
-    progress.finish();
-    const auto calibrate_start = std::chrono::steady_clock::now();
-    std::vector<Identification> ids;
-    for (const auto& r : records) {
-      if (r.ok) ids.push_back(r.id);
-    }
-    const auto calibration_frames = calibrationFrames(ids, stars);
-    nlohmann::json calibrations = nlohmann::json::array();
-    std::optional<CalibrationResult> joint;
-    struct Fit {
-      CalibrationModel model;
-      StarSelection selection;
-    };
-    for (const Fit fit : {Fit{CalibrationModel::kJoint, StarSelection::kAll}, Fit{CalibrationModel::kPaper, StarSelection::kCase1},
-                          Fit{CalibrationModel::kPaper, StarSelection::kCase2}, Fit{CalibrationModel::kPaper, StarSelection::kCase3},
-                          Fit{CalibrationModel::kPaper, StarSelection::kAll}}) {
-      CalibrationOptions options;
-      options.model = fit.model;
-      options.selection = fit.selection;
-      const std::string name = "calibration_" + toString(fit.model) + "_" + toString(fit.selection);
-      try {
-        const CalibrationResult result = fit.model == CalibrationModel::kJoint
-                                             ? calibrateWhatTheDataDetermine(calibration_frames, sensor_model.nominal, options)
-                                             : calibrate(calibration_frames, sensor_model.nominal, options);
-        nlohmann::json j = toJson(result);
-        if (simulate) {
-          j["error_vs_truth"] = {{"f_mm", result.camera.focal_mm - sensor_model.truth.focal_mm},
-                                 {"cx_mm", result.camera.cx_mm - sensor_model.truth.cx_mm},
-                                 {"cy_mm", result.camera.cy_mm - sensor_model.truth.cy_mm},
-                                 {"q1", result.camera.q1 - sensor_model.truth.q1}};
-        }
-        writeJsonFile(joinPath(out, name + ".json"), j);
-        writeOpenCvYaml(joinPath(out, name + ".yaml"), result.camera);
-        calibrations.push_back(j);
-        if (fit.model == CalibrationModel::kJoint) joint = result;
-      } catch (const NoSolutionError& error) {
-        calibrations.push_back({{"model", toString(fit.model)}, {"selection", toString(fit.selection)}, {"determined", false},
-                                {"reason", error.what()}});
-      }
-    }
-    const double calibrate_ms = elapsed(calibrate_start);
-    // Truth-based metrics only when the frames were rendered here.
-    nlohmann::json summary;
-    int solved = 0, failed_frames = 0;
-    for (const auto& r : records) {
-      solved += r.ok && r.id.solved;
-      failed_frames += !r.ok;
-    }
-    summary["frames"] = count;
-    summary["frames_failed_to_process"] = failed_frames;
-    summary["frames_identified"] = solved;
-    summary["sensor"] = sensor;
-    summary["seed"] = seed;
-    summary["calibrations"] = calibrations;
-    double sums[3] = {0, 0, 0};
-    for (int i = 0; i < count; ++i) {
-      for (int s = 0; s < 3; ++s) sums[s] += stage_ms[3 * i + s];
-    }
-    summary["cpu_ms"] = {{"render_or_load_and_write", sums[0]}, {"detect", sums[1]}, {"identify", sums[2]}, {"calibrate_wall", calibrate_ms}};
-    std::string detection_line, identify_line;
-    std::optional<DetectionEvaluation> detection;
-    std::optional<IdentifyEvaluation> identification;
-    if (simulate) {
-      std::vector<FrameDetection> detections;
-      std::vector<FrameIdentification> identifications;
-      for (const auto& r : records) {
-        if (!r.ok) continue;
-        detections.push_back({*r.truth, r.spots});
-        identifications.push_back({*r.truth, r.id});
-      }
-      detection = evaluateDetection(detections);
-      identification = evaluateIdentification(identifications);
-      summary["detection"] = detection->report;
-      summary["identification"] = identification->report;
-      summary["residual_rms_true_camera_arcsec"] = pairAngleRmsArcsec(calibration_frames, sensor_model.truth);
-      const auto& c = detection->report["centroid_snr_ge_20"];
-      char line[256];
-      std::snprintf(line, sizeof line, "centroids: completeness (SNR >= 10) %.2f %%, rms/axis %.4f px (SNR >= 20), %.2f false/frame\n",
-                    100 * detection->report["completeness_snr_ge_10"].get<double>(), c["rms_per_axis_px"].get<double>(),
-                    detection->report["false_detections_per_frame"].get<double>());
-      detection_line = line;
-      std::snprintf(line, sizeof line, "identification: %d/%d solved, %d with a wrong match, median %.3f ms\n",
-                    identification->solved, count, identification->frames_with_wrong, identification->report["time_ms_median"].get<double>());
-      identify_line = line;
-    }
-    const double wall_s = elapsed(wall_start) / 1000.0;
-    summary["wall_s"] = wall_s;
-    writeJsonFile(joinPath(out, "summary.json"), summary);
-    writeReport(records, summary, detection, identification, calibrations, calibration_frames, joint, sensor_model, stars);
-    if (quiet) return 0;
-    std::printf("starcal run: %d frames (%s) into %s/\n", count, simulate ? "rendered" : "from images", out.c_str());
-    std::printf("%s%s", detection_line.c_str(), identify_line.c_str());
-    for (const auto& c : calibrations) {
-      if (!c.value("determined", true)) {
-        std::printf("  %-5s %-5s: not determined: %s\n", c["model"].get<std::string>().c_str(),
-                    c["selection"].get<std::string>().c_str(), c["reason"].get<std::string>().c_str());
-        continue;
-      }
-      const auto& cam = c["camera"];
-      std::printf("  %-5s %-5s: f %.5f  cx %+.5f  cy %+.5f mm  q1 %.4e  rms %.2f\" -> %.2f\"", c["model"].get<std::string>().c_str(),
-                  c["selection"].get<std::string>().c_str(), cam["focal_mm"].get<double>(), cam["cx_mm"].get<double>(),
-                  cam["cy_mm"].get<double>(), cam["q1"].get<double>(), c["residual_rms_before_arcsec"].get<double>(),
-                  c["residual_rms_after_arcsec"].get<double>());
-      if (c.contains("error_vs_truth")) {
-        std::printf("  (f error %+.2f um)", c["error_vs_truth"]["f_mm"].get<double>() * 1e3);
-      }
-      std::printf("\n");
-      if (!c.value("note", std::string()).empty()) std::printf("    note: %s\n", c["note"].get<std::string>().c_str());
-    }
-    if (simulate) {
-      std::printf("  truth: f %.5f  cx %+.5f  cy %+.5f mm  q1 %.4e; centroid-noise floor %.2f\"\n", sensor_model.truth.focal_mm,
-                  sensor_model.truth.cx_mm, sensor_model.truth.cy_mm, sensor_model.truth.q1,
-                  summary["residual_rms_true_camera_arcsec"].get<double>());
-    }
-    std::printf("report: %s\n", joinPath(out, "report.html").c_str());
-    std::printf("time: render/load+write %.2f s, detect %.2f s, identify %.2f s (CPU, 2 threads), calibrate %.2f s; wall %.2f s\n",
-                sums[0] / 1000, sums[1] / 1000, sums[2] / 1000, calibrate_ms / 1000, wall_s);
-    return failed_frames ? static_cast<int>(ExitCode::kBadInput) : 0;
+  int run() {
+    if (!pointing.empty()) options.pointing = parsePointing(pointing);
+    return runPipeline(options);
   }
 };
 

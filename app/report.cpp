@@ -252,11 +252,11 @@ std::string reportHtml(const ReportInput& in) {
   s << "<h1>starcal report</h1>\n<p>Sensor <code>" << escapeHtml(summary.value("sensor", std::string())) << "</code>, "
     << summary.value("frames", 0) << " frames, " << summary.value("frames_identified", 0) << " identified, "
     << summary.value("frames_failed_to_process", 0) << " could not be processed. Wall time "
-    << fixed(summary.value("wall_s", 0.0), 2) << " s.</p>\n";
-  if (summary.contains("cpu_ms")) {
-    s << "<table><tr><th>stage</th><th>time (s, summed over frames)</th></tr>\n";
-    for (const auto& [stage, ms] : summary["cpu_ms"].items()) {
-      s << "<tr><td>" << escapeHtml(stage) << "</td><td>" << fixed(ms.get<double>() / 1000.0, 3) << "</td></tr>\n";
+    << fixed(in.timings.value("wall_s", 0.0), 2) << " s.</p>\n";
+  if (in.timings.contains("cpu_s")) {
+    s << "<table><tr><th>stage</th><th>CPU time (s, summed over frames)</th></tr>\n";
+    for (const auto& [stage, seconds] : in.timings["cpu_s"].items()) {
+      s << "<tr><td>" << escapeHtml(stage) << "</td><td>" << fixed(seconds.get<double>(), 3) << "</td></tr>\n";
     }
     s << "</table>\n";
   }

@@ -15,6 +15,7 @@ struct ReportInput {
   const Sensor* sensor = nullptr;
   bool has_truth = false;
   nlohmann::json summary;
+  nlohmann::json timings;
   const DetectionEvaluation* detection = nullptr;     // only with truth
   const IdentifyEvaluation* identification = nullptr;  // only with truth
   std::vector<int> matches_per_frame;

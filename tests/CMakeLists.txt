@@ -19,3 +19,10 @@ add_test(NAME Report.RendersInHeadlessChromium
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/report/report_in_chromium.sh $<TARGET_FILE:starcal>
                  ${CMAKE_BINARY_DIR}/test-artifacts)
 set_tests_properties(Report.RendersInHeadlessChromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+starcal_test(cli_tests cli/test_cli.cpp)
+target_compile_definitions(cli_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>")
+add_dependencies(cli_tests starcal)
+add_test(NAME Run.InterruptedAndResumedEqualsUninterrupted
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/interrupt_resume.sh $<TARGET_FILE:starcal>)
+set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIMEOUT 300)

@@ -105,6 +105,8 @@ Json readJsonFile(const std::string& path) {
     return Json::parse(text);
   } catch (const Json::parse_error& error) {
     throw InputError(path + ": not valid JSON (at byte " + std::to_string(error.byte) + ")");
+  } catch (const Json::exception& error) {  // e.g. a number too large for a double
+    throw InputError(path + ": not usable JSON (" + std::string(error.what()) + ")");
   }
 }
 
@@ -421,7 +423,6 @@ Json toJson(const Identification& id) {
               {"width_px", id.width_px},
               {"height_px", id.height_px},
               {"status", id.solved ? "solved" : "failed"},
-              {"time_ms", id.time_ms},
               {"matches", matches}};
   if (id.solved) {
     out["attitude"] = toJson(id.attitude);
@@ -444,7 +445,6 @@ Identification identificationFromJson(const Json& json, const std::string& file)
   const std::string status = top.text("status");
   if (status != "solved" && status != "failed") top.fail("status", "must be \"solved\" or \"failed\"");
   id.solved = status == "solved";
-  id.time_ms = top.number("time_ms", 0.0);
   if (id.solved) {
     id.attitude = attitudeFromJson(top.object("attitude"));
     id.focal_scale = top.number("focal_scale", 1.0);

@@ -1,0 +1,28 @@
+#pragma once
+// `starcal run`: render (or load) -> detect -> identify -> calibrate into one folder, with a
+// summary, a report, per-frame failure handling, interruption and --resume.
+#include <optional>
+#include <string>
+
+#include "starcal/attitude.hpp"
+#include "starcal/catalog.hpp"
+
+namespace starcal::cli {
+
+struct RunOptions {
+  std::string sensor = assetPath("sensors/he2016.json");
+  std::string catalog = defaultCatalogPath();
+  int frames = 100;
+  std::uint64_t seed = 1;
+  std::optional<Attitude> pointing;  // fixed pointing; random attitudes otherwise
+  std::string method = "gauss";
+  std::string out = "starcal-out";
+  std::string from_images;  // detect -> identify -> calibrate on these images instead of rendering
+  bool resume = false;
+  bool quiet = false;
+};
+
+// Returns the exit code (0; 3 when some frames could not be processed; 130 when interrupted).
+int runPipeline(const RunOptions& options);
+
+}  // namespace starcal::cli

@@ -1,0 +1,213 @@
+// Every class of bad input gets one clear line naming the file and the problem, and the
+// documented exit code (2 usage, 3 bad input, 4 no solution); nothing crashes.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include "starcal/catalog.hpp"
+#include "starcal/image_io.hpp"
+#include "starcal/json_io.hpp"
+
+namespace starcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Outcome {
+  int exit_code;
+  std::string output;
+};
+
+Outcome starcal(const std::string& arguments) {
+  const std::string command = std::string(STARCAL_BINARY) + " " + arguments + " 2>&1";
+  std::FILE* pipe = popen(command.c_str(), "r");
+  std::string output;
+  char buffer[4096];
+  while (std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("starcal_cli_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  std::string write(const std::string& name, const std::string& content) const {
+    std::ofstream(path(name), std::ios::binary) << content;
+    return path(name);
+  }
+  std::string sensorWith(const std::string& name, const std::string& pointer, const Json& value) const {
+    Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
+    sensor[Json::json_pointer(pointer)] = value;
+    return write(name, sensor.dump());
+  }
+  std::string flatImage(const std::string& name, int width, int height, std::uint16_t value) const {
+    writeImage16(path(name), width, height, std::vector<std::uint16_t>(std::size_t(width) * height, value));
+    return path(name);
+  }
+  static void expectError(const Outcome& outcome, int code, const std::string& fragment) {
+    EXPECT_EQ(outcome.exit_code, code) << outcome.output;
+    EXPECT_NE(outcome.output.find(fragment), std::string::npos) << outcome.output;
+    EXPECT_EQ(outcome.output.find("internal error"), std::string::npos) << outcome.output;
+  }
+  fs::path dir_;
+};
+
+TEST_F(Cli, UsageErrorsExitWithTwo) {
+  expectError(starcal("detect --no-such-option x.png"), 2, "see --help");
+  expectError(starcal(""), 2, "subcommand");
+  expectError(starcal("render --random 0"), 2, "--random");
+}
+
+TEST_F(Cli, MissingEmptyDirectoryAndCorruptImages) {
+  expectError(starcal("detect " + path("missing.png") + " --out " + path("o")), 3, "missing.png: no such file");
+  expectError(starcal("detect " + write("empty.png", "") + " --out " + path("o")), 3, "empty.png: file is empty");
+  expectError(starcal("detect " + dir_.string() + " --out " + path("o")), 3, "is a directory");
+  expectError(starcal("detect " + write("noise.png", std::string(5000, 'x')) + " --out " + path("o")), 3,
+              "noise.png: cannot read image");
+}
+
+TEST_F(Cli, TruncatedImageIsRefused) {
+  const std::string good = flatImage("good.png", 256, 256, 100);
+  std::ifstream in(good, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string cut = write("cut.png", bytes.substr(0, bytes.size() / 2));
+  expectError(starcal("detect " + cut + " --out " + path("o")), 3, "cut.png");
+}
+
+// A PNG whose header claims 60000 x 60000 pixels (and holds none) is refused before allocating.
+TEST_F(Cli, HugeImageHeaderIsRefusedNotAllocated) {
+  auto crc32 = [](const std::string& data) {
+    unsigned long crc = 0xFFFFFFFFUL;
+    for (unsigned char c : data) {
+      crc ^= c;
+      for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320UL & (0UL - (crc & 1)));
+    }
+    return crc ^ 0xFFFFFFFFUL;
+  };
+  auto be32 = [](unsigned long v) {
+    return std::string{char(v >> 24), char(v >> 16), char(v >> 8), char(v)};
+  };
+  const std::string ihdr = "IHDR" + be32(60000) + be32(60000) + std::string{8, 0, 0, 0, 0};
+  const std::string idat = "IDAT" + std::string("\x78\x9c\x03\x00", 4);
+  const std::string png = std::string("\x89PNG\r\n\x1a\n", 8) + be32(13) + ihdr + be32(crc32(ihdr)) + be32(4) + idat +
+                          be32(crc32(idat)) + be32(0) + "IEND" + be32(crc32("IEND"));
+  expectError(starcal("detect " + write("huge.png", png) + " --out " + path("o")), 3, "larger than starcal accepts");
+}
+
+TEST_F(Cli, ImageOfTheWrongSizeForTheSensorIsRefused) {
+  expectError(starcal("detect " + flatImage("small.png", 512, 384, 100) + " --sensor " + assetPath("sensors/he2016.json") +
+                      " --out " + path("o")),
+              3, "image is 512x384 but the sensor is 1024x1024");
+}
+
+TEST_F(Cli, ColourEightBitAndOddSizedImagesAreAccepted) {
+  std::vector<std::uint8_t> rgb(300 * 200 * 3, 20);
+  writeImageRgb8(path("colour.png"), 300, 200, rgb);
+  const Outcome outcome = starcal("detect " + path("colour.png") + " --out " + path("o"));
+  EXPECT_EQ(outcome.exit_code, 0) << outcome.output;
+  const SpotList spots = loadSpots(path("o/colour.spots.json"));
+  EXPECT_EQ(spots.width_px, 300);
+  EXPECT_EQ(spots.height_px, 200);
+}
+
+TEST_F(Cli, BlackSaturatedAndNoiseFramesGiveNoStarsAndAFailedIdentification) {
+  for (const auto& [name, value] : {std::pair{"black.png", 0}, std::pair{"saturated.png", 4095}}) {
+    const std::string image = flatImage(name, 1024, 1024, static_cast<std::uint16_t>(value));
+    ASSERT_EQ(starcal("detect " + image + " --out " + path("o")).exit_code, 0);
+    const std::string spots = path(std::string("o/") + fs::path(name).stem().string() + ".spots.json");
+    EXPECT_TRUE(loadSpots(spots).spots.empty());
+    ASSERT_EQ(starcal("identify " + spots + " --out " + path("o")).exit_code, 0);
+    const Identification id = loadIdentification(path(std::string("o/") + fs::path(name).stem().string() + ".id.json"));
+    EXPECT_FALSE(id.solved);
+    EXPECT_NE(id.reason.find("too few spots"), std::string::npos);
+  }
+}
+
+TEST_F(Cli, OneBadFrameInABatchIsSkippedAndTheOthersComplete) {
+  const std::string good = flatImage("good.png", 128, 128, 100);
+  const Outcome outcome = starcal("detect " + good + " " + write("bad.png", "garbage") + " --out " + path("o"));
+  EXPECT_EQ(outcome.exit_code, 3);
+  EXPECT_NE(outcome.output.find("bad.png"), std::string::npos);
+  EXPECT_NE(outcome.output.find("frame skipped"), std::string::npos);
+  EXPECT_TRUE(fs::exists(path("o/good.spots.json")));
+}
+
+TEST_F(Cli, MalformedAndIncompleteJsonNameTheFileAndField) {
+  const std::string spots = path("x.spots.json");
+  expectError(starcal("identify " + write("bad.spots.json", "{\"width_px\": 10,") + " --out " + path("o")), 3,
+              "bad.spots.json: not valid JSON");
+  Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
+  sensor["nominal_camera"].erase("focal_mm");
+  expectError(starcal("render --random 1 --sensor " + write("incomplete.json", sensor.dump()) + " --out " + path("o")), 3,
+              "incomplete.json: field 'nominal_camera.focal_mm' is missing");
+  expectError(starcal("render --random 1 --sensor " + write("type.json", "[1,2]") + " --out " + path("o")), 3,
+              "type.json: top level must be a JSON object");
+}
+
+TEST_F(Cli, AbsurdSensorValuesAreRefused) {
+  const auto render = [&](const std::string& sensor) { return starcal("render --random 1 --sensor " + sensor + " --out " + path("o")); };
+  expectError(render(write("inf.json", [] {
+                Json s = readJsonFile(assetPath("sensors/he2016.json"));
+                std::string text = s.dump();
+                text.replace(text.find("43.56"), 5, "1e999");
+                return text;
+              }())),
+              3, "inf.json");
+  expectError(render(sensorWith("pitch.json", "/nominal_camera/pitch_mm", 0.0)), 3, "'nominal_camera.pitch_mm' must be in (0, 1] mm");
+  expectError(render(sensorWith("exposure.json", "/photometry/exposure_s", -0.1)), 3, "'photometry.exposure_s' must lie in");
+  expectError(render(sensorWith("fov.json", "/true_camera/focal_mm", 0.001)), 3, "180 degrees or more");
+  expectError(render(sensorWith("q1.json", "/true_camera/q1", -0.05)), 3, "non-invertible");
+  expectError(render(sensorWith("negative.json", "/detector/read_noise_e", -1.0)), 3, "'detector.read_noise_e' must lie in");
+  expectError(render(sensorWith("width.json", "/nominal_camera/width_px", 1.5)), 3, "'nominal_camera.width_px' must be an integer");
+}
+
+TEST_F(Cli, MissingOrCorruptCatalogIsRefused) {
+  expectError(starcal("render --random 1 --catalog " + path("none.csv") + " --out " + path("o")), 3,
+              "none.csv: cannot open star catalog");
+  expectError(starcal("render --random 1 --catalog " + write("bad.csv", "hello\n1,2,3\n") + " --out " + path("o")), 3,
+              "bad.csv: not a starcal catalog");
+  expectError(starcal("render --random 1 --catalog " + write("row.csv", "hr,ra_deg,dec_deg,vmag,name\n5,400,0,1,x\n") +
+                      " --out " + path("o")),
+              3, "row.csv:2: ra_deg outside [0, 360)");
+}
+
+TEST_F(Cli, SpotsAndIdentificationsFromAnotherSensorAreRefused) {
+  SpotList spots;
+  spots.width_px = 2048;
+  spots.height_px = 2048;
+  writeJsonFile(path("other.spots.json"), toJson(spots));
+  expectError(starcal("identify " + path("other.spots.json") + " --out " + path("o")), 3,
+              "other.spots.json: spots come from a 2048x2048 image but the sensor is 1024x1024");
+  Identification id;
+  id.width_px = 640;
+  id.height_px = 480;
+  writeJsonFile(path("other.id.json"), toJson(id));
+  expectError(starcal("calibrate " + path("other.id.json") + " --out " + path("cal.json")), 3,
+              "other.id.json: identification is for a 640x480 image");
+}
+
+TEST_F(Cli, CalibrationWithoutEnoughDataSaysSoWithExitCodeFour) {
+  Identification id;
+  id.width_px = id.height_px = 1024;
+  id.solved = true;
+  id.matches = {{0, 2491, 100.0, 100.0}, {1, 2294, 300.0, 500.0}};
+  writeJsonFile(path("few.id.json"), toJson(id));
+  expectError(starcal("calibrate " + path("few.id.json") + " --out " + path("cal.json")), 4,
+              "few.id.json");
+  expectError(starcal("calibrate " + path("few.id.json") + " --out " + path("cal.json")), 4, "degenerate geometry");
+  EXPECT_FALSE(fs::exists(path("cal.json")));
+}
+
+}  // namespace
+}  // namespace starcal
