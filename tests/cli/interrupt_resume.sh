@@ -20,7 +20,7 @@ echo "interrupted run exited with $code"
 leftovers=$(find "$work/parts" -name '.*tmp-*' | wc -l)
 [ "$leftovers" -eq 0 ] || { echo "FAIL: $leftovers temporary files left behind"; exit 1; }
 [ ! -e "$work/parts/summary.json" ] || { echo "FAIL: summary.json written by an interrupted run"; exit 1; }
-done_before=$(ls "$work/parts"/*.id.json 2>/dev/null | wc -l)
+done_before=$(find "$work/parts" -name "*.id.json" | wc -l)
 echo "frames complete before --resume: $done_before of 40"
 "$starcal" run --frames 40 --seed 7 --quiet --resume --out "$work/parts"
 status=0
