@@ -56,7 +56,10 @@ LoadedImage loadImage(const std::string& path) {
   const int colour_channels = std::min(spec.nchannels, 3);
   std::vector<float> data(static_cast<std::size_t>(pixel_count) * colour_channels);
   if (!input->read_image(0, 0, 0, colour_channels, OIIO::TypeDesc::FLOAT, data.data())) {
-    throw InputError(path + ": truncated or corrupt image (" + oiioError("read failed") + ")");
+    // The reader keeps its own error text; take it, or it outlives the reader.
+    std::string message = input->geterror();
+    std::replace(message.begin(), message.end(), '\n', ' ');
+    throw InputError(path + ": truncated or corrupt image (" + (message.empty() ? oiioError("read failed") : message) + ")");
   }
   input->close();
   Image& image = loaded.image;

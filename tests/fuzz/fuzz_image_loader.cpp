@@ -1,0 +1,17 @@
+#include "fuzz_common.hpp"
+#include "starcal/error.hpp"
+#include "starcal/image_io.hpp"
+
+// The first byte picks the container the bytes are read as.
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  if (size < 1) return 0;
+  static const char* const extensions[] = {".png", ".tif", ".fits", ".jpg"};
+  const std::string path = scratchFile(data + 1, size - 1, extensions[data[0] % 4]);
+  try {
+    const starcal::LoadedImage loaded = starcal::loadImage(path);
+    if (loaded.image.pixels.size() != static_cast<std::size_t>(loaded.image.width) * loaded.image.height) __builtin_trap();
+  } catch (const starcal::InputError&) {
+  }
+  std::remove(path.c_str());
+  return 0;
+}
