@@ -167,8 +167,8 @@ CentroidResult gaussianFit(const CentroidInput& in) {
     }
     return cost;
   };
-  Eigen::Matrix<double, 5, 5> normal;
-  Eigen::Matrix<double, 5, 1> gradient;
+  Eigen::Matrix<double, 5, 5> normal, trial_normal;
+  Eigen::Matrix<double, 5, 1> gradient, trial_gradient;
   double cost = cost_and_normal(p, &normal, &gradient);
   double lambda = 1e-3;
   for (int iteration = 0; iteration < 30; ++iteration) {
@@ -177,13 +177,16 @@ CentroidResult gaussianFit(const CentroidInput& in) {
     const Eigen::Matrix<double, 5, 1> step = damped.ldlt().solve(gradient);
     Eigen::Matrix<double, 5, 1> trial = p + step;
     trial[3] = std::clamp(trial[3], 0.3, 8.0);
-    const double trial_cost = cost_and_normal(trial, nullptr, nullptr);
+    // One pass gives the trial's cost and its normal equations: most steps are accepted, so the
+    // pixels are visited once per iteration.
+    const double trial_cost = cost_and_normal(trial, &trial_normal, &trial_gradient);
     if (trial_cost < cost) {
       p = trial;
+      cost = trial_cost;
+      normal = trial_normal;
+      gradient = trial_gradient;
       lambda = std::max(lambda * 0.3, 1e-7);
-      // 1e-4 px is far below any centroid noise; the normal matrix is not needed after the last step.
-      if (std::abs(step[0]) < 1e-4 && std::abs(step[1]) < 1e-4) break;
-      cost = cost_and_normal(p, &normal, &gradient);
+      if (std::abs(step[0]) < 1e-4 && std::abs(step[1]) < 1e-4) break;  // px: far below any centroid noise
     } else {
       lambda *= 10.0;
       if (lambda > 1e6) break;

@@ -211,3 +211,67 @@ TEST_F(Cli, CalibrationWithoutEnoughDataSaysSoWithExitCodeFour) {
 
 }  // namespace
 }  // namespace starcal
+
+namespace starcal {
+namespace {
+
+TEST_F(Cli, RunFolderIsCompleteAndSummaryMatchesTheReport) {
+  const Outcome outcome = starcal("run --frames 6 --seed 11 --quiet --out " + path("run"));
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.output;
+  for (int i = 0; i < 6; ++i) {
+    char stem[32];
+    std::snprintf(stem, sizeof stem, "run/frame_%04d", i);
+    for (const char* suffix : {".png", ".truth.json", ".spots.json", ".id.json"}) {
+      EXPECT_TRUE(fs::exists(path(std::string(stem) + suffix))) << stem << suffix;
+    }
+  }
+  for (const char* file : {"summary.json", "timings.json", "report.html", "calibration_joint_all.json", "calibration_joint_all.yaml"}) {
+    EXPECT_TRUE(fs::exists(path(std::string("run/") + file))) << file;
+  }
+  const Json summary = readJsonFile(path("run/summary.json"));
+  EXPECT_EQ(summary["frames"].get<int>(), 6);
+  std::ifstream html_file(path("run/report.html"));
+  const std::string html((std::istreambuf_iterator<char>(html_file)), std::istreambuf_iterator<char>());
+  // The report prints the same numbers the summary holds.
+  char expected[64];
+  std::snprintf(expected, sizeof expected, "%.4f px", summary["detection"]["centroid_snr_ge_20"]["rms_per_axis_px"].get<double>());
+  EXPECT_NE(html.find(expected), std::string::npos) << expected;
+  for (const auto& c : summary["calibrations"]) {
+    if (!c.value("determined", true)) continue;
+    std::snprintf(expected, sizeof expected, "%.5f &plusmn;", c["parameters"]["f_mm"]["value"].get<double>());
+    EXPECT_NE(html.find(expected), std::string::npos) << expected;
+  }
+  std::snprintf(expected, sizeof expected, "%d frames, %d identified", summary["frames"].get<int>(),
+                summary["frames_identified"].get<int>());
+  EXPECT_NE(html.find(expected), std::string::npos) << expected;
+}
+
+// Real cameras: another size and pitch, 8-bit, colour JPEG; no truth, so no truth metrics.
+TEST_F(Cli, FromImagesWorksOnNonSquareEightBitColourJpegs) {
+  const std::string sensor = assetPath("sensors/narrow-8bit.json");
+  ASSERT_EQ(starcal("render --random 8 --seed 4 --quiet --sensor " + sensor + " --out " + path("frames")).exit_code, 0);
+  fs::create_directories(path("photos"));
+  for (const auto& entry : fs::directory_iterator(path("frames"))) {
+    if (entry.path().extension() != ".png") continue;
+    const LoadedImage grey = loadImage(entry.path().string());
+    std::vector<std::uint8_t> rgb;
+    for (float v : grey.image.pixels) {
+      const auto byte = static_cast<std::uint8_t>(std::min(255.0f, v));
+      rgb.insert(rgb.end(), {byte, byte, byte});
+    }
+    writeImageRgb8(path("photos/" + entry.path().stem().string() + ".jpg"), grey.image.width, grey.image.height, rgb);
+  }
+  const Outcome outcome = starcal("run --from-images " + path("photos") + " --sensor " + sensor + " --out " + path("out"));
+  EXPECT_EQ(outcome.exit_code, 0) << outcome.output;
+  const Json summary = readJsonFile(path("out/summary.json"));
+  EXPECT_EQ(summary["frames"].get<int>(), 8);
+  EXPECT_GE(summary["frames_identified"].get<int>(), 6) << outcome.output;
+  EXPECT_FALSE(summary.contains("detection"));  // needs truth: left out, not faked
+  const Json joint = summary["calibrations"][0];
+  ASSERT_TRUE(joint.value("determined", true)) << joint.dump();
+  EXPECT_NEAR(joint["camera"]["focal_mm"].get<double>(), 35.2, 0.05);
+  EXPECT_TRUE(fs::exists(path("out/report.html")));
+}
+
+}  // namespace
+}  // namespace starcal
