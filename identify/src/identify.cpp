@@ -170,6 +170,23 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const SpotLi
   }
   Eigen::VectorXd r;
   if (!residuals(model, result.pairs, spots, catalog, r)) return result;
+  // A spot that sits within the tolerance of a prediction by chance (a neighbour, a false
+  // spot) stands out against the fit of all the others: drop such pairs and refit once.
+  std::vector<double> norms;
+  for (Eigen::Index i = 0; i + 1 < r.size(); i += 2) norms.push_back(std::hypot(r[i], r[i + 1]));
+  std::vector<double> sorted = norms;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  const double limit = std::max(1.0, 5.0 * sorted[sorted.size() / 2]);
+  std::vector<Pair> kept;
+  for (std::size_t i = 0; i < norms.size(); ++i) {
+    if (norms[i] <= limit) kept.push_back(result.pairs[i]);
+  }
+  if (kept.size() < result.pairs.size() && kept.size() >= 4) {
+    const int free = kept.size() >= 12 ? kWithPrincipalPoint : kept.size() >= 8 ? kWithDistortion : kAttitudeFocal;
+    model = refine(model, kept, spots, catalog, free);
+    result.pairs = std::move(kept);
+    if (!residuals(model, result.pairs, spots, catalog, r)) return result;
+  }
   result.rms_px = std::sqrt(r.squaredNorm() / std::max<Eigen::Index>(1, r.size() / 2));
   const int matched = static_cast<int>(result.pairs.size());
   result.ok = matched >= options.min_matches && matched >= options.min_match_fraction * predicted_count &&
