@@ -77,11 +77,12 @@ BackgroundModel estimateBackground(const Image& image, int tile_px) {
       dense.clear();
       const int x_end = std::min(image.width, (tx + 1) * model.tile_px);
       const int y_end = std::min(image.height, (ty + 1) * model.tile_px);
-      // Every 4th pixel of every 4th row (256 per 64 px tile) for the moments, every 8th for
-      // the median: the level is then known to ~0.1 sigma at a fraction of a full pass.
+      // The moments use all samples, the median every other one: the level is then known to
+      // ~0.1 sigma at a small fraction of a full pass.
       const int step = std::max(1, model.tile_px / 16);
-      for (int y = ty * model.tile_px; y < y_end; y += step) {
-        const bool coarse_row = ((y - ty * model.tile_px) / step) % 2 == 0;
+      // Every 8th row, every 4th pixel: 128 samples per 64 px tile from an eighth of the rows.
+      for (int y = ty * model.tile_px; y < y_end; y += 2 * step) {
+        const bool coarse_row = ((y - ty * model.tile_px) / (2 * step)) % 2 == 0;
         for (int x = tx * model.tile_px; x < x_end; x += step) {
           const float value = image.at(x, y);
           dense.push_back(value);
