@@ -20,16 +20,6 @@ const PaperRow kPaperTable2[] = {{StarSelection::kCase1, 0.8816, 0.0116},
                                  {StarSelection::kCase2, 0.9261, 0.0561},
                                  {StarSelection::kCase3, 0.9924, 0.1224}};
 
-struct Fit {
-  StarSelection selection;
-  CalibrationModel model;
-};
-const Fit kFits[] = {{StarSelection::kCase1, CalibrationModel::kPaper},
-                     {StarSelection::kCase2, CalibrationModel::kPaper},
-                     {StarSelection::kCase3, CalibrationModel::kPaper},
-                     {StarSelection::kAll, CalibrationModel::kPaper},
-                     {StarSelection::kAll, CalibrationModel::kJoint}};
-
 std::vector<Identification> identificationsOf(const std::vector<SimulatedFrame>& frames) {
   std::vector<Identification> ids;
   for (const auto& f : frames) ids.push_back(f.identification);
@@ -59,21 +49,21 @@ std::vector<TableRow> runHe2016Experiment(const Sensor& sensor, const StarCatalo
   std::vector<TableRow> rows;
   const double true_df = sensor.truth.focal_mm - sensor.nominal.focal_mm;
   auto run_variant = [&](const std::string& variant, int repetitions, auto attitudes_for_seed) {
-    std::vector<std::vector<CalibrationResult>> results(std::size(kFits));
-    std::vector<std::string> reasons(std::size(kFits));
-    std::vector<double> floor_arcsec(std::size(kFits), 0.0);
+    std::vector<std::vector<CalibrationResult>> results(std::size(kTable2Fits));
+    std::vector<std::string> reasons(std::size(kTable2Fits));
+    std::vector<double> floor_arcsec(std::size(kTable2Fits), 0.0);
     for (int s = 0; s < repetitions; ++s) {
       const std::uint64_t seed = first_seed + s;
       const auto frames = simulateFrames(sensor, catalog, database, attitudes_for_seed(seed), seed,
                                          CentroidMethod::kGaussianFit);
       const auto calibration_frames = calibrationFrames(identificationsOf(frames), catalog);
-      for (std::size_t k = 0; k < std::size(kFits); ++k) {
+      for (std::size_t k = 0; k < std::size(kTable2Fits); ++k) {
         CalibrationOptions options;
-        options.model = kFits[k].model;
-        options.selection = kFits[k].selection;
+        options.model = kTable2Fits[k].model;
+        options.selection = kTable2Fits[k].selection;
         try {
           results[k].push_back(calibrate(calibration_frames, sensor.nominal, options));
-          if (kFits[k].selection == StarSelection::kAll) {
+          if (kTable2Fits[k].selection == StarSelection::kAll) {
             floor_arcsec[k] += pairAngleRmsArcsec(calibration_frames, sensor.truth) / repetitions;
           }
         } catch (const NoSolutionError& error) {
@@ -81,13 +71,13 @@ std::vector<TableRow> runHe2016Experiment(const Sensor& sensor, const StarCatalo
         }
       }
     }
-    for (std::size_t k = 0; k < std::size(kFits); ++k) {
+    for (std::size_t k = 0; k < std::size(kTable2Fits); ++k) {
       TableRow row;
       row.variant = variant;
-      row.selection = toString(kFits[k].selection);
-      row.model = toString(kFits[k].model);
+      row.selection = toString(kTable2Fits[k].selection);
+      row.model = toString(kTable2Fits[k].model);
       for (const auto& p : kPaperTable2) {
-        if (p.selection == kFits[k].selection && kFits[k].model == CalibrationModel::kPaper) {
+        if (p.selection == kTable2Fits[k].selection && kTable2Fits[k].model == CalibrationModel::kPaper) {
           row.paper_df_mm = p.df;
           row.paper_accuracy_mm = p.accuracy;
         }

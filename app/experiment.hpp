@@ -12,6 +12,18 @@
 
 namespace starcal::cli {
 
+// The fits of the Table 2 reproduction, shared by `starcal run` and `starcal experiment`: the
+// joint model first, then the paper's model on its three selections and on all stars.
+struct CalibrationFit {
+  CalibrationModel model;
+  StarSelection selection;
+};
+inline constexpr CalibrationFit kTable2Fits[] = {{CalibrationModel::kJoint, StarSelection::kAll},
+                                                 {CalibrationModel::kPaper, StarSelection::kCase1},
+                                                 {CalibrationModel::kPaper, StarSelection::kCase2},
+                                                 {CalibrationModel::kPaper, StarSelection::kCase3},
+                                                 {CalibrationModel::kPaper, StarSelection::kAll}};
+
 struct SimulatedFrame {
   FrameTruth truth;
   SpotList spots;

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "cli_common.hpp"
+#include "experiment.hpp"
 #include "inspect.hpp"
 #include "pipeline.hpp"
 #include "report.hpp"
@@ -119,16 +120,6 @@ void processFrame(const Context& c, int index, const std::optional<Attitude>& at
   record.ok = true;
 }
 
-struct Fit {
-  CalibrationModel model;
-  StarSelection selection;
-};
-constexpr Fit kFits[] = {{CalibrationModel::kJoint, StarSelection::kAll},
-                         {CalibrationModel::kPaper, StarSelection::kCase1},
-                         {CalibrationModel::kPaper, StarSelection::kCase2},
-                         {CalibrationModel::kPaper, StarSelection::kCase3},
-                         {CalibrationModel::kPaper, StarSelection::kAll}};
-
 struct Calibrations {
   nlohmann::json summaries = nlohmann::json::array();
   std::optional<CalibrationResult> joint;
@@ -136,7 +127,7 @@ struct Calibrations {
 
 Calibrations calibrateAll(const Context& c, const std::vector<CalibrationFrame>& frames) {
   Calibrations out;
-  for (const Fit& fit : kFits) {
+  for (const CalibrationFit& fit : kTable2Fits) {
     CalibrationOptions options;
     options.model = fit.model;
     options.selection = fit.selection;
