@@ -1,3 +1,5 @@
+#include <cmath>
+
 #include "fuzz_common.hpp"
 #include "starcal/error.hpp"
 #include "starcal/image_io.hpp"
@@ -9,7 +11,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string path = scratchFile(data + 1, size - 1, extensions[data[0] % 4]);
   try {
     const starcal::LoadedImage loaded = starcal::loadImage(path);
-    if (loaded.image.pixels.size() != static_cast<std::size_t>(loaded.image.width) * loaded.image.height) __builtin_trap();
+    ASSERT_OR_TRAP(loaded.image.width > 0 && loaded.image.height > 0);
+    ASSERT_OR_TRAP(loaded.image.pixels.size() == static_cast<std::size_t>(loaded.image.width) * loaded.image.height);
+    for (float v : loaded.image.pixels) ASSERT_OR_TRAP(std::isfinite(v));
   } catch (const starcal::InputError&) {
   }
   std::remove(path.c_str());
