@@ -268,7 +268,7 @@ struct EvalIdentifyCommand {
     parallelFor(random, defaultThreadCount(), [&](int i) {
       RenderedFrame frame = renderFrame(sensor_model, stars, attitudes[i], frameSeed(seed, i));
       SpotList spots = detectSpots(imageFromFrame(frame), detect_options);
-      perturbSpots(spots, frameSeed(seed ^ 0x5bd1e995ULL, i));
+      perturbSpots(spots, {drop_fraction, false_spots, mirror}, frameSeed(seed ^ 0x5bd1e995ULL, i));
       frames[i].identification = identifyStars(spots, believed, stars, database);
       frames[i].truth = std::move(frame.truth);
     });
@@ -288,27 +288,6 @@ struct EvalIdentifyCommand {
     return 0;
   }
 
-  // Test conditions: false spots, missing spots, mirrored frames.
-  void perturbSpots(SpotList& spots, std::uint64_t frame_seed) const {
-    std::mt19937_64 rng(frame_seed);
-    if (drop_fraction > 0.0) {
-      std::uniform_real_distribution<double> unit(0.0, 1.0);
-      std::erase_if(spots.spots, [&](const Spot&) { return unit(rng) < drop_fraction; });
-    }
-    std::uniform_real_distribution<double> x(0.0, spots.width_px - 1.0), y(0.0, spots.height_px - 1.0);
-    for (int k = 0; k < false_spots; ++k) {
-      Spot fake;
-      fake.x_px = x(rng);
-      fake.y_px = y(rng);
-      // As bright as a typical real spot, so that false spots compete for the patterns.
-      fake.flux = spots.spots.empty() ? 1000.0 : spots.spots[std::min<std::size_t>(spots.spots.size() - 1, 3 + k)].flux;
-      spots.spots.push_back(fake);
-    }
-    std::stable_sort(spots.spots.begin(), spots.spots.end(), [](const Spot& a, const Spot& b) { return a.flux > b.flux; });
-    if (mirror) {
-      for (auto& spot : spots.spots) spot.x_px = spots.width_px - 1.0 - spot.x_px;
-    }
-  }
 };
 
 struct CalibrateCommand {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <random>
 
 namespace starcal {
 namespace {
@@ -15,6 +16,27 @@ double percentile(std::vector<double> values, double p) {
 }
 
 }  // namespace
+
+void perturbSpots(SpotList& spots, const SpotPerturbation& perturbation, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  if (perturbation.drop_fraction > 0.0) {
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    std::erase_if(spots.spots, [&](const Spot&) { return unit(rng) < perturbation.drop_fraction; });
+  }
+  std::uniform_real_distribution<double> x(0.0, spots.width_px - 1.0), y(0.0, spots.height_px - 1.0);
+  const std::size_t real_spots = spots.spots.size();
+  for (int k = 0; k < perturbation.false_spots; ++k) {
+    Spot fake;
+    fake.x_px = x(rng);
+    fake.y_px = y(rng);
+    fake.flux = real_spots == 0 ? 1000.0 : spots.spots[std::min<std::size_t>(real_spots - 1, 3 + k)].flux;
+    spots.spots.push_back(fake);
+  }
+  std::stable_sort(spots.spots.begin(), spots.spots.end(), [](const Spot& a, const Spot& b) { return a.flux > b.flux; });
+  if (perturbation.mirror) {
+    for (auto& spot : spots.spots) spot.x_px = spots.width_px - 1.0 - spot.x_px;
+  }
+}
 
 IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>& frames, double radius_px) {
   IdentifyEvaluation result;

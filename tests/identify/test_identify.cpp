@@ -73,19 +73,7 @@ TEST(Identify, ToleratesNominalFocalLengthFivePercentOffEitherWay) {
 
 TEST(Identify, ToleratesFalseAndMissingSpots) {
   auto frames = renderAndDetect(30, 7);
-  std::mt19937_64 rng(3);
-  for (auto& f : frames) {
-    std::uniform_real_distribution<double> unit(0.0, 1.0);
-    std::erase_if(f.spots.spots, [&](const Spot&) { return unit(rng) < 0.1; });
-    for (int k = 0; k < 3; ++k) {
-      Spot fake;
-      fake.x_px = 1023.0 * unit(rng);
-      fake.y_px = 1023.0 * unit(rng);
-      fake.flux = f.spots.spots[3 + k].flux;
-      f.spots.spots.push_back(fake);
-    }
-    std::stable_sort(f.spots.spots.begin(), f.spots.spots.end(), [](auto& a, auto& b) { return a.flux > b.flux; });
-  }
+  for (std::size_t i = 0; i < frames.size(); ++i) perturbSpots(frames[i].spots, {0.1, 3, false}, 3 + i);
   const IdentifyEvaluation evaluation = identifyAll(frames, world().sensor.nominal);
   EXPECT_GE(evaluation.solved, 29);
   EXPECT_EQ(evaluation.frames_with_wrong, 0);
@@ -93,9 +81,7 @@ TEST(Identify, ToleratesFalseAndMissingSpots) {
 
 TEST(Identify, MirroredFrameIsNotSolved) {
   auto frames = renderAndDetect(10, 8);
-  for (auto& f : frames) {
-    for (auto& s : f.spots.spots) s.x_px = 1023.0 - s.x_px;
-  }
+  for (auto& f : frames) perturbSpots(f.spots, {0.0, 0, true}, 0);
   for (const auto& f : frames) {
     EXPECT_FALSE(identifyStars(f.spots, world().sensor.nominal, world().catalog, world().database).solved);
   }
