@@ -253,7 +253,7 @@ struct EvalIdentifyCommand {
   }
 
   int run() const {
-    Sensor sensor_model = loadSensor(sensor);
+    const Sensor sensor_model = loadSensor(sensor);
     const StarCatalog stars = StarCatalog::load(catalog);
     const auto build_start = std::chrono::steady_clock::now();
     const PatternDatabase database = PatternDatabase::build(stars, {});
@@ -287,7 +287,6 @@ struct EvalIdentifyCommand {
     if (!out.empty()) writeJsonFile(out, evaluation.report);
     return 0;
   }
-
 };
 
 struct CalibrateCommand {
