@@ -39,17 +39,6 @@ std::vector<RenderedFile> renderToDirectory(const Sensor& sensor, const std::str
   return files;
 }
 
-DetectOptions detectOptionsFor(const Sensor& sensor, CentroidMethod method) {
-  DetectOptions options;
-  options.method = method;
-  options.gain_e_per_adu = sensor.detector.gain_e_per_adu;
-  options.psf_sigma_px = sensor.detector.psf_sigma_px;
-  const double adc_max = std::ldexp(1.0, sensor.detector.adc_bits) - 1.0;
-  const double full_well_adu = sensor.detector.bias_adu + sensor.detector.full_well_e / sensor.detector.gain_e_per_adu;
-  options.saturation_adu = std::min(adc_max, std::floor(full_well_adu));
-  return options;
-}
-
 Image loadFrameFor(const std::string& path, const Sensor* sensor, double* saturation_adu) {
   LoadedImage loaded = loadImage(path);
   if (sensor && (loaded.image.width != sensor->nominal.width_px || loaded.image.height != sensor->nominal.height_px)) {

@@ -32,8 +32,6 @@ std::vector<RenderedFile> renderToDirectory(const Sensor& sensor, const std::str
                                             const StarCatalog& catalog, const RenderJob& job);
 std::string frameStem(int index);
 
-// Detection settings a sensor implies: gain, saturation level, PSF width.
-DetectOptions detectOptionsFor(const Sensor& sensor, CentroidMethod method);
 // Loads an image for `sensor` (when given), refusing a size that does not belong to it.
 Image loadFrameFor(const std::string& path, const Sensor* sensor, double* saturation_adu);
 // Refuses spots measured on an image of another size than the sensor's detector.

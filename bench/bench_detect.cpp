@@ -20,8 +20,7 @@ struct Frames {
       raw.push_back(renderFrame(sensor, catalog, randomAttitude(rng), i));
       images.push_back(imageFromFrame(raw.back()));
     }
-    options.gain_e_per_adu = sensor.detector.gain_e_per_adu;
-    options.saturation_adu = 4095;
+    options = detectOptionsFor(sensor);
   }
 };
 

@@ -17,9 +17,7 @@ struct World {
   std::vector<SpotList> spots;
   std::vector<Identification> ids;
   World() {
-    DetectOptions detect;
-    detect.gain_e_per_adu = sensor.detector.gain_e_per_adu;
-    detect.saturation_adu = 4095;
+    const DetectOptions detect = detectOptionsFor(sensor);
     std::mt19937_64 rng(1);
     for (int i = 0; i < 100; ++i) {
       spots.push_back(detectSpots(imageFromFrame(renderFrame(sensor, catalog, randomAttitude(rng), i)), detect));

@@ -201,6 +201,17 @@ CentroidMethod centroidMethodFromString(const std::string& name) {
   throw InputError("unknown centroid method '" + name + "' (use cog, iwcog or gauss)");
 }
 
+DetectOptions detectOptionsFor(const Sensor& sensor, CentroidMethod method) {
+  DetectOptions options;
+  options.method = method;
+  options.gain_e_per_adu = sensor.detector.gain_e_per_adu;
+  options.psf_sigma_px = sensor.detector.psf_sigma_px;
+  const double adc_max = std::ldexp(1.0, sensor.detector.adc_bits) - 1.0;
+  const double full_well_adu = sensor.detector.bias_adu + sensor.detector.full_well_e / sensor.detector.gain_e_per_adu;
+  options.saturation_adu = std::min(adc_max, std::floor(full_well_adu));
+  return options;
+}
+
 SpotList detectSpots(const Image& image, const DetectOptions& options) {
   SpotList list;
   list.width_px = image.width;
@@ -257,20 +268,24 @@ SpotList detectSpots(const Image& image, const DetectOptions& options) {
       // light taken out of its window, twice, so a faint star beside a bright one is not
       // pulled onto it.
       const int passes = maxima.size() > 1 ? 3 : 1;
+      std::vector<detail::CentroidInput> inputs(maxima.size());
+      for (std::size_t k = 0; k < maxima.size(); ++k) {
+        detail::CentroidInput& input = inputs[k];
+        input.image = &image;
+        input.window = windowAround(image, maxima[k] % image.width, maxima[k] / image.width, spot_radius);
+        input.background = level;
+        input.noise = noise;
+        input.saturation_adu = options.saturation_adu;
+        input.gain_e_per_adu = options.gain_e_per_adu;
+        input.psf_sigma_px = options.psf_sigma_px;
+        input.excluded = spikesIn(image, input.window.x0, input.window.y0, input.window.width, input.window.height,
+                                  level, options.threshold_sigma * noise, options.min_neighbour_ratio);
+      }
       std::vector<detail::CentroidResult> results(maxima.size());
       for (int pass = 0; pass < passes; ++pass) {
         std::vector<detail::CentroidResult> updated(maxima.size());
         for (std::size_t k = 0; k < maxima.size(); ++k) {
-          detail::CentroidInput input;
-          input.image = &image;
-          input.window = windowAround(image, maxima[k] % image.width, maxima[k] / image.width, spot_radius);
-          input.background = level;
-          input.noise = noise;
-          input.saturation_adu = options.saturation_adu;
-          input.gain_e_per_adu = options.gain_e_per_adu;
-          input.psf_sigma_px = options.psf_sigma_px;
-          input.excluded = spikesIn(image, input.window.x0, input.window.y0, input.window.width, input.window.height,
-                                    level, options.threshold_sigma * noise, options.min_neighbour_ratio);
+          detail::CentroidInput input = inputs[k];
           if (pass > 0) {
             for (std::size_t other = 0; other < maxima.size(); ++other) {
               if (other != k && results[other].ok) {

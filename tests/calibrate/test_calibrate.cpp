@@ -161,9 +161,7 @@ TEST(Calibrate, EndToEndSeededRunMeetsTheJointModelAccuracy) {
   const Sensor sensor = loadSensor(assetPath("sensors/he2016.json"));
   const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
   const PatternDatabase database = PatternDatabase::build(catalog, {});
-  DetectOptions detect;
-  detect.gain_e_per_adu = sensor.detector.gain_e_per_adu;
-  detect.saturation_adu = 4095;
+  const DetectOptions detect = detectOptionsFor(sensor);
   std::mt19937_64 rng(21);
   std::vector<Identification> ids;
   for (int i = 0; i < 40; ++i) {

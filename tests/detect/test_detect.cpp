@@ -172,9 +172,7 @@ TEST(Detect, CrlbFormulaMatchesMortensen) {
 TEST(Detect, AccuracyAgainstRenderTruthOnASeededBatch) {
   const Sensor sensor = loadSensor(assetPath("sensors/he2016.json"));
   const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
-  DetectOptions options;
-  options.gain_e_per_adu = sensor.detector.gain_e_per_adu;
-  options.saturation_adu = 4095;
+  const DetectOptions options = detectOptionsFor(sensor);
   std::mt19937_64 rng(77);
   std::vector<FrameDetection> frames;
   for (int i = 0; i < 20; ++i) {

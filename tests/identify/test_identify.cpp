@@ -27,9 +27,7 @@ struct Frame {
 
 std::vector<Frame> renderAndDetect(int count, std::uint64_t seed) {
   const auto& w = world();
-  DetectOptions options;
-  options.gain_e_per_adu = w.sensor.detector.gain_e_per_adu;
-  options.saturation_adu = 4095;
+  const DetectOptions options = detectOptionsFor(w.sensor);
   std::mt19937_64 rng(seed);
   std::vector<Frame> frames;
   for (int i = 0; i < count; ++i) {

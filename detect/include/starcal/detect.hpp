@@ -3,6 +3,7 @@
 #include <string>
 
 #include "starcal/image_io.hpp"
+#include "starcal/sensor.hpp"
 #include "starcal/types.hpp"
 
 namespace starcal {
@@ -41,5 +42,9 @@ struct BackgroundModel {
 BackgroundModel estimateBackground(const Image& image, int tile_px);
 
 SpotList detectSpots(const Image& image, const DetectOptions& options = {});
+
+// Detection settings a sensor implies: its gain, saturation level (ADC top or full well,
+// whichever comes first) and PSF width.
+DetectOptions detectOptionsFor(const Sensor& sensor, CentroidMethod method = CentroidMethod::kGaussianFit);
 
 }  // namespace starcal
