@@ -177,6 +177,13 @@ CentroidResult gaussianFit(const CentroidInput& in) {
     const Eigen::Matrix<double, 5, 1> step = damped.ldlt().solve(gradient);
     Eigen::Matrix<double, 5, 1> trial = p + step;
     trial[3] = std::clamp(trial[3], 0.3, 8.0);
+    // A step this small moves the centroid far less than its noise: take it and stop. Testing
+    // it against the cost instead would spend a dozen rejected steps on rounding, because the
+    // weights follow the model and the minimum is flat at that scale.
+    if (std::abs(step[0]) < 1e-4 && std::abs(step[1]) < 1e-4) {
+      p = trial;
+      break;
+    }
     // One pass gives the trial's cost and its normal equations: most steps are accepted, so the
     // pixels are visited once per iteration.
     const double trial_cost = cost_and_normal(trial, &trial_normal, &trial_gradient);
@@ -186,7 +193,6 @@ CentroidResult gaussianFit(const CentroidInput& in) {
       normal = trial_normal;
       gradient = trial_gradient;
       lambda = std::max(lambda * 0.3, 1e-7);
-      if (std::abs(step[0]) < 1e-4 && std::abs(step[1]) < 1e-4) break;  // px: far below any centroid noise
     } else {
       lambda *= 10.0;
       if (lambda > 1e6) break;
