@@ -1,4 +1,5 @@
-// Detection speed: one he2016 frame (16-bit values, held in memory as float) to centroided spots.
+// Detection speed: one he2016 frame held in memory (16-bit counts, or the same as float) to
+// centroided spots. The frames cycle through 16 renders so that no run sees a warm cache.
 #include <benchmark/benchmark.h>
 
 #include "starcal/detect.hpp"
@@ -10,6 +11,7 @@ namespace {
 
 struct Frames {
   std::vector<Image> images;
+  std::vector<Image16> counts;
   std::vector<RenderedFrame> raw;
   DetectOptions options;
   Frames() {
@@ -19,6 +21,7 @@ struct Frames {
     for (int i = 0; i < 16; ++i) {
       raw.push_back(renderFrame(sensor, catalog, randomAttitude(rng), i));
       images.push_back(imageFromFrame(raw.back()));
+      counts.push_back({raw.back().width, raw.back().height, raw.back().adu});
     }
     options = detectOptionsFor(sensor);
   }
@@ -29,24 +32,32 @@ const Frames& frames() {
   return f;
 }
 
-void BM_DetectFrame(benchmark::State& state) {
-  const auto& f = frames();
-  DetectOptions options = f.options;
+template <class Pixel>
+void detectCycling(benchmark::State& state, const std::vector<PixelImage<Pixel>>& images) {
+  DetectOptions options = frames().options;
   options.method = static_cast<CentroidMethod>(state.range(0));
   std::size_t i = 0, spots = 0;
   for (auto _ : state) {
-    const SpotList list = detectSpots(f.images[i % f.images.size()], options);
+    const SpotList list = detectSpots(images[i % images.size()], options);
     spots += list.spots.size();
     ++i;
   }
   state.SetLabel(toString(options.method));
   state.counters["spots_per_frame"] = double(spots) / double(i);
 }
+
+// The measure: a 16-bit frame in memory, as rendered or as read from a 16-bit file.
+void BM_DetectFrame(benchmark::State& state) { detectCycling(state, frames().counts); }
 BENCHMARK(BM_DetectFrame)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+
+// Float frames (FITS, or anything not a grey integer file) take the float path.
+void BM_DetectFloatFrame(benchmark::State& state) { detectCycling(state, frames().images); }
+BENCHMARK(BM_DetectFloatFrame)->Arg(2)->Unit(benchmark::kMillisecond);
 
 void BM_BackgroundOnly(benchmark::State& state) {
   const auto& f = frames();
-  for (auto _ : state) benchmark::DoNotOptimize(estimateBackground(f.images[0], 64));
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(estimateBackground(f.counts[i++ % f.counts.size()], 64));
 }
 BENCHMARK(BM_BackgroundOnly)->Unit(benchmark::kMillisecond);
 

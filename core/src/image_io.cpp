@@ -54,18 +54,40 @@ LoadedImage loadImage(const std::string& path) {
   const double scale = is_integer ? std::ldexp(1.0, loaded.bits) - 1.0 : 1.0;
   loaded.max_value = is_integer ? scale : 0.0;
   const int colour_channels = std::min(spec.nchannels, 3);
-  std::vector<float> data(static_cast<std::size_t>(pixel_count) * colour_channels);
-  if (!input->read_image(0, 0, 0, colour_channels, OIIO::TypeDesc::FLOAT, data.data())) {
+  auto read_or_throw = [&](int channels, OIIO::TypeDesc type, void* data) {
+    if (input->read_image(0, 0, 0, channels, type, data)) return;
     // The reader keeps its own error text; take it, or it outlives the reader.
     std::string message = input->geterror();
     std::replace(message.begin(), message.end(), '\n', ' ');
     throw InputError(path + ": truncated or corrupt image (" + (message.empty() ? oiioError("read failed") : message) + ")");
-  }
-  input->close();
+  };
   Image& image = loaded.image;
   image.width = spec.width;
   image.height = spec.height;
   image.pixels.resize(static_cast<std::size_t>(pixel_count));
+  const bool unsigned_counts = spec.format.basetype == OIIO::TypeDesc::UINT8 || spec.format.basetype == OIIO::TypeDesc::UINT16;
+  const bool grey_counts = unsigned_counts && (spec.nchannels == 1 || spec.nchannels == 2);
+  if (grey_counts) {
+    // Read as counts: exact, and the float frame follows from them without a second decode.
+    Image16& counts = loaded.counts;
+    counts.width = spec.width;
+    counts.height = spec.height;
+    std::vector<std::uint16_t> data(static_cast<std::size_t>(pixel_count) * spec.nchannels);
+    read_or_throw(spec.nchannels, OIIO::TypeDesc::UINT16, data.data());
+    input->close();
+    counts.pixels.resize(static_cast<std::size_t>(pixel_count));
+    // OpenImageIO widens 8-bit values to 16 bits by multiplying by 257; undo it.
+    const unsigned divisor = loaded.bits == 8 ? 257u : 1u;
+    for (long long i = 0; i < pixel_count; ++i) {
+      const std::uint16_t value = static_cast<std::uint16_t>(data[static_cast<std::size_t>(i) * spec.nchannels] / divisor);
+      counts.pixels[static_cast<std::size_t>(i)] = value;
+      image.pixels[static_cast<std::size_t>(i)] = value;
+    }
+    return loaded;
+  }
+  std::vector<float> data(static_cast<std::size_t>(pixel_count) * colour_channels);
+  read_or_throw(colour_channels, OIIO::TypeDesc::FLOAT, data.data());
+  input->close();
   for (long long i = 0; i < pixel_count; ++i) {
     const float* px = &data[static_cast<std::size_t>(i) * colour_channels];
     double value = px[0];

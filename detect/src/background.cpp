@@ -1,5 +1,8 @@
 #include <algorithm>
 #include <cmath>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 #include "starcal/detect.hpp"
 
@@ -11,37 +14,85 @@ struct LevelAndNoise {
   float noise = 0.0f;
 };
 
-// Sigma-clipped mean and standard deviation of a tile. A sparse sample gives the median and
-// MAD to start from; clipped moments over a denser sample finish it, because with 12-bit data at
-// a few ADU of noise the MAD itself is quantised and the median is biased by up to half an ADU.
-LevelAndNoise clippedStatistics(std::vector<float>& coarse, const std::vector<float>& dense) {
-  if (coarse.empty()) return {};
+struct ClippedSums {
+  float sum = 0.0f, sum2 = 0.0f;  // of the deviations from the centre
+  int count = 0;
+};
+
+// Moments of the values within `limit` of `centre`, branch-free, four samples per step with
+// SSE2: as a scalar loop it ran at one add latency per sample and was most of the background's
+// cost (GCC leaves the reduction scalar even under `omp simd`).
+ClippedSums clippedSums(const float* values, int count, float centre, float limit) {
+  int i = 0;
+  float sum = 0.0f, sum2 = 0.0f, kept = 0.0f;
+#ifdef __SSE2__
+  const __m128 centres = _mm_set1_ps(centre), limits = _mm_set1_ps(limit), ones = _mm_set1_ps(1.0f);
+  const __m128 sign = _mm_set1_ps(-0.0f);
+  __m128 sums = _mm_setzero_ps(), squares = _mm_setzero_ps(), counts = _mm_setzero_ps();
+  for (; i + 4 <= count; i += 4) {
+    const __m128 d = _mm_sub_ps(_mm_loadu_ps(values + i), centres);
+    const __m128 keep = _mm_cmple_ps(_mm_andnot_ps(sign, d), limits);
+    const __m128 kept_d = _mm_and_ps(keep, d);
+    sums = _mm_add_ps(sums, kept_d);
+    squares = _mm_add_ps(squares, _mm_mul_ps(kept_d, kept_d));
+    counts = _mm_add_ps(counts, _mm_and_ps(keep, ones));
+  }
+  alignas(16) float lanes[3][4];
+  _mm_store_ps(lanes[0], sums);
+  _mm_store_ps(lanes[1], squares);
+  _mm_store_ps(lanes[2], counts);
+  for (int lane = 0; lane < 4; ++lane) {
+    sum += lanes[0][lane];
+    sum2 += lanes[1][lane];
+    kept += lanes[2][lane];
+  }
+#endif
+  for (; i < count; ++i) {
+    const float d = values[i] - centre;
+    if (std::abs(d) > limit) continue;
+    sum += d;
+    sum2 += d * d;
+    kept += 1.0f;
+  }
+  return {sum, sum2, static_cast<int>(kept)};
+}
+
+// Median and MAD of a sparse sample: the robust start when nothing better is known.
+LevelAndNoise medianAndMad(std::vector<float>& coarse) {
   const std::size_t middle = coarse.size() / 2;
   std::nth_element(coarse.begin(), coarse.begin() + middle, coarse.end());
-  double centre = coarse[middle];
-  for (float& v : coarse) v = std::abs(v - static_cast<float>(centre));
+  const float centre = coarse[middle];
+  for (float& v : coarse) v = std::abs(v - centre);
   std::nth_element(coarse.begin(), coarse.begin() + middle, coarse.end());
-  double sigma = 1.4826 * coarse[middle];
-  if (sigma == 0.0) sigma = 0.5;  // integer data with most pixels equal: clip at +-1.5 ADU
+  const float sigma = 1.4826f * coarse[middle];
+  // Integer data with most pixels equal: clip at +-1.5 ADU.
+  return {centre, sigma == 0.0f ? 0.5f : sigma};
+}
+
+// Sigma-clipped mean and standard deviation of a tile, by clipped moments over its samples,
+// because with 12-bit data at a few ADU of noise the MAD is quantised and the median biased by
+// up to half an ADU. The passes start from the neighbouring tile's estimate when most samples
+// agree with it (backgrounds vary slowly), else from the tile's own median and MAD: the two
+// selections of the median were most of the cost of the background.
+LevelAndNoise clippedStatistics(std::vector<float>& coarse, const std::vector<float>& dense,
+                                const LevelAndNoise* neighbour) {
+  if (coarse.empty() || dense.empty()) return {};
+  const int count = static_cast<int>(dense.size());
+  LevelAndNoise estimate;
+  const bool neighbour_fits = neighbour && neighbour->noise > 0.0f &&
+                              clippedSums(dense.data(), count, neighbour->level, 3.0f * neighbour->noise).count >=
+                                  count * 8 / 10;
+  estimate = neighbour_fits ? *neighbour : medianAndMad(coarse);
   for (int pass = 0; pass < 3; ++pass) {
-    double sum = 0.0, sum2 = 0.0;
-    int n = 0;
-    const double limit = 3.0 * sigma;
-    for (float v : dense) {
-      const double d = v - centre;
-      if (std::abs(d) > limit) continue;
-      sum += d;
-      sum2 += d * d;
-      ++n;
-    }
-    if (n < 8) break;
-    const double mean = sum / n;
-    centre += mean;
+    const ClippedSums sums = clippedSums(dense.data(), count, estimate.level, 3.0f * estimate.noise);
+    if (sums.count < 8) break;
+    const float mean = sums.sum / static_cast<float>(sums.count);
+    estimate.level += mean;
     // A 3-sigma clip keeps 97.3 % of the variance of a Gaussian; undo that shrinkage.
-    sigma = std::sqrt(std::max(sum2 / n - mean * mean, 0.0) / 0.9733);
-    if (sigma == 0.0) break;
+    estimate.noise = std::sqrt(std::max(sums.sum2 / static_cast<float>(sums.count) - mean * mean, 0.0f) / 0.9733f);
+    if (estimate.noise == 0.0f) break;
   }
-  return {static_cast<float>(centre), static_cast<float>(sigma)};
+  return estimate;
 }
 
 double bilinear(const std::vector<float>& grid, int nx, int ny, int tile, double x, double y) {
@@ -58,12 +109,8 @@ double bilinear(const std::vector<float>& grid, int nx, int ny, int tile, double
   return top * (1 - fy) + bottom * fy;
 }
 
-}  // namespace
-
-double BackgroundModel::levelAt(double x, double y) const { return bilinear(level, tiles_x, tiles_y, tile_px, x, y); }
-double BackgroundModel::noiseAt(double x, double y) const { return bilinear(noise, tiles_x, tiles_y, tile_px, x, y); }
-
-BackgroundModel estimateBackground(const Image& image, int tile_px) {
+template <class Pixel>
+BackgroundModel estimateBackgroundOf(const PixelImage<Pixel>& image, int tile_px) {
   BackgroundModel model;
   model.tile_px = std::max(8, tile_px);
   model.tiles_x = (image.width + model.tile_px - 1) / model.tile_px;
@@ -71,30 +118,44 @@ BackgroundModel estimateBackground(const Image& image, int tile_px) {
   model.level.resize(static_cast<std::size_t>(model.tiles_x) * model.tiles_y);
   model.noise.resize(model.level.size());
   std::vector<float> coarse, dense;
+  // Every 8th row, every 4th pixel: 128 samples per 64 px tile from an eighth of the rows. The
+  // moments use all of them, the median every other one: the level is then known to ~0.1 sigma
+  // at a small fraction of a full pass.
+  const int step = std::max(1, model.tile_px / 16);
   for (int ty = 0; ty < model.tiles_y; ++ty) {
     for (int tx = 0; tx < model.tiles_x; ++tx) {
       coarse.clear();
       dense.clear();
       const int x_end = std::min(image.width, (tx + 1) * model.tile_px);
       const int y_end = std::min(image.height, (ty + 1) * model.tile_px);
-      // The moments use all samples, the median every other one: the level is then known to
-      // ~0.1 sigma at a small fraction of a full pass.
-      const int step = std::max(1, model.tile_px / 16);
-      // Every 8th row, every 4th pixel: 128 samples per 64 px tile from an eighth of the rows.
-      for (int y = ty * model.tile_px; y < y_end; y += 2 * step) {
-        const bool coarse_row = ((y - ty * model.tile_px) / (2 * step)) % 2 == 0;
-        for (int x = tx * model.tile_px; x < x_end; x += step) {
-          const float value = image.at(x, y);
+      bool coarse_row = true;
+      for (int y = ty * model.tile_px; y < y_end; y += 2 * step, coarse_row = !coarse_row) {
+        const Pixel* row = &image.pixels[static_cast<std::size_t>(y) * image.width];
+        bool coarse_column = true;
+        for (int x = tx * model.tile_px; x < x_end; x += step, coarse_column = !coarse_column) {
+          const float value = static_cast<float>(row[x]);
           dense.push_back(value);
-          if (coarse_row && ((x - tx * model.tile_px) / step) % 2 == 0) coarse.push_back(value);
+          if (coarse_row && coarse_column) coarse.push_back(value);
         }
       }
-      const LevelAndNoise stats = clippedStatistics(coarse, dense);
-      model.level[ty * model.tiles_x + tx] = stats.level;
-      model.noise[ty * model.tiles_x + tx] = stats.noise;
+      const std::size_t tile = static_cast<std::size_t>(ty) * model.tiles_x + tx;
+      LevelAndNoise neighbour;
+      if (tx > 0) neighbour = {model.level[tile - 1], model.noise[tile - 1]};
+      if (tx == 0 && ty > 0) neighbour = {model.level[tile - model.tiles_x], model.noise[tile - model.tiles_x]};
+      const LevelAndNoise stats = clippedStatistics(coarse, dense, tile > 0 ? &neighbour : nullptr);
+      model.level[tile] = stats.level;
+      model.noise[tile] = stats.noise;
     }
   }
   return model;
 }
+
+}  // namespace
+
+double BackgroundModel::levelAt(double x, double y) const { return bilinear(level, tiles_x, tiles_y, tile_px, x, y); }
+double BackgroundModel::noiseAt(double x, double y) const { return bilinear(noise, tiles_x, tiles_y, tile_px, x, y); }
+
+BackgroundModel estimateBackground(const Image& image, int tile_px) { return estimateBackgroundOf(image, tile_px); }
+BackgroundModel estimateBackground(const Image16& image, int tile_px) { return estimateBackgroundOf(image, tile_px); }
 
 }  // namespace starcal

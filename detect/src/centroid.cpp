@@ -35,8 +35,8 @@ bool prepare(const CentroidInput& in, WindowData& data) {
   for (int y = w.y0; y < w.y0 + w.height; ++y) {
     for (int x = w.x0; x < w.x0 + w.width; ++x) {
       const int k = (y - w.y0) * w.width + (x - w.x0);
-      const float raw = in.image->at(x, y);
-      const int index = y * in.image->width + x;
+      const float raw = in.pixels[k];
+      const int index = y * in.image_width + x;
       bool usable = in.saturation_adu <= 0.0 || raw < in.saturation_adu;
       for (int e : in.excluded) usable = usable && e != index;
       double value = raw - in.background;
@@ -200,7 +200,7 @@ CentroidResult gaussianFit(const CentroidInput& in) {
   }
   if (!(p[2] > 0.0) || !std::isfinite(p[0]) || !std::isfinite(p[1])) return start;
   // A star centred off the detector (only its wing is on it) is not a usable measurement.
-  const bool on_image = p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= in.image->width - 0.5 && p[1] <= in.image->height - 0.5;
+  const bool on_image = p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= in.image_width - 0.5 && p[1] <= in.image_height - 0.5;
   if (!on_image) return {};
   const bool in_window = p[0] >= w.x0 - 0.5 && p[0] <= w.x0 + w.width - 0.5 && p[1] >= w.y0 - 0.5 &&
                          p[1] <= w.y0 + w.height - 0.5;

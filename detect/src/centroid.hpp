@@ -11,7 +11,8 @@ struct Window {
 };
 
 struct CentroidInput {
-  const Image* image = nullptr;
+  const float* pixels = nullptr;  // the window's raw values, row-major, window.width per row
+  int image_width = 0, image_height = 0;
   Window window;
   double background = 0.0;  // ADU under the star
   double noise = 0.0;       // background noise sigma, ADU

@@ -19,19 +19,30 @@ struct Region {
   bool too_large = false;
 };
 
+// One bit per pixel: an eighth of the memory of a byte map, so clearing it per frame is cheap.
+class VisitedPixels {
+ public:
+  explicit VisitedPixels(std::size_t count) : words_((count + 63) / 64, 0) {}
+  bool test(int index) const { return (words_[index >> 6] >> (index & 63)) & 1u; }
+  void set(int index) { words_[index >> 6] |= std::uint64_t{1} << (index & 63); }
+
+ private:
+  std::vector<std::uint64_t> words_;
+};
+
 // Grows a region over 8-connected pixels above `grow` starting at `seed`, marking them visited.
-Region growRegion(const Image& image, int seed, const std::vector<float>& grow_threshold, int tile_px,
-                  int tiles_x, double saturation, int max_area, std::vector<std::uint8_t>& visited,
-                  std::vector<int>& stack) {
+template <class Pixel>
+Region growRegion(const PixelImage<Pixel>& image, int seed, const std::vector<float>& grow_threshold, int tile_px,
+                  int tiles_x, double saturation, int max_area, VisitedPixels& visited, std::vector<int>& stack) {
   Region region;
   stack.clear();
   stack.push_back(seed);
-  visited[seed] = 1;
+  visited.set(seed);
   region.peak_value = -1e30f;
   while (!stack.empty()) {
     const int index = stack.back();
     stack.pop_back();
-    const float value = image.pixels[index];
+    const float value = static_cast<float>(image.pixels[index]);
     if (static_cast<int>(region.pixels.size()) < max_area) {
       region.pixels.push_back(index);
     } else {
@@ -51,10 +62,10 @@ Region growRegion(const Image& image, int seed, const std::vector<float>& grow_t
         const int nx = x + dx;
         if ((dx == 0 && dy == 0) || nx < 0 || nx >= image.width) continue;
         const int neighbour = ny * image.width + nx;
-        if (visited[neighbour]) continue;
+        if (visited.test(neighbour)) continue;
         const float threshold = grow_threshold[(ny / tile_px) * tiles_x + nx / tile_px];
-        if (image.pixels[neighbour] > threshold) {
-          visited[neighbour] = 1;
+        if (static_cast<float>(image.pixels[neighbour]) > threshold) {
+          visited.set(neighbour);
           stack.push_back(neighbour);
         }
       }
@@ -66,10 +77,11 @@ Region growRegion(const Image& image, int seed, const std::vector<float>& grow_t
 // A bright pixel whose neighbours are nearly dark is a hot pixel or a cosmic-ray hit, not a
 // star: any optical PSF (sigma >= 0.7 px) puts at least a quarter of the peak, on average, into
 // the four neighbours.
-bool isSpike(const Image& image, int index, double background, double min_ratio) {
+template <class Pixel>
+bool isSpike(const PixelImage<Pixel>& image, int index, double background, double min_ratio) {
   const int x = index % image.width;
   const int y = index / image.width;
-  const double peak = image.pixels[index] - background;
+  const double peak = static_cast<double>(image.pixels[index]) - background;
   double sum = 0.0;
   int count = 0;
   const int offsets[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
@@ -83,13 +95,14 @@ bool isSpike(const Image& image, int index, double background, double min_ratio)
 }
 
 // Spikes inside a centroid window, so that they do not pull the centroid.
-std::vector<int> spikesIn(const Image& image, int x0, int y0, int width, int height, double background,
+template <class Pixel>
+std::vector<int> spikesIn(const PixelImage<Pixel>& image, int x0, int y0, int width, int height, double background,
                           double threshold, double min_ratio) {
   std::vector<int> spikes;
   for (int y = y0; y < y0 + height; ++y) {
     for (int x = x0; x < x0 + width; ++x) {
       const int index = y * image.width + x;
-      if (image.pixels[index] - background > threshold && isSpike(image, index, background, min_ratio)) {
+      if (static_cast<double>(image.pixels[index]) - background > threshold && isSpike(image, index, background, min_ratio)) {
         spikes.push_back(index);
       }
     }
@@ -99,18 +112,19 @@ std::vector<int> spikesIn(const Image& image, int x0, int y0, int width, int hei
 
 // Local maxima of a region that are separate stars: a maximum counts when the light dips by at
 // least a fifth on the straight path to every brighter maximum already kept.
-std::vector<int> separateMaxima(const Image& image, const Region& region, double background, double min_peak) {
+template <class Pixel>
+std::vector<int> separateMaxima(const PixelImage<Pixel>& image, const Region& region, double background, double min_peak) {
   std::vector<int> maxima;
   for (int index : region.pixels) {
-    const float value = image.pixels[index];
-    if (value - background < min_peak) continue;
+    const Pixel value = image.pixels[index];
+    if (static_cast<double>(value) - background < min_peak) continue;
     const int x = index % image.width, y = index / image.width;
     bool is_max = true;
     for (int dy = -1; dy <= 1 && is_max; ++dy) {
       for (int dx = -1; dx <= 1; ++dx) {
         const int nx = x + dx, ny = y + dy;
         if ((dx == 0 && dy == 0) || nx < 0 || ny < 0 || nx >= image.width || ny >= image.height) continue;
-        const float other = image.at(nx, ny);
+        const Pixel other = image.at(nx, ny);
         // Ties go to the earlier pixel so a flat top yields one maximum.
         if (other > value || (other == value && ny * image.width + nx < index)) {
           is_max = false;
@@ -124,7 +138,7 @@ std::vector<int> separateMaxima(const Image& image, const Region& region, double
   std::vector<int> kept;
   for (int candidate : maxima) {
     const int cx = candidate % image.width, cy = candidate / image.width;
-    const double height = image.pixels[candidate] - background;
+    const double height = static_cast<double>(image.pixels[candidate]) - background;
     bool separate = true;
     for (int brighter : kept) {
       const int bx = brighter % image.width, by = brighter / image.width;
@@ -165,7 +179,29 @@ int firstAbove(const float* row, int x, int end, float threshold) {
   return x;
 }
 
-detail::Window windowAround(const Image& image, int x, int y, int radius) {
+// The same for counts. For an integer v, v > t exactly when v > floor(t), so the compare is on
+// integers, sixteen pixels per step (SSE2 has no unsigned 16-bit compare: v - limit saturates
+// to zero exactly when v <= limit).
+int firstAbove(const std::uint16_t* row, int x, int end, float threshold) {
+  if (!(threshold < 65535.0f)) return end;
+  if (threshold < 0.0f) return x;
+  const std::uint16_t limit = static_cast<std::uint16_t>(threshold);
+#ifdef __SSE2__
+  const __m128i limits = _mm_set1_epi16(static_cast<short>(limit));
+  const __m128i zero = _mm_setzero_si128();
+  while (x + 16 <= end) {
+    const __m128i a = _mm_subs_epu16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x)), limits);
+    const __m128i b = _mm_subs_epu16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x + 8)), limits);
+    if (_mm_movemask_epi8(_mm_cmpeq_epi16(_mm_or_si128(a, b), zero)) != 0xFFFF) break;
+    x += 16;
+  }
+#endif
+  while (x < end && !(row[x] > limit)) ++x;
+  return x;
+}
+
+template <class Pixel>
+detail::Window windowAround(const PixelImage<Pixel>& image, int x, int y, int radius) {
   detail::Window w;
   w.x0 = std::max(0, x - radius);
   w.y0 = std::max(0, y - radius);
@@ -212,46 +248,128 @@ DetectOptions detectOptionsFor(const Sensor& sensor, CentroidMethod method) {
   return options;
 }
 
-SpotList detectSpots(const Image& image, const DetectOptions& options) {
+namespace {
+
+struct Thresholds {
+  std::vector<float> detect, grow;  // ADU, per background tile
+};
+
+Thresholds thresholdsFor(const BackgroundModel& background, const DetectOptions& options) {
+  Thresholds t;
+  t.detect.resize(background.level.size());
+  t.grow.resize(background.level.size());
+  for (std::size_t k = 0; k < background.level.size(); ++k) {
+    t.detect[k] = background.level[k] + static_cast<float>(options.threshold_sigma) * background.noise[k];
+    t.grow[k] = background.level[k] + static_cast<float>(options.grow_sigma) * background.noise[k];
+  }
+  return t;
+}
+
+float median(std::vector<float> values) {
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
+// Centroids the separate maxima of one region. Blended maxima are measured together: each is
+// refitted with its neighbours' fitted light taken out of its window, twice, so a faint star
+// beside a bright one is not pulled onto it.
+template <class Pixel>
+void measureRegion(const PixelImage<Pixel>& image, const Region& region, const std::vector<int>& maxima,
+                   double level, double noise, const DetectOptions& options, SpotList& list) {
+  const int radius = std::max(2, static_cast<int>(std::ceil(3.0 * options.psf_sigma_px)));
+  // Saturated and large spots get a window that covers their whole extent.
+  const int extent = static_cast<int>(std::ceil(std::sqrt(region.pixels.size() / 3.14159))) + 1;
+  const int spot_radius = region.saturated ? std::min(15, std::max(radius, extent)) : radius;
+  std::vector<detail::CentroidInput> inputs(maxima.size());
+  std::vector<std::vector<float>> windows(maxima.size());
+  for (std::size_t k = 0; k < maxima.size(); ++k) {
+    detail::CentroidInput& input = inputs[k];
+    input.window = windowAround(image, maxima[k] % image.width, maxima[k] / image.width, spot_radius);
+    const detail::Window& w = input.window;
+    windows[k].resize(static_cast<std::size_t>(w.width) * w.height);
+    for (int y = 0; y < w.height; ++y) {
+      for (int x = 0; x < w.width; ++x) windows[k][y * w.width + x] = static_cast<float>(image.at(w.x0 + x, w.y0 + y));
+    }
+    input.pixels = windows[k].data();
+    input.image_width = image.width;
+    input.image_height = image.height;
+    input.background = level;
+    input.noise = noise;
+    input.saturation_adu = options.saturation_adu;
+    input.gain_e_per_adu = options.gain_e_per_adu;
+    input.psf_sigma_px = options.psf_sigma_px;
+    input.excluded = spikesIn(image, w.x0, w.y0, w.width, w.height, level, options.threshold_sigma * noise,
+                              options.min_neighbour_ratio);
+  }
+  const int passes = maxima.size() > 1 ? 3 : 1;
+  std::vector<detail::CentroidResult> results(maxima.size());
+  for (int pass = 0; pass < passes; ++pass) {
+    std::vector<detail::CentroidResult> updated(maxima.size());
+    for (std::size_t k = 0; k < maxima.size(); ++k) {
+      detail::CentroidInput input = inputs[k];
+      if (pass > 0) {
+        for (std::size_t other = 0; other < maxima.size(); ++other) {
+          if (other != k && results[other].ok) {
+            input.neighbours.push_back({results[other].x, results[other].y, results[other].flux, results[other].sigma});
+          }
+        }
+        if (results[k].ok) {
+          input.start_x = results[k].x;
+          input.start_y = results[k].y;
+        }
+      }
+      updated[k] = measure(options.method, input);
+    }
+    results = updated;
+  }
+  const double aperture_px = 4.0 * 3.14159265 * options.psf_sigma_px * options.psf_sigma_px;
+  for (std::size_t k = 0; k < maxima.size(); ++k) {
+    const detail::CentroidResult& c = results[k];
+    if (!c.ok) continue;
+    Spot spot;
+    spot.x_px = c.x;
+    spot.y_px = c.y;
+    spot.flux = c.flux;
+    spot.peak = static_cast<double>(image.pixels[maxima[k]]) - level;
+    spot.npix = static_cast<int>(region.pixels.size());
+    spot.saturated = region.saturated;
+    spot.blended = maxima.size() > 1;
+    const double shot = options.gain_e_per_adu > 0 ? c.flux / options.gain_e_per_adu : 0.0;
+    spot.snr = c.flux / std::sqrt(shot + aperture_px * noise * noise);
+    list.spots.push_back(spot);
+  }
+}
+
+template <class Pixel>
+SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& options) {
   SpotList list;
   list.width_px = image.width;
   list.height_px = image.height;
   list.method = toString(options.method);
   if (image.width <= 0 || image.height <= 0) return list;
   const BackgroundModel background = estimateBackground(image, options.tile_px);
-  std::vector<float> sorted_level = background.level, sorted_noise = background.noise;
-  std::nth_element(sorted_level.begin(), sorted_level.begin() + sorted_level.size() / 2, sorted_level.end());
-  std::nth_element(sorted_noise.begin(), sorted_noise.begin() + sorted_noise.size() / 2, sorted_noise.end());
-  list.background_adu = sorted_level[sorted_level.size() / 2];
-  list.noise_adu = sorted_noise[sorted_noise.size() / 2];
-
+  list.background_adu = median(background.level);
+  list.noise_adu = median(background.noise);
+  const Thresholds thresholds = thresholdsFor(background, options);
   const int tile = background.tile_px;
-  const std::size_t tiles = background.level.size();
-  std::vector<float> detect_threshold(tiles), grow_threshold(tiles);
-  for (std::size_t t = 0; t < tiles; ++t) {
-    detect_threshold[t] = background.level[t] + static_cast<float>(options.threshold_sigma) * background.noise[t];
-    grow_threshold[t] = background.level[t] + static_cast<float>(options.grow_sigma) * background.noise[t];
-  }
-  std::vector<std::uint8_t> visited(image.pixels.size(), 0);
+  VisitedPixels visited(image.pixels.size());
   std::vector<int> stack;
-  const int radius = std::max(2, static_cast<int>(std::ceil(3.0 * options.psf_sigma_px)));
   for (int y = 0; y < image.height; ++y) {
-    const float* row = &image.pixels[static_cast<std::size_t>(y) * image.width];
-    const float* row_threshold = &detect_threshold[(y / tile) * background.tiles_x];
+    const Pixel* row = &image.pixels[static_cast<std::size_t>(y) * image.width];
+    const float* row_threshold = &thresholds.detect[(y / tile) * background.tiles_x];
     for (int x = 0; x < image.width; ++x) {
       // Skip to the next pixel above threshold, a tile-long run at a time: this scan is the
       // only pass over every pixel, so it has to be a plain compare.
       const int tile_end = std::min(image.width, (x / tile + 1) * tile);
-      const float threshold = row_threshold[x / tile];
-      x = firstAbove(row, x, tile_end, threshold);
+      x = firstAbove(row, x, tile_end, row_threshold[x / tile]);
       if (x == tile_end) {
         --x;
         continue;
       }
       const int seed = y * image.width + x;
-      if (visited[seed]) continue;
-      const Region region = growRegion(image, seed, grow_threshold, tile, background.tiles_x,
-                                       options.saturation_adu, options.max_area_px, visited, stack);
+      if (visited.test(seed)) continue;
+      const Region region = growRegion(image, seed, thresholds.grow, tile, background.tiles_x, options.saturation_adu,
+                                       options.max_area_px, visited, stack);
       if (region.too_large || static_cast<int>(region.pixels.size()) < options.min_area_px) continue;
       const int px = region.peak_index % image.width, py = region.peak_index / image.width;
       const double level = background.levelAt(px, py);
@@ -259,69 +377,18 @@ SpotList detectSpots(const Image& image, const DetectOptions& options) {
       std::vector<int> maxima = region.saturated ? std::vector<int>{region.peak_index}
                                                  : separateMaxima(image, region, level, options.threshold_sigma * noise);
       std::erase_if(maxima, [&](int index) { return isSpike(image, index, level, options.min_neighbour_ratio); });
-      if (maxima.empty()) continue;
       if (maxima.size() > 4) maxima.resize(4);  // brightest four of a crowded clump
-      // Saturated and large spots get a window that covers their whole extent.
-      const int extent = static_cast<int>(std::ceil(std::sqrt(region.pixels.size() / 3.14159))) + 1;
-      const int spot_radius = region.saturated ? std::min(15, std::max(radius, extent)) : radius;
-      // Blended maxima are measured together: each is refitted with its neighbours' fitted
-      // light taken out of its window, twice, so a faint star beside a bright one is not
-      // pulled onto it.
-      const int passes = maxima.size() > 1 ? 3 : 1;
-      std::vector<detail::CentroidInput> inputs(maxima.size());
-      for (std::size_t k = 0; k < maxima.size(); ++k) {
-        detail::CentroidInput& input = inputs[k];
-        input.image = &image;
-        input.window = windowAround(image, maxima[k] % image.width, maxima[k] / image.width, spot_radius);
-        input.background = level;
-        input.noise = noise;
-        input.saturation_adu = options.saturation_adu;
-        input.gain_e_per_adu = options.gain_e_per_adu;
-        input.psf_sigma_px = options.psf_sigma_px;
-        input.excluded = spikesIn(image, input.window.x0, input.window.y0, input.window.width, input.window.height,
-                                  level, options.threshold_sigma * noise, options.min_neighbour_ratio);
-      }
-      std::vector<detail::CentroidResult> results(maxima.size());
-      for (int pass = 0; pass < passes; ++pass) {
-        std::vector<detail::CentroidResult> updated(maxima.size());
-        for (std::size_t k = 0; k < maxima.size(); ++k) {
-          detail::CentroidInput input = inputs[k];
-          if (pass > 0) {
-            for (std::size_t other = 0; other < maxima.size(); ++other) {
-              if (other != k && results[other].ok) {
-                input.neighbours.push_back({results[other].x, results[other].y, results[other].flux, results[other].sigma});
-              }
-            }
-            if (results[k].ok) {
-              input.start_x = results[k].x;
-              input.start_y = results[k].y;
-            }
-          }
-          updated[k] = measure(options.method, input);
-        }
-        results = updated;
-      }
-      for (std::size_t k = 0; k < maxima.size(); ++k) {
-        const detail::CentroidResult& c = results[k];
-        if (!c.ok) continue;
-        Spot spot;
-        spot.x_px = c.x;
-        spot.y_px = c.y;
-        spot.flux = c.flux;
-        spot.peak = image.pixels[maxima[k]] - level;
-        spot.npix = static_cast<int>(region.pixels.size());
-        spot.saturated = region.saturated;
-        spot.blended = maxima.size() > 1;
-        const double aperture_px = 4.0 * 3.14159265 * options.psf_sigma_px * options.psf_sigma_px;
-        const double shot = options.gain_e_per_adu > 0 ? c.flux / options.gain_e_per_adu : 0.0;
-        spot.snr = c.flux / std::sqrt(shot + aperture_px * noise * noise);
-        list.spots.push_back(spot);
-      }
+      if (!maxima.empty()) measureRegion(image, region, maxima, level, noise, options, list);
     }
   }
   std::sort(list.spots.begin(), list.spots.end(), [](const Spot& a, const Spot& b) { return a.flux > b.flux; });
   if (static_cast<int>(list.spots.size()) > options.max_spots) list.spots.resize(options.max_spots);
   return list;
 }
+
+}  // namespace
+
+SpotList detectSpots(const Image& image, const DetectOptions& options) { return detectSpotsIn(image, options); }
+SpotList detectSpots(const Image16& image, const DetectOptions& options) { return detectSpotsIn(image, options); }
 
 }  // namespace starcal

@@ -6,19 +6,27 @@
 
 namespace starcal {
 
-// A single-channel frame in ADU (float holds every 16-bit value exactly).
-struct Image {
+// A single-channel frame in ADU, row-major, y down.
+template <class Pixel>
+struct PixelImage {
   int width = 0;
   int height = 0;
-  std::vector<float> pixels;  // row-major, y down
-  float at(int x, int y) const { return pixels[static_cast<std::size_t>(y) * width + x]; }
+  std::vector<Pixel> pixels;
+  Pixel at(int x, int y) const { return pixels[static_cast<std::size_t>(y) * width + x]; }
 };
+// Any frame: float holds every 16-bit count exactly, and float files keep their values.
+using Image = PixelImage<float>;
+// The raw counts of an integer frame of up to 16 bits (rendered frames, 8/16-bit grey files):
+// half the memory traffic of the float frame, which is what detection speed is bound by.
+using Image16 = PixelImage<std::uint16_t>;
 
 struct LoadedImage {
   Image image;
   int bits = 0;        // bits per sample of the file's data type (8, 16, 32)
   int channels = 0;    // channels in the file (colour is reduced to luminance)
   double max_value = 0.0;  // largest representable value of the file's type, in ADU
+  // The same pixels as counts, for single-channel integer files of up to 16 bits (empty otherwise).
+  Image16 counts;
 };
 
 // Largest frame that starcal will allocate (pixels); larger headers are refused before reading.

@@ -40,8 +40,12 @@ struct BackgroundModel {
   double noiseAt(double x, double y) const;
 };
 BackgroundModel estimateBackground(const Image& image, int tile_px);
+BackgroundModel estimateBackground(const Image16& image, int tile_px);
 
+// The same detection on either pixel type; the 16-bit path reads half the bytes and gives the
+// same spots as the float path for the same counts.
 SpotList detectSpots(const Image& image, const DetectOptions& options = {});
+SpotList detectSpots(const Image16& image, const DetectOptions& options = {});
 
 // Detection settings a sensor implies: its gain, saturation level (ADC top or full well,
 // whichever comes first) and PSF width.
