@@ -50,6 +50,17 @@ bool prepare(const CentroidInput& in, WindowData& data) {
   return true;
 }
 
+// Standard normal CDF at z, given exp(-z^2/2), by Abramowitz & Stegun 7.1.26 (absolute error
+// below 1.5e-7, far under the noise of any pixel). It reuses the exponential that the PDF needs
+// anyway: with erfc and exp from libm, these two calls were a third of the fit's time.
+double normalCdf(double z, double gauss) {
+  const double x = std::abs(z) * kInvSqrt2;
+  const double t = 1.0 / (1.0 + 0.3275911 * x);
+  const double poly = t * (0.254829592 + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
+  const double tail = 0.5 * poly * gauss;  // 0.5 erfc(x) = P(Z > |z|)
+  return z >= 0.0 ? 1.0 - tail : tail;
+}
+
 // 1-D pixel-integrated Gaussian: fraction of the light in each pixel of a row or column and its
 // derivatives with respect to the centre and the width.
 struct Profile {
@@ -58,8 +69,9 @@ struct Profile {
     double previous_cdf = 0.0, previous_pdf_z = 0.0, previous_pdf = 0.0;
     for (int k = 0; k <= count; ++k) {
       const double z = (first + k - 0.5 - centre) / sigma;
-      const double cdf = 0.5 * std::erfc(-z * kInvSqrt2);
-      const double pdf = kInvSqrt2Pi * std::exp(-0.5 * z * z);
+      const double gauss = std::exp(-0.5 * z * z);
+      const double cdf = normalCdf(z, gauss);
+      const double pdf = kInvSqrt2Pi * gauss;
       if (k > 0) {
         value[k - 1] = cdf - previous_cdf;
         d_centre[k - 1] = -(pdf - previous_pdf) / sigma;

@@ -2,6 +2,7 @@
 #include <cmath>
 #ifdef __SSE2__
 #include <emmintrin.h>
+#include <xmmintrin.h>
 #endif
 
 #include "centroid.hpp"
@@ -30,10 +31,25 @@ class VisitedPixels {
   std::vector<std::uint64_t> words_;
 };
 
+// The background tile of a pixel, by table: two integer divisions per neighbour visited cost
+// more than the visit.
+class TileLookup {
+ public:
+  TileLookup(int width, int height, int tile_px, int tiles_x) : column_(width), row_offset_(height) {
+    for (int x = 0; x < width; ++x) column_[x] = x / tile_px;
+    for (int y = 0; y < height; ++y) row_offset_[y] = (y / tile_px) * tiles_x;
+  }
+  int at(int x, int y) const { return row_offset_[y] + column_[x]; }
+
+ private:
+  std::vector<int> column_, row_offset_;
+};
+
 // Grows a region over 8-connected pixels above `grow` starting at `seed`, marking them visited.
 template <class Pixel>
-Region growRegion(const PixelImage<Pixel>& image, int seed, const std::vector<float>& grow_threshold, int tile_px,
-                  int tiles_x, double saturation, int max_area, VisitedPixels& visited, std::vector<int>& stack) {
+Region growRegion(const PixelImage<Pixel>& image, int seed, const std::vector<float>& grow_threshold,
+                  const TileLookup& tiles, double saturation, int max_area, VisitedPixels& visited,
+                  std::vector<int>& stack) {
   Region region;
   stack.clear();
   stack.push_back(seed);
@@ -63,7 +79,7 @@ Region growRegion(const PixelImage<Pixel>& image, int seed, const std::vector<fl
         if ((dx == 0 && dy == 0) || nx < 0 || nx >= image.width) continue;
         const int neighbour = ny * image.width + nx;
         if (visited.test(neighbour)) continue;
-        const float threshold = grow_threshold[(ny / tile_px) * tiles_x + nx / tile_px];
+        const float threshold = grow_threshold[tiles.at(nx, ny)];
         if (static_cast<float>(image.pixels[neighbour]) > threshold) {
           visited.set(neighbour);
           stack.push_back(neighbour);
@@ -163,40 +179,75 @@ std::vector<int> separateMaxima(const PixelImage<Pixel>& image, const Region& re
   return kept;
 }
 
-// First index in [x, end) whose value exceeds threshold, or end. SSE2 (x86-64 baseline) checks
-// eight pixels per step; GCC does not vectorise the early-exit loop by itself.
-int firstAbove(const float* row, int x, int end, float threshold) {
+// Per-pixel detection limits for one row of tiles, in the pixel type: a pixel is a candidate
+// when its value exceeds its limit. For counts, v > t exactly when v > floor(t), so the compare
+// is on integers. (Thresholds are never negative for counts: they sit above a level that is
+// a mean of non-negative values.)
+std::uint16_t limitFor(float threshold, std::uint16_t) {
+  if (!(threshold < 65535.0f)) return 65535;
+  return static_cast<std::uint16_t>(std::max(threshold, 0.0f));
+}
+float limitFor(float threshold, float) { return threshold; }
+
+template <class Pixel>
+void fillRowLimits(const float* tile_thresholds, int tile_px, std::vector<Pixel>& limits) {
+  for (std::size_t x = 0; x < limits.size(); ++x) limits[x] = limitFor(tile_thresholds[x / tile_px], Pixel{});
+}
+
+// The scan asks for memory 4 KB ahead of where it reads: on this kind of machine the hardware
+// prefetcher alone left the scan waiting on loads at under half the memory bandwidth.
+constexpr std::size_t kPrefetchBytes = 4096;
+
+template <class Pixel>
+void prefetchAhead(const Pixel* at, const Pixel* last) {
 #ifdef __SSE2__
-  const __m128 limit = _mm_set1_ps(threshold);
-  while (x + 8 <= end) {
-    const __m128 a = _mm_cmpgt_ps(_mm_loadu_ps(row + x), limit);
-    const __m128 b = _mm_cmpgt_ps(_mm_loadu_ps(row + x + 4), limit);
-    if (_mm_movemask_ps(_mm_or_ps(a, b)) != 0) break;
-    x += 8;
-  }
+  const Pixel* target = at + kPrefetchBytes / sizeof(Pixel);
+  _mm_prefetch(reinterpret_cast<const char*>(target < last ? target : last), _MM_HINT_T0);
+#else
+  (void)at;
+  (void)last;
 #endif
-  while (x < end && !(row[x] > threshold)) ++x;
+}
+
+// First index in [x, end) whose value exceeds its limit, or end. The limits are per pixel so a
+// whole row is one loop, and each step tests a 64-byte cache line with one branch. SSE2 (the
+// x86-64 baseline), because GCC does not vectorise an early-exit loop by itself. `last` is the
+// frame's last pixel, the limit for prefetching.
+int firstAbove(const float* row, const float* limits, int x, int end, const float* last) {
+#ifdef __SSE2__
+  while (x + 16 <= end) {
+    prefetchAhead(row + x, last);
+    __m128 above = _mm_setzero_ps();
+    for (int k = 0; k < 16; k += 4) {
+      above = _mm_or_ps(above, _mm_cmpgt_ps(_mm_loadu_ps(row + x + k), _mm_loadu_ps(limits + x + k)));
+    }
+    if (_mm_movemask_ps(above) != 0) break;
+    x += 16;
+  }
+#else
+  (void)last;
+#endif
+  while (x < end && !(row[x] > limits[x])) ++x;
   return x;
 }
 
-// The same for counts. For an integer v, v > t exactly when v > floor(t), so the compare is on
-// integers, sixteen pixels per step (SSE2 has no unsigned 16-bit compare: v - limit saturates
-// to zero exactly when v <= limit).
-int firstAbove(const std::uint16_t* row, int x, int end, float threshold) {
-  if (!(threshold < 65535.0f)) return end;
-  if (threshold < 0.0f) return x;
-  const std::uint16_t limit = static_cast<std::uint16_t>(threshold);
+// The same for counts, 32 pixels per step. SSE2 has no unsigned 16-bit compare, but
+// v - limit saturates to zero exactly when v <= limit.
+int firstAbove(const std::uint16_t* row, const std::uint16_t* limits, int x, int end, const std::uint16_t* last) {
 #ifdef __SSE2__
-  const __m128i limits = _mm_set1_epi16(static_cast<short>(limit));
+  auto load = [](const std::uint16_t* p) { return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p)); };
   const __m128i zero = _mm_setzero_si128();
-  while (x + 16 <= end) {
-    const __m128i a = _mm_subs_epu16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x)), limits);
-    const __m128i b = _mm_subs_epu16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row + x + 8)), limits);
-    if (_mm_movemask_epi8(_mm_cmpeq_epi16(_mm_or_si128(a, b), zero)) != 0xFFFF) break;
-    x += 16;
+  while (x + 32 <= end) {
+    prefetchAhead(row + x, last);
+    __m128i excess = zero;
+    for (int k = 0; k < 32; k += 8) excess = _mm_or_si128(excess, _mm_subs_epu16(load(row + x + k), load(limits + x + k)));
+    if (_mm_movemask_epi8(_mm_cmpeq_epi16(excess, zero)) != 0xFFFF) break;
+    x += 32;
   }
+#else
+  (void)last;
 #endif
-  while (x < end && !(row[x] > limit)) ++x;
+  while (x < end && !(row[x] > limits[x])) ++x;
   return x;
 }
 
@@ -352,33 +403,32 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
   list.noise_adu = median(background.noise);
   const Thresholds thresholds = thresholdsFor(background, options);
   const int tile = background.tile_px;
+  const TileLookup tiles(image.width, image.height, tile, background.tiles_x);
   VisitedPixels visited(image.pixels.size());
   std::vector<int> stack;
+  std::vector<Pixel> limits(static_cast<std::size_t>(image.width));
+  const Pixel* last = &image.pixels.back();
   for (int y = 0; y < image.height; ++y) {
+    if (y % tile == 0) fillRowLimits(&thresholds.detect[(y / tile) * background.tiles_x], tile, limits);
     const Pixel* row = &image.pixels[static_cast<std::size_t>(y) * image.width];
-    const float* row_threshold = &thresholds.detect[(y / tile) * background.tiles_x];
-    for (int x = 0; x < image.width; ++x) {
-      // Skip to the next pixel above threshold, a tile-long run at a time: this scan is the
-      // only pass over every pixel, so it has to be a plain compare.
-      const int tile_end = std::min(image.width, (x / tile + 1) * tile);
-      x = firstAbove(row, x, tile_end, row_threshold[x / tile]);
-      if (x == tile_end) {
-        --x;
-        continue;
+    {
+      for (int x = firstAbove(row, limits.data(), 0, image.width, last); x < image.width;
+           x = firstAbove(row, limits.data(), x + 1, image.width, last)) {
+        const int seed = y * image.width + x;
+        if (visited.test(seed)) continue;
+        const Region region = growRegion(image, seed, thresholds.grow, tiles, options.saturation_adu,
+                                         options.max_area_px, visited, stack);
+        if (region.too_large || static_cast<int>(region.pixels.size()) < options.min_area_px) continue;
+        const int px = region.peak_index % image.width, py = region.peak_index / image.width;
+        const double level = background.levelAt(px, py);
+        const double noise = std::max(background.noiseAt(px, py), 1e-6);
+        std::vector<int> maxima = region.saturated
+                                      ? std::vector<int>{region.peak_index}
+                                      : separateMaxima(image, region, level, options.threshold_sigma * noise);
+        std::erase_if(maxima, [&](int index) { return isSpike(image, index, level, options.min_neighbour_ratio); });
+        if (maxima.size() > 4) maxima.resize(4);  // brightest four of a crowded clump
+        if (!maxima.empty()) measureRegion(image, region, maxima, level, noise, options, list);
       }
-      const int seed = y * image.width + x;
-      if (visited.test(seed)) continue;
-      const Region region = growRegion(image, seed, thresholds.grow, tile, background.tiles_x, options.saturation_adu,
-                                       options.max_area_px, visited, stack);
-      if (region.too_large || static_cast<int>(region.pixels.size()) < options.min_area_px) continue;
-      const int px = region.peak_index % image.width, py = region.peak_index / image.width;
-      const double level = background.levelAt(px, py);
-      const double noise = std::max(background.noiseAt(px, py), 1e-6);
-      std::vector<int> maxima = region.saturated ? std::vector<int>{region.peak_index}
-                                                 : separateMaxima(image, region, level, options.threshold_sigma * noise);
-      std::erase_if(maxima, [&](int index) { return isSpike(image, index, level, options.min_neighbour_ratio); });
-      if (maxima.size() > 4) maxima.resize(4);  // brightest four of a crowded clump
-      if (!maxima.empty()) measureRegion(image, region, maxima, level, noise, options, list);
     }
   }
   std::sort(list.spots.begin(), list.spots.end(), [](const Spot& a, const Spot& b) { return a.flux > b.flux; });
