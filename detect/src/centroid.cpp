@@ -2,7 +2,11 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 namespace starcal::detail {
 namespace {
@@ -21,6 +25,11 @@ struct WindowData {
   double value[32 * 32];
   bool usable[32 * 32];
   int width = 0, height = 0, x0 = 0, y0 = 0;
+  // The same for the Gaussian fit's vector loop: float, rows padded to a multiple of four
+  // with pixels of zero weight (mask 0 for unusable pixels, else 1).
+  int stride = 0;
+  alignas(16) float fit_value[32 * 32];
+  alignas(16) float fit_mask[32 * 32];
   double at(int x, int y) const { return value[(y - y0) * width + (x - x0)]; }
   bool ok(int x, int y) const { return usable[(y - y0) * width + (x - x0)]; }
 };
@@ -32,6 +41,9 @@ bool prepare(const CentroidInput& in, WindowData& data) {
   data.height = w.height;
   data.x0 = w.x0;
   data.y0 = w.y0;
+  data.stride = (w.width + 3) & ~3;
+  std::fill(data.fit_value, data.fit_value + data.stride * w.height, 0.0f);
+  std::fill(data.fit_mask, data.fit_mask + data.stride * w.height, 0.0f);
   for (int y = w.y0; y < w.y0 + w.height; ++y) {
     for (int x = w.x0; x < w.x0 + w.width; ++x) {
       const int k = (y - w.y0) * w.width + (x - w.x0);
@@ -45,6 +57,9 @@ bool prepare(const CentroidInput& in, WindowData& data) {
       }
       data.usable[k] = usable;
       data.value[k] = usable || raw >= in.saturation_adu ? value : 0.0;
+      const int padded = (y - w.y0) * data.stride + (x - w.x0);
+      data.fit_value[padded] = usable ? static_cast<float>(value) : 0.0f;
+      data.fit_mask[padded] = usable ? 1.0f : 0.0f;
     }
   }
   return true;
@@ -134,6 +149,113 @@ CentroidResult weightedCentreOfGravity(const CentroidInput& in) {
   return result;
 }
 
+// Weighted cost of the model (x, y, flux, sigma, background) over the window and its
+// Gauss-Newton normal equations, over the 15 distinct entries of the symmetric matrix. This
+// loop is where the fit spends its time, so with SSE2 it runs four pixels at a time in float:
+// rounding then moves a centroid by ~1e-7 px, against ~1e-2 px of noise. Sums are taken in
+// double at the end.
+#ifdef __SSE2__
+double normalEquations(const WindowData& data, const Eigen::Matrix<double, 5, 1>& params, double noise_variance,
+                       double inverse_gain, Eigen::Matrix<double, 5, 5>& normal, Eigen::Matrix<double, 5, 1>& gradient) {
+  Profile px, py;
+  px.compute(data.x0, data.width, params[0], params[3]);
+  py.compute(data.y0, data.height, params[1], params[3]);
+  alignas(16) float x_value[32] = {}, x_centre[32] = {}, x_sigma[32] = {};
+  for (int i = 0; i < data.width; ++i) {
+    x_value[i] = static_cast<float>(px.value[i]);
+    x_centre[i] = static_cast<float>(params[2] * px.d_centre[i]);
+    x_sigma[i] = static_cast<float>(params[2] * px.d_sigma[i]);
+  }
+  const __m128 flux = _mm_set1_ps(static_cast<float>(params[2])), offset = _mm_set1_ps(static_cast<float>(params[4]));
+  const __m128 variance0 = _mm_set1_ps(static_cast<float>(noise_variance));
+  const __m128 gain = _mm_set1_ps(static_cast<float>(inverse_gain)), zero = _mm_setzero_ps();
+  // Accumulators: the 15 matrix entries (row-major upper triangle), 5 gradient entries, cost.
+  __m128 sum[21];
+  for (auto& s : sum) s = zero;
+  for (int j = 0; j < data.height; ++j) {
+    const __m128 y_value = _mm_set1_ps(static_cast<float>(py.value[j]));
+    const __m128 y_centre = _mm_set1_ps(static_cast<float>(params[2] * py.d_centre[j]));
+    const __m128 y_sigma = _mm_set1_ps(static_cast<float>(params[2] * py.d_sigma[j]));
+    const float* values = &data.fit_value[j * data.stride];
+    const float* masks = &data.fit_mask[j * data.stride];
+    for (int i = 0; i < data.stride; i += 4) {
+      const __m128 xv = _mm_load_ps(x_value + i);
+      const __m128 shape = _mm_mul_ps(xv, y_value);
+      const __m128 star = _mm_mul_ps(flux, shape);
+      const __m128 residual = _mm_sub_ps(_mm_load_ps(values + i), _mm_add_ps(star, offset));
+      // Weights from the model's own variance (shot noise of the star when the gain is known).
+      const __m128 variance = _mm_add_ps(variance0, _mm_mul_ps(_mm_max_ps(star, zero), gain));
+      const __m128 weight = _mm_div_ps(_mm_load_ps(masks + i), variance);
+      const __m128 jac[5] = {_mm_mul_ps(_mm_load_ps(x_centre + i), y_value), _mm_mul_ps(xv, y_centre), shape,
+                             _mm_add_ps(_mm_mul_ps(_mm_load_ps(x_sigma + i), y_value), _mm_mul_ps(xv, y_sigma)),
+                             _mm_set1_ps(1.0f)};
+      int entry = 0;
+      for (int a = 0; a < 5; ++a) {
+        const __m128 weighted = _mm_mul_ps(weight, jac[a]);
+        for (int b = a; b < 5; ++b, ++entry) sum[entry] = _mm_add_ps(sum[entry], _mm_mul_ps(weighted, jac[b]));
+      }
+      const __m128 weighted_residual = _mm_mul_ps(weight, residual);
+      for (int a = 0; a < 5; ++a) sum[15 + a] = _mm_add_ps(sum[15 + a], _mm_mul_ps(weighted_residual, jac[a]));
+      sum[20] = _mm_add_ps(sum[20], _mm_mul_ps(weighted_residual, residual));
+    }
+  }
+  double total[21];
+  for (int k = 0; k < 21; ++k) {
+    alignas(16) float lanes[4];
+    _mm_store_ps(lanes, sum[k]);
+    total[k] = double(lanes[0]) + double(lanes[1]) + double(lanes[2]) + double(lanes[3]);
+  }
+  int entry = 0;
+  for (int a = 0; a < 5; ++a) {
+    for (int b = a; b < 5; ++b, ++entry) normal(a, b) = normal(b, a) = total[entry];
+    gradient[a] = total[15 + a];
+  }
+  return total[20];
+}
+#else
+// Portable scalar form of the same.
+double normalEquations(const WindowData& data, const Eigen::Matrix<double, 5, 1>& params, double noise_variance,
+                       double inverse_gain, Eigen::Matrix<double, 5, 5>& normal, Eigen::Matrix<double, 5, 1>& gradient) {
+  Profile px, py;
+  px.compute(data.x0, data.width, params[0], params[3]);
+  py.compute(data.y0, data.height, params[1], params[3]);
+  const double flux = params[2], offset = params[4];
+  double n00 = 0, n01 = 0, n02 = 0, n03 = 0, n04 = 0, n11 = 0, n12 = 0, n13 = 0, n14 = 0;
+  double n22 = 0, n23 = 0, n24 = 0, n33 = 0, n34 = 0, n44 = 0;
+  double g0 = 0, g1 = 0, g2 = 0, g3 = 0, g4 = 0, cost = 0;
+  for (int j = 0; j < data.height; ++j) {
+    const double y_value = py.value[j], y_centre = flux * py.d_centre[j], y_sigma = py.d_sigma[j];
+    const double* values = &data.value[j * data.width];
+    const bool* usable = &data.usable[j * data.width];
+    for (int i = 0; i < data.width; ++i) {
+      const double shape = px.value[i] * y_value;
+      const double star = flux * shape;
+      const double residual = values[i] - (star + offset);
+      // Weights from the model's own variance (shot noise of the star when the gain is known).
+      const double weight = usable[i] ? 1.0 / (noise_variance + std::max(star, 0.0) * inverse_gain) : 0.0;
+      const double j0 = flux * px.d_centre[i] * y_value;
+      const double j1 = px.value[i] * y_centre;
+      const double j2 = shape;
+      const double j3 = flux * (px.d_sigma[i] * y_value + px.value[i] * y_sigma);
+      const double w0 = weight * j0, w1 = weight * j1, w2 = weight * j2, w3 = weight * j3;
+      n00 += w0 * j0, n01 += w0 * j1, n02 += w0 * j2, n03 += w0 * j3, n04 += w0;
+      n11 += w1 * j1, n12 += w1 * j2, n13 += w1 * j3, n14 += w1;
+      n22 += w2 * j2, n23 += w2 * j3, n24 += w2;
+      n33 += w3 * j3, n34 += w3;
+      n44 += weight;
+      const double wr = weight * residual;
+      g0 += wr * j0, g1 += wr * j1, g2 += wr * j2, g3 += wr * j3, g4 += wr;
+      cost += wr * residual;
+    }
+  }
+  normal << n00, n01, n02, n03, n04, n01, n11, n12, n13, n14, n02, n12, n22, n23, n24, n03, n13, n23, n33, n34, n04,
+      n14, n24, n34, n44;
+  gradient << g0, g1, g2, g3, g4;
+  return cost;
+}
+
+#endif
+
 // Levenberg-Marquardt on (x, y, flux, sigma, background) of a pixel-integrated Gaussian. The
 // model integrates the PSF over each pixel exactly as the light does, so the estimate has no
 // sub-pixel (S-curve) bias; saturated pixels are left out, so clipped cores do not pull it.
@@ -151,33 +273,10 @@ CentroidResult gaussianFit(const CentroidInput& in) {
     p[1] = in.start_y;
   }
   const double noise_variance = std::max(in.noise * in.noise, 1e-6);
-  Profile px, py;
+  const double inverse_gain = in.gain_e_per_adu > 0 ? 1.0 / in.gain_e_per_adu : 0.0;
   auto cost_and_normal = [&](const Eigen::Matrix<double, 5, 1>& params, Eigen::Matrix<double, 5, 5>* normal,
                              Eigen::Matrix<double, 5, 1>* gradient) {
-    px.compute(w.x0, w.width, params[0], params[3]);
-    py.compute(w.y0, w.height, params[1], params[3]);
-    double cost = 0.0;
-    if (normal) normal->setZero();
-    if (gradient) gradient->setZero();
-    for (int j = 0; j < w.height; ++j) {
-      for (int i = 0; i < w.width; ++i) {
-        if (!data.ok(w.x0 + i, w.y0 + j)) continue;
-        const double value = data.at(w.x0 + i, w.y0 + j);
-        const double star = params[2] * px.value[i] * py.value[j];
-        const double residual = value - (star + params[4]);
-        // Weights from the model's own variance (shot noise of the star when the gain is known).
-        const double variance = noise_variance + (in.gain_e_per_adu > 0 ? std::max(star, 0.0) / in.gain_e_per_adu : 0.0);
-        const double weight = 1.0 / variance;
-        cost += weight * residual * residual;
-        if (!normal) continue;
-        Eigen::Matrix<double, 5, 1> jac;
-        jac << params[2] * px.d_centre[i] * py.value[j], params[2] * px.value[i] * py.d_centre[j],
-            px.value[i] * py.value[j], params[2] * (px.d_sigma[i] * py.value[j] + px.value[i] * py.d_sigma[j]), 1.0;
-        normal->noalias() += weight * jac * jac.transpose();
-        *gradient += weight * residual * jac;
-      }
-    }
-    return cost;
+    return normalEquations(data, params, noise_variance, inverse_gain, *normal, *gradient);
   };
   Eigen::Matrix<double, 5, 5> normal, trial_normal;
   Eigen::Matrix<double, 5, 1> gradient, trial_gradient;

@@ -191,7 +191,11 @@ float limitFor(float threshold, float) { return threshold; }
 
 template <class Pixel>
 void fillRowLimits(const float* tile_thresholds, int tile_px, std::vector<Pixel>& limits) {
-  for (std::size_t x = 0; x < limits.size(); ++x) limits[x] = limitFor(tile_thresholds[x / tile_px], Pixel{});
+  const std::size_t width = limits.size();
+  for (std::size_t tile_x = 0, t = 0; tile_x < width; tile_x += tile_px, ++t) {
+    std::fill(limits.begin() + tile_x, limits.begin() + std::min(width, tile_x + tile_px),
+              limitFor(tile_thresholds[t], Pixel{}));
+  }
 }
 
 // The scan asks for memory 4 KB ahead of where it reads: on this kind of machine the hardware
