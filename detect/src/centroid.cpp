@@ -81,10 +81,28 @@ double normalCdf(double z, double gauss) {
 struct Profile {
   double value[32], d_centre[32], d_sigma[32];
   void compute(int first, int count, double centre, double sigma) {
+    const double step = 1.0 / sigma;  // z advances by this from one pixel edge to the next
+    const double z_first = (first - 0.5 - centre) * step;
+    const double z_last = z_first + count * step;
+    // exp(-z^2/2) along equally spaced z by recurrence, three exponentials instead of one per
+    // edge: the ratio of neighbours is exp(-step z - step^2/2), itself a geometric sequence.
+    // Far out in the wings the recurrence would underflow to zero and stay there, so it is used
+    // only while every edge is within 25 sigma.
+    const bool recurrence = std::max(std::abs(z_first), std::abs(z_last)) < 25.0;
+    double gauss = std::exp(-0.5 * z_first * z_first);
+    double ratio = recurrence ? std::exp(-step * z_first - 0.5 * step * step) : 0.0;
+    const double ratio_factor = recurrence ? std::exp(-step * step) : 0.0;
     double previous_cdf = 0.0, previous_pdf_z = 0.0, previous_pdf = 0.0;
     for (int k = 0; k <= count; ++k) {
-      const double z = (first + k - 0.5 - centre) / sigma;
-      const double gauss = std::exp(-0.5 * z * z);
+      const double z = z_first + k * step;
+      if (k > 0) {
+        if (recurrence) {
+          gauss *= ratio;
+          ratio *= ratio_factor;
+        } else {
+          gauss = std::exp(-0.5 * z * z);
+        }
+      }
       const double cdf = normalCdf(z, gauss);
       const double pdf = kInvSqrt2Pi * gauss;
       if (k > 0) {
@@ -127,17 +145,29 @@ CentroidResult weightedCentreOfGravity(const CentroidInput& in) {
   CentroidResult result = centreOfGravity(data, in.psf_sigma_px);
   if (!result.ok) return result;
   const double sigma = in.psf_sigma_px;
+  // The Gaussian weight is separable, exp(-dx^2/2s^2) exp(-dy^2/2s^2): one exponential per row
+  // and column instead of one per pixel.
+  double weight_x[32], weight_y[32];
   for (int iteration = 0; iteration < 20; ++iteration) {
+    for (int i = 0; i < data.width; ++i) {
+      const double dx = data.x0 + i - result.x;
+      weight_x[i] = std::exp(-dx * dx / (2.0 * sigma * sigma));
+    }
+    for (int j = 0; j < data.height; ++j) {
+      const double dy = data.y0 + j - result.y;
+      weight_y[j] = std::exp(-dy * dy / (2.0 * sigma * sigma));
+    }
     double sx = 0.0, sy = 0.0, sum = 0.0;
-    for (int y = data.y0; y < data.y0 + data.height; ++y) {
-      for (int x = data.x0; x < data.x0 + data.width; ++x) {
-        const double dx = x - result.x, dy = y - result.y;
-        const double weight = std::exp(-(dx * dx + dy * dy) / (2.0 * sigma * sigma));
-        const double v = data.at(x, y) * weight;
-        sx += v * x;
-        sy += v * y;
-        sum += v;
+    for (int j = 0; j < data.height; ++j) {
+      double row_sum = 0.0, row_sx = 0.0;
+      for (int i = 0; i < data.width; ++i) {
+        const double v = data.value[j * data.width + i] * weight_x[i];
+        row_sx += v * (data.x0 + i);
+        row_sum += v;
       }
+      sx += row_sx * weight_y[j];
+      sy += row_sum * weight_y[j] * (data.y0 + j);
+      sum += row_sum * weight_y[j];
     }
     if (!(sum > 0.0)) return {};
     const double nx = sx / sum, ny = sy / sum;
@@ -285,7 +315,11 @@ CentroidResult gaussianFit(const CentroidInput& in) {
   for (int iteration = 0; iteration < 30; ++iteration) {
     Eigen::Matrix<double, 5, 5> damped = normal;
     damped.diagonal() *= 1.0 + lambda;
-    const Eigen::Matrix<double, 5, 1> step = damped.ldlt().solve(gradient);
+    // The damped matrix is positive definite unless the model has no light in the window;
+    // Cholesky is the cheap solve, LDLT the fallback for that edge.
+    const Eigen::LLT<Eigen::Matrix<double, 5, 5>> cholesky(damped);
+    const Eigen::Matrix<double, 5, 1> step =
+        cholesky.info() == Eigen::Success ? Eigen::Matrix<double, 5, 1>(cholesky.solve(gradient)) : damped.ldlt().solve(gradient);
     Eigen::Matrix<double, 5, 1> trial = p + step;
     trial[3] = std::clamp(trial[3], 0.3, 8.0);
     // A step this small moves the centroid far less than its noise: take it and stop. Testing
