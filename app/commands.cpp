@@ -107,7 +107,7 @@ struct DetectCommand {
     parallelFor(static_cast<int>(images.size()), defaultThreadCount(), [&](int i) {
       try {
         DetectOptions options = base;
-        const Image image = loadFrameFor(images[i], sensor_model ? &*sensor_model : nullptr, &options.saturation_adu);
+        const LoadedImage image = loadFrameFor(images[i], sensor_model ? &*sensor_model : nullptr, &options.saturation_adu);
         SpotList spots = detectSpots(image, options);
         spots.image = images[i];
         writeJsonFile(sidecarPath(out, images[i], ".spots.json"), toJson(spots));
@@ -157,7 +157,7 @@ struct EvalDetectCommand {
     render_options.hot_pixels = !no_hot_pixels;
     parallelFor(random, defaultThreadCount(), [&](int i) {
       RenderedFrame frame = renderFrame(sensor_model, stars, attitudes[i], frameSeed(seed, i), render_options);
-      const Image image = imageFromFrame(frame);
+      const Image16 image = countsFromFrame(frame);
       const auto start = std::chrono::steady_clock::now();
       frames[i].spots = detectSpots(image, options);
       detect_ms[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
@@ -267,7 +267,7 @@ struct EvalIdentifyCommand {
     std::vector<FrameIdentification> frames(random);
     parallelFor(random, defaultThreadCount(), [&](int i) {
       RenderedFrame frame = renderFrame(sensor_model, stars, attitudes[i], frameSeed(seed, i));
-      SpotList spots = detectSpots(imageFromFrame(frame), detect_options);
+      SpotList spots = detectSpots(countsFromFrame(frame), detect_options);
       perturbSpots(spots, {drop_fraction, false_spots, mirror}, frameSeed(seed ^ 0x5bd1e995ULL, i));
       frames[i].identification = identifyStars(spots, believed, stars, database);
       frames[i].truth = std::move(frame.truth);

@@ -35,7 +35,7 @@ std::vector<SimulatedFrame> simulateFrames(const Sensor& sensor, const StarCatal
   std::vector<SimulatedFrame> frames(attitudes.size());
   parallelFor(static_cast<int>(attitudes.size()), defaultThreadCount(), [&](int i) {
     RenderedFrame frame = renderFrame(sensor, catalog, attitudes[i], frameSeed(seed, i));
-    frames[i].spots = detectSpots(imageFromFrame(frame), detect_options);
+    frames[i].spots = detectSpots(countsFromFrame(frame), detect_options);
     frames[i].identification = identifyStars(frames[i].spots, sensor.nominal, catalog, database);
     frames[i].identification.image = frameStem(i);
     frames[i].truth = std::move(frame.truth);

@@ -39,7 +39,7 @@ std::vector<RenderedFile> renderToDirectory(const Sensor& sensor, const std::str
   return files;
 }
 
-Image loadFrameFor(const std::string& path, const Sensor* sensor, double* saturation_adu) {
+LoadedImage loadFrameFor(const std::string& path, const Sensor* sensor, double* saturation_adu) {
   LoadedImage loaded = loadImage(path);
   if (sensor && (loaded.image.width != sensor->nominal.width_px || loaded.image.height != sensor->nominal.height_px)) {
     throw InputError(path + ": image is " + std::to_string(loaded.image.width) + "x" +
@@ -47,7 +47,7 @@ Image loadFrameFor(const std::string& path, const Sensor* sensor, double* satura
                      std::to_string(sensor->nominal.width_px) + "x" + std::to_string(sensor->nominal.height_px));
   }
   if (saturation_adu && !sensor) *saturation_adu = loaded.max_value;
-  return std::move(loaded.image);
+  return loaded;
 }
 
 void checkSpotsBelongToSensor(const SpotList& spots, const Sensor& sensor, const std::string& file) {

@@ -33,7 +33,7 @@ std::vector<RenderedFile> renderToDirectory(const Sensor& sensor, const std::str
 std::string frameStem(int index);
 
 // Loads an image for `sensor` (when given), refusing a size that does not belong to it.
-Image loadFrameFor(const std::string& path, const Sensor* sensor, double* saturation_adu);
+LoadedImage loadFrameFor(const std::string& path, const Sensor* sensor, double* saturation_adu);
 // Refuses spots measured on an image of another size than the sensor's detector.
 void checkSpotsBelongToSensor(const SpotList& spots, const Sensor& sensor, const std::string& file);
 // <dir>/<image stem><suffix>, e.g. spots file of frame_0001.png.

@@ -92,7 +92,7 @@ bool resumeFrame(const Context& c, FrameRecord& record) {
 void processFrame(const Context& c, int index, const std::optional<Attitude>& attitude, FrameRecord& record) {
   if (c.options.resume && resumeFrame(c, record)) return;
   auto start = std::chrono::steady_clock::now();
-  Image image;
+  LoadedImage image;  // a rendered frame goes to detection as its counts, like a 16-bit file
   const std::string stem = stemIn(c.options.out, record.image);
   if (c.simulate) {
     RenderedFrame frame = renderFrame(c.sensor, c.catalog, *attitude, frameSeed(c.options.seed, index));
@@ -100,7 +100,7 @@ void processFrame(const Context& c, int index, const std::optional<Attitude>& at
     frame.truth.sensor = fileName(c.options.sensor);
     writeImage16(record.image, frame.width, frame.height, frame.adu);
     writeJsonFile(stem + ".truth.json", toJson(frame.truth));
-    image = imageFromFrame(frame);
+    image.counts = Image16{frame.width, frame.height, std::move(frame.adu)};
     record.truth = std::move(frame.truth);
   } else {
     DetectOptions unused = c.detect;

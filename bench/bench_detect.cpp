@@ -2,6 +2,8 @@
 // centroided spots. The frames cycle through 16 renders so that no run sees a warm cache.
 #include <benchmark/benchmark.h>
 
+#include <filesystem>
+
 #include "starcal/detect.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/render.hpp"
@@ -61,12 +63,36 @@ void BM_BackgroundOnly(benchmark::State& state) {
 }
 BENCHMARK(BM_BackgroundOnly)->Unit(benchmark::kMillisecond);
 
-// Turning the 16-bit ADC counts into the float frame detection works on (part of decoding).
+// Background plus the full-frame scan, with a threshold no pixel reaches: the cost of looking
+// at every pixel once, before any spot is grown or centroided.
+void BM_BackgroundAndScan(benchmark::State& state) {
+  DetectOptions options = frames().options;
+  options.threshold_sigma = 1e6;
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(detectSpots(frames().counts[i++ % frames().counts.size()], options));
+}
+BENCHMARK(BM_BackgroundAndScan)->Unit(benchmark::kMillisecond);
+
+// What the float path costs first: the counts turned into a float frame.
 void BM_U16ToFloat(benchmark::State& state) {
   const auto& f = frames();
   for (auto _ : state) benchmark::DoNotOptimize(imageFromFrame(f.raw[0]));
 }
 BENCHMARK(BM_U16ToFloat)->Unit(benchmark::kMillisecond);
+
+// File decode, measured apart from detection: one frame as a 16-bit PNG and as a 16-bit TIFF,
+// read back through OpenImageIO into counts and float.
+void BM_DecodeFrameFile(benchmark::State& state) {
+  const auto& f = frames();
+  const std::string path = (std::filesystem::temp_directory_path() /
+                            ("starcal_bench_decode" + std::string(state.range(0) == 0 ? ".png" : ".tif")))
+                               .string();
+  writeImage16(path, f.raw[0].width, f.raw[0].height, f.raw[0].adu);
+  for (auto _ : state) benchmark::DoNotOptimize(loadImage(path));
+  state.SetLabel(state.range(0) == 0 ? "png" : "tiff");
+  std::filesystem::remove(path);
+}
+BENCHMARK(BM_DecodeFrameFile)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace starcal

@@ -8,7 +8,9 @@ function(starcal_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_catalog.cpp)
+starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_catalog.cpp core/test_image_io.cpp)
+# The image tests write an 8-bit grey file directly.
+target_link_libraries(core_tests PRIVATE PkgConfig::OIIO)
 starcal_test(render_tests render/test_render.cpp)
 starcal_test(detect_tests detect/test_detect.cpp)
 starcal_test(identify_tests identify/test_identify.cpp)

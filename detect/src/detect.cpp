@@ -444,5 +444,8 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
 
 SpotList detectSpots(const Image& image, const DetectOptions& options) { return detectSpotsIn(image, options); }
 SpotList detectSpots(const Image16& image, const DetectOptions& options) { return detectSpotsIn(image, options); }
+SpotList detectSpots(const LoadedImage& image, const DetectOptions& options) {
+  return image.counts.pixels.empty() ? detectSpotsIn(image.image, options) : detectSpotsIn(image.counts, options);
+}
 
 }  // namespace starcal

@@ -235,6 +235,8 @@ RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, cons
   return frame;
 }
 
+Image16 countsFromFrame(const RenderedFrame& frame) { return {frame.width, frame.height, frame.adu}; }
+
 Image imageFromFrame(const RenderedFrame& frame) {
   Image image;
   image.width = frame.width;

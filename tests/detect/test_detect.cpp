@@ -164,6 +164,47 @@ TEST(Detect, BackgroundModelFollowsAGradient) {
   EXPECT_NEAR(model.noiseAt(256, 256), std::sqrt(4.0 + 6.4 * 6.4 / 12.0), 0.2);
 }
 
+// Backgrounds change slowly, so each tile starts from its neighbour's estimate; a sharp step
+// (a bright edge, a stray-light boundary) must not fool it.
+TEST(Detect, BackgroundModelFollowsAStepBetweenTiles) {
+  SyntheticFrame frame(512, 512, 2.0);
+  for (int y = 0; y < 512; ++y) {
+    for (int x = 256; x < 512; ++x) frame.image.pixels[y * 512 + x] += 60.0f;  // 30 sigma
+  }
+  const BackgroundModel model = estimateBackground(frame.image, 64);
+  for (int ty = 0; ty < model.tiles_y; ++ty) {
+    for (int tx = 0; tx < model.tiles_x; ++tx) {
+      const double expected = kBackground + (tx >= 4 ? 60.0 : 0.0);
+      EXPECT_NEAR(model.level[ty * model.tiles_x + tx], expected, 0.5) << tx << "," << ty;
+      EXPECT_NEAR(model.noise[ty * model.tiles_x + tx], 2.0, 0.4) << tx << "," << ty;
+    }
+  }
+}
+
+// A rendered frame as its 16-bit counts and as float: the fast path must be the same detector.
+TEST(Detect, SixteenBitCountsGiveExactlyTheSpotsOfTheFloatFrame) {
+  const Sensor sensor = loadSensor(assetPath("sensors/he2016.json"));
+  const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
+  std::mt19937_64 rng(5);
+  for (CentroidMethod method : {CentroidMethod::kGaussianFit, CentroidMethod::kCentreOfGravity}) {
+    const DetectOptions options = detectOptionsFor(sensor, method);
+    for (int i = 0; i < 3; ++i) {
+      const RenderedFrame frame = renderFrame(sensor, catalog, randomAttitude(rng), 40 + i);
+      const SpotList from_counts = detectSpots(countsFromFrame(frame), options);
+      const SpotList from_float = detectSpots(imageFromFrame(frame), options);
+      ASSERT_GT(from_counts.spots.size(), 20u);
+      ASSERT_EQ(from_counts.spots.size(), from_float.spots.size());
+      EXPECT_EQ(from_counts.background_adu, from_float.background_adu);
+      for (std::size_t k = 0; k < from_counts.spots.size(); ++k) {
+        EXPECT_EQ(from_counts.spots[k].x_px, from_float.spots[k].x_px);
+        EXPECT_EQ(from_counts.spots[k].y_px, from_float.spots[k].y_px);
+        EXPECT_EQ(from_counts.spots[k].flux, from_float.spots[k].flux);
+        EXPECT_EQ(from_counts.spots[k].npix, from_float.spots[k].npix);
+      }
+    }
+  }
+}
+
 TEST(Detect, CrlbFormulaMatchesMortensen) {
   // Shot-noise limit with no background: var = s_a^2 / N * 16/9.
   EXPECT_NEAR(centroidCrlbVariance(1.0, 1000.0, 0.0), (1.0 + 1.0 / 12.0) / 1000.0 * 16.0 / 9.0, 1e-15);
@@ -177,7 +218,7 @@ TEST(Detect, AccuracyAgainstRenderTruthOnASeededBatch) {
   std::vector<FrameDetection> frames;
   for (int i = 0; i < 20; ++i) {
     RenderedFrame frame = renderFrame(sensor, catalog, randomAttitude(rng), 1000 + i);
-    frames.push_back({frame.truth, detectSpots(imageFromFrame(frame), options)});
+    frames.push_back({frame.truth, detectSpots(countsFromFrame(frame), options)});
   }
   const DetectionEvaluation evaluation = evaluateDetection(frames);
   EXPECT_GE(evaluation.report["completeness_snr_ge_10"].get<double>(), 0.98);

@@ -46,6 +46,8 @@ BackgroundModel estimateBackground(const Image16& image, int tile_px);
 // same spots as the float path for the same counts.
 SpotList detectSpots(const Image& image, const DetectOptions& options = {});
 SpotList detectSpots(const Image16& image, const DetectOptions& options = {});
+// A loaded file: its counts when it has them (8/16-bit grey), else its float pixels.
+SpotList detectSpots(const LoadedImage& image, const DetectOptions& options = {});
 
 // Detection settings a sensor implies: its gain, saturation level (ADC top or full well,
 // whichever comes first) and PSF width.

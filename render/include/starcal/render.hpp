@@ -33,6 +33,8 @@ std::uint64_t frameSeed(std::uint64_t base_seed, int frame_index);
 // The sensor's fixed-pattern hot pixels (linear indices), the same for every frame.
 std::vector<std::size_t> hotPixelIndices(const Detector& detector, int width, int height);
 Image imageFromFrame(const RenderedFrame& frame);
+// The frame's counts as they are, for the 16-bit detection path.
+Image16 countsFromFrame(const RenderedFrame& frame);
 
 // Fraction of a pixel-integrated Gaussian PSF (sigma in px) centred at `centre` falling in the
 // pixel whose centre is `pixel` (1-D; the 2-D PSF is separable).
