@@ -89,8 +89,13 @@ LevelAndNoise clippedStatistics(std::vector<float>& coarse, const std::vector<fl
     const float mean = sums.sum / static_cast<float>(sums.count);
     estimate.level += mean;
     // A 3-sigma clip keeps 97.3 % of the variance of a Gaussian; undo that shrinkage.
+    const float previous_noise = estimate.noise;
     estimate.noise = std::sqrt(std::max(sums.sum2 / static_cast<float>(sums.count) - mean * mean, 0.0f) / 0.9733f);
     if (estimate.noise == 0.0f) break;
+    // Settled: a further pass would move the level and noise by well under 1 % of sigma.
+    if (std::abs(mean) < 0.01f * estimate.noise && std::abs(estimate.noise - previous_noise) < 0.01f * estimate.noise) {
+      break;
+    }
   }
   return estimate;
 }
