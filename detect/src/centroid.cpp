@@ -322,10 +322,14 @@ CentroidResult gaussianFit(const CentroidInput& in) {
         cholesky.info() == Eigen::Success ? Eigen::Matrix<double, 5, 1>(cholesky.solve(gradient)) : damped.ldlt().solve(gradient);
     Eigen::Matrix<double, 5, 1> trial = p + step;
     trial[3] = std::clamp(trial[3], 0.3, 8.0);
-    // A step this small moves the centroid far less than its noise: take it and stop. Testing
-    // it against the cost instead would spend a dozen rejected steps on rounding, because the
-    // weights follow the model and the minimum is flat at that scale.
-    if (std::abs(step[0]) < 1e-4 && std::abs(step[1]) < 1e-4) {
+    // A step this small (1e-3 px, 1 % in flux, 0.01 px in width) is the last one that matters: the
+    // fit converges quadratically, so after taking it the centroid is within ~1e-6 px of the
+    // optimum, far below its noise. Stop there. Testing such steps against the cost instead
+    // would spend a dozen rejected steps on rounding, because the weights follow the model and
+    // the minimum is flat at that scale.
+    const bool settled = std::abs(step[0]) < 1e-3 && std::abs(step[1]) < 1e-3 &&
+                         std::abs(step[2]) < 1e-2 * std::abs(p[2]) && std::abs(step[3]) < 1e-2;
+    if (settled) {
       p = trial;
       break;
     }
