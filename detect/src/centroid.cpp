@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #ifdef __SSE2__
 #include <emmintrin.h>
@@ -355,6 +356,118 @@ CentroidResult gaussianFit(const CentroidInput& in) {
                          p[1] <= w.y0 + w.height - 0.5;
   if (!in_window) return start;
   return {p[0], p[1], p[2], p[3], true};
+}
+
+namespace {
+
+constexpr int kMaxStarsTogether = 4;
+
+// Cost and normal equations of the several-star model; parameters are (x, y, flux) per star,
+// then the shared width and background offset. Blends are a few per frame, so this is the
+// plain form.
+double jointNormalEquations(const WindowData& data, const Eigen::VectorXd& params, int stars, double noise_variance,
+                            double inverse_gain, Eigen::MatrixXd& normal, Eigen::VectorXd& gradient) {
+  const int n = static_cast<int>(params.size());
+  const double sigma = params[n - 2], offset = params[n - 1];
+  std::array<Profile, kMaxStarsTogether> px, py;
+  for (int k = 0; k < stars; ++k) {
+    px[k].compute(data.x0, data.width, params[3 * k], sigma);
+    py[k].compute(data.y0, data.height, params[3 * k + 1], sigma);
+  }
+  normal.setZero(n, n);
+  gradient.setZero(n);
+  Eigen::VectorXd jac(n);
+  double cost = 0.0;
+  for (int j = 0; j < data.height; ++j) {
+    for (int i = 0; i < data.width; ++i) {
+      if (!data.usable[j * data.width + i]) continue;
+      jac.setZero();
+      double star = 0.0;
+      for (int k = 0; k < stars; ++k) {
+        const double flux = params[3 * k + 2];
+        const double shape = px[k].value[i] * py[k].value[j];
+        star += flux * shape;
+        jac[3 * k] = flux * px[k].d_centre[i] * py[k].value[j];
+        jac[3 * k + 1] = flux * px[k].value[i] * py[k].d_centre[j];
+        jac[3 * k + 2] = shape;
+        jac[n - 2] += flux * (px[k].d_sigma[i] * py[k].value[j] + px[k].value[i] * py[k].d_sigma[j]);
+      }
+      jac[n - 1] = 1.0;
+      const double residual = data.value[j * data.width + i] - (star + offset);
+      const double weight = 1.0 / (noise_variance + std::max(star, 0.0) * inverse_gain);
+      cost += weight * residual * residual;
+      normal.noalias() += weight * jac * jac.transpose();
+      gradient.noalias() += (weight * residual) * jac;
+    }
+  }
+  return cost;
+}
+
+bool heldApart(const Eigen::VectorXd& p, int stars, const WindowData& data, const CentroidInput& in) {
+  for (int k = 0; k < stars; ++k) {
+    const double x = p[3 * k], y = p[3 * k + 1];
+    if (!(p[3 * k + 2] > 0.0) || !std::isfinite(x) || !std::isfinite(y)) return false;
+    if (x < data.x0 - 0.5 || x > data.x0 + data.width - 0.5 || y < data.y0 - 0.5 || y > data.y0 + data.height - 0.5) {
+      return false;
+    }
+    if (x < -0.5 || y < -0.5 || x > in.image_width - 0.5 || y > in.image_height - 0.5) return false;
+    // Closer than one PSF width the two are one spot to this data: say so rather than guess.
+    for (int other = 0; other < k; ++other) {
+      if (std::hypot(x - p[3 * other], y - p[3 * other + 1]) < p[3 * stars]) return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+std::vector<CentroidResult> gaussianFitTogether(const CentroidInput& in, const std::vector<StarGuess>& guesses) {
+  const int stars = static_cast<int>(guesses.size());
+  WindowData data;
+  if (stars < 1 || stars > kMaxStarsTogether || !prepare(in, data)) return {};
+  const int n = 3 * stars + 2;
+  Eigen::VectorXd p(n);
+  for (int k = 0; k < stars; ++k) p.segment<3>(3 * k) << guesses[k].x, guesses[k].y, guesses[k].flux;
+  p[n - 2] = in.psf_sigma_px;
+  p[n - 1] = 0.0;
+  const double noise_variance = std::max(in.noise * in.noise, 1e-6);
+  const double inverse_gain = in.gain_e_per_adu > 0 ? 1.0 / in.gain_e_per_adu : 0.0;
+  Eigen::MatrixXd normal, trial_normal;
+  Eigen::VectorXd gradient, trial_gradient;
+  double cost = jointNormalEquations(data, p, stars, noise_variance, inverse_gain, normal, gradient);
+  double lambda = 1e-3;
+  for (int iteration = 0; iteration < 50; ++iteration) {
+    Eigen::MatrixXd damped = normal;
+    damped.diagonal() *= 1.0 + lambda;
+    const Eigen::VectorXd step = damped.ldlt().solve(gradient);
+    Eigen::VectorXd trial = p + step;
+    trial[n - 2] = std::clamp(trial[n - 2], 0.3, 8.0);
+    bool settled = std::abs(step[n - 2]) < 1e-2;
+    for (int k = 0; k < stars; ++k) {
+      settled = settled && std::abs(step[3 * k]) < 1e-3 && std::abs(step[3 * k + 1]) < 1e-3 &&
+                std::abs(step[3 * k + 2]) < 1e-2 * std::abs(p[3 * k + 2]);
+    }
+    if (settled) {
+      p = trial;
+      break;
+    }
+    const double trial_cost = jointNormalEquations(data, trial, stars, noise_variance, inverse_gain, trial_normal,
+                                                   trial_gradient);
+    if (trial_cost < cost) {
+      p = trial;
+      cost = trial_cost;
+      normal = trial_normal;
+      gradient = trial_gradient;
+      lambda = std::max(lambda * 0.3, 1e-7);
+    } else {
+      lambda *= 10.0;
+      if (lambda > 1e6) break;
+    }
+  }
+  if (!heldApart(p, stars, data, in)) return {};
+  std::vector<CentroidResult> results;
+  for (int k = 0; k < stars; ++k) results.push_back({p[3 * k], p[3 * k + 1], p[3 * k + 2], p[n - 2], true});
+  return results;
 }
 
 }  // namespace starcal::detail

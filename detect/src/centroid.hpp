@@ -40,4 +40,12 @@ CentroidResult centreOfGravity(const CentroidInput& input);
 CentroidResult weightedCentreOfGravity(const CentroidInput& input);
 CentroidResult gaussianFit(const CentroidInput& input);
 
+// Several stars in one window fitted as one model: a position and flux each, one shared PSF
+// width and background offset. Empty when the data do not hold them all apart (a flux that
+// is not positive, two stars merging, a star leaving the window).
+struct StarGuess {
+  double x, y, flux;
+};
+std::vector<CentroidResult> gaussianFitTogether(const CentroidInput& input, const std::vector<StarGuess>& guesses);
+
 }  // namespace starcal::detail

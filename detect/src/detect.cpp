@@ -325,36 +325,42 @@ float median(std::vector<float> values) {
   return values[values.size() / 2];
 }
 
-// Centroids the separate maxima of one region. Blended maxima are measured together: each is
-// refitted with its neighbours' fitted light taken out of its window, twice, so a faint star
-// beside a bright one is not pulled onto it.
+// The centroid estimators' view of one window: its raw values copied out as float, the
+// background under it, and the spikes in it to be ignored.
 template <class Pixel>
-void measureRegion(const PixelImage<Pixel>& image, const Region& region, const std::vector<int>& maxima,
-                   double level, double noise, const DetectOptions& options, SpotList& list) {
-  const int radius = std::max(2, static_cast<int>(std::ceil(3.0 * options.psf_sigma_px)));
-  // Saturated and large spots get a window that covers their whole extent.
-  const int extent = static_cast<int>(std::ceil(std::sqrt(region.pixels.size() / 3.14159))) + 1;
-  const int spot_radius = region.saturated ? std::min(15, std::max(radius, extent)) : radius;
+detail::CentroidInput windowInput(const PixelImage<Pixel>& image, const detail::Window& w, double level, double noise,
+                                  const DetectOptions& options, std::vector<float>& buffer) {
+  buffer.resize(static_cast<std::size_t>(w.width) * w.height);
+  for (int y = 0; y < w.height; ++y) {
+    for (int x = 0; x < w.width; ++x) buffer[y * w.width + x] = static_cast<float>(image.at(w.x0 + x, w.y0 + y));
+  }
+  detail::CentroidInput input;
+  input.window = w;
+  input.pixels = buffer.data();
+  input.image_width = image.width;
+  input.image_height = image.height;
+  input.background = level;
+  input.noise = noise;
+  input.saturation_adu = options.saturation_adu;
+  input.gain_e_per_adu = options.gain_e_per_adu;
+  input.psf_sigma_px = options.psf_sigma_px;
+  input.excluded = spikesIn(image, w.x0, w.y0, w.width, w.height, level, options.threshold_sigma * noise,
+                            options.min_neighbour_ratio);
+  return input;
+}
+
+// Each maximum in its own window; with more than one, three passes in which each is refitted
+// with its neighbours' fitted light taken out of its window.
+template <class Pixel>
+std::vector<detail::CentroidResult> measureEachWithNeighboursRemoved(const PixelImage<Pixel>& image,
+                                                                     const std::vector<int>& maxima, int radius,
+                                                                     double level, double noise,
+                                                                     const DetectOptions& options) {
   std::vector<detail::CentroidInput> inputs(maxima.size());
   std::vector<std::vector<float>> windows(maxima.size());
   for (std::size_t k = 0; k < maxima.size(); ++k) {
-    detail::CentroidInput& input = inputs[k];
-    input.window = windowAround(image, maxima[k] % image.width, maxima[k] / image.width, spot_radius);
-    const detail::Window& w = input.window;
-    windows[k].resize(static_cast<std::size_t>(w.width) * w.height);
-    for (int y = 0; y < w.height; ++y) {
-      for (int x = 0; x < w.width; ++x) windows[k][y * w.width + x] = static_cast<float>(image.at(w.x0 + x, w.y0 + y));
-    }
-    input.pixels = windows[k].data();
-    input.image_width = image.width;
-    input.image_height = image.height;
-    input.background = level;
-    input.noise = noise;
-    input.saturation_adu = options.saturation_adu;
-    input.gain_e_per_adu = options.gain_e_per_adu;
-    input.psf_sigma_px = options.psf_sigma_px;
-    input.excluded = spikesIn(image, w.x0, w.y0, w.width, w.height, level, options.threshold_sigma * noise,
-                              options.min_neighbour_ratio);
+    const detail::Window w = windowAround(image, maxima[k] % image.width, maxima[k] / image.width, radius);
+    inputs[k] = windowInput(image, w, level, noise, options, windows[k]);
   }
   const int passes = maxima.size() > 1 ? 3 : 1;
   std::vector<detail::CentroidResult> results(maxima.size());
@@ -377,15 +383,73 @@ void measureRegion(const PixelImage<Pixel>& image, const Region& region, const s
     }
     results = updated;
   }
+  return results;
+}
+
+// Blended maxima by the Gaussian fit: one model for all of them over a window covering them
+// all. When the data do not hold them apart, the faintest is dropped and the rest refitted.
+// Empty when the window would be too large for the estimators.
+template <class Pixel>
+std::vector<detail::CentroidResult> fitBlendTogether(const PixelImage<Pixel>& image, std::vector<int> maxima,
+                                                     int radius, double level, double noise,
+                                                     const DetectOptions& options) {
+  int x_min = image.width, y_min = image.height, x_max = 0, y_max = 0;
+  for (int index : maxima) {
+    x_min = std::min(x_min, index % image.width);
+    x_max = std::max(x_max, index % image.width);
+    y_min = std::min(y_min, index / image.width);
+    y_max = std::max(y_max, index / image.width);
+  }
+  detail::Window w;
+  w.x0 = std::max(0, x_min - radius);
+  w.y0 = std::max(0, y_min - radius);
+  w.width = std::min(image.width, x_max + radius + 1) - w.x0;
+  w.height = std::min(image.height, y_max + radius + 1) - w.y0;
+  if (w.width > 32 || w.height > 32) return {};
+  std::vector<float> buffer;
+  const detail::CentroidInput input = windowInput(image, w, level, noise, options, buffer);
+  // A star's flux from its peak pixel: the peak holds the central pixel's share of the PSF.
+  const double central_fraction = std::pow(std::erf(0.5 / (std::sqrt(2.0) * options.psf_sigma_px)), 2);
+  while (maxima.size() > 1) {  // brightest first, so the faintest is the last
+    std::vector<detail::StarGuess> guesses;
+    for (int index : maxima) {
+      const double peak = std::max(static_cast<double>(image.pixels[index]) - level, noise);
+      guesses.push_back({double(index % image.width), double(index / image.width), peak / central_fraction});
+    }
+    std::vector<detail::CentroidResult> results = detail::gaussianFitTogether(input, guesses);
+    if (!results.empty()) return results;
+    maxima.pop_back();
+  }
+  detail::CentroidInput single = input;
+  return {detail::gaussianFit(single)};
+}
+
+// Centroids the separate maxima of one region. With the Gaussian fit, blended maxima are
+// fitted together; the other estimators measure each in its own window with its neighbours'
+// light (from an earlier pass) taken out, three passes, so a faint star beside a bright one is
+// not pulled onto it.
+template <class Pixel>
+void measureRegion(const PixelImage<Pixel>& image, const Region& region, const std::vector<int>& maxima,
+                   double level, double noise, const DetectOptions& options, SpotList& list) {
+  const int radius = std::max(2, static_cast<int>(std::ceil(3.0 * options.psf_sigma_px)));
+  // Saturated and large spots get a window that covers their whole extent.
+  const int extent = static_cast<int>(std::ceil(std::sqrt(region.pixels.size() / 3.14159))) + 1;
+  const int spot_radius = region.saturated ? std::min(15, std::max(radius, extent)) : radius;
+  std::vector<detail::CentroidResult> results;
+  if (maxima.size() > 1 && options.method == CentroidMethod::kGaussianFit) {
+    results = fitBlendTogether(image, maxima, radius, level, noise, options);
+  }
+  if (results.empty()) results = measureEachWithNeighboursRemoved(image, maxima, spot_radius, level, noise, options);
   const double aperture_px = 4.0 * 3.14159265 * options.psf_sigma_px * options.psf_sigma_px;
-  for (std::size_t k = 0; k < maxima.size(); ++k) {
-    const detail::CentroidResult& c = results[k];
+  for (const detail::CentroidResult& c : results) {
     if (!c.ok) continue;
     Spot spot;
     spot.x_px = c.x;
     spot.y_px = c.y;
     spot.flux = c.flux;
-    spot.peak = static_cast<double>(image.pixels[maxima[k]]) - level;
+    const int px = std::clamp(static_cast<int>(std::lround(c.x)), 0, image.width - 1);
+    const int py = std::clamp(static_cast<int>(std::lround(c.y)), 0, image.height - 1);
+    spot.peak = static_cast<double>(image.at(px, py)) - level;
     spot.npix = static_cast<int>(region.pixels.size());
     spot.saturated = region.saturated;
     spot.blended = maxima.size() > 1;

@@ -134,6 +134,34 @@ TEST(Detect, TwoTouchingStarsAreSplitAndFlaggedAsBlended) {
   EXPECT_GT(bright->flux, faint->flux);
 }
 
+// A faint star 4-5 px from one five times brighter: measured apart, each fitted once both are
+// modelled together, the faint one not pulled onto the bright one.
+TEST(Detect, UnequalPairAFewPixelsApartIsFittedTogetherNotMerged) {
+  double worst_faint = 0.0, worst_bright = 0.0;
+  for (int k = 0; k < 8; ++k) {
+    SyntheticFrame frame(128, 128, 1.5);
+    frame.rng.seed(100 + k);
+    const double angle = k * 0.785398;
+    const double x0 = 60.3, y0 = 61.7, x1 = x0 + 4.5 * std::cos(angle), y1 = y0 + 4.5 * std::sin(angle);
+    frame.addStar(x0, y0, 10000.0);
+    frame.addStar(x1, y1, 2000.0);
+    DetectOptions options;
+    options.gain_e_per_adu = 5.0;
+    const SpotList spots = detectSpots(frame.image, options);
+    ASSERT_EQ(spots.spots.size(), 2u) << "angle " << angle;
+    const Spot* bright = nearest(spots, x0, y0, 0.5);
+    const Spot* faint = nearest(spots, x1, y1, 0.5);
+    ASSERT_NE(bright, nullptr) << "angle " << angle;
+    ASSERT_NE(faint, nullptr) << "angle " << angle;
+    EXPECT_TRUE(bright->blended && faint->blended);
+    worst_bright = std::max(worst_bright, std::hypot(bright->x_px - x0, bright->y_px - y0));
+    worst_faint = std::max(worst_faint, std::hypot(faint->x_px - x1, faint->y_px - y1));
+    EXPECT_NEAR(faint->flux / bright->flux, 0.2, 0.03);
+  }
+  EXPECT_LT(worst_bright, 0.05);
+  EXPECT_LT(worst_faint, 0.15);
+}
+
 TEST(Detect, EmptyBlackUniformAndPureNoiseFramesGiveNoSpots) {
   Image black{512, 512, std::vector<float>(512 * 512, 0.0f)};
   EXPECT_TRUE(detectSpots(black, {}).spots.empty());
