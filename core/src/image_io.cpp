@@ -26,6 +26,17 @@ std::string oiioError(const std::string& fallback) {
   return message;
 }
 
+// A float frame whose every value is a whole number in 0..65535 (a FITS frame of ADC counts, as
+// starcal and most camera software write them) is also its counts: the same values, exactly.
+Image16 countsIfWhole(const Image& image) {
+  for (float v : image.pixels) {
+    if (!(v >= 0.0f && v <= 65535.0f) || v != std::floor(v)) return {};
+  }
+  Image16 counts{image.width, image.height, {}};
+  counts.pixels.assign(image.pixels.begin(), image.pixels.end());
+  return counts;
+}
+
 }  // namespace
 
 LoadedImage loadImage(const std::string& path) {
@@ -96,6 +107,7 @@ LoadedImage loadImage(const std::string& path) {
     if (!std::isfinite(value)) throw InputError(path + ": image holds NaN or infinite pixel values");
     image.pixels[static_cast<std::size_t>(i)] = static_cast<float>(value * scale);
   }
+  if (!is_integer && spec.nchannels == 1) loaded.counts = countsIfWhole(image);
   return loaded;
 }
 

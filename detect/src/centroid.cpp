@@ -120,6 +120,10 @@ struct Profile {
 
 }  // namespace
 
+bool insideWindow(const WindowData& data, double x, double y) {
+  return x >= data.x0 - 0.5 && x <= data.x0 + data.width - 0.5 && y >= data.y0 - 0.5 && y <= data.y0 + data.height - 0.5;
+}
+
 CentroidResult centreOfGravity(const WindowData& data, double sigma) {
   double sx = 0.0, sy = 0.0, sum = 0.0;
   for (int y = data.y0; y < data.y0 + data.height; ++y) {
@@ -131,7 +135,10 @@ CentroidResult centreOfGravity(const WindowData& data, double sigma) {
     }
   }
   if (!(sum > 0.0)) return {};
-  return {sx / sum, sy / sum, sum, sigma, true};
+  const CentroidResult result{sx / sum, sy / sum, sum, sigma, true};
+  // Background-subtracted values can be negative; when they nearly cancel the light, the
+  // weighted mean can land outside the window, which is no measurement at all.
+  return insideWindow(data, result.x, result.y) ? result : CentroidResult{};
 }
 
 CentroidResult centreOfGravity(const CentroidInput& in) {
@@ -177,7 +184,7 @@ CentroidResult weightedCentreOfGravity(const CentroidInput& in) {
     result.y = ny;
     if (step < 1e-5) break;
   }
-  return result;
+  return insideWindow(data, result.x, result.y) ? result : CentroidResult{};
 }
 
 // Weighted cost of the model (x, y, flux, sigma, background) over the window and its

@@ -64,7 +64,9 @@ Region growRegion(const PixelImage<Pixel>& image, int seed, const std::vector<fl
     } else {
       region.too_large = true;
     }
-    if (value > region.peak_value) {
+    // Among equal values (a flat saturated top) the lowest index wins, so the peak depends on
+    // the region alone, not on the pixel it was grown from.
+    if (value > region.peak_value || (value == region.peak_value && index < region.peak_index)) {
       region.peak_value = value;
       region.peak_index = index;
     }
@@ -150,7 +152,9 @@ std::vector<int> separateMaxima(const PixelImage<Pixel>& image, const Region& re
     }
     if (is_max) maxima.push_back(index);
   }
-  std::sort(maxima.begin(), maxima.end(), [&](int a, int b) { return image.pixels[a] > image.pixels[b]; });
+  std::sort(maxima.begin(), maxima.end(), [&](int a, int b) {
+    return image.pixels[a] > image.pixels[b] || (image.pixels[a] == image.pixels[b] && a < b);
+  });
   std::vector<int> kept;
   for (int candidate : maxima) {
     const int cx = candidate % image.width, cy = candidate / image.width;
@@ -181,8 +185,9 @@ std::vector<int> separateMaxima(const PixelImage<Pixel>& image, const Region& re
 
 // Per-pixel detection limits for one row of tiles, in the pixel type: a pixel is a candidate
 // when its value exceeds its limit. For counts, v > t exactly when v > floor(t), so the compare
-// is on integers. (Thresholds are never negative for counts: they sit above a level that is
-// a mean of non-negative values.)
+// is on integers. A threshold can come out a hair below zero (float rounding over an all-zero
+// tile); it becomes 0, so only zero-valued pixels, which are never above their background,
+// are treated apart from the float path, and region peaks do not depend on the seed.
 std::uint16_t limitFor(float threshold, std::uint16_t) {
   if (!(threshold < 65535.0f)) return 65535;
   return static_cast<std::uint16_t>(std::max(threshold, 0.0f));
@@ -499,7 +504,12 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
       }
     }
   }
-  std::sort(list.spots.begin(), list.spots.end(), [](const Spot& a, const Spot& b) { return a.flux > b.flux; });
+  // Brightest first; equal fluxes in raster order, so the list does not depend on which pixel
+  // of a region the scan reached first.
+  std::sort(list.spots.begin(), list.spots.end(), [](const Spot& a, const Spot& b) {
+    if (a.flux != b.flux) return a.flux > b.flux;
+    return a.y_px != b.y_px ? a.y_px < b.y_px : a.x_px < b.x_px;
+  });
   if (static_cast<int>(list.spots.size()) > options.max_spots) list.spots.resize(options.max_spots);
   return list;
 }

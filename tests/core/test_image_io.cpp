@@ -49,12 +49,31 @@ TEST(ImageIo, EightBitGreyCountsAreTheStoredBytesNotRescaled) {
   EXPECT_EQ(loaded.image.pixels, (std::vector<float>{0, 1, 127, 128, 254, 255}));
 }
 
-TEST(ImageIo, FloatAndColourFilesHaveNoCountsButTheSameFloatValues) {
+void writeFloatFits(const std::string& path, const std::vector<float>& pixels) {
+  auto output = OIIO::ImageOutput::create(path);
+  ASSERT_TRUE(output);
+  ASSERT_TRUE(output->open(path, OIIO::ImageSpec(static_cast<int>(pixels.size()), 1, 1, OIIO::TypeDesc::FLOAT)));
+  ASSERT_TRUE(output->write_image(OIIO::TypeDesc::FLOAT, pixels.data()));
+  ASSERT_TRUE(output->close());
+}
+
+TEST(ImageIo, FloatFitsOfWholeCountsAlsoGivesCountsOtherFloatFilesDoNot) {
   const std::string fits = scratchPath("counts.fits");
-  writeImage16(fits, 4, 3, kCounts);
+  writeImage16(fits, 4, 3, kCounts);  // starcal writes FITS as float32 counts
   const LoadedImage from_fits = loadImage(fits);
-  EXPECT_TRUE(from_fits.counts.pixels.empty());
+  EXPECT_EQ(from_fits.counts.pixels, kCounts);
   for (std::size_t i = 0; i < kCounts.size(); ++i) EXPECT_EQ(from_fits.image.pixels[i], float(kCounts[i]));
+  for (const std::vector<float>& not_counts : {std::vector<float>{1.0f, 2.5f, 3.0f}, std::vector<float>{1.0f, -1.0f},
+                                               std::vector<float>{1.0f, 70000.0f}}) {
+    const std::string path = scratchPath("not_counts.fits");
+    writeFloatFits(path, not_counts);
+    const LoadedImage loaded = loadImage(path);
+    EXPECT_TRUE(loaded.counts.pixels.empty()) << not_counts[1];
+    EXPECT_EQ(loaded.image.pixels, not_counts);
+  }
+}
+
+TEST(ImageIo, ColourFilesHaveNoCounts) {
 
   const std::string colour = scratchPath("colour.png");
   writeImageRgb8(colour, 2, 1, {10, 10, 10, 200, 200, 200});

@@ -25,7 +25,8 @@ struct LoadedImage {
   int bits = 0;        // bits per sample of the file's data type (8, 16, 32)
   int channels = 0;    // channels in the file (colour is reduced to luminance)
   double max_value = 0.0;  // largest representable value of the file's type, in ADU
-  // The same pixels as counts, for single-channel integer files of up to 16 bits (empty otherwise).
+  // The same pixels as counts (empty otherwise): single-channel 8/16-bit files, and float files
+  // whose values are all whole numbers in 0..65535 (FITS frames of ADC counts).
   Image16 counts;
 };
 
