@@ -425,8 +425,7 @@ std::vector<detail::CentroidResult> fitBlendTogether(const PixelImage<Pixel>& im
     if (!results.empty()) return results;
     maxima.pop_back();
   }
-  detail::CentroidInput single = input;
-  return {detail::gaussianFit(single)};
+  return {detail::gaussianFit(input)};
 }
 
 // Centroids the separate maxima of one region. With the Gaussian fit, blended maxima are
