@@ -246,6 +246,32 @@ TEST_F(Cli, RunFolderIsCompleteAndSummaryMatchesTheReport) {
   EXPECT_NE(html.find(expected), std::string::npos) << expected;
 }
 
+// PNG and TIFF hold 16-bit counts, FITS holds them as float: all three are read back to the
+// same counts and detected to the same spots, bit for bit.
+TEST_F(Cli, TheSameFramesAsPngTiffAndFitsGiveIdenticalSpots) {
+  const std::string sensor = assetPath("sensors/he2016.json");
+  std::vector<Json> spots_by_format;
+  for (const std::string format : {"png", "tif", "fits"}) {
+    ASSERT_EQ(starcal("render --random 2 --seed 9 --quiet --sensor " + sensor + " --format " + format + " --out " +
+                      path(format))
+                  .exit_code,
+              0);
+    const Outcome detect = starcal("detect " + path(format) + "/frame_0000." + format + " " + path(format) +
+                                   "/frame_0001." + format + " --quiet --sensor " + sensor + " --out " +
+                                   path(format + "-spots"));
+    ASSERT_EQ(detect.exit_code, 0) << detect.output;
+    Json both = Json::array();
+    for (const char* frame : {"/frame_0000.spots.json", "/frame_0001.spots.json"}) {
+      Json spots = readJsonFile(path(format + "-spots") + frame)["spots"];
+      ASSERT_GT(spots.size(), 20u) << format;
+      both.push_back(spots);
+    }
+    spots_by_format.push_back(both);
+  }
+  EXPECT_EQ(spots_by_format[1], spots_by_format[0]) << "TIFF differs from PNG";
+  EXPECT_EQ(spots_by_format[2], spots_by_format[0]) << "FITS differs from PNG";
+}
+
 // Real cameras: another size and pitch, 8-bit, colour JPEG; no truth, so no truth metrics.
 TEST_F(Cli, FromImagesWorksOnNonSquareEightBitColourJpegs) {
   const std::string sensor = assetPath("sensors/narrow-8bit.json");
