@@ -23,6 +23,11 @@ if(STARCAL_SANITIZE OR STARCAL_FUZZ)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
 endif()
+if(STARCAL_FUZZ)
+  # Coverage instrumentation in the libraries too, not only in the fuzz targets: without it
+  # libFuzzer sees none of the code it is exercising and mutates blind.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
