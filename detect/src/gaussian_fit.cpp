@@ -176,6 +176,62 @@ double normalEquations(const WindowData& data, const Eigen::Matrix<double, 5, 1>
 
 #endif
 
+// A step this small (1e-3 px, 1 % in flux, 0.01 px in width) is the last one that matters: the
+// fit converges quadratically, so after taking it the centroid is within ~1e-6 px of the
+// optimum, far below its noise. Testing such steps against the cost instead would spend a
+// dozen rejected steps on rounding, because the weights follow the model and the minimum is
+// flat at that scale.
+template <class Vector>
+bool settled(const Vector& step, const Vector& p) {
+  const int n = static_cast<int>(p.size());
+  bool small = std::abs(step[n - 2]) < 1e-2;
+  for (int k = 0; 3 * k + 2 < n - 2; ++k) {
+    small = small && std::abs(step[3 * k]) < 1e-3 && std::abs(step[3 * k + 1]) < 1e-3 &&
+            std::abs(step[3 * k + 2]) < 1e-2 * std::abs(p[3 * k + 2]);
+  }
+  return small;
+}
+
+// Levenberg-Marquardt over parameters laid out as (x, y, flux) per star, then the PSF width
+// and the background offset; N is 5 for one star (fixed-size, the common case) or Dynamic.
+// `evaluate(params, normal, gradient)` fills the normal equations and returns the cost, so
+// that one pass over the pixels serves both the test of a step and the next step: most steps
+// are accepted.
+template <int N, class Evaluate>
+Eigen::Matrix<double, N, 1> levenbergMarquardt(Eigen::Matrix<double, N, 1> p, int max_iterations, Evaluate evaluate) {
+  using Vector = Eigen::Matrix<double, N, 1>;
+  using Matrix = Eigen::Matrix<double, N, N>;
+  const int width_index = static_cast<int>(p.size()) - 2;
+  Matrix normal, trial_normal;
+  Vector gradient, trial_gradient;
+  double cost = evaluate(p, normal, gradient);
+  double lambda = 1e-3;
+  for (int iteration = 0; iteration < max_iterations; ++iteration) {
+    Matrix damped = normal;
+    damped.diagonal() *= 1.0 + lambda;
+    // The damped matrix is positive definite unless the model has no light in the window;
+    // Cholesky is the cheap solve, LDLT the fallback for that edge.
+    const Eigen::LLT<Matrix> cholesky(damped);
+    const Vector step = cholesky.info() == Eigen::Success ? Vector(cholesky.solve(gradient))
+                                                          : Vector(damped.ldlt().solve(gradient));
+    Vector trial = p + step;
+    trial[width_index] = std::clamp(trial[width_index], 0.3, 8.0);
+    if (settled(step, p)) return trial;
+    const double trial_cost = evaluate(trial, trial_normal, trial_gradient);
+    if (trial_cost < cost) {
+      p = trial;
+      cost = trial_cost;
+      normal = trial_normal;
+      gradient = trial_gradient;
+      lambda = std::max(lambda * 0.3, 1e-7);
+    } else {
+      lambda *= 10.0;
+      if (lambda > 1e6) break;
+    }
+  }
+  return p;
+}
+
 }  // namespace
 
 // Levenberg-Marquardt on (x, y, flux, sigma, background) of a pixel-integrated Gaussian. The
@@ -196,49 +252,10 @@ CentroidResult gaussianFit(const CentroidInput& in) {
   }
   const double noise_variance = std::max(in.noise * in.noise, 1e-6);
   const double inverse_gain = in.gain_e_per_adu > 0 ? 1.0 / in.gain_e_per_adu : 0.0;
-  auto cost_and_normal = [&](const Eigen::Matrix<double, 5, 1>& params, Eigen::Matrix<double, 5, 5>* normal,
-                             Eigen::Matrix<double, 5, 1>* gradient) {
-    return normalEquations(data, params, noise_variance, inverse_gain, *normal, *gradient);
-  };
-  Eigen::Matrix<double, 5, 5> normal, trial_normal;
-  Eigen::Matrix<double, 5, 1> gradient, trial_gradient;
-  double cost = cost_and_normal(p, &normal, &gradient);
-  double lambda = 1e-3;
-  for (int iteration = 0; iteration < 30; ++iteration) {
-    Eigen::Matrix<double, 5, 5> damped = normal;
-    damped.diagonal() *= 1.0 + lambda;
-    // The damped matrix is positive definite unless the model has no light in the window;
-    // Cholesky is the cheap solve, LDLT the fallback for that edge.
-    const Eigen::LLT<Eigen::Matrix<double, 5, 5>> cholesky(damped);
-    const Eigen::Matrix<double, 5, 1> step =
-        cholesky.info() == Eigen::Success ? Eigen::Matrix<double, 5, 1>(cholesky.solve(gradient)) : damped.ldlt().solve(gradient);
-    Eigen::Matrix<double, 5, 1> trial = p + step;
-    trial[3] = std::clamp(trial[3], 0.3, 8.0);
-    // A step this small (1e-3 px, 1 % in flux, 0.01 px in width) is the last one that matters: the
-    // fit converges quadratically, so after taking it the centroid is within ~1e-6 px of the
-    // optimum, far below its noise. Stop there. Testing such steps against the cost instead
-    // would spend a dozen rejected steps on rounding, because the weights follow the model and
-    // the minimum is flat at that scale.
-    const bool settled = std::abs(step[0]) < 1e-3 && std::abs(step[1]) < 1e-3 &&
-                         std::abs(step[2]) < 1e-2 * std::abs(p[2]) && std::abs(step[3]) < 1e-2;
-    if (settled) {
-      p = trial;
-      break;
-    }
-    // One pass gives the trial's cost and its normal equations: most steps are accepted, so the
-    // pixels are visited once per iteration.
-    const double trial_cost = cost_and_normal(trial, &trial_normal, &trial_gradient);
-    if (trial_cost < cost) {
-      p = trial;
-      cost = trial_cost;
-      normal = trial_normal;
-      gradient = trial_gradient;
-      lambda = std::max(lambda * 0.3, 1e-7);
-    } else {
-      lambda *= 10.0;
-      if (lambda > 1e6) break;
-    }
-  }
+  p = levenbergMarquardt<5>(p, 30, [&](const Eigen::Matrix<double, 5, 1>& params, Eigen::Matrix<double, 5, 5>& normal,
+                                       Eigen::Matrix<double, 5, 1>& gradient) {
+    return normalEquations(data, params, noise_variance, inverse_gain, normal, gradient);
+  });
   if (!(p[2] > 0.0) || !std::isfinite(p[0]) || !std::isfinite(p[1])) return start;
   // A star centred off the detector (only its wing is on it) is not a usable measurement.
   const bool on_image = p[0] >= -0.5 && p[1] >= -0.5 && p[0] <= in.image_width - 0.5 && p[1] <= in.image_height - 0.5;
@@ -323,38 +340,10 @@ std::vector<CentroidResult> gaussianFitTogether(const CentroidInput& in, const s
   p[n - 1] = 0.0;
   const double noise_variance = std::max(in.noise * in.noise, 1e-6);
   const double inverse_gain = in.gain_e_per_adu > 0 ? 1.0 / in.gain_e_per_adu : 0.0;
-  Eigen::MatrixXd normal, trial_normal;
-  Eigen::VectorXd gradient, trial_gradient;
-  double cost = jointNormalEquations(data, p, stars, noise_variance, inverse_gain, normal, gradient);
-  double lambda = 1e-3;
-  for (int iteration = 0; iteration < 50; ++iteration) {
-    Eigen::MatrixXd damped = normal;
-    damped.diagonal() *= 1.0 + lambda;
-    const Eigen::VectorXd step = damped.ldlt().solve(gradient);
-    Eigen::VectorXd trial = p + step;
-    trial[n - 2] = std::clamp(trial[n - 2], 0.3, 8.0);
-    bool settled = std::abs(step[n - 2]) < 1e-2;
-    for (int k = 0; k < stars; ++k) {
-      settled = settled && std::abs(step[3 * k]) < 1e-3 && std::abs(step[3 * k + 1]) < 1e-3 &&
-                std::abs(step[3 * k + 2]) < 1e-2 * std::abs(p[3 * k + 2]);
-    }
-    if (settled) {
-      p = trial;
-      break;
-    }
-    const double trial_cost = jointNormalEquations(data, trial, stars, noise_variance, inverse_gain, trial_normal,
-                                                   trial_gradient);
-    if (trial_cost < cost) {
-      p = trial;
-      cost = trial_cost;
-      normal = trial_normal;
-      gradient = trial_gradient;
-      lambda = std::max(lambda * 0.3, 1e-7);
-    } else {
-      lambda *= 10.0;
-      if (lambda > 1e6) break;
-    }
-  }
+  p = levenbergMarquardt<Eigen::Dynamic>(p, 50, [&](const Eigen::VectorXd& params, Eigen::MatrixXd& normal,
+                                                   Eigen::VectorXd& gradient) {
+    return jointNormalEquations(data, params, stars, noise_variance, inverse_gain, normal, gradient);
+  });
   if (!heldApart(p, stars, data, in)) return {};
   std::vector<CentroidResult> results;
   for (int k = 0; k < stars; ++k) results.push_back({p[3 * k], p[3 * k + 1], p[3 * k + 2], p[n - 2], true});
