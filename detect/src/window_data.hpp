@@ -16,7 +16,6 @@ struct WindowData {
   alignas(16) float fit_value[32 * 32];
   alignas(16) float fit_mask[32 * 32];
   double at(int x, int y) const { return value[(y - y0) * width + (x - x0)]; }
-  bool ok(int x, int y) const { return usable[(y - y0) * width + (x - x0)]; }
 };
 
 // Fills `data` from the input window: background and neighbours' light removed, unusable
