@@ -46,6 +46,7 @@ add_subdirectory(render)
 add_subdirectory(detect)
 add_subdirectory(identify)
 add_subdirectory(calibrate)
+add_subdirectory(pipeline)
 add_subdirectory(app)
 
 enable_testing()

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
@@ -10,6 +11,24 @@
 #include "starcal/error.hpp"
 
 namespace starcal::cli {
+
+std::string defaultCacheDir() {
+  if (const char* dir = std::getenv("STARCAL_CACHE_DIR")) return dir;
+  if (const char* dir = std::getenv("XDG_CACHE_HOME"); dir && *dir) return std::string(dir) + "/starcal";
+  if (const char* home = std::getenv("HOME"); home && *home) return std::string(home) + "/.cache/starcal";
+  return "";
+}
+
+std::vector<std::string> splitList(const std::string& text) {
+  std::vector<std::string> items;
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    const std::size_t end = std::min(text.find(',', start), text.size());
+    if (end > start) items.push_back(text.substr(start, end - start));
+    start = end + 1;
+  }
+  return items;
+}
 
 Attitude parsePointing(const std::string& text) {
   std::vector<double> values;

@@ -12,6 +12,11 @@ namespace starcal::cli {
 
 // Parses "RA,DEC,ROLL" in degrees; throws InputError naming the option.
 Attitude parsePointing(const std::string& text);
+// Pattern-database cache: $STARCAL_CACHE_DIR, else $XDG_CACHE_HOME/starcal, else
+// ~/.cache/starcal; empty (no cache) when none of them is set.
+std::string defaultCacheDir();
+// "a,b,c" -> {"a", "b", "c"} (empty items dropped).
+std::vector<std::string> splitList(const std::string& text);
 // Creates the output folder (and parents); throws InputError when that is impossible.
 void ensureDirectory(const std::string& path);
 // Thread-safe. Prints a progress line every so often (or a bar on a terminal) unless quiet.

@@ -22,6 +22,7 @@
 #include "starcal/identify_eval.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
+#include "starcal/real_frames.hpp"
 
 namespace starcal::cli {
 
@@ -177,6 +178,7 @@ struct EvalDetectCommand {
 
 struct IdentifyCommand {
   std::vector<std::string> spot_files;
+  double focal_tolerance_percent = 15.0;
   std::string sensor = assetPath("sensors/he2016.json");
   std::string catalog = defaultCatalogPath();
   std::string out = ".";
@@ -189,6 +191,8 @@ struct IdentifyCommand {
     app->add_option("--sensor", sensor, "Sensor JSON (only its nominal camera is used)")->capture_default_str();
     app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
     app->add_option("--out", out, "Output folder for <frame>.id.json")->capture_default_str();
+    app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) the nominal focal length may be off")
+        ->check(CLI::Range(1.0, 40.0))->capture_default_str();
     app->add_flag("--quiet", quiet, "No progress output");
   }
 
@@ -196,14 +200,16 @@ struct IdentifyCommand {
     ensureDirectory(out);
     const Sensor sensor_model = loadSensor(sensor);
     const StarCatalog stars = StarCatalog::load(catalog);
-    const PatternDatabase database = PatternDatabase::build(stars, {});
+    const PatternDatabase database =
+        cachedPatternDatabase(stars, patternOptionsFor(sensor_model.nominal), defaultCacheDir());
+    const IdentifyOptions options = identifyOptionsFor(sensor_model.nominal, focal_tolerance_percent / 100.0);
     Progress progress("identify", static_cast<int>(spot_files.size()), quiet);
     std::atomic<int> solved{0}, failures{0};
     parallelFor(static_cast<int>(spot_files.size()), defaultThreadCount(), [&](int i) {
       try {
         const SpotList spots = loadSpots(spot_files[i]);
         checkSpotsBelongToSensor(spots, sensor_model, spot_files[i]);
-        Identification id = identifyStars(spots, sensor_model.nominal, stars, database);
+        Identification id = identifyStars(spots, sensor_model.nominal, stars, database, options);
         id.spots_file = spot_files[i];
         solved += id.solved;
         std::string name = fileName(spot_files[i]);
@@ -388,6 +394,7 @@ struct ExperimentCommand {
 
 struct RunCommand {
   RunOptions options;
+  double focal_tolerance_percent = 15.0;
   std::string pointing;
   CLI::App* app = nullptr;
 
@@ -401,12 +408,15 @@ struct RunCommand {
     app->add_option("--method", options.method, "Centroid method")->check(CLI::IsMember({"cog", "iwcog", "gauss"}))->capture_default_str();
     app->add_option("--out", options.out, "Output folder")->capture_default_str();
     app->add_option("--from-images", options.from_images, "Run detect -> identify -> calibrate on the images in this folder");
+    app->add_option("--focal-tolerance", focal_tolerance_percent, "--from-images: how far (%) the nominal focal length may be off")
+        ->check(CLI::Range(1.0, 40.0))->capture_default_str();
     app->add_flag("--resume", options.resume, "Keep frames already complete in --out and do the rest");
     app->add_flag("--quiet", options.quiet, "No progress output");
   }
 
   int run() {
     if (!pointing.empty()) options.pointing = parsePointing(pointing);
+    options.focal_tolerance = focal_tolerance_percent / 100.0;
     return runPipeline(options);
   }
 };
@@ -480,6 +490,43 @@ struct InspectCommand {
   }
 };
 
+struct EvalRealCommand {
+  std::string dir;
+  std::string catalog = defaultCatalogPath();
+  double focal_error_percent = 3.0;
+  double focal_tolerance_percent = 15.0;
+  std::vector<std::string> groups;
+  std::string cache_dir = defaultCacheDir();
+  std::string out;
+  CLI::App* app = nullptr;
+
+  void add(CLI::App& parent) {
+    app = parent.add_subcommand("eval-real", "Detect, identify and calibrate real frames; compare with <stem>.reference.json beside each");
+    app->add_option("dir", dir, "Folder of images with <stem>.reference.json solves beside them")->required();
+    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--focal-error", focal_error_percent, "Focal-length guess: the reference's, wrong by this many %")
+        ->check(CLI::Range(-50.0, 50.0))->capture_default_str();
+    app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) starcal is told the guess may be off")
+        ->check(CLI::Range(1.0, 40.0))->capture_default_str();
+    app->add_option("--group", groups, "Image stems of one camera to calibrate together, comma-separated (repeatable)");
+    app->add_option("--cache-dir", cache_dir, "Pattern-database cache folder ('' for none)")->capture_default_str();
+    app->add_option("--out", out, "Write the evaluation as JSON to this file");
+  }
+
+  int run() const {
+    const StarCatalog stars = StarCatalog::load(catalog);
+    RealEvalOptions options;
+    options.focal_error_percent = focal_error_percent;
+    options.focal_tolerance = focal_tolerance_percent / 100.0;
+    options.cache_dir = cache_dir;
+    for (const auto& group : groups) options.groups.push_back(splitList(group));
+    const RealEvaluation evaluation = evaluateRealFrames(dir, stars, options);
+    std::printf("%s", evaluation.text().c_str());
+    if (!out.empty()) writeJsonFile(out, evaluation.toJson());
+    return 0;
+  }
+};
+
 struct Commands {
   RenderCommand render;
   DetectCommand detect;
@@ -490,6 +537,7 @@ struct Commands {
   ExperimentCommand experiment;
   RunCommand run;
   InspectCommand inspect;
+  EvalRealCommand eval_real;
 };
 
 std::shared_ptr<Commands> registerCommands(CLI::App& app) {
@@ -503,6 +551,7 @@ std::shared_ptr<Commands> registerCommands(CLI::App& app) {
   commands->experiment.add(app);
   commands->run.add(app);
   commands->inspect.add(app);
+  commands->eval_real.add(app);
   return commands;
 }
 
@@ -516,6 +565,7 @@ int runSelected(const CLI::App& /*app*/, Commands& commands) {
   if (commands.experiment.app->parsed()) return commands.experiment.run();
   if (commands.run.app->parsed()) return commands.run.run();
   if (commands.inspect.app->parsed()) return commands.inspect.run();
+  if (commands.eval_real.app->parsed()) return commands.eval_real.run();
   throw InputError("no subcommand given");
 }
 

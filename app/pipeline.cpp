@@ -46,7 +46,9 @@ LoadedImage loadFrameFor(const std::string& path, const Sensor* sensor, double* 
                      std::to_string(loaded.image.height) + " but the sensor is " +
                      std::to_string(sensor->nominal.width_px) + "x" + std::to_string(sensor->nominal.height_px));
   }
-  if (saturation_adu && !sensor) *saturation_adu = loaded.max_value;
+  // A camera described by its geometry alone clips where its data say, not where a default
+  // detector would.
+  if (saturation_adu && (!sensor || !sensor->has_detector)) *saturation_adu = saturationLevelOf(loaded);
   return loaded;
 }
 

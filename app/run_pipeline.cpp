@@ -41,6 +41,7 @@ struct Context {
   Sensor sensor;
   StarCatalog catalog;
   PatternDatabase database;
+  IdentifyOptions identify;
   DetectOptions detect;
   bool simulate;
 };
@@ -93,6 +94,7 @@ void processFrame(const Context& c, int index, const std::optional<Attitude>& at
   if (c.options.resume && resumeFrame(c, record)) return;
   auto start = std::chrono::steady_clock::now();
   LoadedImage image;  // a rendered frame goes to detection as its counts, like a 16-bit file
+  DetectOptions detect = c.detect;
   const std::string stem = stemIn(c.options.out, record.image);
   if (c.simulate) {
     RenderedFrame frame = renderFrame(c.sensor, c.catalog, *attitude, frameSeed(c.options.seed, index));
@@ -103,17 +105,16 @@ void processFrame(const Context& c, int index, const std::optional<Attitude>& at
     image.counts = Image16{frame.width, frame.height, std::move(frame.adu)};
     record.truth = std::move(frame.truth);
   } else {
-    DetectOptions unused = c.detect;
-    image = loadFrameFor(record.image, &c.sensor, &unused.saturation_adu);
+    image = loadFrameFor(record.image, &c.sensor, &detect.saturation_adu);
   }
   record.ms[0] = msSince(start);
   start = std::chrono::steady_clock::now();
-  record.spots = detectSpots(image, c.detect);
+  record.spots = detectSpots(image, detect);
   record.spots.image = fileName(record.image);
   writeJsonFile(stem + ".spots.json", toJson(record.spots));
   record.ms[1] = msSince(start);
   start = std::chrono::steady_clock::now();
-  record.id = identifyStars(record.spots, c.sensor.nominal, c.catalog, c.database);
+  record.id = identifyStars(record.spots, c.sensor.nominal, c.catalog, c.database, c.identify);
   record.id.spots_file = fileName(stem) + ".spots.json";
   writeJsonFile(stem + ".id.json", toJson(record.id));
   record.ms[2] = msSince(start);
@@ -238,9 +239,11 @@ void printSummary(const Context& c, int count, const nlohmann::json& summary, co
 int runPipeline(const RunOptions& options) {
   const auto wall_start = std::chrono::steady_clock::now();
   const InterruptGuard interrupt;  // SIGINT/SIGTERM: finish the frames in hand, write nothing half
-  Context c{options, loadSensor(options.sensor), StarCatalog::load(options.catalog), {}, {}, options.from_images.empty()};
+  Context c{options, loadSensor(options.sensor), StarCatalog::load(options.catalog), {}, {}, {}, options.from_images.empty()};
   ensureDirectory(options.out);
-  c.database = PatternDatabase::build(c.catalog, {});
+  c.database = cachedPatternDatabase(c.catalog, patternOptionsFor(c.sensor.nominal), defaultCacheDir());
+  // Rendered frames come from a camera known to a few %; real images from a rough guess.
+  c.identify = identifyOptionsFor(c.sensor.nominal, c.simulate ? 0.10 : options.focal_tolerance);
   c.detect = detectOptionsFor(c.sensor, centroidMethodFromString(options.method));
 
   std::vector<FrameRecord> records;

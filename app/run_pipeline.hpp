@@ -18,6 +18,7 @@ struct RunOptions {
   std::string method = "gauss";
   std::string out = "starcal-out";
   std::string from_images;  // detect -> identify -> calibrate on these images instead of rendering
+  double focal_tolerance = 0.15;  // --from-images: how far the nominal focal length may be off
   bool resume = false;
   bool quiet = false;
 };

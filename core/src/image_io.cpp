@@ -111,6 +111,20 @@ LoadedImage loadImage(const std::string& path) {
   return loaded;
 }
 
+double saturationLevelOf(const LoadedImage& loaded) {
+  const auto& pixels = loaded.image.pixels;
+  if (pixels.empty()) return loaded.max_value;
+  const float top = *std::max_element(pixels.begin(), pixels.end());
+  if (!(top > 0.0f)) return loaded.max_value;
+  const float near_top = top * 0.99f;
+  constexpr int kFlatTopPixels = 3;  // a star's peak is one pixel; a clipped core is several
+  int count = 0;
+  for (float v : pixels) {
+    if (v >= near_top && ++count >= kFlatTopPixels) return std::floor(near_top);
+  }
+  return loaded.max_value;
+}
+
 void writeImage16(const std::string& path, int width, int height, const std::vector<std::uint16_t>& pixels) {
   const std::string extension = lowerExtension(path);
   const bool as_float = extension == ".fits" || extension == ".fit";

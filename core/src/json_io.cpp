@@ -261,7 +261,8 @@ Sensor sensorFromJson(const Json& json, const std::string& file) {
     // Identification-only sensors need no photometry; give harmless values for validation.
     s.photometry = {8.6e5, 30.0, 0.7, 0.6, 0.1, 0.0};
   }
-  if (top.has("detector")) {
+  s.has_detector = top.has("detector");
+  if (s.has_detector) {
     const FieldReader f = top.object("detector");
     auto& d = s.detector;
     d.psf_sigma_px = f.number("psf_sigma_px", d.psf_sigma_px);
@@ -429,6 +430,12 @@ Json toJson(const Identification& id) {
     out["focal_scale"] = id.focal_scale;
     out["camera_estimate"] = toJson(id.camera_estimate);
     out["residual_rms_px"] = id.residual_rms_px;
+    out["centre_ra_deg"] = id.centre_ra_deg;
+    out["centre_dec_deg"] = id.centre_dec_deg;
+    out["pixel_scale_arcsec"] = id.pixel_scale_arcsec;
+    out["principal_point"] = id.principal_point_fitted ? "fitted" : "held at nominal";
+    out["predicted_stars"] = id.predicted_stars;
+    out["false_match_probability"] = id.false_match_probability;
   } else {
     out["reason"] = id.reason;
   }
@@ -449,6 +456,13 @@ Identification identificationFromJson(const Json& json, const std::string& file)
     id.attitude = attitudeFromJson(top.object("attitude"));
     id.focal_scale = top.number("focal_scale", 1.0);
     id.residual_rms_px = top.number("residual_rms_px", 0.0);
+    if (top.has("camera_estimate")) id.camera_estimate = cameraFromJson(top.object("camera_estimate"));
+    id.centre_ra_deg = top.number("centre_ra_deg", id.attitude.ra_deg);
+    id.centre_dec_deg = top.number("centre_dec_deg", id.attitude.dec_deg);
+    id.pixel_scale_arcsec = top.number("pixel_scale_arcsec", 0.0);
+    id.principal_point_fitted = top.text("principal_point", "fitted") == "fitted";
+    id.predicted_stars = top.integer("predicted_stars", 0);
+    id.false_match_probability = top.number("false_match_probability", 1.0);
   } else {
     id.reason = top.text("reason", "");
   }

@@ -3,6 +3,8 @@
 #include <cmath>
 
 #include "starcal/attitude.hpp"
+#include "starcal/error.hpp"
+#include "starcal/json_io.hpp"
 
 namespace starcal {
 
@@ -27,6 +29,34 @@ double expectedSnr(const Sensor& sensor, double vmag) {
                                     sensor.detector.read_noise_e * sensor.detector.read_noise_e +
                                     quantisation_e2;
   return signal / std::sqrt(signal + aperture_px * per_pixel_variance);
+}
+
+}  // namespace starcal
+
+namespace starcal {
+
+Sensor sensorFromFocalLength(int width_px, int height_px, double focal_mm, double pitch_mm, const std::string& what) {
+  Sensor sensor;
+  sensor.name = "camera " + std::to_string(width_px) + "x" + std::to_string(height_px);
+  sensor.nominal.focal_mm = focal_mm;
+  sensor.nominal.pitch_mm = pitch_mm;
+  sensor.nominal.width_px = width_px;
+  sensor.nominal.height_px = height_px;
+  sensor.truth = sensor.nominal;
+  // Placeholders that only rendering would read; validation needs them in range.
+  sensor.photometry = {8.6e5, 30.0, 0.7, 0.6, 0.1, 0.0};
+  sensor.detector.full_well_e = 1e5;
+  validateSensor(sensor, what);
+  return sensor;
+}
+
+Sensor sensorFromFieldOfView(int width_px, int height_px, double fov_width_deg, const std::string& what) {
+  if (!(fov_width_deg > 0.0 && fov_width_deg < 170.0)) {
+    throw InputError(what + ": field of view " + std::to_string(fov_width_deg) + " deg must lie in (0, 170)");
+  }
+  constexpr double kAssumedPitchMm = 0.005;
+  const double focal_mm = 0.5 * width_px * kAssumedPitchMm / std::tan(0.5 * fov_width_deg * kDegToRad);
+  return sensorFromFocalLength(width_px, height_px, focal_mm, kAssumedPitchMm, what);
 }
 
 }  // namespace starcal

@@ -1,7 +1,9 @@
+#include <Eigen/Cholesky>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 
 #include "starcal/identify.hpp"
@@ -12,6 +14,8 @@ namespace {
 double angleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::atan2(a.cross(b).norm(), a.dot(b));
 }
+
+constexpr double kSkySquareDegrees = 41252.96;
 
 // Spots binned on a coarse grid, for nearest-spot queries during verification.
 class SpotGrid {
@@ -68,6 +72,15 @@ struct Pair {
   int catalog_index;
 };
 
+// What the whole verification works with, so the helpers take one argument instead of six.
+struct Frame {
+  const SpotList& spots;
+  const SpotGrid& grid;
+  const StarCatalog& catalog;
+  const CameraModel& nominal;
+  const IdentifyOptions& options;
+};
+
 Eigen::Matrix3d smallRotation(const Eigen::Vector3d& angles) {
   const double angle = angles.norm();
   if (angle < 1e-15) return Eigen::Matrix3d::Identity();
@@ -76,6 +89,8 @@ Eigen::Matrix3d smallRotation(const Eigen::Vector3d& angles) {
 
 // Which camera parameters the data can carry: few stars fit attitude and focal length only.
 enum FreeParameters { kAttitudeFocal = 4, kWithDistortion = 5, kWithPrincipalPoint = 7 };
+
+int freeParametersFor(std::size_t pairs) { return pairs >= 8 ? kWithDistortion : kAttitudeFocal; }
 
 Model applyStep(const Model& model, const Eigen::VectorXd& step) {
   Model out = model;
@@ -89,89 +104,78 @@ Model applyStep(const Model& model, const Eigen::VectorXd& step) {
   return out;
 }
 
-bool residuals(const Model& model, const std::vector<Pair>& pairs, const SpotList& spots, const StarCatalog& catalog,
-               Eigen::VectorXd& r) {
+bool residuals(const Model& model, const std::vector<Pair>& pairs, const Frame& frame, Eigen::VectorXd& r) {
   r.resize(2 * static_cast<Eigen::Index>(pairs.size()));
   for (std::size_t i = 0; i < pairs.size(); ++i) {
-    const auto pixel = pixelFromBearing(model.camera, model.rotation * catalog.stars()[pairs[i].catalog_index].unit);
+    const auto pixel =
+        pixelFromBearing(model.camera, model.rotation * frame.catalog.stars()[pairs[i].catalog_index].unit);
     if (!pixel) return false;
-    r[2 * i] = spots.spots[pairs[i].spot].x_px - pixel->x();
-    r[2 * i + 1] = spots.spots[pairs[i].spot].y_px - pixel->y();
+    r[2 * i] = frame.spots.spots[pairs[i].spot].x_px - pixel->x();
+    r[2 * i + 1] = frame.spots.spots[pairs[i].spot].y_px - pixel->y();
   }
   return true;
 }
 
+struct Refined {
+  Model model;
+  Eigen::MatrixXd normal;  // J^T J at the last linearisation, for standard errors
+};
+
 // Gauss-Newton on pixel residuals with a numerical Jacobian (a handful of parameters).
-Model refine(const Model& start, const std::vector<Pair>& pairs, const SpotList& spots, const StarCatalog& catalog,
-             int free_parameters) {
-  Model model = start;
+Refined refine(const Model& start, const std::vector<Pair>& pairs, const Frame& frame, int free_parameters) {
+  Refined out{start, Eigen::MatrixXd::Zero(free_parameters, free_parameters)};
   const double steps[7] = {1e-6, 1e-6, 1e-6, 1e-4, 1e-7, 1e-4, 1e-4};
   Eigen::VectorXd r0, r1;
   for (int iteration = 0; iteration < 6; ++iteration) {
-    if (!residuals(model, pairs, spots, catalog, r0)) return model;
+    if (!residuals(out.model, pairs, frame, r0)) return out;
     Eigen::MatrixXd jacobian(r0.size(), free_parameters);
     for (int p = 0; p < free_parameters; ++p) {
       Eigen::VectorXd step = Eigen::VectorXd::Zero(free_parameters);
       step[p] = steps[p];
-      if (!residuals(applyStep(model, step), pairs, spots, catalog, r1)) return model;
+      if (!residuals(applyStep(out.model, step), pairs, frame, r1)) return out;
       jacobian.col(p) = (r1 - r0) / steps[p];
     }
-    const Eigen::VectorXd delta = -(jacobian.transpose() * jacobian).ldlt().solve(jacobian.transpose() * r0);
-    if (!delta.allFinite()) return model;
-    model = applyStep(model, delta);
+    out.normal = jacobian.transpose() * jacobian;
+    const Eigen::VectorXd delta = -out.normal.ldlt().solve(jacobian.transpose() * r0);
+    if (!delta.allFinite()) return out;
+    out.model = applyStep(out.model, delta);
     if (delta.head<3>().norm() < 1e-9) break;
   }
-  return model;
+  return out;
 }
 
-struct Verified {
-  bool ok = false;
-  Model model;
-  std::vector<Pair> pairs;
-  double rms_px = 0.0;
-};
-
-// Grows the match from the pattern outwards, refitting the camera as more stars join, then
-// accepts the hypothesis only if enough of the predicted stars are where they should be.
-Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const SpotList& spots, const SpotGrid& grid,
-                const StarCatalog& catalog, const IdentifyOptions& options) {
-  struct Round {
-    double reach_px, tolerance_px;
-  };
-  const double diagonal = std::hypot(spots.width_px, spots.height_px);
-  const Round rounds[] = {{0.3 * diagonal, 10.0}, {0.6 * diagonal, 8.0}, {2.0 * diagonal, 5.0}, {2.0 * diagonal, 2.5}};
-  Verified result;
-  int predicted_count = 0;
-  for (const Round& round : rounds) {
-    const Attitude attitude = attitudeFromCameraFromInertial(model.rotation);
-    const auto predicted = catalog.starsOnDetector(model.camera, attitude, options.verify_magnitude);
-    std::vector<Pair> pairs;
-    std::vector<int> owner(spots.spots.size(), -1);
-    std::vector<double> owner_distance(spots.spots.size(), 1e30);
-    predicted_count = 0;
-    for (const auto& star : predicted) {
-      if ((star.pixel - pattern_centre).norm() > round.reach_px) continue;
-      ++predicted_count;
-      const int spot = grid.nearest(star.pixel.x(), star.pixel.y(), round.tolerance_px);
-      if (spot < 0) continue;
-      const double d = std::hypot(spots.spots[spot].x_px - star.pixel.x(), spots.spots[spot].y_px - star.pixel.y());
-      if (d < owner_distance[spot]) {  // a spot belongs to its nearest prediction
-        owner_distance[spot] = d;
-        owner[spot] = star.catalog_index;
-      }
+// Spots paired with the catalog stars predicted within `reach_px` of `centre`: each spot goes to
+// its nearest prediction within `tolerance_px`.
+std::vector<Pair> matchPredictions(const Model& model, const Frame& frame, const Eigen::Vector2d& centre,
+                                   double reach_px, double tolerance_px, int* predicted_count) {
+  const Attitude attitude = attitudeFromCameraFromInertial(model.rotation);
+  const auto predicted = frame.catalog.starsOnDetector(model.camera, attitude, frame.options.verify_magnitude);
+  std::vector<int> owner(frame.spots.spots.size(), -1);
+  std::vector<double> owner_distance(frame.spots.spots.size(), 1e30);
+  *predicted_count = 0;
+  for (const auto& star : predicted) {
+    if ((star.pixel - centre).norm() > reach_px) continue;
+    ++*predicted_count;
+    const int spot = frame.grid.nearest(star.pixel.x(), star.pixel.y(), tolerance_px);
+    if (spot < 0) continue;
+    const double d = std::hypot(frame.spots.spots[spot].x_px - star.pixel.x(), frame.spots.spots[spot].y_px - star.pixel.y());
+    if (d < owner_distance[spot]) {
+      owner_distance[spot] = d;
+      owner[spot] = star.catalog_index;
     }
-    for (int s = 0; s < static_cast<int>(owner.size()); ++s) {
-      if (owner[s] >= 0) pairs.push_back({s, owner[s]});
-    }
-    if (pairs.size() < 4) return result;
-    const int free = pairs.size() >= 12 ? kWithPrincipalPoint : pairs.size() >= 8 ? kWithDistortion : kAttitudeFocal;
-    model = refine(model, pairs, spots, catalog, free);
-    result.pairs = std::move(pairs);
   }
-  Eigen::VectorXd r;
-  if (!residuals(model, result.pairs, spots, catalog, r)) return result;
-  // A spot that sits within the tolerance of a prediction by chance (a neighbour, a false
-  // spot) stands out against the fit of all the others: drop such pairs and refit once.
+  std::vector<Pair> pairs;
+  for (int s = 0; s < static_cast<int>(owner.size()); ++s) {
+    if (owner[s] >= 0) pairs.push_back({s, owner[s]});
+  }
+  return pairs;
+}
+
+double rmsPx(const Eigen::VectorXd& r) { return std::sqrt(r.squaredNorm() / std::max<Eigen::Index>(1, r.size() / 2)); }
+
+// A spot that sits within the tolerance of a prediction by chance (a neighbour, a false spot)
+// stands out against the fit of all the others.
+std::vector<Pair> withoutStandouts(const std::vector<Pair>& pairs, const Eigen::VectorXd& r) {
   std::vector<double> norms;
   for (Eigen::Index i = 0; i + 1 < r.size(); i += 2) norms.push_back(std::hypot(r[i], r[i + 1]));
   std::vector<double> sorted = norms;
@@ -179,23 +183,233 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const SpotLi
   const double limit = std::max(1.0, 5.0 * sorted[sorted.size() / 2]);
   std::vector<Pair> kept;
   for (std::size_t i = 0; i < norms.size(); ++i) {
-    if (norms[i] <= limit) kept.push_back(result.pairs[i]);
+    if (norms[i] <= limit) kept.push_back(pairs[i]);
   }
+  return kept;
+}
+
+// log P(X >= k) for X ~ Binomial(n, p).
+double logBinomialTail(int n, int k, double p) {
+  if (k <= 0) return 0.0;
+  if (k > n || p <= 0.0) return -1e300;
+  if (p >= 1.0) return 0.0;
+  double log_sum = -1e300;
+  for (int i = k; i <= n; ++i) {
+    const double term = std::lgamma(n + 1.0) - std::lgamma(i + 1.0) - std::lgamma(n - i + 1.0) + i * std::log(p) +
+                        (n - i) * std::log1p(-p);
+    log_sum = std::max(log_sum, term) + std::log1p(std::exp(-std::abs(log_sum - term)));
+  }
+  return log_sum;
+}
+
+// Probability that `matched` of `predicted` catalog stars find a spot within `tolerance_px` when
+// the attitude is wrong and the spots lie at random. The four pattern stars are no evidence (the
+// hypothesis was made from them), nor is one more star per fitted camera parameter.
+double falseMatchProbability(const Frame& frame, int predicted, int matched, double tolerance_px, int free_parameters) {
+  const double area = static_cast<double>(frame.spots.width_px) * frame.spots.height_px;
+  const double p = std::min(1.0, frame.spots.spots.size() * kPi * tolerance_px * tolerance_px / area);
+  const int given = 4 + (free_parameters - kAttitudeFocal);
+  return std::exp(logBinomialTail(predicted - given, matched - given, p));
+}
+
+struct Verified {
+  bool ok = false;
+  Model model;
+  std::vector<Pair> pairs;
+  double rms_px = 0.0;
+  int predicted = 0;
+  double false_match_probability = 1.0;
+  bool principal_point_fitted = false;
+};
+
+// The principal point is freed only when the matches pin it down (formal standard error in px).
+void tryPrincipalPoint(Verified& v, const Frame& frame) {
+  if (frame.options.max_principal_point_error_px <= 0.0 || v.pairs.size() < 12) return;
+  const Refined free = refine(v.model, v.pairs, frame, kWithPrincipalPoint);
+  Eigen::VectorXd r;
+  if (!residuals(free.model, v.pairs, frame, r)) return;
+  const double dof = std::max<double>(1.0, static_cast<double>(r.size() - kWithPrincipalPoint));
+  const double variance = r.squaredNorm() / dof;
+  const Eigen::MatrixXd covariance = variance * free.normal.inverse();
+  const double pitch = frame.nominal.pitch_mm;
+  const double se_x = std::sqrt(std::max(0.0, covariance(5, 5))) / pitch;
+  const double se_y = std::sqrt(std::max(0.0, covariance(6, 6))) / pitch;
+  if (!(se_x <= frame.options.max_principal_point_error_px && se_y <= frame.options.max_principal_point_error_px)) return;
+  v.model = free.model;
+  v.rms_px = rmsPx(r);
+  v.principal_point_fitted = true;
+}
+
+// A fitted camera that no lens gives: focal length outside the tolerance, a principal point off
+// the middle of the detector, or distortion that folds or bends the field beyond reason.
+bool isPlausibleCamera(const CameraModel& camera, const Frame& frame) {
+  const CameraModel& nominal = frame.nominal;
+  if (std::abs(camera.focal_mm / nominal.focal_mm - 1.0) > frame.options.max_focal_scale_error * 1.05) return false;
+  const double half_diagonal_mm = 0.5 * std::hypot(nominal.width_px, nominal.height_px) * nominal.pitch_mm;
+  if (std::hypot(camera.cx_mm - nominal.cx_mm, camera.cy_mm - nominal.cy_mm) > 0.1 * half_diagonal_mm) return false;
+  if (!isDistortionInvertibleOnDetector(camera)) return false;
+  const double r2 = half_diagonal_mm * half_diagonal_mm;
+  return std::abs(radialDistortionFactor(camera, r2) - 1.0) <= frame.options.max_corner_distortion;
+}
+
+// Grows the match from the pattern outwards, refitting the camera as more stars join, then
+// accepts the hypothesis only if the camera is plausible and chance cannot explain the matches.
+Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame& frame) {
+  struct Round {
+    double reach_px, tolerance_px;
+  };
+  const double diagonal = std::hypot(frame.spots.width_px, frame.spots.height_px);
+  const Round rounds[] = {{0.3 * diagonal, 10.0}, {0.6 * diagonal, 8.0}, {2.0 * diagonal, 5.0}, {2.0 * diagonal, 2.5}};
+  Verified result;
+  for (const Round& round : rounds) {
+    std::vector<Pair> pairs = matchPredictions(model, frame, pattern_centre, round.reach_px, round.tolerance_px, &result.predicted);
+    if (pairs.size() < 4) return result;
+    model = refine(model, pairs, frame, freeParametersFor(pairs.size())).model;
+    result.pairs = std::move(pairs);
+  }
+  Eigen::VectorXd r;
+  if (!residuals(model, result.pairs, frame, r)) return result;
+  std::vector<Pair> kept = withoutStandouts(result.pairs, r);
   if (kept.size() < result.pairs.size() && kept.size() >= 4) {
-    const int free = kept.size() >= 12 ? kWithPrincipalPoint : kept.size() >= 8 ? kWithDistortion : kAttitudeFocal;
-    model = refine(model, kept, spots, catalog, free);
+    model = refine(model, kept, frame, freeParametersFor(kept.size())).model;
     result.pairs = std::move(kept);
-    if (!residuals(model, result.pairs, spots, catalog, r)) return result;
   }
-  result.rms_px = std::sqrt(r.squaredNorm() / std::max<Eigen::Index>(1, r.size() / 2));
-  const int matched = static_cast<int>(result.pairs.size());
-  result.ok = matched >= options.min_matches && matched >= options.min_match_fraction * predicted_count &&
-              result.rms_px < 1.5;
+  // Last match at a tolerance the fit has earned: the tighter it is, the less chance explains.
+  if (!residuals(model, result.pairs, frame, r)) return result;
+  const double tolerance = std::clamp(4.0 * rmsPx(r), 1.0, 2.5);
+  std::vector<Pair> final_pairs = matchPredictions(model, frame, pattern_centre, 2.0 * diagonal, tolerance, &result.predicted);
+  if (final_pairs.size() < 4) return result;
+  const int free = freeParametersFor(final_pairs.size());
+  model = refine(model, final_pairs, frame, free).model;
+  result.pairs = std::move(final_pairs);
+  if (!residuals(model, result.pairs, frame, r)) return result;
   result.model = model;
+  result.rms_px = rmsPx(r);
+  tryPrincipalPoint(result, frame);
+  const int matched = static_cast<int>(result.pairs.size());
+  result.false_match_probability = falseMatchProbability(frame, result.predicted, matched, tolerance,
+                                                         result.principal_point_fitted ? kWithPrincipalPoint : free);
+  const IdentifyOptions& options = frame.options;
+  result.ok = matched >= options.min_matches && matched >= options.min_match_fraction * result.predicted &&
+              result.rms_px < 1.5 && result.false_match_probability <= options.max_false_match_probability &&
+              isPlausibleCamera(result.model.camera, frame);
   return result;
 }
 
+// The four spots of an image pattern, their nominal-camera bearings and sorted edges.
+struct ImagePattern {
+  std::array<int, 4> spots;
+  std::array<Eigen::Vector3d, 4> bearings;
+  std::array<double, 6> edges;
+  Eigen::Vector2d centre;
+};
+
+// A hypothesis from an image pattern and a catalog pattern: the focal length from the ratio of
+// their sizes, the star correspondence from the best permutation, the attitude from Wahba.
+// Empty when the scale is outside the tolerance or the pattern cannot be rotated onto the sky
+// (a mirror image, a different shape).
+std::optional<Model> hypothesisFrom(const ImagePattern& image, const PatternDatabase::Pattern& pattern,
+                                    const Frame& frame) {
+  const auto& stars = frame.catalog.stars();
+  const std::array<Eigen::Vector3d, 4> w = {stars[pattern.stars[0]].unit, stars[pattern.stars[1]].unit,
+                                            stars[pattern.stars[2]].unit, stars[pattern.stars[3]].unit};
+  const auto sky_edges = sortedEdges(w);
+  double num = 0, den = 0;
+  for (int e = 0; e < 6; ++e) {
+    num += sky_edges[e] * image.edges[e];
+    den += image.edges[e] * image.edges[e];
+  }
+  const double scale = num / den;  // sky angle / nominal angle ~ f_nominal / f_true
+  if (std::abs(scale - 1.0) > frame.options.max_focal_scale_error) return std::nullopt;
+  std::array<int, 4> perm = {0, 1, 2, 3}, best_perm = perm;
+  double best_cost = 1e30;
+  do {
+    double cost = 0;
+    for (int i = 0; i < 4; ++i) {
+      for (int j = i + 1; j < 4; ++j) {
+        const double diff = angleBetween(image.bearings[i], image.bearings[j]) * scale - angleBetween(w[perm[i]], w[perm[j]]);
+        cost += diff * diff;
+      }
+    }
+    if (cost < best_cost) {
+      best_cost = cost;
+      best_perm = perm;
+    }
+  } while (std::next_permutation(perm.begin(), perm.end()));
+  Model model;
+  model.camera = frame.nominal;
+  model.camera.focal_mm = frame.nominal.focal_mm / scale;
+  std::vector<Eigen::Vector3d> camera_vectors, inertial_vectors;
+  for (int i = 0; i < 4; ++i) {
+    const Spot& spot = frame.spots.spots[image.spots[i]];
+    camera_vectors.push_back(bearingFromPixel(model.camera, {spot.x_px, spot.y_px}));
+    inertial_vectors.push_back(w[best_perm[i]]);
+  }
+  model.rotation = solveWahba(camera_vectors, inertial_vectors);
+  // Small patterns get a proportionally small allowance, so a mirror image cannot slip through.
+  const double allowance = std::min(0.5 * kDegToRad, 0.04 * sky_edges[5]);
+  for (int i = 0; i < 4; ++i) {
+    if (angleBetween(model.rotation * inertial_vectors[i], camera_vectors[i]) > allowance) return std::nullopt;
+  }
+  return model;
+}
+
+// "(assumed field 10.2 x 10.2 deg, focal length within +-10 % of nominal; ...)", for failures.
+std::string assumptions(const CameraModel& nominal, const IdentifyOptions& options, const PatternDatabase& database) {
+  const FieldOfView fov = fieldOfView(nominal);
+  char text[256];
+  std::snprintf(text, sizeof text,
+                "assumed field %.1f x %.1f deg from focal length %.4g mm and pitch %.4g mm, within +-%.0f %%; "
+                "%d catalog pattern stars to V %.1f",
+                fov.width_deg, fov.height_deg, nominal.focal_mm, nominal.pitch_mm, 100.0 * options.max_focal_scale_error,
+                database.patternStarCount(), database.options().max_magnitude);
+  return text;
+}
+
+// Mean number of catalog stars (to the database's depth) in the camera's field.
+double catalogStarsPerField(const StarCatalog& catalog, const CameraModel& nominal, double max_magnitude) {
+  const FieldOfView fov = fieldOfView(nominal);
+  const auto count = std::count_if(catalog.stars().begin(), catalog.stars().end(),
+                                   [&](const CatalogStar& s) { return s.vmag <= max_magnitude; });
+  return count * fov.width_deg * fov.height_deg / kSkySquareDegrees;
+}
+
+void recordSolution(Identification& id, const Verified& verified, const Frame& frame) {
+  const CameraModel& camera = verified.model.camera;
+  id.solved = true;
+  id.attitude = attitudeFromCameraFromInertial(verified.model.rotation);
+  id.camera_estimate = camera;
+  id.focal_scale = camera.focal_mm / frame.nominal.focal_mm;
+  id.residual_rms_px = verified.rms_px;
+  id.principal_point_fitted = verified.principal_point_fitted;
+  id.predicted_stars = verified.predicted;
+  id.false_match_probability = verified.false_match_probability;
+  const Eigen::Vector2d centre(0.5 * (camera.width_px - 1), 0.5 * (camera.height_px - 1));
+  const Eigen::Matrix3d inertial_from_camera = verified.model.rotation.transpose();
+  raDecFromUnitVector(inertial_from_camera * bearingFromPixel(camera, centre), id.centre_ra_deg, id.centre_dec_deg);
+  const Eigen::Vector2d half_px(0.5, 0.0);
+  id.pixel_scale_arcsec =
+      angleBetween(bearingFromPixel(camera, centre - half_px), bearingFromPixel(camera, centre + half_px)) * kRadToArcsec;
+  for (const auto& pair : verified.pairs) {
+    const Spot& spot = frame.spots.spots[pair.spot];
+    id.matches.push_back({pair.spot, frame.catalog.stars()[pair.catalog_index].hr, spot.x_px, spot.y_px});
+  }
+  std::sort(id.matches.begin(), id.matches.end(), [](auto& x, auto& y) { return x.spot < y.spot; });
+}
+
 }  // namespace
+
+FieldOfView fieldOfView(const CameraModel& camera) {
+  return {2.0 * std::atan(0.5 * camera.width_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg,
+          2.0 * std::atan(0.5 * camera.height_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg};
+}
+
+IdentifyOptions identifyOptionsFor(const CameraModel& nominal, double focal_tolerance) {
+  IdentifyOptions options;
+  options.max_pattern_edge_deg = std::round(0.75 * fieldOfView(nominal).width_deg * 1000.0) / 1000.0;
+  options.max_focal_scale_error = focal_tolerance;
+  return options;
+}
 
 Eigen::Matrix3d solveWahba(const std::vector<Eigen::Vector3d>& camera_vectors,
                            const std::vector<Eigen::Vector3d>& inertial_vectors, const std::vector<double>& weights) {
@@ -225,101 +439,54 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
     id.reason = "too few spots (" + std::to_string(spots.spots.size()) + ") to form a 4-star pattern";
     return finish(id);
   }
-  const SpotGrid grid(spots, 32);
-  std::vector<Eigen::Vector3d> nominal_bearings(usable);
-  for (int i = 0; i < usable; ++i) {
-    nominal_bearings[i] = bearingFromPixel(nominal, {spots.spots[i].x_px, spots.spots[i].y_px});
+  if (const double per_field = catalogStarsPerField(catalog, nominal, database.options().max_magnitude); per_field < 8.0) {
+    char text[96];
+    std::snprintf(text, sizeof text, "the field is too narrow for the catalog (%.1f catalog stars in it on average, "
+                  "8 needed); ", per_field);
+    id.reason = text + assumptions(nominal, options, database);
+    return finish(id);
   }
-  const auto& stars = catalog.stars();
+  const SpotGrid grid(spots, 32);
+  const Frame frame{spots, grid, catalog, nominal, options};
+  std::vector<Eigen::Vector3d> nominal_bearings(usable);
+  for (int i = 0; i < usable; ++i) nominal_bearings[i] = bearingFromPixel(nominal, {spots.spots[i].x_px, spots.spots[i].y_px});
   std::vector<std::uint32_t> candidates;
   int hypotheses = 0;  // verified in full (the expensive step)
-  long lookups = 0;     // candidate patterns looked at
+  long lookups = 0;    // candidate patterns looked at
   // Brightest first: all 4-sets of the first k spots before any set that needs spot k+1.
   for (int d = 3; d < usable; ++d) {
     for (int c = 2; c < d; ++c) {
       for (int b = 1; b < c; ++b) {
         for (int a = 0; a < b; ++a) {
-          const std::array<int, 4> image_stars = {a, b, c, d};
-          const std::array<Eigen::Vector3d, 4> v = {nominal_bearings[a], nominal_bearings[b], nominal_bearings[c],
-                                                    nominal_bearings[d]};
-          const auto edges = sortedEdges(v);
-          if (edges[5] > options.max_pattern_edge_deg * kDegToRad || edges[0] < options.min_pattern_edge_deg * kDegToRad) {
+          ImagePattern image{{a, b, c, d}, {nominal_bearings[a], nominal_bearings[b], nominal_bearings[c], nominal_bearings[d]}, {}, {}};
+          image.edges = sortedEdges(image.bearings);
+          if (image.edges[5] > options.max_pattern_edge_deg * kDegToRad || image.edges[0] < options.min_pattern_edge_deg * kDegToRad) {
             continue;
           }
           std::array<double, 5> ratios;
-          for (int r = 0; r < 5; ++r) ratios[r] = edges[r] / edges[5];
+          for (int r = 0; r < 5; ++r) ratios[r] = image.edges[r] / image.edges[5];
           database.lookup(ratios, candidates);
+          image.centre = Eigen::Vector2d::Zero();
+          for (int s : image.spots) image.centre += Eigen::Vector2d(spots.spots[s].x_px, spots.spots[s].y_px) / 4.0;
           for (std::uint32_t candidate : candidates) {
             if (hypotheses >= options.max_hypotheses || ++lookups > 50 * options.max_hypotheses) {
-              id.reason = "no pattern hypothesis verified within " + std::to_string(options.max_hypotheses) + " tries";
+              id.reason = "no pattern hypothesis verified within " + std::to_string(options.max_hypotheses) + " tries (" +
+                          assumptions(nominal, options, database) + ")";
               return finish(id);
             }
-            const auto& pattern = database.pattern(candidate);
-            // Scale between the nominal camera's angles and the sky's gives the focal length.
-            const std::array<Eigen::Vector3d, 4> w = {stars[pattern.stars[0]].unit, stars[pattern.stars[1]].unit,
-                                                      stars[pattern.stars[2]].unit, stars[pattern.stars[3]].unit};
-            const auto sky_edges = sortedEdges(w);
-            double num = 0, den = 0;
-            for (int e = 0; e < 6; ++e) {
-              num += sky_edges[e] * edges[e];
-              den += edges[e] * edges[e];
-            }
-            const double scale = num / den;  // sky angle / nominal angle ~ f_nominal / f_true
-            if (std::abs(scale - 1.0) > options.max_focal_scale_error) continue;
-            // Star correspondence: the permutation whose six angles agree best.
-            std::array<int, 4> perm = {0, 1, 2, 3}, best_perm = perm;
-            double best_cost = 1e30;
-            do {
-              double cost = 0;
-              for (int i = 0; i < 4; ++i) {
-                for (int j = i + 1; j < 4; ++j) {
-                  const double diff = angleBetween(v[i], v[j]) * scale - angleBetween(w[perm[i]], w[perm[j]]);
-                  cost += diff * diff;
-                }
-              }
-              if (cost < best_cost) {
-                best_cost = cost;
-                best_perm = perm;
-              }
-            } while (std::next_permutation(perm.begin(), perm.end()));
-            Model model;
-            model.camera = nominal;
-            model.camera.focal_mm = nominal.focal_mm / scale;
-            std::vector<Eigen::Vector3d> camera_vectors, inertial_vectors;
-            Eigen::Vector2d centre = Eigen::Vector2d::Zero();
-            for (int i = 0; i < 4; ++i) {
-              const Spot& spot = spots.spots[image_stars[i]];
-              camera_vectors.push_back(bearingFromPixel(model.camera, {spot.x_px, spot.y_px}));
-              inertial_vectors.push_back(w[best_perm[i]]);
-              centre += Eigen::Vector2d(spot.x_px, spot.y_px) / 4.0;
-            }
-            model.rotation = solveWahba(camera_vectors, inertial_vectors);
-            // A mirrored or mismatched pattern cannot be rotated onto the sky.
-            double worst = 0;
-            for (int i = 0; i < 4; ++i) {
-              worst = std::max(worst, angleBetween(model.rotation * inertial_vectors[i], camera_vectors[i]));
-            }
-            if (worst > 0.5 * kDegToRad) continue;
+            const auto model = hypothesisFrom(image, database.pattern(candidate), frame);
+            if (!model) continue;
             ++hypotheses;
-            const Verified verified = verify(model, centre, spots, grid, catalog, options);
+            const Verified verified = verify(*model, image.centre, frame);
             if (!verified.ok) continue;
-            id.solved = true;
-            id.attitude = attitudeFromCameraFromInertial(verified.model.rotation);
-            id.camera_estimate = verified.model.camera;
-            id.focal_scale = verified.model.camera.focal_mm / nominal.focal_mm;
-            id.residual_rms_px = verified.rms_px;
-            for (const auto& pair : verified.pairs) {
-              const Spot& spot = spots.spots[pair.spot];
-              id.matches.push_back({pair.spot, stars[pair.catalog_index].hr, spot.x_px, spot.y_px});
-            }
-            std::sort(id.matches.begin(), id.matches.end(), [](auto& x, auto& y) { return x.spot < y.spot; });
+            recordSolution(id, verified, frame);
             return finish(id);
           }
         }
       }
     }
   }
-  id.reason = "no 4-star pattern of the brightest spots matched the catalog";
+  id.reason = "no 4-star pattern of the brightest spots matched the catalog (" + assumptions(nominal, options, database) + ")";
   return finish(id);
 }
 

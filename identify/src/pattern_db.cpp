@@ -1,13 +1,59 @@
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <numeric>
 
+#include "starcal/files.hpp"
 #include "starcal/identify.hpp"
+#include "starcal/parallel.hpp"
 
 namespace starcal {
 namespace {
 
+// Bump when the file layout or the way patterns are formed changes: older files are rebuilt.
+constexpr std::uint32_t kCacheVersion = 2;
+constexpr char kCacheMagic[8] = {'S', 'C', 'P', 'A', 'T', 'D', 'B', '\n'};
+constexpr int kRatioBins = 64;  // per ratio; 5 ratios x 6 bits fit a 32-bit key
+
 double angleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::atan2(a.cross(b).norm(), a.dot(b));
+}
+
+// FNV-1a over raw bytes: a fingerprint, not a defence against a forged file.
+class Fingerprint {
+ public:
+  template <class T>
+  void add(const T& value) {
+    const auto* bytes = reinterpret_cast<const unsigned char*>(&value);
+    for (std::size_t i = 0; i < sizeof(T); ++i) hash_ = (hash_ ^ bytes[i]) * 1099511628211ULL;
+  }
+  void addBytes(const void* data, std::size_t size) {
+    const auto* bytes = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < size; ++i) hash_ = (hash_ ^ bytes[i]) * 1099511628211ULL;
+  }
+  std::uint64_t value() const { return hash_; }
+
+ private:
+  std::uint64_t hash_ = 14695981039346656037ULL;
+};
+
+std::uint64_t cacheKey(const StarCatalog& catalog, const PatternDatabaseOptions& options) {
+  Fingerprint f;
+  f.add(kCacheVersion);
+  for (const auto& star : catalog.stars()) {
+    f.add(star.hr);
+    f.add(star.ra_deg);
+    f.add(star.dec_deg);
+    f.add(star.vmag);
+  }
+  f.add(options.max_magnitude);
+  f.add(options.density_radius_deg);
+  f.add(options.density_count);
+  f.add(options.max_edge_deg);
+  f.add(options.ratio_tolerance);
+  return f.value();
 }
 
 // Stars that may take part in patterns: the brightest, thinned so that dense regions do not
@@ -17,8 +63,8 @@ std::vector<int> patternStars(const StarCatalog& catalog, const PatternDatabaseO
   for (int i = 0; i < static_cast<int>(catalog.stars().size()); ++i) {
     if (catalog.stars()[i].vmag <= options.max_magnitude) order.push_back(i);
   }
-  std::sort(order.begin(), order.end(),
-            [&](int a, int b) { return catalog.stars()[a].vmag < catalog.stars()[b].vmag; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return catalog.stars()[a].vmag < catalog.stars()[b].vmag; });
   std::vector<int> kept;
   std::vector<std::uint8_t> is_kept(catalog.stars().size(), 0);
   const double radius = options.density_radius_deg * kDegToRad;
@@ -35,7 +81,80 @@ std::vector<int> patternStars(const StarCatalog& catalog, const PatternDatabaseO
   return kept;
 }
 
+struct BuiltPattern {
+  std::uint32_t key;
+  PatternDatabase::Pattern pattern;
+  std::array<std::uint16_t, 5> ratios;
+};
+
+std::uint32_t keyOfBins(const std::array<int, 5>& bins) {
+  std::uint32_t key = 0;
+  for (int b : bins) key = key * kRatioBins + static_cast<std::uint32_t>(std::clamp(b, 0, kRatioBins - 1));
+  return key;
+}
+
+// Every 4-set of pattern stars within max_edge of each other whose lowest catalog index is `a`.
+void patternsFrom(int a, const StarCatalog& catalog, const std::vector<std::uint8_t>& is_pattern_star,
+                  const PatternDatabaseOptions& options, double bin_width, std::vector<BuiltPattern>& out) {
+  const auto& all = catalog.stars();
+  const double max_edge = options.max_edge_deg * kDegToRad;
+  const double min_dot = std::cos(max_edge);
+  std::vector<int> near;
+  for (int b : catalog.queryCone(all[a].unit, max_edge, options.max_magnitude)) {
+    if (b > a && is_pattern_star[b]) near.push_back(b);
+  }
+  std::sort(near.begin(), near.end());
+  const int n = static_cast<int>(near.size());
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) {
+      if (all[near[i]].unit.dot(all[near[j]].unit) < min_dot) continue;
+      for (int k = j + 1; k < n; ++k) {
+        if (all[near[i]].unit.dot(all[near[k]].unit) < min_dot) continue;
+        if (all[near[j]].unit.dot(all[near[k]].unit) < min_dot) continue;
+        const std::array<Eigen::Vector3d, 4> v = {all[a].unit, all[near[i]].unit, all[near[j]].unit, all[near[k]].unit};
+        const auto edges = sortedEdges(v);
+        if (edges[0] < 0.2 * kDegToRad) continue;  // near-coincident stars: unstable ratios
+        BuiltPattern built;
+        std::array<int, 5> bins;
+        for (int r = 0; r < 5; ++r) {
+          const double ratio = edges[r] / edges[5];
+          built.ratios[r] = static_cast<std::uint16_t>(std::lround(ratio * 65535.0));
+          bins[r] = static_cast<int>(ratio / bin_width);
+        }
+        built.key = keyOfBins(bins);
+        built.pattern = {{static_cast<std::uint16_t>(a), static_cast<std::uint16_t>(near[i]),
+                          static_cast<std::uint16_t>(near[j]), static_cast<std::uint16_t>(near[k])}};
+        out.push_back(built);
+      }
+    }
+  }
+}
+
+template <class T>
+void writeVector(std::ofstream& out, const std::vector<T>& values) {
+  out.write(reinterpret_cast<const char*>(values.data()), static_cast<std::streamsize>(values.size() * sizeof(T)));
+}
+
+template <class T>
+bool readVector(std::ifstream& in, std::vector<T>& values, std::size_t count) {
+  values.resize(count);
+  in.read(reinterpret_cast<char*>(values.data()), static_cast<std::streamsize>(count * sizeof(T)));
+  return static_cast<std::size_t>(in.gcount()) == count * sizeof(T);
+}
+
 }  // namespace
+
+PatternDatabaseOptions patternOptionsFor(const CameraModel& nominal) {
+  // The field width on a grid of 2 % steps through 20 deg: cameras whose fields differ by less
+  // (one camera described with slightly different focal guesses) share one database and one
+  // cache file, and a 20 deg field gets the defaults exactly.
+  const double steps = std::round(std::log(fieldOfView(nominal).width_deg / 20.0) / std::log(1.02));
+  const double width_deg = 20.0 * std::pow(1.02, steps);
+  PatternDatabaseOptions options;
+  options.max_edge_deg = std::round(0.8 * width_deg * 1000.0) / 1000.0;
+  options.density_radius_deg = std::round(0.5 * width_deg * 1000.0) / 1000.0;
+  return options;
+}
 
 std::array<double, 6> sortedEdges(const std::array<Eigen::Vector3d, 4>& v) {
   std::array<double, 6> edges = {angleBetween(v[0], v[1]), angleBetween(v[0], v[2]), angleBetween(v[0], v[3]),
@@ -49,51 +168,31 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
   db.options_ = options;
   db.bin_width_ = 2.0 * options.ratio_tolerance;
   const std::vector<int> stars = patternStars(catalog, options);
+  db.pattern_stars_ = static_cast<int>(stars.size());
   std::vector<std::uint8_t> is_pattern_star(catalog.stars().size(), 0);
   for (int s : stars) is_pattern_star[s] = 1;
-  const double max_edge = options.max_edge_deg * kDegToRad;
-  const double min_dot = std::cos(max_edge);
-  const auto& all = catalog.stars();
-  // Each 4-set is generated once, from its lowest catalog index.
-  for (int a : stars) {
-    std::vector<int> near;
-    for (int b : catalog.queryCone(all[a].unit, max_edge, options.max_magnitude)) {
-      if (b > a && is_pattern_star[b]) near.push_back(b);
+  // Chunks of stars on both cores; each chunk's patterns are merged in star order, and the final
+  // sort is stable, so the database does not depend on the thread count.
+  constexpr int kChunk = 64;
+  const int chunks = (static_cast<int>(stars.size()) + kChunk - 1) / kChunk;
+  std::vector<std::vector<BuiltPattern>> per_chunk(chunks);
+  parallelFor(chunks, defaultThreadCount(), [&](int c) {
+    for (int s = c * kChunk; s < std::min<int>(stars.size(), (c + 1) * kChunk); ++s) {
+      patternsFrom(stars[s], catalog, is_pattern_star, options, db.bin_width_, per_chunk[c]);
     }
-    std::sort(near.begin(), near.end());
-    const int n = static_cast<int>(near.size());
-    for (int i = 0; i < n; ++i) {
-      for (int j = i + 1; j < n; ++j) {
-        if (all[near[i]].unit.dot(all[near[j]].unit) < min_dot) continue;
-        for (int k = j + 1; k < n; ++k) {
-          if (all[near[i]].unit.dot(all[near[k]].unit) < min_dot) continue;
-          if (all[near[j]].unit.dot(all[near[k]].unit) < min_dot) continue;
-          const std::array<Eigen::Vector3d, 4> v = {all[a].unit, all[near[i]].unit, all[near[j]].unit, all[near[k]].unit};
-          const auto edges = sortedEdges(v);
-          if (edges[0] < 0.2 * kDegToRad) continue;  // near-coincident stars: unstable ratios
-          std::array<float, 5> ratios;
-          std::array<int, 5> bins;
-          for (int r = 0; r < 5; ++r) {
-            ratios[r] = static_cast<float>(edges[r] / edges[5]);
-            bins[r] = static_cast<int>(ratios[r] / db.bin_width_);
-          }
-          const auto index = static_cast<std::uint32_t>(db.patterns_.size());
-          db.patterns_.push_back({{static_cast<std::uint16_t>(a), static_cast<std::uint16_t>(near[i]),
-                                   static_cast<std::uint16_t>(near[j]), static_cast<std::uint16_t>(near[k])}});
-          db.ratios_.push_back(ratios);
-          db.index_.push_back({db.keyOf(bins), index});
-        }
-      }
-    }
+  });
+  std::vector<BuiltPattern> all;
+  for (auto& chunk : per_chunk) all.insert(all.end(), chunk.begin(), chunk.end());
+  std::stable_sort(all.begin(), all.end(), [](const BuiltPattern& a, const BuiltPattern& b) { return a.key < b.key; });
+  db.patterns_.reserve(all.size());
+  db.ratios_.reserve(all.size());
+  db.keys_.reserve(all.size());
+  for (const auto& p : all) {
+    db.patterns_.push_back(p.pattern);
+    db.ratios_.push_back(p.ratios);
+    db.keys_.push_back(p.key);
   }
-  std::sort(db.index_.begin(), db.index_.end());
   return db;
-}
-
-std::uint64_t PatternDatabase::keyOf(const std::array<int, 5>& bins) const {
-  std::uint64_t key = 0;
-  for (int b : bins) key = key * 64 + static_cast<std::uint64_t>(std::clamp(b, 0, 63));
-  return key;
 }
 
 void PatternDatabase::lookup(const std::array<double, 5>& ratios, std::vector<std::uint32_t>& out) const {
@@ -106,14 +205,14 @@ void PatternDatabase::lookup(const std::array<double, 5>& ratios, std::vector<st
   }
   std::array<int, 5> bins = low;
   while (true) {
-    const std::uint64_t key = keyOf(bins);
-    auto range = std::equal_range(index_.begin(), index_.end(), std::make_pair(key, std::uint32_t{0}),
-                                  [](const auto& a, const auto& b) { return a.first < b.first; });
+    const std::uint32_t key = keyOfBins(bins);
+    const auto range = std::equal_range(keys_.begin(), keys_.end(), key);
     for (auto it = range.first; it != range.second; ++it) {
-      const auto& candidate = ratios_[it->second];
+      const auto index = static_cast<std::uint32_t>(it - keys_.begin());
+      const auto& candidate = ratios_[index];
       bool close = true;
-      for (int r = 0; r < 5 && close; ++r) close = std::abs(candidate[r] - ratios[r]) <= tolerance;
-      if (close) out.push_back(it->second);
+      for (int r = 0; r < 5 && close; ++r) close = std::abs(candidate[r] / 65535.0 - ratios[r]) <= tolerance;
+      if (close) out.push_back(index);
     }
     int r = 0;
     while (r < 5 && bins[r] == high[r]) {
@@ -127,7 +226,104 @@ void PatternDatabase::lookup(const std::array<double, 5>& ratios, std::vector<st
 
 std::size_t PatternDatabase::memoryBytes() const {
   return patterns_.capacity() * sizeof(Pattern) + ratios_.capacity() * sizeof(ratios_[0]) +
-         index_.capacity() * sizeof(index_[0]);
+         keys_.capacity() * sizeof(keys_[0]);
+}
+
+std::string PatternDatabase::cacheFileName(const StarCatalog& catalog, const PatternDatabaseOptions& options) {
+  char name[64];
+  std::snprintf(name, sizeof name, "patterns-v%u-%016llx.bin", kCacheVersion,
+                static_cast<unsigned long long>(cacheKey(catalog, options)));
+  return name;
+}
+
+void PatternDatabase::save(const std::string& path, const StarCatalog& catalog) const {
+  writeAtomicallyWith(path, [&](const std::string& temporary) {
+    std::ofstream out(temporary, std::ios::binary);
+    const std::uint64_t key = cacheKey(catalog, options_);
+    const std::uint64_t count = patterns_.size();
+    Fingerprint payload;
+    payload.addBytes(patterns_.data(), count * sizeof(Pattern));
+    payload.addBytes(ratios_.data(), count * sizeof(ratios_[0]));
+    payload.addBytes(keys_.data(), count * sizeof(keys_[0]));
+    const std::uint64_t checksum = payload.value();
+    const std::int64_t pattern_stars = pattern_stars_;
+    out.write(kCacheMagic, sizeof kCacheMagic);
+    out.write(reinterpret_cast<const char*>(&kCacheVersion), sizeof kCacheVersion);
+    out.write(reinterpret_cast<const char*>(&key), sizeof key);
+    out.write(reinterpret_cast<const char*>(&count), sizeof count);
+    out.write(reinterpret_cast<const char*>(&pattern_stars), sizeof pattern_stars);
+    out.write(reinterpret_cast<const char*>(&checksum), sizeof checksum);
+    writeVector(out, patterns_);
+    writeVector(out, ratios_);
+    writeVector(out, keys_);
+    out.close();
+    if (!out) throw std::runtime_error(path + ": cannot write the pattern database cache");
+  });
+}
+
+std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, const StarCatalog& catalog,
+                                                     const PatternDatabaseOptions& options) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return std::nullopt;
+  char magic[sizeof kCacheMagic];
+  std::uint32_t version = 0;
+  std::uint64_t key = 0, count = 0, checksum = 0;
+  std::int64_t pattern_stars = 0;
+  in.read(magic, sizeof magic);
+  in.read(reinterpret_cast<char*>(&version), sizeof version);
+  in.read(reinterpret_cast<char*>(&key), sizeof key);
+  in.read(reinterpret_cast<char*>(&count), sizeof count);
+  in.read(reinterpret_cast<char*>(&pattern_stars), sizeof pattern_stars);
+  in.read(reinterpret_cast<char*>(&checksum), sizeof checksum);
+  if (!in || std::memcmp(magic, kCacheMagic, sizeof magic) != 0 || version != kCacheVersion ||
+      key != cacheKey(catalog, options)) {
+    return std::nullopt;
+  }
+  // A size that the file cannot hold is refused before anything is allocated.
+  std::error_code error;
+  const auto file_size = std::filesystem::file_size(path, error);
+  const std::uint64_t per_pattern = sizeof(Pattern) + sizeof(std::array<std::uint16_t, 5>) + sizeof(std::uint32_t);
+  if (error || count > file_size / per_pattern) return std::nullopt;
+  PatternDatabase db;
+  db.options_ = options;
+  db.bin_width_ = 2.0 * options.ratio_tolerance;
+  db.pattern_stars_ = static_cast<int>(pattern_stars);
+  if (!readVector(in, db.patterns_, count) || !readVector(in, db.ratios_, count) || !readVector(in, db.keys_, count)) {
+    return std::nullopt;
+  }
+  Fingerprint payload;
+  payload.addBytes(db.patterns_.data(), count * sizeof(Pattern));
+  payload.addBytes(db.ratios_.data(), count * sizeof(db.ratios_[0]));
+  payload.addBytes(db.keys_.data(), count * sizeof(db.keys_[0]));
+  if (payload.value() != checksum || in.peek() != std::char_traits<char>::eof()) return std::nullopt;
+  const std::size_t star_count = catalog.stars().size();
+  for (const auto& p : db.patterns_) {
+    for (auto s : p.stars) {
+      if (s >= star_count) return std::nullopt;
+    }
+  }
+  if (!std::is_sorted(db.keys_.begin(), db.keys_.end())) return std::nullopt;
+  return db;
+}
+
+PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternDatabaseOptions& options,
+                                      const std::string& cache_dir, bool* loaded) {
+  if (loaded) *loaded = false;
+  if (cache_dir.empty()) return PatternDatabase::build(catalog, options);
+  const std::string path = joinPath(cache_dir, PatternDatabase::cacheFileName(catalog, options));
+  if (auto db = PatternDatabase::load(path, catalog, options)) {
+    if (loaded) *loaded = true;
+    return std::move(*db);
+  }
+  PatternDatabase db = PatternDatabase::build(catalog, options);
+  try {
+    std::error_code error;
+    std::filesystem::create_directories(cache_dir, error);
+    db.save(path, catalog);
+  } catch (const std::exception&) {
+    // A cache that cannot be written costs time on the next call, nothing else.
+  }
+  return db;
 }
 
 }  // namespace starcal

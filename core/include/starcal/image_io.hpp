@@ -37,6 +37,11 @@ constexpr long long kMaxImagePixels = 400LL * 1000 * 1000;
 // their values. RGB(A) becomes Rec. 709 luminance. Throws InputError naming the file.
 LoadedImage loadImage(const std::string& path);
 
+// The level at which this image's pixels clip, read from the data: when several pixels share
+// the top value (within 1 %, as JPEG blurs a flat top) that value; otherwise the top of the
+// file's type (8/16-bit), or 0 (= never) for float data that shows no clipping.
+double saturationLevelOf(const LoadedImage& image);
+
 // Writes a 16-bit single-channel frame atomically; format from the extension (.png, .tif,
 // .fits). FITS is written as 32-bit float because OpenImageIO's 16-bit FITS is lossy above 32767.
 void writeImage16(const std::string& path, int width, int height, const std::vector<std::uint16_t>& pixels);

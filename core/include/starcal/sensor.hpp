@@ -41,8 +41,17 @@ struct Sensor {
   double magnitude_limit = 6.0;  // design limit: stars at least this bright must be detectable
   Photometry photometry;
   Detector detector;
+  // False when the file had no "detector" section (a real camera described by its geometry
+  // alone): saturation and gain then come from each image's data, never from these defaults.
+  bool has_detector = false;
   Eigen::Vector3d angular_rate_deg_per_s = Eigen::Vector3d::Zero();  // camera frame, for smear
 };
+
+// A real camera known by its size and field of view across the width (pinhole), or by its
+// focal length and pixel pitch. With only the field known the pitch is taken as 5 um: angles
+// depend on focal/pitch alone. Throws InputError (naming `what`) for impossible values.
+Sensor sensorFromFieldOfView(int width_px, int height_px, double fov_width_deg, const std::string& what);
+Sensor sensorFromFocalLength(int width_px, int height_px, double focal_mm, double pitch_mm, const std::string& what);
 
 // Electrons collected from a star of V magnitude `vmag` in one exposure.
 double electronsFromMagnitude(const Photometry& photometry, double vmag);

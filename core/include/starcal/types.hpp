@@ -70,10 +70,18 @@ struct Identification {
   int height_px = 0;
   bool solved = false;
   std::string reason;  // why it failed, empty when solved
-  Attitude attitude;
+  Attitude attitude;            // boresight through the principal point of camera_estimate
   double focal_scale = 1.0;    // estimated focal length / nominal focal length
   CameraModel camera_estimate;  // the identifier's rough camera (f, principal point, q1)
   double residual_rms_px = 0.0;
+  // Sky position of the image centre, pixel ((w-1)/2, (h-1)/2), and the pixel scale there:
+  // what the frame shows, whatever the principal point.
+  double centre_ra_deg = 0.0;
+  double centre_dec_deg = 0.0;
+  double pixel_scale_arcsec = 0.0;
+  bool principal_point_fitted = false;  // false: held at the nominal value
+  int predicted_stars = 0;              // catalog stars expected on the frame
+  double false_match_probability = 1.0;  // chance of this many matches at a wrong attitude
   double time_ms = 0.0;
   std::vector<StarMatch> matches;
 };

@@ -4,9 +4,12 @@
 // Patterns of four stars are matched by the five ratios of their sorted inter-star angles
 // (scale-free, so an unknown focal length of several % does not matter), then every hypothesis
 // is verified by fitting attitude, focal length and radial distortion to it and predicting where
-// the other catalog stars must fall. A frame is solved only when enough predictions are found.
+// the other catalog stars must fall. A frame is solved only when the fitted camera is plausible
+// and more predictions are found than chance could explain.
 #include <array>
 #include <cstdint>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "starcal/catalog.hpp"
@@ -16,12 +19,19 @@
 namespace starcal {
 
 struct PatternDatabaseOptions {
-  double max_magnitude = 6.5;      // catalog stars that may form patterns
+  double max_magnitude = 6.5;        // catalog stars that may form patterns
   double density_radius_deg = 10.0;  // keep at most density_count stars (brightest) ...
   int density_count = 10;            // ... within this radius of any kept star
-  double max_edge_deg = 16.0;      // largest inter-star angle within a pattern
-  double ratio_tolerance = 0.02;   // edge-ratio tolerance the bins are sized for
+  double max_edge_deg = 16.0;        // largest inter-star angle within a pattern
+  double ratio_tolerance = 0.02;     // edge-ratio tolerance the bins are sized for
 };
+
+// Database settings for a camera's field of view (the defaults above are those of a 20 deg
+// field). Patterns span up to 0.8 of the field width, and the sky is thinned to about ten
+// pattern stars per half-width radius, so that any field holds about ten of them whatever its
+// size and every star has the same number of pattern neighbours (the database grows as 1/FOV^2
+// until the catalog runs out of stars).
+PatternDatabaseOptions patternOptionsFor(const CameraModel& nominal);
 
 class PatternDatabase {
  public:
@@ -36,29 +46,64 @@ class PatternDatabase {
   std::size_t size() const { return patterns_.size(); }
   std::size_t memoryBytes() const;
   const PatternDatabaseOptions& options() const { return options_; }
+  // Stars taking part in patterns, and their mean number in a field of `area_sq_deg`.
+  int patternStarCount() const { return pattern_stars_; }
+
+  // The database as a versioned binary file, keyed by the catalog's contents and the options.
+  // load() gives nothing for a missing, truncated, corrupt, older-version or other-key file:
+  // such a file is never trusted, the caller rebuilds.
+  void save(const std::string& path, const StarCatalog& catalog) const;
+  static std::optional<PatternDatabase> load(const std::string& path, const StarCatalog& catalog,
+                                             const PatternDatabaseOptions& options);
+  // <cache_dir>/patterns-<key>.bin: the file for this catalog and these options.
+  static std::string cacheFileName(const StarCatalog& catalog, const PatternDatabaseOptions& options);
 
  private:
-  std::uint64_t keyOf(const std::array<int, 5>& bins) const;
   PatternDatabaseOptions options_;
   double bin_width_ = 0.04;
+  int pattern_stars_ = 0;
+  // Sorted by key; patterns_[i], ratios_[i] and keys_[i] describe pattern i.
   std::vector<Pattern> patterns_;
-  std::vector<std::array<float, 5>> ratios_;
-  std::vector<std::pair<std::uint64_t, std::uint32_t>> index_;  // sorted by key
+  std::vector<std::array<std::uint16_t, 5>> ratios_;  // edge ratios in units of 1/65535
+  std::vector<std::uint32_t> keys_;                   // five 6-bit ratio bins
 };
+
+// Loads the database for these options from cache_dir, or builds it and stores it there (when
+// cache_dir is empty or not writable the database is only built). `loaded` tells which.
+PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternDatabaseOptions& options,
+                                      const std::string& cache_dir, bool* loaded = nullptr);
 
 // Sorted six inter-star angles of four unit vectors and the five ratios to the largest.
 std::array<double, 6> sortedEdges(const std::array<Eigen::Vector3d, 4>& vectors);
 
 struct IdentifyOptions {
-  int brightest_spots = 13;         // patterns are formed from these
-  double max_pattern_edge_deg = 15.0;  // in the nominal camera's angles
-  double min_pattern_edge_deg = 0.5;   // closer pairs make ratios unstable
+  int brightest_spots = 13;             // patterns are formed from these
+  double max_pattern_edge_deg = 15.0;   // in the nominal camera's angles
+  double min_pattern_edge_deg = 0.5;    // closer pairs make ratios unstable
   double max_focal_scale_error = 0.10;  // accept focal lengths within +-10 % of nominal
-  double verify_magnitude = 6.5;    // predicted catalog stars down to this magnitude
+  double verify_magnitude = 6.5;        // predicted catalog stars down to this magnitude
   int min_matches = 6;
-  double min_match_fraction = 0.3;  // of the predicted stars that must be found
-  int max_hypotheses = 400;          // verification budget per frame
+  double min_match_fraction = 0.3;      // of the predicted stars that must be found
+  int max_hypotheses = 400;             // verification budget per frame
+  // Largest probability that the matches of an accepted hypothesis arose by chance (random
+  // spots near predicted stars), before multiplying by the hypotheses tried.
+  double max_false_match_probability = 1e-9;
+  double max_corner_distortion = 0.10;  // |q1 r^2 + ...| at the corner; beyond: not a lens
+  // Principal point free in the single-frame fit only when the matches pin it to this many
+  // pixels (standard error); otherwise it stays at the nominal value (a frame rarely separates
+  // it from the attitude).
+  double max_principal_point_error_px = 1.0;
 };
+
+// Identification settings for a camera: pattern edges up to 0.75 of the nominal field width,
+// and the focal length accepted within `focal_tolerance` (fraction) of nominal.
+IdentifyOptions identifyOptionsFor(const CameraModel& nominal, double focal_tolerance = 0.10);
+
+// Field of view of a camera (pinhole, degrees) across its width and height.
+struct FieldOfView {
+  double width_deg = 0.0, height_deg = 0.0;
+};
+FieldOfView fieldOfView(const CameraModel& camera);
 
 // Identifies the spots of one frame with the catalog, knowing only the nominal camera.
 Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,

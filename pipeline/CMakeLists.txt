@@ -1,0 +1,3 @@
+add_library(starcal_pipeline src/real_frames.cpp)
+target_include_directories(starcal_pipeline PUBLIC include)
+target_link_libraries(starcal_pipeline PUBLIC starcal_core starcal_detect starcal_identify starcal_calibrate)

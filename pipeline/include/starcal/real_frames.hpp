@@ -1,0 +1,89 @@
+#pragma once
+// Real night-sky frames against independent solves: `starcal eval-real`.
+//
+// A folder holds images and, beside each, <stem>.reference.json from another solver
+// (astrometry.net: centre, focal length in px, matched stars with pixel and sky positions).
+// Each frame goes through detect -> identify -> calibrate knowing only its pixel count and a
+// focal-length guess, and the result is checked against the reference.
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "starcal/catalog.hpp"
+#include "starcal/identify.hpp"
+#include "starcal/image_io.hpp"
+#include "starcal/sensor.hpp"
+#include "starcal/types.hpp"
+
+namespace starcal {
+
+struct ReferenceStar {
+  double x_px = 0.0, y_px = 0.0;  // starcal's pixel convention
+  double ra_deg = 0.0, dec_deg = 0.0;
+};
+
+struct ReferenceSolve {
+  std::string image;  // file name beside the reference
+  int width_px = 0, height_px = 0;
+  bool solved = false;
+  double centre_ra_deg = 0.0, centre_dec_deg = 0.0;
+  double focal_px = 0.0;  // 0 when not solved
+  double rms_residual_px = 0.0;
+  std::vector<ReferenceStar> stars;
+};
+// Throws InputError naming the file and field.
+ReferenceSolve loadReferenceSolve(const std::string& path);
+
+struct RealEvalOptions {
+  double focal_error_percent = 3.0;  // the guess handed to starcal: reference focal * (1 + this)
+  double focal_tolerance = 0.15;     // what starcal is told about its guess
+  std::string cache_dir;             // pattern databases (empty: built every time)
+  std::vector<std::vector<std::string>> groups;  // image stems calibrated together (one camera)
+};
+
+struct RealFrameCheck {
+  std::string image;
+  bool reference_solved = false;
+  bool solved = false;
+  std::string reason;  // why not solved
+  int spots = 0;
+  int matches = 0, checked = 0, wrong = 0;  // matches near a reference star, and those > 30" off
+  double centre_error_px = 0.0;             // image-centre sky position vs the reference, in px
+  double focal_error_percent = 0.0;         // single-frame calibration vs the reference focal
+  double residual_rms_px = 0.0, reference_rms_px = 0.0;
+  bool principal_point_fitted = false;
+  std::string calibration;  // free parameters of the single-frame calibration and its note
+  double false_match_probability = 1.0;
+  double detect_identify_ms = 0.0;
+};
+
+struct RealGroupCheck {
+  std::vector<std::string> images;
+  bool calibrated = false;
+  std::string reason;
+  double focal_px = 0.0, reference_mean_focal_px = 0.0, focal_error_percent = 0.0;
+  double focal_standard_error_px = 0.0;
+  std::string parameters;
+};
+
+struct RealEvaluation {
+  std::vector<RealFrameCheck> frames;
+  std::vector<RealGroupCheck> groups;
+  int solvable = 0, identified = 0, wrong_frames = 0, refused_negatives = 0, negatives = 0;
+  nlohmann::json toJson() const;
+  std::string text() const;  // the per-frame table and the totals, for the console
+};
+
+// Throws InputError when `dir` holds no image with a reference beside it.
+RealEvaluation evaluateRealFrames(const std::string& dir, const StarCatalog& catalog, const RealEvalOptions& options);
+
+// Detect -> identify of one loaded real frame from the camera guess alone: saturation from the
+// image's data, the pattern database of that camera. Exposed for benchmarks and tests.
+struct RealFrameResult {
+  SpotList spots;
+  Identification identification;
+};
+RealFrameResult identifyRealFrame(const LoadedImage& image, const CameraModel& nominal, const StarCatalog& catalog,
+                                  const PatternDatabase& database, const IdentifyOptions& options);
+
+}  // namespace starcal
