@@ -369,7 +369,8 @@ Json toJson(const SpotList& list) {
                      {"snr", s.snr},
                      {"npix", s.npix},
                      {"saturated", s.saturated},
-                     {"blended", s.blended}});
+                     {"blended", s.blended},
+                     {"cluttered", s.cluttered}});
   }
   return {{"image", list.image},         {"width_px", list.width_px},
           {"height_px", list.height_px}, {"method", list.method},
@@ -405,6 +406,7 @@ SpotList spotListFromJson(const Json& json, const std::string& file) {
     s.npix = f.integer("npix", 0);
     s.saturated = f.boolean("saturated", false);
     s.blended = f.boolean("blended", false);
+    s.cluttered = f.boolean("cluttered", false);
     list.spots.push_back(s);
   }
   return list;

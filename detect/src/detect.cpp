@@ -434,7 +434,7 @@ std::vector<detail::CentroidResult> fitBlendTogether(const PixelImage<Pixel>& im
 // not pulled onto it.
 template <class Pixel>
 void measureRegion(const PixelImage<Pixel>& image, const Region& region, const std::vector<int>& maxima,
-                   double level, double noise, const DetectOptions& options, SpotList& list) {
+                   double level, double noise, bool cluttered, const DetectOptions& options, SpotList& list) {
   const int radius = std::max(2, static_cast<int>(std::ceil(3.0 * options.psf_sigma_px)));
   // Saturated and large spots get a window that covers their whole extent.
   const int extent = static_cast<int>(std::ceil(std::sqrt(region.pixels.size() / 3.14159))) + 1;
@@ -457,6 +457,7 @@ void measureRegion(const PixelImage<Pixel>& image, const Region& region, const s
     spot.npix = static_cast<int>(region.pixels.size());
     spot.saturated = region.saturated;
     spot.blended = maxima.size() > 1;
+    spot.cluttered = cluttered;
     const double shot = options.gain_e_per_adu > 0 ? c.flux / options.gain_e_per_adu : 0.0;
     spot.snr = c.flux / std::sqrt(shot + aperture_px * noise * noise);
     list.spots.push_back(spot);
@@ -470,9 +471,11 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
   list.height_px = image.height;
   list.method = toString(options.method);
   if (image.width <= 0 || image.height <= 0) return list;
-  const BackgroundModel background = estimateBackground(image, options.tile_px);
+  BackgroundModel background = estimateBackground(image, options.tile_px);
+  for (float& noise : background.noise) noise = std::max(noise, static_cast<float>(options.min_noise_adu));
   list.background_adu = median(background.level);
   list.noise_adu = median(background.noise);
+  const double clutter_noise = 2.0 * list.noise_adu;
   const Thresholds thresholds = thresholdsFor(background, options);
   const int tile = background.tile_px;
   const TileLookup tiles(image.width, image.height, tile, background.tiles_x);
@@ -499,7 +502,7 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
                                       : separateMaxima(image, region, level, options.threshold_sigma * noise);
         std::erase_if(maxima, [&](int index) { return isSpike(image, index, level, options.min_neighbour_ratio); });
         if (maxima.size() > 4) maxima.resize(4);  // brightest four of a crowded clump
-        if (!maxima.empty()) measureRegion(image, region, maxima, level, noise, options, list);
+        if (!maxima.empty()) measureRegion(image, region, maxima, level, noise, noise > clutter_noise, options, list);
       }
     }
   }
@@ -517,7 +520,9 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
 
 SpotList detectSpots(const Image& image, const DetectOptions& options) { return detectSpotsIn(image, options); }
 SpotList detectSpots(const Image16& image, const DetectOptions& options) { return detectSpotsIn(image, options); }
-SpotList detectSpots(const LoadedImage& image, const DetectOptions& options) {
+SpotList detectSpots(const LoadedImage& image, const DetectOptions& given) {
+  DetectOptions options = given;
+  if (image.max_value > 0.0) options.min_noise_adu = std::max(options.min_noise_adu, 1.0);  // integer file
   return image.counts.pixels.empty() ? detectSpotsIn(image.image, options) : detectSpotsIn(image.counts, options);
 }
 

@@ -374,6 +374,32 @@ double catalogStarsPerField(const StarCatalog& catalog, const CameraModel& nomin
   return count * fov.width_deg * fov.height_deg / kSkySquareDegrees;
 }
 
+// The spots patterns are formed from: the brightest point-like ones. Spots on a textured
+// background (trees, roofs, lit cloud) and spots spread far wider than the frame's compact
+// population (flux over peak more than 3x its 20th percentile among the 100 brightest clean
+// spots with SNR >= 20: stars are the most compact things in a sky frame, glints, foliage and
+// nebulosity are not; the SNR floor keeps noise-sharpened faint spots out of the statistic) are
+// left to verification.
+std::vector<int> patternSpots(const SpotList& spots, int count) {
+  std::vector<double> spread;
+  for (std::size_t i = 0; i < spots.spots.size() && spread.size() < 100; ++i) {
+    const Spot& s = spots.spots[i];
+    if (!s.saturated && !s.cluttered && s.peak > 0.0 && s.snr >= 20.0) spread.push_back(s.flux / s.peak);
+  }
+  double typical = 0.0;
+  if (spread.size() >= 8) {
+    std::nth_element(spread.begin(), spread.begin() + spread.size() / 5, spread.end());
+    typical = spread[spread.size() / 5];
+  }
+  std::vector<int> chosen;
+  for (int i = 0; i < static_cast<int>(spots.spots.size()) && static_cast<int>(chosen.size()) < count; ++i) {
+    const Spot& s = spots.spots[i];
+    const bool extended = typical > 0.0 && !s.saturated && s.peak > 0.0 && s.flux / s.peak > 3.0 * typical;
+    if (!s.cluttered && !extended) chosen.push_back(i);
+  }
+  return chosen;
+}
+
 void recordSolution(Identification& id, const Verified& verified, const Frame& frame) {
   const CameraModel& camera = verified.model.camera;
   id.solved = true;
@@ -434,9 +460,11 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
     out.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time).count();
     return out;
   };
-  const int usable = std::min<int>(options.brightest_spots, static_cast<int>(spots.spots.size()));
+  const std::vector<int> pattern_spots = patternSpots(spots, options.brightest_spots);
+  const int usable = static_cast<int>(pattern_spots.size());
   if (usable < 4) {
-    id.reason = "too few spots (" + std::to_string(spots.spots.size()) + ") to form a 4-star pattern";
+    id.reason = "too few spots (" + std::to_string(spots.spots.size()) + ", " + std::to_string(usable) +
+                " point-like on clean sky) to form a 4-star pattern";
     return finish(id);
   }
   if (const double per_field = catalogStarsPerField(catalog, nominal, database.options().max_magnitude); per_field < 8.0) {
@@ -449,7 +477,10 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
   const SpotGrid grid(spots, 32);
   const Frame frame{spots, grid, catalog, nominal, options};
   std::vector<Eigen::Vector3d> nominal_bearings(usable);
-  for (int i = 0; i < usable; ++i) nominal_bearings[i] = bearingFromPixel(nominal, {spots.spots[i].x_px, spots.spots[i].y_px});
+  for (int i = 0; i < usable; ++i) {
+    const Spot& spot = spots.spots[pattern_spots[i]];
+    nominal_bearings[i] = bearingFromPixel(nominal, {spot.x_px, spot.y_px});
+  }
   std::vector<std::uint32_t> candidates;
   int hypotheses = 0;  // verified in full (the expensive step)
   long lookups = 0;    // candidate patterns looked at
@@ -458,7 +489,7 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
     for (int c = 2; c < d; ++c) {
       for (int b = 1; b < c; ++b) {
         for (int a = 0; a < b; ++a) {
-          ImagePattern image{{a, b, c, d}, {nominal_bearings[a], nominal_bearings[b], nominal_bearings[c], nominal_bearings[d]}, {}, {}};
+          ImagePattern image{{pattern_spots[a], pattern_spots[b], pattern_spots[c], pattern_spots[d]}, {nominal_bearings[a], nominal_bearings[b], nominal_bearings[c], nominal_bearings[d]}, {}, {}};
           image.edges = sortedEdges(image.bearings);
           if (image.edges[5] > options.max_pattern_edge_deg * kDegToRad || image.edges[0] < options.min_pattern_edge_deg * kDegToRad) {
             continue;

@@ -44,6 +44,9 @@ struct Spot {
   int npix = 0;  // pixels above the detection threshold
   bool saturated = false;
   bool blended = false;  // one of several maxima in one connected region
+  // On a textured background (foreground, lit cloud): its tile's noise is more than twice the
+  // frame's median. Such spots are measured but not used to form identification patterns.
+  bool cluttered = false;
 };
 
 struct SpotList {

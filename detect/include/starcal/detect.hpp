@@ -29,6 +29,9 @@ struct DetectOptions {
   double gain_e_per_adu = 0.0;   // for the star's own shot noise in the SNR (<= 0: unknown)
   double psf_sigma_px = 1.0;     // starting width for the Gaussian fit and IWCoG weights
   int max_spots = 2000;          // brightest kept when more are found
+  // Smallest background noise believed (ADU). A sky clipped to black or a flat synthetic
+  // background measures 0; integer files get one count (below it is quantisation).
+  double min_noise_adu = 0.0;
 };
 
 // Robust per-tile background level and noise (sigma-clipped mean and standard deviation).
