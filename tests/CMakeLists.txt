@@ -28,3 +28,7 @@ add_dependencies(cli_tests starcal)
 add_test(NAME Run.InterruptedAndResumedEqualsUninterrupted
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/interrupt_resume.sh $<TARGET_FILE:starcal>)
 set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIMEOUT 300)
+
+starcal_test(pipeline_tests pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
+target_link_libraries(pipeline_tests PRIVATE starcal_pipeline)
+target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")

@@ -4,7 +4,9 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <map>
+#include <optional>
 
 #include "starcal/error.hpp"
 
@@ -371,10 +373,42 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   return result;
 }
 
+namespace {
+
+double standardErrorOf(const CalibrationResult& result, const std::string& name) {
+  for (std::size_t a = 0; a < result.parameters.size(); ++a) {
+    if (result.parameters[a] == name) return result.standard_errors[static_cast<Eigen::Index>(a)];
+  }
+  return 0.0;
+}
+
+// A principal point known no better than 1 % of the detector diagonal (a lens centred by hand
+// does as well) adds only its correlation with f and q1: the data do not determine it.
+std::optional<std::string> principalPointUndetermined(const CalibrationResult& result, const CameraModel& nominal) {
+  const double se_px = std::max(standardErrorOf(result, "cx_mm"), standardErrorOf(result, "cy_mm")) / nominal.pitch_mm;
+  const double limit_px = 0.01 * std::hypot(nominal.width_px, nominal.height_px);
+  if (!(se_px > limit_px)) return std::nullopt;
+  char text[160];
+  std::snprintf(text, sizeof text, "its standard error would be %.1f px, more than 1 %% of the diagonal (%.1f px)", se_px,
+                limit_px);
+  return std::string(text);
+}
+
+}  // namespace
+
 CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
                                                 const CalibrationOptions& options) {
   try {
-    return calibrate(frames, nominal, options);
+    CalibrationResult result = calibrate(frames, nominal, options);
+    if (!options.fit_principal_point) return result;
+    if (const auto why = principalPointUndetermined(result, nominal)) {
+      CalibrationOptions fewer = options;
+      fewer.fit_principal_point = false;
+      CalibrationResult held = calibrate(frames, nominal, fewer);
+      held.note = "principal point held at its nominal value: " + *why;
+      return held;
+    }
+    return result;
   } catch (const NoSolutionError& first) {
     CalibrationOptions fewer = options;
     fewer.fit_principal_point = false;

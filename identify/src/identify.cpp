@@ -286,6 +286,18 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
   result.model = model;
   result.rms_px = rmsPx(r);
   tryPrincipalPoint(result, frame);
+  if (result.principal_point_fitted) {
+    // With the principal point in place the outer stars fall closer: match them once more.
+    std::vector<Pair> again = matchPredictions(result.model, frame, pattern_centre, 2.0 * diagonal, tolerance, &result.predicted);
+    if (again.size() >= result.pairs.size()) {
+      const Model refitted = refine(result.model, again, frame, kWithPrincipalPoint).model;
+      if (residuals(refitted, again, frame, r)) {
+        result.model = refitted;
+        result.pairs = std::move(again);
+        result.rms_px = rmsPx(r);
+      }
+    }
+  }
   const int matched = static_cast<int>(result.pairs.size());
   result.false_match_probability = falseMatchProbability(frame, result.predicted, matched, tolerance,
                                                          result.principal_point_fitted ? kWithPrincipalPoint : free);

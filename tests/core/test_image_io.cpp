@@ -83,5 +83,18 @@ TEST(ImageIo, ColourFilesHaveNoCounts) {
   EXPECT_NEAR(from_colour.image.pixels[1], 200.0f, 1e-3);
 }
 
+TEST(ImageIo, SaturationComesFromAFlatTopInTheDataOrElseTheFileType) {
+  LoadedImage frame;
+  frame.max_value = 255.0;
+  frame.image = {4, 4, std::vector<float>(16, 20.0f)};
+  frame.image.pixels[5] = 200.0f;  // one star peak: a top, not a clip
+  EXPECT_EQ(saturationLevelOf(frame), 255.0);
+  frame.image.pixels[6] = frame.image.pixels[9] = 199.0f;  // three pixels within 1 % of the top
+  EXPECT_NEAR(saturationLevelOf(frame), 198.0, 1e-9);
+  frame.max_value = 0.0;  // float data without a clip: never saturated
+  frame.image.pixels[6] = frame.image.pixels[9] = 20.0f;
+  EXPECT_EQ(saturationLevelOf(frame), 0.0);
+}
+
 }  // namespace
 }  // namespace starcal

@@ -92,7 +92,7 @@ struct IdentifyOptions {
   // Principal point free in the single-frame fit only when the matches pin it to this many
   // pixels (standard error); otherwise it stays at the nominal value (a frame rarely separates
   // it from the attitude).
-  double max_principal_point_error_px = 1.0;
+  double max_principal_point_error_px = 2.0;
 };
 
 // Identification settings for a camera: pattern edges up to 0.75 of the nominal field width,
