@@ -5,7 +5,11 @@
 #include "starcal/detect.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/json_io.hpp"
+#include "starcal/real_frames.hpp"
 #include "starcal/render.hpp"
+
+#include <filesystem>
+#include <unistd.h>
 
 namespace starcal {
 namespace {
@@ -58,6 +62,49 @@ void BM_Calibrate100Frames(benchmark::State& state) {
   state.counters["pairs"] = pairs;
 }
 BENCHMARK(BM_Calibrate100Frames)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// A real 10.2 deg camera (PiFinder, 512x512): the database for a new camera, built and loaded.
+CameraModel realCamera() { return sensorFromFocalLength(512, 512, 2879.0 * 0.005, 0.005, "bench").nominal; }
+
+void BM_BuildPatternDatabaseTenDegrees(benchmark::State& state) {
+  const auto& w = world();
+  const PatternDatabaseOptions options = patternOptionsFor(realCamera());
+  std::size_t size = 0;
+  for (auto _ : state) size = PatternDatabase::build(w.catalog, options).size();
+  state.counters["patterns"] = static_cast<double>(size);
+}
+BENCHMARK(BM_BuildPatternDatabaseTenDegrees)->Unit(benchmark::kMillisecond);
+
+void BM_LoadPatternDatabaseTenDegreesFromCache(benchmark::State& state) {
+  const auto& w = world();
+  const PatternDatabaseOptions options = patternOptionsFor(realCamera());
+  const std::string dir = (std::filesystem::temp_directory_path() / ("starcal-bench-" + std::to_string(::getpid()))).string();
+  cachedPatternDatabase(w.catalog, options, dir);
+  bool loaded = false;
+  for (auto _ : state) benchmark::DoNotOptimize(cachedPatternDatabase(w.catalog, options, dir, &loaded).size());
+  if (!loaded) state.SkipWithError("the cache file was not loaded");
+  std::filesystem::remove_all(dir);
+}
+BENCHMARK(BM_LoadPatternDatabaseTenDegreesFromCache)->Unit(benchmark::kMillisecond);
+
+// Detect + identify of one real frame in process (image decoded beforehand). Needs the shared
+// real frames beside the checkout or $STARCAL_REAL_FRAMES.
+void BM_RealFrameDetectAndIdentify(benchmark::State& state) {
+  const char* env = std::getenv("STARCAL_REAL_FRAMES");
+  const std::string path = std::string(env ? env : STARCAL_REAL_FRAMES_DEFAULT) + "/pifinder_orion_bad.png";
+  if (!std::filesystem::exists(path)) {
+    state.SkipWithError("no real frames");
+    return;
+  }
+  const auto& w = world();
+  const CameraModel camera = realCamera();
+  const PatternDatabase database = PatternDatabase::build(w.catalog, patternOptionsFor(camera));
+  const LoadedImage image = loadImage(path);
+  bool solved = false;
+  for (auto _ : state) solved = identifyRealFrame(image, camera, w.catalog, database, identifyOptionsFor(camera, 0.15)).identification.solved;
+  if (!solved) state.SkipWithError("frame not identified");
+}
+BENCHMARK(BM_RealFrameDetectAndIdentify)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace starcal
