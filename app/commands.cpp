@@ -23,6 +23,7 @@
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
 #include "starcal/real_frames.hpp"
+#include "starcal/wcs.hpp"
 
 namespace starcal::cli {
 
@@ -219,6 +220,8 @@ struct IdentifyCommand {
         } else {
           name = fileName(stripExtension(spot_files[i]));
         }
+        // The WCS first: a present .id.json then means the frame's outputs are complete.
+        if (id.solved) writeWcsFile(joinPath(out, name + ".wcs"), id.camera_estimate, id.attitude);
         writeJsonFile(joinPath(out, name + ".id.json"), toJson(id));
       } catch (const InputError& error) {
         std::fprintf(stderr, "starcal: error: %s (frame skipped)\n", error.what());

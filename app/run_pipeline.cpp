@@ -21,6 +21,7 @@
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
 #include "starcal/render.hpp"
+#include "starcal/wcs.hpp"
 
 namespace starcal::cli {
 namespace {
@@ -116,6 +117,8 @@ void processFrame(const Context& c, int index, const std::optional<Attitude>& at
   start = std::chrono::steady_clock::now();
   record.id = identifyStars(record.spots, c.sensor.nominal, c.catalog, c.database, c.identify);
   record.id.spots_file = fileName(stem) + ".spots.json";
+  // The WCS first: a present .id.json then means the frame's outputs are complete.
+  if (record.id.solved) writeWcsFile(stem + ".wcs", record.id.camera_estimate, record.id.attitude);
   writeJsonFile(stem + ".id.json", toJson(record.id));
   record.ms[2] = msSince(start);
   record.ok = true;

@@ -11,6 +11,10 @@ endfunction()
 starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_catalog.cpp core/test_image_io.cpp)
 # The image tests write an 8-bit grey file directly.
 target_link_libraries(core_tests PRIVATE PkgConfig::OIIO)
+# The WCS header is checked against WCSLIB, the reference implementation (Debian wcslib-dev).
+pkg_check_modules(WCSLIB REQUIRED IMPORTED_TARGET wcslib)
+starcal_test(wcs_tests core/test_wcs.cpp)
+target_link_libraries(wcs_tests PRIVATE PkgConfig::WCSLIB)
 starcal_test(render_tests render/test_render.cpp)
 starcal_test(detect_tests detect/test_detect.cpp)
 starcal_test(identify_tests identify/test_identify.cpp)
@@ -30,5 +34,5 @@ add_test(NAME Run.InterruptedAndResumedEqualsUninterrupted
 set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIMEOUT 300)
 
 starcal_test(pipeline_tests pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
-target_link_libraries(pipeline_tests PRIVATE starcal_pipeline)
+target_link_libraries(pipeline_tests PRIVATE starcal_pipeline PkgConfig::WCSLIB)
 target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")

@@ -2,6 +2,8 @@
 // every frame the reference solved is either identified correctly or refused, never wrong.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <random>
@@ -11,6 +13,12 @@
 #include "starcal/identify.hpp"
 #include "starcal/identify_eval.hpp"
 #include "starcal/real_frames.hpp"
+#include "starcal/wcs.hpp"
+
+extern "C" {
+#include <wcslib/wcs.h>
+#include <wcslib/wcshdr.h>
+}
 
 namespace starcal {
 namespace {
@@ -85,6 +93,42 @@ TEST(RealFrames, MirroredForeignAndRandomSpotsAreRefused) {
   for (auto& spot : random.spots) spot = {x(rng), x(rng), spot.flux, spot.peak, spot.snr, spot.npix};
   EXPECT_FALSE(identifyStars(random, nominal, catalog, database, options).solved);
   std::filesystem::remove_all(cache);
+}
+
+// The .wcs header of a solved real frame, read by WCSLIB, puts the reference solver's stars
+// where the reference solver measured them: astrometry.net's stars through starcal's WCS.
+TEST(RealFrames, WcsOfASolvedFramePutsTheReferenceStarsWhereTheyWereMeasured) {
+  SKIP_WITHOUT_REAL_FRAMES();
+  const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
+  const ReferenceSolve reference = loadReferenceSolve(realFramesDir() + "/oresat_img_7660.reference.json");
+  const double pitch = 0.005;
+  const CameraModel nominal = sensorFromFocalLength(reference.width_px, reference.height_px,
+                                                    1.03 * reference.focal_px * pitch, pitch, "test").nominal;
+  const PatternDatabase database = PatternDatabase::build(catalog, patternOptionsFor(nominal));
+  const RealFrameResult result = identifyRealFrame(loadImage(realFramesDir() + "/oresat_img_7660.png"), nominal, catalog,
+                                                   database, identifyOptionsFor(nominal, 0.15));
+  ASSERT_TRUE(result.identification.solved) << result.identification.reason;
+  std::string header = tanSipHeader(result.identification.camera_estimate, result.identification.attitude);
+  int rejected = 0, count = 0;
+  wcsprm* wcs = nullptr;
+  ASSERT_EQ(wcspih(header.data(), static_cast<int>(header.size() / 80), WCSHDR_all, 0, &rejected, &count, &wcs), 0);
+  ASSERT_EQ(count, 1);
+  ASSERT_EQ(wcsset(wcs), 0);
+  std::vector<double> errors_px;
+  for (const ReferenceStar& star : reference.stars) {
+    double pixcrd[2] = {star.x_px + 1.0, star.y_px + 1.0}, imgcrd[2], phi, theta, world[2];
+    int status = 0;
+    ASSERT_EQ(wcsp2s(wcs, 1, 2, pixcrd, imgcrd, &phi, &theta, world, &status), 0);
+    const Eigen::Vector3d a = unitVectorFromRaDec(world[0], world[1]), b = unitVectorFromRaDec(star.ra_deg, star.dec_deg);
+    errors_px.push_back(std::atan2(a.cross(b).norm(), a.dot(b)) * reference.focal_px);
+  }
+  wcsvfree(&count, &wcs);
+  std::sort(errors_px.begin(), errors_px.end());
+  std::printf("%zu reference stars through starcal's WCS: median %.2f px, worst %.2f px\n", errors_px.size(),
+              errors_px[errors_px.size() / 2], errors_px.back());
+  // The 25.7 deg frame with visible distortion; the reference's own residual is 0.37 px.
+  EXPECT_LT(errors_px[errors_px.size() / 2], 0.6);
+  EXPECT_LT(errors_px.back(), 2.0);
 }
 
 }  // namespace

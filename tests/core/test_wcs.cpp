@@ -1,0 +1,86 @@
+// The TAN-SIP header of a solved frame, read by WCSLIB (the reference implementation of FITS
+// WCS that astropy and DS9 use), maps every pixel where starcal's own camera model does.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+extern "C" {
+#include <wcslib/wcs.h>
+#include <wcslib/wcshdr.h>
+}
+
+#include "starcal/wcs.hpp"
+
+namespace starcal {
+namespace {
+
+// Worst disagreement over the detector (grid with the edges and corners), in pixels' angle.
+double worstDisagreementPx(const CameraModel& camera, const Attitude& attitude) {
+  std::string header = tanSipHeader(camera, attitude);
+  int rejected = 0, count = 0;
+  wcsprm* wcs = nullptr;
+  const int records = static_cast<int>(header.size() / 80);
+  EXPECT_EQ(wcspih(header.data(), records, WCSHDR_all, 0, &rejected, &count, &wcs), 0);
+  EXPECT_EQ(rejected, 0);
+  EXPECT_EQ(count, 1);
+  if (count < 1) return 1e9;
+  EXPECT_EQ(wcsset(wcs), 0);
+  const Eigen::Matrix3d inertial_from_camera = cameraFromInertial(attitude).transpose();
+  const double pixel_angle = camera.pitch_mm / camera.focal_mm;
+  double worst = 0.0;
+  constexpr int kGrid = 33;
+  for (int j = 0; j < kGrid; ++j) {
+    for (int i = 0; i < kGrid; ++i) {
+      const Eigen::Vector2d pixel(-0.5 + camera.width_px * i / (kGrid - 1.0), -0.5 + camera.height_px * j / (kGrid - 1.0));
+      double pixcrd[2] = {pixel.x() + 1.0, pixel.y() + 1.0}, imgcrd[2], phi, theta, world[2];
+      int status = 0;
+      EXPECT_EQ(wcsp2s(wcs, 1, 2, pixcrd, imgcrd, &phi, &theta, world, &status), 0);
+      const Eigen::Vector3d theirs = unitVectorFromRaDec(world[0], world[1]);
+      const Eigen::Vector3d ours = inertial_from_camera * bearingFromPixel(camera, pixel);
+      worst = std::max(worst, std::atan2(theirs.cross(ours).norm(), theirs.dot(ours)) / pixel_angle);
+    }
+  }
+  wcsvfree(&count, &wcs);
+  return worst;
+}
+
+CameraModel wideCamera() {
+  CameraModel c;
+  c.focal_mm = 44.43;
+  c.pitch_mm = 0.015;
+  c.width_px = c.height_px = 1024;
+  c.cx_mm = 0.15;
+  c.cy_mm = -0.08;
+  c.q1 = 5e-4;  // about 15 px at the edge midpoints
+  return c;
+}
+
+TEST(Wcs, TanSipHeaderAgreesWithTheCameraModelWithinAHundredthOfAPixel) {
+  for (const Attitude& attitude : {Attitude{83.8, -5.4, 30.0}, Attitude{10.0, 88.5, -120.0}, Attitude{359.9, -60.0, 200.0}}) {
+    EXPECT_LT(worstDisagreementPx(wideCamera(), attitude), 0.01) << attitude.ra_deg;
+  }
+}
+
+TEST(Wcs, StrongerDistortionOfThreeTermsAndANonSquareDetectorAgreeToo) {
+  CameraModel c = wideCamera();
+  c.width_px = 1280;
+  c.height_px = 960;
+  c.q1 = -3e-4;  // barrel, 4 % at the corners
+  c.q2 = 2e-7;
+  c.q3 = -1e-10;
+  EXPECT_LT(worstDisagreementPx(c, {200.0, 20.0, 75.0}), 0.05);
+}
+
+TEST(Wcs, UndistortedCameraIsPlainTan) {
+  CameraModel c = wideCamera();
+  c.q1 = 0.0;
+  const std::string header = tanSipHeader(c, {45.0, 10.0, 0.0});
+  EXPECT_NE(header.find("'RA---TAN'"), std::string::npos);
+  EXPECT_EQ(header.find("A_ORDER"), std::string::npos);
+  EXPECT_EQ(header.size() % 80, 0u);
+  EXPECT_LT(worstDisagreementPx(c, {45.0, 10.0, 0.0}), 1e-6);
+}
+
+}  // namespace
+}  // namespace starcal
