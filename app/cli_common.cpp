@@ -9,6 +9,8 @@
 #include <sstream>
 
 #include "starcal/error.hpp"
+#include "starcal/files.hpp"
+#include "starcal/json_io.hpp"
 
 namespace starcal::cli {
 
@@ -17,6 +19,37 @@ std::string defaultCacheDir() {
   if (const char* dir = std::getenv("XDG_CACHE_HOME"); dir && *dir) return std::string(dir) + "/starcal";
   if (const char* home = std::getenv("HOME"); home && *home) return std::string(home) + "/.cache/starcal";
   return "";
+}
+
+void CameraFlags::add(CLI::App& app, const std::string& sensor_help) {
+  auto* file = app.add_option("--sensor", sensor, sensor_help);
+  auto* fov = app.add_option("--fov-deg", fov_deg, "Real camera: field of view across the width (deg), size from the data")
+                  ->check(CLI::Range(0.5, 170.0));
+  auto* focal = app.add_option("--focal-mm", focal_mm, "Real camera: focal length (mm), with --pitch-mm; size from the data")
+                    ->check(CLI::Range(0.1, 1e5));
+  auto* pitch = app.add_option("--pitch-mm", pitch_mm, "Real camera: pixel pitch (mm), with --focal-mm")->check(CLI::Range(1e-4, 1.0));
+  fov->excludes(file)->excludes(focal);
+  focal->excludes(file)->needs(pitch);
+  pitch->needs(focal);
+}
+
+Sensor CameraFlags::resolve(int width_px, int height_px, const std::string& fallback, const std::string& what) const {
+  if (fov_deg > 0.0) return sensorFromFieldOfView(width_px, height_px, fov_deg, what);
+  if (focal_mm > 0.0) return sensorFromFocalLength(width_px, height_px, focal_mm, pitch_mm, what);
+  return loadSensor(sensor.empty() ? fallback : sensor);
+}
+
+std::string CameraFlags::label(const std::string& fallback) const {
+  char text[96];
+  if (fov_deg > 0.0) {
+    std::snprintf(text, sizeof text, "--fov-deg %g", fov_deg);
+    return text;
+  }
+  if (focal_mm > 0.0) {
+    std::snprintf(text, sizeof text, "--focal-mm %g --pitch-mm %g", focal_mm, pitch_mm);
+    return text;
+  }
+  return fileName(sensor.empty() ? fallback : sensor);
 }
 
 std::vector<std::string> splitList(const std::string& text) {

@@ -7,11 +7,29 @@
 #include <vector>
 
 #include "starcal/attitude.hpp"
+#include "starcal/sensor.hpp"
 
 namespace starcal::cli {
 
 // Parses "RA,DEC,ROLL" in degrees; throws InputError naming the option.
 Attitude parsePointing(const std::string& text);
+// The camera: --sensor FILE, or a real camera by --fov-deg W (across the width) or by
+// --focal-mm F with --pitch-mm P, its pixel count then read from the data (first image, spots
+// or identification file).
+struct CameraFlags {
+  std::string sensor;
+  double fov_deg = 0.0;
+  double focal_mm = 0.0;
+  double pitch_mm = 0.0;
+  void add(CLI::App& app, const std::string& sensor_help);
+  bool givesGeometry() const { return fov_deg > 0.0 || focal_mm > 0.0; }
+  bool givesCamera() const { return givesGeometry() || !sensor.empty(); }
+  // The sensor for data of width x height px; `fallback` (a sensor file) when no flag was given.
+  Sensor resolve(int width_px, int height_px, const std::string& fallback, const std::string& what) const;
+  // What summary.json records as the sensor.
+  std::string label(const std::string& fallback) const;
+};
+
 // Pattern-database cache: $STARCAL_CACHE_DIR, else $XDG_CACHE_HOME/starcal, else
 // ~/.cache/starcal; empty (no cache) when none of them is set.
 std::string defaultCacheDir();

@@ -180,7 +180,7 @@ struct EvalDetectCommand {
 struct IdentifyCommand {
   std::vector<std::string> spot_files;
   double focal_tolerance_percent = 15.0;
-  std::string sensor = assetPath("sensors/he2016.json");
+  CameraFlags camera;
   std::string catalog = defaultCatalogPath();
   std::string out = ".";
   bool quiet = false;
@@ -189,7 +189,7 @@ struct IdentifyCommand {
   void add(CLI::App& parent) {
     app = parent.add_subcommand("identify", "Identify detected spots with catalog stars (lost in space)");
     app->add_option("spots", spot_files, "Spot files from 'starcal detect'")->required();
-    app->add_option("--sensor", sensor, "Sensor JSON (only its nominal camera is used)")->capture_default_str();
+    camera.add(*app, "Sensor JSON (only its nominal camera is used; default he2016)");
     app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
     app->add_option("--out", out, "Output folder for <frame>.id.json")->capture_default_str();
     app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) the nominal focal length may be off")
@@ -199,7 +199,8 @@ struct IdentifyCommand {
 
   int run() const {
     ensureDirectory(out);
-    const Sensor sensor_model = loadSensor(sensor);
+    const SpotList first = loadSpots(spot_files.front());
+    const Sensor sensor_model = camera.resolve(first.width_px, first.height_px, assetPath("sensors/he2016.json"), spot_files.front());
     const StarCatalog stars = StarCatalog::load(catalog);
     const PatternDatabase database =
         cachedPatternDatabase(stars, patternOptionsFor(sensor_model.nominal), defaultCacheDir());
@@ -223,6 +224,7 @@ struct IdentifyCommand {
         // The WCS first: a present .id.json then means the frame's outputs are complete.
         if (id.solved) writeWcsFile(joinPath(out, name + ".wcs"), id.camera_estimate, id.attitude);
         writeJsonFile(joinPath(out, name + ".id.json"), toJson(id));
+        if (!id.solved && !quiet) std::printf("%s: not identified: %s\n", spot_files[i].c_str(), id.reason.c_str());
       } catch (const InputError& error) {
         std::fprintf(stderr, "starcal: error: %s (frame skipped)\n", error.what());
         ++failures;
@@ -300,7 +302,7 @@ struct EvalIdentifyCommand {
 
 struct CalibrateCommand {
   std::vector<std::string> id_files;
-  std::string sensor = assetPath("sensors/he2016.json");
+  CameraFlags camera;
   std::string catalog = defaultCatalogPath();
   std::string model = "joint";
   std::string select = "all";
@@ -313,7 +315,7 @@ struct CalibrateCommand {
   void add(CLI::App& parent) {
     app = parent.add_subcommand("calibrate", "Calibrate f, principal point (and distortion) from identified stars");
     app->add_option("ids", id_files, "Identification files from 'starcal identify'")->required();
-    app->add_option("--sensor", sensor, "Sensor JSON (its nominal camera is the starting point)")->capture_default_str();
+    camera.add(*app, "Sensor JSON (its nominal camera is the starting point; default he2016)");
     app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
     app->add_option("--model", model, "paper: f, cx, cy (eqs. 1-6); joint: also q1 (q2, q3)")
         ->check(CLI::IsMember({"paper", "joint"}))->capture_default_str();
@@ -326,11 +328,15 @@ struct CalibrateCommand {
   }
 
   int run() const {
-    const Sensor sensor_model = loadSensor(sensor);
+    std::vector<Identification> loaded;
+    for (const auto& file : id_files) loaded.push_back(loadIdentification(file));
+    const Sensor sensor_model =
+        camera.resolve(loaded.front().width_px, loaded.front().height_px, assetPath("sensors/he2016.json"), id_files.front());
     const StarCatalog stars = StarCatalog::load(catalog);
     std::vector<Identification> ids;
-    for (const auto& file : id_files) {
-      Identification id = loadIdentification(file);
+    for (std::size_t k = 0; k < id_files.size(); ++k) {
+      const std::string& file = id_files[k];
+      Identification id = std::move(loaded[k]);
       if (id.width_px != sensor_model.nominal.width_px || id.height_px != sensor_model.nominal.height_px) {
         throw InputError(file + ": identification is for a " + std::to_string(id.width_px) + "x" +
                          std::to_string(id.height_px) + " image, not this sensor");
@@ -357,6 +363,17 @@ struct CalibrateCommand {
                 "residual rms %.2f\" -> %.2f\"\n",
                 model.c_str(), select.c_str(), result.frames, result.stars, result.pairs, result.camera.focal_mm,
                 result.camera.cx_mm, result.camera.cy_mm, result.camera.q1, result.rms_before_arcsec, result.rms_after_arcsec);
+    std::printf("standard errors (formal):");
+    for (std::size_t a = 0; a < result.parameters.size(); ++a) {
+      const bool in_mm = result.parameters[a] != "q1" && result.parameters[a] != "q2" && result.parameters[a] != "q3";
+      if (in_mm) {
+        std::printf(" %s %.3g px (%.3g um)", result.parameters[a].c_str(), result.standard_errors[a] / result.camera.pitch_mm,
+                    result.standard_errors[a] * 1e3);
+      } else {
+        std::printf(" %s %.3g", result.parameters[a].c_str(), result.standard_errors[a]);
+      }
+    }
+    std::printf("\n");
     return 0;
   }
 };
@@ -403,7 +420,7 @@ struct RunCommand {
 
   void add(CLI::App& parent) {
     app = parent.add_subcommand("run", "The whole pipeline: render -> detect -> identify -> calibrate, into one folder");
-    app->add_option("--sensor", options.sensor, "Sensor JSON file")->capture_default_str();
+    options.camera.add(*app, "Sensor JSON file (default he2016 for rendering; required with --from-images unless --fov-deg or --focal-mm)");
     app->add_option("--catalog", options.catalog, "Star catalog CSV")->capture_default_str();
     app->add_option("--frames", options.frames, "Frames to render")->check(CLI::Range(1, 100000))->capture_default_str();
     app->add_option("--seed", options.seed, "Random seed")->capture_default_str();

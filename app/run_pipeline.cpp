@@ -100,7 +100,7 @@ void processFrame(const Context& c, int index, const std::optional<Attitude>& at
   if (c.simulate) {
     RenderedFrame frame = renderFrame(c.sensor, c.catalog, *attitude, frameSeed(c.options.seed, index));
     frame.truth.image = fileName(record.image);
-    frame.truth.sensor = fileName(c.options.sensor);
+    frame.truth.sensor = c.options.camera.label(c.options.default_sensor);
     writeImage16(record.image, frame.width, frame.height, frame.adu);
     writeJsonFile(stem + ".truth.json", toJson(frame.truth));
     image.counts = Image16{frame.width, frame.height, std::move(frame.adu)};
@@ -237,12 +237,28 @@ void printSummary(const Context& c, int count, const nlohmann::json& summary, co
               defaultThreadCount(), t["calibrate"].get<double>(), timings["wall_s"].get<double>());
 }
 
+// Rendering needs a sensor file (default he2016); real images need the camera said, never assumed.
+Sensor runSensor(const RunOptions& options) {
+  if (options.from_images.empty()) {
+    if (options.camera.givesGeometry()) {
+      throw InputError("--fov-deg and --focal-mm describe a real camera for --from-images; rendering needs a --sensor file");
+    }
+    return options.camera.resolve(0, 0, options.default_sensor, "");
+  }
+  if (!options.camera.givesCamera()) {
+    throw InputError(options.from_images + ": --from-images needs the camera: --sensor FILE, --fov-deg W, or --focal-mm F with --pitch-mm P");
+  }
+  const std::string first = imagesIn(options.from_images).front();
+  const LoadedImage image = loadImage(first);
+  return options.camera.resolve(image.image.width, image.image.height, options.default_sensor, first);
+}
+
 }  // namespace
 
 int runPipeline(const RunOptions& options) {
   const auto wall_start = std::chrono::steady_clock::now();
   const InterruptGuard interrupt;  // SIGINT/SIGTERM: finish the frames in hand, write nothing half
-  Context c{options, loadSensor(options.sensor), StarCatalog::load(options.catalog), {}, {}, {}, options.from_images.empty()};
+  Context c{options, runSensor(options), StarCatalog::load(options.catalog), {}, {}, {}, options.from_images.empty()};
   ensureDirectory(options.out);
   c.database = cachedPatternDatabase(c.catalog, patternOptionsFor(c.sensor.nominal), defaultCacheDir());
   // Rendered frames come from a camera known to a few %; real images from a rough guess.
@@ -310,7 +326,7 @@ int runPipeline(const RunOptions& options) {
   summary["frames_failed_to_process"] = failed;
   summary["failures"] = failures;
   summary["frames_identified"] = solved;
-  summary["sensor"] = fileName(options.sensor);
+  summary["sensor"] = options.camera.label(options.default_sensor);
   summary["seed"] = options.seed;
   summary["centroid_method"] = options.method;
   summary["calibrations"] = calibrations.summaries;

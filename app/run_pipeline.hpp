@@ -4,13 +4,15 @@
 #include <optional>
 #include <string>
 
+#include "cli_common.hpp"
 #include "starcal/attitude.hpp"
 #include "starcal/catalog.hpp"
 
 namespace starcal::cli {
 
 struct RunOptions {
-  std::string sensor = assetPath("sensors/he2016.json");
+  CameraFlags camera;  // --sensor / --fov-deg / --focal-mm + --pitch-mm
+  std::string default_sensor = assetPath("sensors/he2016.json");  // rendering without --sensor
   std::string catalog = defaultCatalogPath();
   int frames = 100;
   std::uint64_t seed = 1;

@@ -15,8 +15,9 @@ constexpr std::size_t kFitsBlock = 2880;
 
 std::string card(const std::string& key, const std::string& value, const std::string& comment = "") {
   char text[kCardLength + 1];
-  std::snprintf(text, sizeof text, "%-8.8s= %20s%s%s", key.c_str(), value.c_str(), comment.empty() ? "" : " / ",
-                comment.c_str());
+  // Fixed format: strings open in column 11, other values end in column 30.
+  const char* format = value.front() == '\'' ? "%-8.8s= %-20s%s%s" : "%-8.8s= %20s%s%s";
+  std::snprintf(text, sizeof text, format, key.c_str(), value.c_str(), comment.empty() ? "" : " / ", comment.c_str());
   std::string out = text;
   out.resize(kCardLength, ' ');
   return out;

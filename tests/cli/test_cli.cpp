@@ -299,5 +299,29 @@ TEST_F(Cli, FromImagesWorksOnNonSquareEightBitColourJpegs) {
   EXPECT_TRUE(fs::exists(path("out/report.html")));
 }
 
+// The same photographs with only the field of view known: the camera from --fov-deg and the
+// image size, a WCS beside every solved frame; without any camera --from-images refuses.
+TEST_F(Cli, FromImagesWithOnlyAFieldOfViewSolvesAndWritesAWcsPerFrame) {
+  const std::string sensor = assetPath("sensors/narrow-8bit.json");
+  ASSERT_EQ(starcal("render --random 4 --seed 5 --quiet --sensor " + sensor + " --out " + path("frames")).exit_code, 0);
+  fs::create_directories(path("photos"));
+  for (const auto& entry : fs::directory_iterator(path("frames"))) {
+    if (entry.path().extension() == ".png") fs::copy(entry.path(), path("photos/" + entry.path().filename().string()));
+  }
+  // narrow-8bit: 1280 px of 6 um behind a 35 mm lens, 12.5 deg across; told 12 deg (4 % off).
+  const Outcome outcome = starcal("run --from-images " + path("photos") + " --fov-deg 12 --out " + path("out"));
+  EXPECT_EQ(outcome.exit_code, 0) << outcome.output;
+  const Json summary = readJsonFile(path("out/summary.json"));
+  EXPECT_GE(summary["frames_identified"].get<int>(), 3) << outcome.output;
+  EXPECT_EQ(summary["sensor"].get<std::string>(), "--fov-deg 12");
+  int wcs_files = 0;
+  for (const auto& entry : fs::directory_iterator(path("out"))) wcs_files += entry.path().extension() == ".wcs";
+  EXPECT_EQ(wcs_files, summary["frames_identified"].get<int>());
+  expectError(starcal("run --from-images " + path("photos") + " --out " + path("out2")), 3, "--from-images needs the camera");
+  expectError(starcal("run --from-images " + path("photos") + " --fov-deg 12 --sensor " + sensor + " --out " + path("out3")), 2,
+              "excludes");
+  expectError(starcal("identify x.spots.json --focal-mm 35"), 2, "requires --pitch-mm");
+}
+
 }  // namespace
 }  // namespace starcal
