@@ -202,16 +202,16 @@ struct IdentifyCommand {
     const SpotList first = loadSpots(spot_files.front());
     const Sensor sensor_model = camera.resolve(first.width_px, first.height_px, assetPath("sensors/he2016.json"), spot_files.front());
     const StarCatalog stars = StarCatalog::load(catalog);
-    const PatternDatabase database =
-        cachedPatternDatabase(stars, patternOptionsFor(sensor_model.nominal), defaultCacheDir());
-    const IdentifyOptions options = identifyOptionsFor(sensor_model.nominal, focal_tolerance_percent / 100.0);
+    const double tolerance = focal_tolerance_percent / 100.0;
+    const FieldDatabases databases(stars, sensor_model.nominal, tolerance, defaultCacheDir());
+    const IdentifyOptions options = identifyOptionsFor(sensor_model.nominal, tolerance);
     Progress progress("identify", static_cast<int>(spot_files.size()), quiet);
     std::atomic<int> solved{0}, failures{0};
     parallelFor(static_cast<int>(spot_files.size()), defaultThreadCount(), [&](int i) {
       try {
         const SpotList spots = loadSpots(spot_files[i]);
         checkSpotsBelongToSensor(spots, sensor_model, spot_files[i]);
-        Identification id = identifyStars(spots, sensor_model.nominal, stars, database, options);
+        Identification id = identifyStars(spots, sensor_model.nominal, stars, databases, options);
         id.spots_file = spot_files[i];
         solved += id.solved;
         std::string name = fileName(spot_files[i]);

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <random>
 
 #include "cli_common.hpp"
@@ -41,7 +42,7 @@ struct Context {
   const RunOptions& options;
   Sensor sensor;
   StarCatalog catalog;
-  PatternDatabase database;
+  std::unique_ptr<FieldDatabases> databases;
   IdentifyOptions identify;
   DetectOptions detect;
   bool simulate;
@@ -115,7 +116,7 @@ void processFrame(const Context& c, int index, const std::optional<Attitude>& at
   writeJsonFile(stem + ".spots.json", toJson(record.spots));
   record.ms[1] = msSince(start);
   start = std::chrono::steady_clock::now();
-  record.id = identifyStars(record.spots, c.sensor.nominal, c.catalog, c.database, c.identify);
+  record.id = identifyStars(record.spots, c.sensor.nominal, c.catalog, *c.databases, c.identify);
   record.id.spots_file = fileName(stem) + ".spots.json";
   // The WCS first: a present .id.json then means the frame's outputs are complete.
   if (record.id.solved) writeWcsFile(stem + ".wcs", record.id.camera_estimate, record.id.attitude);
@@ -260,9 +261,10 @@ int runPipeline(const RunOptions& options) {
   const InterruptGuard interrupt;  // SIGINT/SIGTERM: finish the frames in hand, write nothing half
   Context c{options, runSensor(options), StarCatalog::load(options.catalog), {}, {}, {}, options.from_images.empty()};
   ensureDirectory(options.out);
-  c.database = cachedPatternDatabase(c.catalog, patternOptionsFor(c.sensor.nominal), defaultCacheDir());
   // Rendered frames come from a camera known to a few %; real images from a rough guess.
-  c.identify = identifyOptionsFor(c.sensor.nominal, c.simulate ? 0.10 : options.focal_tolerance);
+  const double tolerance = c.simulate ? 0.10 : options.focal_tolerance;
+  c.databases = std::make_unique<FieldDatabases>(c.catalog, c.sensor.nominal, tolerance, defaultCacheDir());
+  c.identify = identifyOptionsFor(c.sensor.nominal, tolerance);
   c.detect = detectOptionsFor(c.sensor, centroidMethodFromString(options.method));
 
   std::vector<FrameRecord> records;

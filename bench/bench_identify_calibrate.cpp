@@ -98,7 +98,7 @@ void BM_RealFrameDetectAndIdentify(benchmark::State& state) {
   }
   const auto& w = world();
   const CameraModel camera = realCamera();
-  const PatternDatabase database = PatternDatabase::build(w.catalog, patternOptionsFor(camera));
+  const FieldDatabases database(w.catalog, camera, 0.15, "");
   const LoadedImage image = loadImage(path);
   bool solved = false;
   for (auto _ : state) solved = identifyRealFrame(image, camera, w.catalog, database, identifyOptionsFor(camera, 0.15)).identification.solved;

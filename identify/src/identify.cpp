@@ -533,4 +533,18 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
   return finish(id);
 }
 
+Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
+                             const FieldDatabases& databases, const IdentifyOptions& options) {
+  Identification id;
+  double time_ms = 0.0;
+  for (int k = 0; k < databases.count(); ++k) {
+    id = identifyStars(spots, nominal, catalog, databases.at(k), options);
+    time_ms += id.time_ms;
+    // A frame with too few spots, or a field the catalog cannot fill, fails the same way in each.
+    if (id.solved || id.reason.rfind("too few spots", 0) == 0 || id.reason.rfind("the field is too narrow", 0) == 0) break;
+  }
+  id.time_ms = time_ms;
+  return id;
+}
+
 }  // namespace starcal

@@ -306,6 +306,29 @@ std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, co
   return db;
 }
 
+FieldDatabases::FieldDatabases(const StarCatalog& catalog, const CameraModel& nominal, double focal_tolerance,
+                               std::string cache_dir)
+    : catalog_(catalog), cache_dir_(std::move(cache_dir)) {
+  options_.push_back(patternOptionsFor(nominal));
+  for (double factor : {1.0 + focal_tolerance, 1.0 / (1.0 + focal_tolerance)}) {
+    CameraModel other = nominal;
+    other.focal_mm *= factor;
+    const PatternDatabaseOptions candidate = patternOptionsFor(other);
+    const bool seen = std::any_of(options_.begin(), options_.end(), [&](const PatternDatabaseOptions& o) {
+      return o.max_edge_deg == candidate.max_edge_deg && o.density_radius_deg == candidate.density_radius_deg;
+    });
+    if (!seen) options_.push_back(candidate);
+  }
+  databases_.resize(options_.size());
+}
+
+const PatternDatabase& FieldDatabases::at(int index) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto& slot = databases_.at(static_cast<std::size_t>(index));
+  if (!slot) slot = std::make_unique<PatternDatabase>(cachedPatternDatabase(catalog_, options_[index], cache_dir_));
+  return *slot;
+}
+
 PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternDatabaseOptions& options,
                                       const std::string& cache_dir, bool* loaded) {
   if (loaded) *loaded = false;

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <map>
+#include <memory>
 
 #include "starcal/calibrate.hpp"
 #include "starcal/detect.hpp"
@@ -59,22 +60,23 @@ double focalGuessPx(const ReferenceSolve& reference, const std::vector<Reference
   return 0.0;
 }
 
-// Pattern databases by cache file name: frames of one camera share one.
+// Pattern databases by the nominal field's cache file name: frames of one camera share them.
 class DatabaseShelf {
  public:
-  DatabaseShelf(const StarCatalog& catalog, std::string cache_dir) : catalog_(catalog), cache_dir_(std::move(cache_dir)) {}
-  const PatternDatabase& forCamera(const CameraModel& nominal) {
-    const PatternDatabaseOptions options = patternOptionsFor(nominal);
-    const std::string key = PatternDatabase::cacheFileName(catalog_, options);
-    auto it = shelf_.find(key);
-    if (it == shelf_.end()) it = shelf_.emplace(key, cachedPatternDatabase(catalog_, options, cache_dir_)).first;
-    return it->second;
+  DatabaseShelf(const StarCatalog& catalog, std::string cache_dir, double tolerance)
+      : catalog_(catalog), cache_dir_(std::move(cache_dir)), tolerance_(tolerance) {}
+  const FieldDatabases& forCamera(const CameraModel& nominal) {
+    const std::string key = PatternDatabase::cacheFileName(catalog_, patternOptionsFor(nominal));
+    auto& slot = shelf_[key];
+    if (!slot) slot = std::make_unique<FieldDatabases>(catalog_, nominal, tolerance_, cache_dir_);
+    return *slot;
   }
 
  private:
   const StarCatalog& catalog_;
   std::string cache_dir_;
-  std::map<std::string, PatternDatabase> shelf_;
+  double tolerance_;
+  std::map<std::string, std::unique_ptr<FieldDatabases>> shelf_;
 };
 
 // A match is checked when the reference measured a star at the same spot (within 1.5 px: then
@@ -128,9 +130,9 @@ RealFrameCheck checkFrame(const FrameInput& input, const StarCatalog& catalog, D
   if (image.image.width != input.reference.width_px || image.image.height != input.reference.height_px) {
     throw InputError(input.image_path + ": image size differs from its reference's width_px/height_px");
   }
-  const PatternDatabase& database = shelf.forCamera(input.nominal);
+  const FieldDatabases& databases = shelf.forCamera(input.nominal);
   const auto start = std::chrono::steady_clock::now();
-  RealFrameResult result = identifyRealFrame(image, input.nominal, catalog, database,
+  RealFrameResult result = identifyRealFrame(image, input.nominal, catalog, databases,
                                              identifyOptionsFor(input.nominal, options.focal_tolerance));
   check.detect_identify_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   const Identification& id = result.identification;
@@ -216,12 +218,12 @@ ReferenceSolve loadReferenceSolve(const std::string& path) {
 }
 
 RealFrameResult identifyRealFrame(const LoadedImage& image, const CameraModel& nominal, const StarCatalog& catalog,
-                                  const PatternDatabase& database, const IdentifyOptions& options) {
+                                  const FieldDatabases& databases, const IdentifyOptions& options) {
   DetectOptions detect;
   detect.saturation_adu = saturationLevelOf(image);
   RealFrameResult result;
   result.spots = detectSpots(image, detect);
-  result.identification = identifyStars(result.spots, nominal, catalog, database, options);
+  result.identification = identifyStars(result.spots, nominal, catalog, databases, options);
   return result;
 }
 
@@ -233,7 +235,7 @@ RealEvaluation evaluateRealFrames(const std::string& dir, const StarCatalog& cat
     stems.push_back(stemOf(path));
   }
   RealEvaluation evaluation;
-  DatabaseShelf shelf(catalog, options.cache_dir);
+  DatabaseShelf shelf(catalog, options.cache_dir, options.focal_tolerance);
   std::map<std::string, FrameInput> inputs;
   std::map<std::string, Identification> ids;
   for (std::size_t i = 0; i < references.size(); ++i) {

@@ -73,7 +73,7 @@ TEST(RealFrames, MirroredForeignAndRandomSpotsAreRefused) {
   const CameraModel nominal =
       sensorFromFocalLength(512, 512, reference.focal_px * pitch, pitch, "test").nominal;
   const std::string cache = freshCacheDir();
-  const PatternDatabase database = cachedPatternDatabase(catalog, patternOptionsFor(nominal), cache);
+  const FieldDatabases database(catalog, nominal, 0.15, cache);
   const IdentifyOptions options = identifyOptionsFor(nominal, 0.15);
   const RealFrameResult real = identifyRealFrame(loadImage(image_path), nominal, catalog, database, options);
   ASSERT_TRUE(real.identification.solved) << real.identification.reason;
@@ -84,7 +84,7 @@ TEST(RealFrames, MirroredForeignAndRandomSpotsAreRefused) {
 
   CameraModel other = nominal;
   other.focal_mm *= 0.5;
-  const PatternDatabase other_database = cachedPatternDatabase(catalog, patternOptionsFor(other), cache);
+  const FieldDatabases other_database(catalog, other, 0.15, cache);
   EXPECT_FALSE(identifyStars(real.spots, other, catalog, other_database, identifyOptionsFor(other, 0.15)).solved);
 
   SpotList random = real.spots;
@@ -104,7 +104,7 @@ TEST(RealFrames, WcsOfASolvedFramePutsTheReferenceStarsWhereTheyWereMeasured) {
   const double pitch = 0.005;
   const CameraModel nominal = sensorFromFocalLength(reference.width_px, reference.height_px,
                                                     1.03 * reference.focal_px * pitch, pitch, "test").nominal;
-  const PatternDatabase database = PatternDatabase::build(catalog, patternOptionsFor(nominal));
+  const FieldDatabases database(catalog, nominal, 0.15, "");
   const RealFrameResult result = identifyRealFrame(loadImage(realFramesDir() + "/oresat_img_7660.png"), nominal, catalog,
                                                    database, identifyOptionsFor(nominal, 0.15));
   ASSERT_TRUE(result.identification.solved) << result.identification.reason;

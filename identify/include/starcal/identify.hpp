@@ -8,6 +8,8 @@
 // and more predictions are found than chance could explain.
 #include <array>
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -73,6 +75,26 @@ class PatternDatabase {
 PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternDatabaseOptions& options,
                                       const std::string& cache_dir, bool* loaded = nullptr);
 
+// The databases for a camera whose field is known to +-tolerance: the nominal field first, then
+// (built or loaded only when a frame needs them) the narrowest and the widest field the tolerance
+// allows, so that a guess 10 % off still finds a database thinned for the true field. Safe to
+// share between threads.
+class FieldDatabases {
+ public:
+  FieldDatabases(const StarCatalog& catalog, const CameraModel& nominal, double focal_tolerance, std::string cache_dir);
+  FieldDatabases(const FieldDatabases&) = delete;
+  FieldDatabases& operator=(const FieldDatabases&) = delete;
+  int count() const { return static_cast<int>(options_.size()); }
+  const PatternDatabase& at(int index) const;  // builds or loads it on first use
+
+ private:
+  const StarCatalog& catalog_;
+  std::string cache_dir_;
+  std::vector<PatternDatabaseOptions> options_;
+  mutable std::vector<std::unique_ptr<PatternDatabase>> databases_;
+  mutable std::mutex mutex_;
+};
+
 // Sorted six inter-star angles of four unit vectors and the five ratios to the largest.
 std::array<double, 6> sortedEdges(const std::array<Eigen::Vector3d, 4>& vectors);
 
@@ -84,7 +106,7 @@ struct IdentifyOptions {
   double verify_magnitude = 6.5;        // predicted catalog stars down to this magnitude
   int min_matches = 6;
   double min_match_fraction = 0.3;      // of the predicted stars that must be found
-  int max_hypotheses = 400;             // verification budget per frame
+  int max_hypotheses = 1000;            // verification budget per frame
   // Largest probability that the matches of an accepted hypothesis arose by chance (random
   // spots near predicted stars), before multiplying by the hypotheses tried.
   double max_false_match_probability = 1e-9;
@@ -108,6 +130,10 @@ FieldOfView fieldOfView(const CameraModel& camera);
 // Identifies the spots of one frame with the catalog, knowing only the nominal camera.
 Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
                              const PatternDatabase& database, const IdentifyOptions& options = {});
+
+// identifyStars with each database of the set in turn until one solves the frame.
+Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
+                             const FieldDatabases& databases, const IdentifyOptions& options);
 
 // Attitude from matched directions (Wahba's problem, SVD): camera = R * inertial.
 Eigen::Matrix3d solveWahba(const std::vector<Eigen::Vector3d>& camera_vectors,

@@ -84,6 +84,6 @@ struct RealFrameResult {
   Identification identification;
 };
 RealFrameResult identifyRealFrame(const LoadedImage& image, const CameraModel& nominal, const StarCatalog& catalog,
-                                  const PatternDatabase& database, const IdentifyOptions& options);
+                                  const FieldDatabases& databases, const IdentifyOptions& options);
 
 }  // namespace starcal
