@@ -394,20 +394,37 @@ std::optional<std::string> principalPointUndetermined(const CalibrationResult& r
   return std::string(text);
 }
 
+// A distortion term smaller than twice its standard error is noise the fit would hand to f.
+std::optional<std::string> distortionUndetermined(const CalibrationResult& result, const CalibrationOptions& options) {
+  if (options.model != CalibrationModel::kJoint || options.distortion_terms != 1) return std::nullopt;
+  const double q1 = result.camera.q1, se = standardErrorOf(result, "q1");
+  if (!(std::abs(q1) < 2.0 * se)) return std::nullopt;
+  char text[128];
+  std::snprintf(text, sizeof text, "q1 = %.3g is within twice its standard error (%.3g)", q1, se);
+  return std::string(text);
+}
+
 }  // namespace
 
 CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
                                                 const CalibrationOptions& options) {
   try {
     CalibrationResult result = calibrate(frames, nominal, options);
-    if (!options.fit_principal_point) return result;
-    if (const auto why = principalPointUndetermined(result, nominal)) {
-      CalibrationOptions fewer = options;
-      fewer.fit_principal_point = false;
-      CalibrationResult held = calibrate(frames, nominal, fewer);
-      held.note = "principal point held at its nominal value: " + *why;
-      return held;
+    CalibrationOptions fewer = options;
+    std::string note;
+    if (options.fit_principal_point) {
+      if (const auto why = principalPointUndetermined(result, nominal)) {
+        fewer.fit_principal_point = false;
+        note = "principal point held at its nominal value: " + *why;
+        result = calibrate(frames, nominal, fewer);
+      }
     }
+    if (const auto why = distortionUndetermined(result, options)) {
+      fewer.model = CalibrationModel::kPaper;
+      note += std::string(note.empty() ? "" : "; ") + "distortion held at zero: " + *why;
+      result = calibrate(frames, nominal, fewer);
+    }
+    result.note = note;
     return result;
   } catch (const NoSolutionError& first) {
     CalibrationOptions fewer = options;
