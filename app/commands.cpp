@@ -266,12 +266,15 @@ struct EvalIdentifyCommand {
   int run() const {
     const Sensor sensor_model = loadSensor(sensor);
     const StarCatalog stars = StarCatalog::load(catalog);
-    const auto build_start = std::chrono::steady_clock::now();
-    const PatternDatabase database = PatternDatabase::build(stars, {});
-    const double build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - build_start).count();
     const DetectOptions detect_options = detectOptionsFor(sensor_model, CentroidMethod::kGaussianFit);
     CameraModel believed = sensor_model.nominal;
     believed.focal_mm *= 1.0 + focal_error_percent / 100.0;
+    // What a user knows: the believed camera, to 10 %. The first database is timed (no cache).
+    const FieldDatabases databases(stars, believed, 0.10, "");
+    const IdentifyOptions identify_options = identifyOptionsFor(believed, 0.10);
+    const auto build_start = std::chrono::steady_clock::now();
+    const PatternDatabase& database = databases.at(0);
+    const double build_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - build_start).count();
     std::mt19937_64 rng(seed);
     std::vector<Attitude> attitudes;
     for (int i = 0; i < random; ++i) attitudes.push_back(randomAttitude(rng));
@@ -280,7 +283,7 @@ struct EvalIdentifyCommand {
       RenderedFrame frame = renderFrame(sensor_model, stars, attitudes[i], frameSeed(seed, i));
       SpotList spots = detectSpots(countsFromFrame(frame), detect_options);
       perturbSpots(spots, {drop_fraction, false_spots, mirror}, frameSeed(seed ^ 0x5bd1e995ULL, i));
-      frames[i].identification = identifyStars(spots, believed, stars, database);
+      frames[i].identification = identifyStars(spots, believed, stars, databases, identify_options);
       frames[i].truth = std::move(frame.truth);
     });
     IdentifyEvaluation evaluation = evaluateIdentification(frames);

@@ -29,14 +29,15 @@ std::vector<Identification> identificationsOf(const std::vector<SimulatedFrame>&
 }  // namespace
 
 std::vector<SimulatedFrame> simulateFrames(const Sensor& sensor, const StarCatalog& catalog,
-                                           const PatternDatabase& database, const std::vector<Attitude>& attitudes,
+                                           const FieldDatabases& databases, const std::vector<Attitude>& attitudes,
                                            std::uint64_t seed, CentroidMethod method) {
   const DetectOptions detect_options = detectOptionsFor(sensor, method);
   std::vector<SimulatedFrame> frames(attitudes.size());
   parallelFor(static_cast<int>(attitudes.size()), defaultThreadCount(), [&](int i) {
     RenderedFrame frame = renderFrame(sensor, catalog, attitudes[i], frameSeed(seed, i));
     frames[i].spots = detectSpots(countsFromFrame(frame), detect_options);
-    frames[i].identification = identifyStars(frames[i].spots, sensor.nominal, catalog, database);
+    frames[i].identification =
+        identifyStars(frames[i].spots, sensor.nominal, catalog, databases, identifyOptionsFor(sensor.nominal, 0.10));
     frames[i].identification.image = frameStem(i);
     frames[i].truth = std::move(frame.truth);
   });
@@ -45,7 +46,7 @@ std::vector<SimulatedFrame> simulateFrames(const Sensor& sensor, const StarCatal
 
 std::vector<TableRow> runHe2016Experiment(const Sensor& sensor, const StarCatalog& catalog, int frame_count, int seeds,
                                           std::uint64_t first_seed) {
-  const PatternDatabase database = PatternDatabase::build(catalog, {});
+  const FieldDatabases databases(catalog, sensor.nominal, 0.10, "");
   std::vector<TableRow> rows;
   const double true_df = sensor.truth.focal_mm - sensor.nominal.focal_mm;
   auto run_variant = [&](const std::string& variant, int repetitions, auto attitudes_for_seed) {
@@ -54,7 +55,7 @@ std::vector<TableRow> runHe2016Experiment(const Sensor& sensor, const StarCatalo
     std::vector<double> floor_arcsec(std::size(kTable2Fits), 0.0);
     for (int s = 0; s < repetitions; ++s) {
       const std::uint64_t seed = first_seed + s;
-      const auto frames = simulateFrames(sensor, catalog, database, attitudes_for_seed(seed), seed,
+      const auto frames = simulateFrames(sensor, catalog, databases, attitudes_for_seed(seed), seed,
                                          CentroidMethod::kGaussianFit);
       const auto calibration_frames = calibrationFrames(identificationsOf(frames), catalog);
       for (std::size_t k = 0; k < std::size(kTable2Fits); ++k) {

@@ -31,7 +31,7 @@ struct SimulatedFrame {
 };
 
 std::vector<SimulatedFrame> simulateFrames(const Sensor& sensor, const StarCatalog& catalog,
-                                           const PatternDatabase& database, const std::vector<Attitude>& attitudes,
+                                           const FieldDatabases& databases, const std::vector<Attitude>& attitudes,
                                            std::uint64_t seed, CentroidMethod method);
 
 struct TableRow {

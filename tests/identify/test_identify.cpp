@@ -117,5 +117,26 @@ TEST(Identify, WahbaRecoversAKnownRotation) {
   EXPECT_NEAR((solveWahba(camera, inertial) - truth).norm(), 0.0, 1e-12);
 }
 
+// The database and the pattern sizes follow the camera: a 40 deg and an 8 deg field (the he2016
+// detector behind other lenses) are identified with the databases derived for them.
+TEST(Identify, FieldsFromEightToFortyDegreesAreIdentifiedWithoutAWrongMatch) {
+  const auto& w = world();
+  for (const char* name : {"sensors/wide40.json", "sensors/narrow8.json"}) {
+    const Sensor sensor = loadSensor(assetPath(name));
+    const FieldDatabases databases(w.catalog, sensor.nominal, 0.10, "");
+    const IdentifyOptions options = identifyOptionsFor(sensor.nominal, 0.10);
+    std::mt19937_64 rng(11);
+    std::vector<FrameIdentification> results;
+    for (int i = 0; i < 12; ++i) {
+      RenderedFrame frame = renderFrame(sensor, w.catalog, randomAttitude(rng), 500 + i);
+      const SpotList spots = detectSpots(imageFromFrame(frame), detectOptionsFor(sensor));
+      results.push_back({frame.truth, identifyStars(spots, sensor.nominal, w.catalog, databases, options)});
+    }
+    const IdentifyEvaluation evaluation = evaluateIdentification(results);
+    EXPECT_GE(evaluation.solved, 10) << name;
+    EXPECT_EQ(evaluation.frames_with_wrong, 0) << name;
+  }
+}
+
 }  // namespace
 }  // namespace starcal
