@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <random>
 
@@ -183,7 +184,9 @@ void writeReport(const Context& c, const std::vector<FrameRecord>& records, cons
     input.residuals_after = pairAngleErrors(calibration_frames, calibrations.joint->camera);
     input.joint_camera = &calibrations.joint->camera;
   }
-  const auto first = std::find_if(records.begin(), records.end(), [](const FrameRecord& r) { return r.ok; });
+  // The frame view shows an identified frame when there is one.
+  auto first = std::find_if(records.begin(), records.end(), [](const FrameRecord& r) { return r.ok && r.id.solved; });
+  if (first == records.end()) first = std::find_if(records.begin(), records.end(), [](const FrameRecord& r) { return r.ok; });
   if (first != records.end()) {
     const Image image = loadImage(first->image).image;
     FrameOverlay overlay;
@@ -212,6 +215,14 @@ void printSummary(const Context& c, int count, const nlohmann::json& summary, co
   } else {
     std::printf("identification: %d/%d frames solved\n", summary["frames_identified"].get<int>(), count);
   }
+  // Every frame that was not identified, by name and reason (summary.json keeps them all).
+  constexpr std::size_t kListed = 20;
+  const auto& missed = summary["not_identified"];
+  for (std::size_t k = 0; k < std::min(kListed, missed.size()); ++k) {
+    std::printf("  %s: not identified: %s\n", missed[k]["image"].get<std::string>().c_str(),
+                missed[k]["reason"].get<std::string>().c_str());
+  }
+  if (missed.size() > kListed) std::printf("  ... and %zu more (summary.json lists them)\n", missed.size() - kListed);
   for (const auto& cal : summary["calibrations"]) {
     const std::string model = cal["model"], selection = cal["selection"];
     if (!cal.value("determined", true)) {
@@ -236,6 +247,22 @@ void printSummary(const Context& c, int count, const nlohmann::json& summary, co
   std::printf("time: render/load+write %.2f s, detect %.2f s, identify %.2f s (CPU, %d threads), calibrate %.2f s; wall %.2f s\n",
               t["render_or_load_and_write"].get<double>(), t["detect"].get<double>(), t["identify"].get<double>(),
               defaultThreadCount(), t["calibrate"].get<double>(), timings["wall_s"].get<double>());
+}
+
+// The reason most frames failed for, grouped by what precedes the details in parentheses.
+std::string mostCommonReason(const nlohmann::json& not_identified) {
+  std::map<std::string, int> counts;
+  for (const auto& frame : not_identified) {
+    const std::string reason = frame["reason"].get<std::string>();
+    ++counts[reason.substr(0, reason.find(" ("))];
+  }
+  const auto best = std::max_element(counts.begin(), counts.end(), [](auto& a, auto& b) { return a.second < b.second; });
+  if (best == counts.end()) return "none recorded";
+  for (const auto& frame : not_identified) {  // the first full reason of that kind, with its details
+    const std::string reason = frame["reason"].get<std::string>();
+    if (reason.rfind(best->first, 0) == 0) return reason + (counts.size() > 1 ? " (and others)" : "");
+  }
+  return best->first;
 }
 
 // Rendering needs a sensor file (default he2016); real images need the camera said, never assumed.
@@ -309,7 +336,8 @@ int runPipeline(const RunOptions& options) {
     if (r.ok) ids.push_back(r.id);
   }
   const auto calibration_frames = calibrationFrames(ids, c.catalog);
-  const Calibrations calibrations = calibrateAll(c, calibration_frames);
+  // With no frame identified there is nothing to calibrate: say that once, not per model.
+  const Calibrations calibrations = calibration_frames.empty() ? Calibrations{} : calibrateAll(c, calibration_frames);
   const double calibrate_ms = msSince(calibrate_start);
 
   // summary.json holds only what the data determine, so a resumed run reproduces it exactly;
@@ -317,17 +345,21 @@ int runPipeline(const RunOptions& options) {
   nlohmann::json summary;
   int solved = 0, failed = 0;
   nlohmann::json failures = nlohmann::json::array();
+  nlohmann::json not_identified = nlohmann::json::array();
   for (const auto& r : records) {
     solved += r.ok && r.id.solved;
     if (!r.ok) {
       ++failed;
       failures.push_back({{"image", fileName(r.image)}, {"error", r.error}});
+    } else if (!r.id.solved) {
+      not_identified.push_back({{"image", fileName(r.image)}, {"reason", r.id.reason}});
     }
   }
   summary["frames"] = count;
   summary["frames_failed_to_process"] = failed;
   summary["failures"] = failures;
   summary["frames_identified"] = solved;
+  summary["not_identified"] = not_identified;
   summary["sensor"] = options.camera.label(options.default_sensor);
   summary["seed"] = options.seed;
   summary["centroid_method"] = options.method;
@@ -369,6 +401,11 @@ int runPipeline(const RunOptions& options) {
   timings["wall_s"] = msSince(wall_start) / 1000;
   writeJsonFile(joinPath(options.out, "timings.json"), timings);
   if (!options.quiet) printSummary(c, count, summary, timings);
+  if (solved == 0 && count > failed) {
+    std::fprintf(stderr, "starcal: no solution: no frame was identified (%d frames; most common reason: %s)\n", count - failed,
+                 mostCommonReason(not_identified).c_str());
+    return static_cast<int>(ExitCode::kNoSolution);
+  }
   return failed ? static_cast<int>(ExitCode::kBadInput) : 0;
 }
 

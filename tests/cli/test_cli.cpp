@@ -323,5 +323,21 @@ TEST_F(Cli, FromImagesWithOnlyAFieldOfViewSolvesAndWritesAWcsPerFrame) {
   expectError(starcal("identify x.spots.json --focal-mm 35"), 2, "requires --pitch-mm");
 }
 
+// A run in which no frame is identified says so once, with the most common reason, and exits 4;
+// each frame that was not identified is named with its reason on the console and in summary.json.
+TEST_F(Cli, RunWithNoFrameIdentifiedExitsFourNamingTheReason) {
+  fs::create_directories(path("photos"));
+  writeImage16(path("photos/black.png"), 320, 240, std::vector<std::uint16_t>(320 * 240, 40));
+  writeImage16(path("photos/grey.png"), 320, 240, std::vector<std::uint16_t>(320 * 240, 900));
+  const Outcome outcome = starcal("run --from-images " + path("photos") + " --fov-deg 15 --out " + path("out"));
+  expectError(outcome, 4, "no frame was identified (2 frames; most common reason: too few spots");
+  EXPECT_NE(outcome.output.find("black.png: not identified: too few spots"), std::string::npos) << outcome.output;
+  EXPECT_EQ(outcome.output.find("not determined"), std::string::npos) << outcome.output;
+  const Json summary = readJsonFile(path("out/summary.json"));
+  ASSERT_EQ(summary["not_identified"].size(), 2u);
+  EXPECT_EQ(summary["not_identified"][0]["image"].get<std::string>(), "black.png");
+  EXPECT_TRUE(summary["calibrations"].empty());
+}
+
 }  // namespace
 }  // namespace starcal
