@@ -52,6 +52,30 @@ std::string CameraFlags::label(const std::string& fallback) const {
   return fileName(sensor.empty() ? fallback : sensor);
 }
 
+CLI::Validator pointingValidator() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        try {
+          parsePointing(text);
+          return "";
+        } catch (const InputError& error) {
+          const std::string message = error.what();
+          const std::string prefix = "--pointing: ";  // CLI11 names the option itself
+          return message.rfind(prefix, 0) == 0 ? message.substr(prefix.size()) : message;
+        }
+      },
+      "RA,DEC,ROLL");
+}
+
+CLI::Validator seedValidator() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        const bool digits = !text.empty() && text.size() <= 19 && text.find_first_not_of("0123456789") == std::string::npos;
+        return digits ? "" : "'" + text + "' is not a whole number from 0 to 9999999999999999999";
+      },
+      "SEED");
+}
+
 std::vector<std::string> splitList(const std::string& text) {
   std::vector<std::string> items;
   std::size_t start = 0;

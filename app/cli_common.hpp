@@ -13,6 +13,10 @@ namespace starcal::cli {
 
 // Parses "RA,DEC,ROLL" in degrees; throws InputError naming the option.
 Attitude parsePointing(const std::string& text);
+// The same check as a CLI11 validator, so that a malformed --pointing is a usage error (exit 2).
+CLI::Validator pointingValidator();
+// Seeds are whole numbers >= 0 (CLI11 would wrap -1 round to 18446744073709551615).
+CLI::Validator seedValidator();
 // The camera: --sensor FILE, or a real camera by --fov-deg W (across the width) or by
 // --focal-mm F with --pitch-mm P, its pixel count then read from the data (first image, spots
 // or identification file).

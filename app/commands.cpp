@@ -44,11 +44,11 @@ struct RenderCommand {
     app = parent.add_subcommand("render", "Render distorted star frames with their truth sidecars");
     app->add_option("--sensor", sensor, "Sensor JSON file")->capture_default_str();
     app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
-    app->add_option("--pointing", pointing, "Fixed boresight RA,DEC,ROLL in degrees");
+    app->add_option("--pointing", pointing, "Fixed boresight RA,DEC,ROLL in degrees")->check(pointingValidator());
     app->add_option("--frames", frames, "Frames at the fixed pointing (independent noise)")
         ->check(CLI::Range(1, 100000));
     app->add_option("--random", random, "Frames at uniform random attitudes")->check(CLI::Range(1, 100000));
-    app->add_option("--seed", seed, "Random seed")->capture_default_str();
+    app->add_option("--seed", seed, "Random seed")->check(seedValidator())->capture_default_str();
     app->add_option("--out", out, "Output folder")->capture_default_str();
     app->add_option("--format", format, "Image format")->check(CLI::IsMember({"png", "tif", "fits"}))->capture_default_str();
     app->add_flag("--no-hot-pixels", no_hot_pixels, "Leave out the sensor's hot pixels");
@@ -140,7 +140,7 @@ struct EvalDetectCommand {
     app->add_option("--sensor", sensor, "Sensor JSON file")->capture_default_str();
     app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
     app->add_option("--random", random, "Frames at uniform random attitudes")->check(CLI::Range(1, 100000))->capture_default_str();
-    app->add_option("--seed", seed, "Random seed")->capture_default_str();
+    app->add_option("--seed", seed, "Random seed")->check(seedValidator())->capture_default_str();
     app->add_option("--method", method, "Centroid method")->check(CLI::IsMember({"cog", "iwcog", "gauss"}))->capture_default_str();
     app->add_option("--out", out, "Write the report as JSON to this file");
     app->add_flag("--no-hot-pixels", no_hot_pixels, "Render without hot pixels");
@@ -254,7 +254,7 @@ struct EvalIdentifyCommand {
     app->add_option("--sensor", sensor, "Sensor JSON file")->capture_default_str();
     app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
     app->add_option("--random", random, "Frames at uniform random attitudes")->check(CLI::Range(1, 100000))->capture_default_str();
-    app->add_option("--seed", seed, "Random seed")->capture_default_str();
+    app->add_option("--seed", seed, "Random seed")->check(seedValidator())->capture_default_str();
     app->add_option("--focal-error", focal_error_percent, "Make the nominal focal length wrong by this many %")
         ->check(CLI::Range(-20.0, 20.0));
     app->add_option("--false-spots", false_spots, "Add this many false spots per frame")->check(CLI::Range(0, 1000));
@@ -398,7 +398,7 @@ struct ExperimentCommand {
     app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
     app->add_option("--frames", frames, "Frames per run")->check(CLI::Range(2, 10000))->capture_default_str();
     app->add_option("--seeds", seeds, "Repetitions of Variant B with seeds seed, seed+1, ...")->check(CLI::Range(1, 100))->capture_default_str();
-    app->add_option("--seed", seed, "First seed")->capture_default_str();
+    app->add_option("--seed", seed, "First seed")->check(seedValidator())->capture_default_str();
     app->add_option("--out", out, "Output folder (table.md, table.json)")->capture_default_str();
   }
 
@@ -425,12 +425,15 @@ struct RunCommand {
     app = parent.add_subcommand("run", "The whole pipeline: render -> detect -> identify -> calibrate, into one folder");
     options.camera.add(*app, "Sensor JSON file (default he2016 for rendering; required with --from-images unless --fov-deg or --focal-mm)");
     app->add_option("--catalog", options.catalog, "Star catalog CSV")->capture_default_str();
-    app->add_option("--frames", options.frames, "Frames to render")->check(CLI::Range(1, 100000))->capture_default_str();
-    app->add_option("--seed", options.seed, "Random seed")->capture_default_str();
-    app->add_option("--pointing", pointing, "Fixed pointing RA,DEC,ROLL (deg) instead of random attitudes");
+    auto* frames = app->add_option("--frames", options.frames, "Frames to render")->check(CLI::Range(1, 100000))->capture_default_str();
+    auto* seed = app->add_option("--seed", options.seed, "Random seed")->check(seedValidator())->capture_default_str();
+    auto* fixed = app->add_option("--pointing", pointing, "Fixed pointing RA,DEC,ROLL (deg) instead of random attitudes")
+                      ->check(pointingValidator());
     app->add_option("--method", options.method, "Centroid method")->check(CLI::IsMember({"cog", "iwcog", "gauss"}))->capture_default_str();
     app->add_option("--out", options.out, "Output folder")->capture_default_str();
-    app->add_option("--from-images", options.from_images, "Run detect -> identify -> calibrate on the images in this folder");
+    // Rendering options mean nothing for photographs: refused rather than silently ignored.
+    app->add_option("--from-images", options.from_images, "Run detect -> identify -> calibrate on the images in this folder")
+        ->excludes(frames)->excludes(seed)->excludes(fixed);
     app->add_option("--focal-tolerance", focal_tolerance_percent, "--from-images: how far (%) the nominal focal length may be off")
         ->check(CLI::Range(1.0, 40.0))->capture_default_str();
     app->add_flag("--resume", options.resume, "Keep frames already complete in --out and do the rest");

@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   CLI::App app{"starcal: star sensor rendering, detection, identification and calibration"};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Show help for every subcommand");
+  app.set_version_flag("--version", "starcal " STARCAL_VERSION);
   auto commands = starcal::cli::registerCommands(app);
   try {
     app.parse(argc, argv);
@@ -19,6 +20,8 @@ int main(int argc, char** argv) {
     return app.exit(help);
   } catch (const CLI::CallForAllHelp& help) {
     return app.exit(help);
+  } catch (const CLI::CallForVersion& version) {
+    return app.exit(version);
   } catch (const CLI::ParseError& error) {
     std::fprintf(stderr, "starcal: %s (see --help)\n", error.what());
     return static_cast<int>(ExitCode::kUsage);

@@ -67,6 +67,13 @@ TEST_F(Cli, UsageErrorsExitWithTwo) {
   expectError(starcal("detect --no-such-option x.png"), 2, "see --help");
   expectError(starcal(""), 2, "subcommand");
   expectError(starcal("render --random 0"), 2, "--random");
+  // Malformed values are usage errors too, never silently bent into something else.
+  expectError(starcal("run --pointing 10,35 --out " + path("p")), 2, "'10,35' is not RA,DEC,ROLL");
+  expectError(starcal("run --seed -1 --out " + path("s")), 2, "'-1' is not a whole number");
+  expectError(starcal("run --from-images " + path("") + " --frames 3 --fov-deg 10"), 2, "--frames excludes --from-images");
+  const Outcome version = starcal("--version");
+  EXPECT_EQ(version.exit_code, 0);
+  EXPECT_EQ(version.output.rfind("starcal ", 0), 0u) << version.output;
 }
 
 TEST_F(Cli, MissingEmptyDirectoryAndCorruptImages) {
