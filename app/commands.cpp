@@ -436,7 +436,8 @@ struct RunCommand {
         ->excludes(frames)->excludes(seed)->excludes(fixed);
     app->add_option("--focal-tolerance", focal_tolerance_percent, "--from-images: how far (%) the nominal focal length may be off")
         ->check(CLI::Range(1.0, 40.0))->capture_default_str();
-    app->add_flag("--resume", options.resume, "Keep frames already complete in --out and do the rest");
+    auto* resume = app->add_flag("--resume", options.resume, "Keep frames already complete in --out and do the rest");
+    app->add_flag("--force", options.force, "Empty --out first when it holds another run (or anything else)")->excludes(resume);
     app->add_flag("--quiet", options.quiet, "No progress output");
   }
 

@@ -249,6 +249,67 @@ void printSummary(const Context& c, int count, const nlohmann::json& summary, co
               defaultThreadCount(), t["calibrate"].get<double>(), timings["wall_s"].get<double>());
 }
 
+// What makes a run the run it is (not --quiet, --resume or --force): stored as run.json in its
+// folder, so that a later --resume or rerun can tell whether the folder is its own.
+nlohmann::json runIdentity(const RunOptions& options, const Sensor& sensor) {
+  nlohmann::json identity;
+  identity["sensor"] = options.camera.label(options.default_sensor);
+  identity["sensor_contents"] = toJson(sensor);
+  identity["catalog"] = fileName(options.catalog);
+  identity["centroid_method"] = options.method;
+  if (options.from_images.empty()) {
+    identity["frames"] = options.frames;
+    identity["seed"] = options.seed;
+    identity["pointing"] = options.pointing ? toJson(*options.pointing) : nlohmann::json();
+  } else {
+    identity["from_images"] = options.from_images;
+    identity["focal_tolerance"] = options.focal_tolerance;
+  }
+  return identity;
+}
+
+std::string firstDifference(const nlohmann::json& stored, const nlohmann::json& asked) {
+  for (const auto& [key, value] : asked.items()) {
+    if (!stored.contains(key)) return key + " (not recorded in the folder)";
+    if (stored[key] != value) {
+      if (key == "sensor_contents") return "the sensor file's contents";
+      return key + ": " + stored[key].dump() + " in the folder, " + value.dump() + " asked";
+    }
+  }
+  for (const auto& [key, value] : stored.items()) {
+    if (!asked.contains(key)) return key + " (recorded in the folder, not asked)";
+  }
+  return "";
+}
+
+// A run folder belongs to one run. An empty or new folder is claimed; a folder of the same run
+// (its run.json equal) is kept, for --resume or a rerun; anything else is refused, unless
+// --force, which empties it first.
+void claimRunFolder(const RunOptions& options, const nlohmann::json& identity) {
+  const std::string& dir = options.out;
+  const std::string record = joinPath(dir, "run.json");
+  std::error_code error;
+  const bool empty = !std::filesystem::exists(dir, error) || std::filesystem::is_empty(dir, error);
+  if (!empty && options.force) {
+    for (const auto& entry : std::filesystem::directory_iterator(dir)) std::filesystem::remove_all(entry.path());
+  } else if (!empty) {
+    std::string difference = "it holds no run.json";
+    if (exists(record)) {
+      try {
+        difference = firstDifference(readJsonFile(record), identity);
+      } catch (const InputError&) {
+        difference = "its run.json is unreadable";
+      }
+    }
+    if (!difference.empty()) {
+      throw InputError(dir + ": " + (options.resume ? "cannot resume: " : "") + "the folder is not this run's (" + difference +
+                       "); choose another --out, or add --force to empty it first");
+    }
+  }
+  ensureDirectory(dir);
+  writeJsonFile(record, identity);
+}
+
 // The reason most frames failed for, grouped by what precedes the details in parentheses.
 std::string mostCommonReason(const nlohmann::json& not_identified) {
   std::map<std::string, int> counts;
@@ -287,7 +348,7 @@ int runPipeline(const RunOptions& options) {
   const auto wall_start = std::chrono::steady_clock::now();
   const InterruptGuard interrupt;  // SIGINT/SIGTERM: finish the frames in hand, write nothing half
   Context c{options, runSensor(options), StarCatalog::load(options.catalog), {}, {}, {}, options.from_images.empty()};
-  ensureDirectory(options.out);
+  claimRunFolder(options, runIdentity(options, c.sensor));
   // Rendered frames come from a camera known to a few %; real images from a rough guess.
   const double tolerance = c.simulate ? 0.10 : options.focal_tolerance;
   c.databases = std::make_unique<FieldDatabases>(c.catalog, c.sensor.nominal, tolerance, defaultCacheDir());

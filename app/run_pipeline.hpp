@@ -22,6 +22,7 @@ struct RunOptions {
   std::string from_images;  // detect -> identify -> calibrate on these images instead of rendering
   double focal_tolerance = 0.15;  // --from-images: how far the nominal focal length may be off
   bool resume = false;
+  bool force = false;  // empty a non-empty --out that holds another run (or none) first
   bool quiet = false;
 };
 

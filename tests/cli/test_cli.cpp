@@ -346,5 +346,25 @@ TEST_F(Cli, RunWithNoFrameIdentifiedExitsFourNamingTheReason) {
   EXPECT_TRUE(summary["calibrations"].empty());
 }
 
+// A run folder belongs to one run: another run's folder is refused (naming the first
+// difference) for a rerun and for --resume, unless --force, which empties it first.
+TEST_F(Cli, RunFolderOfAnotherRunIsRefusedUnlessForced) {
+  ASSERT_EQ(starcal("run --frames 3 --seed 1 --quiet --out " + path("f")).exit_code, 0);
+  expectError(starcal("run --frames 3 --seed 7 --quiet --resume --out " + path("f")), 3,
+              "cannot resume: the folder is not this run's (seed: 1 in the folder, 7 asked)");
+  expectError(starcal("run --frames 2 --seed 1 --quiet --out " + path("f")), 3, "frames: 3 in the folder, 2 asked");
+  fs::create_directories(path("other"));
+  write("other/notes.txt", "");
+  expectError(starcal("run --frames 2 --quiet --out " + path("other")), 3, "it holds no run.json");
+  EXPECT_TRUE(fs::exists(path("other/notes.txt")));  // refused: nothing touched
+  // The same run again is its own folder.
+  EXPECT_EQ(starcal("run --frames 3 --seed 1 --quiet --out " + path("f")).exit_code, 0);
+  EXPECT_EQ(starcal("run --frames 3 --seed 1 --quiet --resume --out " + path("f")).exit_code, 0);
+  ASSERT_EQ(starcal("run --frames 2 --seed 7 --quiet --force --out " + path("f")).exit_code, 0);
+  EXPECT_FALSE(fs::exists(path("f/frame_0002.png")));  // the old run's third frame went with --force
+  EXPECT_EQ(readJsonFile(path("f/summary.json"))["seed"].get<int>(), 7);
+  EXPECT_EQ(readJsonFile(path("f/run.json"))["frames"].get<int>(), 2);
+}
+
 }  // namespace
 }  // namespace starcal
