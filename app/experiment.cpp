@@ -26,6 +26,26 @@ std::vector<Identification> identificationsOf(const std::vector<SimulatedFrame>&
   return ids;
 }
 
+// Standard deviation over the fits of each parameter, beside its mean standard error.
+std::vector<TableRow::ParameterCheck> parameterChecks(const std::vector<CalibrationResult>& fits) {
+  std::vector<TableRow::ParameterCheck> checks;
+  if (fits.size() < 2) return checks;
+  for (std::size_t a = 0; a < fits.front().parameters.size(); ++a) {
+    TableRow::ParameterCheck check{fits.front().parameters[a], 0.0, 0.0};
+    double mean = 0.0, mean_square = 0.0;
+    for (const auto& fit : fits) {
+      const auto index = static_cast<Eigen::Index>(a);
+      mean += fit.values[index] / fits.size();
+      mean_square += fit.values[index] * fit.values[index] / fits.size();
+      check.mean_standard_error += fit.standard_errors[index] / fits.size();
+    }
+    // Sample standard deviation (n - 1): with 20 seeds the plain one reads 2.5 % low.
+    check.spread = std::sqrt(std::max(0.0, mean_square - mean * mean) * fits.size() / (fits.size() - 1.0));
+    checks.push_back(check);
+  }
+  return checks;
+}
+
 }  // namespace
 
 std::vector<SimulatedFrame> simulateFrames(const Sensor& sensor, const StarCatalog& catalog,
@@ -100,10 +120,13 @@ std::vector<TableRow> runHe2016Experiment(const Sensor& sensor, const StarCatalo
           row.cx_error_mm += (fit.camera.cx_mm - sensor.truth.cx_mm) / fits.size();
           row.cy_error_mm += (fit.camera.cy_mm - sensor.truth.cy_mm) / fits.size();
           row.rms_after_arcsec += fit.rms_after_arcsec / fits.size();
-          row.frames += fit.frames / static_cast<int>(fits.size());
-          row.pairs += fit.pairs / static_cast<int>(fits.size());
+          row.frames += fit.frames;
+          row.pairs += fit.pairs;
         }
         row.spread_mm = fits.size() > 1 ? std::sqrt(std::max(0.0, sum_error2 / fits.size() - row.error_mm * row.error_mm)) : 0.0;
+        row.parameters = parameterChecks(fits);
+        row.frames /= static_cast<int>(fits.size());  // means over the seeds
+        row.pairs /= static_cast<int>(fits.size());
       }
       rows.push_back(row);
     }
@@ -128,7 +151,7 @@ std::string tableMarkdown(const std::vector<TableRow>& rows, const Sensor& senso
                 "True df = %.4f mm (nominal f %.2f mm, true f %.2f mm), true principal point (%.3f, %.3f) mm, "
                 "true q1 = %.2e mm^-2. beta_max = %.3f deg (eq. 15, epsilon 0.05 mm).\n"
                 "Errors are estimate minus truth; values are means over the seeds, spread is the standard deviation "
-                "of the error over seeds; standard errors are formal.\n\n",
+                "of the error over seeds; standard errors account for pairs sharing stars (see below).\n\n",
                 sensor.truth.focal_mm - sensor.nominal.focal_mm, sensor.nominal.focal_mm, sensor.truth.focal_mm,
                 sensor.truth.cx_mm, sensor.truth.cy_mm, sensor.truth.q1,
                 betaMaxRad(5e-4, sensor.nominal.focal_mm, 0.05) * 180.0 / 3.14159265358979);
@@ -157,13 +180,32 @@ std::string tableMarkdown(const std::vector<TableRow>& rows, const Sensor& senso
                   paper.c_str());
     md += line;
   }
+  md += "\nStandard errors against the spread over seeds (spread / mean standard error; near 1 when the standard "
+        "errors are right):\n\n| variant | selection | model | parameter | mean std. error | spread | ratio |\n"
+        "|---|---|---|---|---|---|---|\n";
+  for (const auto& r : rows) {
+    for (const auto& p : r.parameters) {
+      std::snprintf(line, sizeof line, "| %s | %s | %s | %s | %.4g | %.4g | %.2f |\n", r.variant.c_str(), r.selection.c_str(),
+                    r.model.c_str(), p.name.c_str(), p.mean_standard_error, p.spread,
+                    p.mean_standard_error > 0 ? p.spread / p.mean_standard_error : 0.0);
+      md += line;
+    }
+  }
   return md;
 }
 
 nlohmann::json tableJson(const std::vector<TableRow>& rows) {
   nlohmann::json out = nlohmann::json::array();
   for (const auto& r : rows) {
-    out.push_back({{"variant", r.variant},
+    nlohmann::json parameters = nlohmann::json::array();
+    for (const auto& p : r.parameters) {
+      parameters.push_back({{"name", p.name},
+                            {"mean_standard_error", p.mean_standard_error},
+                            {"spread_over_seeds", p.spread},
+                            {"spread_over_standard_error", p.mean_standard_error > 0 ? p.spread / p.mean_standard_error : 0.0}});
+    }
+    out.push_back({{"parameters", parameters},
+                   {"variant", r.variant},
                    {"selection", r.selection},
                    {"model", r.model},
                    {"determined", r.determined},

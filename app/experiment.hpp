@@ -43,6 +43,13 @@ struct TableRow {
   double q1 = 0, cx_error_mm = 0, cy_error_mm = 0, rms_after_arcsec = 0;
   double rms_true_camera_arcsec = 0;  // the centroid-noise floor on the same stars
   double paper_df_mm = -1, paper_accuracy_mm = -1;
+  // Each free parameter's spread over the seeds against its mean reported standard error: a
+  // ratio near 1 means the standard errors are right.
+  struct ParameterCheck {
+    std::string name;
+    double mean_standard_error = 0, spread = 0;
+  };
+  std::vector<ParameterCheck> parameters;
 };
 
 // Runs Variant A (fixed pointing) and Variant B (random attitudes, `seeds` repetitions).

@@ -186,6 +186,27 @@ PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, c
   return out;
 }
 
+namespace {
+
+// Covariance of the free parameters. Pairs that share a star are not independent (a frame of n
+// stars gives n(n-1)/2 pairs from only 2n measured coordinates), so the formal sigma^2 (J^T J)^-1
+// is several times too small (6-7x on the he2016 experiment). The dyadic sandwich treats every
+// two pairs that share a star as correlated, and the same catalog star in several frames as one
+// (its catalog position error is common to them): N^-1 M N^-1 with
+// M = sum_k S_k S_k^T - sum_pairs s s^T, s = w r dR/dtheta of a pair, S_k the sum of s over the
+// pairs of catalog star k.
+Eigen::MatrixXd parameterCovariance(const Eigen::MatrixXd& normal, const Matrix6& dyadic, const std::vector<int>& free) {
+  const int n_free = static_cast<int>(free.size());
+  Eigen::MatrixXd meat(n_free, n_free);
+  for (int a = 0; a < n_free; ++a) {
+    for (int b = 0; b < n_free; ++b) meat(a, b) = dyadic(free[a], free[b]);
+  }
+  const Eigen::MatrixXd inverse = normal.inverse();
+  return inverse * meat * inverse;
+}
+
+}  // namespace
+
 CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
                             const CalibrationOptions& options) {
   CalibrationResult result;
@@ -241,20 +262,22 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   std::vector<double> residuals;
   double robust_scale = 0.0;
   Eigen::MatrixXd normal(n_free, n_free);
-  double weighted_sum_sq = 0.0;
 
   // One pass over all pairs: normal equations of the free parameters, residuals, angle errors.
+  // dyadic: the sandwich covariance's middle matrix (final pass only).
   auto accumulate = [&](const Vector6& t, Eigen::MatrixXd* normal_out, Eigen::VectorXd* rhs_out,
-                        std::vector<double>* angle_errors) {
+                        std::vector<double>* angle_errors, Matrix6* dyadic = nullptr) {
     const CameraModel camera = withParameters(nominal, t);
     Matrix6 full_normal = Matrix6::Zero();
     Vector6 full_rhs = Vector6::Zero();
     residuals.clear();
-    weighted_sum_sq = 0.0;
+    std::vector<Vector6> star_scores;
+    std::map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
     for (const auto& frame : frames) {
       measured.clear();
       for (const auto& star : frame.stars) measured.push_back(measure(camera, star));
       const int n = static_cast<int>(frame.stars.size());
+      if (dyadic) star_scores.assign(n, Vector6::Zero());
       for (int i = 0; i < n; ++i) {
         for (int j = i + 1; j < n; ++j) {
           const Eigen::Vector3d& wi = measured[i].w;
@@ -271,9 +294,23 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
           if (robust_scale > 0.0 && std::abs(r) > 3.0 * robust_scale) weight = 3.0 * robust_scale / std::abs(r);
           full_normal.selfadjointView<Eigen::Lower>().rankUpdate(g, weight);
           full_rhs += weight * r * g;
-          weighted_sum_sq += weight * r * r;
+          if (dyadic) {
+            const Vector6 s = weight * r * g;
+            star_scores[i] += s;
+            star_scores[j] += s;
+            *dyadic -= s * s.transpose();  // counted twice below (once per star), once is right
+          }
         }
       }
+      if (dyadic) {
+        for (int k = 0; k < n; ++k) {
+          auto [it, added] = catalog_star_scores.try_emplace(frame.stars[k].catalog_id, Vector6::Zero());
+          it->second += star_scores[k];
+        }
+      }
+    }
+    if (dyadic) {
+      for (const auto& [id, star] : catalog_star_scores) *dyadic += star * star.transpose();
     }
     if (!normal_out) return;
     const Matrix6 symmetric = full_normal.selfadjointView<Eigen::Lower>();
@@ -329,10 +366,10 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
     if (small && iteration >= 2) break;
     if (iteration == options.max_iterations - 1) throw NoSolutionError(what + ": did not converge");
   }
-  accumulate(theta, &normal, &rhs, nullptr);
-  const int m = static_cast<int>(residuals.size());
-  const double variance = weighted_sum_sq / std::max(1, m - n_free);
-  const Eigen::MatrixXd covariance = variance * normal.inverse();
+  Matrix6 dyadic = Matrix6::Zero();
+  accumulate(theta, &normal, &rhs, nullptr, &dyadic);
+  const Eigen::MatrixXd covariance = parameterCovariance(normal, dyadic, free);
+  result.standard_errors_method = "dyadic sandwich: pairs that share a star, in any frame, are correlated";
   result.values.resize(n_free);
   result.standard_errors.resize(n_free);
   result.correlations.resize(n_free, n_free);
@@ -473,7 +510,7 @@ nlohmann::json toJson(const CalibrationResult& r) {
           {"iterations", r.iterations},
           {"residual_rms_before_arcsec", r.rms_before_arcsec},
           {"residual_rms_after_arcsec", r.rms_after_arcsec},
-          {"standard_errors_note", "formal (from the pair covariance; pairs sharing a star are treated as independent)"},
+          {"standard_errors_method", r.standard_errors_method},
           {"outliers", outliers},
           {"note", r.note}};
 }

@@ -57,6 +57,7 @@ struct CalibrationResult {
   CameraModel camera;                    // the estimate (starts from the nominal camera)
   std::vector<std::string> parameters;   // names of the free parameters, in order
   Eigen::VectorXd values, standard_errors;
+  std::string standard_errors_method;  // how the standard errors account for pairs sharing stars
   Eigen::MatrixXd correlations;
   int frames = 0, stars = 0, pairs = 0, iterations = 0;
   double rms_before_arcsec = 0.0, rms_after_arcsec = 0.0;
