@@ -366,17 +366,13 @@ struct CalibrateCommand {
                 "residual rms %.2f\" -> %.2f\"\n",
                 model.c_str(), select.c_str(), result.frames, result.stars, result.pairs, result.camera.focal_mm,
                 result.camera.cx_mm, result.camera.cy_mm, result.camera.q1, result.rms_before_arcsec, result.rms_after_arcsec);
-    std::printf("standard errors (formal):");
-    for (std::size_t a = 0; a < result.parameters.size(); ++a) {
-      const bool in_mm = result.parameters[a] != "q1" && result.parameters[a] != "q2" && result.parameters[a] != "q3";
-      if (in_mm) {
-        std::printf(" %s %.3g px (%.3g um)", result.parameters[a].c_str(), result.standard_errors[a] / result.camera.pitch_mm,
-                    result.standard_errors[a] * 1e3);
-      } else {
-        std::printf(" %s %.3g", result.parameters[a].c_str(), result.standard_errors[a]);
-      }
+    const CalibrationQuality quality = assessCalibration(result);
+    std::printf("quality: %s;", quality.weak ? "weak" : "good");
+    for (const auto& [name, px] : quality.standard_errors_px) {
+      std::printf(" %s %.2g px%s", name.c_str(), px, name == "q1" ? " at the corner" : "");
     }
-    std::printf("\n");
+    std::printf("; largest correlation %.3f (%s)\n", quality.largest_correlation, quality.most_correlated.c_str());
+    for (const auto& warning : quality.warnings) std::printf("WARNING: %s\n", warning.c_str());
     return 0;
   }
 };

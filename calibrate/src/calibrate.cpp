@@ -479,6 +479,56 @@ CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFra
   }
 }
 
+CalibrationQuality assessCalibration(const CalibrationResult& r) {
+  CalibrationQuality q;
+  for (const char* name : {"f_mm", "cx_mm", "cy_mm", "q1"}) {
+    if (std::find(r.parameters.begin(), r.parameters.end(), name) == r.parameters.end()) q.held.push_back(name);
+  }
+  const CameraModel& c = r.camera;
+  const double corner_mm = 0.5 * std::hypot(c.width_px, c.height_px) * c.pitch_mm;
+  for (std::size_t a = 0; a < r.parameters.size(); ++a) {
+    const double se = r.standard_errors[static_cast<Eigen::Index>(a)];
+    const std::string& name = r.parameters[a];
+    if (name == "q1") {
+      q.standard_errors_px.push_back({name, se * corner_mm * corner_mm * corner_mm / c.pitch_mm});
+    } else if (name == "f_mm" || name == "cx_mm" || name == "cy_mm") {
+      q.standard_errors_px.push_back({name, se / c.pitch_mm});
+    }
+    for (std::size_t b = a + 1; b < r.parameters.size(); ++b) {
+      const double rho = std::abs(r.correlations(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)));
+      if (rho > q.largest_correlation) {
+        q.largest_correlation = rho;
+        q.most_correlated = r.parameters[a] + "/" + r.parameters[b];
+      }
+    }
+  }
+  char text[160];
+  const double focal_relative = r.standard_errors.size() > 0 ? r.standard_errors[0] / c.focal_mm : 0.0;
+  if (focal_relative > 1e-3) {
+    std::snprintf(text, sizeof text, "focal length known to %.2f %% only", 100.0 * focal_relative);
+    q.warnings.push_back(text);
+  }
+  if (q.largest_correlation > 0.98) {
+    std::snprintf(text, sizeof text, "%s correlated at %.3f: the data barely separate them", q.most_correlated.c_str(),
+                  q.largest_correlation);
+    q.warnings.push_back(text);
+  }
+  if (r.stars < 15) q.warnings.push_back("only " + std::to_string(r.stars) + " stars");
+  q.weak = !q.warnings.empty();
+  return q;
+}
+
+nlohmann::json toJson(const CalibrationQuality& q) {
+  nlohmann::json errors = nlohmann::json::object();
+  for (const auto& [name, px] : q.standard_errors_px) errors[name] = px;
+  return {{"verdict", q.weak ? "weak" : "good"},
+          {"held", q.held},
+          {"standard_errors_px", errors},
+          {"largest_correlation", q.largest_correlation},
+          {"most_correlated", q.most_correlated},
+          {"warnings", q.warnings}};
+}
+
 nlohmann::json toJson(const CalibrationResult& r) {
   nlohmann::json parameters = nlohmann::json::object();
   for (std::size_t a = 0; a < r.parameters.size(); ++a) {
@@ -511,6 +561,7 @@ nlohmann::json toJson(const CalibrationResult& r) {
           {"residual_rms_before_arcsec", r.rms_before_arcsec},
           {"residual_rms_after_arcsec", r.rms_after_arcsec},
           {"standard_errors_method", r.standard_errors_method},
+          {"quality", toJson(assessCalibration(r))},
           {"outliers", outliers},
           {"note", r.note}};
 }

@@ -100,6 +100,21 @@ struct PairResidual {
 };
 PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, const CalibrationStar& b);
 
+// How far a calibration can be trusted: what was held fixed, the standard errors in pixels (f,
+// cx, cy; q1 as its displacement at the detector corner) and micrometres, the largest
+// correlation, and warnings. Weak: focal length known no better than 0.1 %, two parameters
+// correlated beyond 0.98, or fewer than 15 stars.
+struct CalibrationQuality {
+  std::vector<std::string> held;
+  std::vector<std::pair<std::string, double>> standard_errors_px;
+  double largest_correlation = 0.0;
+  std::string most_correlated;  // "f_mm/q1"
+  bool weak = false;
+  std::vector<std::string> warnings;
+};
+CalibrationQuality assessCalibration(const CalibrationResult& result);
+nlohmann::json toJson(const CalibrationQuality& quality);
+
 // Exports: the project's JSON and OpenCV's YAML (readable by cv::FileStorage).
 nlohmann::json toJson(const CalibrationResult& result);
 void writeOpenCvYaml(const std::string& path, const CameraModel& camera);
