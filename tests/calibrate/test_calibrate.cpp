@@ -71,6 +71,45 @@ TEST(Calibrate, JointModelWithCentroidNoiseReachesSubMicronFocalAccuracy) {
   EXPECT_LT(std::abs(r.camera.focal_mm - 44.43), 5.0 * r.standard_errors[0]);
 }
 
+// Pairs that share a star are correlated: the reported standard errors must still match the
+// spread of the estimates over independent noise (formal ones would be 2-3x too small here).
+TEST(Calibrate, StandardErrorsMatchTheSpreadOverRepeatedCentroidNoise) {
+  const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  constexpr int kRepetitions = 40;
+  std::vector<double> focal, q1;
+  double focal_se = 0.0, q1_se = 0.0;
+  for (int k = 0; k < kRepetitions; ++k) {
+    const CalibrationResult r = calibrate(syntheticFrames(truth, 6, 20, 0.1, 100 + k), kNominal, {});
+    focal.push_back(r.camera.focal_mm);
+    q1.push_back(r.camera.q1);
+    focal_se += r.standard_errors[0] / kRepetitions;
+    q1_se += r.standard_errors[3] / kRepetitions;
+  }
+  auto spread = [](const std::vector<double>& v) {
+    double mean = 0.0, square = 0.0;
+    for (double x : v) mean += x / v.size();
+    for (double x : v) square += (x - mean) * (x - mean) / (v.size() - 1.0);
+    return std::sqrt(square);
+  };
+  // 40 repetitions estimate a spread to about 11 %: allow 0.7-1.4.
+  EXPECT_GT(spread(focal) / focal_se, 0.7);
+  EXPECT_LT(spread(focal) / focal_se, 1.4);
+  EXPECT_GT(spread(q1) / q1_se, 0.7);
+  EXPECT_LT(spread(q1) / q1_se, 1.4);
+}
+
+TEST(Calibrate, QualityIsWeakForADozenStarsAndGoodForManyFrames) {
+  const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  const CalibrationQuality few = assessCalibration(calibrate(syntheticFrames(truth, 1, 12, 0.1, 7), kNominal, {}));
+  EXPECT_TRUE(few.weak);
+  EXPECT_NE(std::find(few.warnings.begin(), few.warnings.end(), "only 12 stars"), few.warnings.end());
+  CalibrationOptions fixed_point;
+  fixed_point.fit_principal_point = false;
+  const CalibrationQuality many = assessCalibration(calibrate(syntheticFrames(truth, 50, 40, 0.05, 8), kNominal, fixed_point));
+  EXPECT_FALSE(many.weak);
+  EXPECT_EQ(many.held, (std::vector<std::string>{"cx_mm", "cy_mm"}));
+}
+
 TEST(Calibrate, AnalyticJacobianMatchesFiniteDifferences) {
   const CameraModel camera{44.0, 0.1, -0.2, 0.015, 1024, 1024, 4e-4, 2e-6, -1e-8};
   const CalibrationStar a{1, 100.0, 900.0, unitVectorFromRaDec(10, 20)};
