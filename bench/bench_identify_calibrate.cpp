@@ -99,6 +99,7 @@ void BM_RealFrameDetectAndIdentify(benchmark::State& state) {
   const auto& w = world();
   const CameraModel camera = realCamera();
   const FieldDatabases database(w.catalog, camera, 0.15, "");
+  database.at(0);  // built before timing: this measures the frame, not the database
   const LoadedImage image = loadImage(path);
   bool solved = false;
   for (auto _ : state) solved = identifyRealFrame(image, camera, w.catalog, database, identifyOptionsFor(camera, 0.15)).identification.solved;
