@@ -100,13 +100,24 @@ std::string identificationSection(const ReportInput& in) {
   std::ostringstream s;
   s << "<h2>Identification</h2>\n";
   std::vector<double> matches(in.matches_per_frame.begin(), in.matches_per_frame.end());
-  SvgPlot histogram("Matched stars per frame", "matches", "frames");
-  const double top = matches.empty() ? 10.0 : *std::max_element(matches.begin(), matches.end()) + 1;
-  histogramOf(histogram, matches, 0, top, std::min(50, static_cast<int>(top)), "#9467bd", "");
-  SvgPlot times("Identification time per frame", "ms", "frames");
-  const double slowest = in.identify_ms.empty() ? 1.0 : *std::max_element(in.identify_ms.begin(), in.identify_ms.end());
-  histogramOf(times, in.identify_ms, 0, slowest * 1.05 + 1e-3, 40, "#8c564b", "");
-  s << "<div class=\"row\">" << histogram.render() << times.render() << "</div>\n";
+  if (!matches.empty()) {  // no plot without data: an empty plot has no scale to draw
+    SvgPlot histogram("Matched stars per frame", "matches", "frames");
+    const double top = *std::max_element(matches.begin(), matches.end()) + 1;
+    histogramOf(histogram, matches, 0, top, std::min(50, static_cast<int>(top)), "#9467bd", "");
+    SvgPlot times("Identification time per frame (the identifier alone)", "ms", "frames");
+    const double slowest = in.identify_ms.empty() ? 1.0 : *std::max_element(in.identify_ms.begin(), in.identify_ms.end());
+    histogramOf(times, in.identify_ms, 0, slowest * 1.05 + 1e-3, 40, "#8c564b", "");
+    s << "<div class=\"row\">" << histogram.render() << times.render() << "</div>\n";
+  }
+  const auto& missed = in.summary.value("not_identified", nlohmann::json::array());
+  if (!missed.empty()) {
+    s << "<p>Frames not identified:</p>\n<table><tr><th>frame</th><th>reason</th></tr>\n";
+    for (const auto& frame : missed) {
+      s << "<tr><td>" << escapeHtml(frame["image"].get<std::string>()) << "</td><td style=\"text-align:left\">"
+        << escapeHtml(frame["reason"].get<std::string>()) << "</td></tr>\n";
+    }
+    s << "</table>\n";
+  }
   if (in.identification) {
     const auto& r = in.identification->report;
     s << "<table><tr><th>frames</th><th>solved, all matches correct</th><th>any wrong match</th><th>failed</th>"
@@ -127,11 +138,16 @@ std::string calibrationSection(const ReportInput& in) {
     for (const auto& e : thinned(errors, 3000)) points.push_back({0.5 * (e.radius_a_px + e.radius_b_px), e.error_arcsec});
     return points;
   };
+  if (in.calibrations.empty()) return s.str() + "<p>Nothing to calibrate: no frame was identified.</p>\n";
   SvgPlot before("Inter-star angle error, nominal camera", "mean radius of the pair (px)", "error (arcsec)");
   before.points(residual_points(in.residuals_before), "#ff7f0e", 1.2);
-  SvgPlot after("Inter-star angle error, joint calibration", "mean radius of the pair (px)", "error (arcsec)");
-  after.points(residual_points(in.residuals_after), "#1f77b4", 1.2);
-  s << "<div class=\"row\">" << before.render() << after.render() << "</div>\n";
+  s << "<div class=\"row\">" << before.render();
+  if (!in.residuals_after.empty()) {
+    SvgPlot after("Inter-star angle error, joint calibration", "mean radius of the pair (px)", "error (arcsec)");
+    after.points(residual_points(in.residuals_after), "#1f77b4", 1.2);
+    s << after.render();
+  }
+  s << "</div>\n";
 
   s << "<table><tr><th>model</th><th>stars</th><th>frames</th><th>pairs</th><th>f (mm)</th><th>cx (mm)</th><th>cy (mm)</th>"
        "<th>q1 (mm<sup>-2</sup>)</th><th>rms before / after (&Prime;)</th>"
@@ -165,9 +181,10 @@ std::string calibrationSection(const ReportInput& in) {
     s << "</tr>\n";
     ++index;
   }
-  s << "</table>\n<p>Standard errors are formal (pairs sharing a star are treated as independent).</p>\n";
+  s << "</table>\n<p>Standard errors: the dyadic sandwich estimate (pairs that share a star are correlated). The "
+       "joint model is the recommended calibration: it fits what the data determine.</p>\n";
   if (in.has_truth && !f_errors.empty()) {
-    SvgPlot estimates("Focal length error vs truth, +- formal standard error", "fit (order of the table)", "f error (um)");
+    SvgPlot estimates("Focal length error vs truth, +- standard error", "fit (order of the table)", "f error (um)");
     estimates.errorBars(f_errors, f_bars, "#d62728");
     estimates.line({{-0.5, 0.0}, {index - 0.5, 0.0}}, "#444", true);
     s << estimates.render();
@@ -176,7 +193,8 @@ std::string calibrationSection(const ReportInput& in) {
 }
 
 std::string table2Section(const ReportInput& in) {
-  if (!in.has_truth) return "";
+  // The paper's numbers belong to the paper's sensor only.
+  if (!in.has_truth || in.sensor->name != "he2016" || in.calibrations.empty()) return "";
   struct Paper {
     const char* selection;
     double df, accuracy;
@@ -252,10 +270,12 @@ std::string reportHtml(const ReportInput& in) {
   s << "<h1>starcal report</h1>\n<p>Sensor <code>" << escapeHtml(summary.value("sensor", std::string())) << "</code>, "
     << summary.value("frames", 0) << " frames, " << summary.value("frames_identified", 0) << " identified, "
     << summary.value("frames_failed_to_process", 0) << " could not be processed. Wall time "
-    << fixed(in.timings.value("wall_s", 0.0), 2) << " s.</p>\n";
-  if (in.timings.contains("cpu_s")) {
-    s << "<table><tr><th>stage</th><th>CPU time (s, summed over frames)</th></tr>\n";
-    for (const auto& [stage, seconds] : in.timings["cpu_s"].items()) {
+    << fixed(in.timings.value("wall_s", 0.0), 2) << " s, CPU time " << fixed(in.timings.value("process_cpu_s", 0.0), 2)
+    << " s.</p>\n";
+  if (in.timings.contains("stage_seconds")) {
+    s << "<table><tr><th>stage</th><th>time (s, wall clock per frame, summed over frames; frames run " << in.timings.value("threads", 1)
+      << " at a time)</th></tr>\n";
+    for (const auto& [stage, seconds] : in.timings["stage_seconds"].items()) {
       s << "<tr><td>" << escapeHtml(stage) << "</td><td>" << fixed(seconds.get<double>(), 3) << "</td></tr>\n";
     }
     s << "</table>\n";

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -179,7 +180,7 @@ void writeReport(const Context& c, const std::vector<FrameRecord>& records, cons
   for (const auto& r : records) {
     if (!r.ok) continue;
     input.matches_per_frame.push_back(static_cast<int>(r.id.matches.size()));
-    if (r.ms[2] > 0) input.identify_ms.push_back(r.ms[2]);
+    if (r.ms[2] > 0) input.identify_ms.push_back(r.id.time_ms);  // the identifier, not its file writing
   }
   input.calibrations = calibrations.summaries;
   input.residuals_before = pairAngleErrors(calibration_frames, c.sensor.nominal);
@@ -198,9 +199,9 @@ void writeReport(const Context& c, const std::vector<FrameRecord>& records, cons
     overlay.truth = first->truth ? &*first->truth : nullptr;
     overlay.catalog = &c.catalog;
     input.thumbnail_png = encodePng(inspectionView(image, overlay, 640.0 / std::max(image.width, image.height)));
-    input.thumbnail_caption = fileName(first->image) +
-                              ": green circles detected spots, yellow labels identified stars (HR and name), red crosses "
-                              "truth positions.";
+    input.thumbnail_caption = fileName(first->image) + ": green circles detected spots" +
+                              (first->id.solved ? ", yellow labels identified stars (HR and name)" : " (not identified)") +
+                              (first->truth ? ", red crosses truth positions." : ".");
   }
   writeFileAtomically(joinPath(c.options.out, "report.html"), reportHtml(input));
 }
@@ -267,11 +268,13 @@ void printSummary(const Context& c, int count, const nlohmann::json& summary, co
                 c.sensor.truth.cx_mm, c.sensor.truth.cy_mm, c.sensor.truth.q1,
                 summary["residual_rms_true_camera_arcsec"].get<double>());
   }
-  const auto& t = timings["cpu_s"];
+  const auto& t = timings["stage_seconds"];
   std::printf("report: %s\n", joinPath(c.options.out, "report.html").c_str());
-  std::printf("time: render/load+write %.2f s, detect %.2f s, identify %.2f s (CPU, %d threads), calibrate %.2f s; wall %.2f s\n",
+  std::printf("time: render/load+write %.2f s, detect %.2f s, identify %.2f s (per-frame wall clock summed over frames, "
+              "%d at a time), calibrate %.2f s; wall %.2f s, CPU %.2f s\n",
               t["render_or_load_and_write"].get<double>(), t["detect"].get<double>(), t["identify"].get<double>(),
-              defaultThreadCount(), t["calibrate"].get<double>(), timings["wall_s"].get<double>());
+              defaultThreadCount(), t["calibrate"].get<double>(), timings["wall_s"].get<double>(),
+              timings["process_cpu_s"].get<double>());
 }
 
 // What makes a run the run it is (not --quiet, --resume or --force): stored as run.json in its
@@ -475,7 +478,10 @@ int runPipeline(const RunOptions& options) {
     resumed += r.ok && r.ms[1] == 0.0;
   }
   nlohmann::json timings;
-  timings["cpu_s"] = {{"render_or_load_and_write", sums[0] / 1000},
+  // Per frame each stage is timed by the wall clock; summed over frames that run two at a time
+  // it is not CPU time, which the process measures itself.
+  timings["process_cpu_s"] = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
+  timings["stage_seconds"] = {{"render_or_load_and_write", sums[0] / 1000},
                       {"detect", sums[1] / 1000},
                       {"identify", sums[2] / 1000},
                       {"calibrate", calibrate_ms / 1000}};
@@ -485,6 +491,7 @@ int runPipeline(const RunOptions& options) {
   writeJsonFile(joinPath(options.out, "summary.json"), summary);
   writeReport(c, records, summary, timings, detection, identification, calibrations, calibration_frames);
   timings["wall_s"] = msSince(wall_start) / 1000;
+  timings["process_cpu_s"] = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
   writeJsonFile(joinPath(options.out, "timings.json"), timings);
   if (!options.quiet) printSummary(c, count, summary, timings);
   if (solved == 0 && count > failed) {
