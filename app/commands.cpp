@@ -402,7 +402,9 @@ struct ExperimentCommand {
     const Sensor sensor_model = loadSensor(sensor);
     const StarCatalog stars = StarCatalog::load(catalog);
     ensureDirectory(out);
-    const auto rows = runHe2016Experiment(sensor_model, stars, frames, seeds, seed);
+    const auto rows = runHe2016Experiment(sensor_model, stars, frames, seeds, seed, [](const std::string& line) {
+      std::fprintf(stderr, "experiment: %s\n", line.c_str());
+    });
     const std::string markdown = tableMarkdown(rows, sensor_model);
     writeFileAtomically(joinPath(out, "table.md"), markdown);
     writeJsonFile(joinPath(out, "table.json"), tableJson(rows));
@@ -434,7 +436,7 @@ struct RunCommand {
         ->check(CLI::Range(1.0, 40.0))->capture_default_str();
     auto* resume = app->add_flag("--resume", options.resume, "Keep frames already complete in --out and do the rest");
     app->add_flag("--force", options.force, "Empty --out first when it holds another run (or anything else)")->excludes(resume);
-    app->add_flag("--quiet", options.quiet, "No progress output");
+    app->add_flag("--quiet", options.quiet, "No progress output (the results are still printed)");
   }
 
   int run() {
@@ -506,6 +508,10 @@ struct InspectCommand {
       if (frame_truth) overlay.distortion_camera = &frame_truth->true_camera;
       else if (identification && identification->solved) overlay.distortion_camera = &identification->camera_estimate;
       else throw InputError("--distortion-arrows needs a truth sidecar or a solved identification");
+    }
+    if (!overlay.spots && !overlay.identification && !overlay.truth) {
+      std::fprintf(stderr, "starcal: note: no .spots.json, .id.json or .truth.json beside %s; the view shows the image only "
+                   "(give --spots, --id or --truth)\n", frame.c_str());
     }
     writeInspection(out, inspectionView(image, overlay, scale));
     std::printf("wrote %s\n", out.c_str());

@@ -65,7 +65,8 @@ std::vector<SimulatedFrame> simulateFrames(const Sensor& sensor, const StarCatal
 }
 
 std::vector<TableRow> runHe2016Experiment(const Sensor& sensor, const StarCatalog& catalog, int frame_count, int seeds,
-                                          std::uint64_t first_seed) {
+                                          std::uint64_t first_seed,
+                                          const std::function<void(const std::string&)>& progress) {
   const FieldDatabases databases(catalog, sensor.nominal, 0.10, "");
   std::vector<TableRow> rows;
   const double true_df = sensor.truth.focal_mm - sensor.nominal.focal_mm;
@@ -75,6 +76,10 @@ std::vector<TableRow> runHe2016Experiment(const Sensor& sensor, const StarCatalo
     std::vector<double> floor_arcsec(std::size(kTable2Fits), 0.0);
     for (int s = 0; s < repetitions; ++s) {
       const std::uint64_t seed = first_seed + s;
+      if (progress) {
+        progress(variant + ", seed " + std::to_string(seed) + " (" + std::to_string(s + 1) + " of " + std::to_string(repetitions) +
+                 ")");
+      }
       const auto frames = simulateFrames(sensor, catalog, databases, attitudes_for_seed(seed), seed,
                                          CentroidMethod::kGaussianFit);
       const auto calibration_frames = calibrationFrames(identificationsOf(frames), catalog);

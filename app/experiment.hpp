@@ -1,5 +1,6 @@
 #pragma once
 // In-memory render -> detect -> identify for many frames, and the paper's Table 2 experiment.
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -53,8 +54,10 @@ struct TableRow {
 };
 
 // Runs Variant A (fixed pointing) and Variant B (random attitudes, `seeds` repetitions).
+// `progress` hears one line per simulated run ("B: random attitudes, seed 3 (2 of 5)").
 std::vector<TableRow> runHe2016Experiment(const Sensor& sensor, const StarCatalog& catalog, int frames, int seeds,
-                                          std::uint64_t first_seed);
+                                          std::uint64_t first_seed,
+                                          const std::function<void(const std::string&)>& progress = {});
 std::string tableMarkdown(const std::vector<TableRow>& rows, const Sensor& sensor);
 nlohmann::json tableJson(const std::vector<TableRow>& rows);
 

@@ -493,7 +493,7 @@ int runPipeline(const RunOptions& options) {
   timings["wall_s"] = msSince(wall_start) / 1000;
   timings["process_cpu_s"] = static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
   writeJsonFile(joinPath(options.out, "timings.json"), timings);
-  if (!options.quiet) printSummary(c, count, summary, timings);
+  printSummary(c, count, summary, timings);  // --quiet silences progress, never the results
   if (solved == 0 && count > failed) {
     std::fprintf(stderr, "starcal: no solution: no frame was identified (%d frames; most common reason: %s)\n", count - failed,
                  mostCommonReason(not_identified).c_str());

@@ -8,7 +8,8 @@ function(starcal_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_catalog.cpp core/test_image_io.cpp)
+starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_catalog.cpp core/test_image_io.cpp
+             core/test_json_roundtrip.cpp)
 # The image tests write an 8-bit grey file directly.
 target_link_libraries(core_tests PRIVATE PkgConfig::OIIO)
 # The WCS header is checked against WCSLIB, the reference implementation (Debian wcslib-dev).

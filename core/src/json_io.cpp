@@ -214,7 +214,7 @@ void validateSensor(const Sensor& s, const std::string& file) {
 Json toJson(const Sensor& s) {
   const auto& p = s.photometry;
   const auto& d = s.detector;
-  return {{"name", s.name},
+  Json out = {{"name", s.name},
           {"magnitude_limit", s.magnitude_limit},
           {"nominal_camera", toJson(s.nominal)},
           {"true_camera", toJson(s.truth)},
@@ -238,6 +238,9 @@ Json toJson(const Sensor& s) {
             {"hot_pixel_seed", d.hot_pixel_seed}}},
           {"angular_rate_deg_per_s",
            {s.angular_rate_deg_per_s.x(), s.angular_rate_deg_per_s.y(), s.angular_rate_deg_per_s.z()}}};
+  // A camera described by its geometry alone stays so: no invented detector in its file.
+  if (!s.has_detector) out.erase("detector");
+  return out;
 }
 
 Sensor sensorFromJson(const Json& json, const std::string& file) {
