@@ -37,3 +37,6 @@ set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIM
 starcal_test(pipeline_tests pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
 target_link_libraries(pipeline_tests PRIVATE starcal_pipeline PkgConfig::WCSLIB)
 target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")
+add_test(NAME Readme.WorkedExampleForARealCameraRunsVerbatim
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/readme_worked_example.sh $<TARGET_FILE:starcal> ${CMAKE_SOURCE_DIR}/README.md)
+set_tests_properties(Readme.WorkedExampleForARealCameraRunsVerbatim PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
