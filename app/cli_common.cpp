@@ -76,6 +76,27 @@ CLI::Validator seedValidator() {
       "SEED");
 }
 
+// "quality: good; standard errors f 0.15 px (0.8 um), ...; held: cx_mm, cy_mm" and warnings.
+void printQuality(const nlohmann::json& quality, double pitch_mm, const char* indent) {
+  std::string errors;
+  for (const auto& [name, px] : quality["standard_errors_px"].items()) {
+    char text[96];
+    if (name == "q1") {
+      std::snprintf(text, sizeof text, "%s%s %.2g px at the corner", errors.empty() ? "" : ", ", name.c_str(), px.get<double>());
+    } else {
+      std::snprintf(text, sizeof text, "%s%s %.2g px (%.2g um)", errors.empty() ? "" : ", ", name.c_str(), px.get<double>(),
+                    px.get<double>() * pitch_mm * 1e3);
+    }
+    errors += text;
+  }
+  std::string held;
+  for (const auto& name : quality["held"]) held += (held.empty() ? "" : ", ") + name.get<std::string>();
+  std::printf("%squality: %s; standard errors %s; largest correlation %.3f (%s)%s%s\n", indent,
+              quality["verdict"].get<std::string>().c_str(), errors.c_str(), quality["largest_correlation"].get<double>(),
+              quality["most_correlated"].get<std::string>().c_str(), held.empty() ? "" : "; held: ", held.c_str());
+  for (const auto& warning : quality["warnings"]) std::printf("%sWARNING: %s\n", indent, warning.get<std::string>().c_str());
+}
+
 std::vector<std::string> splitList(const std::string& text) {
   std::vector<std::string> items;
   std::size_t start = 0;

@@ -2,6 +2,7 @@
 // Small helpers shared by the CLI subcommands.
 #include <CLI/CLI.hpp>
 #include <csignal>
+#include <nlohmann/json.hpp>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -37,6 +38,8 @@ struct CameraFlags {
 // Pattern-database cache: $STARCAL_CACHE_DIR, else $XDG_CACHE_HOME/starcal, else
 // ~/.cache/starcal; empty (no cache) when none of them is set.
 std::string defaultCacheDir();
+// One line of a calibration's quality (its JSON "quality"), then one line per warning.
+void printQuality(const nlohmann::json& quality, double pitch_mm, const char* indent);
 // "a,b,c" -> {"a", "b", "c"} (empty items dropped).
 std::vector<std::string> splitList(const std::string& text);
 // Creates the output folder (and parents); throws InputError when that is impossible.

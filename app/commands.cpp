@@ -366,13 +366,7 @@ struct CalibrateCommand {
                 "residual rms %.2f\" -> %.2f\"\n",
                 model.c_str(), select.c_str(), result.frames, result.stars, result.pairs, result.camera.focal_mm,
                 result.camera.cx_mm, result.camera.cy_mm, result.camera.q1, result.rms_before_arcsec, result.rms_after_arcsec);
-    const CalibrationQuality quality = assessCalibration(result);
-    std::printf("quality: %s;", quality.weak ? "weak" : "good");
-    for (const auto& [name, px] : quality.standard_errors_px) {
-      std::printf(" %s %.2g px%s", name.c_str(), px, name == "q1" ? " at the corner" : "");
-    }
-    std::printf("; largest correlation %.3f (%s)\n", quality.largest_correlation, quality.most_correlated.c_str());
-    for (const auto& warning : quality.warnings) std::printf("WARNING: %s\n", warning.c_str());
+    printQuality(toJson(assessCalibration(result)), result.camera.pitch_mm, "");
     return 0;
   }
 };

@@ -206,27 +206,6 @@ void writeReport(const Context& c, const std::vector<FrameRecord>& records, cons
   writeFileAtomically(joinPath(c.options.out, "report.html"), reportHtml(input));
 }
 
-// "quality: good; standard errors f 0.15 px (0.8 um), ...; held: cx_mm, cy_mm" and warnings.
-void printQuality(const nlohmann::json& quality, double pitch_mm) {
-  std::string errors;
-  for (const auto& [name, px] : quality["standard_errors_px"].items()) {
-    char text[96];
-    if (name == "q1") {
-      std::snprintf(text, sizeof text, "%s%s %.2g px at the corner", errors.empty() ? "" : ", ", name.c_str(), px.get<double>());
-    } else {
-      std::snprintf(text, sizeof text, "%s%s %.2g px (%.2g um)", errors.empty() ? "" : ", ", name.c_str(), px.get<double>(),
-                    px.get<double>() * pitch_mm * 1e3);
-    }
-    errors += text;
-  }
-  std::string held;
-  for (const auto& name : quality["held"]) held += (held.empty() ? "" : ", ") + name.get<std::string>();
-  std::printf("    quality: %s; standard errors %s; largest correlation %.3f (%s)%s%s\n",
-              quality["verdict"].get<std::string>().c_str(), errors.c_str(), quality["largest_correlation"].get<double>(),
-              quality["most_correlated"].get<std::string>().c_str(), held.empty() ? "" : "; held: ", held.c_str());
-  for (const auto& warning : quality["warnings"]) std::printf("    WARNING: %s\n", warning.get<std::string>().c_str());
-}
-
 void printSummary(const Context& c, int count, const nlohmann::json& summary, const nlohmann::json& timings) {
   std::printf("starcal run: %d frames (%s) into %s/\n", count, c.simulate ? "rendered" : "from images", c.options.out.c_str());
   if (summary.contains("detection")) {
@@ -261,7 +240,7 @@ void printSummary(const Context& c, int count, const nlohmann::json& summary, co
     if (cal.contains("error_vs_truth")) std::printf("  (f error %+.2f um)", cal["error_vs_truth"]["f_mm"].get<double>() * 1e3);
     std::printf("%s\n", cal.value("recommended", false) ? "  <- recommended" : "");
     if (!cal.value("note", std::string()).empty()) std::printf("    note: %s\n", cal["note"].get<std::string>().c_str());
-    if (cal.value("recommended", false)) printQuality(cal["quality"], cal["camera"]["pitch_mm"].get<double>());
+    if (cal.value("recommended", false)) printQuality(cal["quality"], cal["camera"]["pitch_mm"].get<double>(), "    ");
   }
   if (c.simulate) {
     std::printf("  truth: f %.5f  cx %+.5f  cy %+.5f mm  q1 %.4e; centroid-noise floor %.2f\"\n", c.sensor.truth.focal_mm,

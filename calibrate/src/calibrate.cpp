@@ -513,6 +513,13 @@ CalibrationQuality assessCalibration(const CalibrationResult& r) {
                   q.largest_correlation);
     q.warnings.push_back(text);
   }
+  const double diagonal_px = std::hypot(c.width_px, c.height_px);
+  for (const auto& [name, px] : q.standard_errors_px) {
+    if ((name == "cx_mm" || name == "cy_mm") && px > 0.01 * diagonal_px) {
+      std::snprintf(text, sizeof text, "%s known to %.1f px only (more than 1 %% of the diagonal)", name.c_str(), px);
+      q.warnings.push_back(text);
+    }
+  }
   if (r.stars < 15) q.warnings.push_back("only " + std::to_string(r.stars) + " stars");
   q.weak = !q.warnings.empty();
   return q;

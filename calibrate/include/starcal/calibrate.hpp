@@ -102,8 +102,9 @@ PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, c
 
 // How far a calibration can be trusted: what was held fixed, the standard errors in pixels (f,
 // cx, cy; q1 as its displacement at the detector corner) and micrometres, the largest
-// correlation, and warnings. Weak: focal length known no better than 0.1 %, two parameters
-// correlated beyond 0.98, or fewer than 15 stars.
+// correlation, and warnings. Weak: focal length known no better than 0.1 %, a principal point
+// no better than 1 % of the diagonal, two parameters correlated beyond 0.98, or fewer than 15
+// stars.
 struct CalibrationQuality {
   std::vector<std::string> held;
   std::vector<std::pair<std::string, double>> standard_errors_px;
