@@ -289,6 +289,19 @@ std::string firstDifference(const nlohmann::json& stored, const nlohmann::json& 
   return "";
 }
 
+// Files a run writes (and their temporaries): what --force may delete, and nothing else.
+bool isRunOutput(const std::string& name) {
+  static const char* const kSuffixes[] = {".png", ".tif", ".fits", ".json", ".yaml", ".wcs", ".html"};
+  const bool own_name = name.rfind("frame_", 0) == 0 || name.rfind("calibration_", 0) == 0 || name == "summary.json" ||
+                        name == "timings.json" || name == "run.json" || name == "report.html" || name.rfind(".", 0) == 0 ||
+                        name.find(".spots.json") != std::string::npos || name.find(".id.json") != std::string::npos ||
+                        name.find(".wcs") != std::string::npos;
+  return own_name && std::any_of(std::begin(kSuffixes), std::end(kSuffixes), [&](const char* suffix) {
+           const std::string s = suffix;
+           return name.size() >= s.size() && name.compare(name.size() - s.size(), s.size(), s) == 0;
+         });
+}
+
 // A run folder belongs to one run. An empty or new folder is claimed; a folder of the same run
 // (its run.json equal) is kept, for --resume or a rerun; anything else is refused, unless
 // --force, which empties it first.
@@ -298,7 +311,14 @@ void claimRunFolder(const RunOptions& options, const nlohmann::json& identity) {
   std::error_code error;
   const bool empty = !std::filesystem::exists(dir, error) || std::filesystem::is_empty(dir, error);
   if (!empty && options.force) {
-    for (const auto& entry : std::filesystem::directory_iterator(dir)) std::filesystem::remove_all(entry.path());
+    // Only a folder of starcal outputs is emptied: --force on the wrong folder must not cost a file.
+    for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+      if (!entry.is_regular_file() || !isRunOutput(entry.path().filename().string())) {
+        throw InputError(dir + ": --force empties only folders of starcal outputs, and " + entry.path().filename().string() +
+                         " is not one; choose another --out");
+      }
+    }
+    for (const auto& entry : std::filesystem::directory_iterator(dir)) std::filesystem::remove(entry.path());
   } else if (!empty) {
     std::string difference = "it holds no run.json";
     if (exists(record)) {

@@ -357,6 +357,8 @@ TEST_F(Cli, RunFolderOfAnotherRunIsRefusedUnlessForced) {
   write("other/notes.txt", "");
   expectError(starcal("run --frames 2 --quiet --out " + path("other")), 3, "it holds no run.json");
   EXPECT_TRUE(fs::exists(path("other/notes.txt")));  // refused: nothing touched
+  expectError(starcal("run --frames 2 --quiet --force --out " + path("other")), 3, "notes.txt is not one");
+  EXPECT_TRUE(fs::exists(path("other/notes.txt")));  // --force deletes starcal's outputs only
   // The same run again is its own folder.
   EXPECT_EQ(starcal("run --frames 3 --seed 1 --quiet --out " + path("f")).exit_code, 0);
   EXPECT_EQ(starcal("run --frames 3 --seed 1 --quiet --resume --out " + path("f")).exit_code, 0);
