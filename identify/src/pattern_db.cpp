@@ -26,8 +26,7 @@ class Fingerprint {
  public:
   template <class T>
   void add(const T& value) {
-    const auto* bytes = reinterpret_cast<const unsigned char*>(&value);
-    for (std::size_t i = 0; i < sizeof(T); ++i) hash_ = (hash_ ^ bytes[i]) * 1099511628211ULL;
+    addBytes(&value, sizeof(T));
   }
   void addBytes(const void* data, std::size_t size) {
     const auto* bytes = static_cast<const unsigned char*>(data);
@@ -236,16 +235,20 @@ std::string PatternDatabase::cacheFileName(const StarCatalog& catalog, const Pat
   return name;
 }
 
+std::uint64_t PatternDatabase::payloadChecksum() const {
+  Fingerprint payload;
+  payload.addBytes(patterns_.data(), patterns_.size() * sizeof(Pattern));
+  payload.addBytes(ratios_.data(), ratios_.size() * sizeof(ratios_[0]));
+  payload.addBytes(keys_.data(), keys_.size() * sizeof(keys_[0]));
+  return payload.value();
+}
+
 void PatternDatabase::save(const std::string& path, const StarCatalog& catalog) const {
   writeAtomicallyWith(path, [&](const std::string& temporary) {
     std::ofstream out(temporary, std::ios::binary);
     const std::uint64_t key = cacheKey(catalog, options_);
     const std::uint64_t count = patterns_.size();
-    Fingerprint payload;
-    payload.addBytes(patterns_.data(), count * sizeof(Pattern));
-    payload.addBytes(ratios_.data(), count * sizeof(ratios_[0]));
-    payload.addBytes(keys_.data(), count * sizeof(keys_[0]));
-    const std::uint64_t checksum = payload.value();
+    const std::uint64_t checksum = payloadChecksum();
     const std::int64_t pattern_stars = pattern_stars_;
     out.write(kCacheMagic, sizeof kCacheMagic);
     out.write(reinterpret_cast<const char*>(&kCacheVersion), sizeof kCacheVersion);
@@ -291,11 +294,7 @@ std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, co
   if (!readVector(in, db.patterns_, count) || !readVector(in, db.ratios_, count) || !readVector(in, db.keys_, count)) {
     return std::nullopt;
   }
-  Fingerprint payload;
-  payload.addBytes(db.patterns_.data(), count * sizeof(Pattern));
-  payload.addBytes(db.ratios_.data(), count * sizeof(db.ratios_[0]));
-  payload.addBytes(db.keys_.data(), count * sizeof(db.keys_[0]));
-  if (payload.value() != checksum || in.peek() != std::char_traits<char>::eof()) return std::nullopt;
+  if (db.payloadChecksum() != checksum || in.peek() != std::char_traits<char>::eof()) return std::nullopt;
   const std::size_t star_count = catalog.stars().size();
   for (const auto& p : db.patterns_) {
     for (auto s : p.stars) {

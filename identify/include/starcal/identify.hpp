@@ -61,6 +61,7 @@ class PatternDatabase {
   static std::string cacheFileName(const StarCatalog& catalog, const PatternDatabaseOptions& options);
 
  private:
+  std::uint64_t payloadChecksum() const;  // of the pattern arrays, as the cache file stores it
   PatternDatabaseOptions options_;
   double bin_width_ = 0.04;
   int pattern_stars_ = 0;
