@@ -40,3 +40,9 @@ target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="$
 add_test(NAME Readme.WorkedExampleForARealCameraRunsVerbatim
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/readme_worked_example.sh $<TARGET_FILE:starcal> ${CMAKE_SOURCE_DIR}/README.md)
 set_tests_properties(Readme.WorkedExampleForARealCameraRunsVerbatim PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# The restructuring of issue 12 changes no number: outputs compared with ones recorded before it.
+starcal_test(golden_tests cli/test_golden_outputs.cpp)
+target_compile_definitions(golden_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>"
+                           STARCAL_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden")
+add_dependencies(golden_tests starcal)

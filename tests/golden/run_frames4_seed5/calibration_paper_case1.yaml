@@ -1,0 +1,17 @@
+%YAML:1.0
+---
+image_width: 1024
+image_height: 1024
+camera_matrix: !!opencv-matrix
+   rows: 3
+   cols: 3
+   dt: d
+   data: [ 2.9644740873372311e+03, 0., 5.2909466575114641e+02, 0.,
+       2.9644740873372311e+03, 5.3793220915927157e+02, 0., 0., 1. ]
+distortion_coefficients: !!opencv-matrix
+   rows: 1
+   cols: 5
+   dt: d
+   data: [ 0., 0., 0., 0., 0. ]
+pixel_pitch_mm: 1.4999999999999999e-02
+note: "OpenCV frame = starcal camera frame rotated 180 deg about the boresight"
