@@ -76,25 +76,32 @@ CLI::Validator seedValidator() {
       "SEED");
 }
 
-// "quality: good; standard errors f 0.15 px (0.8 um), ...; held: cx_mm, cy_mm" and warnings.
-void printQuality(const nlohmann::json& quality, double pitch_mm, const char* indent) {
+// "quality: good; standard errors f_mm 0.15 px (0.8 um), ...; held: cx_mm, cy_mm" and warnings.
+void printQuality(const CalibrationQuality& quality, double pitch_mm, const char* indent) {
   std::string errors;
-  for (const auto& [name, px] : quality["standard_errors_px"].items()) {
+  for (const auto& [name, px] : quality.standard_errors_px) {
     char text[96];
     if (name == "q1") {
-      std::snprintf(text, sizeof text, "%s%s %.2g px at the corner", errors.empty() ? "" : ", ", name.c_str(), px.get<double>());
+      std::snprintf(text, sizeof text, "%s%s %.2g px at the corner", errors.empty() ? "" : ", ", name.c_str(), px);
     } else {
-      std::snprintf(text, sizeof text, "%s%s %.2g px (%.2g um)", errors.empty() ? "" : ", ", name.c_str(), px.get<double>(),
-                    px.get<double>() * pitch_mm * 1e3);
+      std::snprintf(text, sizeof text, "%s%s %.2g px (%.2g um)", errors.empty() ? "" : ", ", name.c_str(), px, px * pitch_mm * 1e3);
     }
     errors += text;
   }
   std::string held;
-  for (const auto& name : quality["held"]) held += (held.empty() ? "" : ", ") + name.get<std::string>();
-  std::printf("%squality: %s; standard errors %s; largest correlation %.3f (%s)%s%s\n", indent,
-              quality["verdict"].get<std::string>().c_str(), errors.c_str(), quality["largest_correlation"].get<double>(),
-              quality["most_correlated"].get<std::string>().c_str(), held.empty() ? "" : "; held: ", held.c_str());
-  for (const auto& warning : quality["warnings"]) std::printf("%sWARNING: %s\n", indent, warning.get<std::string>().c_str());
+  for (const auto& name : quality.held) held += (held.empty() ? "" : ", ") + name;
+  std::printf("%squality: %s; standard errors %s; largest correlation %.3f (%s)%s%s\n", indent, quality.weak ? "weak" : "good",
+              errors.c_str(), quality.largest_correlation, quality.most_correlated.c_str(), held.empty() ? "" : "; held: ",
+              held.c_str());
+  for (const auto& warning : quality.warnings) std::printf("%sWARNING: %s\n", indent, warning.c_str());
+}
+
+BatchHooks batchHooks(Progress& progress, const InterruptGuard* interrupt) {
+  BatchHooks hooks;
+  hooks.frame_done = [&progress] { progress.step(); };
+  if (interrupt) hooks.stop_requested = [interrupt] { return interrupt->requested(); };
+  hooks.skipped = [](const std::string& error) { std::fprintf(stderr, "starcal: error: %s (frame skipped)\n", error.c_str()); };
+  return hooks;
 }
 
 std::vector<std::string> splitList(const std::string& text) {
@@ -127,14 +134,6 @@ Attitude parsePointing(const std::string& text) {
   }
   if (std::abs(values[1]) > 90.0) throw InputError("--pointing: DEC must lie in [-90, 90]");
   return {values[0], values[1], values[2]};
-}
-
-void ensureDirectory(const std::string& path) {
-  std::error_code error;
-  std::filesystem::create_directories(path, error);
-  if (!std::filesystem::is_directory(path, error)) {
-    throw InputError(path + ": cannot create output folder");
-  }
 }
 
 Progress::Progress(std::string label, int total, bool quiet)

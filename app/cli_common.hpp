@@ -2,12 +2,13 @@
 // Small helpers shared by the CLI subcommands.
 #include <CLI/CLI.hpp>
 #include <csignal>
-#include <nlohmann/json.hpp>
 #include <mutex>
 #include <string>
 #include <vector>
 
 #include "starcal/attitude.hpp"
+#include "starcal/calibrate.hpp"
+#include "starcal/frames.hpp"
 #include "starcal/sensor.hpp"
 
 namespace starcal::cli {
@@ -38,12 +39,10 @@ struct CameraFlags {
 // Pattern-database cache: $STARCAL_CACHE_DIR, else $XDG_CACHE_HOME/starcal, else
 // ~/.cache/starcal; empty (no cache) when none of them is set.
 std::string defaultCacheDir();
-// One line of a calibration's quality (its JSON "quality"), then one line per warning.
-void printQuality(const nlohmann::json& quality, double pitch_mm, const char* indent);
+// One line of a calibration's quality, then one line per warning.
+void printQuality(const CalibrationQuality& quality, double pitch_mm, const char* indent);
 // "a,b,c" -> {"a", "b", "c"} (empty items dropped).
 std::vector<std::string> splitList(const std::string& text);
-// Creates the output folder (and parents); throws InputError when that is impossible.
-void ensureDirectory(const std::string& path);
 // Thread-safe. Prints a progress line every so often (or a bar on a terminal) unless quiet.
 class Progress {
  public:
@@ -75,5 +74,8 @@ class InterruptGuard {
  private:
   struct sigaction* previous_ = nullptr;
 };
+
+// Progress and interruption of a batch, and one "frame skipped" line per frame that failed.
+BatchHooks batchHooks(Progress& progress, const InterruptGuard* interrupt = nullptr);
 
 }  // namespace starcal::cli

@@ -178,15 +178,181 @@ std::vector<PairAngleError> pairAngleErrors(const std::vector<CalibrationFrame>&
   return out;
 }
 
-PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, const CalibrationStar& b) {
-  const Measured ma = measure(camera, a), mb = measure(camera, b);
-  PairResidual out;
-  out.residual = a.reference.dot(b.reference) - ma.w.dot(mb.w);
-  out.gradient = -(mb.w.transpose() * ma.jacobian + ma.w.transpose() * mb.jacobian).transpose();
+namespace {
+
+// One pair's residual R_ij = v_i.v_j - w_i.w_j (eq. 4) and its gradient (eq. 5): what the solver
+// linearises, and what pairResidual() hands to tests.
+struct PairTerm {
+  double residual;
+  Vector6 gradient;
+};
+PairTerm pairTerm(const Measured& a, const Measured& b, const Eigen::Vector3d& reference_a, const Eigen::Vector3d& reference_b) {
+  return {reference_a.dot(reference_b) - a.w.dot(b.w), -(b.w.transpose() * a.jacobian + a.w.transpose() * b.jacobian).transpose()};
+}
+
+// Huber weights: full weight within 3 robust sigmas.
+double huberWeight(double residual, double robust_scale) {
+  if (robust_scale > 0.0 && std::abs(residual) > 3.0 * robust_scale) return 3.0 * robust_scale / std::abs(residual);
+  return 1.0;
+}
+
+// The stars a selection keeps (incidence angle measured with the nominal camera, as the paper
+// does); frames left with fewer than two stars are dropped.
+std::vector<CalibrationFrame> selectStars(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
+                                          const CalibrationOptions& options, double beta) {
+  const double gamma = options.gamma_deg * kDegToRad;
+  std::vector<CalibrationFrame> frames;
+  for (const auto& frame : input_frames) {
+    CalibrationFrame kept{frame.name, {}};
+    for (const auto& star : frame.stars) {
+      if (selected(options.selection, incidenceAngle(nominal, star), beta, gamma)) kept.stars.push_back(star);
+    }
+    if (kept.stars.size() >= 2) frames.push_back(std::move(kept));
+  }
+  return frames;
+}
+
+// Indices into (f, cx, cy, q1, q2, q3) of the parameters the options free.
+std::vector<int> freeParameters(const CalibrationOptions& options) {
+  std::vector<int> free = {0};
+  if (options.fit_principal_point) free.insert(free.end(), {1, 2});
+  if (options.model == CalibrationModel::kJoint) {
+    for (int k = 0; k < std::clamp(options.distortion_terms, 1, 3); ++k) free.push_back(3 + k);
+  }
+  return free;
+}
+
+// Too few distinct stars or pairs determine nothing: said before any iteration.
+void requireEnoughData(const std::vector<CalibrationFrame>& frames, const CalibrationResult& result, const std::string& what) {
+  std::vector<int> distinct;
+  for (const auto& f : frames) {
+    for (const auto& star : f.stars) distinct.push_back(star.catalog_id);
+  }
+  std::sort(distinct.begin(), distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+  if (!frames.empty() && distinct.size() < 3) {
+    throw NoSolutionError(what + ": degenerate geometry, the selection holds only " + std::to_string(distinct.size()) +
+                          " distinct stars (" + std::to_string(result.pairs) + " pairs of the same stars in " +
+                          std::to_string(result.frames) + " frames cannot separate f, cx and cy)");
+  }
+  const int n_free = static_cast<int>(result.parameters.size());
+  if (result.pairs < 3 * n_free) {
+    throw NoSolutionError(what + ": only " + std::to_string(result.pairs) + " star pairs in " + std::to_string(result.frames) +
+                          " frames, too few to determine " + std::to_string(n_free) + " parameters");
+  }
+}
+
+// Degenerate geometry shows as a (near-)singular normal matrix once it is scaled to unit
+// diagonal: e.g. one star pair seen 100 times fixes one combination of f, cx, cy only.
+void requireWellConditioned(const Eigen::MatrixXd& normal, const CalibrationResult& result, const std::string& what) {
+  const Eigen::VectorXd scale = normal.diagonal().cwiseSqrt();
+  if ((scale.array() <= 0.0).any()) throw NoSolutionError(what + ": the star positions carry no information on some parameters");
+  const Eigen::MatrixXd scaled = scale.cwiseInverse().asDiagonal() * normal * scale.cwiseInverse().asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(scaled);
+  const double ratio = eigen.eigenvalues().minCoeff() / eigen.eigenvalues().maxCoeff();
+  if (!(ratio > 1e-8)) {
+    throw NoSolutionError(what + ": degenerate geometry (" + std::to_string(result.pairs) + " pairs from " +
+                          std::to_string(result.stars) + " star images cannot separate " +
+                          std::to_string(result.parameters.size()) + " parameters; normal-matrix conditioning " +
+                          std::to_string(ratio) + ")");
+  }
+}
+
+// The pair equations of one calibration: every in-frame pair of the selected stars.
+class PairSystem {
+ public:
+  PairSystem(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal, std::vector<int> free)
+      : frames_(frames), nominal_(nominal), free_(std::move(free)) {}
+
+  struct Linearised {
+    Eigen::MatrixXd normal;  // J^T W J of the free parameters
+    Eigen::VectorXd rhs;     // J^T W r
+    std::vector<double> residuals;
+    Matrix6 dyadic = Matrix6::Zero();  // the sandwich covariance's middle matrix, when asked
+  };
+  // One pass over all pairs at parameters theta, Huber-weighted at robust_scale.
+  Linearised linearise(const Vector6& theta, double robust_scale, bool with_dyadic) const;
+  // Every pair's angle error (arcsec) at theta.
+  std::vector<double> angleErrors(const Vector6& theta) const;
+
+ private:
+  std::vector<Measured> measuredStars(const CameraModel& camera, const CalibrationFrame& frame) const {
+    std::vector<Measured> measured;
+    for (const auto& star : frame.stars) measured.push_back(measure(camera, star));
+    return measured;
+  }
+  Linearised restrictToFree(const Matrix6& full_normal, const Vector6& full_rhs, Linearised out) const;
+
+  const std::vector<CalibrationFrame>& frames_;
+  const CameraModel& nominal_;
+  std::vector<int> free_;
+};
+
+PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust_scale, bool with_dyadic) const {
+  const CameraModel camera = withParameters(nominal_, theta);
+  Matrix6 full_normal = Matrix6::Zero();
+  Vector6 full_rhs = Vector6::Zero();
+  Linearised out;
+  std::vector<Vector6> star_scores;
+  std::map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
+  for (const auto& frame : frames_) {
+    const std::vector<Measured> measured = measuredStars(camera, frame);
+    const int n = static_cast<int>(frame.stars.size());
+    if (with_dyadic) star_scores.assign(n, Vector6::Zero());
+    for (int i = 0; i < n; ++i) {
+      for (int j = i + 1; j < n; ++j) {
+        const PairTerm term = pairTerm(measured[i], measured[j], frame.stars[i].reference, frame.stars[j].reference);
+        out.residuals.push_back(term.residual);
+        const double weight = huberWeight(term.residual, robust_scale);
+        full_normal.selfadjointView<Eigen::Lower>().rankUpdate(term.gradient, weight);
+        full_rhs += weight * term.residual * term.gradient;
+        if (!with_dyadic) continue;
+        const Vector6 score = weight * term.residual * term.gradient;
+        star_scores[i] += score;
+        star_scores[j] += score;
+        out.dyadic -= score * score.transpose();  // counted twice below (once per star), once is right
+      }
+    }
+    for (int k = 0; with_dyadic && k < n; ++k) {
+      auto [it, added] = catalog_star_scores.try_emplace(frame.stars[k].catalog_id, Vector6::Zero());
+      it->second += star_scores[k];
+    }
+  }
+  for (const auto& [id, score] : catalog_star_scores) out.dyadic += score * score.transpose();
+  return restrictToFree(full_normal, full_rhs, std::move(out));
+}
+
+PairSystem::Linearised PairSystem::restrictToFree(const Matrix6& full_normal, const Vector6& full_rhs, Linearised out) const {
+  const Matrix6 symmetric = full_normal.selfadjointView<Eigen::Lower>();
+  const int n_free = static_cast<int>(free_.size());
+  out.normal.resize(n_free, n_free);
+  out.rhs.resize(n_free);
+  for (int a = 0; a < n_free; ++a) {
+    out.rhs[a] = full_rhs[free_[a]];
+    for (int b = 0; b < n_free; ++b) out.normal(a, b) = symmetric(free_[a], free_[b]);
+  }
   return out;
 }
 
-namespace {
+std::vector<double> PairSystem::angleErrors(const Vector6& theta) const {
+  const CameraModel camera = withParameters(nominal_, theta);
+  std::vector<double> errors;
+  for (const auto& frame : frames_) {
+    const std::vector<Measured> measured = measuredStars(camera, frame);
+    for (std::size_t i = 0; i < measured.size(); ++i) {
+      for (std::size_t j = i + 1; j < measured.size(); ++j) {
+        errors.push_back(pairAngleErrorArcsec(measured[i].w, measured[j].w, frame.stars[i].reference, frame.stars[j].reference));
+      }
+    }
+  }
+  return errors;
+}
+
+double rmsOf(const std::vector<double>& values) {
+  double sum = 0;
+  for (double e : values) sum += e * e;
+  return std::sqrt(sum / values.size());
+}
 
 // Covariance of the free parameters. Pairs that share a star are not independent (a frame of n
 // stars gives n(n-1)/2 pairs from only 2n measured coordinates), so the formal sigma^2 (J^T J)^-1
@@ -205,170 +371,43 @@ Eigen::MatrixXd parameterCovariance(const Eigen::MatrixXd& normal, const Matrix6
   return inverse * meat * inverse;
 }
 
-}  // namespace
-
-CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
-                            const CalibrationOptions& options) {
-  CalibrationResult result;
-  result.model = options.model;
-  result.selection = options.selection;
-  const double beta = betaMaxRad(options.q1_for_beta, nominal.focal_mm, options.epsilon_mm);
-  result.beta_max_deg = beta * kRadToDeg;
-  const double gamma = options.gamma_deg * kDegToRad;
-
-  // Stars chosen by incidence angle (measured with the nominal camera, as the paper does).
-  std::vector<CalibrationFrame> frames;
-  for (const auto& frame : input_frames) {
-    CalibrationFrame kept{frame.name, {}};
-    for (const auto& star : frame.stars) {
-      if (selected(options.selection, incidenceAngle(nominal, star), beta, gamma)) kept.stars.push_back(star);
-    }
-    if (kept.stars.size() >= 2) frames.push_back(std::move(kept));
-  }
-  std::vector<int> free = {0};
-  if (options.fit_principal_point) free.insert(free.end(), {1, 2});
-  if (options.model == CalibrationModel::kJoint) {
-    for (int k = 0; k < std::clamp(options.distortion_terms, 1, 3); ++k) free.push_back(3 + k);
-  }
-  const int n_free = static_cast<int>(free.size());
-  for (int p : free) result.parameters.push_back(kParameterNames[p]);
-  result.frames = static_cast<int>(frames.size());
-  for (const auto& f : frames) {
-    result.stars += static_cast<int>(f.stars.size());
-    result.pairs += static_cast<int>(f.stars.size() * (f.stars.size() - 1) / 2);
-  }
-  const std::string what = toString(options.model) + " model, " + toString(options.selection) + " stars";
-  std::vector<int> distinct;
-  for (const auto& f : frames) {
-    for (const auto& star : f.stars) distinct.push_back(star.catalog_id);
-  }
-  std::sort(distinct.begin(), distinct.end());
-  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
-  if (!frames.empty() && distinct.size() < 3) {
-    throw NoSolutionError(what + ": degenerate geometry, the selection holds only " + std::to_string(distinct.size()) +
-                          " distinct stars (" + std::to_string(result.pairs) + " pairs of the same stars in " +
-                          std::to_string(result.frames) + " frames cannot separate f, cx and cy)");
-  }
-  if (result.pairs < 3 * n_free) {
-    throw NoSolutionError(what + ": only " + std::to_string(result.pairs) + " star pairs in " +
-                          std::to_string(result.frames) + " frames, too few to determine " + std::to_string(n_free) +
-                          " parameters");
-  }
-
+// Gauss-Newton from the nominal camera, with Huber weights from the second iteration on. The
+// robust scale returned is the one the last step ended with: the final weights.
+struct Solution {
+  Vector6 theta;
+  double robust_scale = 0.0;
+};
+Solution solve(const PairSystem& system, const CameraModel& nominal, const std::vector<int>& free, const CalibrationOptions& options,
+              CalibrationResult& result, const std::string& what) {
   Vector6 theta;
   theta << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, 0.0, 0.0, 0.0;
-  if (options.model == CalibrationModel::kPaper) theta.tail<3>().setZero();
-  std::vector<Measured> measured;
-  std::vector<double> residuals;
+  const int n_free = static_cast<int>(free.size());
   double robust_scale = 0.0;
-  Eigen::MatrixXd normal(n_free, n_free);
-
-  // One pass over all pairs: normal equations of the free parameters, residuals, angle errors.
-  // dyadic: the sandwich covariance's middle matrix (final pass only).
-  auto accumulate = [&](const Vector6& t, Eigen::MatrixXd* normal_out, Eigen::VectorXd* rhs_out,
-                        std::vector<double>* angle_errors, Matrix6* dyadic = nullptr) {
-    const CameraModel camera = withParameters(nominal, t);
-    Matrix6 full_normal = Matrix6::Zero();
-    Vector6 full_rhs = Vector6::Zero();
-    residuals.clear();
-    std::vector<Vector6> star_scores;
-    std::map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
-    for (const auto& frame : frames) {
-      measured.clear();
-      for (const auto& star : frame.stars) measured.push_back(measure(camera, star));
-      const int n = static_cast<int>(frame.stars.size());
-      if (dyadic) star_scores.assign(n, Vector6::Zero());
-      for (int i = 0; i < n; ++i) {
-        for (int j = i + 1; j < n; ++j) {
-          const Eigen::Vector3d& wi = measured[i].w;
-          const Eigen::Vector3d& wj = measured[j].w;
-          const double r = frame.stars[i].reference.dot(frame.stars[j].reference) - wi.dot(wj);
-          residuals.push_back(r);
-          if (angle_errors) {
-            angle_errors->push_back(pairAngleErrorArcsec(wi, wj, frame.stars[i].reference, frame.stars[j].reference));
-          }
-          if (!normal_out) continue;
-          const Vector6 g = -(wj.transpose() * measured[i].jacobian + wi.transpose() * measured[j].jacobian).transpose();
-          // Huber weights: full weight within 3 robust sigmas.
-          double weight = 1.0;
-          if (robust_scale > 0.0 && std::abs(r) > 3.0 * robust_scale) weight = 3.0 * robust_scale / std::abs(r);
-          full_normal.selfadjointView<Eigen::Lower>().rankUpdate(g, weight);
-          full_rhs += weight * r * g;
-          if (dyadic) {
-            const Vector6 s = weight * r * g;
-            star_scores[i] += s;
-            star_scores[j] += s;
-            *dyadic -= s * s.transpose();  // counted twice below (once per star), once is right
-          }
-        }
-      }
-      if (dyadic) {
-        for (int k = 0; k < n; ++k) {
-          auto [it, added] = catalog_star_scores.try_emplace(frame.stars[k].catalog_id, Vector6::Zero());
-          it->second += star_scores[k];
-        }
-      }
-    }
-    if (dyadic) {
-      for (const auto& [id, star] : catalog_star_scores) *dyadic += star * star.transpose();
-    }
-    if (!normal_out) return;
-    const Matrix6 symmetric = full_normal.selfadjointView<Eigen::Lower>();
-    normal_out->resize(n_free, n_free);
-    rhs_out->resize(n_free);
-    for (int a = 0; a < n_free; ++a) {
-      (*rhs_out)[a] = full_rhs[free[a]];
-      for (int b = 0; b < n_free; ++b) (*normal_out)(a, b) = symmetric(free[a], free[b]);
-    }
-  };
-
-  std::vector<double> before;
-  accumulate(theta, nullptr, nullptr, &before);
-  double sum = 0;
-  for (double e : before) sum += e * e;
-  result.rms_before_arcsec = std::sqrt(sum / before.size());
-
-  Eigen::VectorXd rhs;
   for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
-    accumulate(theta, &normal, &rhs, nullptr);
-    if (iteration == 0) {
-      // Degenerate geometry shows as a (near-)singular normal matrix once it is scaled to unit
-      // diagonal: e.g. one star pair seen 100 times fixes one combination of f, cx, cy only.
-      Eigen::VectorXd scale = normal.diagonal().cwiseSqrt();
-      if ((scale.array() <= 0.0).any()) {
-        throw NoSolutionError(what + ": the star positions carry no information on some parameters");
-      }
-      const Eigen::MatrixXd scaled = scale.cwiseInverse().asDiagonal() * normal * scale.cwiseInverse().asDiagonal();
-      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(scaled);
-      const double ratio = eigen.eigenvalues().minCoeff() / eigen.eigenvalues().maxCoeff();
-      if (!(ratio > 1e-8)) {
-        throw NoSolutionError(what + ": degenerate geometry (" + std::to_string(result.pairs) + " pairs from " +
-                              std::to_string(result.stars) + " star images cannot separate " +
-                              std::to_string(n_free) + " parameters; normal-matrix conditioning " +
-                              std::to_string(ratio) + ")");
-      }
-    }
-    const Eigen::VectorXd delta = -normal.ldlt().solve(rhs);
+    const PairSystem::Linearised step = system.linearise(theta, robust_scale, false);
+    if (iteration == 0) requireWellConditioned(step.normal, result, what);
+    const Eigen::VectorXd delta = -step.normal.ldlt().solve(step.rhs);
     if (!delta.allFinite()) throw NoSolutionError(what + ": the least-squares step is not finite");
     for (int a = 0; a < n_free; ++a) theta[free[a]] += delta[a];
     result.iterations = iteration + 1;
-    if (!(theta[0] > 0.5 * nominal.focal_mm && theta[0] < 2.0 * nominal.focal_mm) ||
-        !std::isfinite(theta[0])) {
+    if (!(theta[0] > 0.5 * nominal.focal_mm && theta[0] < 2.0 * nominal.focal_mm) || !std::isfinite(theta[0])) {
       throw NoSolutionError(what + ": diverged (focal length " + std::to_string(theta[0]) + " mm)");
     }
     if (options.robust && iteration >= 1) {
       std::vector<double> absolute;
-      absolute.reserve(residuals.size());
-      for (double r : residuals) absolute.push_back(std::abs(r));
+      absolute.reserve(step.residuals.size());
+      for (double r : step.residuals) absolute.push_back(std::abs(r));
       robust_scale = 1.4826 * median(absolute);
     }
     const bool small = std::abs(delta[0]) < 1e-9 && (n_free < 3 || delta.segment(1, std::min(2, n_free - 1)).norm() < 1e-9);
     if (small && iteration >= 2) break;
     if (iteration == options.max_iterations - 1) throw NoSolutionError(what + ": did not converge");
   }
-  Matrix6 dyadic = Matrix6::Zero();
-  accumulate(theta, &normal, &rhs, nullptr, &dyadic);
-  const Eigen::MatrixXd covariance = parameterCovariance(normal, dyadic, free);
+  return {theta, robust_scale};
+}
+
+void setEstimate(const Eigen::MatrixXd& covariance, const Vector6& theta, const std::vector<int>& free, CalibrationResult& result) {
+  const int n_free = static_cast<int>(free.size());
   result.standard_errors_method = "dyadic sandwich: pairs that share a star, in any frame, are correlated";
   result.values.resize(n_free);
   result.standard_errors.resize(n_free);
@@ -380,17 +419,15 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
       result.correlations(a, b) = covariance(a, b) / std::sqrt(covariance(a, a) * covariance(b, b));
     }
   }
-  result.camera = withParameters(nominal, theta);
+}
 
-  std::vector<double> after;
-  accumulate(theta, nullptr, nullptr, &after);
-  sum = 0;
-  for (double e : after) sum += e * e;
-  result.rms_after_arcsec = std::sqrt(sum / after.size());
-  // Outliers: stars whose pairs disagree with the fit far more than the rest.
+// Stars whose pairs disagree with the fit far more than the rest (`after`: every pair's angle
+// error, in the order of the frames and pairs).
+std::vector<CalibrationResult::Outlier> outliersOf(const std::vector<CalibrationFrame>& frames, const std::vector<double>& after) {
   std::vector<double> absolute_after;
   for (double e : after) absolute_after.push_back(std::abs(e));
   const double typical = 1.4826 * median(absolute_after);
+  std::vector<CalibrationResult::Outlier> outliers;
   std::size_t offset = 0;
   for (const auto& frame : frames) {
     const int n = static_cast<int>(frame.stars.size());
@@ -404,9 +441,56 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
     }
     for (int i = 0; i < n; ++i) {
       const double med = median(per_star[i]);
-      if (med > 5.0 * typical && med > 1.0) result.outliers.push_back({frame.name, frame.stars[i].catalog_id, med});
+      if (med > 5.0 * typical && med > 1.0) outliers.push_back({frame.name, frame.stars[i].catalog_id, med});
     }
   }
+  return outliers;
+}
+
+}  // namespace
+
+PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, const CalibrationStar& b) {
+  const PairTerm term = pairTerm(measure(camera, a), measure(camera, b), a.reference, b.reference);
+  return {term.residual, term.gradient};
+}
+
+PairLinearisation lineariseAllPairs(const std::vector<CalibrationFrame>& frames, const CameraModel& camera) {
+  const PairSystem system(frames, camera, {0, 1, 2, 3, 4, 5});
+  Vector6 theta;
+  theta << camera.focal_mm, camera.cx_mm, camera.cy_mm, camera.q1, camera.q2, camera.q3;
+  PairSystem::Linearised linearised = system.linearise(theta, 0.0, false);
+  return {std::move(linearised.residuals), linearised.rhs, linearised.normal};
+}
+
+CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
+                            const CalibrationOptions& options) {
+  CalibrationResult result;
+  result.model = options.model;
+  result.selection = options.selection;
+  const double beta = betaMaxRad(options.q1_for_beta, nominal.focal_mm, options.epsilon_mm);
+  result.beta_max_deg = beta * kRadToDeg;
+  const std::vector<CalibrationFrame> frames = selectStars(input_frames, nominal, options, beta);
+  const std::vector<int> free = freeParameters(options);
+  for (int p : free) result.parameters.push_back(kParameterNames[p]);
+  result.frames = static_cast<int>(frames.size());
+  for (const auto& f : frames) {
+    result.stars += static_cast<int>(f.stars.size());
+    result.pairs += static_cast<int>(f.stars.size() * (f.stars.size() - 1) / 2);
+  }
+  const std::string what = toString(options.model) + " model, " + toString(options.selection) + " stars";
+  requireEnoughData(frames, result, what);
+
+  const PairSystem system(frames, nominal, free);
+  Vector6 start;
+  start << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, 0.0, 0.0, 0.0;
+  result.rms_before_arcsec = rmsOf(system.angleErrors(start));
+  const auto [theta, robust_scale] = solve(system, nominal, free, options, result, what);
+  const PairSystem::Linearised final_pass = system.linearise(theta, robust_scale, true);
+  setEstimate(parameterCovariance(final_pass.normal, final_pass.dyadic, free), theta, free, result);
+  result.camera = withParameters(nominal, theta);
+  const std::vector<double> after = system.angleErrors(theta);
+  result.rms_after_arcsec = rmsOf(after);
+  result.outliers = outliersOf(frames, after);
   return result;
 }
 

@@ -78,4 +78,30 @@ std::string parentDirectory(const std::string& path) {
   return parent.empty() ? "." : parent.string();
 }
 
+void createDirectories(const std::string& path) {
+  std::error_code error;
+  std::filesystem::create_directories(path, error);
+  if (!std::filesystem::is_directory(path, error)) throw InputError(path + ": cannot create output folder");
+}
+
+std::string frameNameOf(const std::string& path) {
+  const std::string name = fileName(path);
+  for (const std::string suffix : kSidecarSuffixes) {
+    if (name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0) {
+      return name.substr(0, name.size() - suffix.size());
+    }
+  }
+  return std::filesystem::path(name).stem().string();
+}
+
+std::string sidecarPath(const std::string& dir, const std::string& path, const std::string& suffix) {
+  return joinPath(dir, frameNameOf(path) + suffix);
+}
+
+std::string frameStem(int index) {
+  char name[32];
+  std::snprintf(name, sizeof name, "frame_%04d", index);
+  return name;
+}
+
 }  // namespace starcal

@@ -1,5 +1,6 @@
 #include "starcal/image_io.hpp"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -157,6 +158,19 @@ void writeImageRgb8(const std::string& path, int width, int height, const std::v
     ok = output->close() && ok;
     if (!ok) throw InputError(path + ": image write failed");
   });
+}
+
+std::vector<unsigned char> encodePngRgb8(int width, int height, const std::vector<std::uint8_t>& rgb) {
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput memory(bytes);
+  auto output = OIIO::ImageOutput::create("memory.png");
+  if (!output || !output->supports("ioproxy")) throw InputError("cannot encode PNG in memory");
+  output->set_ioproxy(&memory);
+  const OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
+  bool ok = output->open("memory.png", spec) && output->write_image(OIIO::TypeDesc::UINT8, rgb.data());
+  ok = output->close() && ok;
+  if (!ok) throw InputError("cannot encode PNG in memory");
+  return bytes;
 }
 
 }  // namespace starcal

@@ -3,12 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <numeric>
+#include <numbers>
 
 namespace starcal {
 namespace {
 
-constexpr double kPiValue = 3.14159265358979323846;
+constexpr int kListedExamples = 100;  // missed stars and false detections kept as examples
+constexpr int kPhaseBins = 10;
 
 double effectiveBackground(const FrameTruth& truth) {
   return truth.background_e_per_px + truth.read_noise_e * truth.read_noise_e +
@@ -16,33 +17,32 @@ double effectiveBackground(const FrameTruth& truth) {
 }
 
 double truthSnr(const FrameTruth& truth, const TruthStar& star) {
-  const double aperture = 4.0 * kPiValue * truth.psf_sigma_px * truth.psf_sigma_px;
+  const double aperture = 4.0 * std::numbers::pi * truth.psf_sigma_px * truth.psf_sigma_px;
   return star.electrons / std::sqrt(star.electrons + aperture * effectiveBackground(truth));
 }
 
-struct Bin {
-  double low, high;
-  std::string label;
-};
-
-const std::vector<Bin>& magnitudeBins() {
-  static const std::vector<Bin> bins = {{-5, 3, "< 3"},     {3, 4, "3-4"},     {4, 5, "4-5"},   {5, 5.5, "5-5.5"},
-                                        {5.5, 6, "5.5-6"}, {6, 6.5, "6-6.5"}, {6.5, 7, "6.5-7"}, {7, 99, ">= 7"}};
-  return bins;
+std::vector<CompletenessBin> magnitudeBins() {
+  return {{"< 3", -5, 3},     {"3-4", 3, 4},     {"4-5", 4, 5},     {"5-5.5", 5, 5.5},
+          {"5.5-6", 5.5, 6}, {"6-6.5", 6, 6.5}, {"6.5-7", 6.5, 7}, {">= 7", 7, 99}};
 }
 
-const std::vector<Bin>& snrBins() {
-  static const std::vector<Bin> bins = {{0, 5, "< 5"},       {5, 10, "5-10"},     {10, 20, "10-20"},
-                                        {20, 30, "20-30"},   {30, 50, "30-50"},   {50, 100, "50-100"},
-                                        {100, 300, "100-300"}, {300, 1e9, ">= 300"}};
-  return bins;
+std::vector<CompletenessBin> snrBins() {
+  return {{"< 5", 0, 5},     {"5-10", 5, 10},     {"10-20", 10, 20},     {"20-30", 20, 30},
+          {"30-50", 30, 50}, {"50-100", 50, 100}, {"100-300", 100, 300}, {">= 300", 300, 1e9}};
 }
 
-int binOf(const std::vector<Bin>& bins, double value) {
+int binOf(const std::vector<CompletenessBin>& bins, double value) {
   for (std::size_t i = 0; i < bins.size(); ++i) {
     if (value >= bins[i].low && value < bins[i].high) return static_cast<int>(i);
   }
   return -1;
+}
+
+void count(std::vector<CompletenessBin>& bins, double value, bool found) {
+  if (int b = binOf(bins, value); b >= 0) {
+    ++bins[b].stars;
+    bins[b].found += found;
+  }
 }
 
 struct MatchedStar {
@@ -61,131 +61,151 @@ struct Accumulator {
     sum_crlb += m.crlb_variance;
   }
   double rmsPerAxis() const { return n ? std::sqrt(sum_sq / (2.0 * n)) : 0.0; }
-  double crlbPerAxis() const { return n ? std::sqrt(sum_crlb / n) : 0.0; }
+  CentroidAccuracy accuracy() const {
+    return {n, n ? sum_dx / n : 0.0, n ? sum_dy / n : 0.0, rmsPerAxis(), n ? std::sqrt(sum_crlb / n) : 0.0};
+  }
 };
 
-}  // namespace
-
-double centroidCrlbVariance(double sigma_px, double electrons, double background_e_per_px) {
-  const double sa2 = sigma_px * sigma_px + 1.0 / 12.0;
-  return sa2 / electrons * (16.0 / 9.0 + 8.0 * kPiValue * sa2 * background_e_per_px / electrons);
-}
-
-DetectionEvaluation evaluateDetection(const std::vector<FrameDetection>& frames, double match_radius_px) {
-  DetectionEvaluation result;
-  result.frames = static_cast<int>(frames.size());
-  result.match_radius_px = match_radius_px;
-  const auto& mag_bins = magnitudeBins();
-  const auto& snr_bins = snrBins();
-  std::vector<int> mag_total(mag_bins.size()), mag_found(mag_bins.size());
-  std::vector<int> snr_total(snr_bins.size()), snr_found(snr_bins.size());
-  std::vector<MatchedStar> matched;
-  nlohmann::json missed = nlohmann::json::array(), false_spots = nlohmann::json::array();
-  int frame_index = -1;
-  int bright_total = 0, bright_found = 0;  // SNR >= 10
-
-  for (const auto& frame : frames) {
-    ++frame_index;
-    const auto& stars = frame.truth.stars;
-    const auto& spots = frame.spots.spots;
-    struct Candidate {
-      double distance;
-      int star, spot;
-    };
-    // Catalogue doubles closer than two PSF sigmas make one spot; only the brighter can be found.
-    std::vector<bool> companion(stars.size(), false);
-    for (int i = 0; i < static_cast<int>(stars.size()); ++i) {
-      for (int k = 0; k < static_cast<int>(stars.size()); ++k) {
-        const double d = std::hypot(stars[k].x_px - stars[i].x_px, stars[k].y_px - stars[i].y_px);
-        if (k != i && d < 2.0 * frame.truth.psf_sigma_px &&
-            (stars[k].electrons > stars[i].electrons || (stars[k].electrons == stars[i].electrons && k < i))) {
-          companion[i] = true;
-        }
+// Catalogue doubles closer than two PSF sigmas make one spot; only the brighter can be found.
+std::vector<bool> unresolvedCompanions(const FrameTruth& truth) {
+  const auto& stars = truth.stars;
+  std::vector<bool> companion(stars.size(), false);
+  for (std::size_t i = 0; i < stars.size(); ++i) {
+    for (std::size_t k = 0; k < stars.size(); ++k) {
+      const double d = std::hypot(stars[k].x_px - stars[i].x_px, stars[k].y_px - stars[i].y_px);
+      if (k != i && d < 2.0 * truth.psf_sigma_px &&
+          (stars[k].electrons > stars[i].electrons || (stars[k].electrons == stars[i].electrons && k < i))) {
+        companion[i] = true;
       }
-    }
-    std::vector<Candidate> candidates;
-    for (int i = 0; i < static_cast<int>(stars.size()); ++i) {
-      if (companion[i]) continue;
-      for (int j = 0; j < static_cast<int>(spots.size()); ++j) {
-        const double d = std::hypot(spots[j].x_px - stars[i].x_px, spots[j].y_px - stars[i].y_px);
-        if (d <= match_radius_px) candidates.push_back({d, i, j});
-      }
-    }
-    std::sort(candidates.begin(), candidates.end(), [](auto& a, auto& b) { return a.distance < b.distance; });
-    std::vector<int> spot_of_star(stars.size(), -1), star_of_spot(spots.size(), -1);
-    for (const auto& c : candidates) {
-      if (spot_of_star[c.star] >= 0 || star_of_spot[c.spot] >= 0) continue;
-      spot_of_star[c.star] = c.spot;
-      star_of_spot[c.spot] = c.star;
-    }
-    for (int j = 0; j < static_cast<int>(spots.size()); ++j) {
-      if (star_of_spot[j] >= 0) continue;
-      ++result.false_detections;
-      if (false_spots.size() < 100) {
-        false_spots.push_back({{"frame", frame_index}, {"x_px", spots[j].x_px}, {"y_px", spots[j].y_px},
-                               {"snr", spots[j].snr}, {"npix", spots[j].npix}, {"blended", spots[j].blended}});
-      }
-    }
-    const double background = effectiveBackground(frame.truth);
-    for (int i = 0; i < static_cast<int>(stars.size()); ++i) {
-      const TruthStar& star = stars[i];
-      if (!star.on_detector) continue;
-      if (companion[i]) {
-        ++result.unresolved_companions;
-        continue;
-      }
-      const double snr = truthSnr(frame.truth, star);
-      const bool found = spot_of_star[i] >= 0;
-      ++result.truth_stars;
-      result.detected += found;
-      if (int b = binOf(mag_bins, star.mag); b >= 0) {
-        ++mag_total[b];
-        mag_found[b] += found;
-      }
-      if (int b = binOf(snr_bins, snr); b >= 0) {
-        ++snr_total[b];
-        snr_found[b] += found;
-      }
-      if (snr >= 10) {
-        ++bright_total;
-        bright_found += found;
-      }
-      if (!found) {
-        if (snr >= 10 && missed.size() < 100) {
-          missed.push_back({{"frame", frame_index}, {"catalog_id", star.catalog_id}, {"mag", star.mag},
-                            {"x_px", star.x_px}, {"y_px", star.y_px}, {"snr", snr}});
-        }
-        continue;
-      }
-      const Spot& spot = spots[spot_of_star[i]];
-      MatchedStar m;
-      m.dx = spot.x_px - star.x_px;
-      m.dy = spot.y_px - star.y_px;
-      m.snr = snr;
-      m.crlb_variance = centroidCrlbVariance(frame.truth.psf_sigma_px, star.electrons, background);
-      m.phase_x = star.x_px - std::floor(star.x_px + 0.5);
-      m.phase_y = star.y_px - std::floor(star.y_px + 0.5);
-      m.saturated = spot.saturated;
-      m.blended = spot.blended;
-      // Another star close enough to add more than 1 % of light under this one's PSF.
-      for (int k = 0; k < static_cast<int>(stars.size()); ++k) {
-        if (k == i) continue;
-        const double d = std::hypot(stars[k].x_px - star.x_px, stars[k].y_px - star.y_px);
-        if (d < 6.0 * frame.truth.psf_sigma_px && stars[k].electrons * std::exp(-d * d / 4.0) > 0.01 * star.electrons) {
-          m.crowded = true;
-        }
-      }
-      matched.push_back(m);
-      result.records.push_back({star.x_px, star.y_px, m.dx, m.dy, snr, star.mag, std::sqrt(m.crlb_variance),
-                                m.saturated, m.blended, m.crowded});
     }
   }
+  return companion;
+}
 
-  // Centroid accuracy: isolated, unsaturated stars (saturated and crowded ones reported apart).
+// Closest pairs first, each star and spot used once: spot index of each star (-1: missed).
+std::vector<int> matchStarsToSpots(const FrameDetection& frame, const std::vector<bool>& companion, double radius_px,
+                                   std::vector<int>& star_of_spot) {
+  const auto& stars = frame.truth.stars;
+  const auto& spots = frame.spots.spots;
+  struct Candidate {
+    double distance;
+    int star, spot;
+  };
+  std::vector<Candidate> candidates;
+  for (int i = 0; i < static_cast<int>(stars.size()); ++i) {
+    if (companion[i]) continue;
+    for (int j = 0; j < static_cast<int>(spots.size()); ++j) {
+      const double d = std::hypot(spots[j].x_px - stars[i].x_px, spots[j].y_px - stars[i].y_px);
+      if (d <= radius_px) candidates.push_back({d, i, j});
+    }
+  }
+  std::sort(candidates.begin(), candidates.end(), [](auto& a, auto& b) { return a.distance < b.distance; });
+  std::vector<int> spot_of_star(stars.size(), -1);
+  star_of_spot.assign(spots.size(), -1);
+  for (const auto& c : candidates) {
+    if (spot_of_star[c.star] >= 0 || star_of_spot[c.spot] >= 0) continue;
+    spot_of_star[c.star] = c.spot;
+    star_of_spot[c.spot] = c.star;
+  }
+  return spot_of_star;
+}
+
+// Another star close enough to add more than 1 % of light under this one's PSF.
+bool isCrowded(const FrameTruth& truth, int index) {
+  const TruthStar& star = truth.stars[index];
+  for (int k = 0; k < static_cast<int>(truth.stars.size()); ++k) {
+    if (k == index) continue;
+    const double d = std::hypot(truth.stars[k].x_px - star.x_px, truth.stars[k].y_px - star.y_px);
+    if (d < 6.0 * truth.psf_sigma_px && truth.stars[k].electrons * std::exp(-d * d / 4.0) > 0.01 * star.electrons) {
+      return true;
+    }
+  }
+  return false;
+}
+
+MatchedStar measure(const FrameTruth& truth, int index, const Spot& spot, double snr) {
+  const TruthStar& star = truth.stars[index];
+  MatchedStar m;
+  m.dx = spot.x_px - star.x_px;
+  m.dy = spot.y_px - star.y_px;
+  m.snr = snr;
+  m.crlb_variance = centroidCrlbVariance(truth.psf_sigma_px, star.electrons, effectiveBackground(truth));
+  m.phase_x = star.x_px - std::floor(star.x_px + 0.5);
+  m.phase_y = star.y_px - std::floor(star.y_px + 0.5);
+  m.saturated = spot.saturated;
+  m.blended = spot.blended;
+  m.crowded = isCrowded(truth, index);
+  return m;
+}
+
+// Completeness counts, examples and centroid errors of one frame.
+void evaluateFrame(const FrameDetection& frame, int frame_index, DetectionEvaluation& result,
+                   std::vector<MatchedStar>& matched) {
+  const auto& stars = frame.truth.stars;
+  const auto& spots = frame.spots.spots;
+  const std::vector<bool> companion = unresolvedCompanions(frame.truth);
+  std::vector<int> star_of_spot;
+  const std::vector<int> spot_of_star = matchStarsToSpots(frame, companion, result.match_radius_px, star_of_spot);
+  for (int j = 0; j < static_cast<int>(spots.size()); ++j) {
+    if (star_of_spot[j] >= 0) continue;
+    ++result.false_detections;
+    if (result.false_examples.size() < kListedExamples) {
+      result.false_examples.push_back({frame_index, spots[j].x_px, spots[j].y_px, spots[j].snr, spots[j].npix, spots[j].blended});
+    }
+  }
+  for (int i = 0; i < static_cast<int>(stars.size()); ++i) {
+    const TruthStar& star = stars[i];
+    if (!star.on_detector) continue;
+    if (companion[i]) {
+      ++result.unresolved_companions;
+      continue;
+    }
+    const double snr = truthSnr(frame.truth, star);
+    const bool found = spot_of_star[i] >= 0;
+    ++result.truth_stars;
+    result.detected += found;
+    count(result.by_magnitude, star.mag, found);
+    for (auto& bin : result.by_snr) {
+      if (snr >= bin.completeness.low && snr < bin.completeness.high) {
+        ++bin.completeness.stars;
+        bin.completeness.found += found;
+        break;
+      }
+    }
+    if (snr >= 10) {
+      ++result.stars_snr_ge_10;
+      result.found_snr_ge_10 += found;
+    }
+    if (!found) {
+      if (snr >= 10 && result.missed_snr_ge_10.size() < kListedExamples) {
+        result.missed_snr_ge_10.push_back({frame_index, star.catalog_id, star.mag, star.x_px, star.y_px, snr});
+      }
+      continue;
+    }
+    const MatchedStar m = measure(frame.truth, i, spots[spot_of_star[i]], snr);
+    matched.push_back(m);
+    result.records.push_back({star.x_px, star.y_px, m.dx, m.dy, snr, star.mag, std::sqrt(m.crlb_variance), m.saturated,
+                              m.blended, m.crowded});
+  }
+}
+
+std::vector<PhaseBin> phaseCurve(const std::vector<Accumulator>& bins, bool x_axis) {
+  std::vector<PhaseBin> curve;
+  for (int b = 0; b < kPhaseBins; ++b) {
+    const auto& a = bins[b];
+    const double mean = a.n ? (x_axis ? a.sum_dx : a.sum_dy) / a.n : 0.0;
+    const double error = a.n > 1 ? std::sqrt(a.sum_sq / a.n) / std::sqrt(double(a.n)) : 0.0;
+    curve.push_back({-0.5 + 0.1 * b, a.n, mean, error});
+  }
+  return curve;
+}
+
+// Centroid accuracy: isolated, unsaturated stars (saturated and crowded ones reported apart).
+void summariseCentroids(const std::vector<MatchedStar>& matched, DetectionEvaluation& result) {
   Accumulator clean_snr20, saturated, crowded;
-  std::vector<Accumulator> by_snr(snr_bins.size());
-  constexpr int kPhaseBins = 10;
+  std::vector<Accumulator> by_snr(result.by_snr.size());
   std::vector<Accumulator> phase_x(kPhaseBins), phase_y(kPhaseBins);
+  const auto bins = snrBins();
   for (const auto& m : matched) {
     if (m.saturated) {
       saturated.add(m);
@@ -195,119 +215,147 @@ DetectionEvaluation evaluateDetection(const std::vector<FrameDetection>& frames,
       crowded.add(m);
       continue;
     }
-    if (int b = binOf(snr_bins, m.snr); b >= 0) by_snr[b].add(m);
+    if (int b = binOf(bins, m.snr); b >= 0) by_snr[b].add(m);
     if (m.snr < 20) continue;
     clean_snr20.add(m);
-    const int bx = std::clamp(static_cast<int>((m.phase_x + 0.5) * kPhaseBins), 0, kPhaseBins - 1);
-    const int by = std::clamp(static_cast<int>((m.phase_y + 0.5) * kPhaseBins), 0, kPhaseBins - 1);
     MatchedStar only_x = m, only_y = m;
     only_x.dy = 0;
     only_y.dx = 0;
-    phase_x[bx].add(only_x);
-    phase_y[by].add(only_y);
+    phase_x[std::clamp(static_cast<int>((m.phase_x + 0.5) * kPhaseBins), 0, kPhaseBins - 1)].add(only_x);
+    phase_y[std::clamp(static_cast<int>((m.phase_y + 0.5) * kPhaseBins), 0, kPhaseBins - 1)].add(only_y);
   }
-
-  nlohmann::json report;
-  report["frames"] = result.frames;
-  report["match_radius_px"] = match_radius_px;
-  report["truth_stars_on_detector"] = result.truth_stars;
-  report["detected"] = result.detected;
-  report["unresolved_companions_excluded"] = result.unresolved_companions;
-  report["false_detections"] = result.false_detections;
-  report["false_detections_per_frame"] = result.frames ? double(result.false_detections) / result.frames : 0.0;
-  report["completeness_snr_ge_10"] = bright_total ? double(bright_found) / bright_total : 0.0;
-  report["stars_snr_ge_10"] = bright_total;
-  for (std::size_t b = 0; b < mag_bins.size(); ++b) {
-    report["completeness_by_magnitude"].push_back(
-        {{"bin", mag_bins[b].label}, {"stars", mag_total[b]}, {"found", mag_found[b]},
-         {"completeness", mag_total[b] ? double(mag_found[b]) / mag_total[b] : 0.0}});
-  }
-  for (std::size_t b = 0; b < snr_bins.size(); ++b) {
-    const auto& acc = by_snr[b];
-    report["by_snr"].push_back({{"bin", snr_bins[b].label},
-                                {"stars", snr_total[b]},
-                                {"found", snr_found[b]},
-                                {"completeness", snr_total[b] ? double(snr_found[b]) / snr_total[b] : 0.0},
-                                {"centroid_stars", acc.n},
-                                {"rms_per_axis_px", acc.rmsPerAxis()},
-                                {"crlb_per_axis_px", acc.crlbPerAxis()},
-                                {"rms_over_crlb", acc.n ? acc.rmsPerAxis() / acc.crlbPerAxis() : 0.0}});
-  }
-  const auto summary = [](const Accumulator& a) {
-    return nlohmann::json{{"stars", a.n},
-                          {"bias_x_px", a.n ? a.sum_dx / a.n : 0.0},
-                          {"bias_y_px", a.n ? a.sum_dy / a.n : 0.0},
-                          {"rms_per_axis_px", a.rmsPerAxis()},
-                          {"rms_radial_px", a.rmsPerAxis() * std::sqrt(2.0)},
-                          {"crlb_per_axis_px", a.crlbPerAxis()}};
-  };
-  report["centroid_snr_ge_20"] = summary(clean_snr20);
-  report["centroid_saturated"] = summary(saturated);
-  report["centroid_crowded_or_blended"] = summary(crowded);
-  double worst_phase = 0.0, worst_phase_error = 0.0;
-  for (int axis = 0; axis < 2; ++axis) {
-    const auto& bins = axis == 0 ? phase_x : phase_y;
-    for (int b = 0; b < kPhaseBins; ++b) {
-      const auto& a = bins[b];
-      const double mean = a.n ? (axis == 0 ? a.sum_dx : a.sum_dy) / a.n : 0.0;
-      const double error = a.n > 1 ? std::sqrt(a.sum_sq / a.n) / std::sqrt(double(a.n)) : 0.0;
-      report[axis == 0 ? "s_curve_x" : "s_curve_y"].push_back(
-          {{"phase_from", -0.5 + 0.1 * b}, {"stars", a.n}, {"mean_error_px", mean}, {"standard_error_px", error}});
-      if (std::abs(mean) > worst_phase) {
-        worst_phase = std::abs(mean);
-        worst_phase_error = error;
+  for (std::size_t b = 0; b < by_snr.size(); ++b) result.by_snr[b].centroid = by_snr[b].accuracy();
+  result.centroid_snr_ge_20 = clean_snr20.accuracy();
+  result.centroid_saturated = saturated.accuracy();
+  result.centroid_crowded_or_blended = crowded.accuracy();
+  result.s_curve_x = phaseCurve(phase_x, true);
+  result.s_curve_y = phaseCurve(phase_y, false);
+  for (const auto* curve : {&result.s_curve_x, &result.s_curve_y}) {
+    for (const auto& bin : *curve) {
+      if (std::abs(bin.mean_error_px) > result.s_curve_max_abs_px) {
+        result.s_curve_max_abs_px = std::abs(bin.mean_error_px);
+        result.s_curve_max_abs_standard_error_px = bin.standard_error_px;
       }
     }
   }
-  report["missed_snr_ge_10_first_100"] = missed;
-  report["false_detections_first_100"] = false_spots;
-  report["s_curve_max_abs_px"] = worst_phase;
-  report["s_curve_max_abs_standard_error_px"] = worst_phase_error;
-  result.report = report;
+}
 
-  char line[256];
-  std::string text;
-  std::snprintf(line, sizeof line,
-                "frames %d, truth stars on detector %d (+%d unresolved companions of brighter stars), detected %d, "
-                "false detections %d (%.3f/frame)\n",
-                result.frames, result.truth_stars, result.unresolved_companions, result.detected, result.false_detections,
-                report["false_detections_per_frame"].get<double>());
-  text += line;
-  std::snprintf(line, sizeof line, "completeness for SNR >= 10: %.4f (%d stars)\n",
-                report["completeness_snr_ge_10"].get<double>(), bright_total);
-  text += line;
+nlohmann::json toJson(const CentroidAccuracy& a) {
+  return {{"stars", a.stars},
+          {"bias_x_px", a.bias_x_px},
+          {"bias_y_px", a.bias_y_px},
+          {"rms_per_axis_px", a.rms_per_axis_px},
+          {"rms_radial_px", a.rms_per_axis_px * std::sqrt(2.0)},
+          {"crlb_per_axis_px", a.crlb_per_axis_px}};
+}
+
+nlohmann::json toJson(const std::vector<PhaseBin>& curve) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& bin : curve) {
+    out.push_back({{"phase_from", bin.phase_from},
+                   {"stars", bin.stars},
+                   {"mean_error_px", bin.mean_error_px},
+                   {"standard_error_px", bin.standard_error_px}});
+  }
+  return out;
+}
+
+std::string format(const char* pattern, auto... values) {
+  char line[512];
+  std::snprintf(line, sizeof line, pattern, values...);
+  return line;
+}
+
+}  // namespace
+
+double centroidCrlbVariance(double sigma_px, double electrons, double background_e_per_px) {
+  const double sa2 = sigma_px * sigma_px + 1.0 / 12.0;
+  return sa2 / electrons * (16.0 / 9.0 + 8.0 * std::numbers::pi * sa2 * background_e_per_px / electrons);
+}
+
+DetectionEvaluation evaluateDetection(const std::vector<FrameDetection>& frames, double match_radius_px) {
+  DetectionEvaluation result;
+  result.frames = static_cast<int>(frames.size());
+  result.match_radius_px = match_radius_px;
+  result.by_magnitude = magnitudeBins();
+  for (const auto& bin : snrBins()) result.by_snr.push_back({bin, {}});
+  std::vector<MatchedStar> matched;
+  for (int f = 0; f < result.frames; ++f) evaluateFrame(frames[f], f, result, matched);
+  summariseCentroids(matched, result);
+  return result;
+}
+
+nlohmann::json toJson(const DetectionEvaluation& e) {
+  nlohmann::json j;
+  j["frames"] = e.frames;
+  j["match_radius_px"] = e.match_radius_px;
+  j["truth_stars_on_detector"] = e.truth_stars;
+  j["detected"] = e.detected;
+  j["unresolved_companions_excluded"] = e.unresolved_companions;
+  j["false_detections"] = e.false_detections;
+  j["false_detections_per_frame"] = e.falseDetectionsPerFrame();
+  j["completeness_snr_ge_10"] = e.completenessSnrGe10();
+  j["stars_snr_ge_10"] = e.stars_snr_ge_10;
+  for (const auto& bin : e.by_magnitude) {
+    j["completeness_by_magnitude"].push_back(
+        {{"bin", bin.bin}, {"stars", bin.stars}, {"found", bin.found}, {"completeness", bin.completeness()}});
+  }
+  for (const auto& [bin, centroid] : e.by_snr) {
+    j["by_snr"].push_back({{"bin", bin.bin},
+                           {"stars", bin.stars},
+                           {"found", bin.found},
+                           {"completeness", bin.completeness()},
+                           {"centroid_stars", centroid.stars},
+                           {"rms_per_axis_px", centroid.rms_per_axis_px},
+                           {"crlb_per_axis_px", centroid.crlb_per_axis_px},
+                           {"rms_over_crlb", centroid.rmsOverCrlb()}});
+  }
+  j["centroid_snr_ge_20"] = toJson(e.centroid_snr_ge_20);
+  j["centroid_saturated"] = toJson(e.centroid_saturated);
+  j["centroid_crowded_or_blended"] = toJson(e.centroid_crowded_or_blended);
+  j["s_curve_x"] = toJson(e.s_curve_x);
+  j["s_curve_y"] = toJson(e.s_curve_y);
+  j["missed_snr_ge_10_first_100"] = nlohmann::json::array();
+  for (const auto& m : e.missed_snr_ge_10) {
+    j["missed_snr_ge_10_first_100"].push_back({{"frame", m.frame}, {"catalog_id", m.catalog_id}, {"mag", m.mag},
+                                               {"x_px", m.x_px}, {"y_px", m.y_px}, {"snr", m.snr}});
+  }
+  j["false_detections_first_100"] = nlohmann::json::array();
+  for (const auto& s : e.false_examples) {
+    j["false_detections_first_100"].push_back({{"frame", s.frame}, {"x_px", s.x_px}, {"y_px", s.y_px}, {"snr", s.snr},
+                                               {"npix", s.npix}, {"blended", s.blended}});
+  }
+  j["s_curve_max_abs_px"] = e.s_curve_max_abs_px;
+  j["s_curve_max_abs_standard_error_px"] = e.s_curve_max_abs_standard_error_px;
+  return j;
+}
+
+std::string toText(const DetectionEvaluation& e) {
+  std::string text = format(
+      "frames %d, truth stars on detector %d (+%d unresolved companions of brighter stars), detected %d, "
+      "false detections %d (%.3f/frame)\n",
+      e.frames, e.truth_stars, e.unresolved_companions, e.detected, e.false_detections, e.falseDetectionsPerFrame());
+  text += format("completeness for SNR >= 10: %.4f (%d stars)\n", e.completenessSnrGe10(), e.stars_snr_ge_10);
   text += "  SNR bin     stars  found  complete  centroid-n  rms/axis px  CRLB px  rms/CRLB\n";
-  for (const auto& row : report["by_snr"]) {
-    std::snprintf(line, sizeof line, "  %-10s %6d %6d  %8.4f  %10d  %11.4f  %7.4f  %8.3f\n",
-                  row["bin"].get<std::string>().c_str(), row["stars"].get<int>(), row["found"].get<int>(),
-                  row["completeness"].get<double>(), row["centroid_stars"].get<int>(), row["rms_per_axis_px"].get<double>(),
-                  row["crlb_per_axis_px"].get<double>(), row["rms_over_crlb"].get<double>());
-    text += line;
+  for (const auto& [bin, c] : e.by_snr) {
+    text += format("  %-10s %6d %6d  %8.4f  %10d  %11.4f  %7.4f  %8.3f\n", bin.bin.c_str(), bin.stars, bin.found,
+                   bin.completeness(), c.stars, c.rms_per_axis_px, c.crlb_per_axis_px, c.rmsOverCrlb());
   }
   text += "  magnitude  stars  found  complete\n";
-  for (const auto& row : report["completeness_by_magnitude"]) {
-    std::snprintf(line, sizeof line, "  %-9s %6d %6d  %8.4f\n", row["bin"].get<std::string>().c_str(),
-                  row["stars"].get<int>(), row["found"].get<int>(), row["completeness"].get<double>());
-    text += line;
+  for (const auto& bin : e.by_magnitude) {
+    text += format("  %-9s %6d %6d  %8.4f\n", bin.bin.c_str(), bin.stars, bin.found, bin.completeness());
   }
-  const auto& c = report["centroid_snr_ge_20"];
-  std::snprintf(line, sizeof line,
-                "centroid, SNR >= 20, isolated, unsaturated: %d stars, rms/axis %.4f px (radial %.4f), bias (%.5f, %.5f) px, "
-                "CRLB/axis %.4f px\n",
-                c["stars"].get<int>(), c["rms_per_axis_px"].get<double>(), c["rms_radial_px"].get<double>(),
-                c["bias_x_px"].get<double>(), c["bias_y_px"].get<double>(), c["crlb_per_axis_px"].get<double>());
-  text += line;
-  const auto& s = report["centroid_saturated"];
-  std::snprintf(line, sizeof line, "centroid, saturated: %d stars, rms/axis %.4f px; crowded/blended: %d stars, rms/axis %.4f px\n",
-                s["stars"].get<int>(), s["rms_per_axis_px"].get<double>(),
-                report["centroid_crowded_or_blended"]["stars"].get<int>(),
-                report["centroid_crowded_or_blended"]["rms_per_axis_px"].get<double>());
-  text += line;
-  std::snprintf(line, sizeof line, "S-curve (mean error vs sub-pixel phase, 10 bins per axis): max |mean| %.5f px +- %.5f\n",
-                worst_phase, worst_phase_error);
-  text += line;
-  result.text = text;
-  return result;
+  const auto& c = e.centroid_snr_ge_20;
+  text += format(
+      "centroid, SNR >= 20, isolated, unsaturated: %d stars, rms/axis %.4f px (radial %.4f), bias (%.5f, %.5f) px, "
+      "CRLB/axis %.4f px\n",
+      c.stars, c.rms_per_axis_px, c.rms_per_axis_px * std::sqrt(2.0), c.bias_x_px, c.bias_y_px, c.crlb_per_axis_px);
+  text += format("centroid, saturated: %d stars, rms/axis %.4f px; crowded/blended: %d stars, rms/axis %.4f px\n",
+                 e.centroid_saturated.stars, e.centroid_saturated.rms_per_axis_px, e.centroid_crowded_or_blended.stars,
+                 e.centroid_crowded_or_blended.rms_per_axis_px);
+  text += format("S-curve (mean error vs sub-pixel phase, 10 bins per axis): max |mean| %.5f px +- %.5f\n",
+                 e.s_curve_max_abs_px, e.s_curve_max_abs_standard_error_px);
+  return text;
 }
 
 }  // namespace starcal

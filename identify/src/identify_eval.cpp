@@ -38,33 +38,48 @@ void perturbSpots(SpotList& spots, const SpotPerturbation& perturbation, std::ui
   }
 }
 
+namespace {
+
+// Wrong matches of a solved frame: catalog stars not within radius_px of the spot in the truth.
+int wrongMatches(const FrameIdentification& frame, double radius_px) {
+  int wrong = 0;
+  for (const auto& m : frame.identification.matches) {
+    const auto& stars = frame.truth.stars;
+    const auto it = std::find_if(stars.begin(), stars.end(), [&](const TruthStar& s) { return s.catalog_id == m.catalog_id; });
+    if (it == stars.end() || std::hypot(it->x_px - m.x_px, it->y_px - m.y_px) > radius_px) ++wrong;
+  }
+  return wrong;
+}
+
+std::vector<double> absolute(std::vector<double> values) {
+  for (double& v : values) v = std::abs(v);
+  return values;
+}
+
+}  // namespace
+
 IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>& frames, double radius_px) {
+  constexpr std::size_t kListedFailures = 50;
   IdentifyEvaluation result;
   result.frames = static_cast<int>(frames.size());
   std::vector<double> times, boresight_arcsec, roll_arcsec, matches, focal_scale_error;
-  int failed = 0, solved_any = 0, wrong_matches = 0, total_matches = 0;
-  nlohmann::json failures = nlohmann::json::array();
   for (std::size_t f = 0; f < frames.size(); ++f) {
     const auto& truth = frames[f].truth;
     const auto& id = frames[f].identification;
     times.push_back(id.time_ms);
     if (!id.solved) {
-      ++failed;
-      if (failures.size() < 50) failures.push_back({{"frame", f}, {"reason", id.reason}});
+      ++result.failed;
+      if (result.failures.size() < kListedFailures) result.failures.push_back({static_cast<int>(f), id.reason});
       continue;
     }
-    ++solved_any;
-    int wrong = 0;
-    for (const auto& m : id.matches) {
-      const auto it = std::find_if(truth.stars.begin(), truth.stars.end(),
-                                   [&](const TruthStar& s) { return s.catalog_id == m.catalog_id; });
-      if (it == truth.stars.end() || std::hypot(it->x_px - m.x_px, it->y_px - m.y_px) > radius_px) ++wrong;
-    }
-    wrong_matches += wrong;
-    total_matches += static_cast<int>(id.matches.size());
+    const int wrong = wrongMatches(frames[f], radius_px);
+    result.wrong_matches += wrong;
+    result.matches_total += static_cast<int>(id.matches.size());
     if (wrong > 0) {
       ++result.frames_with_wrong;
-      if (failures.size() < 50) failures.push_back({{"frame", f}, {"reason", "wrong matches: " + std::to_string(wrong)}});
+      if (result.failures.size() < kListedFailures) {
+        result.failures.push_back({static_cast<int>(f), "wrong matches: " + std::to_string(wrong)});
+      }
       continue;
     }
     if (id.matches.size() >= 5) ++result.solved;
@@ -73,42 +88,55 @@ IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>
     roll_arcsec.push_back(std::abs(rollDifferenceDeg(id.attitude, truth.attitude)) * 3600.0);
     focal_scale_error.push_back(id.focal_scale - truth.true_camera.focal_mm / truth.nominal_camera.focal_mm);
   }
-  auto& r = result.report;
-  r["frames"] = result.frames;
-  r["solved_correct_ge_5_matches"] = result.solved;
-  r["solved_rate"] = result.frames ? double(result.solved) / result.frames : 0.0;
-  r["frames_with_any_wrong_match"] = result.frames_with_wrong;
-  r["wrong_rate"] = result.frames ? double(result.frames_with_wrong) / result.frames : 0.0;
-  r["failed"] = failed;
-  r["wrong_matches"] = wrong_matches;
-  r["matches_total"] = total_matches;
-  r["matches_per_solved_frame_median"] = percentile(matches, 0.5);
-  r["boresight_error_arcsec_median"] = percentile(boresight_arcsec, 0.5);
-  r["boresight_error_arcsec_p95"] = percentile(boresight_arcsec, 0.95);
-  r["roll_error_arcsec_median"] = percentile(roll_arcsec, 0.5);
-  r["roll_error_arcsec_p95"] = percentile(roll_arcsec, 0.95);
-  r["focal_scale_error_median_abs"] = percentile([&] {
-    std::vector<double> a;
-    for (double e : focal_scale_error) a.push_back(std::abs(e));
-    return a;
-  }(), 0.5);
-  r["time_ms_median"] = percentile(times, 0.5);
-  r["time_ms_p99"] = percentile(times, 0.99);
-  r["time_ms_max"] = percentile(times, 1.0);
-  r["failures_first_50"] = failures;
-  char line[512];
-  std::snprintf(line, sizeof line,
+  result.matches_per_solved_frame_median = percentile(matches, 0.5);
+  result.boresight_error_arcsec_median = percentile(boresight_arcsec, 0.5);
+  result.boresight_error_arcsec_p95 = percentile(boresight_arcsec, 0.95);
+  result.roll_error_arcsec_median = percentile(roll_arcsec, 0.5);
+  result.roll_error_arcsec_p95 = percentile(roll_arcsec, 0.95);
+  result.focal_scale_error_median_abs = percentile(absolute(focal_scale_error), 0.5);
+  result.time_ms_median = percentile(times, 0.5);
+  result.time_ms_p99 = percentile(times, 0.99);
+  result.time_ms_max = percentile(times, 1.0);
+  return result;
+}
+
+nlohmann::json toJson(const IdentifyEvaluation& e, bool with_times) {
+  nlohmann::json j;
+  j["frames"] = e.frames;
+  j["solved_correct_ge_5_matches"] = e.solved;
+  j["solved_rate"] = e.solvedRate();
+  j["frames_with_any_wrong_match"] = e.frames_with_wrong;
+  j["wrong_rate"] = e.wrongRate();
+  j["failed"] = e.failed;
+  j["wrong_matches"] = e.wrong_matches;
+  j["matches_total"] = e.matches_total;
+  j["matches_per_solved_frame_median"] = e.matches_per_solved_frame_median;
+  j["boresight_error_arcsec_median"] = e.boresight_error_arcsec_median;
+  j["boresight_error_arcsec_p95"] = e.boresight_error_arcsec_p95;
+  j["roll_error_arcsec_median"] = e.roll_error_arcsec_median;
+  j["roll_error_arcsec_p95"] = e.roll_error_arcsec_p95;
+  j["focal_scale_error_median_abs"] = e.focal_scale_error_median_abs;
+  if (with_times) {
+    j["time_ms_median"] = e.time_ms_median;
+    j["time_ms_p99"] = e.time_ms_p99;
+    j["time_ms_max"] = e.time_ms_max;
+  }
+  j["failures_first_50"] = nlohmann::json::array();
+  for (const auto& failure : e.failures) j["failures_first_50"].push_back({{"frame", failure.frame}, {"reason", failure.reason}});
+  return j;
+}
+
+std::string toText(const IdentifyEvaluation& e) {
+  char text[512];
+  std::snprintf(text, sizeof text,
                 "frames %d: solved (>= 5 matches, all correct) %d (%.2f %%), any wrong match %d (%.2f %%), failed %d\n"
                 "matches per solved frame: median %.0f; boresight error median %.1f\" (p95 %.1f\"), roll error median "
                 "%.1f\" (p95 %.1f\")\n"
                 "identification time per frame: median %.3f ms, p99 %.3f ms, max %.3f ms\n",
-                result.frames, result.solved, 100.0 * r["solved_rate"].get<double>(), result.frames_with_wrong,
-                100.0 * r["wrong_rate"].get<double>(), failed, r["matches_per_solved_frame_median"].get<double>(),
-                r["boresight_error_arcsec_median"].get<double>(), r["boresight_error_arcsec_p95"].get<double>(),
-                r["roll_error_arcsec_median"].get<double>(), r["roll_error_arcsec_p95"].get<double>(),
-                r["time_ms_median"].get<double>(), r["time_ms_p99"].get<double>(), r["time_ms_max"].get<double>());
-  result.text = line;
-  return result;
+                e.frames, e.solved, 100.0 * e.solvedRate(), e.frames_with_wrong, 100.0 * e.wrongRate(), e.failed,
+                e.matches_per_solved_frame_median, e.boresight_error_arcsec_median, e.boresight_error_arcsec_p95,
+                e.roll_error_arcsec_median, e.roll_error_arcsec_p95, e.time_ms_median, e.time_ms_p99, e.time_ms_max);
+  return text;
 }
 
 }  // namespace starcal

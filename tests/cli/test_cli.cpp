@@ -195,13 +195,13 @@ TEST_F(Cli, SpotsAndIdentificationsFromAnotherSensorAreRefused) {
   spots.height_px = 2048;
   writeJsonFile(path("other.spots.json"), toJson(spots));
   expectError(starcal("identify " + path("other.spots.json") + " --out " + path("o")), 3,
-              "other.spots.json: spots come from a 2048x2048 image but the sensor is 1024x1024");
+              "other.spots.json: the spots' image is 2048x2048 but the sensor is 1024x1024");
   Identification id;
   id.width_px = 640;
   id.height_px = 480;
   writeJsonFile(path("other.id.json"), toJson(id));
   expectError(starcal("calibrate " + path("other.id.json") + " --out " + path("cal.json")), 3,
-              "other.id.json: identification is for a 640x480 image");
+              "other.id.json: the identification's image is 640x480 but the sensor is");
 }
 
 TEST_F(Cli, CalibrationWithoutEnoughDataSaysSoWithExitCodeFour) {

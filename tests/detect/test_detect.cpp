@@ -249,17 +249,22 @@ TEST(Detect, AccuracyAgainstRenderTruthOnASeededBatch) {
     frames.push_back({frame.truth, detectSpots(countsFromFrame(frame), options)});
   }
   const DetectionEvaluation evaluation = evaluateDetection(frames);
-  EXPECT_GE(evaluation.report["completeness_snr_ge_10"].get<double>(), 0.98);
-  EXPECT_LE(evaluation.report["false_detections_per_frame"].get<double>(), 0.5);
-  const auto& centroid = evaluation.report["centroid_snr_ge_20"];
-  EXPECT_LE(centroid["rms_per_axis_px"].get<double>(), 0.035);
-  EXPECT_LE(std::abs(centroid["bias_x_px"].get<double>()), 0.005);
-  EXPECT_LE(std::abs(centroid["bias_y_px"].get<double>()), 0.005);
-  for (const auto& bin : evaluation.report["by_snr"]) {
-    if (bin["centroid_stars"].get<int>() >= 100) {
-      EXPECT_LE(bin["rms_over_crlb"].get<double>(), 1.3) << bin.dump();
+  EXPECT_GE(evaluation.completenessSnrGe10(), 0.98);
+  EXPECT_LE(evaluation.falseDetectionsPerFrame(), 0.5);
+  const CentroidAccuracy& centroid = evaluation.centroid_snr_ge_20;
+  EXPECT_LE(centroid.rms_per_axis_px, 0.035);
+  EXPECT_LE(std::abs(centroid.bias_x_px), 0.005);
+  EXPECT_LE(std::abs(centroid.bias_y_px), 0.005);
+  for (const auto& [bin, accuracy] : evaluation.by_snr) {
+    if (accuracy.stars >= 100) {
+      EXPECT_LE(accuracy.rmsOverCrlb(), 1.3) << bin.bin;
     }
   }
+  // The JSON carries the same numbers under the documented names.
+  const nlohmann::json json = toJson(evaluation);
+  EXPECT_EQ(json["completeness_snr_ge_10"].get<double>(), evaluation.completenessSnrGe10());
+  EXPECT_EQ(json["centroid_snr_ge_20"]["rms_per_axis_px"].get<double>(), centroid.rms_per_axis_px);
+  EXPECT_EQ(json["by_snr"].size(), evaluation.by_snr.size());
 }
 
 }  // namespace

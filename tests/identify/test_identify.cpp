@@ -45,7 +45,7 @@ IdentifyEvaluation identifyAll(const std::vector<Frame>& frames, const CameraMod
   return evaluateIdentification(results);
 }
 
-TEST(Identify, DatabaseIsSmallAndQuick) {
+TEST(Identify, DatabaseHoldsOverAHundredThousandPatternsInUnder200Megabytes) {
   EXPECT_GT(world().database.size(), 100000u);
   EXPECT_LT(world().database.memoryBytes(), 200u * 1000 * 1000);
 }
@@ -55,7 +55,7 @@ TEST(Identify, SolvesSeededFramesWithTheUncalibratedNominalCameraAndNoWrongMatch
   const IdentifyEvaluation evaluation = identifyAll(frames, world().sensor.nominal);
   EXPECT_GE(evaluation.solved, 39);
   EXPECT_EQ(evaluation.frames_with_wrong, 0);
-  EXPECT_GE(evaluation.report["matches_per_solved_frame_median"].get<double>(), 30.0);
+  EXPECT_GE(evaluation.matches_per_solved_frame_median, 30.0);
 }
 
 TEST(Identify, ToleratesNominalFocalLengthFivePercentOffEitherWay) {

@@ -93,12 +93,21 @@ std::vector<PairAngleError> pairAngleErrors(const std::vector<CalibrationFrame>&
 CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
                                                 const CalibrationOptions& options = {});
 
-// Residual R_ij = v_i.v_j - w_i.w_j of one pair and its gradient (eq. 4-5), for tests.
+// Residual R_ij = v_i.v_j - w_i.w_j of one pair and its gradient (eq. 4-5): the solver's own
+// pair term, for tests.
 struct PairResidual {
   double residual;
   Eigen::VectorXd gradient;  // d residual / d (f, cx, cy, q1, q2, q3)
 };
 PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, const CalibrationStar& b);
+// The solver's own linearisation of every in-frame pair at `camera`, unit weights, all six
+// parameters (f, cx, cy, q1, q2, q3): the residuals, J^T r and J^T J, for tests.
+struct PairLinearisation {
+  std::vector<double> residuals;
+  Eigen::VectorXd gradient_rhs;  // J^T r: the gradient of (1/2) sum r^2
+  Eigen::MatrixXd normal;        // J^T J
+};
+PairLinearisation lineariseAllPairs(const std::vector<CalibrationFrame>& frames, const CameraModel& camera);
 
 // How far a calibration can be trusted: what was held fixed, the standard errors in pixels (f,
 // cx, cy; q1 as its displacement at the detector corner) and micrometres, the largest

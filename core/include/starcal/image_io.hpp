@@ -47,5 +47,7 @@ double saturationLevelOf(const LoadedImage& image);
 void writeImage16(const std::string& path, int width, int height, const std::vector<std::uint16_t>& pixels);
 // Writes an 8-bit RGB image (for inspection views) atomically.
 void writeImageRgb8(const std::string& path, int width, int height, const std::vector<std::uint8_t>& rgb);
+// The same pixels as PNG bytes in memory (for a report's embedded image).
+std::vector<unsigned char> encodePngRgb8(int width, int height, const std::vector<std::uint8_t>& rgb);
 
 }  // namespace starcal

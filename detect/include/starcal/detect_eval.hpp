@@ -2,6 +2,7 @@
 // Detection accuracy against render truth: completeness, false detections, centroid error and
 // its ratio to the Cramer-Rao lower bound.
 #include <nlohmann/json.hpp>
+#include <string>
 #include <vector>
 
 #include "starcal/types.hpp"
@@ -19,16 +20,66 @@ struct CentroidRecord {
   bool saturated = false, blended = false, crowded = false;
 };
 
+// Truth stars of one bin (of magnitude or SNR) and how many were found.
+struct CompletenessBin {
+  std::string bin;  // "4-5", "< 3", ">= 300"
+  double low = 0, high = 0;
+  int stars = 0, found = 0;
+  double completeness() const { return stars ? double(found) / stars : 0.0; }
+};
+
+// Centroid error of a set of stars, per axis.
+struct CentroidAccuracy {
+  int stars = 0;
+  double bias_x_px = 0, bias_y_px = 0, rms_per_axis_px = 0, crlb_per_axis_px = 0;
+  double rmsOverCrlb() const { return stars ? rms_per_axis_px / crlb_per_axis_px : 0.0; }
+};
+
+struct SnrBin {
+  CompletenessBin completeness;
+  CentroidAccuracy centroid;  // isolated, unsaturated stars of the bin
+};
+
+// Mean centroid error against the star's sub-pixel phase (the S-curve of a centroider).
+struct PhaseBin {
+  double phase_from = 0;
+  int stars = 0;
+  double mean_error_px = 0, standard_error_px = 0;
+};
+
+struct MissedStar {
+  int frame = 0, catalog_id = 0;
+  double mag = 0, x_px = 0, y_px = 0, snr = 0;
+};
+
+struct FalseDetection {
+  int frame = 0;
+  double x_px = 0, y_px = 0, snr = 0;
+  int npix = 0;
+  bool blended = false;
+};
+
 struct DetectionEvaluation {
   int frames = 0;
-  int truth_stars = 0;
+  double match_radius_px = 2.0;
+  int truth_stars = 0;  // on the detector, companions excluded
   int detected = 0;
   int false_detections = 0;
   int unresolved_companions = 0;  // catalogue doubles closer than 2 sigma, left out of completeness
-  double match_radius_px = 2.0;
-  nlohmann::json report;  // all the tables below, for JSON output
-  std::string text;       // the same, as a printable table
-  std::vector<CentroidRecord> records;
+  int stars_snr_ge_10 = 0, found_snr_ge_10 = 0;
+  std::vector<CompletenessBin> by_magnitude;
+  std::vector<SnrBin> by_snr;
+  CentroidAccuracy centroid_snr_ge_20;  // isolated, unsaturated, SNR >= 20
+  CentroidAccuracy centroid_saturated;
+  CentroidAccuracy centroid_crowded_or_blended;
+  std::vector<PhaseBin> s_curve_x, s_curve_y;
+  double s_curve_max_abs_px = 0, s_curve_max_abs_standard_error_px = 0;
+  std::vector<MissedStar> missed_snr_ge_10;     // the first 100
+  std::vector<FalseDetection> false_examples;  // the first 100
+  std::vector<CentroidRecord> records;          // every matched star (not in the JSON)
+
+  double falseDetectionsPerFrame() const { return frames ? double(false_detections) / frames : 0.0; }
+  double completenessSnrGe10() const { return stars_snr_ge_10 ? double(found_snr_ge_10) / stars_snr_ge_10 : 0.0; }
 };
 
 struct FrameDetection {
@@ -37,5 +88,7 @@ struct FrameDetection {
 };
 
 DetectionEvaluation evaluateDetection(const std::vector<FrameDetection>& frames, double match_radius_px = 2.0);
+nlohmann::json toJson(const DetectionEvaluation& evaluation);
+std::string toText(const DetectionEvaluation& evaluation);  // the same, as printable tables
 
 }  // namespace starcal

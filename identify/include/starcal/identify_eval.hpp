@@ -16,10 +16,23 @@ struct FrameIdentification {
 
 struct IdentifyEvaluation {
   int frames = 0;
-  int solved = 0;            // solved with at least 5 matches, all correct
+  int solved = 0;             // solved with at least 5 matches, all correct
   int frames_with_wrong = 0;  // solved but with at least one wrong match
-  nlohmann::json report;
-  std::string text;
+  int failed = 0;             // not solved
+  int wrong_matches = 0, matches_total = 0;
+  double matches_per_solved_frame_median = 0;
+  double boresight_error_arcsec_median = 0, boresight_error_arcsec_p95 = 0;
+  double roll_error_arcsec_median = 0, roll_error_arcsec_p95 = 0;
+  double focal_scale_error_median_abs = 0;
+  double time_ms_median = 0, time_ms_p99 = 0, time_ms_max = 0;
+  struct Failure {
+    int frame = 0;
+    std::string reason;
+  };
+  std::vector<Failure> failures;  // the first 50, failed or with wrong matches
+
+  double solvedRate() const { return frames ? double(solved) / frames : 0.0; }
+  double wrongRate() const { return frames ? double(frames_with_wrong) / frames : 0.0; }
 };
 
 // Test conditions for identification: drop a fraction of the spots, add false ones (as bright
@@ -34,5 +47,8 @@ void perturbSpots(SpotList& spots, const SpotPerturbation& perturbation, std::ui
 
 // A match is wrong when its catalog star is not within `radius_px` of the spot in the truth.
 IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>& frames, double radius_px = 3.0);
+// Without times the JSON depends on the data alone (summary.json of a resumed run is identical).
+nlohmann::json toJson(const IdentifyEvaluation& evaluation, bool with_times = true);
+std::string toText(const IdentifyEvaluation& evaluation);
 
 }  // namespace starcal

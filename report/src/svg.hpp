@@ -4,13 +4,14 @@
 #include <utility>
 #include <vector>
 
-namespace starcal::cli {
+namespace starcal {
 
 class SvgPlot {
  public:
   SvgPlot(std::string title, std::string x_label, std::string y_label, double width = 560, double height = 340);
   void setRange(double x0, double x1, double y0, double y1);
   void setLogX(bool log_x) { log_x_ = log_x; }
+  void setLogY(bool log_y) { log_y_ = log_y; }  // values <= 0 are left out
   void points(const std::vector<std::pair<double, double>>& xy, const std::string& colour, double radius = 1.6,
               const std::string& label = "");
   void line(const std::vector<std::pair<double, double>>& xy, const std::string& colour, bool dashed = false,
@@ -36,16 +37,21 @@ class SvgPlot {
     bool dashed = false;
   };
   void include(double x, double y);
+  bool drawable(double x, double y) const;
+  SvgPlot withDrawnRange() const;
+  std::string axesSvg() const;
+  std::string itemSvg(const Item& item) const;
+  std::string legendSvg() const;
   double px(double x) const;
   double py(double y) const;
   std::string title_, x_label_, y_label_;
   double width_, height_;
   double x0_ = 1e300, x1_ = -1e300, y0_ = 1e300, y1_ = -1e300;
-  bool fixed_range_ = false, log_x_ = false, equal_aspect_ = false, flip_y_ = false;
+  bool fixed_range_ = false, log_x_ = false, log_y_ = false, equal_aspect_ = false, flip_y_ = false;
   std::vector<Item> items_;
 };
 
 std::string escapeHtml(const std::string& text);
 std::string base64(const std::vector<unsigned char>& bytes);
 
-}  // namespace starcal::cli
+}  // namespace starcal

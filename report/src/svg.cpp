@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <sstream>
 
-namespace starcal::cli {
+namespace starcal {
 namespace {
 
 constexpr double kLeft = 62, kRight = 16, kTop = 30, kBottom = 46;
@@ -38,6 +38,23 @@ std::vector<double> ticks(double low, double high) {
   return out;
 }
 
+// 1, 2, 5 times the powers of ten within [low, high] (low > 0).
+std::vector<double> logTicks(double low, double high) {
+  std::vector<double> out;
+  for (double d = std::pow(10.0, std::floor(std::log10(low))); d <= high; d *= 10) {
+    for (double m : {1.0, 2.0, 5.0}) {
+      if (m * d >= low && m * d <= high) out.push_back(m * d);
+    }
+  }
+  return out;
+}
+
+// Where `value` falls between low (0) and high (1), on a linear or a log scale.
+double fraction(double value, double low, double high, bool log_scale) {
+  if (log_scale) return (std::log10(value) - std::log10(low)) / (std::log10(high) - std::log10(low));
+  return (value - low) / (high - low);
+}
+
 }  // namespace
 
 SvgPlot::SvgPlot(std::string title, std::string x_label, std::string y_label, double width, double height)
@@ -53,7 +70,7 @@ void SvgPlot::setRange(double x0, double x1, double y0, double y1) {
 
 void SvgPlot::include(double x, double y) {
   if (fixed_range_ || !std::isfinite(x) || !std::isfinite(y)) return;
-  if (log_x_ && x <= 0) return;
+  if ((log_x_ && x <= 0) || (log_y_ && y <= 0)) return;
   x0_ = std::min(x0_, x);
   x1_ = std::max(x1_, x);
   y0_ = std::min(y0_, y);
@@ -118,28 +135,33 @@ void SvgPlot::arrows(const std::vector<Arrow>& arrows, const std::string& colour
 }
 
 double SvgPlot::px(double x) const {
-  const double plot_w = width_ - kLeft - kRight;
-  if (log_x_) return kLeft + plot_w * (std::log10(x) - std::log10(x0_)) / (std::log10(x1_) - std::log10(x0_));
-  return kLeft + plot_w * (x - x0_) / (x1_ - x0_);
+  return kLeft + (width_ - kLeft - kRight) * fraction(x, x0_, x1_, log_x_);
 }
 
 double SvgPlot::py(double y) const {
   const double plot_h = height_ - kTop - kBottom;
-  const double f = (y - y0_) / (y1_ - y0_);
+  const double f = fraction(y, y0_, y1_, log_y_);
   return flip_y_ ? kTop + plot_h * f : kTop + plot_h * (1.0 - f);
 }
 
-std::string SvgPlot::render() const {
+bool SvgPlot::drawable(double x, double y) const { return (!log_x_ || x > 0) && (!log_y_ || y > 0); }
+
+// The range to draw: never empty, padded a little in y, square pixels when asked.
+SvgPlot SvgPlot::withDrawnRange() const {
   SvgPlot copy = *this;
   if (!(copy.x1_ > copy.x0_)) {
-    copy.x0_ -= 1;
-    copy.x1_ += 1;
+    copy.x0_ = log_x_ ? copy.x0_ / 10 : copy.x0_ - 1;
+    copy.x1_ = log_x_ ? copy.x1_ * 10 : copy.x1_ + 1;
   }
   if (!(copy.y1_ > copy.y0_)) {
-    copy.y0_ -= 1;
-    copy.y1_ += 1;
+    copy.y0_ = log_y_ ? copy.y0_ / 10 : copy.y0_ - 1;
+    copy.y1_ = log_y_ ? copy.y1_ * 10 : copy.y1_ + 1;
   }
-  if (!fixed_range_) {
+  if (!fixed_range_ && log_y_) {
+    const double pad = std::pow(copy.y1_ / copy.y0_, 0.04);
+    copy.y0_ /= pad;
+    copy.y1_ *= pad;
+  } else if (!fixed_range_) {
     const double pad = 0.04 * (copy.y1_ - copy.y0_);
     copy.y0_ -= pad;
     copy.y1_ += pad;
@@ -153,31 +175,21 @@ std::string SvgPlot::render() const {
     copy.y0_ = cy - 0.5 * scale * plot_h;
     copy.y1_ = cy + 0.5 * scale * plot_h;
   }
+  return copy;
+}
+
+std::string SvgPlot::axesSvg() const {
   std::ostringstream s;
-  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"plot\" width=\"" << width_ << "\" height=\"" << height_
-    << "\" viewBox=\"0 0 " << width_ << " " << height_ << "\" font-family=\"sans-serif\" font-size=\"11\">\n";
-  s << "<text x=\"" << width_ / 2 << "\" y=\"16\" text-anchor=\"middle\" font-size=\"13\" font-weight=\"bold\">"
-    << escapeHtml(title_) << "</text>\n";
   const double left = kLeft, right = width_ - kRight, top = kTop, bottom = height_ - kBottom;
   s << "<rect x=\"" << left << "\" y=\"" << top << "\" width=\"" << right - left << "\" height=\"" << bottom - top
     << "\" fill=\"none\" stroke=\"#444\"/>\n";
-  std::vector<double> xt;
-  if (copy.log_x_) {
-    for (double d = std::pow(10.0, std::floor(std::log10(copy.x0_))); d <= copy.x1_; d *= 10) {
-      for (double m : {1.0, 2.0, 5.0}) {
-        if (m * d >= copy.x0_ && m * d <= copy.x1_) xt.push_back(m * d);
-      }
-    }
-  } else {
-    xt = ticks(copy.x0_, copy.x1_);
-  }
-  for (double t : xt) {
-    const double x = copy.px(t);
+  for (double t : log_x_ ? logTicks(x0_, x1_) : ticks(x0_, x1_)) {
+    const double x = px(t);
     s << "<line x1=\"" << x << "\" y1=\"" << bottom << "\" x2=\"" << x << "\" y2=\"" << bottom + 4 << "\" stroke=\"#444\"/>"
       << "<text x=\"" << x << "\" y=\"" << bottom + 16 << "\" text-anchor=\"middle\">" << number(t) << "</text>\n";
   }
-  for (double t : ticks(copy.y0_, copy.y1_)) {
-    const double y = copy.py(t);
+  for (double t : log_y_ ? logTicks(y0_, y1_) : ticks(y0_, y1_)) {
+    const double y = py(t);
     s << "<line x1=\"" << left - 4 << "\" y1=\"" << y << "\" x2=\"" << left << "\" y2=\"" << y << "\" stroke=\"#444\"/>"
       << "<text x=\"" << left - 6 << "\" y=\"" << y + 4 << "\" text-anchor=\"end\">" << number(t) << "</text>\n";
   }
@@ -185,56 +197,78 @@ std::string SvgPlot::render() const {
     << "</text>\n";
   s << "<text transform=\"translate(14," << (top + bottom) / 2 << ") rotate(-90)\" text-anchor=\"middle\">"
     << escapeHtml(y_label_) << "</text>\n";
-  s << "<svg x=\"" << left << "\" y=\"" << top << "\" width=\"" << right - left << "\" height=\"" << bottom - top
-    << "\" overflow=\"hidden\"><g transform=\"translate(" << -left << "," << -top << ")\">\n";
-  int legend_row = 0;
-  std::ostringstream legend;
-  for (const auto& item : items_) {
-    if (item.kind == "points") {
-      for (std::size_t i = 0; i < item.a.size(); ++i) {
-        if (copy.log_x_ && item.a[i] <= 0) continue;
-        s << "<circle cx=\"" << copy.px(item.a[i]) << "\" cy=\"" << copy.py(item.b[i]) << "\" r=\"" << item.size
-          << "\" fill=\"" << item.colour << "\" fill-opacity=\"0.6\"/>";
-      }
-    } else if (item.kind == "line") {
-      s << "<polyline fill=\"none\" stroke=\"" << item.colour << "\" stroke-width=\"1.5\""
-        << (item.dashed ? " stroke-dasharray=\"5,3\"" : "") << " points=\"";
-      for (std::size_t i = 0; i < item.a.size(); ++i) s << copy.px(item.a[i]) << "," << copy.py(item.b[i]) << " ";
-      s << "\"/>";
-    } else if (item.kind == "bars") {
-      for (std::size_t i = 0; i + 1 < item.a.size() && i < item.b.size(); ++i) {
-        const double x = copy.px(item.a[i]), w = copy.px(item.a[i + 1]) - x;
-        const double y = copy.py(item.b[i]), base = copy.py(0.0);
-        s << "<rect x=\"" << x << "\" y=\"" << std::min(y, base) << "\" width=\"" << std::max(0.5, w - 0.5) << "\" height=\""
-          << std::abs(base - y) << "\" fill=\"" << item.colour << "\" fill-opacity=\"0.55\"/>";
-      }
-    } else if (item.kind == "errorbars") {
-      for (std::size_t i = 0; i < item.a.size(); ++i) {
-        const double x = copy.px(item.a[i]);
-        s << "<line x1=\"" << x << "\" y1=\"" << copy.py(item.b[i] - item.c[i]) << "\" x2=\"" << x << "\" y2=\""
-          << copy.py(item.b[i] + item.c[i]) << "\" stroke=\"" << item.colour << "\"/>"
-          << "<circle cx=\"" << x << "\" cy=\"" << copy.py(item.b[i]) << "\" r=\"3\" fill=\"" << item.colour << "\"/>";
-      }
-    } else if (item.kind == "arrows") {
-      for (std::size_t i = 0; i < item.a.size(); ++i) {
-        const double x0 = copy.px(item.a[i]), y0 = copy.py(item.b[i]);
-        const double x1 = copy.px(item.a[i] + item.c[i]), y1 = copy.py(item.b[i] + item.d[i]);
-        const double angle = std::atan2(y1 - y0, x1 - x0);
-        s << "<line x1=\"" << x0 << "\" y1=\"" << y0 << "\" x2=\"" << x1 << "\" y2=\"" << y1 << "\" stroke=\"" << item.colour
-          << "\" stroke-width=\"1.2\"/><polygon fill=\"" << item.colour << "\" points=\"" << x1 << "," << y1 << " "
-          << x1 - 5 * std::cos(angle - 0.4) << "," << y1 - 5 * std::sin(angle - 0.4) << " " << x1 - 5 * std::cos(angle + 0.4)
-          << "," << y1 - 5 * std::sin(angle + 0.4) << "\"/>";
-      }
+  return s.str();
+}
+
+std::string SvgPlot::itemSvg(const Item& item) const {
+  std::ostringstream s;
+  if (item.kind == "points") {
+    for (std::size_t i = 0; i < item.a.size(); ++i) {
+      if (!drawable(item.a[i], item.b[i])) continue;
+      s << "<circle cx=\"" << px(item.a[i]) << "\" cy=\"" << py(item.b[i]) << "\" r=\"" << item.size << "\" fill=\""
+        << item.colour << "\" fill-opacity=\"0.6\"/>";
     }
-    s << "\n";
-    if (!item.label.empty()) {
-      legend << "<rect x=\"" << right - 170 << "\" y=\"" << top + 8 + 15 * legend_row << "\" width=\"10\" height=\"10\" fill=\""
-             << item.colour << "\"/><text x=\"" << right - 155 << "\" y=\"" << top + 17 + 15 * legend_row << "\">"
-             << escapeHtml(item.label) << "</text>\n";
-      ++legend_row;
+  } else if (item.kind == "line") {
+    s << "<polyline fill=\"none\" stroke=\"" << item.colour << "\" stroke-width=\"1.5\""
+      << (item.dashed ? " stroke-dasharray=\"5,3\"" : "") << " points=\"";
+    for (std::size_t i = 0; i < item.a.size(); ++i) s << px(item.a[i]) << "," << py(item.b[i]) << " ";
+    s << "\"/>";
+  } else if (item.kind == "bars") {
+    for (std::size_t i = 0; i + 1 < item.a.size() && i < item.b.size(); ++i) {
+      const double x = px(item.a[i]), w = px(item.a[i + 1]) - x;
+      const double y = py(item.b[i]), base = py(0.0);
+      s << "<rect x=\"" << x << "\" y=\"" << std::min(y, base) << "\" width=\"" << std::max(0.5, w - 0.5) << "\" height=\""
+        << std::abs(base - y) << "\" fill=\"" << item.colour << "\" fill-opacity=\"0.55\"/>";
+    }
+  } else if (item.kind == "errorbars") {
+    for (std::size_t i = 0; i < item.a.size(); ++i) {
+      const double x = px(item.a[i]);
+      s << "<line x1=\"" << x << "\" y1=\"" << py(item.b[i] - item.c[i]) << "\" x2=\"" << x << "\" y2=\""
+        << py(item.b[i] + item.c[i]) << "\" stroke=\"" << item.colour << "\"/>"
+        << "<circle cx=\"" << x << "\" cy=\"" << py(item.b[i]) << "\" r=\"3\" fill=\"" << item.colour << "\"/>";
+    }
+  } else if (item.kind == "arrows") {
+    for (std::size_t i = 0; i < item.a.size(); ++i) {
+      const double x0 = px(item.a[i]), y0 = py(item.b[i]);
+      const double x1 = px(item.a[i] + item.c[i]), y1 = py(item.b[i] + item.d[i]);
+      const double angle = std::atan2(y1 - y0, x1 - x0);
+      s << "<line x1=\"" << x0 << "\" y1=\"" << y0 << "\" x2=\"" << x1 << "\" y2=\"" << y1 << "\" stroke=\"" << item.colour
+        << "\" stroke-width=\"1.2\"/><polygon fill=\"" << item.colour << "\" points=\"" << x1 << "," << y1 << " "
+        << x1 - 5 * std::cos(angle - 0.4) << "," << y1 - 5 * std::sin(angle - 0.4) << " " << x1 - 5 * std::cos(angle + 0.4)
+        << "," << y1 - 5 * std::sin(angle + 0.4) << "\"/>";
     }
   }
-  s << "</g></svg>\n" << legend.str() << "</svg>\n";
+  return s.str() + "\n";
+}
+
+std::string SvgPlot::legendSvg() const {
+  std::ostringstream s;
+  const double right = width_ - kRight;
+  int row = 0;
+  for (const auto& item : items_) {
+    if (item.label.empty()) continue;
+    s << "<rect x=\"" << right - 170 << "\" y=\"" << kTop + 8 + 15 * row << "\" width=\"10\" height=\"10\" fill=\""
+      << item.colour << "\"/><text x=\"" << right - 155 << "\" y=\"" << kTop + 17 + 15 * row << "\">"
+      << escapeHtml(item.label) << "</text>\n";
+    ++row;
+  }
+  return s.str();
+}
+
+std::string SvgPlot::render() const {
+  const SvgPlot drawn = withDrawnRange();
+  const double left = kLeft, right = width_ - kRight, top = kTop, bottom = height_ - kBottom;
+  std::ostringstream s;
+  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"plot\" width=\"" << width_ << "\" height=\"" << height_
+    << "\" viewBox=\"0 0 " << width_ << " " << height_ << "\" font-family=\"sans-serif\" font-size=\"11\">\n";
+  s << "<text x=\"" << width_ / 2 << "\" y=\"16\" text-anchor=\"middle\" font-size=\"13\" font-weight=\"bold\">"
+    << escapeHtml(title_) << "</text>\n";
+  s << drawn.axesSvg();
+  // Items are clipped to the plot area.
+  s << "<svg x=\"" << left << "\" y=\"" << top << "\" width=\"" << right - left << "\" height=\"" << bottom - top
+    << "\" overflow=\"hidden\"><g transform=\"translate(" << -left << "," << -top << ")\">\n";
+  for (const auto& item : items_) s << drawn.itemSvg(item);
+  s << "</g></svg>\n" << legendSvg() << "</svg>\n";
   return s.str();
 }
 
@@ -266,4 +300,4 @@ std::string base64(const std::vector<unsigned char>& bytes) {
   return out;
 }
 
-}  // namespace starcal::cli
+}  // namespace starcal

@@ -1,0 +1,128 @@
+#include "run_command.hpp"
+
+#include <cstdio>
+
+#include "starcal/error.hpp"
+#include "starcal/files.hpp"
+#include "starcal/report.hpp"
+
+namespace starcal::cli {
+namespace {
+
+const std::string kRenderingSensor = assetPath("sensors/he2016.json");
+
+// Rendering needs a sensor file (default he2016); real images need the camera said, never assumed.
+Sensor runSensor(const CameraFlags& camera, const std::string& from_images) {
+  if (from_images.empty()) {
+    if (camera.givesGeometry()) {
+      throw InputError("--fov-deg and --focal-mm describe a real camera for --from-images; rendering needs a --sensor file");
+    }
+    return camera.resolve(0, 0, kRenderingSensor, "");
+  }
+  if (!camera.givesCamera()) {
+    throw InputError(from_images + ": --from-images needs the camera: --sensor FILE, --fov-deg W, or --focal-mm F with --pitch-mm P");
+  }
+  const std::string first = imagesIn(from_images).front();
+  const LoadedImage image = loadImage(first);
+  return camera.resolve(image.image.width, image.image.height, kRenderingSensor, first);
+}
+
+void printCalibration(const CalibrationOutcome& outcome, const std::optional<CameraModel>& truth) {
+  const std::string model = toString(outcome.fit.model), selection = toString(outcome.fit.selection);
+  if (!outcome.result) {
+    std::printf("  %-5s %-5s: not determined: %s\n", model.c_str(), selection.c_str(), outcome.reason.c_str());
+    return;
+  }
+  const CalibrationResult& r = *outcome.result;
+  const CameraModel& cam = r.camera;
+  std::printf("  %-5s %-5s: f %.5f  cx %+.5f  cy %+.5f mm  q1 %.4e  rms %.2f\" -> %.2f\"", model.c_str(), selection.c_str(),
+              cam.focal_mm, cam.cx_mm, cam.cy_mm, cam.q1, r.rms_before_arcsec, r.rms_after_arcsec);
+  if (truth) std::printf("  (f error %+.2f um)", (cam.focal_mm - truth->focal_mm) * 1e3);
+  std::printf("%s\n", outcome.recommended() ? "  <- recommended" : "");
+  if (!r.note.empty()) std::printf("    note: %s\n", r.note.c_str());
+  if (outcome.recommended()) printQuality(assessCalibration(r), cam.pitch_mm, "    ");
+}
+
+void printSummary(const RunResult& run, const std::string& out) {
+  const RunSummary& summary = run.summary;
+  std::printf("starcal run: %d frames (%s) into %s/\n", summary.frames, run.simulate ? "rendered" : "from images", out.c_str());
+  if (summary.detection) {
+    const DetectionEvaluation& d = *summary.detection;
+    std::printf("centroids: completeness (SNR >= 10) %.2f %%, rms/axis %.4f px (SNR >= 20), %.2f false/frame\n",
+                100 * d.completenessSnrGe10(), d.centroid_snr_ge_20.rms_per_axis_px, d.falseDetectionsPerFrame());
+    std::printf("identification: %d/%d solved, %d with a wrong match\n", summary.identification->solved, summary.frames,
+                summary.identification->frames_with_wrong);
+  } else {
+    std::printf("identification: %d/%d frames solved\n", summary.frames_identified, summary.frames);
+  }
+  // Every frame that was not identified, by name and reason (summary.json keeps them all).
+  constexpr std::size_t kListed = 20;
+  const auto& missed = summary.not_identified;
+  for (std::size_t k = 0; k < std::min(kListed, missed.size()); ++k) {
+    std::printf("  %s: not identified: %s\n", missed[k].image.c_str(), missed[k].text.c_str());
+  }
+  if (missed.size() > kListed) std::printf("  ... and %zu more (summary.json lists them)\n", missed.size() - kListed);
+  for (const auto& outcome : summary.calibrations) printCalibration(outcome, summary.truth_camera);
+  if (run.simulate) {
+    const CameraModel& t = run.sensor.truth;
+    std::printf("  truth: f %.5f  cx %+.5f  cy %+.5f mm  q1 %.4e; centroid-noise floor %.2f\"\n", t.focal_mm, t.cx_mm, t.cy_mm,
+                t.q1, summary.residual_rms_true_camera_arcsec);
+  }
+  const RunTimings& t = run.timings;
+  std::printf("report: %s\n", joinPath(out, "report.html").c_str());
+  std::printf("time: render/load+write %.2f s, detect %.2f s, identify %.2f s (per-frame wall clock summed over frames, "
+              "%d at a time), calibrate %.2f s; wall %.2f s, CPU %.2f s\n",
+              t.render_or_load_and_write_s, t.detect_s, t.identify_s, t.threads, t.calibrate_s, t.wall_s, t.process_cpu_s);
+}
+
+}  // namespace
+
+void RunCommand::add(CLI::App& parent) {
+  app = parent.add_subcommand("run", "The whole pipeline: render -> detect -> identify -> calibrate, into one folder");
+  camera.add(*app, "Sensor JSON file (default he2016 for rendering; required with --from-images unless --fov-deg or --focal-mm)");
+  app->add_option("--catalog", options.catalog, "Star catalog CSV")->capture_default_str();
+  auto* frames = app->add_option("--frames", options.frames, "Frames to render")->check(CLI::Range(1, 100000))->capture_default_str();
+  auto* seed = app->add_option("--seed", options.seed, "Random seed")->check(seedValidator())->capture_default_str();
+  auto* fixed = app->add_option("--pointing", pointing, "Fixed pointing RA,DEC,ROLL (deg) instead of random attitudes")
+                    ->check(pointingValidator());
+  app->add_option("--method", options.method, "Centroid method")->check(CLI::IsMember({"cog", "iwcog", "gauss"}))->capture_default_str();
+  app->add_option("--out", options.out, "Output folder")->capture_default_str();
+  // Rendering options mean nothing for photographs: refused rather than silently ignored.
+  app->add_option("--from-images", options.from_images, "Run detect -> identify -> calibrate on the images in this folder")
+      ->excludes(frames)->excludes(seed)->excludes(fixed);
+  app->add_option("--focal-tolerance", focal_tolerance_percent, "--from-images: how far (%) the nominal focal length may be off")
+      ->check(CLI::Range(1.0, 40.0))->capture_default_str();
+  auto* resume = app->add_flag("--resume", options.resume, "Keep frames already complete in --out and do the rest");
+  app->add_flag("--force", options.force, "Empty --out first when it holds another run (or anything else)")->excludes(resume);
+  app->add_flag("--quiet", quiet, "No progress output (the results are still printed)");
+}
+
+int RunCommand::run() {
+  if (!pointing.empty()) options.pointing = parsePointing(pointing);
+  options.focal_tolerance = focal_tolerance_percent / 100.0;
+  options.sensor = runSensor(camera, options.from_images);
+  options.sensor_label = camera.label(kRenderingSensor);
+  options.cache_dir = defaultCacheDir();
+  const InterruptGuard interrupt;  // SIGINT/SIGTERM: finish the frames in hand, write nothing half
+  const int frames = options.simulate() ? options.frames : static_cast<int>(imagesIn(options.from_images).size());
+  Progress progress("frames", frames, quiet);
+  RunResult result = runPipeline(options, batchHooks(progress, &interrupt));
+  progress.finish();
+  if (result.interrupted > 0) {
+    std::fprintf(stderr, "starcal: interrupted; %zu of %zu frames complete in %s (run again with --resume to finish)\n",
+                 result.frames.size() - result.interrupted, result.frames.size(), options.out.c_str());
+    return 130;
+  }
+  writeFileAtomically(joinPath(options.out, "report.html"), runReportHtml(result));
+  finishRun(result, options.out);
+  printSummary(result, options.out);  // --quiet silences progress, never the results
+  const RunSummary& summary = result.summary;
+  if (summary.frames_identified == 0 && summary.frames > static_cast<int>(summary.failures.size())) {
+    std::fprintf(stderr, "starcal: no solution: no frame was identified (%d frames; most common reason: %s)\n",
+                 summary.frames - static_cast<int>(summary.failures.size()), mostCommonReason(summary.not_identified).c_str());
+    return static_cast<int>(ExitCode::kNoSolution);
+  }
+  return summary.failures.empty() ? 0 : static_cast<int>(ExitCode::kBadInput);
+}
+
+}  // namespace starcal::cli

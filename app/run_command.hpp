@@ -1,0 +1,24 @@
+#pragma once
+// `starcal run`: its flags, the pipeline library's run, the report, and the console summary.
+#include <CLI/CLI.hpp>
+#include <string>
+
+#include "cli_common.hpp"
+#include "starcal/run.hpp"
+
+namespace starcal::cli {
+
+struct RunCommand {
+  RunOptions options;
+  CameraFlags camera;
+  double focal_tolerance_percent = 15.0;
+  std::string pointing;
+  bool quiet = false;
+  CLI::App* app = nullptr;
+
+  void add(CLI::App& parent);
+  // 0; 3 when some frames could not be processed; 4 when none was identified; 130 when interrupted.
+  int run();
+};
+
+}  // namespace starcal::cli

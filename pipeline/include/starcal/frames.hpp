@@ -1,0 +1,92 @@
+#pragma once
+// The per-frame path, written once: render (or load) -> detect -> identify, and the batch runner
+// that takes many frames through it (threads, skip a bad frame and report it, stop on request).
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "starcal/catalog.hpp"
+#include "starcal/detect.hpp"
+#include "starcal/identify.hpp"
+#include "starcal/identify_eval.hpp"
+#include "starcal/image_io.hpp"
+#include "starcal/render.hpp"
+#include "starcal/sensor.hpp"
+#include "starcal/types.hpp"
+
+namespace starcal {
+
+// Wall-clock milliseconds of each stage of one frame.
+struct StageTimes {
+  double render_or_load_ms = 0.0;  // including writing the frame and its truth, when written
+  double detect_ms = 0.0;
+  double identify_ms = 0.0;
+};
+
+// Detection of a frame whose camera may be known by its geometry alone: without a detector
+// description the saturation level is read from the image itself.
+SpotList detectFrame(const LoadedImage& image, DetectOptions options, bool saturation_from_data);
+
+// Everything a frame goes through, set up once for a camera. `identify_camera` is the camera the
+// identifier believes (the nominal one, or a deliberately wrong one in evaluations).
+struct FrameStages {
+  const Sensor& sensor;
+  const StarCatalog& catalog;
+  const FieldDatabases& databases;
+  DetectOptions detect_options;
+  IdentifyOptions identify_options;
+  CameraModel identify_camera;
+
+  // The usual set-up: the sensor's detection options, identification for its nominal camera
+  // known to `focal_tolerance`.
+  static FrameStages forSensor(const Sensor& sensor, const StarCatalog& catalog, const FieldDatabases& databases,
+                               CentroidMethod method, double focal_tolerance);
+  SpotList detect(const LoadedImage& image) const;
+  Identification identifyStars(const SpotList& spots) const;
+};
+
+// One rendered frame taken through every stage in memory.
+struct SimulatedFrame {
+  FrameTruth truth;
+  SpotList spots;
+  Identification identification;
+  StageTimes times;
+};
+struct SimulationOptions {
+  RenderOptions render;
+  std::optional<SpotPerturbation> perturbation;  // applied to the spots before identification
+  std::uint64_t perturbation_seed = 0;
+  bool identify = true;  // false: render and detect only
+};
+SimulatedFrame simulateFrame(const FrameStages& stages, const Attitude& attitude, std::uint64_t seed,
+                             const SimulationOptions& options = {});
+
+// `count` random attitudes from `seed` (the same sequence for every command).
+std::vector<Attitude> randomAttitudes(int count, std::uint64_t seed);
+
+// The images of a folder (PNG, TIFF, FITS, JPEG), sorted; throws InputError when there are none.
+std::vector<std::string> imagesIn(const std::string& dir);
+// Loads an image for `sensor`, refusing a size that does not belong to it.
+LoadedImage loadFrameFor(const std::string& path, const Sensor& sensor);
+// Refuses an image (or spots, an identification of one: `what`) of another size than the
+// sensor's detector: "<file>: <what> is WxH but the sensor is WxH".
+void checkSizeBelongsToSensor(int width_px, int height_px, const Sensor& sensor, const std::string& file,
+                              const std::string& what);
+
+// Many independent frames on a few threads. A frame that throws InputError is skipped and its
+// error kept (and reported); once stop_requested() says so, frames not yet begun are left out.
+struct BatchHooks {
+  std::function<void()> frame_done;                        // progress
+  std::function<bool()> stop_requested;                    // interruption
+  std::function<void(const std::string& error)> skipped;  // one line per skipped frame
+};
+struct BatchOutcome {
+  std::vector<std::string> errors;  // per frame: empty when it was processed
+  std::vector<char> not_begun;      // per frame: left out after a stop request (char: written from threads)
+  int failed() const;
+  int interrupted() const;
+};
+BatchOutcome runBatch(int count, int threads, const std::function<void(int frame)>& work, const BatchHooks& hooks = {});
+
+}  // namespace starcal

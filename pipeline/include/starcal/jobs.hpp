@@ -1,0 +1,72 @@
+#pragma once
+// The jobs behind the single-stage commands: each takes files (or renders frames), runs one
+// stage through the per-frame path of frames.hpp, and writes its sidecars atomically.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "starcal/calibrate.hpp"
+#include "starcal/catalog.hpp"
+#include "starcal/detect_eval.hpp"
+#include "starcal/frames.hpp"
+#include "starcal/identify_eval.hpp"
+#include "starcal/sensor.hpp"
+
+namespace starcal {
+
+// `starcal render`: every attitude (frame i with frameSeed(seed, i)) to out/frame_NNNN<extension>
+// and its truth sidecar frame_NNNN.truth.json. `sensor_label` is what the truth records.
+struct RenderJob {
+  std::vector<Attitude> attitudes;
+  std::uint64_t seed = 1;
+  std::string out;
+  std::string extension = ".png";
+  RenderOptions options;
+  std::string sensor_label;
+};
+BatchOutcome renderFrames(const Sensor& sensor, const StarCatalog& catalog, const RenderJob& job, const BatchHooks& hooks = {});
+
+// `starcal detect`: <out>/<frame>.spots.json for each image. Without a sensor, default options
+// and the saturation level each image shows.
+BatchOutcome detectImages(const std::vector<std::string>& images, const std::string& out, const std::optional<Sensor>& sensor,
+                          const DetectOptions& options, const BatchHooks& hooks = {});
+
+// `starcal identify`: <out>/<frame>.id.json (and .wcs when solved) for each spot file.
+struct IdentifyJob {
+  std::string out;
+  double focal_tolerance = 0.15;
+  std::string cache_dir;
+};
+struct IdentifiedFiles {
+  BatchOutcome batch;
+  int solved = 0;
+  std::vector<std::pair<std::string, std::string>> not_identified;  // spot file, reason
+};
+IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, const Sensor& sensor, const StarCatalog& catalog,
+                                  const IdentifyJob& job, const BatchHooks& hooks = {});
+
+// `starcal calibrate`: the identifications of `id_files`, refused when one belongs to another
+// image size; a NoSolutionError names the files.
+CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& id_files, const Sensor& sensor,
+                                               const StarCatalog& catalog, const CalibrationOptions& options);
+
+// `starcal eval-detect`: rendered frames at random attitudes, detected in memory, against truth.
+struct DetectionCampaign {
+  DetectionEvaluation evaluation;
+  double detect_ms_median = 0.0;
+};
+DetectionCampaign evaluateDetectionCampaign(const Sensor& sensor, const StarCatalog& catalog, int frames, std::uint64_t seed,
+                                            CentroidMethod method, const RenderOptions& render);
+
+// `starcal eval-identify`: the same through identification, the identifier believing a camera
+// whose focal length is wrong by `focal_error` (relative), the spots perturbed as asked.
+struct IdentificationCampaign {
+  IdentifyEvaluation evaluation;
+  std::size_t database_patterns = 0;
+  double database_megabytes = 0.0, database_build_ms = 0.0;
+};
+IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, const StarCatalog& catalog, int frames,
+                                                      std::uint64_t seed, double focal_error,
+                                                      const SpotPerturbation& perturbation);
+
+}  // namespace starcal

@@ -1,0 +1,107 @@
+#pragma once
+// `starcal run`: render (or load) -> detect -> identify -> calibrate into one folder that belongs
+// to one run (run.json), with per-frame failure handling, interruption and --resume.
+//
+// Files: per frame <frame>.png (rendered), .truth.json, .spots.json, .wcs (solved), .id.json
+// (written last: present means the frame is complete); per fit calibration_<model>_<selection>
+// .json/.yaml; summary.json (what the data determine, identical on a resumed run); timings.json.
+#include <chrono>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "starcal/calibrations.hpp"
+#include "starcal/catalog.hpp"
+#include "starcal/detect_eval.hpp"
+#include "starcal/frames.hpp"
+#include "starcal/identify_eval.hpp"
+#include "starcal/sensor.hpp"
+
+namespace starcal {
+
+struct RunOptions {
+  Sensor sensor;
+  std::string sensor_label;  // what run.json and summary.json record as the sensor
+  std::string catalog = defaultCatalogPath();
+  int frames = 100;
+  std::uint64_t seed = 1;
+  std::optional<Attitude> pointing;  // fixed pointing; random attitudes otherwise
+  std::string method = "gauss";
+  std::string out = "starcal-out";
+  std::string from_images;        // detect -> identify -> calibrate on these images instead of rendering
+  double focal_tolerance = 0.15;  // --from-images: how far the nominal focal length may be off
+  std::string cache_dir;          // pattern databases ("" for none)
+  bool resume = false;
+  bool force = false;  // empty a non-empty `out` that holds another run's (or no run's) outputs first
+  bool simulate() const { return from_images.empty(); }
+};
+
+struct FrameRecord {
+  std::string image;  // path of the frame
+  bool processed = false;
+  bool from_earlier_run = false;  // taken whole from an interrupted run (--resume)
+  std::optional<FrameTruth> truth;
+  SpotList spots;
+  Identification id;
+  StageTimes times;
+};
+
+struct FrameNote {
+  std::string image;  // file name
+  std::string text;   // the error or the reason it was not identified
+};
+
+// summary.json: only what the data determine, so that a resumed run reproduces it exactly.
+struct RunSummary {
+  int frames = 0;
+  std::vector<FrameNote> failures;        // frames that could not be processed
+  int frames_identified = 0;
+  std::vector<FrameNote> not_identified;  // processed, not identified, with the reason
+  std::string sensor;
+  std::uint64_t seed = 0;
+  std::string centroid_method;
+  std::vector<CalibrationOutcome> calibrations;
+  std::optional<CameraModel> truth_camera;  // rendered runs: errors against it are reported
+  // Rendered runs only:
+  std::optional<DetectionEvaluation> detection;
+  std::optional<IdentifyEvaluation> identification;
+  double residual_rms_true_camera_arcsec = 0.0;
+};
+nlohmann::json toJson(const RunSummary& summary);
+// The reason most frames were not identified for (its first full text), "(and others)" when
+// there were other kinds too.
+std::string mostCommonReason(const std::vector<FrameNote>& not_identified);
+
+// timings.json. Each stage is timed per frame by the wall clock and summed over frames that run
+// `threads` at a time: not CPU time, which the process measures itself.
+struct RunTimings {
+  double render_or_load_and_write_s = 0.0, detect_s = 0.0, identify_s = 0.0, calibrate_s = 0.0;
+  double wall_s = 0.0, process_cpu_s = 0.0;
+  int frames_taken_from_an_earlier_run = 0;
+  int threads = 1;
+};
+nlohmann::json toJson(const RunTimings& timings);
+
+struct RunResult {
+  RunResult(Sensor run_sensor, StarCatalog run_catalog, bool simulated)
+      : sensor(std::move(run_sensor)), catalog(std::move(run_catalog)), simulate(simulated) {}
+  Sensor sensor;
+  StarCatalog catalog;
+  bool simulate = true;
+  std::vector<FrameRecord> frames;
+  int interrupted = 0;  // frames not begun after a stop request: nothing past the frames is written
+  RunSummary summary;
+  RunTimings timings;
+  std::vector<CalibrationFrame> calibration_frames;
+  std::chrono::steady_clock::time_point started;
+  const CalibrationResult* joint() const;  // the recommended calibration, when determined
+};
+
+// Does the run up to and including summary.json and the calibration files; the caller may add
+// files (the report), then calls finishRun for timings.json. Throws InputError for a folder that
+// is not this run's (naming the first difference) and for unreadable inputs.
+RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks = {});
+void finishRun(RunResult& result, const std::string& out);
+
+}  // namespace starcal

@@ -1,0 +1,48 @@
+#include "starcal/calibrations.hpp"
+
+#include "starcal/error.hpp"
+
+namespace starcal {
+
+std::string CalibrationOutcome::name() const {
+  return "calibration_" + toString(fit.model) + "_" + toString(fit.selection);
+}
+
+std::vector<CalibrationOutcome> calibrateTable2Fits(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal) {
+  std::vector<CalibrationOutcome> outcomes;
+  for (const CalibrationFit& fit : kTable2Fits) {
+    CalibrationOutcome& outcome = outcomes.emplace_back(CalibrationOutcome{fit, std::nullopt, ""});
+    CalibrationOptions options;
+    options.model = fit.model;
+    options.selection = fit.selection;
+    try {
+      // The joint model fits what the data determine (a narrow field may hold the principal point).
+      outcome.result = fit.model == CalibrationModel::kJoint ? calibrateWhatTheDataDetermine(frames, nominal, options)
+                                                             : calibrate(frames, nominal, options);
+    } catch (const NoSolutionError& error) {
+      outcome.reason = error.what();
+    }
+  }
+  return outcomes;
+}
+
+nlohmann::json toJson(const CalibrationOutcome& outcome, const CameraModel* truth) {
+  if (!outcome.result) {
+    return {{"model", toString(outcome.fit.model)},
+            {"selection", toString(outcome.fit.selection)},
+            {"determined", false},
+            {"reason", outcome.reason}};
+  }
+  const CameraModel& camera = outcome.result->camera;
+  nlohmann::json j = toJson(*outcome.result);
+  j["recommended"] = outcome.recommended();
+  if (truth) {
+    j["error_vs_truth"] = {{"f_mm", camera.focal_mm - truth->focal_mm},
+                           {"cx_mm", camera.cx_mm - truth->cx_mm},
+                           {"cy_mm", camera.cy_mm - truth->cy_mm},
+                           {"q1", camera.q1 - truth->q1}};
+  }
+  return j;
+}
+
+}  // namespace starcal

@@ -1,0 +1,134 @@
+#include "starcal/frames.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <mutex>
+#include <random>
+
+#include "starcal/error.hpp"
+#include "starcal/parallel.hpp"
+
+namespace starcal {
+namespace {
+
+double msSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+bool isImageExtension(std::string ext) {
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  for (const char* known : {".png", ".tif", ".tiff", ".fits", ".fit", ".jpg", ".jpeg"}) {
+    if (ext == known) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+SpotList detectFrame(const LoadedImage& image, DetectOptions options, bool saturation_from_data) {
+  // A camera described by its geometry alone clips where its data say, not where a default
+  // detector would.
+  if (saturation_from_data) options.saturation_adu = saturationLevelOf(image);
+  return detectSpots(image, options);
+}
+
+FrameStages FrameStages::forSensor(const Sensor& sensor, const StarCatalog& catalog, const FieldDatabases& databases,
+                                   CentroidMethod method, double focal_tolerance) {
+  return FrameStages{sensor,
+                     catalog,
+                     databases,
+                     detectOptionsFor(sensor, method),
+                     identifyOptionsFor(sensor.nominal, focal_tolerance),
+                     sensor.nominal};
+}
+
+SpotList FrameStages::detect(const LoadedImage& image) const { return detectFrame(image, detect_options, !sensor.has_detector); }
+
+Identification FrameStages::identifyStars(const SpotList& spots) const {
+  return starcal::identifyStars(spots, identify_camera, catalog, databases, identify_options);
+}
+
+SimulatedFrame simulateFrame(const FrameStages& stages, const Attitude& attitude, std::uint64_t seed,
+                             const SimulationOptions& options) {
+  SimulatedFrame frame;
+  auto start = std::chrono::steady_clock::now();
+  RenderedFrame rendered = renderFrame(stages.sensor, stages.catalog, attitude, seed, options.render);
+  const Image16 counts = countsFromFrame(rendered);
+  frame.truth = std::move(rendered.truth);
+  frame.times.render_or_load_ms = msSince(start);
+  start = std::chrono::steady_clock::now();
+  frame.spots = detectSpots(counts, stages.detect_options);
+  frame.times.detect_ms = msSince(start);
+  if (!options.identify) return frame;
+  if (options.perturbation) perturbSpots(frame.spots, *options.perturbation, options.perturbation_seed);
+  start = std::chrono::steady_clock::now();
+  frame.identification = stages.identifyStars(frame.spots);
+  frame.times.identify_ms = msSince(start);
+  return frame;
+}
+
+std::vector<Attitude> randomAttitudes(int count, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::vector<Attitude> attitudes;
+  for (int i = 0; i < count; ++i) attitudes.push_back(randomAttitude(rng));
+  return attitudes;
+}
+
+std::vector<std::string> imagesIn(const std::string& dir) {
+  std::error_code error;
+  if (!std::filesystem::is_directory(dir, error)) throw InputError(dir + ": not a folder");
+  std::vector<std::string> images;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (isImageExtension(entry.path().extension().string())) images.push_back(entry.path().string());
+  }
+  std::sort(images.begin(), images.end());
+  if (images.empty()) throw InputError(dir + ": holds no PNG, TIFF, FITS or JPEG images");
+  return images;
+}
+
+void checkSizeBelongsToSensor(int width_px, int height_px, const Sensor& sensor, const std::string& file,
+                              const std::string& what) {
+  if (width_px == sensor.nominal.width_px && height_px == sensor.nominal.height_px) return;
+  throw InputError(file + ": " + what + " is " + std::to_string(width_px) + "x" + std::to_string(height_px) + " but the sensor is " +
+                   std::to_string(sensor.nominal.width_px) + "x" + std::to_string(sensor.nominal.height_px));
+}
+
+LoadedImage loadFrameFor(const std::string& path, const Sensor& sensor) {
+  LoadedImage loaded = loadImage(path);
+  checkSizeBelongsToSensor(loaded.image.width, loaded.image.height, sensor, path, "image");
+  return loaded;
+}
+
+int BatchOutcome::failed() const {
+  return static_cast<int>(std::count_if(errors.begin(), errors.end(), [](const std::string& e) { return !e.empty(); }));
+}
+
+int BatchOutcome::interrupted() const { return static_cast<int>(std::count(not_begun.begin(), not_begun.end(), true)); }
+
+BatchOutcome runBatch(int count, int threads, const std::function<void(int)>& work, const BatchHooks& hooks) {
+  BatchOutcome outcome;
+  outcome.errors.resize(count);
+  outcome.not_begun.assign(count, false);
+  std::mutex report_mutex;
+  parallelFor(count, threads, [&](int i) {
+    if (hooks.stop_requested && hooks.stop_requested()) {
+      outcome.not_begun[i] = true;
+      return;
+    }
+    try {
+      work(i);
+    } catch (const InputError& error) {
+      outcome.errors[i] = error.what();
+      if (hooks.skipped) {
+        const std::lock_guard<std::mutex> lock(report_mutex);
+        hooks.skipped(error.what());
+      }
+    }
+    if (hooks.frame_done) hooks.frame_done();
+  });
+  return outcome;
+}
+
+}  // namespace starcal

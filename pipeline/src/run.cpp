@@ -1,0 +1,358 @@
+#include "starcal/run.hpp"
+
+#include <algorithm>
+#include <ctime>
+#include <filesystem>
+#include <map>
+#include <memory>
+
+#include "starcal/error.hpp"
+#include "starcal/files.hpp"
+#include "starcal/json_io.hpp"
+#include "starcal/parallel.hpp"
+#include "starcal/wcs.hpp"
+
+namespace starcal {
+namespace {
+
+double msSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+double processCpuSeconds() { return static_cast<double>(std::clock()) / CLOCKS_PER_SEC; }
+
+bool exists(const std::string& path) {
+  std::error_code error;
+  return std::filesystem::exists(path, error);
+}
+
+bool endsWith(const std::string& text, const std::string& suffix) {
+  return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+// What one run needs beside its options: the camera's stages, set up once.
+struct RunContext {
+  const RunOptions& options;
+  const Sensor& sensor;
+  const StarCatalog& catalog;
+  FrameStages stages;
+};
+
+std::string stemIn(const RunContext& c, const FrameRecord& record) {
+  return joinPath(c.options.out, frameNameOf(record.image));
+}
+
+// A frame already complete from an earlier, interrupted run: all its outputs are present and
+// readable (they were written atomically, so present means whole).
+bool resumeFrame(const RunContext& c, FrameRecord& record) {
+  const std::string stem = stemIn(c, record);
+  if (!exists(stem + ".spots.json") || !exists(stem + ".id.json")) return false;
+  if (c.options.simulate() && (!exists(record.image) || !exists(stem + ".truth.json"))) return false;
+  try {
+    if (c.options.simulate()) record.truth = loadTruth(stem + ".truth.json");
+    record.spots = loadSpots(stem + ".spots.json");
+    record.id = loadIdentification(stem + ".id.json");
+  } catch (const InputError&) {
+    return false;  // unreadable leftovers are redone
+  }
+  record.processed = true;
+  record.from_earlier_run = true;
+  return true;
+}
+
+// Renders frame `index` and writes it with its truth; returns its counts for detection.
+LoadedImage renderAndWrite(const RunContext& c, int index, const Attitude& attitude, FrameRecord& record) {
+  RenderedFrame frame = renderFrame(c.sensor, c.catalog, attitude, frameSeed(c.options.seed, index));
+  frame.truth.image = fileName(record.image);
+  frame.truth.sensor = c.options.sensor_label;
+  writeImage16(record.image, frame.width, frame.height, frame.adu);
+  writeJsonFile(stemIn(c, record) + ".truth.json", toJson(frame.truth));
+  LoadedImage image;  // a rendered frame goes to detection as its counts, like a 16-bit file
+  image.counts = Image16{frame.width, frame.height, std::move(frame.adu)};
+  record.truth = std::move(frame.truth);
+  return image;
+}
+
+void processFrame(const RunContext& c, int index, const std::optional<Attitude>& attitude, FrameRecord& record) {
+  if (c.options.resume && resumeFrame(c, record)) return;
+  const std::string stem = stemIn(c, record);
+  auto start = std::chrono::steady_clock::now();
+  const LoadedImage image =
+      c.options.simulate() ? renderAndWrite(c, index, *attitude, record) : loadFrameFor(record.image, c.sensor);
+  record.times.render_or_load_ms = msSince(start);
+  start = std::chrono::steady_clock::now();
+  record.spots = c.stages.detect(image);
+  record.spots.image = fileName(record.image);
+  writeJsonFile(stem + ".spots.json", toJson(record.spots));
+  record.times.detect_ms = msSince(start);
+  start = std::chrono::steady_clock::now();
+  record.id = c.stages.identifyStars(record.spots);
+  record.id.spots_file = fileName(stem) + ".spots.json";
+  // The WCS first: a present .id.json then means the frame's outputs are complete.
+  if (record.id.solved) writeWcsFile(stem + ".wcs", record.id.camera_estimate, record.id.attitude);
+  writeJsonFile(stem + ".id.json", toJson(record.id));
+  record.times.identify_ms = msSince(start);
+  record.processed = true;
+}
+
+// What makes a run the run it is (not resume or force): stored as run.json in its folder, so
+// that a later --resume or rerun can tell whether the folder is its own.
+nlohmann::json runIdentity(const RunOptions& options) {
+  nlohmann::json identity;
+  identity["sensor"] = options.sensor_label;
+  identity["sensor_contents"] = toJson(options.sensor);
+  identity["catalog"] = fileName(options.catalog);
+  identity["centroid_method"] = options.method;
+  if (options.simulate()) {
+    identity["frames"] = options.frames;
+    identity["seed"] = options.seed;
+    identity["pointing"] = options.pointing ? toJson(*options.pointing) : nlohmann::json();
+  } else {
+    identity["from_images"] = options.from_images;
+    identity["focal_tolerance"] = options.focal_tolerance;
+  }
+  return identity;
+}
+
+std::string firstDifference(const nlohmann::json& stored, const nlohmann::json& asked) {
+  for (const auto& [key, value] : asked.items()) {
+    if (!stored.contains(key)) return key + " (not recorded in the folder)";
+    if (stored[key] != value) {
+      if (key == "sensor_contents") return "the sensor file's contents";
+      return key + ": " + stored[key].dump() + " in the folder, " + value.dump() + " asked";
+    }
+  }
+  for (const auto& [key, value] : stored.items()) {
+    if (!asked.contains(key)) return key + " (recorded in the folder, not asked)";
+  }
+  return "";
+}
+
+// Files a run writes (and their temporaries): what --force may delete, and nothing else.
+bool isRunOutput(const std::string& name) {
+  static const char* const kSuffixes[] = {".png", ".tif", ".fits", ".json", ".yaml", ".wcs", ".html"};
+  const bool own_name = name.rfind("frame_", 0) == 0 || name.rfind("calibration_", 0) == 0 || name == "summary.json" ||
+                        name == "timings.json" || name == "run.json" || name == "report.html" || name.rfind(".", 0) == 0 ||
+                        name.find(".spots.json") != std::string::npos || name.find(".id.json") != std::string::npos ||
+                        name.find(".wcs") != std::string::npos;
+  return own_name && std::any_of(std::begin(kSuffixes), std::end(kSuffixes), [&](const char* s) { return endsWith(name, s); });
+}
+
+void emptyRunFolder(const std::string& dir) {
+  // Only a folder of starcal outputs is emptied: --force on the wrong folder must not cost a file.
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (!entry.is_regular_file() || !isRunOutput(entry.path().filename().string())) {
+      throw InputError(dir + ": --force empties only folders of starcal outputs, and " + entry.path().filename().string() +
+                       " is not one; choose another --out");
+    }
+  }
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) std::filesystem::remove(entry.path());
+}
+
+// A run folder belongs to one run. An empty or new folder is claimed; a folder of the same run
+// (its run.json equal) is kept, for --resume or a rerun; anything else is refused, unless
+// --force, which empties it first.
+void claimRunFolder(const RunOptions& options, const nlohmann::json& identity) {
+  const std::string& dir = options.out;
+  const std::string record = joinPath(dir, "run.json");
+  std::error_code error;
+  const bool empty = !std::filesystem::exists(dir, error) || std::filesystem::is_empty(dir, error);
+  if (!empty && options.force) {
+    emptyRunFolder(dir);
+  } else if (!empty) {
+    std::string difference = "it holds no run.json";
+    if (exists(record)) {
+      try {
+        difference = firstDifference(readJsonFile(record), identity);
+      } catch (const InputError&) {
+        difference = "its run.json is unreadable";
+      }
+    }
+    if (!difference.empty()) {
+      throw InputError(dir + ": " + (options.resume ? "cannot resume: " : "") + "the folder is not this run's (" + difference +
+                       "); choose another --out, or add --force to empty it first");
+    }
+  }
+  createDirectories(dir);
+  writeJsonFile(record, identity);
+}
+
+// The frames of the run, with the attitude of each rendered one.
+std::vector<std::optional<Attitude>> planFrames(const RunOptions& options, std::vector<FrameRecord>& records) {
+  std::vector<std::optional<Attitude>> attitudes;
+  if (options.simulate()) {
+    const auto random = randomAttitudes(options.pointing ? 0 : options.frames, options.seed);
+    for (int i = 0; i < options.frames; ++i) {
+      attitudes.push_back(options.pointing ? *options.pointing : random[i]);
+      records.emplace_back().image = joinPath(options.out, frameStem(i) + ".png");
+    }
+  } else {
+    for (const auto& image : imagesIn(options.from_images)) records.emplace_back().image = image;
+    attitudes.resize(records.size());
+  }
+  return attitudes;
+}
+
+void writeCalibrationFiles(const RunSummary& summary, const std::string& out) {
+  for (const auto& outcome : summary.calibrations) {
+    if (!outcome.result) continue;
+    const auto truth = summary.truth_camera ? &*summary.truth_camera : nullptr;
+    writeJsonFile(joinPath(out, outcome.name() + ".json"), toJson(outcome, truth));
+    writeOpenCvYaml(joinPath(out, outcome.name() + ".yaml"), outcome.result->camera);
+  }
+}
+
+void summariseFrames(const RunResult& result, const BatchOutcome& batch, RunSummary& summary) {
+  summary.frames = static_cast<int>(result.frames.size());
+  for (std::size_t i = 0; i < result.frames.size(); ++i) {
+    const FrameRecord& r = result.frames[i];
+    summary.frames_identified += r.processed && r.id.solved;
+    if (!r.processed) {
+      summary.failures.push_back({fileName(r.image), batch.errors[i]});
+    } else if (!r.id.solved) {
+      summary.not_identified.push_back({fileName(r.image), r.id.reason});
+    }
+  }
+}
+
+// Rendered runs are checked against their truth: detection, identification, and the residual
+// the true camera leaves (the centroid-noise floor).
+void evaluateAgainstTruth(const RunResult& result, RunSummary& summary) {
+  std::vector<FrameDetection> detections;
+  std::vector<FrameIdentification> identifications;
+  for (const auto& r : result.frames) {
+    if (!r.processed) continue;
+    detections.push_back({*r.truth, r.spots});
+    identifications.push_back({*r.truth, r.id});
+  }
+  summary.detection = evaluateDetection(detections);
+  summary.identification = evaluateIdentification(identifications);
+  summary.residual_rms_true_camera_arcsec = pairAngleRmsArcsec(result.calibration_frames, result.sensor.truth);
+  summary.truth_camera = result.sensor.truth;
+}
+
+RunTimings timingsOf(const RunResult& result, double calibrate_ms) {
+  RunTimings timings;
+  for (const auto& r : result.frames) {
+    timings.render_or_load_and_write_s += r.times.render_or_load_ms / 1000;
+    timings.detect_s += r.times.detect_ms / 1000;
+    timings.identify_s += r.times.identify_ms / 1000;
+    timings.frames_taken_from_an_earlier_run += r.from_earlier_run;
+  }
+  timings.calibrate_s = calibrate_ms / 1000;
+  timings.threads = defaultThreadCount();
+  timings.process_cpu_s = processCpuSeconds();
+  timings.wall_s = msSince(result.started) / 1000;
+  return timings;
+}
+
+void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch, RunResult& result) {
+  const auto calibrate_start = std::chrono::steady_clock::now();
+  std::vector<Identification> ids;
+  for (const auto& r : result.frames) {
+    if (r.processed) ids.push_back(r.id);
+  }
+  result.calibration_frames = calibrationFrames(ids, result.catalog);
+  RunSummary& summary = result.summary;
+  // With no frame identified there is nothing to calibrate: said once, not per model.
+  if (!result.calibration_frames.empty()) {
+    summary.calibrations = calibrateTable2Fits(result.calibration_frames, result.sensor.nominal);
+  }
+  const double calibrate_ms = msSince(calibrate_start);
+  summary.sensor = options.sensor_label;
+  summary.seed = options.seed;
+  summary.centroid_method = options.method;
+  summariseFrames(result, batch, summary);
+  if (result.simulate) evaluateAgainstTruth(result, summary);
+  writeCalibrationFiles(summary, options.out);
+  writeJsonFile(joinPath(options.out, "summary.json"), toJson(summary));
+  result.timings = timingsOf(result, calibrate_ms);
+}
+
+nlohmann::json notesJson(const std::vector<FrameNote>& notes, const char* text_key) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& note : notes) out.push_back({{"image", note.image}, {text_key, note.text}});
+  return out;
+}
+
+}  // namespace
+
+const CalibrationResult* RunResult::joint() const {
+  for (const auto& outcome : summary.calibrations) {
+    if (outcome.recommended() && outcome.result) return &*outcome.result;
+  }
+  return nullptr;
+}
+
+RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
+  RunResult result(options.sensor, StarCatalog::load(options.catalog), options.simulate());
+  result.started = std::chrono::steady_clock::now();
+  claimRunFolder(options, runIdentity(options));
+  // Rendered frames come from a camera known to a few %; real images from a rough guess.
+  const double tolerance = result.simulate ? 0.10 : options.focal_tolerance;
+  const FieldDatabases databases(result.catalog, result.sensor.nominal, tolerance, options.cache_dir);
+  const RunContext context{options, result.sensor, result.catalog,
+                           FrameStages::forSensor(result.sensor, result.catalog, databases,
+                                                  centroidMethodFromString(options.method), tolerance)};
+  const auto attitudes = planFrames(options, result.frames);
+  const BatchOutcome batch = runBatch(
+      static_cast<int>(result.frames.size()), defaultThreadCount(),
+      [&](int i) { processFrame(context, i, attitudes[i], result.frames[i]); }, hooks);
+  result.interrupted = batch.interrupted();
+  if (result.interrupted > 0) return result;
+  calibrateAndSummarise(options, batch, result);
+  return result;
+}
+
+void finishRun(RunResult& result, const std::string& out) {
+  result.timings.wall_s = msSince(result.started) / 1000;
+  result.timings.process_cpu_s = processCpuSeconds();
+  writeJsonFile(joinPath(out, "timings.json"), toJson(result.timings));
+}
+
+nlohmann::json toJson(const RunSummary& summary) {
+  nlohmann::json j;
+  j["frames"] = summary.frames;
+  j["frames_failed_to_process"] = summary.failures.size();
+  j["failures"] = notesJson(summary.failures, "error");
+  j["frames_identified"] = summary.frames_identified;
+  j["not_identified"] = notesJson(summary.not_identified, "reason");
+  j["sensor"] = summary.sensor;
+  j["seed"] = summary.seed;
+  j["centroid_method"] = summary.centroid_method;
+  j["calibrations"] = nlohmann::json::array();
+  const CameraModel* truth = summary.truth_camera ? &*summary.truth_camera : nullptr;
+  for (const auto& outcome : summary.calibrations) j["calibrations"].push_back(toJson(outcome, truth));
+  if (summary.detection) {
+    j["detection"] = toJson(*summary.detection);
+    j["identification"] = toJson(*summary.identification, /*with_times=*/false);
+    j["residual_rms_true_camera_arcsec"] = summary.residual_rms_true_camera_arcsec;
+  }
+  return j;
+}
+
+nlohmann::json toJson(const RunTimings& t) {
+  return {{"process_cpu_s", t.process_cpu_s},
+          {"stage_seconds",
+           {{"render_or_load_and_write", t.render_or_load_and_write_s},
+            {"detect", t.detect_s},
+            {"identify", t.identify_s},
+            {"calibrate", t.calibrate_s}}},
+          {"frames_taken_from_an_earlier_run", t.frames_taken_from_an_earlier_run},
+          {"threads", t.threads},
+          {"wall_s", t.wall_s}};
+}
+
+std::string mostCommonReason(const std::vector<FrameNote>& not_identified) {
+  // Reasons are grouped by what precedes their details in parentheses.
+  std::map<std::string, int> counts;
+  for (const auto& frame : not_identified) ++counts[frame.text.substr(0, frame.text.find(" ("))];
+  const auto best = std::max_element(counts.begin(), counts.end(), [](auto& a, auto& b) { return a.second < b.second; });
+  if (best == counts.end()) return "none recorded";
+  for (const auto& frame : not_identified) {  // the first full reason of that kind, with its details
+    if (frame.text.rfind(best->first, 0) == 0) return frame.text + (counts.size() > 1 ? " (and others)" : "");
+  }
+  return best->first;
+}
+
+}  // namespace starcal

@@ -1,0 +1,340 @@
+#include "starcal/report.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "starcal/files.hpp"
+#include "starcal/inspect.hpp"
+#include "svg.hpp"
+
+namespace starcal {
+namespace {
+
+std::string fixed(double v, int digits) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", digits, v);
+  return text;
+}
+
+std::string scientific(double v) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.4e", v);
+  return text;
+}
+
+// Every n-th element, so that plots stay small.
+template <typename T>
+std::vector<T> thinned(const std::vector<T>& values, std::size_t limit) {
+  if (values.size() <= limit) return values;
+  std::vector<T> out;
+  const double step = double(values.size()) / limit;
+  for (std::size_t i = 0; i < limit; ++i) out.push_back(values[static_cast<std::size_t>(i * step)]);
+  return out;
+}
+
+void histogramOf(SvgPlot& plot, const std::vector<double>& values, double low, double high, int bins,
+                 const std::string& colour, const std::string& label) {
+  std::vector<double> edges(bins + 1), counts(bins, 0.0);
+  for (int i = 0; i <= bins; ++i) edges[i] = low + (high - low) * i / bins;
+  for (double v : values) {
+    const int b = static_cast<int>((v - low) / (high - low) * bins);
+    if (b >= 0 && b < bins) counts[b] += 1;
+  }
+  plot.histogram(edges, counts, colour, label);
+}
+
+std::string detectionSection(const RunResult& run) {
+  std::ostringstream s;
+  s << "<h2>Detection and centroids</h2>\n";
+  if (!run.summary.detection) {
+    s << "<p>No truth: centroid accuracy needs rendered frames.</p>\n";
+    return s.str();
+  }
+  const DetectionEvaluation& detection = *run.summary.detection;
+  std::vector<double> dx, dy;
+  std::vector<std::pair<double, double>> scatter, crlb;
+  for (const auto& r : detection.records) {
+    if (r.saturated || r.blended || r.crowded) continue;
+    if (r.snr >= 20) {
+      dx.push_back(r.dx);
+      dy.push_back(r.dy);
+    }
+    scatter.push_back({r.snr, std::sqrt(0.5 * (r.dx * r.dx + r.dy * r.dy))});
+    crlb.push_back({r.snr, r.crlb_px});
+  }
+  SvgPlot histogram("Centroid error, SNR >= 20, isolated unsaturated stars", "error (px)", "stars");
+  histogramOf(histogram, dx, -0.15, 0.15, 60, "#1f77b4", "x");
+  histogramOf(histogram, dy, -0.15, 0.15, 60, "#d62728", "y");
+  std::sort(crlb.begin(), crlb.end());
+  SvgPlot versus("Centroid error vs SNR against the Cramer-Rao bound", "SNR", "error per axis (px)");
+  versus.setLogX(true);
+  versus.points(thinned(scatter, 4000), "#999", 1.2, "stars (rms of x, y)");
+  std::vector<std::pair<double, double>> binned;
+  for (const auto& [bin, centroid] : detection.by_snr) {
+    if (centroid.stars >= 20 && bin.low > 0 && bin.high < 1e9) binned.push_back({std::sqrt(bin.low * bin.high), centroid.rms_per_axis_px});
+  }
+  versus.points(binned, "#d62728", 4.0, "binned rms");
+  versus.line(thinned(crlb, 400), "#2ca02c", true, "CRLB (Mortensen 2010)");
+  s << "<div class=\"row\">" << histogram.render() << versus.render() << "</div>\n";
+  s << "<table><tr><th>SNR</th><th>stars</th><th>found</th><th>completeness</th><th>rms/axis (px)</th><th>CRLB (px)</th>"
+       "<th>rms/CRLB</th></tr>\n";
+  for (const auto& [bin, centroid] : detection.by_snr) {
+    if (bin.stars == 0) continue;
+    s << "<tr><td>" << bin.bin << "</td><td>" << bin.stars << "</td><td>" << bin.found << "</td><td>"
+      << fixed(bin.completeness(), 4) << "</td><td>" << fixed(centroid.rms_per_axis_px, 4) << "</td><td>"
+      << fixed(centroid.crlb_per_axis_px, 4) << "</td><td>" << fixed(centroid.rmsOverCrlb(), 3) << "</td></tr>\n";
+  }
+  const auto& c = detection.centroid_snr_ge_20;
+  s << "</table>\n<p>SNR &ge; 20, isolated, unsaturated: " << c.stars << " stars, rms/axis " << fixed(c.rms_per_axis_px, 4)
+    << " px, bias (" << fixed(c.bias_x_px, 5) << ", " << fixed(c.bias_y_px, 5) << ") px. Completeness (SNR &ge; 10) "
+    << fixed(100 * detection.completenessSnrGe10(), 2) << " %, false detections " << fixed(detection.falseDetectionsPerFrame(), 3)
+    << " per frame, S-curve max " << fixed(detection.s_curve_max_abs_px, 5) << " px.</p>\n";
+  return s.str();
+}
+
+std::string identificationPlots(const RunResult& run) {
+  std::vector<double> matches, identify_ms;
+  for (const auto& frame : run.frames) {
+    if (!frame.processed) continue;
+    matches.push_back(static_cast<double>(frame.id.matches.size()));
+    if (!frame.from_earlier_run) identify_ms.push_back(frame.id.time_ms);  // the identifier, not its file writing
+  }
+  if (matches.empty()) return "";  // no plot without data: an empty plot has no scale to draw
+  SvgPlot histogram("Matched stars per frame", "matches", "frames");
+  const double top = *std::max_element(matches.begin(), matches.end()) + 1;
+  histogramOf(histogram, matches, 0, top, std::min(50, static_cast<int>(top)), "#9467bd", "");
+  SvgPlot times("Identification time per frame (the identifier alone)", "ms", "frames");
+  const double slowest = identify_ms.empty() ? 1.0 : *std::max_element(identify_ms.begin(), identify_ms.end());
+  histogramOf(times, identify_ms, 0, slowest * 1.05 + 1e-3, 40, "#8c564b", "");
+  return "<div class=\"row\">" + histogram.render() + times.render() + "</div>\n";
+}
+
+std::string identificationSection(const RunResult& run) {
+  std::ostringstream s;
+  s << "<h2>Identification</h2>\n" << identificationPlots(run);
+  if (!run.summary.not_identified.empty()) {
+    s << "<p>Frames not identified:</p>\n<table><tr><th>frame</th><th>reason</th></tr>\n";
+    for (const auto& frame : run.summary.not_identified) {
+      s << "<tr><td>" << escapeHtml(frame.image) << "</td><td style=\"text-align:left\">" << escapeHtml(frame.text)
+        << "</td></tr>\n";
+    }
+    s << "</table>\n";
+  }
+  if (run.summary.identification) {
+    const IdentifyEvaluation& r = *run.summary.identification;
+    s << "<table><tr><th>frames</th><th>solved, all matches correct</th><th>any wrong match</th><th>failed</th>"
+         "<th>boresight error median</th><th>roll error median</th><th>time median / p99</th></tr><tr><td>"
+      << r.frames << "</td><td>" << r.solved << "</td><td>" << r.frames_with_wrong << "</td><td>" << r.failed << "</td><td>"
+      << fixed(r.boresight_error_arcsec_median, 1) << "&Prime;</td><td>" << fixed(r.roll_error_arcsec_median, 1)
+      << "&Prime;</td><td>" << fixed(r.time_ms_median, 3) << " / " << fixed(r.time_ms_p99, 3) << " ms</td></tr></table>\n";
+  }
+  return s.str();
+}
+
+std::vector<std::pair<double, double>> residualPoints(const std::vector<PairAngleError>& errors) {
+  std::vector<std::pair<double, double>> points;
+  for (const auto& e : thinned(errors, 3000)) points.push_back({0.5 * (e.radius_a_px + e.radius_b_px), e.error_arcsec});
+  return points;
+}
+
+std::string residualPlots(const RunResult& run) {
+  SvgPlot before("Inter-star angle error, nominal camera", "mean radius of the pair (px)", "error (arcsec)");
+  before.points(residualPoints(pairAngleErrors(run.calibration_frames, run.sensor.nominal)), "#ff7f0e", 1.2);
+  std::string html = "<div class=\"row\">" + before.render();
+  if (const CalibrationResult* joint = run.joint()) {
+    SvgPlot after("Inter-star angle error, joint calibration", "mean radius of the pair (px)", "error (arcsec)");
+    after.points(residualPoints(pairAngleErrors(run.calibration_frames, joint->camera)), "#1f77b4", 1.2);
+    html += after.render();
+  }
+  return html + "</div>\n";
+}
+
+// "value +- standard error" of a free parameter, or `held` when it was not fitted.
+std::string parameterText(const CalibrationResult& r, const std::string& name, bool scientific_value, const char* held) {
+  for (std::size_t a = 0; a < r.parameters.size(); ++a) {
+    if (r.parameters[a] != name) continue;
+    const auto index = static_cast<Eigen::Index>(a);
+    return (scientific_value ? scientific(r.values[index]) : fixed(r.values[index], 5)) + " &plusmn; " +
+           scientific(r.standard_errors[index]);
+  }
+  return held;
+}
+
+double standardErrorOf(const CalibrationResult& r, const std::string& name) {
+  for (std::size_t a = 0; a < r.parameters.size(); ++a) {
+    if (r.parameters[a] == name) return r.standard_errors[static_cast<Eigen::Index>(a)];
+  }
+  return 0.0;
+}
+
+std::string calibrationRow(const CalibrationOutcome& outcome, bool with_truth, const CameraModel& truth) {
+  const std::string name = toString(outcome.fit.model) + " / " + toString(outcome.fit.selection);
+  if (!outcome.result) {
+    return "<tr><td>" + escapeHtml(name) + "</td><td colspan=\"10\">not determined: " + escapeHtml(outcome.reason) + "</td></tr>\n";
+  }
+  const CalibrationResult& r = *outcome.result;
+  std::ostringstream s;
+  s << "<tr><td>" << escapeHtml(name) << "</td><td>" << r.stars << "</td><td>" << r.frames << "</td><td>" << r.pairs << "</td><td>"
+    << parameterText(r, "f_mm", false, "fixed") << "</td><td>" << parameterText(r, "cx_mm", false, "fixed") << "</td><td>"
+    << parameterText(r, "cy_mm", false, "fixed") << "</td><td>" << parameterText(r, "q1", true, "0 (fixed)") << "</td><td>"
+    << fixed(r.rms_before_arcsec, 2) << " / " << fixed(r.rms_after_arcsec, 2) << "</td>";
+  if (with_truth) {
+    s << "<td>" << fixed((r.camera.focal_mm - truth.focal_mm) * 1e3, 3) << "</td><td>" << fixed((r.camera.cx_mm - truth.cx_mm) * 1e3, 2)
+      << ", " << fixed((r.camera.cy_mm - truth.cy_mm) * 1e3, 2) << "</td>";
+  }
+  s << "</tr>\n";
+  return s.str();
+}
+
+// |f error| on a log axis: the fits differ by orders of magnitude, and a linear axis showed only the worst.
+std::string focalErrorPlot(const RunResult& run) {
+  std::vector<std::pair<double, double>> errors;
+  std::vector<double> bars;
+  const auto& calibrations = run.summary.calibrations;
+  for (std::size_t k = 0; k < calibrations.size(); ++k) {
+    if (!calibrations[k].result) continue;
+    const CalibrationResult& r = *calibrations[k].result;
+    errors.push_back({double(k), std::abs(r.camera.focal_mm - run.sensor.truth.focal_mm) * 1e3});
+    bars.push_back(standardErrorOf(r, "f_mm") * 1e3);
+  }
+  if (errors.empty()) return "";
+  SvgPlot plot("|Focal length error| vs truth (log axis), and the standard error", "fit (order of the table)", "um");
+  plot.setLogY(true);
+  plot.points(errors, "#d62728", 4.0, "|f error|");
+  std::vector<std::pair<double, double>> standard_errors;
+  for (std::size_t i = 0; i < errors.size(); ++i) standard_errors.push_back({errors[i].first, bars[i]});
+  plot.points(standard_errors, "#1f77b4", 3.0, "standard error");
+  return plot.render();
+}
+
+std::string calibrationSection(const RunResult& run) {
+  std::ostringstream s;
+  s << "<h2>Calibration</h2>\n";
+  if (run.summary.calibrations.empty()) return s.str() + "<p>Nothing to calibrate: no frame was identified.</p>\n";
+  s << residualPlots(run);
+  s << "<table><tr><th>model</th><th>stars</th><th>frames</th><th>pairs</th><th>f (mm)</th><th>cx (mm)</th><th>cy (mm)</th>"
+       "<th>q1 (mm<sup>-2</sup>)</th><th>rms before / after (&Prime;)</th>"
+    << (run.simulate ? "<th>f error (&micro;m)</th><th>cx, cy error (&micro;m)</th>" : "") << "</tr>\n";
+  for (const auto& outcome : run.summary.calibrations) s << calibrationRow(outcome, run.simulate, run.sensor.truth);
+  s << "</table>\n<p>Standard errors: the dyadic sandwich estimate (pairs that share a star are correlated). The "
+       "joint model is the recommended calibration: it fits what the data determine.</p>\n";
+  if (run.simulate) s << focalErrorPlot(run);
+  return s.str();
+}
+
+std::string table2Section(const RunResult& run) {
+  // The paper's numbers belong to the paper's sensor only.
+  if (!run.simulate || run.sensor.name != "he2016" || run.summary.calibrations.empty()) return "";
+  std::ostringstream s;
+  const Sensor& sensor = run.sensor;
+  s << "<h2>He et al. 2016, Table 2, from this run</h2>\n<p>One run of this pipeline (the frames above); "
+       "<code>starcal experiment he2016</code> repeats it over seeds and adds the paper's fixed pointing. True df = "
+    << fixed(sensor.truth.focal_mm - sensor.nominal.focal_mm, 4)
+    << " mm.</p>\n<table><tr><th>selection</th><th>model</th><th>pairs</th><th>est. df (mm)</th>"
+       "<th>error (mm)</th><th>std. error (mm)</th><th>paper df (mm)</th><th>paper accuracy (mm)</th></tr>\n";
+  for (const auto& outcome : run.summary.calibrations) {
+    const std::string selection = toString(outcome.fit.selection), model = toString(outcome.fit.model);
+    std::string paper_df = "-", paper_accuracy = "-";
+    for (const auto& p : kPaperTable2) {
+      if (outcome.fit.model == CalibrationModel::kPaper && outcome.fit.selection == p.selection) {
+        paper_df = fixed(p.df_mm, 4);
+        paper_accuracy = fixed(p.accuracy_mm, 4);
+      }
+    }
+    s << "<tr><td>" << selection << "</td><td>" << model << "</td>";
+    if (!outcome.result) {
+      s << "<td colspan=\"4\">not determined</td><td>" << paper_df << "</td><td>" << paper_accuracy << "</td></tr>\n";
+      continue;
+    }
+    const double f = outcome.result->camera.focal_mm;
+    s << "<td>" << outcome.result->pairs << "</td><td>" << fixed(f - sensor.nominal.focal_mm, 4) << "</td><td>"
+      << fixed(f - sensor.truth.focal_mm, 5) << "</td><td>" << fixed(standardErrorOf(*outcome.result, "f_mm"), 5) << "</td><td>"
+      << paper_df << "</td><td>" << paper_accuracy << "</td></tr>\n";
+  }
+  s << "</table>\n";
+  return s.str();
+}
+
+std::string distortionSection(const RunResult& run) {
+  const CalibrationResult* joint = run.joint();
+  if (!joint && !run.simulate) return "";
+  SvgPlot field("Distortion field (x10): true vs estimated", "x (px)", "y (px)", 560, 560);
+  field.flipY();
+  field.equalAspect();
+  auto arrows_of = [](const CameraModel& c) {
+    std::vector<SvgPlot::Arrow> arrows;
+    const Eigen::Vector2d principal(c.cx_mm, c.cy_mm);
+    for (int gy = 0; gy <= 8; ++gy) {
+      for (int gx = 0; gx <= 8; ++gx) {
+        const Eigen::Vector2d ideal_px(gx * (c.width_px - 1) / 8.0, gy * (c.height_px - 1) / 8.0);
+        const Eigen::Vector2d ideal_mm = mmFromPixel(c, ideal_px) - principal;
+        const Eigen::Vector2d distorted = pixelFromMm(c, distortedFromIdeal(c, ideal_mm) + principal);
+        arrows.push_back({ideal_px.x(), ideal_px.y(), 10.0 * (distorted.x() - ideal_px.x()), 10.0 * (distorted.y() - ideal_px.y())});
+      }
+    }
+    return arrows;
+  };
+  const CameraModel& frame = run.simulate ? run.sensor.truth : joint->camera;
+  const double w = frame.width_px - 0.5, h = frame.height_px - 0.5;
+  field.line({{-0.5, -0.5}, {w, -0.5}, {w, h}, {-0.5, h}, {-0.5, -0.5}}, "#888", false, "detector");
+  if (run.simulate) field.arrows(arrows_of(run.sensor.truth), "#2ca02c", "true");
+  if (joint) field.arrows(arrows_of(joint->camera), "#d62728", "estimated (joint)");
+  return "<h2>Distortion field</h2>\n<p>Arrows from the ideal to the distorted position, magnified ten times; where the "
+         "estimate is right the red arrows cover the green ones.</p>\n" + field.render();
+}
+
+// The view of one frame (an identified one when there is one), with its caption.
+std::string frameSection(const RunResult& run) {
+  auto first = std::find_if(run.frames.begin(), run.frames.end(), [](const FrameRecord& r) { return r.processed && r.id.solved; });
+  if (first == run.frames.end()) {
+    first = std::find_if(run.frames.begin(), run.frames.end(), [](const FrameRecord& r) { return r.processed; });
+  }
+  if (first == run.frames.end()) return "";
+  const Image image = loadImage(first->image).image;
+  FrameOverlay overlay;
+  overlay.spots = &first->spots;
+  overlay.identification = &first->id;
+  overlay.truth = first->truth ? &*first->truth : nullptr;
+  overlay.catalog = &run.catalog;
+  const auto png = encodePng(inspectionView(image, overlay, 640.0 / std::max(image.width, image.height)));
+  const std::string caption = fileName(first->image) + ": " + overlayLegend(overlay);
+  return "<h2>Frame</h2>\n<p>" + escapeHtml(caption) + "</p>\n<img alt=\"frame view\" width=\"640\" src=\"data:image/png;base64," +
+         base64(png) + "\">\n";
+}
+
+std::string summaryParagraph(const RunResult& run) {
+  const RunSummary& summary = run.summary;
+  const RunTimings& t = run.timings;
+  std::ostringstream s;
+  s << "<h1>starcal report</h1>\n<p>Sensor <code>" << escapeHtml(summary.sensor) << "</code>, " << summary.frames << " frames, "
+    << summary.frames_identified << " identified, " << summary.failures.size() << " could not be processed. Wall time "
+    << fixed(t.wall_s, 2) << " s, CPU time " << fixed(t.process_cpu_s, 2) << " s.</p>\n";
+  s << "<table><tr><th>stage</th><th>time (s, wall clock per frame, summed over frames; frames run " << t.threads
+    << " at a time)</th></tr>\n";
+  const std::pair<const char*, double> stages[] = {{"render or load, and write", t.render_or_load_and_write_s},
+                                                   {"detect", t.detect_s},
+                                                   {"identify", t.identify_s},
+                                                   {"calibrate (once, not per frame)", t.calibrate_s}};
+  for (const auto& [stage, seconds] : stages) s << "<tr><td>" << stage << "</td><td>" << fixed(seconds, 3) << "</td></tr>\n";
+  s << "</table>\n";
+  return s.str();
+}
+
+}  // namespace
+
+std::string runReportHtml(const RunResult& run) {
+  std::ostringstream s;
+  s << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>starcal report</title>\n<style>\n"
+       "body{font-family:sans-serif;margin:24px;max-width:1200px;color:#222}h1{font-size:22px}h2{font-size:18px;"
+       "border-bottom:1px solid #ccc;padding-top:10px}table{border-collapse:collapse;margin:8px 0;font-size:13px}"
+       "td,th{border:1px solid #bbb;padding:3px 7px;text-align:right}th{background:#eee}.row{display:flex;flex-wrap:wrap;"
+       "gap:12px}svg.plot{background:#fff;border:1px solid #ddd}\n</style></head><body>\n";
+  s << summaryParagraph(run) << detectionSection(run) << identificationSection(run) << calibrationSection(run)
+    << table2Section(run) << distortionSection(run) << frameSection(run);
+  s << "</body></html>\n";
+  return s.str();
+}
+
+}  // namespace starcal
