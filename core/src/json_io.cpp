@@ -170,7 +170,7 @@ void validateCamera(const CameraModel& c, const std::string& file, const std::st
     bad("q1", "(with q2, q3) makes the distortion non-invertible on the detector");
   }
   // Full field: must stay below 180 degrees, i.e. the corner half-angle below 90.
-  if (!(maxFieldAngleRad(c) < 0.5 * 3.14159265358979 * 0.999)) {
+  if (!(maxFieldAngleRad(c) < 0.5 * kPi * 0.999)) {
     bad("focal_mm", "gives a field of view of 180 degrees or more");
   }
 }

@@ -15,7 +15,7 @@ double pixelFraction(double pixel, double centre, double sigma) {
 
 bool prepare(const CentroidInput& in, WindowData& data) {
   const Window& w = in.window;
-  if (w.width > 32 || w.height > 32 || w.width < 1 || w.height < 1) return false;
+  if (w.width > kMaxWindowPx || w.height > kMaxWindowPx || w.width < 1 || w.height < 1) return false;
   data.width = w.width;
   data.height = w.height;
   data.x0 = w.x0;
@@ -80,7 +80,7 @@ CentroidResult weightedCentreOfGravity(const CentroidInput& in) {
   const double sigma = in.psf_sigma_px;
   // The Gaussian weight is separable, exp(-dx^2/2s^2) exp(-dy^2/2s^2): one exponential per row
   // and column instead of one per pixel.
-  double weight_x[32], weight_y[32];
+  double weight_x[kMaxWindowPx], weight_y[kMaxWindowPx];
   for (int iteration = 0; iteration < 20; ++iteration) {
     for (int i = 0; i < data.width; ++i) {
       const double dx = data.x0 + i - result.x;

@@ -6,6 +6,9 @@
 
 namespace starcal::detail {
 
+// The largest centroid window, per side: larger spots are measured by their moments instead.
+inline constexpr int kMaxWindowPx = 32;
+
 struct Window {
   int x0 = 0, y0 = 0, width = 0, height = 0;  // pixel bounds, clipped to the image
 };

@@ -410,7 +410,7 @@ std::vector<detail::CentroidResult> fitBlendTogether(const PixelImage<Pixel>& im
   w.y0 = std::max(0, y_min - radius);
   w.width = std::min(image.width, x_max + radius + 1) - w.x0;
   w.height = std::min(image.height, y_max + radius + 1) - w.y0;
-  if (w.width > 32 || w.height > 32) return {};
+  if (w.width > detail::kMaxWindowPx || w.height > detail::kMaxWindowPx) return {};
   std::vector<float> buffer;
   const detail::CentroidInput input = windowInput(image, w, level, noise, options, buffer);
   // A star's flux from its peak pixel: the peak holds the central pixel's share of the PSF.
@@ -437,14 +437,14 @@ void measureRegion(const PixelImage<Pixel>& image, const Region& region, const s
                    double level, double noise, bool cluttered, const DetectOptions& options, SpotList& list) {
   const int radius = std::max(2, static_cast<int>(std::ceil(3.0 * options.psf_sigma_px)));
   // Saturated and large spots get a window that covers their whole extent.
-  const int extent = static_cast<int>(std::ceil(std::sqrt(region.pixels.size() / 3.14159))) + 1;
+  const int extent = static_cast<int>(std::ceil(std::sqrt(region.pixels.size() / kPi))) + 1;
   const int spot_radius = region.saturated ? std::min(15, std::max(radius, extent)) : radius;
   std::vector<detail::CentroidResult> results;
   if (maxima.size() > 1 && options.method == CentroidMethod::kGaussianFit) {
     results = fitBlendTogether(image, maxima, radius, level, noise, options);
   }
   if (results.empty()) results = measureEachWithNeighboursRemoved(image, maxima, spot_radius, level, noise, options);
-  const double aperture_px = 4.0 * 3.14159265 * options.psf_sigma_px * options.psf_sigma_px;
+  const double aperture_px = 4.0 * kPi * options.psf_sigma_px * options.psf_sigma_px;
   for (const detail::CentroidResult& c : results) {
     if (!c.ok) continue;
     Spot spot;

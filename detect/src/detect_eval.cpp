@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <numbers>
+#include "starcal/attitude.hpp"
 
 namespace starcal {
 namespace {
@@ -17,7 +17,7 @@ double effectiveBackground(const FrameTruth& truth) {
 }
 
 double truthSnr(const FrameTruth& truth, const TruthStar& star) {
-  const double aperture = 4.0 * std::numbers::pi * truth.psf_sigma_px * truth.psf_sigma_px;
+  const double aperture = 4.0 * kPi * truth.psf_sigma_px * truth.psf_sigma_px;
   return star.electrons / std::sqrt(star.electrons + aperture * effectiveBackground(truth));
 }
 
@@ -270,7 +270,7 @@ std::string format(const char* pattern, auto... values) {
 
 double centroidCrlbVariance(double sigma_px, double electrons, double background_e_per_px) {
   const double sa2 = sigma_px * sigma_px + 1.0 / 12.0;
-  return sa2 / electrons * (16.0 / 9.0 + 8.0 * std::numbers::pi * sa2 * background_e_per_px / electrons);
+  return sa2 / electrons * (16.0 / 9.0 + 8.0 * kPi * sa2 * background_e_per_px / electrons);
 }
 
 DetectionEvaluation evaluateDetection(const std::vector<FrameDetection>& frames, double match_radius_px) {

@@ -31,7 +31,7 @@ double normalCdf(double z, double gauss) {
 // 1-D pixel-integrated Gaussian: fraction of the light in each pixel of a row or column and its
 // derivatives with respect to the centre and the width.
 struct Profile {
-  double value[32], d_centre[32], d_sigma[32];
+  double value[kMaxWindowPx], d_centre[kMaxWindowPx], d_sigma[kMaxWindowPx];
   void compute(int first, int count, double centre, double sigma) {
     const double step = 1.0 / sigma;  // z advances by this from one pixel edge to the next
     const double z_first = (first - 0.5 - centre) * step;
@@ -80,7 +80,7 @@ double normalEquations(const WindowData& data, const Eigen::Matrix<double, 5, 1>
   Profile px, py;
   px.compute(data.x0, data.width, params[0], params[3]);
   py.compute(data.y0, data.height, params[1], params[3]);
-  alignas(16) float x_value[32] = {}, x_centre[32] = {}, x_sigma[32] = {};
+  alignas(16) float x_value[kMaxWindowPx] = {}, x_centre[kMaxWindowPx] = {}, x_sigma[kMaxWindowPx] = {};
   for (int i = 0; i < data.width; ++i) {
     x_value[i] = static_cast<float>(px.value[i]);
     x_centre[i] = static_cast<float>(params[2] * px.d_centre[i]);

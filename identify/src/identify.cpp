@@ -435,6 +435,122 @@ void recordSolution(Identification& id, const Verified& verified, const Frame& f
   std::sort(id.matches.begin(), id.matches.end(), [](auto& x, auto& y) { return x.spot < y.spot; });
 }
 
+// Why a frame was not identified, as a kind: some reasons hold for every pattern database.
+enum class Failure { kNone, kTooFewSpots, kFieldTooNarrow, kBudgetSpent, kNoPatternMatched };
+
+struct Attempt {
+  Identification id;
+  Failure failure = Failure::kNone;
+};
+
+// The 4-sets of the first `count` spots, brightest first: all sets of the first k spots before
+// any set that needs spot k+1.
+std::vector<std::array<int, 4>> brightestFirstQuads(int count) {
+  std::vector<std::array<int, 4>> quads;
+  for (int d = 3; d < count; ++d) {
+    for (int c = 2; c < d; ++c) {
+      for (int b = 1; b < c; ++b) {
+        for (int a = 0; a < b; ++a) quads.push_back({a, b, c, d});
+      }
+    }
+  }
+  return quads;
+}
+
+// The pattern of four pattern spots (indices into `pattern_spots`), when its edges fit the
+// database's limits.
+std::optional<ImagePattern> imagePattern(const std::array<int, 4>& quad, const std::vector<int>& pattern_spots,
+                                         const std::vector<Eigen::Vector3d>& bearings, const Frame& frame) {
+  ImagePattern image{{pattern_spots[quad[0]], pattern_spots[quad[1]], pattern_spots[quad[2]], pattern_spots[quad[3]]},
+                     {bearings[quad[0]], bearings[quad[1]], bearings[quad[2]], bearings[quad[3]]},
+                     {},
+                     {}};
+  image.edges = sortedEdges(image.bearings);
+  if (image.edges[5] > frame.options.max_pattern_edge_deg * kDegToRad ||
+      image.edges[0] < frame.options.min_pattern_edge_deg * kDegToRad) {
+    return std::nullopt;
+  }
+  image.centre = Eigen::Vector2d::Zero();
+  for (int s : image.spots) image.centre += Eigen::Vector2d(frame.spots.spots[s].x_px, frame.spots.spots[s].y_px) / 4.0;
+  return image;
+}
+
+// A frame that no database can identify, said before any pattern is tried.
+std::optional<Attempt> refusedUpFront(const SpotList& spots, int usable, const Frame& frame, const PatternDatabase& database) {
+  Attempt attempt;
+  if (usable < 4) {
+    attempt.id.reason = "too few spots (" + std::to_string(spots.spots.size()) + ", " + std::to_string(usable) +
+                        " point-like on clean sky) to form a 4-star pattern";
+    attempt.failure = Failure::kTooFewSpots;
+    return attempt;
+  }
+  const double per_field = catalogStarsPerField(frame.catalog, frame.nominal, database.options().max_magnitude);
+  if (per_field >= 8.0) return std::nullopt;
+  char text[96];
+  std::snprintf(text, sizeof text, "the field is too narrow for the catalog (%.1f catalog stars in it on average, 8 needed); ",
+                per_field);
+  attempt.id.reason = text + assumptions(frame.nominal, frame.options, database);
+  attempt.failure = Failure::kFieldTooNarrow;
+  return attempt;
+}
+
+// Patterns of the brightest spots against the database, each catalog candidate a hypothesis
+// verified in full, until one holds or the budget is spent.
+Attempt searchPatterns(const std::vector<int>& pattern_spots, const Frame& frame, const PatternDatabase& database) {
+  const IdentifyOptions& options = frame.options;
+  std::vector<Eigen::Vector3d> bearings;
+  for (int index : pattern_spots) {
+    const Spot& spot = frame.spots.spots[index];
+    bearings.push_back(bearingFromPixel(frame.nominal, {spot.x_px, spot.y_px}));
+  }
+  std::vector<std::uint32_t> candidates;
+  int hypotheses = 0;  // verified in full (the expensive step)
+  long lookups = 0;    // candidate patterns looked at
+  Attempt attempt;
+  for (const auto& quad : brightestFirstQuads(static_cast<int>(pattern_spots.size()))) {
+    const auto image = imagePattern(quad, pattern_spots, bearings, frame);
+    if (!image) continue;
+    std::array<double, 5> ratios;
+    for (int r = 0; r < 5; ++r) ratios[r] = image->edges[r] / image->edges[5];
+    database.lookup(ratios, candidates);
+    for (std::uint32_t candidate : candidates) {
+      if (hypotheses >= options.max_hypotheses || ++lookups > 50 * options.max_hypotheses) {
+        attempt.id.reason = "no pattern hypothesis verified within " + std::to_string(options.max_hypotheses) + " tries (" +
+                            assumptions(frame.nominal, options, database) + ")";
+        attempt.failure = Failure::kBudgetSpent;
+        return attempt;
+      }
+      const auto model = hypothesisFrom(*image, database.pattern(candidate), frame);
+      if (!model) continue;
+      ++hypotheses;
+      const Verified verified = verify(*model, image->centre, frame);
+      if (!verified.ok) continue;
+      recordSolution(attempt.id, verified, frame);
+      return attempt;
+    }
+  }
+  attempt.id.reason =
+      "no 4-star pattern of the brightest spots matched the catalog (" + assumptions(frame.nominal, options, database) + ")";
+  attempt.failure = Failure::kNoPatternMatched;
+  return attempt;
+}
+
+Attempt identifyWith(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
+                     const PatternDatabase& database, const IdentifyOptions& options) {
+  const auto start_time = std::chrono::steady_clock::now();
+  const std::vector<int> pattern_spots = patternSpots(spots, options.brightest_spots);
+  const SpotGrid grid(spots, 32);
+  const Frame frame{spots, grid, catalog, nominal, options};
+  Attempt attempt = refusedUpFront(spots, static_cast<int>(pattern_spots.size()), frame, database)
+                        .value_or(Attempt{});
+  if (attempt.id.reason.empty()) attempt = searchPatterns(pattern_spots, frame, database);
+  attempt.id.image = spots.image;
+  attempt.id.width_px = spots.width_px;
+  attempt.id.height_px = spots.height_px;
+  attempt.id.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time).count();
+  return attempt;
+}
+
 }  // namespace
 
 FieldOfView fieldOfView(const CameraModel& camera) {
@@ -463,88 +579,24 @@ Eigen::Matrix3d solveWahba(const std::vector<Eigen::Vector3d>& camera_vectors,
 
 Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
                              const PatternDatabase& database, const IdentifyOptions& options) {
-  const auto start_time = std::chrono::steady_clock::now();
-  Identification id;
-  id.image = spots.image;
-  id.width_px = spots.width_px;
-  id.height_px = spots.height_px;
-  auto finish = [&](Identification& out) -> Identification& {
-    out.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time).count();
-    return out;
-  };
-  const std::vector<int> pattern_spots = patternSpots(spots, options.brightest_spots);
-  const int usable = static_cast<int>(pattern_spots.size());
-  if (usable < 4) {
-    id.reason = "too few spots (" + std::to_string(spots.spots.size()) + ", " + std::to_string(usable) +
-                " point-like on clean sky) to form a 4-star pattern";
-    return finish(id);
-  }
-  if (const double per_field = catalogStarsPerField(catalog, nominal, database.options().max_magnitude); per_field < 8.0) {
-    char text[96];
-    std::snprintf(text, sizeof text, "the field is too narrow for the catalog (%.1f catalog stars in it on average, "
-                  "8 needed); ", per_field);
-    id.reason = text + assumptions(nominal, options, database);
-    return finish(id);
-  }
-  const SpotGrid grid(spots, 32);
-  const Frame frame{spots, grid, catalog, nominal, options};
-  std::vector<Eigen::Vector3d> nominal_bearings(usable);
-  for (int i = 0; i < usable; ++i) {
-    const Spot& spot = spots.spots[pattern_spots[i]];
-    nominal_bearings[i] = bearingFromPixel(nominal, {spot.x_px, spot.y_px});
-  }
-  std::vector<std::uint32_t> candidates;
-  int hypotheses = 0;  // verified in full (the expensive step)
-  long lookups = 0;    // candidate patterns looked at
-  // Brightest first: all 4-sets of the first k spots before any set that needs spot k+1.
-  for (int d = 3; d < usable; ++d) {
-    for (int c = 2; c < d; ++c) {
-      for (int b = 1; b < c; ++b) {
-        for (int a = 0; a < b; ++a) {
-          ImagePattern image{{pattern_spots[a], pattern_spots[b], pattern_spots[c], pattern_spots[d]}, {nominal_bearings[a], nominal_bearings[b], nominal_bearings[c], nominal_bearings[d]}, {}, {}};
-          image.edges = sortedEdges(image.bearings);
-          if (image.edges[5] > options.max_pattern_edge_deg * kDegToRad || image.edges[0] < options.min_pattern_edge_deg * kDegToRad) {
-            continue;
-          }
-          std::array<double, 5> ratios;
-          for (int r = 0; r < 5; ++r) ratios[r] = image.edges[r] / image.edges[5];
-          database.lookup(ratios, candidates);
-          image.centre = Eigen::Vector2d::Zero();
-          for (int s : image.spots) image.centre += Eigen::Vector2d(spots.spots[s].x_px, spots.spots[s].y_px) / 4.0;
-          for (std::uint32_t candidate : candidates) {
-            if (hypotheses >= options.max_hypotheses || ++lookups > 50 * options.max_hypotheses) {
-              id.reason = "no pattern hypothesis verified within " + std::to_string(options.max_hypotheses) + " tries (" +
-                          assumptions(nominal, options, database) + ")";
-              return finish(id);
-            }
-            const auto model = hypothesisFrom(image, database.pattern(candidate), frame);
-            if (!model) continue;
-            ++hypotheses;
-            const Verified verified = verify(*model, image.centre, frame);
-            if (!verified.ok) continue;
-            recordSolution(id, verified, frame);
-            return finish(id);
-          }
-        }
-      }
-    }
-  }
-  id.reason = "no 4-star pattern of the brightest spots matched the catalog (" + assumptions(nominal, options, database) + ")";
-  return finish(id);
+  return identifyWith(spots, nominal, catalog, database, options).id;
 }
 
 Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
                              const FieldDatabases& databases, const IdentifyOptions& options) {
-  Identification id;
+  Attempt attempt;
   double time_ms = 0.0;
   for (int k = 0; k < databases.count(); ++k) {
-    id = identifyStars(spots, nominal, catalog, databases.at(k), options);
-    time_ms += id.time_ms;
+    attempt = identifyWith(spots, nominal, catalog, databases.at(k), options);
+    time_ms += attempt.id.time_ms;
     // A frame with too few spots, or a field the catalog cannot fill, fails the same way in each.
-    if (id.solved || id.reason.rfind("too few spots", 0) == 0 || id.reason.rfind("the field is too narrow", 0) == 0) break;
+    if (attempt.failure == Failure::kNone || attempt.failure == Failure::kTooFewSpots ||
+        attempt.failure == Failure::kFieldTooNarrow) {
+      break;
+    }
   }
-  id.time_ms = time_ms;
-  return id;
+  attempt.id.time_ms = time_ms;
+  return attempt.id;
 }
 
 }  // namespace starcal

@@ -101,28 +101,28 @@ IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>
 }
 
 nlohmann::json toJson(const IdentifyEvaluation& e, bool with_times) {
-  nlohmann::json j;
-  j["frames"] = e.frames;
-  j["solved_correct_ge_5_matches"] = e.solved;
-  j["solved_rate"] = e.solvedRate();
-  j["frames_with_any_wrong_match"] = e.frames_with_wrong;
-  j["wrong_rate"] = e.wrongRate();
-  j["failed"] = e.failed;
-  j["wrong_matches"] = e.wrong_matches;
-  j["matches_total"] = e.matches_total;
-  j["matches_per_solved_frame_median"] = e.matches_per_solved_frame_median;
-  j["boresight_error_arcsec_median"] = e.boresight_error_arcsec_median;
-  j["boresight_error_arcsec_p95"] = e.boresight_error_arcsec_p95;
-  j["roll_error_arcsec_median"] = e.roll_error_arcsec_median;
-  j["roll_error_arcsec_p95"] = e.roll_error_arcsec_p95;
-  j["focal_scale_error_median_abs"] = e.focal_scale_error_median_abs;
+  nlohmann::json failures = nlohmann::json::array();
+  for (const auto& failure : e.failures) failures.push_back({{"frame", failure.frame}, {"reason", failure.reason}});
+  nlohmann::json j{{"frames", e.frames},
+                   {"solved_correct_ge_5_matches", e.solved},
+                   {"solved_rate", e.solvedRate()},
+                   {"frames_with_any_wrong_match", e.frames_with_wrong},
+                   {"wrong_rate", e.wrongRate()},
+                   {"failed", e.failed},
+                   {"wrong_matches", e.wrong_matches},
+                   {"matches_total", e.matches_total},
+                   {"matches_per_solved_frame_median", e.matches_per_solved_frame_median},
+                   {"boresight_error_arcsec_median", e.boresight_error_arcsec_median},
+                   {"boresight_error_arcsec_p95", e.boresight_error_arcsec_p95},
+                   {"roll_error_arcsec_median", e.roll_error_arcsec_median},
+                   {"roll_error_arcsec_p95", e.roll_error_arcsec_p95},
+                   {"focal_scale_error_median_abs", e.focal_scale_error_median_abs},
+                   {"failures_first_50", failures}};
   if (with_times) {
     j["time_ms_median"] = e.time_ms_median;
     j["time_ms_p99"] = e.time_ms_p99;
     j["time_ms_max"] = e.time_ms_max;
   }
-  j["failures_first_50"] = nlohmann::json::array();
-  for (const auto& failure : e.failures) j["failures_first_50"].push_back({{"frame", failure.frame}, {"reason", failure.reason}});
   return j;
 }
 

@@ -1,6 +1,6 @@
 #include <cstdio>
-#include <numbers>
 
+#include "starcal/attitude.hpp"
 #include "starcal/report.hpp"
 
 namespace starcal {
@@ -16,7 +16,7 @@ std::string he2016TableMarkdown(const std::vector<TableRow>& rows, const Sensor&
                 "of the error over seeds; standard errors account for pairs sharing stars (see below).\n\n",
                 sensor.truth.focal_mm - sensor.nominal.focal_mm, sensor.nominal.focal_mm, sensor.truth.focal_mm,
                 sensor.truth.cx_mm, sensor.truth.cy_mm, sensor.truth.q1,
-                betaMaxRad(5e-4, sensor.nominal.focal_mm, 0.05) * 180.0 / std::numbers::pi);
+                betaMaxRad(5e-4, sensor.nominal.focal_mm, 0.05) * kRadToDeg);
   md += line;
   md += "| variant | selection | model | seeds | frames | pairs | est. df (mm) | error (mm) | std. error (mm) | spread (mm) | "
         "cx, cy error (um) | q1 | rms after (\") | rms, true camera (\") | paper df / accuracy (mm) |\n";

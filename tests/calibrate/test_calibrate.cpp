@@ -65,9 +65,11 @@ TEST(Calibrate, JointModelRecoversAllFourWithDistortion) {
 TEST(Calibrate, JointModelWithCentroidNoiseReachesSubMicronFocalAccuracy) {
   const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
   const CalibrationResult r = calibrate(syntheticFrames(truth, 100, 40, 0.05, 3), kNominal, {});
-  EXPECT_NEAR(r.camera.focal_mm, 44.43, 1e-3);
+  // Sub-micron, and known to be: a standard error of at most 0.3 um.
+  EXPECT_NEAR(r.camera.focal_mm, 44.43, 1e-3) << "error " << (r.camera.focal_mm - 44.43) * 1e3 << " um";
+  EXPECT_LT(r.standard_errors[0], 0.3e-3);
   EXPECT_NEAR(r.camera.q1, 5e-4, 2.5e-6);
-  // The formal error is consistent with the actual error (within 5 sigma).
+  // The reported error is consistent with the actual error (within 5 sigma).
   EXPECT_LT(std::abs(r.camera.focal_mm - 44.43), 5.0 * r.standard_errors[0]);
 }
 
@@ -125,6 +127,33 @@ TEST(Calibrate, AnalyticJacobianMatchesFiniteDifferences) {
     const double numeric = (pairResidual(plus, a, b).residual - pairResidual(minus, a, b).residual) / (2 * steps[p]);
     EXPECT_NEAR(analytic.gradient[p], numeric, 1e-6 * std::max(1.0, std::abs(numeric))) << "parameter " << p;
   }
+}
+
+// The normal equations the solver builds (J^T r over every pair of every frame) against finite
+// differences of the solver's own residuals: the gradient of (1/2) sum r^2.
+TEST(Calibrate, SolversNormalEquationsMatchFiniteDifferencesOfItsOwnResiduals) {
+  const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  const auto frames = syntheticFrames(truth, 3, 12, 0.3, 11);
+  const CameraModel camera{44.0, 0.1, -0.2, 0.015, 1024, 1024, 4e-4, 2e-6, -1e-8};
+  const PairLinearisation at = lineariseAllPairs(frames, camera);
+  ASSERT_EQ(at.residuals.size(), 3u * 66u);
+  auto half_sum_of_squares = [&](const CameraModel& c) {
+    double sum = 0.0;
+    for (double r : lineariseAllPairs(frames, c).residuals) sum += 0.5 * r * r;
+    return sum;
+  };
+  const double steps[6] = {1e-5, 1e-6, 1e-6, 1e-9, 1e-11, 1e-13};
+  for (int p = 0; p < 6; ++p) {
+    CameraModel plus = camera, minus = camera;
+    double* fields_plus[6] = {&plus.focal_mm, &plus.cx_mm, &plus.cy_mm, &plus.q1, &plus.q2, &plus.q3};
+    double* fields_minus[6] = {&minus.focal_mm, &minus.cx_mm, &minus.cy_mm, &minus.q1, &minus.q2, &minus.q3};
+    *fields_plus[p] += steps[p];
+    *fields_minus[p] -= steps[p];
+    const double numeric = (half_sum_of_squares(plus) - half_sum_of_squares(minus)) / (2 * steps[p]);
+    EXPECT_NEAR(at.gradient_rhs[p], numeric, 1e-5 * std::max(std::abs(numeric), 1e-12)) << "parameter " << p;
+  }
+  // J^T J is symmetric and positive semi-definite.
+  EXPECT_LT((at.normal - at.normal.transpose()).norm(), 1e-12 * at.normal.norm());
 }
 
 TEST(Calibrate, DegenerateInputsGiveAClearErrorNotAWrongAnswer) {

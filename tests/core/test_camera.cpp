@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <opencv2/calib3d.hpp>
+#include <cmath>
+#include <numbers>
 #include <random>
 
 #include "starcal/camera.hpp"
@@ -29,14 +31,32 @@ TEST(Camera, DistortionFollowsPaperEquations7And8) {
   EXPECT_NEAR(distorted.y(), -4.0 - 5e-4 * 4.0 * 25.0, 1e-12);
 }
 
-TEST(Camera, DistortionIsAbout15PxAtEdgeMidpointsAnd43PxInCorners) {
+// The ideal radius r whose distorted radius r (1 + q1 r^2) is r_d, by bisection: independent of
+// the camera code's own inverse.
+double idealRadiusByBisection(double distorted_mm, double q1) {
+  double low = 0.0, high = distorted_mm;
+  for (int k = 0; k < 200; ++k) {
+    const double mid = 0.5 * (low + high);
+    (mid * (1.0 + q1 * mid * mid) < distorted_mm ? low : high) = mid;
+  }
+  return 0.5 * (low + high);
+}
+
+TEST(Camera, He2016DistortionIs14PxAtEdgeMidpointsAnd37PxInCornersOfTheDetector) {
   CameraModel camera = he2016TrueCamera();
   camera.cx_mm = camera.cy_mm = 0.0;
-  const double edge_r = 7.68;
-  EXPECT_NEAR(5e-4 * edge_r * edge_r * edge_r / 0.015, 15.1, 0.1);
-  const Eigen::Vector2d corner_distorted = mmFromPixel(camera, {-0.5, -0.5});
-  const Eigen::Vector2d corner_ideal = idealFromDistorted(camera, corner_distorted);
-  EXPECT_NEAR((corner_distorted - corner_ideal).norm() / 0.015, 38.0, 6.0);
+  struct Place {
+    Eigen::Vector2d pixel;
+    double expected_px;  // rounded, from the bisection below
+  };
+  // Edge midpoint: distorted radius 7.68 mm; corner: 7.68 sqrt(2) mm (pixel edges, not centres).
+  for (const auto& [pixel, expected_px] : {Place{{-0.5, 511.5}, 13.90}, Place{{-0.5, -0.5}, 36.6}}) {
+    const Eigen::Vector2d distorted = mmFromPixel(camera, pixel);
+    const double ideal_r = idealRadiusByBisection(distorted.norm(), camera.q1);
+    const double displacement_px = (distorted.norm() - ideal_r) / camera.pitch_mm;
+    EXPECT_NEAR((distorted - idealFromDistorted(camera, distorted)).norm() / camera.pitch_mm, displacement_px, 1e-6);
+    EXPECT_NEAR(displacement_px, expected_px, 0.05);
+  }
 }
 
 TEST(Camera, IdealDistortedRoundTripBelowMicroPixelEverywhereOnDetector) {
@@ -111,7 +131,10 @@ TEST(Camera, MatchesOpenCvProjectPointsAndUndistortPoints) {
 
 TEST(Camera, FieldAngleOfHe2016IsAboutFourteenDegreesToTheCorner) {
   CameraModel nominal{43.56, 0, 0, 0.015, 1024, 1024, 0, 0, 0};
-  EXPECT_NEAR(maxFieldAngleRad(nominal) * 180 / 3.141592653589793, 14.0005, 0.001);  // atan(10.861 mm / 43.56 mm)
+  // The corner of the detector's last pixel: 512 px of 15 um from the centre along both axes.
+  const double corner_mm = std::hypot(512 * 0.015, 512 * 0.015);
+  EXPECT_NEAR(maxFieldAngleRad(nominal), std::atan(corner_mm / 43.56), 1e-9);
+  EXPECT_NEAR(maxFieldAngleRad(nominal) * 180 / std::numbers::pi, 14.0, 0.01);
 }
 
 TEST(Camera, StrongBarrelDistortionIsNotInvertibleOnDetector) {

@@ -6,6 +6,7 @@
 // to the left, as the sky is seen (eq. 1 images a direction (X, Y, Z) at x = -f X/Z).
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <numbers>
 #include <random>
 
 namespace starcal {
@@ -33,7 +34,7 @@ Attitude randomAttitude(std::mt19937_64& rng);
 double boresightSeparationDeg(const Attitude& a, const Attitude& b);
 double rollDifferenceDeg(const Attitude& a, const Attitude& b);
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;  // the one pi of the project
 constexpr double kDegToRad = kPi / 180.0;
 constexpr double kRadToDeg = 180.0 / kPi;
 constexpr double kRadToArcsec = 180.0 / kPi * 3600.0;

@@ -21,8 +21,8 @@ struct TruthStar {
 };
 
 struct FrameTruth {
-  std::string image;  // file name of the frame, relative to the truth file's folder
-  std::string sensor;
+  std::string image;   // file name of the frame, relative to the truth file's folder
+  std::string sensor;  // the sensor file's name (as run.json and summary.json record it)
   CameraModel true_camera;
   CameraModel nominal_camera;
   Attitude attitude;
