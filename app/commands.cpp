@@ -137,12 +137,13 @@ struct CalibrateCommand {
   std::string catalog = defaultCatalogPath(), model = "joint", select = "all", out = "calibration.json";
   double epsilon = 0.05, gamma = 1.0;
   int distortion_terms = 1;
+  bool allow_mixed = false;
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent) {
     app = parent.add_subcommand("calibrate", "Calibrate f, principal point (and distortion) from identified stars");
     app->add_option("ids", id_files, "Identification files from 'starcal identify'")->required();
-    camera.add(*app, "Sensor JSON (its nominal camera is the starting point; default he2016)");
+    camera.add(*app, "Sensor JSON (its nominal camera is the starting point; default: the camera the files were identified with)");
     app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
     app->add_option("--model", model, "paper: f, cx, cy (eqs. 1-6); joint: also q1 (q2, q3)")
         ->check(CLI::IsMember({"paper", "joint"}))->capture_default_str();
@@ -152,18 +153,24 @@ struct CalibrateCommand {
     app->add_option("--gamma", gamma, "Case-2 band half-width (deg)")->check(CLI::PositiveNumber)->capture_default_str();
     app->add_option("--distortion-terms", distortion_terms, "Joint model: radial terms q1..qN")->check(CLI::Range(1, 3))->capture_default_str();
     app->add_option("--out", out, "Calibrated camera JSON; an OpenCV YAML is written beside it")->capture_default_str();
+    app->add_flag("--allow-mixed", allow_mixed, "Calibrate identifications of different cameras or runs together");
   }
 
   int run() const {
     const Identification first = loadIdentification(id_files.front());
-    const Sensor sensor = camera.resolve(first.width_px, first.height_px, kDefaultSensor, id_files.front());
-    CalibrationOptions options;
+    const std::optional<Sensor> identified_with = sensorOfIdentification(first);
+    const Sensor sensor = camera.givesCamera() || !identified_with
+                              ? camera.resolve(first.width_px, first.height_px, kDefaultSensor, id_files.front())
+                              : *identified_with;
+    CalibrateJob job;
+    job.allow_mixed = allow_mixed;
+    CalibrationOptions& options = job.options;
     options.model = calibrationModelFromString(model);
     options.selection = starSelectionFromString(select);
     options.epsilon_mm = epsilon;
     options.gamma_deg = gamma;
     options.distortion_terms = distortion_terms;
-    const CalibrationResult result = calibrateIdentificationFiles(id_files, sensor, StarCatalog::load(catalog), options);
+    const CalibrationResult result = calibrateIdentificationFiles(id_files, sensor, StarCatalog::load(catalog), job);
     writeJsonFile(out, toJson(result));
     writeOpenCvYaml(stripExtension(out) + ".yaml", result.camera);
     std::printf("%s model, %s stars: %d frames, %d stars, %d pairs; f = %.5f mm, cx = %.5f mm, cy = %.5f mm, q1 = %.4e; "

@@ -430,6 +430,7 @@ Json toJson(const Identification& id) {
               {"height_px", id.height_px},
               {"status", id.solved ? "solved" : "failed"},
               {"matches", matches}};
+  if (id.nominal_camera) out["nominal_camera"] = toJson(*id.nominal_camera);
   if (id.solved) {
     out["attitude"] = toJson(id.attitude);
     out["focal_scale"] = id.focal_scale;
@@ -457,6 +458,7 @@ Identification identificationFromJson(const Json& json, const std::string& file)
   const std::string status = top.text("status");
   if (status != "solved" && status != "failed") top.fail("status", "must be \"solved\" or \"failed\"");
   id.solved = status == "solved";
+  if (top.has("nominal_camera")) id.nominal_camera = cameraFromJson(top.object("nominal_camera"));
   if (id.solved) {
     id.attitude = attitudeFromJson(top.object("attitude"));
     id.focal_scale = top.number("focal_scale", 1.0);

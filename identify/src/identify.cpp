@@ -545,6 +545,7 @@ Attempt identifyWith(const SpotList& spots, const CameraModel& nominal, const St
                         .value_or(Attempt{});
   if (attempt.id.reason.empty()) attempt = searchPatterns(pattern_spots, frame, database);
   attempt.id.image = spots.image;
+  attempt.id.nominal_camera = nominal;
   attempt.id.width_px = spots.width_px;
   attempt.id.height_px = spots.height_px;
   attempt.id.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time).count();

@@ -2,11 +2,15 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
 
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
+#include "starcal/run.hpp"
 #include "starcal/wcs.hpp"
 
 namespace starcal {
@@ -59,15 +63,69 @@ IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, co
   return result;
 }
 
+namespace {
+
+std::string describeCamera(const CameraModel& c) {
+  char text[160];
+  std::snprintf(text, sizeof text, "f %.4g mm, pitch %.4g mm, %dx%d px, principal point (%.4g, %.4g) mm", c.focal_mm, c.pitch_mm,
+                c.width_px, c.height_px, c.cx_mm, c.cy_mm);
+  return text;
+}
+
+// One calibration is of one camera: identifications made with different nominal cameras, or
+// taken from the folders of different runs, are refused.
+void refuseMixedInputs(const std::vector<std::string>& files, const std::vector<Identification>& ids) {
+  const std::string hint = "; add --allow-mixed to calibrate them together";
+  std::size_t first_camera = ids.size();
+  for (std::size_t k = 0; k < ids.size(); ++k) {
+    if (!ids[k].nominal_camera) continue;
+    if (first_camera == ids.size()) first_camera = k;
+    if (toJson(*ids[k].nominal_camera) != toJson(*ids[first_camera].nominal_camera)) {
+      throw InputError(files[k] + ": identified with another camera than " + files[first_camera] + " (" +
+                       describeCamera(*ids[k].nominal_camera) + ", not " + describeCamera(*ids[first_camera].nominal_camera) +
+                       ")" + hint);
+    }
+  }
+  std::map<std::string, std::size_t> folders;  // folder -> first file in it
+  for (std::size_t k = 0; k < files.size(); ++k) folders.try_emplace(parentDirectory(files[k]), k);
+  std::optional<std::pair<std::size_t, nlohmann::json>> first_run;
+  for (const auto& [folder, k] : folders) {
+    const std::string record = joinPath(folder, "run.json");
+    std::error_code error;
+    if (!std::filesystem::exists(record, error)) continue;
+    const nlohmann::json run = readJsonFile(record);
+    if (!first_run) {
+      first_run.emplace(k, run);
+      continue;
+    }
+    if (const std::string difference = firstDifference(first_run->second, run); !difference.empty()) {
+      throw InputError(files[k] + ": from another run than " + files[first_run->first] + " (" + difference + ")" + hint);
+    }
+  }
+}
+
+}  // namespace
+
+std::optional<Sensor> sensorOfIdentification(const Identification& id) {
+  if (!id.nominal_camera) return std::nullopt;
+  const CameraModel& c = *id.nominal_camera;
+  Sensor sensor = sensorFromFocalLength(c.width_px, c.height_px, c.focal_mm, c.pitch_mm, "the identification's camera");
+  sensor.name = "the identifications' camera";
+  sensor.nominal = c;
+  sensor.truth = c;
+  return sensor;
+}
+
 CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& id_files, const Sensor& sensor,
-                                               const StarCatalog& catalog, const CalibrationOptions& options) {
+                                               const StarCatalog& catalog, const CalibrateJob& job) {
   std::vector<Identification> ids;
   for (const auto& file : id_files) {
     ids.push_back(loadIdentification(file));
     checkSizeBelongsToSensor(ids.back().width_px, ids.back().height_px, sensor, file, "the identification's image");
   }
+  if (!job.allow_mixed) refuseMixedInputs(id_files, ids);
   try {
-    return calibrate(calibrationFrames(ids, catalog), sensor.nominal, options);
+    return calibrate(calibrationFrames(ids, catalog), sensor.nominal, job.options);
   } catch (const NoSolutionError& error) {
     const std::string inputs =
         id_files.size() == 1 ? id_files[0] : id_files[0] + " and " + std::to_string(id_files.size() - 1) + " more";

@@ -114,20 +114,6 @@ nlohmann::json runIdentity(const RunOptions& options) {
   return identity;
 }
 
-std::string firstDifference(const nlohmann::json& stored, const nlohmann::json& asked) {
-  for (const auto& [key, value] : asked.items()) {
-    if (!stored.contains(key)) return key + " (not recorded in the folder)";
-    if (stored[key] != value) {
-      if (key == "sensor_contents") return "the sensor file's contents";
-      return key + ": " + stored[key].dump() + " in the folder, " + value.dump() + " asked";
-    }
-  }
-  for (const auto& [key, value] : stored.items()) {
-    if (!asked.contains(key)) return key + " (recorded in the folder, not asked)";
-  }
-  return "";
-}
-
 // Files a run writes (and their temporaries): what --force may delete, and nothing else.
 bool isRunOutput(const std::string& name) {
   static const char* const kSuffixes[] = {".png", ".tif", ".fits", ".json", ".yaml", ".wcs", ".html"};
@@ -329,6 +315,20 @@ nlohmann::json toJson(const RunSummary& summary) {
     j["residual_rms_true_camera_arcsec"] = summary.residual_rms_true_camera_arcsec;
   }
   return j;
+}
+
+std::string firstDifference(const nlohmann::json& stored, const nlohmann::json& asked) {
+  for (const auto& [key, value] : asked.items()) {
+    if (!stored.contains(key)) return key + " (not recorded in the folder)";
+    if (stored[key] != value) {
+      if (key == "sensor_contents") return "the sensor file's contents";
+      return key + ": " + stored[key].dump() + " in the folder, " + value.dump() + " asked";
+    }
+  }
+  for (const auto& [key, value] : stored.items()) {
+    if (!asked.contains(key)) return key + " (recorded in the folder, not asked)";
+  }
+  return "";
 }
 
 nlohmann::json toJson(const RunTimings& t) {

@@ -67,30 +67,41 @@ std::string starLabel(const StarMatch& match, const StarCatalog* catalog) {
   return label;
 }
 
-// Labels go beside their star where they overlap no earlier label and stay inside the view;
-// one that fits nowhere is left out rather than drawn over another.
+// Labels go beside their star where they cover no earlier label, the legend or (if possible)
+// another spot, and stay inside the view; one that fits nowhere is left out rather than drawn
+// over another.
 class LabelPlacer {
  public:
   LabelPlacer(cv::Size view, double text_scale) : view_(view), text_scale_(text_scale) {}
+  void reserve(const cv::Rect& area) { placed_.push_back(area); }
+  void avoid(const cv::Rect& spot) { spots_.push_back(spot); }
   void draw(cv::Mat& image, const std::string& text, cv::Point2d star) {
     int baseline = 0;
     const cv::Size size = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, text_scale_, 1, &baseline);
     const cv::Point offsets[] = {{6, -4}, {6, size.height + 6}, {-6 - size.width, -4}, {-6 - size.width, size.height + 6}};
-    for (const cv::Point& offset : offsets) {
-      const cv::Point origin(static_cast<int>(star.x) + offset.x, static_cast<int>(star.y) + offset.y);
-      const cv::Rect box(origin.x, origin.y - size.height, size.width, size.height + baseline);
-      if (box.x < 0 || box.y < 0 || box.br().x > view_.width || box.br().y > view_.height) continue;
-      if (std::any_of(placed_.begin(), placed_.end(), [&](const cv::Rect& other) { return (box & other).area() > 0; })) continue;
-      placed_.push_back(box);
-      cv::putText(image, text, origin, cv::FONT_HERSHEY_SIMPLEX, text_scale_, kLabelColour, 1, cv::LINE_AA);
-      return;
+    for (const bool avoid_spots : {true, false}) {
+      for (const cv::Point& offset : offsets) {
+        const cv::Point origin(static_cast<int>(star.x) + offset.x, static_cast<int>(star.y) + offset.y);
+        const cv::Rect box(origin.x, origin.y - size.height, size.width, size.height + baseline);
+        if (!fits(box, avoid_spots)) continue;
+        placed_.push_back(box);
+        cv::putText(image, text, origin, cv::FONT_HERSHEY_SIMPLEX, text_scale_, kLabelColour, 1, cv::LINE_AA);
+        return;
+      }
     }
   }
 
  private:
+  static bool overlapsAny(const cv::Rect& box, const std::vector<cv::Rect>& others) {
+    return std::any_of(others.begin(), others.end(), [&](const cv::Rect& other) { return (box & other).area() > 0; });
+  }
+  bool fits(const cv::Rect& box, bool avoid_spots) const {
+    if (box.x < 0 || box.y < 0 || box.br().x > view_.width || box.br().y > view_.height) return false;
+    return !overlapsAny(box, placed_) && !(avoid_spots && overlapsAny(box, spots_));
+  }
   cv::Size view_;
   double text_scale_;
-  std::vector<cv::Rect> placed_;
+  std::vector<cv::Rect> placed_, spots_;
 };
 
 struct LegendEntry {
@@ -107,15 +118,18 @@ std::vector<LegendEntry> legendOf(const FrameOverlay& overlay) {
   return entries;
 }
 
-void drawLegend(cv::Mat& view, const std::vector<LegendEntry>& entries, double text_scale) {
-  int y = 6;
+// Draws the legend in the top-left corner; returns the area it covers.
+cv::Rect drawLegend(cv::Mat& view, const std::vector<LegendEntry>& entries, double text_scale) {
+  int y = 6, width = 0;
   for (const auto& entry : entries) {
     int baseline = 0;
     const cv::Size size = cv::getTextSize(entry.text, cv::FONT_HERSHEY_SIMPLEX, text_scale, 1, &baseline);
     cv::rectangle(view, {4, y, size.width + 8, size.height + baseline + 4}, {0, 0, 0}, cv::FILLED);
     cv::putText(view, entry.text, {8, y + size.height + 2}, cv::FONT_HERSHEY_SIMPLEX, text_scale, entry.colour, 1, cv::LINE_AA);
     y += size.height + baseline + 6;
+    width = std::max(width, size.width + 8);
   }
+  return {0, 0, width + 8, y + 2};
 }
 
 }  // namespace
@@ -146,13 +160,19 @@ cv::Mat inspectionView(const Image& image, const FrameOverlay& overlay, double s
                  spot.saturated ? kSaturatedColour : kSpotColour, 1, cv::LINE_AA);
     }
   }
+  const cv::Rect legend = drawLegend(view, legendOf(overlay), text_scale);
   if (overlay.identification && overlay.identification->solved) {
     LabelPlacer labels(view.size(), text_scale);
+    labels.reserve(legend);
+    const int radius = std::max(4, static_cast<int>(7 * scale));
+    for (const auto& spot : overlay.spots ? overlay.spots->spots : std::vector<Spot>{}) {
+      const cv::Point2d p = at(spot.x_px, spot.y_px, scale);
+      labels.avoid({static_cast<int>(p.x) - radius, static_cast<int>(p.y) - radius, 2 * radius + 1, 2 * radius + 1});
+    }
     for (const auto& match : overlay.identification->matches) {
       labels.draw(view, starLabel(match, overlay.catalog), at(match.x_px, match.y_px, scale));
     }
   }
-  drawLegend(view, legendOf(overlay), text_scale);
   return view;
 }
 

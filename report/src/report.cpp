@@ -202,6 +202,13 @@ std::string focalErrorPlot(const RunResult& run) {
   if (errors.empty()) return "";
   SvgPlot plot("|Focal length error| vs truth (log axis), and the standard error", "fit (order of the table)", "um");
   plot.setLogY(true);
+  double low = 1e300, high = 0.0;
+  for (std::size_t i = 0; i < errors.size(); ++i) {
+    for (double v : {errors[i].second, bars[i]}) {
+      if (v > 0.0) low = std::min(low, v), high = std::max(high, v);
+    }
+  }
+  if (high > 0.0) plot.setRange(-0.5, calibrations.size() - 0.5, low / 2, high * 2);
   plot.points(errors, "#d62728", 4.0, "|f error|");
   std::vector<std::pair<double, double>> standard_errors;
   for (std::size_t i = 0; i < errors.size(); ++i) standard_errors.push_back({errors[i].first, bars[i]});

@@ -38,11 +38,13 @@ std::vector<double> ticks(double low, double high) {
   return out;
 }
 
-// 1, 2, 5 times the powers of ten within [low, high] (low > 0).
+// 1, 2, 5 times the powers of ten within [low, high] (low > 0); the powers alone over more than
+// three decades.
 std::vector<double> logTicks(double low, double high) {
   std::vector<double> out;
+  const std::vector<double> multiples = high / low > 1e3 ? std::vector<double>{1.0} : std::vector<double>{1.0, 2.0, 5.0};
   for (double d = std::pow(10.0, std::floor(std::log10(low))); d <= high; d *= 10) {
-    for (double m : {1.0, 2.0, 5.0}) {
+    for (double m : multiples) {
       if (m * d >= low && m * d <= high) out.push_back(m * d);
     }
   }

@@ -216,6 +216,32 @@ TEST_F(Cli, CalibrationWithoutEnoughDataSaysSoWithExitCodeFour) {
   EXPECT_FALSE(fs::exists(path("cal.json")));
 }
 
+// One calibration is of one camera: identifications from two runs, or made with two cameras,
+// are refused unless --allow-mixed; without a camera flag calibrate starts from the camera the
+// files were identified with.
+TEST_F(Cli, CalibrateRefusesIdentificationsOfDifferentRunsOrCamerasUnlessAllowed) {
+  ASSERT_EQ(starcal("run --frames 2 --seed 1 --quiet --out " + path("a")).exit_code, 0);
+  ASSERT_EQ(starcal("run --frames 2 --seed 2 --quiet --out " + path("b")).exit_code, 0);
+  const std::string both = path("a/frame_0000.id.json") + " " + path("b/frame_0000.id.json");
+  expectError(starcal("calibrate " + both + " --out " + path("mixed.json")), 3, "from another run than");
+  expectError(starcal("calibrate " + both + " --out " + path("mixed.json")), 3, "seed: 1");
+  EXPECT_FALSE(fs::exists(path("mixed.json")));
+  const Outcome allowed = starcal("calibrate " + both + " --allow-mixed --out " + path("mixed.json"));
+  EXPECT_EQ(allowed.exit_code, 0) << allowed.output;
+  // Files of one run are one camera.
+  const Outcome one_run = starcal("calibrate " + path("a/frame_0000.id.json") + " " + path("a/frame_0001.id.json") + " --out " +
+                                  path("one.json"));
+  EXPECT_EQ(one_run.exit_code, 0) << one_run.output;
+  // The same frame identified with another nominal focal length is another camera.
+  Identification other = loadIdentification(path("a/frame_0001.id.json"));
+  ASSERT_TRUE(other.nominal_camera.has_value());
+  other.nominal_camera->focal_mm *= 1.05;
+  fs::create_directories(path("c"));
+  writeJsonFile(path("c/other.id.json"), toJson(other));
+  expectError(starcal("calibrate " + path("a/frame_0000.id.json") + " " + path("c/other.id.json") + " --out " + path("x.json")), 3,
+              "identified with another camera than");
+}
+
 }  // namespace
 }  // namespace starcal
 
@@ -367,6 +393,7 @@ TEST_F(Cli, RunFolderOfAnotherRunIsRefusedUnlessForced) {
   EXPECT_EQ(readJsonFile(path("f/summary.json"))["seed"].get<int>(), 7);
   EXPECT_EQ(readJsonFile(path("f/run.json"))["frames"].get<int>(), 2);
 }
+
 
 }  // namespace
 }  // namespace starcal

@@ -54,6 +54,8 @@ TEST(JsonRoundTrip, SolvedAndFailedIdentifications) {
     const Identification back = identificationFromJson(Json::parse(first), "id");
     EXPECT_EQ(toJson(back).dump(2), first);
     EXPECT_EQ(back.camera_estimate.focal_mm, id.camera_estimate.focal_mm);  // read back, not dropped
+    ASSERT_TRUE(back.nominal_camera.has_value());
+    EXPECT_EQ(back.nominal_camera->focal_mm, s.sensor.nominal.focal_mm);
   }
 }
 

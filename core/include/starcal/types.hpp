@@ -1,5 +1,6 @@
 #pragma once
 // Plain value types that the stages hand to each other (and write as JSON).
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -76,6 +77,9 @@ struct Identification {
   Attitude attitude;            // boresight through the principal point of camera_estimate
   double focal_scale = 1.0;    // estimated focal length / nominal focal length
   CameraModel camera_estimate;  // the identifier's rough camera (f, principal point, q1)
+  // The camera the identifier was told (absent in files written before it was recorded): what
+  // `calibrate` starts from, and how it tells identifications of different cameras apart.
+  std::optional<CameraModel> nominal_camera;
   double residual_rms_px = 0.0;
   // Sky position of the image centre, pixel ((w-1)/2, (h-1)/2), and the pixel scale there:
   // what the frame shows, whatever the principal point.

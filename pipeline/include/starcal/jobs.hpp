@@ -45,10 +45,19 @@ struct IdentifiedFiles {
 IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, const Sensor& sensor, const StarCatalog& catalog,
                                   const IdentifyJob& job, const BatchHooks& hooks = {});
 
-// `starcal calibrate`: the identifications of `id_files`, refused when one belongs to another
-// image size; a NoSolutionError names the files.
+// `starcal calibrate`: the identifications of `id_files`. Refused (InputError) when one belongs
+// to another image size than the sensor's, and, unless `allow_mixed`, when they were identified
+// with different cameras or come from the folders of different runs (run.json): one calibration
+// is of one camera. A NoSolutionError names the files.
+struct CalibrateJob {
+  CalibrationOptions options;
+  bool allow_mixed = false;
+};
 CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& id_files, const Sensor& sensor,
-                                               const StarCatalog& catalog, const CalibrationOptions& options);
+                                               const StarCatalog& catalog, const CalibrateJob& job);
+// The camera the identifications were made with, as a sensor of geometry alone; empty when the
+// files do not record it.
+std::optional<Sensor> sensorOfIdentification(const Identification& id);
 
 // `starcal eval-detect`: rendered frames at random attitudes, detected in memory, against truth.
 struct DetectionCampaign {

@@ -98,6 +98,9 @@ struct RunResult {
   const CalibrationResult* joint() const;  // the recommended calibration, when determined
 };
 
+// The first way `asked` differs from `stored` (two run.json contents), in words; empty when equal.
+std::string firstDifference(const nlohmann::json& stored, const nlohmann::json& asked);
+
 // Does the run up to and including summary.json and the calibration files; the caller may add
 // files (the report), then calls finishRun for timings.json. Throws InputError for a folder that
 // is not this run's (naming the first difference) and for unreadable inputs.
