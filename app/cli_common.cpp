@@ -81,8 +81,8 @@ void printQuality(const CalibrationQuality& quality, double pitch_mm, const char
   std::string errors;
   for (const auto& [name, px] : quality.standard_errors_px) {
     char text[96];
-    if (name == "q1") {
-      std::snprintf(text, sizeof text, "%s%s %.2g px at the corner", errors.empty() ? "" : ", ", name.c_str(), px);
+    if (name == "q1_at_corner") {
+      std::snprintf(text, sizeof text, "%sq1 %.2g px at the corner", errors.empty() ? "" : ", ", px);
     } else {
       std::snprintf(text, sizeof text, "%s%s %.2g px (%.2g um)", errors.empty() ? "" : ", ", name.c_str(), px, px * pitch_mm * 1e3);
     }

@@ -46,3 +46,7 @@ starcal_test(golden_tests cli/test_golden_outputs.cpp)
 target_compile_definitions(golden_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>"
                            STARCAL_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden")
 add_dependencies(golden_tests starcal)
+
+# Frame views: sidecars, legend, label layout.
+starcal_test(report_tests report/test_inspect.cpp)
+target_link_libraries(report_tests PRIVATE starcal_report)

@@ -574,9 +574,9 @@ CalibrationQuality assessCalibration(const CalibrationResult& r) {
     const double se = r.standard_errors[static_cast<Eigen::Index>(a)];
     const std::string& name = r.parameters[a];
     if (name == "q1") {
-      q.standard_errors_px.push_back({name, se * corner_mm * corner_mm * corner_mm / c.pitch_mm});
+      q.standard_errors_px.push_back({"q1_at_corner", se * corner_mm * corner_mm * corner_mm / c.pitch_mm});
     } else if (name == "f_mm" || name == "cx_mm" || name == "cy_mm") {
-      q.standard_errors_px.push_back({name, se / c.pitch_mm});
+      q.standard_errors_px.push_back({name.substr(0, name.size() - 3), se / c.pitch_mm});  // "f", "cx", "cy": in px
     }
     for (std::size_t b = a + 1; b < r.parameters.size(); ++b) {
       const double rho = std::abs(r.correlations(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)));
@@ -599,7 +599,7 @@ CalibrationQuality assessCalibration(const CalibrationResult& r) {
   }
   const double diagonal_px = std::hypot(c.width_px, c.height_px);
   for (const auto& [name, px] : q.standard_errors_px) {
-    if ((name == "cx_mm" || name == "cy_mm") && px > 0.01 * diagonal_px) {
+    if ((name == "cx" || name == "cy") && px > 0.01 * diagonal_px) {
       std::snprintf(text, sizeof text, "%s known to %.1f px only (more than 1 %% of the diagonal)", name.c_str(), px);
       q.warnings.push_back(text);
     }

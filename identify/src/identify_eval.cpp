@@ -86,7 +86,10 @@ IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>
     matches.push_back(static_cast<double>(id.matches.size()));
     boresight_arcsec.push_back(boresightSeparationDeg(id.attitude, truth.attitude) * 3600.0);
     roll_arcsec.push_back(std::abs(rollDifferenceDeg(id.attitude, truth.attitude)) * 3600.0);
-    focal_scale_error.push_back(id.focal_scale - truth.true_camera.focal_mm / truth.nominal_camera.focal_mm);
+    // focal_scale is relative to the camera the identifier was told, which an evaluation may
+    // make deliberately wrong.
+    const double told_focal_mm = id.nominal_camera ? id.nominal_camera->focal_mm : truth.nominal_camera.focal_mm;
+    focal_scale_error.push_back(id.focal_scale - truth.true_camera.focal_mm / told_focal_mm);
   }
   result.matches_per_solved_frame_median = percentile(matches, 0.5);
   result.boresight_error_arcsec_median = percentile(boresight_arcsec, 0.5);

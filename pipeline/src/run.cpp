@@ -304,7 +304,7 @@ nlohmann::json toJson(const RunSummary& summary) {
   j["frames_identified"] = summary.frames_identified;
   j["not_identified"] = notesJson(summary.not_identified, "reason");
   j["sensor"] = summary.sensor;
-  j["seed"] = summary.seed;
+  if (summary.truth_camera) j["seed"] = summary.seed;  // rendered runs: what made the frames
   j["centroid_method"] = summary.centroid_method;
   j["calibrations"] = nlohmann::json::array();
   const CameraModel* truth = summary.truth_camera ? &*summary.truth_camera : nullptr;

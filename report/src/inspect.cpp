@@ -67,42 +67,28 @@ std::string starLabel(const StarMatch& match, const StarCatalog* catalog) {
   return label;
 }
 
-// Labels go beside their star where they cover no earlier label, the legend or (if possible)
-// another spot, and stay inside the view; one that fits nowhere is left out rather than drawn
-// over another.
-class LabelPlacer {
- public:
-  LabelPlacer(cv::Size view, double text_scale) : view_(view), text_scale_(text_scale) {}
-  void reserve(const cv::Rect& area) { placed_.push_back(area); }
-  void avoid(const cv::Rect& spot) { spots_.push_back(spot); }
-  void draw(cv::Mat& image, const std::string& text, cv::Point2d star) {
-    int baseline = 0;
-    const cv::Size size = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, text_scale_, 1, &baseline);
-    const cv::Point offsets[] = {{6, -4}, {6, size.height + 6}, {-6 - size.width, -4}, {-6 - size.width, size.height + 6}};
-    for (const bool avoid_spots : {true, false}) {
-      for (const cv::Point& offset : offsets) {
-        const cv::Point origin(static_cast<int>(star.x) + offset.x, static_cast<int>(star.y) + offset.y);
-        const cv::Rect box(origin.x, origin.y - size.height, size.width, size.height + baseline);
-        if (!fits(box, avoid_spots)) continue;
-        placed_.push_back(box);
-        cv::putText(image, text, origin, cv::FONT_HERSHEY_SIMPLEX, text_scale_, kLabelColour, 1, cv::LINE_AA);
-        return;
-      }
+bool overlapsAny(const cv::Rect& box, const std::vector<cv::Rect>& others) {
+  return std::any_of(others.begin(), others.end(), [&](const cv::Rect& other) { return (box & other).area() > 0; });
+}
+
+bool inside(const cv::Rect& box, cv::Size view) {
+  return box.x >= 0 && box.y >= 0 && box.br().x <= view.width && box.br().y <= view.height;
+}
+
+// Where one label of `size` may go beside `star` (text origin and box), trying the four
+// corners; none when every place is taken.
+std::optional<std::pair<cv::Point, cv::Rect>> placeOne(cv::Point2d star, cv::Size size, int baseline, cv::Size view,
+                                                       const std::vector<cv::Rect>& taken, const std::vector<cv::Rect>& spots) {
+  const cv::Point offsets[] = {{6, -4}, {6, size.height + 6}, {-6 - size.width, -4}, {-6 - size.width, size.height + 6}};
+  for (const bool avoid_spots : {true, false}) {
+    for (const cv::Point& offset : offsets) {
+      const cv::Point origin(static_cast<int>(star.x) + offset.x, static_cast<int>(star.y) + offset.y);
+      const cv::Rect box(origin.x, origin.y - size.height, size.width, size.height + baseline);
+      if (inside(box, view) && !overlapsAny(box, taken) && !(avoid_spots && overlapsAny(box, spots))) return std::pair{origin, box};
     }
   }
-
- private:
-  static bool overlapsAny(const cv::Rect& box, const std::vector<cv::Rect>& others) {
-    return std::any_of(others.begin(), others.end(), [&](const cv::Rect& other) { return (box & other).area() > 0; });
-  }
-  bool fits(const cv::Rect& box, bool avoid_spots) const {
-    if (box.x < 0 || box.y < 0 || box.br().x > view_.width || box.br().y > view_.height) return false;
-    return !overlapsAny(box, placed_) && !(avoid_spots && overlapsAny(box, spots_));
-  }
-  cv::Size view_;
-  double text_scale_;
-  std::vector<cv::Rect> placed_, spots_;
-};
+  return std::nullopt;
+}
 
 struct LegendEntry {
   cv::Scalar colour;
@@ -134,6 +120,24 @@ cv::Rect drawLegend(cv::Mat& view, const std::vector<LegendEntry>& entries, doub
 
 }  // namespace
 
+std::vector<PlacedLabel> placeLabels(const std::vector<LabelRequest>& labels, cv::Size view, double text_scale,
+                                     const std::vector<cv::Rect>& keep_clear, const std::vector<cv::Rect>& spots) {
+  std::vector<cv::Rect> taken = keep_clear;
+  std::vector<PlacedLabel> placed;
+  for (const auto& label : labels) {
+    int baseline = 0;
+    const cv::Size size = cv::getTextSize(label.text, cv::FONT_HERSHEY_SIMPLEX, text_scale, 1, &baseline);
+    const auto where = placeOne(label.star, size, baseline, view, taken, spots);
+    if (!where) {
+      placed.push_back({label.text, {}, {}, false});
+      continue;
+    }
+    taken.push_back(where->second);
+    placed.push_back({label.text, where->first, where->second, true});
+  }
+  return placed;
+}
+
 std::string overlayLegend(const FrameOverlay& overlay) {
   std::string text;
   for (const auto& entry : legendOf(overlay)) text += (text.empty() ? "" : "; ") + entry.text;
@@ -162,15 +166,18 @@ cv::Mat inspectionView(const Image& image, const FrameOverlay& overlay, double s
   }
   const cv::Rect legend = drawLegend(view, legendOf(overlay), text_scale);
   if (overlay.identification && overlay.identification->solved) {
-    LabelPlacer labels(view.size(), text_scale);
-    labels.reserve(legend);
     const int radius = std::max(4, static_cast<int>(7 * scale));
+    std::vector<cv::Rect> spot_boxes;
     for (const auto& spot : overlay.spots ? overlay.spots->spots : std::vector<Spot>{}) {
       const cv::Point2d p = at(spot.x_px, spot.y_px, scale);
-      labels.avoid({static_cast<int>(p.x) - radius, static_cast<int>(p.y) - radius, 2 * radius + 1, 2 * radius + 1});
+      spot_boxes.push_back({static_cast<int>(p.x) - radius, static_cast<int>(p.y) - radius, 2 * radius + 1, 2 * radius + 1});
     }
+    std::vector<LabelRequest> requests;
     for (const auto& match : overlay.identification->matches) {
-      labels.draw(view, starLabel(match, overlay.catalog), at(match.x_px, match.y_px, scale));
+      requests.push_back({starLabel(match, overlay.catalog), at(match.x_px, match.y_px, scale)});
+    }
+    for (const auto& label : placeLabels(requests, view.size(), text_scale, {legend}, spot_boxes)) {
+      if (label.shown) cv::putText(view, label.text, label.origin, cv::FONT_HERSHEY_SIMPLEX, text_scale, kLabelColour, 1, cv::LINE_AA);
     }
   }
   return view;

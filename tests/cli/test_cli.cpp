@@ -277,6 +277,11 @@ TEST_F(Cli, RunFolderIsCompleteAndSummaryMatchesTheReport) {
   std::snprintf(expected, sizeof expected, "%d frames, %d identified", summary["frames"].get<int>(),
                 summary["frames_identified"].get<int>());
   EXPECT_NE(html.find(expected), std::string::npos) << expected;
+  // Focal errors of the fits span orders of magnitude: their plot has a log axis (ticks 1, 10, ...).
+  const std::size_t plot = html.find("|Focal length error| vs truth (log axis)");
+  ASSERT_NE(plot, std::string::npos);
+  EXPECT_NE(html.find(">10</text>", plot), std::string::npos);
+  EXPECT_EQ(html.find("e+300"), std::string::npos);
 }
 
 // PNG and TIFF hold 16-bit counts, FITS holds them as float: all three are read back to the

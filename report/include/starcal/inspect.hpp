@@ -21,6 +21,22 @@ struct FrameOverlay {
 
 // `scale` < 1 shrinks the view (the overlay is drawn at the output resolution).
 cv::Mat inspectionView(const Image& image, const FrameOverlay& overlay, double scale = 1.0);
+// Star labels beside their stars: each where it covers no earlier label and nothing in
+// `keep_clear` (the legend), avoiding `spots` where it can, inside the view; a label that fits
+// nowhere is not shown rather than drawn over another.
+struct LabelRequest {
+  std::string text;
+  cv::Point2d star;  // view pixels
+};
+struct PlacedLabel {
+  std::string text;
+  cv::Point origin;  // of the text's baseline
+  cv::Rect box;
+  bool shown = false;
+};
+std::vector<PlacedLabel> placeLabels(const std::vector<LabelRequest>& labels, cv::Size view, double text_scale,
+                                     const std::vector<cv::Rect>& keep_clear, const std::vector<cv::Rect>& spots = {});
+
 // What the view shows, in words (a caption for the report).
 std::string overlayLegend(const FrameOverlay& overlay);
 std::vector<unsigned char> encodePng(const cv::Mat& bgr);
