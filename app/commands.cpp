@@ -207,11 +207,7 @@ struct EvalDetectCommand {
                                                                  centroidMethodFromString(method), render);
     std::printf("%s", toText(campaign.evaluation).c_str());
     std::printf("detect time per frame (two frames at a time on 2 cores): median %.3f ms\n", campaign.detect_ms_median);
-    nlohmann::json report = toJson(campaign.evaluation);
-    report["method"] = method;
-    report["seed"] = seed;
-    report["detect_ms_median"] = campaign.detect_ms_median;
-    if (!out.empty()) writeJsonFile(out, report);
+    if (!out.empty()) writeJsonFile(out, toJson(campaign));
     return 0;
   }
 };
@@ -244,16 +240,7 @@ struct EvalIdentifyCommand {
     std::printf("pattern database: %zu patterns, %.1f MB, built in %.0f ms\n", campaign.database_patterns,
                 campaign.database_megabytes, campaign.database_build_ms);
     std::printf("%s", toText(campaign.evaluation).c_str());
-    nlohmann::json report = toJson(campaign.evaluation);
-    report["seed"] = seed;
-    report["focal_error_percent"] = focal_error_percent;
-    report["false_spots_per_frame"] = false_spots;
-    report["drop_fraction"] = drop_fraction;
-    report["mirrored"] = mirror;
-    report["database_patterns"] = campaign.database_patterns;
-    report["database_megabytes"] = campaign.database_megabytes;
-    report["database_build_ms"] = campaign.database_build_ms;
-    if (!out.empty()) writeJsonFile(out, report);
+    if (!out.empty()) writeJsonFile(out, toJson(campaign));
     return 0;
   }
 };
@@ -360,6 +347,7 @@ struct Commands {
   CalibrateCommand calibrate;
   ExperimentCommand experiment;
   RunCommand run;
+  MergeCommand merge;
   InspectCommand inspect;
   EvalRealCommand eval_real;
 };
@@ -374,6 +362,7 @@ std::shared_ptr<Commands> registerCommands(CLI::App& app) {
   commands->calibrate.add(app);
   commands->experiment.add(app);
   commands->run.add(app);
+  commands->merge.add(app);
   commands->inspect.add(app);
   commands->eval_real.add(app);
   return commands;
@@ -388,6 +377,7 @@ int runSelected(const CLI::App& /*app*/, Commands& commands) {
   if (commands.calibrate.app->parsed()) return commands.calibrate.run();
   if (commands.experiment.app->parsed()) return commands.experiment.run();
   if (commands.run.app->parsed()) return commands.run.run();
+  if (commands.merge.app->parsed()) return commands.merge.run();
   if (commands.inspect.app->parsed()) return commands.inspect.run();
   if (commands.eval_real.app->parsed()) return commands.eval_real.run();
   throw InputError("no subcommand given");

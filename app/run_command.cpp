@@ -77,6 +77,9 @@ void printSummary(const RunResult& run, const std::string& out) {
 
 }  // namespace
 
+// The report, timings.json and the console summary of a finished run; its exit code.
+int reportAndExit(RunResult& result, const std::string& out);
+
 void RunCommand::add(CLI::App& parent) {
   app = parent.add_subcommand("run", "The whole pipeline: render -> detect -> identify -> calibrate, into one folder");
   camera.add(*app, "Sensor JSON file (default he2016 for rendering; required with --from-images unless --fov-deg or --focal-mm)");
@@ -92,6 +95,9 @@ void RunCommand::add(CLI::App& parent) {
       ->excludes(frames)->excludes(seed)->excludes(fixed);
   app->add_option("--focal-tolerance", focal_tolerance_percent, "--from-images: how far (%) the nominal focal length may be off")
       ->check(CLI::Range(1.0, 40.0))->capture_default_str();
+  app->add_option("--save-frames", save_frames, "Rendered frames written as images: all, first or none (default all up to 100 frames, else first)")
+      ->check(CLI::IsMember({"all", "first", "none"}))->excludes(app->get_option("--from-images"));
+  app->add_option("--shard", shard, "Do only the K-th of N disjoint ranges of the frames (K/N, K from 1); combine with 'starcal merge'");
   auto* resume = app->add_flag("--resume", options.resume, "Keep frames already complete in --out and do the rest");
   app->add_flag("--force", options.force, "Empty --out first when it holds another run (or anything else)")->excludes(resume);
   app->add_flag("--quiet", quiet, "No progress output (the results are still printed)");
@@ -99,13 +105,15 @@ void RunCommand::add(CLI::App& parent) {
 
 int RunCommand::run() {
   if (!pointing.empty()) options.pointing = parsePointing(pointing);
+  if (!save_frames.empty()) options.save_frames = saveFramesFromString(save_frames);
+  if (!shard.empty()) options.shard = shardFromString(shard);
   options.focal_tolerance = focal_tolerance_percent / 100.0;
   options.sensor = runSensor(camera, options.from_images);
   options.sensor_label = camera.label(kRenderingSensor);
   options.cache_dir = defaultCacheDir();
   const InterruptGuard interrupt;  // SIGINT/SIGTERM: finish the frames in hand, write nothing half
-  const int frames = options.simulate() ? options.frames : static_cast<int>(imagesIn(options.from_images).size());
-  Progress progress("frames", frames, quiet);
+  const int all_frames = options.simulate() ? options.frames : static_cast<int>(imagesIn(options.from_images).size());
+  Progress progress("frames", options.shard.end(all_frames) - options.shard.begin(all_frames), quiet);
   RunResult result = runPipeline(options, batchHooks(progress, &interrupt));
   progress.finish();
   if (result.interrupted > 0) {
@@ -113,9 +121,26 @@ int RunCommand::run() {
                  result.frames.size() - result.interrupted, result.frames.size(), options.out.c_str());
     return 130;
   }
-  writeFileAtomically(joinPath(options.out, "report.html"), runReportHtml(result));
-  finishRun(result, options.out);
-  printSummary(result, options.out);  // --quiet silences progress, never the results
+  return reportAndExit(result, options.out);
+}
+
+void MergeCommand::add(CLI::App& parent) {
+  app = parent.add_subcommand("merge", "Combine the shards of one run (run --shard K/N) into one summary, calibration and report");
+  app->add_option("shards", shards, "The shard folders, 1/N to N/N")->required();
+  app->add_option("--out", out, "Output folder for the merged summary, calibrations and report")->required();
+  app->add_option("--catalog", catalog, "Star catalog CSV (the one the shards used)")->capture_default_str();
+  app->add_flag("--force", force, "Empty --out first when it holds another run's outputs");
+}
+
+int MergeCommand::run() const {
+  RunResult result = mergeShards(shards, out, catalog, force);
+  return reportAndExit(result, out);
+}
+
+int reportAndExit(RunResult& result, const std::string& out) {
+  writeFileAtomically(joinPath(out, "report.html"), runReportHtml(result));
+  finishRun(result, out);
+  printSummary(result, out);  // --quiet silences progress, never the results
   const RunSummary& summary = result.summary;
   if (summary.frames_identified == 0 && summary.frames > static_cast<int>(summary.failures.size())) {
     std::fprintf(stderr, "starcal: no solution: no frame was identified (%d frames; most common reason: %s)\n",

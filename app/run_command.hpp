@@ -2,6 +2,7 @@
 // `starcal run`: its flags, the pipeline library's run, the report, and the console summary.
 #include <CLI/CLI.hpp>
 #include <string>
+#include <vector>
 
 #include "cli_common.hpp"
 #include "starcal/run.hpp"
@@ -12,13 +13,24 @@ struct RunCommand {
   RunOptions options;
   CameraFlags camera;
   double focal_tolerance_percent = 15.0;
-  std::string pointing;
+  std::string pointing, save_frames, shard;
   bool quiet = false;
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent);
   // 0; 3 when some frames could not be processed; 4 when none was identified; 130 when interrupted.
   int run();
+};
+
+// `starcal merge`: shards of one run combined as if one run had made them.
+struct MergeCommand {
+  std::vector<std::string> shards;
+  std::string out, catalog = defaultCatalogPath();
+  bool force = false;
+  CLI::App* app = nullptr;
+
+  void add(CLI::App& parent);
+  int run() const;
 };
 
 }  // namespace starcal::cli

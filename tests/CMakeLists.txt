@@ -50,3 +50,5 @@ add_dependencies(golden_tests starcal)
 # Frame views: sidecars, legend, label layout.
 starcal_test(report_tests report/test_inspect.cpp)
 target_link_libraries(report_tests PRIVATE starcal_report)
+add_test(NAME Run.FourShardsMergedEqualOneRun COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/shard_merge.sh $<TARGET_FILE:starcal>)
+set_tests_properties(Run.FourShardsMergedEqualOneRun PROPERTIES TIMEOUT 300)

@@ -149,7 +149,15 @@ DetectionCampaign evaluateDetectionCampaign(const Sensor& sensor, const StarCata
     detections[i] = {std::move(frame.truth), std::move(frame.spots)};
   });
   std::sort(detect_ms.begin(), detect_ms.end());
-  return {evaluateDetection(detections), detect_ms[detect_ms.size() / 2]};
+  return {evaluateDetection(detections), detect_ms[detect_ms.size() / 2], toString(method), seed};
+}
+
+nlohmann::json toJson(const DetectionCampaign& campaign) {
+  nlohmann::json report = toJson(campaign.evaluation);
+  report["method"] = campaign.method;
+  report["seed"] = campaign.seed;
+  report["detect_ms_median"] = campaign.detect_ms_median;
+  return report;
 }
 
 IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, const StarCatalog& catalog, int frames,
@@ -162,6 +170,9 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
   const FrameStages stages{sensor, catalog, databases, detectOptionsFor(sensor, CentroidMethod::kGaussianFit),
                            identifyOptionsFor(believed, 0.10), believed};
   IdentificationCampaign campaign;
+  campaign.seed = seed;
+  campaign.focal_error = focal_error;
+  campaign.perturbation = perturbation;
   const auto build_start = std::chrono::steady_clock::now();
   const PatternDatabase& database = databases.at(0);
   campaign.database_build_ms =
@@ -179,6 +190,19 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
   });
   campaign.evaluation = evaluateIdentification(results);
   return campaign;
+}
+
+nlohmann::json toJson(const IdentificationCampaign& campaign) {
+  nlohmann::json report = toJson(campaign.evaluation);
+  report["seed"] = campaign.seed;
+  report["focal_error_percent"] = 100.0 * campaign.focal_error;
+  report["false_spots_per_frame"] = campaign.perturbation.false_spots;
+  report["drop_fraction"] = campaign.perturbation.drop_fraction;
+  report["mirrored"] = campaign.perturbation.mirror;
+  report["database_patterns"] = campaign.database_patterns;
+  report["database_megabytes"] = campaign.database_megabytes;
+  report["database_build_ms"] = campaign.database_build_ms;
+  return report;
 }
 
 }  // namespace starcal

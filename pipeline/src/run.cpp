@@ -1,6 +1,7 @@
 #include "starcal/run.hpp"
 
 #include <algorithm>
+#include <cstdio>
 #include <ctime>
 #include <filesystem>
 #include <map>
@@ -44,28 +45,45 @@ std::string stemIn(const RunContext& c, const FrameRecord& record) {
 
 // A frame already complete from an earlier, interrupted run: all its outputs are present and
 // readable (they were written atomically, so present means whole).
-bool resumeFrame(const RunContext& c, FrameRecord& record) {
-  const std::string stem = stemIn(c, record);
+bool isSaved(const RunOptions& options, int index) {
+  switch (options.framesToSave()) {
+    case SaveFrames::kAll: return true;
+    case SaveFrames::kFirst: return index == options.shard.begin(options.frames);
+    case SaveFrames::kNone: return false;
+  }
+  return true;
+}
+
+// Reads a complete frame's sidecars from `dir`: false when one is missing or unreadable.
+bool loadFrameOutputs(const std::string& dir, bool rendered, bool image_expected, FrameRecord& record) {
+  const std::string stem = joinPath(dir, frameNameOf(record.image));
   if (!exists(stem + ".spots.json") || !exists(stem + ".id.json")) return false;
-  if (c.options.simulate() && (!exists(record.image) || !exists(stem + ".truth.json"))) return false;
+  if (rendered && ((image_expected && !exists(record.image)) || !exists(stem + ".truth.json"))) return false;
   try {
-    if (c.options.simulate()) record.truth = loadTruth(stem + ".truth.json");
+    if (rendered) record.truth = loadTruth(stem + ".truth.json");
     record.spots = loadSpots(stem + ".spots.json");
     record.id = loadIdentification(stem + ".id.json");
   } catch (const InputError&) {
-    return false;  // unreadable leftovers are redone
+    return false;
   }
   record.processed = true;
   record.from_earlier_run = true;
   return true;
 }
 
+// A frame already complete from an earlier, interrupted run: all its outputs are present and
+// readable (they were written atomically, so present means whole); unreadable leftovers are
+// redone.
+bool resumeFrame(const RunContext& c, FrameRecord& record) {
+  return loadFrameOutputs(c.options.out, c.options.simulate(), isSaved(c.options, record.index), record);
+}
+
 // Renders frame `index` and writes it with its truth; returns its counts for detection.
-LoadedImage renderAndWrite(const RunContext& c, int index, const Attitude& attitude, FrameRecord& record) {
-  RenderedFrame frame = renderFrame(c.sensor, c.catalog, attitude, frameSeed(c.options.seed, index));
+LoadedImage renderAndWrite(const RunContext& c, const Attitude& attitude, FrameRecord& record) {
+  RenderedFrame frame = renderFrame(c.sensor, c.catalog, attitude, frameSeed(c.options.seed, record.index));
   frame.truth.image = fileName(record.image);
   frame.truth.sensor = c.options.sensor_label;
-  writeImage16(record.image, frame.width, frame.height, frame.adu);
+  if (isSaved(c.options, record.index)) writeImage16(record.image, frame.width, frame.height, frame.adu);
   writeJsonFile(stemIn(c, record) + ".truth.json", toJson(frame.truth));
   LoadedImage image;  // a rendered frame goes to detection as its counts, like a 16-bit file
   image.counts = Image16{frame.width, frame.height, std::move(frame.adu)};
@@ -73,12 +91,12 @@ LoadedImage renderAndWrite(const RunContext& c, int index, const Attitude& attit
   return image;
 }
 
-void processFrame(const RunContext& c, int index, const std::optional<Attitude>& attitude, FrameRecord& record) {
+void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, FrameRecord& record) {
   if (c.options.resume && resumeFrame(c, record)) return;
   const std::string stem = stemIn(c, record);
   auto start = std::chrono::steady_clock::now();
   const LoadedImage image =
-      c.options.simulate() ? renderAndWrite(c, index, *attitude, record) : loadFrameFor(record.image, c.sensor);
+      c.options.simulate() ? renderAndWrite(c, *attitude, record) : loadFrameFor(record.image, c.sensor);
   record.times.render_or_load_ms = msSince(start);
   start = std::chrono::steady_clock::now();
   record.spots = c.stages.detect(image);
@@ -111,6 +129,8 @@ nlohmann::json runIdentity(const RunOptions& options) {
     identity["from_images"] = options.from_images;
     identity["focal_tolerance"] = options.focal_tolerance;
   }
+  if (options.simulate()) identity["save_frames"] = toString(options.framesToSave());
+  if (options.shard.count > 1) identity["shard"] = options.shard.label();
   return identity;
 }
 
@@ -164,18 +184,27 @@ void claimRunFolder(const RunOptions& options, const nlohmann::json& identity) {
 }
 
 // The frames of the run, with the attitude of each rendered one.
+// The frames of the run (of its shard), with the attitude of each rendered one.
 std::vector<std::optional<Attitude>> planFrames(const RunOptions& options, std::vector<FrameRecord>& records) {
   std::vector<std::optional<Attitude>> attitudes;
   if (options.simulate()) {
     const auto random = randomAttitudes(options.pointing ? 0 : options.frames, options.seed);
-    for (int i = 0; i < options.frames; ++i) {
+    for (int i = options.shard.begin(options.frames); i < options.shard.end(options.frames); ++i) {
       attitudes.push_back(options.pointing ? *options.pointing : random[i]);
-      records.emplace_back().image = joinPath(options.out, frameStem(i) + ".png");
+      FrameRecord& record = records.emplace_back();
+      record.index = i;
+      record.image = joinPath(options.out, frameStem(i) + ".png");
     }
-  } else {
-    for (const auto& image : imagesIn(options.from_images)) records.emplace_back().image = image;
-    attitudes.resize(records.size());
+    return attitudes;
   }
+  const auto images = imagesIn(options.from_images);
+  const int count = static_cast<int>(images.size());
+  for (int i = options.shard.begin(count); i < options.shard.end(count); ++i) {
+    FrameRecord& record = records.emplace_back();
+    record.index = i;
+    record.image = images[i];
+  }
+  attitudes.resize(records.size());
   return attitudes;
 }
 
@@ -261,6 +290,98 @@ nlohmann::json notesJson(const std::vector<FrameNote>& notes, const char* text_k
   return out;
 }
 
+// One folder of `starcal merge`: a complete shard of a run.
+struct ShardFolder {
+  std::string dir;
+  nlohmann::json identity;  // its run.json without "shard"
+  Shard shard;
+  nlohmann::json summary;
+};
+
+ShardFolder readShardFolder(const std::string& dir) {
+  const std::string record = joinPath(dir, "run.json");
+  if (!exists(record)) throw InputError(dir + ": not a run folder (it holds no run.json)");
+  ShardFolder folder{dir, readJsonFile(record), {}, {}};
+  if (!folder.identity.contains("shard") || !folder.identity["shard"].is_string()) {
+    throw InputError(dir + ": not a shard (its run.json records no --shard K/N)");
+  }
+  folder.shard = shardFromString(folder.identity["shard"].get<std::string>());
+  folder.identity.erase("shard");
+  const std::string summary = joinPath(dir, "summary.json");
+  if (!exists(summary)) {
+    throw InputError(dir + ": shard " + folder.shard.label() + " is not complete (no summary.json; finish it with --resume)");
+  }
+  folder.summary = readJsonFile(summary);
+  return folder;
+}
+
+// The shards 1/N..N/N of one run, in order; refused when they are not.
+std::vector<ShardFolder> shardsOfOneRun(const std::vector<std::string>& dirs) {
+  std::vector<ShardFolder> shards;
+  for (const auto& dir : dirs) shards.push_back(readShardFolder(dir));
+  const int count = shards.front().shard.count;
+  std::vector<const ShardFolder*> by_index(count, nullptr);
+  for (const auto& folder : shards) {
+    if (folder.shard.count != count) {
+      throw InputError(folder.dir + ": shard " + folder.shard.label() + " is of a run in " + std::to_string(count) +
+                       " shards, not " + std::to_string(folder.shard.count));
+    }
+    if (const std::string difference = firstDifference(shards.front().identity, folder.identity); !difference.empty()) {
+      throw InputError(folder.dir + ": not a shard of the same run as " + shards.front().dir + " (" + difference + ")");
+    }
+    const ShardFolder*& slot = by_index[folder.shard.index - 1];
+    if (slot) throw InputError(folder.dir + ": shard " + folder.shard.label() + " is also in " + slot->dir);
+    slot = &folder;
+  }
+  std::vector<ShardFolder> ordered;
+  for (int k = 0; k < count; ++k) {
+    if (!by_index[k]) throw InputError("shard " + std::to_string(k + 1) + "/" + std::to_string(count) + " is missing");
+    ordered.push_back(*by_index[k]);
+  }
+  return ordered;
+}
+
+// The options of the run the shards belong to, from their run.json.
+RunOptions optionsOfShards(const ShardFolder& first, const std::string& out, const std::string& catalog, bool force) {
+  const nlohmann::json& identity = first.identity;
+  RunOptions options;
+  options.sensor = sensorFromJson(identity.at("sensor_contents"), joinPath(first.dir, "run.json"));
+  options.sensor_label = identity.at("sensor").get<std::string>();
+  options.catalog = catalog;
+  if (fileName(catalog) != identity.at("catalog").get<std::string>()) {
+    throw InputError(catalog + ": the shards were made with the catalog " + identity.at("catalog").get<std::string>());
+  }
+  options.method = identity.at("centroid_method").get<std::string>();
+  if (identity.contains("from_images")) {
+    options.from_images = identity.at("from_images").get<std::string>();
+    options.focal_tolerance = identity.at("focal_tolerance").get<double>();
+  } else {
+    options.frames = identity.at("frames").get<int>();
+    options.seed = identity.at("seed").get<std::uint64_t>();
+    options.save_frames = saveFramesFromString(identity.at("save_frames").get<std::string>());
+  }
+  options.out = out;
+  options.force = force;
+  return options;
+}
+
+// A shard's frames read back from its folder; a frame it could not process keeps its error.
+void readShardFrames(const ShardFolder& folder, const RunOptions& options, const std::vector<std::string>& images,
+                     std::vector<FrameRecord>& records, std::vector<std::string>& errors) {
+  const int total = options.simulate() ? options.frames : static_cast<int>(images.size());
+  for (int i = folder.shard.begin(total); i < folder.shard.end(total); ++i) {
+    FrameRecord& record = records.emplace_back();
+    record.index = i;
+    record.image = options.simulate() ? joinPath(folder.dir, frameStem(i) + ".png") : images[i];
+    std::string& error = errors.emplace_back();
+    if (loadFrameOutputs(folder.dir, options.simulate(), false, record)) continue;
+    for (const auto& failure : folder.summary.value("failures", nlohmann::json::array())) {
+      if (failure.value("image", "") == fileName(record.image)) error = failure.value("error", "");
+    }
+    if (error.empty()) throw InputError(folder.dir + ": " + fileName(record.image) + " is incomplete (finish the shard with --resume)");
+  }
+}
+
 }  // namespace
 
 const CalibrationResult* RunResult::joint() const {
@@ -283,9 +404,24 @@ RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
   const auto attitudes = planFrames(options, result.frames);
   const BatchOutcome batch = runBatch(
       static_cast<int>(result.frames.size()), defaultThreadCount(),
-      [&](int i) { processFrame(context, i, attitudes[i], result.frames[i]); }, hooks);
+      [&](int i) { processFrame(context, attitudes[i], result.frames[i]); }, hooks);
   result.interrupted = batch.interrupted();
   if (result.interrupted > 0) return result;
+  calibrateAndSummarise(options, batch, result);
+  return result;
+}
+
+RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::string& out, const std::string& catalog, bool force) {
+  if (shard_dirs.empty()) throw InputError("merge: no shard folders given");
+  const std::vector<ShardFolder> shards = shardsOfOneRun(shard_dirs);
+  const RunOptions options = optionsOfShards(shards.front(), out, catalog, force);
+  RunResult result(options.sensor, StarCatalog::load(options.catalog), options.simulate());
+  result.started = std::chrono::steady_clock::now();
+  const std::vector<std::string> images = options.simulate() ? std::vector<std::string>{} : imagesIn(options.from_images);
+  BatchOutcome batch;
+  for (const auto& folder : shards) readShardFrames(folder, options, images, result.frames, batch.errors);
+  batch.not_begun.assign(result.frames.size(), 0);
+  claimRunFolder(options, shards.front().identity);
   calibrateAndSummarise(options, batch, result);
   return result;
 }
@@ -329,6 +465,32 @@ std::string firstDifference(const nlohmann::json& stored, const nlohmann::json& 
     if (!asked.contains(key)) return key + " (recorded in the folder, not asked)";
   }
   return "";
+}
+
+SaveFrames saveFramesFromString(const std::string& name) {
+  if (name == "all") return SaveFrames::kAll;
+  if (name == "first") return SaveFrames::kFirst;
+  if (name == "none") return SaveFrames::kNone;
+  throw InputError("--save-frames: '" + name + "' is not all, first or none");
+}
+
+std::string toString(SaveFrames save) {
+  switch (save) {
+    case SaveFrames::kAll: return "all";
+    case SaveFrames::kFirst: return "first";
+    case SaveFrames::kNone: return "none";
+  }
+  return "all";
+}
+
+Shard shardFromString(const std::string& text) {
+  Shard shard;
+  char rest = 0;
+  if (std::sscanf(text.c_str(), "%d/%d%c", &shard.index, &shard.count, &rest) != 2 || shard.count < 1 || shard.index < 1 ||
+      shard.index > shard.count) {
+    throw InputError("--shard: '" + text + "' is not K/N with 1 <= K <= N");
+  }
+  return shard;
 }
 
 nlohmann::json toJson(const RunTimings& t) {

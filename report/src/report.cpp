@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <sstream>
 
 #include "starcal/files.hpp"
@@ -294,11 +295,13 @@ std::string distortionSection(const RunResult& run) {
 
 // The view of one frame (an identified one when there is one), with its caption.
 std::string frameSection(const RunResult& run) {
-  auto first = std::find_if(run.frames.begin(), run.frames.end(), [](const FrameRecord& r) { return r.processed && r.id.solved; });
-  if (first == run.frames.end()) {
-    first = std::find_if(run.frames.begin(), run.frames.end(), [](const FrameRecord& r) { return r.processed; });
-  }
-  if (first == run.frames.end()) return "";
+  auto on_disk = [](const FrameRecord& r) {
+    std::error_code error;
+    return r.processed && std::filesystem::exists(r.image, error);
+  };
+  auto first = std::find_if(run.frames.begin(), run.frames.end(), [&](const FrameRecord& r) { return on_disk(r) && r.id.solved; });
+  if (first == run.frames.end()) first = std::find_if(run.frames.begin(), run.frames.end(), on_disk);
+  if (first == run.frames.end()) return "<h2>Frame</h2>\n<p>No frame image was written (--save-frames none).</p>\n";
   const Image image = loadImage(first->image).image;
   FrameOverlay overlay;
   overlay.spots = &first->spots;

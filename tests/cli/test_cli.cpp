@@ -216,6 +216,27 @@ TEST_F(Cli, CalibrationWithoutEnoughDataSaysSoWithExitCodeFour) {
   EXPECT_FALSE(fs::exists(path("cal.json")));
 }
 
+// Frames that are not written are still detected, from memory: --save-frames none writes no
+// image and gives the same summary as a run that writes them all; first writes one.
+TEST_F(Cli, RunWithoutSavingFramesDetectsFromMemoryAndGivesTheSameResults) {
+  ASSERT_EQ(starcal("run --frames 3 --seed 4 --quiet --out " + path("all")).exit_code, 0);
+  const Outcome none = starcal("run --frames 3 --seed 4 --save-frames none --quiet --out " + path("none"));
+  ASSERT_EQ(none.exit_code, 0) << none.output;
+  ASSERT_EQ(starcal("run --frames 3 --seed 4 --save-frames first --quiet --out " + path("first")).exit_code, 0);
+  EXPECT_TRUE(fs::exists(path("all/frame_0002.png")));
+  EXPECT_FALSE(fs::exists(path("none/frame_0000.png")));
+  EXPECT_TRUE(fs::exists(path("first/frame_0000.png")));
+  EXPECT_FALSE(fs::exists(path("first/frame_0001.png")));
+  EXPECT_EQ(readJsonFile(path("none/summary.json")), readJsonFile(path("all/summary.json")));
+  EXPECT_EQ(readJsonFile(path("none/run.json"))["save_frames"].get<std::string>(), "none");
+  // A resumed run without images takes its complete frames as they are.
+  const Outcome resumed = starcal("run --frames 3 --seed 4 --save-frames none --quiet --resume --out " + path("none"));
+  EXPECT_EQ(resumed.exit_code, 0) << resumed.output;
+  EXPECT_EQ(readJsonFile(path("none/timings.json"))["frames_taken_from_an_earlier_run"].get<int>(), 3);
+  expectError(starcal("run --from-images " + path("all") + " --fov-deg 20 --save-frames none --out " + path("x")), 2,
+              "--from-images excludes --save-frames");
+}
+
 // One calibration is of one camera: identifications from two runs, or made with two cameras,
 // are refused unless --allow-mixed; without a camera flag calibrate starts from the camera the
 // files were identified with.

@@ -150,7 +150,7 @@ void recordOrCompare(const fs::path& produced, const std::string& name) {
   const auto now = outputsOf(produced, produced.parent_path().string());
   ASSERT_FALSE(now.empty()) << produced;
   const fs::path golden = goldenDir(name);
-  if (std::getenv("STARCAL_RECORD_GOLDEN")) {
+  if (const char* record = std::getenv("STARCAL_RECORD_GOLDEN"); record && std::string(record) == "1") {
     fs::remove_all(golden);
     fs::create_directories(golden);
     for (const auto& [file, contents] : now) {

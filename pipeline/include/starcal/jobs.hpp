@@ -1,6 +1,7 @@
 #pragma once
 // The jobs behind the single-stage commands: each takes files (or renders frames), runs one
 // stage through the per-frame path of frames.hpp, and writes its sidecars atomically.
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -63,7 +64,10 @@ std::optional<Sensor> sensorOfIdentification(const Identification& id);
 struct DetectionCampaign {
   DetectionEvaluation evaluation;
   double detect_ms_median = 0.0;
+  std::string method;
+  std::uint64_t seed = 0;
 };
+nlohmann::json toJson(const DetectionCampaign& campaign);  // the evaluation with its conditions
 DetectionCampaign evaluateDetectionCampaign(const Sensor& sensor, const StarCatalog& catalog, int frames, std::uint64_t seed,
                                             CentroidMethod method, const RenderOptions& render);
 
@@ -73,7 +77,11 @@ struct IdentificationCampaign {
   IdentifyEvaluation evaluation;
   std::size_t database_patterns = 0;
   double database_megabytes = 0.0, database_build_ms = 0.0;
+  std::uint64_t seed = 0;
+  double focal_error = 0.0;
+  SpotPerturbation perturbation;
 };
+nlohmann::json toJson(const IdentificationCampaign& campaign);  // the evaluation with its conditions
 IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, const StarCatalog& catalog, int frames,
                                                       std::uint64_t seed, double focal_error,
                                                       const SpotPerturbation& perturbation);

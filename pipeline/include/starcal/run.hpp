@@ -20,6 +20,21 @@
 
 namespace starcal {
 
+// Which rendered frames are written as images (all are detected, from memory).
+enum class SaveFrames { kAll, kFirst, kNone };
+SaveFrames saveFramesFromString(const std::string& name);  // "all", "first", "none"; throws InputError
+std::string toString(SaveFrames save);
+
+// Shard K of N (K from 1): the K-th of N disjoint, consecutive ranges of the run's frames, with
+// the frame indices, attitudes and seeds the whole run would give them.
+struct Shard {
+  int index = 1, count = 1;
+  int begin(int frames) const { return static_cast<int>(static_cast<long>(index - 1) * frames / count); }
+  int end(int frames) const { return static_cast<int>(static_cast<long>(index) * frames / count); }
+  std::string label() const { return std::to_string(index) + "/" + std::to_string(count); }
+};
+Shard shardFromString(const std::string& text);  // "K/N"; throws InputError
+
 struct RunOptions {
   Sensor sensor;
   std::string sensor_label;  // what run.json and summary.json record as the sensor
@@ -34,11 +49,15 @@ struct RunOptions {
   std::string cache_dir;          // pattern databases ("" for none)
   bool resume = false;
   bool force = false;  // empty a non-empty `out` that holds another run's (or no run's) outputs first
+  std::optional<SaveFrames> save_frames;  // default: every frame up to 100 frames, else the first
+  Shard shard;
   bool simulate() const { return from_images.empty(); }
+  SaveFrames framesToSave() const { return save_frames.value_or(frames <= 100 ? SaveFrames::kAll : SaveFrames::kFirst); }
 };
 
 struct FrameRecord {
-  std::string image;  // path of the frame
+  int index = 0;      // in the whole run (its seed and name), whichever shard holds it
+  std::string image;  // path of the frame (rendered frames: also when it is not written)
   bool processed = false;
   bool from_earlier_run = false;  // taken whole from an interrupted run (--resume)
   std::optional<FrameTruth> truth;
@@ -106,5 +125,12 @@ std::string firstDifference(const nlohmann::json& stored, const nlohmann::json& 
 // is not this run's (naming the first difference) and for unreadable inputs.
 RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks = {});
 void finishRun(RunResult& result, const std::string& out);
+
+// `starcal merge`: the shards 1/N..N/N of one run (each complete, in its own folder) combined
+// into `out` as if one run had made them: summary.json, the calibrations, run.json (the
+// shards' identity without the shard); the frames stay in the shard folders. The caller adds
+// the report and calls finishRun. Throws InputError naming a folder that is not a shard of the
+// same run, a missing or repeated shard, or an incomplete one.
+RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::string& out, const std::string& catalog, bool force);
 
 }  // namespace starcal
