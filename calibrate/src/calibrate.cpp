@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "starcal/error.hpp"
+#include "starcal/parallel.hpp"
 
 namespace starcal {
 namespace {
@@ -288,34 +289,72 @@ class PairSystem {
   std::vector<int> free_;
 };
 
-PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust_scale, bool with_dyadic) const {
-  const CameraModel camera = withParameters(nominal_, theta);
-  Matrix6 full_normal = Matrix6::Zero();
-  Vector6 full_rhs = Vector6::Zero();
-  Linearised out;
+// The pair sums of a run of consecutive frames: the unit of work that the threads share. Chunks
+// are fixed by frame index, not by thread, and combined in order, so the result does not depend
+// on the number of threads.
+struct PairSums {
+  Matrix6 normal = Matrix6::Zero();  // lower triangle
+  Vector6 rhs = Vector6::Zero();
+  std::vector<double> residuals;
+  Matrix6 pair_dyadic = Matrix6::Zero();       // - sum over pairs of s s^T
+  std::map<int, Vector6> catalog_star_scores;  // sum of s over the pairs of each catalog star
+};
+
+PairSums sumPairs(const std::vector<CalibrationFrame>& frames, std::size_t first, std::size_t last, const CameraModel& camera,
+                  double robust_scale, bool with_dyadic) {
+  PairSums sums;
   std::vector<Vector6> star_scores;
-  std::map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
-  for (const auto& frame : frames_) {
-    const std::vector<Measured> measured = measuredStars(camera, frame);
+  for (std::size_t f = first; f < last; ++f) {
+    const CalibrationFrame& frame = frames[f];
+    std::vector<Measured> measured;
+    for (const auto& star : frame.stars) measured.push_back(measure(camera, star));
     const int n = static_cast<int>(frame.stars.size());
     if (with_dyadic) star_scores.assign(n, Vector6::Zero());
     for (int i = 0; i < n; ++i) {
       for (int j = i + 1; j < n; ++j) {
         const PairTerm term = pairTerm(measured[i], measured[j], frame.stars[i].reference, frame.stars[j].reference);
-        out.residuals.push_back(term.residual);
+        sums.residuals.push_back(term.residual);
         const double weight = huberWeight(term.residual, robust_scale);
-        full_normal.selfadjointView<Eigen::Lower>().rankUpdate(term.gradient, weight);
-        full_rhs += weight * term.residual * term.gradient;
+        sums.normal.selfadjointView<Eigen::Lower>().rankUpdate(term.gradient, weight);
+        sums.rhs += weight * term.residual * term.gradient;
         if (!with_dyadic) continue;
         const Vector6 score = weight * term.residual * term.gradient;
         star_scores[i] += score;
         star_scores[j] += score;
-        out.dyadic -= score * score.transpose();  // counted twice below (once per star), once is right
+        sums.pair_dyadic -= score * score.transpose();  // counted twice below (once per star), once is right
       }
     }
     for (int k = 0; with_dyadic && k < n; ++k) {
-      auto [it, added] = catalog_star_scores.try_emplace(frame.stars[k].catalog_id, Vector6::Zero());
+      auto [it, added] = sums.catalog_star_scores.try_emplace(frame.stars[k].catalog_id, Vector6::Zero());
       it->second += star_scores[k];
+    }
+  }
+  return sums;
+}
+
+constexpr std::size_t kFramesPerChunk = 8;
+
+PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust_scale, bool with_dyadic) const {
+  const CameraModel camera = withParameters(nominal_, theta);
+  const std::size_t chunks = (frames_.size() + kFramesPerChunk - 1) / kFramesPerChunk;
+  std::vector<PairSums> parts(chunks);
+  parallelFor(static_cast<int>(chunks), defaultThreadCount(), [&](int c) {
+    const std::size_t first = c * kFramesPerChunk;
+    parts[c] = sumPairs(frames_, first, std::min(frames_.size(), first + kFramesPerChunk), camera, robust_scale, with_dyadic);
+  });
+  Matrix6 full_normal = Matrix6::Zero();
+  Vector6 full_rhs = Vector6::Zero();
+  Linearised out;
+  std::map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
+  for (auto& part : parts) {
+    full_normal += part.normal;
+    full_rhs += part.rhs;
+    out.residuals.insert(out.residuals.end(), part.residuals.begin(), part.residuals.end());
+    std::vector<double>().swap(part.residuals);
+    out.dyadic += part.pair_dyadic;
+    for (const auto& [id, score] : part.catalog_star_scores) {
+      auto [it, added] = catalog_star_scores.try_emplace(id, Vector6::Zero());
+      it->second += score;
     }
   }
   for (const auto& [id, score] : catalog_star_scores) out.dyadic += score * score.transpose();

@@ -1,5 +1,6 @@
 #include "starcal/files.hpp"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -38,12 +39,12 @@ void writeAtomicallyWith(const std::string& path,
   }
 }
 
-void writeFileAtomically(const std::string& path, const std::string& content) {
+void writeFileAtomically(const std::string& path, const std::string& content, Durability durability) {
   writeAtomicallyWith(path, [&](const std::string& temporary) {
     std::FILE* file = std::fopen(temporary.c_str(), "wb");
     if (!file) throw InputError(path + ": cannot create file");
     const bool written = std::fwrite(content.data(), 1, content.size(), file) == content.size();
-    const bool flushed = std::fflush(file) == 0 && ::fsync(::fileno(file)) == 0;
+    const bool flushed = std::fflush(file) == 0 && (durability == Durability::kLater || ::fsync(::fileno(file)) == 0);
     const bool closed = std::fclose(file) == 0;
     if (!written || !flushed || !closed) throw InputError(path + ": write failed (disk full?)");
   });
@@ -76,6 +77,14 @@ std::string fileName(const std::string& path) {
 std::string parentDirectory(const std::string& path) {
   const auto parent = std::filesystem::path(path).parent_path();
   return parent.empty() ? "." : parent.string();
+}
+
+void syncFolder(const std::string& dir) {
+  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (fd < 0) throw InputError(dir + ": cannot open folder to sync it");
+  const bool synced = ::syncfs(fd) == 0;
+  ::close(fd);
+  if (!synced) throw InputError(dir + ": sync to disk failed");
 }
 
 void createDirectories(const std::string& path) {

@@ -110,8 +110,8 @@ Json readJsonFile(const std::string& path) {
   }
 }
 
-void writeJsonFile(const std::string& path, const Json& value) {
-  writeFileAtomically(path, value.dump(2) + "\n");
+void writeJsonFile(const std::string& path, const Json& value, Durability durability) {
+  writeFileAtomically(path, value.dump(2) + "\n", durability);
 }
 
 // ---------------------------------------------------------------- camera, attitude

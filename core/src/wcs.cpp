@@ -164,10 +164,11 @@ std::string tanSipHeader(const CameraModel& camera, const Attitude& attitude) {
   return out + end;
 }
 
-void writeWcsFile(const std::string& path, const CameraModel& camera, const Attitude& attitude) {
+void writeWcsFile(const std::string& path, const CameraModel& camera, const Attitude& attitude,
+                  Durability durability) {
   std::string header = tanSipHeader(camera, attitude);
   header.resize((header.size() + kFitsBlock - 1) / kFitsBlock * kFitsBlock, ' ');
-  writeFileAtomically(path, header);
+  writeFileAtomically(path, header, durability);
 }
 
 }  // namespace starcal

@@ -84,7 +84,7 @@ LoadedImage renderAndWrite(const RunContext& c, const Attitude& attitude, FrameR
   frame.truth.image = fileName(record.image);
   frame.truth.sensor = c.options.sensor_label;
   if (isSaved(c.options, record.index)) writeImage16(record.image, frame.width, frame.height, frame.adu);
-  writeJsonFile(stemIn(c, record) + ".truth.json", toJson(frame.truth));
+  writeJsonFile(stemIn(c, record) + ".truth.json", toJson(frame.truth), Durability::kLater);
   LoadedImage image;  // a rendered frame goes to detection as its counts, like a 16-bit file
   image.counts = Image16{frame.width, frame.height, std::move(frame.adu)};
   record.truth = std::move(frame.truth);
@@ -101,14 +101,14 @@ void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, 
   start = std::chrono::steady_clock::now();
   record.spots = c.stages.detect(image);
   record.spots.image = fileName(record.image);
-  writeJsonFile(stem + ".spots.json", toJson(record.spots));
+  writeJsonFile(stem + ".spots.json", toJson(record.spots), Durability::kLater);
   record.times.detect_ms = msSince(start);
   start = std::chrono::steady_clock::now();
   record.id = c.stages.identifyStars(record.spots);
   record.id.spots_file = fileName(stem) + ".spots.json";
   // The WCS first: a present .id.json then means the frame's outputs are complete.
-  if (record.id.solved) writeWcsFile(stem + ".wcs", record.id.camera_estimate, record.id.attitude);
-  writeJsonFile(stem + ".id.json", toJson(record.id));
+  if (record.id.solved) writeWcsFile(stem + ".wcs", record.id.camera_estimate, record.id.attitude, Durability::kLater);
+  writeJsonFile(stem + ".id.json", toJson(record.id), Durability::kLater);
   record.times.identify_ms = msSince(start);
   record.processed = true;
 }
@@ -262,6 +262,8 @@ RunTimings timingsOf(const RunResult& result, double calibrate_ms) {
 }
 
 void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch, RunResult& result) {
+  // The frames' files reach the disk before anything that says the frames are done.
+  syncFolder(options.out);
   const auto calibrate_start = std::chrono::steady_clock::now();
   std::vector<Identification> ids;
   for (const auto& r : result.frames) {

@@ -140,13 +140,23 @@ std::vector<std::pair<double, double>> residualPoints(const std::vector<PairAngl
   return points;
 }
 
+// Up to 20 frames, evenly spread: the plots show a few thousand points, and a campaign's pairs
+// (millions) would cost more memory than the whole run.
+std::vector<CalibrationFrame> plottedFrames(const std::vector<CalibrationFrame>& frames) {
+  std::vector<CalibrationFrame> some;
+  const std::size_t stride = std::max<std::size_t>(1, (frames.size() + 19) / 20);
+  for (std::size_t k = 0; k < frames.size(); k += stride) some.push_back(frames[k]);
+  return some;
+}
+
 std::string residualPlots(const RunResult& run) {
+  const std::vector<CalibrationFrame> frames = plottedFrames(run.calibration_frames);
   SvgPlot before("Inter-star angle error, nominal camera", "mean radius of the pair (px)", "error (arcsec)");
-  before.points(residualPoints(pairAngleErrors(run.calibration_frames, run.sensor.nominal)), "#ff7f0e", 1.2);
+  before.points(residualPoints(pairAngleErrors(frames, run.sensor.nominal)), "#ff7f0e", 1.2);
   std::string html = "<div class=\"row\">" + before.render();
   if (const CalibrationResult* joint = run.joint()) {
     SvgPlot after("Inter-star angle error, joint calibration", "mean radius of the pair (px)", "error (arcsec)");
-    after.points(residualPoints(pairAngleErrors(run.calibration_frames, joint->camera)), "#1f77b4", 1.2);
+    after.points(residualPoints(pairAngleErrors(frames, joint->camera)), "#1f77b4", 1.2);
     html += after.render();
   }
   return html + "</div>\n";

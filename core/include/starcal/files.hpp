@@ -5,8 +5,13 @@
 
 namespace starcal {
 
-// Writes `content` to a temporary file beside `path`, flushes it, then renames it over `path`.
-void writeFileAtomically(const std::string& path, const std::string& content);
+// Writes `content` to a temporary file beside `path`, then renames it over `path`: a file that
+// exists is whole. kSynced also waits for the disk before the rename; kLater leaves that to one
+// syncFolder() after many files (a campaign's sidecars: one fsync each cost more than the work).
+enum class Durability { kSynced, kLater };
+void writeFileAtomically(const std::string& path, const std::string& content, Durability durability = Durability::kSynced);
+// Waits until everything written in the folder's file system has reached the disk (syncfs).
+void syncFolder(const std::string& dir);
 // Calls write(temporary_path) and renames the result to `path`; the temporary keeps the
 // extension of `path` so that format-by-extension writers (OpenImageIO) still work.
 void writeAtomicallyWith(const std::string& path,

@@ -2,6 +2,8 @@
 // JSON readers and writers for the shared types. Every reader names the file and the field
 // that is wrong in the InputError it throws.
 #include <nlohmann/json.hpp>
+
+#include "starcal/files.hpp"
 #include <string>
 
 #include "starcal/sensor.hpp"
@@ -39,7 +41,7 @@ class FieldReader {
 
 Json readJsonFile(const std::string& path);
 // Writes atomically (temporary file in the same folder, then rename).
-void writeJsonFile(const std::string& path, const Json& value);
+void writeJsonFile(const std::string& path, const Json& value, Durability durability = Durability::kSynced);
 
 Json toJson(const CameraModel& camera);
 CameraModel cameraFromJson(const FieldReader& fields);

@@ -6,6 +6,7 @@
 
 #include "starcal/attitude.hpp"
 #include "starcal/camera.hpp"
+#include "starcal/files.hpp"
 
 namespace starcal {
 
@@ -15,6 +16,7 @@ namespace starcal {
 // reverse (exact: the radial model is a polynomial in that direction).
 std::string tanSipHeader(const CameraModel& camera, const Attitude& attitude);
 // The header as a FITS file with no data (padded to 2880-byte blocks), written atomically.
-void writeWcsFile(const std::string& path, const CameraModel& camera, const Attitude& attitude);
+void writeWcsFile(const std::string& path, const CameraModel& camera, const Attitude& attitude,
+                  Durability durability = Durability::kSynced);
 
 }  // namespace starcal
