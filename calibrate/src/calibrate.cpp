@@ -270,6 +270,7 @@ class PairSystem {
     Eigen::VectorXd rhs;     // J^T W r
     std::vector<double> residuals;
     Matrix6 dyadic = Matrix6::Zero();  // the sandwich covariance's middle matrix, when asked
+    Eigen::MatrixXd bread;             // its outer matrices: sum of psi'(r) g g^T (when asked)
   };
   // One pass over all pairs at parameters theta, Huber-weighted at robust_scale.
   Linearised linearise(const Vector6& theta, double robust_scale, bool with_dyadic) const;
@@ -295,13 +296,14 @@ class PairSystem {
 struct PairSums {
   Matrix6 normal = Matrix6::Zero();  // lower triangle
   Vector6 rhs = Vector6::Zero();
-  std::vector<double> residuals;
   Matrix6 pair_dyadic = Matrix6::Zero();       // - sum over pairs of s s^T
+  Matrix6 bread = Matrix6::Zero();             // lower triangle of sum psi'(r) g g^T
   std::map<int, Vector6> catalog_star_scores;  // sum of s over the pairs of each catalog star
 };
 
+// The pairs of frames [first, last), their residuals written from `residuals` on (in order).
 PairSums sumPairs(const std::vector<CalibrationFrame>& frames, std::size_t first, std::size_t last, const CameraModel& camera,
-                  double robust_scale, bool with_dyadic) {
+                  double robust_scale, bool with_dyadic, double* residuals) {
   PairSums sums;
   std::vector<Vector6> star_scores;
   for (std::size_t f = first; f < last; ++f) {
@@ -313,12 +315,15 @@ PairSums sumPairs(const std::vector<CalibrationFrame>& frames, std::size_t first
     for (int i = 0; i < n; ++i) {
       for (int j = i + 1; j < n; ++j) {
         const PairTerm term = pairTerm(measured[i], measured[j], frame.stars[i].reference, frame.stars[j].reference);
-        sums.residuals.push_back(term.residual);
+        *residuals++ = term.residual;
         const double weight = huberWeight(term.residual, robust_scale);
         sums.normal.selfadjointView<Eigen::Lower>().rankUpdate(term.gradient, weight);
         sums.rhs += weight * term.residual * term.gradient;
         if (!with_dyadic) continue;
         const Vector6 score = weight * term.residual * term.gradient;
+        // Huber's psi(r) = w r has slope 1 inside the threshold and 0 beyond: a down-weighted
+        // pair moves the estimate by a bounded amount, so it adds nothing to the bread.
+        if (weight == 1.0) sums.bread.selfadjointView<Eigen::Lower>().rankUpdate(term.gradient, 1.0);
         star_scores[i] += score;
         star_scores[j] += score;
         sums.pair_dyadic -= score * score.transpose();  // counted twice below (once per star), once is right
@@ -337,20 +342,27 @@ constexpr std::size_t kFramesPerChunk = 8;
 PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust_scale, bool with_dyadic) const {
   const CameraModel camera = withParameters(nominal_, theta);
   const std::size_t chunks = (frames_.size() + kFramesPerChunk - 1) / kFramesPerChunk;
+  std::vector<std::size_t> offsets(chunks + 1, 0);  // where each chunk's residuals start
+  for (std::size_t f = 0; f < frames_.size(); ++f) {
+    const std::size_t n = frames_[f].stars.size();
+    offsets[f / kFramesPerChunk + 1] += n * (n - 1) / 2;
+  }
+  for (std::size_t c = 0; c < chunks; ++c) offsets[c + 1] += offsets[c];
+  Linearised out;
+  out.residuals.resize(offsets.back());
   std::vector<PairSums> parts(chunks);
   parallelFor(static_cast<int>(chunks), defaultThreadCount(), [&](int c) {
     const std::size_t first = c * kFramesPerChunk;
-    parts[c] = sumPairs(frames_, first, std::min(frames_.size(), first + kFramesPerChunk), camera, robust_scale, with_dyadic);
+    parts[c] = sumPairs(frames_, first, std::min(frames_.size(), first + kFramesPerChunk), camera, robust_scale, with_dyadic,
+                        out.residuals.data() + offsets[c]);
   });
-  Matrix6 full_normal = Matrix6::Zero();
+  Matrix6 full_normal = Matrix6::Zero(), full_bread = Matrix6::Zero();
   Vector6 full_rhs = Vector6::Zero();
-  Linearised out;
   std::map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
   for (auto& part : parts) {
     full_normal += part.normal;
+    full_bread += part.bread;
     full_rhs += part.rhs;
-    out.residuals.insert(out.residuals.end(), part.residuals.begin(), part.residuals.end());
-    std::vector<double>().swap(part.residuals);
     out.dyadic += part.pair_dyadic;
     for (const auto& [id, score] : part.catalog_star_scores) {
       auto [it, added] = catalog_star_scores.try_emplace(id, Vector6::Zero());
@@ -358,6 +370,7 @@ PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust
     }
   }
   for (const auto& [id, score] : catalog_star_scores) out.dyadic += score * score.transpose();
+  if (with_dyadic) out.bread = restrictToFree(full_bread, full_rhs, Linearised{}).normal;
   return restrictToFree(full_normal, full_rhs, std::move(out));
 }
 
@@ -397,9 +410,10 @@ double rmsOf(const std::vector<double>& values) {
 // stars gives n(n-1)/2 pairs from only 2n measured coordinates), so the formal sigma^2 (J^T J)^-1
 // is several times too small (6-7x on the he2016 experiment). The dyadic sandwich treats every
 // two pairs that share a star as correlated, and the same catalog star in several frames as one
-// (its catalog position error is common to them): N^-1 M N^-1 with
+// (its catalog position error is common to them): A^-1 M A^-1 with
 // M = sum_k S_k S_k^T - sum_pairs s s^T, s = w r dR/dtheta of a pair, S_k the sum of s over the
-// pairs of catalog star k.
+// pairs of catalog star k, and A = sum psi'(r) g g^T the slope of the Huber estimating equation
+// (the pairs the fit down-weights count in M by their bounded influence, not in A).
 Eigen::MatrixXd parameterCovariance(const Eigen::MatrixXd& normal, const Matrix6& dyadic, const std::vector<int>& free) {
   const int n_free = static_cast<int>(free.size());
   Eigen::MatrixXd meat(n_free, n_free);
@@ -447,7 +461,7 @@ Solution solve(const PairSystem& system, const CameraModel& nominal, const std::
 
 void setEstimate(const Eigen::MatrixXd& covariance, const Vector6& theta, const std::vector<int>& free, CalibrationResult& result) {
   const int n_free = static_cast<int>(free.size());
-  result.standard_errors_method = "dyadic sandwich: pairs that share a star, in any frame, are correlated";
+  result.standard_errors_method = "dyadic sandwich: pairs that share a star, in any frame, are correlated; Huber-bounded pairs by their influence";
   result.values.resize(n_free);
   result.standard_errors.resize(n_free);
   result.correlations.resize(n_free, n_free);
@@ -525,7 +539,7 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   result.rms_before_arcsec = rmsOf(system.angleErrors(start));
   const auto [theta, robust_scale] = solve(system, nominal, free, options, result, what);
   const PairSystem::Linearised final_pass = system.linearise(theta, robust_scale, true);
-  setEstimate(parameterCovariance(final_pass.normal, final_pass.dyadic, free), theta, free, result);
+  setEstimate(parameterCovariance(final_pass.bread, final_pass.dyadic, free), theta, free, result);
   result.camera = withParameters(nominal, theta);
   const std::vector<double> after = system.angleErrors(theta);
   result.rms_after_arcsec = rmsOf(after);

@@ -236,7 +236,7 @@ std::string calibrationSection(const RunResult& run) {
        "<th>q1 (mm<sup>-2</sup>)</th><th>rms before / after (&Prime;)</th>"
     << (run.simulate ? "<th>f error (&micro;m)</th><th>cx, cy error (&micro;m)</th>" : "") << "</tr>\n";
   for (const auto& outcome : run.summary.calibrations) s << calibrationRow(outcome, run.simulate, run.sensor.truth);
-  s << "</table>\n<p>Standard errors: the dyadic sandwich estimate (pairs that share a star are correlated). The "
+  s << "</table>\n<p>Standard errors: a sandwich estimate (pairs that share a star are correlated; pairs the robust weights bound count by their bounded influence). The "
        "joint model is the recommended calibration: it fits what the data determine.</p>\n";
   if (run.simulate) s << focalErrorPlot(run);
   return s.str();
