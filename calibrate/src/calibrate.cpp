@@ -278,17 +278,18 @@ class PairSystem {
   std::vector<double> angleErrors(const Vector6& theta) const;
 
  private:
-  std::vector<Measured> measuredStars(const CameraModel& camera, const CalibrationFrame& frame) const {
-    std::vector<Measured> measured;
-    for (const auto& star : frame.stars) measured.push_back(measure(camera, star));
-    return measured;
-  }
-  Linearised restrictToFree(const Matrix6& full_normal, const Vector6& full_rhs, Linearised out) const;
+  Eigen::MatrixXd freeBlock(const Matrix6& lower) const;  // the free parameters' rows and columns
 
   const std::vector<CalibrationFrame>& frames_;
   const CameraModel& nominal_;
   std::vector<int> free_;
 };
+
+std::vector<Measured> measuredStars(const CameraModel& camera, const CalibrationFrame& frame) {
+  std::vector<Measured> measured;
+  for (const auto& star : frame.stars) measured.push_back(measure(camera, star));
+  return measured;
+}
 
 // The pair sums of a run of consecutive frames: the unit of work that the threads share. Chunks
 // are fixed by frame index, not by thread, and combined in order, so the result does not depend
@@ -308,8 +309,7 @@ PairSums sumPairs(const std::vector<CalibrationFrame>& frames, std::size_t first
   std::vector<Vector6> star_scores;
   for (std::size_t f = first; f < last; ++f) {
     const CalibrationFrame& frame = frames[f];
-    std::vector<Measured> measured;
-    for (const auto& star : frame.stars) measured.push_back(measure(camera, star));
+    const std::vector<Measured> measured = measuredStars(camera, frame);
     const int n = static_cast<int>(frame.stars.size());
     if (with_dyadic) star_scores.assign(n, Vector6::Zero());
     for (int i = 0; i < n; ++i) {
@@ -370,20 +370,21 @@ PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust
     }
   }
   for (const auto& [id, score] : catalog_star_scores) out.dyadic += score * score.transpose();
-  if (with_dyadic) out.bread = restrictToFree(full_bread, full_rhs, Linearised{}).normal;
-  return restrictToFree(full_normal, full_rhs, std::move(out));
+  if (with_dyadic) out.bread = freeBlock(full_bread);
+  out.normal = freeBlock(full_normal);
+  out.rhs.resize(static_cast<Eigen::Index>(free_.size()));
+  for (std::size_t a = 0; a < free_.size(); ++a) out.rhs[a] = full_rhs[free_[a]];
+  return out;
 }
 
-PairSystem::Linearised PairSystem::restrictToFree(const Matrix6& full_normal, const Vector6& full_rhs, Linearised out) const {
-  const Matrix6 symmetric = full_normal.selfadjointView<Eigen::Lower>();
+Eigen::MatrixXd PairSystem::freeBlock(const Matrix6& lower) const {
+  const Matrix6 symmetric = lower.selfadjointView<Eigen::Lower>();
   const int n_free = static_cast<int>(free_.size());
-  out.normal.resize(n_free, n_free);
-  out.rhs.resize(n_free);
+  Eigen::MatrixXd block(n_free, n_free);
   for (int a = 0; a < n_free; ++a) {
-    out.rhs[a] = full_rhs[free_[a]];
-    for (int b = 0; b < n_free; ++b) out.normal(a, b) = symmetric(free_[a], free_[b]);
+    for (int b = 0; b < n_free; ++b) block(a, b) = symmetric(free_[a], free_[b]);
   }
-  return out;
+  return block;
 }
 
 std::vector<double> PairSystem::angleErrors(const Vector6& theta) const {
@@ -547,14 +548,14 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   return result;
 }
 
-namespace {
-
 double standardErrorOf(const CalibrationResult& result, const std::string& name) {
   for (std::size_t a = 0; a < result.parameters.size(); ++a) {
     if (result.parameters[a] == name) return result.standard_errors[static_cast<Eigen::Index>(a)];
   }
   return 0.0;
 }
+
+namespace {
 
 // A principal point known no better than 1 % of the detector diagonal (a lens centred by hand
 // does as well) adds only its correlation with f and q1: the data do not determine it.

@@ -173,13 +173,6 @@ std::string parameterText(const CalibrationResult& r, const std::string& name, b
   return held;
 }
 
-double standardErrorOf(const CalibrationResult& r, const std::string& name) {
-  for (std::size_t a = 0; a < r.parameters.size(); ++a) {
-    if (r.parameters[a] == name) return r.standard_errors[static_cast<Eigen::Index>(a)];
-  }
-  return 0.0;
-}
-
 std::string calibrationRow(const CalibrationOutcome& outcome, bool with_truth, const CameraModel& truth) {
   const std::string name = toString(outcome.fit.model) + " / " + toString(outcome.fit.selection);
   if (!outcome.result) {

@@ -123,6 +123,8 @@ struct CalibrationQuality {
   std::vector<std::string> warnings;
 };
 CalibrationQuality assessCalibration(const CalibrationResult& result);
+// The standard error of a free parameter by name ("f_mm", "cx_mm", "cy_mm", "q1"); 0 when held.
+double standardErrorOf(const CalibrationResult& result, const std::string& name);
 nlohmann::json toJson(const CalibrationQuality& quality);
 
 // Exports: the project's JSON and OpenCV's YAML (readable by cv::FileStorage).
