@@ -56,10 +56,11 @@ void BM_Calibrate100Frames(benchmark::State& state) {
   const auto frames = calibrationFrames(w.ids, w.catalog);
   CalibrationOptions options;
   options.model = state.range(0) ? CalibrationModel::kJoint : CalibrationModel::kPaper;
-  int pairs = 0;
-  for (auto _ : state) pairs = calibrate(frames, w.sensor.nominal, options).pairs;
+  CalibrationResult result;
+  for (auto _ : state) result = calibrate(frames, w.sensor.nominal, options);
   state.SetLabel(toString(options.model));
-  state.counters["pairs"] = pairs;
+  state.counters["pairs"] = result.pairs;
+  state.counters["iterations"] = result.iterations;
 }
 BENCHMARK(BM_Calibrate100Frames)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 

@@ -3,6 +3,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -68,11 +70,20 @@ bool selected(StarSelection selection, double alpha, double beta, double gamma) 
   return false;
 }
 
+// A pair's measured minus catalog angle (arcsec), from the sine and cosine of the difference:
+// asin by its series where the difference is small, as it is for nearly every pair (below 0.01
+// rad the terms left out are 2e-26 of it, far below rounding), atan2 beyond. Every pair is
+// evaluated two or three times per calibration, and two atan2 calls a pair were a third of it.
 double pairAngleErrorArcsec(const Eigen::Vector3d& wi, const Eigen::Vector3d& wj, const Eigen::Vector3d& vi,
                             const Eigen::Vector3d& vj) {
-  const double measured = std::atan2(wi.cross(wj).norm(), wi.dot(wj));
-  const double reference = std::atan2(vi.cross(vj).norm(), vi.dot(vj));
-  return (measured - reference) * kRadToArcsec;
+  const double cos_m = wi.dot(wj), sin_m = wi.cross(wj).norm();
+  const double cos_r = vi.dot(vj), sin_r = vi.cross(vj).norm();
+  const double sine = sin_m * cos_r - cos_m * sin_r;
+  const double cosine = cos_m * cos_r + sin_m * sin_r;
+  if (std::abs(sine) > 0.01 || cosine <= 0.0) return std::atan2(sine, cosine) * kRadToArcsec;
+  const double s2 = sine * sine;
+  const double angle = sine * (1.0 + s2 * (1.0 / 6 + s2 * (3.0 / 40 + s2 * (5.0 / 112 + s2 * (35.0 / 1152 + s2 * (63.0 / 2816))))));
+  return angle * kRadToArcsec;
 }
 
 CameraModel withParameters(const CameraModel& base, const Vector6& theta) {
@@ -86,7 +97,7 @@ CameraModel withParameters(const CameraModel& base, const Vector6& theta) {
   return c;
 }
 
-double median(std::vector<double> values) {
+double medianInPlace(std::vector<double>& values) {
   if (values.empty()) return 0.0;
   const std::size_t mid = values.size() / 2;
   std::nth_element(values.begin(), values.begin() + mid, values.end());
@@ -259,67 +270,283 @@ void requireWellConditioned(const Eigen::MatrixXd& normal, const CalibrationResu
   }
 }
 
-// The pair equations of one calibration: every in-frame pair of the selected stars.
-class PairSystem {
- public:
-  PairSystem(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal, std::vector<int> free)
-      : frames_(frames), nominal_(nominal), free_(std::move(free)) {}
+// The frames are worked through in fixed chunks of consecutive frames, the unit of work the
+// threads share. Chunks are fixed by frame index, not by thread, and combined in order, so no
+// result depends on the number of threads.
+constexpr std::size_t kFramesPerChunk = 8;
 
-  struct Linearised {
-    Eigen::MatrixXd normal;  // J^T W J of the free parameters
-    Eigen::VectorXd rhs;     // J^T W r
-    std::vector<double> residuals;
-    Matrix6 dyadic = Matrix6::Zero();  // the sandwich covariance's middle matrix, when asked
-    Eigen::MatrixXd bread;             // its outer matrices: sum of psi'(r) g g^T (when asked)
-  };
-  // One pass over all pairs at parameters theta, Huber-weighted at robust_scale.
-  Linearised linearise(const Vector6& theta, double robust_scale, bool with_dyadic) const;
-  // Every pair's angle error (arcsec) at theta.
-  std::vector<double> angleErrors(const Vector6& theta) const;
-
- private:
-  Eigen::MatrixXd freeBlock(const Matrix6& lower) const;  // the free parameters' rows and columns
-
-  const std::vector<CalibrationFrame>& frames_;
-  const CameraModel& nominal_;
-  std::vector<int> free_;
+struct FrameRange {
+  std::size_t first, last;
 };
+
+template <class Part, class Work>
+std::vector<Part> overChunks(std::size_t frame_count, const Work& work) {
+  std::vector<Part> parts((frame_count + kFramesPerChunk - 1) / kFramesPerChunk);
+  parallelFor(static_cast<int>(parts.size()), defaultThreadCount(), [&](int c) {
+    const std::size_t first = static_cast<std::size_t>(c) * kFramesPerChunk;
+    parts[c] = work(FrameRange{first, std::min(frame_count, first + kFramesPerChunk)});
+  });
+  return parts;
+}
 
 std::vector<Measured> measuredStars(const CameraModel& camera, const CalibrationFrame& frame) {
   std::vector<Measured> measured;
+  measured.reserve(frame.stars.size());
   for (const auto& star : frame.stars) measured.push_back(measure(camera, star));
   return measured;
 }
 
-// The pair sums of a run of consecutive frames: the unit of work that the threads share. Chunks
-// are fixed by frame index, not by thread, and combined in order, so the result does not depend
-// on the number of threads.
-struct PairSums {
-  Matrix6 normal = Matrix6::Zero();  // lower triangle
+// Counts of non-negative doubles by their top 12 bits (sign and exponent): one bin per octave.
+// Non-negative doubles order as their bit patterns do, which is what the selection below uses.
+struct OctaveHistogram {
+  std::vector<std::uint64_t> counts = std::vector<std::uint64_t>(1 << 12, 0);
+  void add(double value) { ++counts[std::bit_cast<std::uint64_t>(value) >> 52]; }
+  void add(const OctaveHistogram& other) {
+    for (std::size_t b = 0; b < counts.size(); ++b) counts[b] += other.counts[b];
+  }
+};
+
+// The normal equations of the pairs of some frames, J^T W J and J^T W r, and where their median
+// |residual| is (when it is where it was expected).
+struct NormalSums {
+  Matrix6 normal = Matrix6::Zero();
   Vector6 rhs = Vector6::Zero();
+  std::vector<double> in_window;  // the |residuals| inside the window where the median is expected
+  std::size_t below_window = 0;
+};
+
+// Where the median |residual| is expected (near the last one, since a step moves it little) and
+// how wide a window around it to keep, so that about 65 000 values fall into it whatever the
+// number of pairs: with the median inside, the selection needs no further pass.
+struct MedianWindow {
+  // As bit patterns (non-negative doubles order as these do); a single value unless a median is
+  // expected.
+  std::uint64_t low = 1, span = 0;
+  static MedianWindow around(double expected_median, std::size_t pairs) {
+    if (!(expected_median > 0.0)) return {};
+    const double relative = std::clamp(65536.0 / (0.86 * static_cast<double>(pairs)), 1e-6, 0.05);
+    const auto low = std::bit_cast<std::uint64_t>(expected_median * (1.0 - relative));
+    return {low, std::bit_cast<std::uint64_t>(expected_median * (1.0 + relative)) - low};
+  }
+  // One unsigned comparison each, no branch on which side of the window a value falls: that is
+  // a coin toss, which a branch would mispredict half the time.
+  void add(double value, std::size_t& below, std::vector<double>& inside) const {
+    const auto bits = std::bit_cast<std::uint64_t>(value);
+    below += static_cast<std::size_t>(bits < low);
+    if (bits - low <= span) inside.push_back(value);  // below low wraps to a huge number
+  }
+};
+
+// One frame's measured and catalog directions as coordinate arrays, and the per-star sums
+// q_i = sum_j weight r_ij w_j of its pairs.
+class StarArrays {
+ public:
+  StarArrays(const CalibrationFrame& frame, const std::vector<Measured>& m) : n_(m.size()), data_(12 * m.size(), 0.0) {
+    for (std::size_t i = 0; i < n_; ++i) {
+      for (int c = 0; c < 3; ++c) {
+        data_[c * n_ + i] = m[i].w[c];
+        data_[(3 + c) * n_ + i] = frame.stars[i].reference[c];
+      }
+    }
+  }
+  // r_ij = v_i.v_j - w_i.w_j for j > i, into residual[j].
+  void residualsWith(std::size_t i, std::vector<double>& residual) const {
+    const double *wx = row(0), *wy = row(1), *wz = row(2), *vx = row(3), *vy = row(4), *vz = row(5);
+    const double wxi = wx[i], wyi = wy[i], wzi = wz[i], vxi = vx[i], vyi = vy[i], vzi = vz[i];
+    double* r = residual.data();
+#pragma omp simd
+    for (std::size_t j = i + 1; j < n_; ++j) r[j] = (vxi * vx[j] + vyi * vy[j] + vzi * vz[j]) - (wxi * wx[j] + wyi * wy[j] + wzi * wz[j]);
+  }
+  // q_i += sum_j weighted[j] w_j and q_j += weighted[j] w_i, for j > i.
+  void spreadWeighted(std::size_t i, const std::vector<double>& weighted) {
+    const double *wx = row(0), *wy = row(1), *wz = row(2);
+    double *qx = row(6), *qy = row(7), *qz = row(8);
+    const double wxi = wx[i], wyi = wy[i], wzi = wz[i];
+    const double* c = weighted.data();
+    double sx = 0.0, sy = 0.0, sz = 0.0;
+#pragma omp simd reduction(+ : sx, sy, sz)
+    for (std::size_t j = i + 1; j < n_; ++j) {
+      sx += c[j] * wx[j];
+      sy += c[j] * wy[j];
+      sz += c[j] * wz[j];
+      qx[j] += c[j] * wxi;
+      qy[j] += c[j] * wyi;
+      qz[j] += c[j] * wzi;
+    }
+    qx[i] += sx;
+    qy[i] += sy;
+    qz[i] += sz;
+  }
+  Eigen::Vector3d q(std::size_t i) const { return {row(6)[i], row(7)[i], row(8)[i]}; }
+
+ private:
+  const double* row(int k) const { return data_.data() + k * n_; }
+  double* row(int k) { return data_.data() + k * n_; }
+  std::size_t n_;
+  std::vector<double> data_;  // rows: w x, y, z; v x, y, z; q x, y, z
+};
+
+// One frame's pairs added to `sums` with work that grows with its n stars, not its n(n-1)/2
+// pairs. With a_ij = J_i^T w_j a pair's gradient is g_ij = -(a_ij + a_ji), so over the pairs
+//   sum g g^T = sum_i J_i^T W J_i + (C + C^T)/2 - 2 sum_i e_i e_i^T,
+// W = sum_j w_j w_j^T, e_i = a_ii, C = sum_ij a_ij a_ji^T = sum_ab t_ab t_ba^T with
+// t_ab = sum_i w_i[b] J_i[a,:]; and sum weight r g = -sum_i J_i^T q_i, q_i = sum_j weight r_ij w_j.
+// Per pair only its residual is computed; the few pairs that the Huber weights down-weight are
+// taken out of the unit-weight normal matrix one by one.
+void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured>& m, double robust_scale, const MedianWindow& window,
+                     NormalSums& sums) {
+  const std::size_t n = m.size();
+  Eigen::Matrix3d w_outer = Eigen::Matrix3d::Zero();
+  Eigen::Matrix<double, 6, 9> t = Eigen::Matrix<double, 6, 9>::Zero();  // column 3a+b: t_ab
+  Matrix6 self = Matrix6::Zero();                                      // sum e e^T
+  for (const Measured& star : m) {
+    w_outer.noalias() += star.w * star.w.transpose();
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 3; ++b) t.col(3 * a + b).noalias() += star.w[b] * star.jacobian.row(a).transpose();
+    }
+    const Vector6 e = star.jacobian.transpose() * star.w;
+    self.noalias() += e * e.transpose();
+  }
+  // The pair loops run over coordinate arrays, so that the compiler can vectorise them.
+  StarArrays stars(frame, m);
+  std::vector<double> residual(n), weighted(n);
+  Matrix6 down_weighted = Matrix6::Zero();  // sum (1 - weight) g g^T
+  std::size_t below = 0;                    // a local: a counter in `sums` is a store per pair
+  for (std::size_t i = 0; i < n; ++i) {
+    stars.residualsWith(i, residual);
+    for (std::size_t j = i + 1; j < n; ++j) {
+      const double weight = huberWeight(residual[j], robust_scale);
+      window.add(std::abs(residual[j]), below, sums.in_window);
+      weighted[j] = weight * residual[j];
+      if (weight == 1.0) continue;
+      const Vector6 g = -(m[i].jacobian.transpose() * m[j].w + m[j].jacobian.transpose() * m[i].w);
+      down_weighted.noalias() += (1.0 - weight) * g * g.transpose();
+    }
+    stars.spreadWeighted(i, weighted);
+  }
+  sums.below_window += below;
+  Matrix6 cross = Matrix6::Zero();
+  for (int a = 0; a < 3; ++a) {
+    for (int b = 0; b < 3; ++b) cross.noalias() += t.col(3 * a + b) * t.col(3 * b + a).transpose();
+  }
+  Matrix6 normal = 0.5 * (cross + cross.transpose()) - 2.0 * self - down_weighted;
+  for (std::size_t i = 0; i < n; ++i) {
+    normal.noalias() += m[i].jacobian.transpose() * w_outer * m[i].jacobian;
+    sums.rhs.noalias() -= m[i].jacobian.transpose() * stars.q(i);
+  }
+  sums.normal += normal;
+}
+
+// Every in-frame pair of frames [first, last) handed to visit(frame, i, j, residual), in order.
+template <class Visit>
+void forEachPairResidual(const std::vector<CalibrationFrame>& frames, FrameRange range, const CameraModel& camera, const Visit& visit) {
+  std::vector<Eigen::Vector3d> w;
+  for (std::size_t f = range.first; f < range.last; ++f) {
+    const CalibrationFrame& frame = frames[f];
+    w.clear();
+    for (const auto& star : frame.stars) w.push_back(measure(camera, star).w);
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      for (std::size_t j = i + 1; j < w.size(); ++j) {
+        visit(f, i, j, frame.stars[i].reference.dot(frame.stars[j].reference) - w[i].dot(w[j]));
+      }
+    }
+  }
+}
+
+// The frames split into one range per thread: for work whose result does not depend on order.
+template <class Part, class Work>
+std::vector<Part> overThreadRanges(std::size_t frame_count, const Work& work) {
+  const std::size_t ranges = static_cast<std::size_t>(defaultThreadCount());
+  std::vector<Part> parts(ranges);
+  parallelFor(static_cast<int>(ranges), static_cast<int>(ranges), [&](int t) {
+    parts[t] = work(FrameRange{frame_count * t / ranges, frame_count * (t + 1) / ranges});
+  });
+  return parts;
+}
+
+// The k-th smallest (from 0) of the non-negative values that each_value(range, take) hands to
+// take(value), range by range (their octave histogram, when the caller has it): an exact
+// selection in a few passes over the values instead of a copy of them all. The bits are found 13 at a time from
+// histograms; once few candidates are left they are collected and the k-th of them picked.
+template <class EachValue>
+double kthSmallest(std::size_t frame_count, std::size_t k, const EachValue& each_value, const OctaveHistogram* octaves = nullptr) {
+  constexpr std::size_t kCollectAtMost = std::size_t{1} << 18;
+  constexpr int kDigitBits = 13;
+  std::vector<std::uint64_t> counts;
+  if (octaves) {
+    counts = octaves->counts;
+  } else {
+    OctaveHistogram all;
+    for (const auto& part : overThreadRanges<OctaveHistogram>(frame_count, [&](FrameRange range) {
+           OctaveHistogram histogram;
+           each_value(range, [&](double value) { histogram.add(value); });
+           return histogram;
+         })) {
+      all.add(part);
+    }
+    counts = std::move(all.counts);
+  }
+  std::uint64_t prefix = 0;
+  int known_bits = 0, digit_bits = 12;
+  for (;;) {
+    std::size_t bin = 0;
+    while (k >= counts[bin]) k -= counts[bin++];
+    prefix = (prefix << digit_bits) | bin;
+    known_bits += digit_bits;
+    if (known_bits == 64) return std::bit_cast<double>(prefix);
+    const int known = known_bits;
+    auto matches = [&](double value) { return (std::bit_cast<std::uint64_t>(value) >> (64 - known)) == prefix; };
+    if (counts[bin] <= kCollectAtMost) {
+      using Values = std::vector<double>;
+      Values candidates;
+      for (auto& part : overThreadRanges<Values>(frame_count, [&](FrameRange range) {
+             Values values;
+             each_value(range, [&](double value) {
+               if (matches(value)) values.push_back(value);
+             });
+             return values;
+           })) {
+        candidates.insert(candidates.end(), part.begin(), part.end());
+      }
+      std::nth_element(candidates.begin(), candidates.begin() + static_cast<std::ptrdiff_t>(k), candidates.end());
+      return candidates[k];
+    }
+    digit_bits = std::min(kDigitBits, 64 - known_bits);
+    const int shift = 64 - known_bits - digit_bits;
+    const std::uint64_t mask = (std::uint64_t{1} << digit_bits) - 1;
+    using Counts = std::vector<std::uint64_t>;
+    counts.assign(std::size_t{1} << digit_bits, 0);
+    for (const auto& part : overThreadRanges<Counts>(frame_count, [&](FrameRange range) {
+           Counts histogram(std::size_t{1} << digit_bits, 0);
+           each_value(range, [&](double value) {
+             if (matches(value)) ++histogram[(std::bit_cast<std::uint64_t>(value) >> shift) & mask];
+           });
+           return histogram;
+         })) {
+      for (std::size_t b = 0; b < counts.size(); ++b) counts[b] += part[b];
+    }
+  }
+}
+
+// The pair sums of the covariance's sandwich: the pair terms themselves, needed once per fit.
+struct SandwichSums {
   Matrix6 pair_dyadic = Matrix6::Zero();       // - sum over pairs of s s^T
   Matrix6 bread = Matrix6::Zero();             // lower triangle of sum psi'(r) g g^T
   std::map<int, Vector6> catalog_star_scores;  // sum of s over the pairs of each catalog star
 };
 
-// The pairs of frames [first, last), their residuals written from `residuals` on (in order).
-PairSums sumPairs(const std::vector<CalibrationFrame>& frames, std::size_t first, std::size_t last, const CameraModel& camera,
-                  double robust_scale, bool with_dyadic, double* residuals) {
-  PairSums sums;
+SandwichSums sumSandwich(const std::vector<CalibrationFrame>& frames, FrameRange range, const CameraModel& camera, double robust_scale) {
+  SandwichSums sums;
   std::vector<Vector6> star_scores;
-  for (std::size_t f = first; f < last; ++f) {
+  for (std::size_t f = range.first; f < range.last; ++f) {
     const CalibrationFrame& frame = frames[f];
     const std::vector<Measured> measured = measuredStars(camera, frame);
-    const int n = static_cast<int>(frame.stars.size());
-    if (with_dyadic) star_scores.assign(n, Vector6::Zero());
-    for (int i = 0; i < n; ++i) {
-      for (int j = i + 1; j < n; ++j) {
+    const std::size_t n = frame.stars.size();
+    star_scores.assign(n, Vector6::Zero());
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::size_t j = i + 1; j < n; ++j) {
         const PairTerm term = pairTerm(measured[i], measured[j], frame.stars[i].reference, frame.stars[j].reference);
-        *residuals++ = term.residual;
         const double weight = huberWeight(term.residual, robust_scale);
-        sums.normal.selfadjointView<Eigen::Lower>().rankUpdate(term.gradient, weight);
-        sums.rhs += weight * term.residual * term.gradient;
-        if (!with_dyadic) continue;
         const Vector6 score = weight * term.residual * term.gradient;
         // Huber's psi(r) = w r has slope 1 inside the threshold and 0 beyond: a down-weighted
         // pair moves the estimate by a bounded amount, so it adds nothing to the bread.
@@ -329,7 +556,7 @@ PairSums sumPairs(const std::vector<CalibrationFrame>& frames, std::size_t first
         sums.pair_dyadic -= score * score.transpose();  // counted twice below (once per star), once is right
       }
     }
-    for (int k = 0; with_dyadic && k < n; ++k) {
+    for (std::size_t k = 0; k < n; ++k) {
       auto [it, added] = sums.catalog_star_scores.try_emplace(frame.stars[k].catalog_id, Vector6::Zero());
       it->second += star_scores[k];
     }
@@ -337,32 +564,109 @@ PairSums sumPairs(const std::vector<CalibrationFrame>& frames, std::size_t first
   return sums;
 }
 
-constexpr std::size_t kFramesPerChunk = 8;
-
-PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust_scale, bool with_dyadic) const {
-  const CameraModel camera = withParameters(nominal_, theta);
-  const std::size_t chunks = (frames_.size() + kFramesPerChunk - 1) / kFramesPerChunk;
-  std::vector<std::size_t> offsets(chunks + 1, 0);  // where each chunk's residuals start
-  for (std::size_t f = 0; f < frames_.size(); ++f) {
-    const std::size_t n = frames_[f].stars.size();
-    offsets[f / kFramesPerChunk + 1] += n * (n - 1) / 2;
+// The pair equations of one calibration: every in-frame pair of the selected stars.
+class PairSystem {
+ public:
+  PairSystem(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal, std::vector<int> free)
+      : frames_(frames), nominal_(nominal), free_(std::move(free)) {
+    for (const auto& f : frames_) pairs_ += f.stars.size() * (f.stars.size() - 1) / 2;
   }
-  for (std::size_t c = 0; c < chunks; ++c) offsets[c + 1] += offsets[c];
+
+  struct Linearised {
+    Eigen::MatrixXd normal;  // J^T W J of the free parameters
+    Eigen::VectorXd rhs;     // J^T W r
+    std::optional<double> median_abs_residual;             // when it fell into the window
+    std::vector<std::vector<Eigen::Vector3d>> directions;  // w of every star, frame by frame
+  };
+  // One pass over all pairs at parameters theta, Huber-weighted at robust_scale, looking for the
+  // median |residual| near expected_median (0: nowhere in particular).
+  Linearised linearise(const Vector6& theta, double robust_scale, double expected_median = 0.0) const;
+  // The median |residual| of the pairs where `step` was linearised (exact).
+  double medianAbsoluteResidual(const Linearised& step) const;
+  struct Sandwich {
+    Eigen::MatrixXd bread;  // sum of psi'(r) g g^T of the free parameters
+    Matrix6 dyadic = Matrix6::Zero();
+  };
+  Sandwich sandwich(const Vector6& theta, double robust_scale) const;
+  // RMS of the pairs' angle errors (arcsec) at theta.
+  double angleErrorRms(const Vector6& theta) const;
+  // The fit's RMS angle error and the stars whose pairs disagree with it far more than the rest.
+  struct Residuals {
+    double rms_arcsec = 0.0;
+    std::vector<CalibrationResult::Outlier> outliers;
+  };
+  Residuals residualsAfter(const Vector6& theta) const;
+
+ private:
+  Eigen::MatrixXd freeBlock(const Matrix6& lower) const;  // the free parameters' rows and columns
+  // Every pair's angle error (arcsec) of the frames in range, frame by frame: visit(f, errors).
+  template <class Visit>
+  void forEachFrameAngleErrors(const CameraModel& camera, FrameRange range, const Visit& visit) const;
+
+  const std::vector<CalibrationFrame>& frames_;
+  const CameraModel& nominal_;
+  std::vector<int> free_;
+  std::size_t pairs_ = 0;
+};
+
+PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust_scale, double expected_median) const {
+  const CameraModel camera = withParameters(nominal_, theta);
+  const MedianWindow window = MedianWindow::around(expected_median, pairs_);
   Linearised out;
-  out.residuals.resize(offsets.back());
-  std::vector<PairSums> parts(chunks);
-  parallelFor(static_cast<int>(chunks), defaultThreadCount(), [&](int c) {
-    const std::size_t first = c * kFramesPerChunk;
-    parts[c] = sumPairs(frames_, first, std::min(frames_.size(), first + kFramesPerChunk), camera, robust_scale, with_dyadic,
-                        out.residuals.data() + offsets[c]);
+  out.directions.resize(frames_.size());
+  const auto parts = overChunks<NormalSums>(frames_.size(), [&](FrameRange range) {
+    NormalSums sums;
+    for (std::size_t f = range.first; f < range.last; ++f) {
+      const std::vector<Measured> measured = measuredStars(camera, frames_[f]);
+      addFrameNormals(frames_[f], measured, robust_scale, window, sums);
+      for (const Measured& star : measured) out.directions[f].push_back(star.w);
+    }
+    return sums;
   });
-  Matrix6 full_normal = Matrix6::Zero(), full_bread = Matrix6::Zero();
-  Vector6 full_rhs = Vector6::Zero();
+  Matrix6 normal = Matrix6::Zero();
+  Vector6 rhs = Vector6::Zero();
+  std::size_t below = 0;
+  std::vector<double> in_window;
+  for (const auto& part : parts) {
+    normal += part.normal;
+    rhs += part.rhs;
+    below += part.below_window;
+    in_window.insert(in_window.end(), part.in_window.begin(), part.in_window.end());
+  }
+  const std::size_t k = pairs_ / 2;
+  if (k >= below && k - below < in_window.size()) {
+    const auto kth = in_window.begin() + static_cast<std::ptrdiff_t>(k - below);
+    std::nth_element(in_window.begin(), kth, in_window.end());
+    out.median_abs_residual = *kth;
+  }
+  out.normal = freeBlock(normal);
+  out.rhs.resize(static_cast<Eigen::Index>(free_.size()));
+  for (std::size_t a = 0; a < free_.size(); ++a) out.rhs[a] = rhs[free_[a]];
+  return out;
+}
+
+double PairSystem::medianAbsoluteResidual(const Linearised& step) const {
+  if (step.median_abs_residual) return *step.median_abs_residual;
+  if (pairs_ == 0) return 0.0;
+  return kthSmallest(frames_.size(), pairs_ / 2, [&](FrameRange range, const auto& take) {
+    for (std::size_t f = range.first; f < range.last; ++f) {
+      const auto& stars = frames_[f].stars;
+      const auto& w = step.directions[f];
+      for (std::size_t i = 0; i < w.size(); ++i) {
+        for (std::size_t j = i + 1; j < w.size(); ++j) take(std::abs(stars[i].reference.dot(stars[j].reference) - w[i].dot(w[j])));
+      }
+    }
+  });
+}
+
+PairSystem::Sandwich PairSystem::sandwich(const Vector6& theta, double robust_scale) const {
+  const CameraModel camera = withParameters(nominal_, theta);
+  const auto parts = overChunks<SandwichSums>(frames_.size(), [&](FrameRange range) { return sumSandwich(frames_, range, camera, robust_scale); });
+  Sandwich out;
+  Matrix6 bread = Matrix6::Zero();
   std::map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
-  for (auto& part : parts) {
-    full_normal += part.normal;
-    full_bread += part.bread;
-    full_rhs += part.rhs;
+  for (const auto& part : parts) {
+    bread += part.bread;
     out.dyadic += part.pair_dyadic;
     for (const auto& [id, score] : part.catalog_star_scores) {
       auto [it, added] = catalog_star_scores.try_emplace(id, Vector6::Zero());
@@ -370,10 +674,7 @@ PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust
     }
   }
   for (const auto& [id, score] : catalog_star_scores) out.dyadic += score * score.transpose();
-  if (with_dyadic) out.bread = freeBlock(full_bread);
-  out.normal = freeBlock(full_normal);
-  out.rhs.resize(static_cast<Eigen::Index>(free_.size()));
-  for (std::size_t a = 0; a < free_.size(); ++a) out.rhs[a] = full_rhs[free_[a]];
+  out.bread = freeBlock(bread);
   return out;
 }
 
@@ -387,24 +688,91 @@ Eigen::MatrixXd PairSystem::freeBlock(const Matrix6& lower) const {
   return block;
 }
 
-std::vector<double> PairSystem::angleErrors(const Vector6& theta) const {
-  const CameraModel camera = withParameters(nominal_, theta);
+template <class Visit>
+void PairSystem::forEachFrameAngleErrors(const CameraModel& camera, FrameRange range, const Visit& visit) const {
+  std::vector<Eigen::Vector3d> w;
   std::vector<double> errors;
-  for (const auto& frame : frames_) {
-    const std::vector<Measured> measured = measuredStars(camera, frame);
-    for (std::size_t i = 0; i < measured.size(); ++i) {
-      for (std::size_t j = i + 1; j < measured.size(); ++j) {
-        errors.push_back(pairAngleErrorArcsec(measured[i].w, measured[j].w, frame.stars[i].reference, frame.stars[j].reference));
+  for (std::size_t f = range.first; f < range.last; ++f) {
+    const CalibrationFrame& frame = frames_[f];
+    w.clear();
+    errors.clear();
+    for (const auto& star : frame.stars) w.push_back(measure(camera, star).w);
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      for (std::size_t j = i + 1; j < w.size(); ++j) {
+        errors.push_back(pairAngleErrorArcsec(w[i], w[j], frame.stars[i].reference, frame.stars[j].reference));
       }
     }
+    visit(f, errors);
   }
-  return errors;
 }
 
-double rmsOf(const std::vector<double>& values) {
-  double sum = 0;
-  for (double e : values) sum += e * e;
-  return std::sqrt(sum / values.size());
+double PairSystem::angleErrorRms(const Vector6& theta) const {
+  const CameraModel camera = withParameters(nominal_, theta);
+  const auto parts = overChunks<double>(frames_.size(), [&](FrameRange range) {
+    double sum = 0.0;
+    forEachFrameAngleErrors(camera, range, [&](std::size_t, const std::vector<double>& errors) {
+      for (double e : errors) sum += e * e;
+    });
+    return sum;
+  });
+  double sum = 0.0;
+  for (double part : parts) sum += part;
+  return std::sqrt(sum / static_cast<double>(pairs_));
+}
+
+// A star is an outlier when the median angle error of its pairs in its frame exceeds both five
+// robust sigmas of all pairs and 1 arcsec. The per-star medians are kept (a number per star);
+// the robust sigma over all pairs is selected exactly in further passes.
+PairSystem::Residuals PairSystem::residualsAfter(const Vector6& theta) const {
+  const CameraModel camera = withParameters(nominal_, theta);
+  struct Part {
+    double sum_of_squares = 0.0;
+    OctaveHistogram octaves;                        // of |error|
+    std::vector<std::vector<double>> star_medians;  // per frame of the chunk
+  };
+  const auto parts = overChunks<Part>(frames_.size(), [&](FrameRange range) {
+    Part part;
+    std::vector<std::vector<double>> per_star;
+    forEachFrameAngleErrors(camera, range, [&](std::size_t f, const std::vector<double>& errors) {
+      const std::size_t n = frames_[f].stars.size();
+      if (per_star.size() < n) per_star.resize(n);
+      for (auto& values : per_star) values.clear();
+      std::size_t pair = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        for (std::size_t j = i + 1; j < n; ++j, ++pair) {
+          part.sum_of_squares += errors[pair] * errors[pair];
+          part.octaves.add(std::abs(errors[pair]));
+          per_star[i].push_back(std::abs(errors[pair]));
+          per_star[j].push_back(std::abs(errors[pair]));
+        }
+      }
+      std::vector<double> medians;
+      for (std::size_t i = 0; i < n; ++i) medians.push_back(medianInPlace(per_star[i]));
+      part.star_medians.push_back(std::move(medians));
+    });
+    return part;
+  });
+  OctaveHistogram octaves;
+  for (const auto& part : parts) octaves.add(part.octaves);
+  auto each_error = [&](FrameRange range, const auto& take) {
+    forEachFrameAngleErrors(camera, range, [&](std::size_t, const std::vector<double>& errors) {
+      for (double e : errors) take(std::abs(e));
+    });
+  };
+  const double typical = 1.4826 * kthSmallest(frames_.size(), pairs_ / 2, each_error, &octaves);
+  Residuals out;
+  std::size_t f = 0;
+  for (const auto& part : parts) {
+    out.rms_arcsec += part.sum_of_squares;
+    for (const auto& medians : part.star_medians) {
+      for (std::size_t i = 0; i < medians.size(); ++i) {
+        if (medians[i] > 5.0 * typical && medians[i] > 1.0) out.outliers.push_back({frames_[f].name, frames_[f].stars[i].catalog_id, medians[i]});
+      }
+      ++f;
+    }
+  }
+  out.rms_arcsec = std::sqrt(out.rms_arcsec / static_cast<double>(pairs_));
+  return out;
 }
 
 // Covariance of the free parameters. Pairs that share a star are not independent (a frame of n
@@ -415,14 +783,31 @@ double rmsOf(const std::vector<double>& values) {
 // M = sum_k S_k S_k^T - sum_pairs s s^T, s = w r dR/dtheta of a pair, S_k the sum of s over the
 // pairs of catalog star k, and A = sum psi'(r) g g^T the slope of the Huber estimating equation
 // (the pairs the fit down-weights count in M by their bounded influence, not in A).
-Eigen::MatrixXd parameterCovariance(const Eigen::MatrixXd& normal, const Matrix6& dyadic, const std::vector<int>& free) {
+// M is a difference, and with few stars a weakly determined direction can come out negative
+// (correlations beyond 1): such eigenvalues are set to zero, as Cameron, Gelbach & Miller (2011)
+// do for multi-way clustering, and the count is returned so that the quality says so.
+struct Covariance {
+  Eigen::MatrixXd matrix;
+  int negative_eigenvalues = 0;
+};
+Covariance parameterCovariance(const Eigen::MatrixXd& normal, const Matrix6& dyadic, const std::vector<int>& free) {
   const int n_free = static_cast<int>(free.size());
   Eigen::MatrixXd meat(n_free, n_free);
   for (int a = 0; a < n_free; ++a) {
     for (int b = 0; b < n_free; ++b) meat(a, b) = dyadic(free[a], free[b]);
   }
   const Eigen::MatrixXd inverse = normal.inverse();
-  return inverse * meat * inverse;
+  Covariance out{inverse * meat * inverse};
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(out.matrix);
+  Eigen::VectorXd values = eigen.eigenvalues();
+  for (Eigen::Index k = 0; k < values.size(); ++k) {
+    if (values[k] < 0.0) {
+      values[k] = 0.0;
+      ++out.negative_eigenvalues;
+    }
+  }
+  if (out.negative_eigenvalues > 0) out.matrix = eigen.eigenvectors() * values.asDiagonal() * eigen.eigenvectors().transpose();
+  return out;
 }
 
 // Gauss-Newton from the nominal camera, with Huber weights from the second iteration on. The
@@ -438,20 +823,16 @@ Solution solve(const PairSystem& system, const CameraModel& nominal, const std::
   const int n_free = static_cast<int>(free.size());
   double robust_scale = 0.0;
   for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
-    const PairSystem::Linearised step = system.linearise(theta, robust_scale, false);
+    const PairSystem::Linearised step = system.linearise(theta, robust_scale, robust_scale / 1.4826);
     if (iteration == 0) requireWellConditioned(step.normal, result, what);
     const Eigen::VectorXd delta = -step.normal.ldlt().solve(step.rhs);
     if (!delta.allFinite()) throw NoSolutionError(what + ": the least-squares step is not finite");
+    // The next step's weights come from the residuals this step was linearised at.
+    if (options.robust && iteration >= 1) robust_scale = 1.4826 * system.medianAbsoluteResidual(step);
     for (int a = 0; a < n_free; ++a) theta[free[a]] += delta[a];
     result.iterations = iteration + 1;
     if (!(theta[0] > 0.5 * nominal.focal_mm && theta[0] < 2.0 * nominal.focal_mm) || !std::isfinite(theta[0])) {
       throw NoSolutionError(what + ": diverged (focal length " + std::to_string(theta[0]) + " mm)");
-    }
-    if (options.robust && iteration >= 1) {
-      std::vector<double> absolute;
-      absolute.reserve(step.residuals.size());
-      for (double r : step.residuals) absolute.push_back(std::abs(r));
-      robust_scale = 1.4826 * median(absolute);
     }
     const bool small = std::abs(delta[0]) < 1e-9 && (n_free < 3 || delta.segment(1, std::min(2, n_free - 1)).norm() < 1e-9);
     if (small && iteration >= 2) break;
@@ -460,7 +841,9 @@ Solution solve(const PairSystem& system, const CameraModel& nominal, const std::
   return {theta, robust_scale};
 }
 
-void setEstimate(const Eigen::MatrixXd& covariance, const Vector6& theta, const std::vector<int>& free, CalibrationResult& result) {
+void setEstimate(const Covariance& estimated, const Vector6& theta, const std::vector<int>& free, CalibrationResult& result) {
+  const Eigen::MatrixXd& covariance = estimated.matrix;
+  result.covariance_negative_eigenvalues = estimated.negative_eigenvalues;
   const int n_free = static_cast<int>(free.size());
   result.standard_errors_method = "dyadic sandwich: pairs that share a star, in any frame, are correlated; Huber-bounded pairs by their influence";
   result.values.resize(n_free);
@@ -470,35 +853,10 @@ void setEstimate(const Eigen::MatrixXd& covariance, const Vector6& theta, const 
     result.values[a] = theta[free[a]];
     result.standard_errors[a] = std::sqrt(covariance(a, a));
     for (int b = 0; b < n_free; ++b) {
-      result.correlations(a, b) = covariance(a, b) / std::sqrt(covariance(a, a) * covariance(b, b));
+      const double scale = std::sqrt(covariance(a, a) * covariance(b, b));
+      result.correlations(a, b) = scale > 0.0 ? covariance(a, b) / scale : (a == b ? 1.0 : 0.0);
     }
   }
-}
-
-// Stars whose pairs disagree with the fit far more than the rest (`after`: every pair's angle
-// error, in the order of the frames and pairs).
-std::vector<CalibrationResult::Outlier> outliersOf(const std::vector<CalibrationFrame>& frames, const std::vector<double>& after) {
-  std::vector<double> absolute_after;
-  for (double e : after) absolute_after.push_back(std::abs(e));
-  const double typical = 1.4826 * median(absolute_after);
-  std::vector<CalibrationResult::Outlier> outliers;
-  std::size_t offset = 0;
-  for (const auto& frame : frames) {
-    const int n = static_cast<int>(frame.stars.size());
-    std::vector<std::vector<double>> per_star(n);
-    for (int i = 0; i < n; ++i) {
-      for (int j = i + 1; j < n; ++j) {
-        const double e = std::abs(after[offset++]);
-        per_star[i].push_back(e);
-        per_star[j].push_back(e);
-      }
-    }
-    for (int i = 0; i < n; ++i) {
-      const double med = median(per_star[i]);
-      if (med > 5.0 * typical && med > 1.0) outliers.push_back({frame.name, frame.stars[i].catalog_id, med});
-    }
-  }
-  return outliers;
 }
 
 }  // namespace
@@ -508,12 +866,14 @@ PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, c
   return {term.residual, term.gradient};
 }
 
-PairLinearisation lineariseAllPairs(const std::vector<CalibrationFrame>& frames, const CameraModel& camera) {
+PairLinearisation lineariseAllPairs(const std::vector<CalibrationFrame>& frames, const CameraModel& camera, double robust_scale) {
   const PairSystem system(frames, camera, {0, 1, 2, 3, 4, 5});
   Vector6 theta;
   theta << camera.focal_mm, camera.cx_mm, camera.cy_mm, camera.q1, camera.q2, camera.q3;
-  PairSystem::Linearised linearised = system.linearise(theta, 0.0, false);
-  return {std::move(linearised.residuals), linearised.rhs, linearised.normal};
+  const PairSystem::Linearised linearised = system.linearise(theta, robust_scale);
+  PairLinearisation out{{}, linearised.rhs, linearised.normal};
+  forEachPairResidual(frames, {0, frames.size()}, camera, [&](std::size_t, std::size_t, std::size_t, double r) { out.residuals.push_back(r); });
+  return out;
 }
 
 CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
@@ -537,14 +897,14 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   const PairSystem system(frames, nominal, free);
   Vector6 start;
   start << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, 0.0, 0.0, 0.0;
-  result.rms_before_arcsec = rmsOf(system.angleErrors(start));
+  result.rms_before_arcsec = system.angleErrorRms(start);
   const auto [theta, robust_scale] = solve(system, nominal, free, options, result, what);
-  const PairSystem::Linearised final_pass = system.linearise(theta, robust_scale, true);
-  setEstimate(parameterCovariance(final_pass.bread, final_pass.dyadic, free), theta, free, result);
+  const PairSystem::Sandwich sandwich = system.sandwich(theta, robust_scale);
+  setEstimate(parameterCovariance(sandwich.bread, sandwich.dyadic, free), theta, free, result);
   result.camera = withParameters(nominal, theta);
-  const std::vector<double> after = system.angleErrors(theta);
-  result.rms_after_arcsec = rmsOf(after);
-  result.outliers = outliersOf(frames, after);
+  PairSystem::Residuals after = system.residualsAfter(theta);
+  result.rms_after_arcsec = after.rms_arcsec;
+  result.outliers = std::move(after.outliers);
   return result;
 }
 
@@ -658,6 +1018,10 @@ CalibrationQuality assessCalibration(const CalibrationResult& r) {
       q.warnings.push_back(text);
     }
   }
+  if (r.covariance_negative_eigenvalues > 0) {
+    q.warnings.push_back("standard errors rough: the sandwich covariance had " + std::to_string(r.covariance_negative_eigenvalues) +
+                         " negative eigenvalue(s), set to zero");
+  }
   if (r.stars < 15) q.warnings.push_back("only " + std::to_string(r.stars) + " stars");
   q.weak = !q.warnings.empty();
   return q;
@@ -706,6 +1070,7 @@ nlohmann::json toJson(const CalibrationResult& r) {
           {"residual_rms_before_arcsec", r.rms_before_arcsec},
           {"residual_rms_after_arcsec", r.rms_after_arcsec},
           {"standard_errors_method", r.standard_errors_method},
+          {"covariance_negative_eigenvalues", r.covariance_negative_eigenvalues},
           {"quality", toJson(assessCalibration(r))},
           {"outliers", outliers},
           {"note", r.note}};

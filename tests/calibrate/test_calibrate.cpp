@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <opencv2/core/persistence.hpp>
 #include <random>
@@ -154,6 +155,69 @@ TEST(Calibrate, SolversNormalEquationsMatchFiniteDifferencesOfItsOwnResiduals) {
   }
   // J^T J is symmetric and positive semi-definite.
   EXPECT_LT((at.normal - at.normal.transpose()).norm(), 1e-12 * at.normal.norm());
+}
+
+// The solver sums the normal equations per star (O(n) for n(n-1)/2 pairs) and takes the pairs
+// that Huber down-weights out one by one: it must equal the plain sum over pairs.
+TEST(Calibrate, PerStarNormalEquationsEqualTheSumOverPairsWithHuberWeights) {
+  const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  auto frames = syntheticFrames(truth, 4, 30, 0.3, 12);
+  frames[1].stars[3].x_px += 40.0;  // a bad match: its pairs are far beyond the Huber threshold
+  const CameraModel camera{44.0, 0.1, -0.2, 0.015, 1024, 1024, 4e-4, 2e-6, -1e-8};
+  // The solver's own robust scale, 1.4826 median |r|: some pairs beyond 3 of it are down-weighted.
+  std::vector<double> absolute;
+  for (double r : lineariseAllPairs(frames, camera).residuals) absolute.push_back(std::abs(r));
+  std::nth_element(absolute.begin(), absolute.begin() + absolute.size() / 2, absolute.end());
+  const double robust_scale = 1.4826 * absolute[absolute.size() / 2];
+  const PairLinearisation at = lineariseAllPairs(frames, camera, robust_scale);
+  Eigen::MatrixXd normal = Eigen::MatrixXd::Zero(6, 6);
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(6);
+  int down_weighted = 0;
+  for (const auto& frame : frames) {
+    for (std::size_t i = 0; i < frame.stars.size(); ++i) {
+      for (std::size_t j = i + 1; j < frame.stars.size(); ++j) {
+        const PairResidual pair = pairResidual(camera, frame.stars[i], frame.stars[j]);
+        const double limit = 3.0 * robust_scale;  // Huber: full weight within 3 robust sigmas
+        const double weight = std::abs(pair.residual) > limit ? limit / std::abs(pair.residual) : 1.0;
+        down_weighted += weight < 1.0;
+        normal += weight * pair.gradient * pair.gradient.transpose();
+        rhs += weight * pair.residual * pair.gradient;
+      }
+    }
+  }
+  ASSERT_GT(down_weighted, 10);           // some pairs down-weighted
+  ASSERT_LT(down_weighted, 4 * 435 / 2);  // and most at full weight
+  EXPECT_LT((at.normal - normal).norm(), 1e-11 * normal.norm());
+  EXPECT_LT((at.gradient_rhs - rhs).norm(), 1e-11 * rhs.norm());
+}
+
+// With a handful of central stars the sandwich's middle matrix, a difference, can lose positive
+// definiteness: the covariance is repaired, the correlations stay within [-1, 1], and the
+// quality says that its standard errors are rough.
+TEST(Calibrate, AnIndefiniteSandwichIsRepairedAndFlagged) {
+  const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  int flagged = 0;
+  for (std::uint64_t seed = 1; seed <= 40; ++seed) {
+    auto frames = syntheticFrames(truth, 4, 40, 0.1, seed);
+    CalibrationOptions options;
+    options.model = CalibrationModel::kPaper;
+    options.selection = StarSelection::kCase1;
+    CalibrationResult result;
+    try {
+      result = calibrate(frames, kNominal, options);
+    } catch (const NoSolutionError&) {
+      continue;
+    }
+    EXPECT_LE(result.correlations.cwiseAbs().maxCoeff(), 1.0 + 1e-12) << "seed " << seed;
+    EXPECT_TRUE(result.standard_errors.allFinite()) << "seed " << seed;
+    if (result.covariance_negative_eigenvalues == 0) continue;
+    ++flagged;
+    const CalibrationQuality quality = assessCalibration(result);
+    EXPECT_TRUE(quality.weak);
+    EXPECT_TRUE(std::any_of(quality.warnings.begin(), quality.warnings.end(),
+                            [](const std::string& w) { return w.find("negative eigenvalue") != std::string::npos; }));
+  }
+  EXPECT_GT(flagged, 0) << "no seed exercised the repair";
 }
 
 TEST(Calibrate, DegenerateInputsGiveAClearErrorNotAWrongAnswer) {

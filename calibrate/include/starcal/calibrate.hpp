@@ -58,6 +58,7 @@ struct CalibrationResult {
   std::vector<std::string> parameters;   // names of the free parameters, in order
   Eigen::VectorXd values, standard_errors;
   std::string standard_errors_method;  // how the standard errors account for pairs sharing stars
+  int covariance_negative_eigenvalues = 0;  // set to zero in the sandwich covariance (0: none)
   Eigen::MatrixXd correlations;
   int frames = 0, stars = 0, pairs = 0, iterations = 0;
   double rms_before_arcsec = 0.0, rms_after_arcsec = 0.0;
@@ -100,20 +101,22 @@ struct PairResidual {
   Eigen::VectorXd gradient;  // d residual / d (f, cx, cy, q1, q2, q3)
 };
 PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, const CalibrationStar& b);
-// The solver's own linearisation of every in-frame pair at `camera`, unit weights, all six
-// parameters (f, cx, cy, q1, q2, q3): the residuals, J^T r and J^T J, for tests.
+// The solver's own linearisation of every in-frame pair at `camera`, all six parameters (f, cx,
+// cy, q1, q2, q3), Huber-weighted at robust_scale (0: unit weights): the residuals, J^T W r and
+// J^T W J, for tests. The solver sums them per star, not per pair.
 struct PairLinearisation {
   std::vector<double> residuals;
-  Eigen::VectorXd gradient_rhs;  // J^T r: the gradient of (1/2) sum r^2
-  Eigen::MatrixXd normal;        // J^T J
+  Eigen::VectorXd gradient_rhs;  // J^T W r: at unit weights the gradient of (1/2) sum r^2
+  Eigen::MatrixXd normal;        // J^T W J
 };
-PairLinearisation lineariseAllPairs(const std::vector<CalibrationFrame>& frames, const CameraModel& camera);
+PairLinearisation lineariseAllPairs(const std::vector<CalibrationFrame>& frames, const CameraModel& camera,
+                                     double robust_scale = 0.0);
 
 // How far a calibration can be trusted: what was held fixed, the standard errors in pixels (f,
 // cx, cy; q1 as its displacement at the detector corner) and micrometres, the largest
 // correlation, and warnings. Weak: focal length known no better than 0.1 %, a principal point
-// no better than 1 % of the diagonal, two parameters correlated beyond 0.98, or fewer than 15
-// stars.
+// no better than 1 % of the diagonal, two parameters correlated beyond 0.98, a sandwich
+// covariance that was not positive semi-definite, or fewer than 15 stars.
 struct CalibrationQuality {
   std::vector<std::string> held;
   std::vector<std::pair<std::string, double>> standard_errors_px;

@@ -6,13 +6,19 @@
 #include <exception>
 #include <functional>
 #include <mutex>
+#include <sched.h>
 #include <thread>
 #include <vector>
 
 namespace starcal {
 
+// The cores this process may run on: its CPU affinity (what taskset, Slurm or a container
+// grants), not the machine's core count, so that a job confined to one core runs one thread.
 inline int defaultThreadCount() {
-  return std::max(1u, std::min(2u, std::thread::hardware_concurrency()));
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  if (sched_getaffinity(0, sizeof allowed, &allowed) == 0) return std::max(1, CPU_COUNT(&allowed));
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
 // Calls work(i) for i in [0, count). The first exception thrown by any item is rethrown.
