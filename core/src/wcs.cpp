@@ -1,6 +1,7 @@
 #include "starcal/wcs.hpp"
 
 #include <Eigen/Dense>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -58,6 +59,16 @@ void fitForwardSip(const CameraModel& camera, std::vector<Term>& a, std::vector<
       corrections.push_back((ideal_mm - distorted_mm) / camera.pitch_mm);
     }
   }
+  // Each grid point's powers, computed once for all the orders tried: std::pow in the design
+  // matrix was a fifth of a whole run's CPU.
+  std::vector<std::array<double, 10>> x_powers(offsets.size()), y_powers(offsets.size());
+  for (std::size_t k = 0; k < offsets.size(); ++k) {
+    const Eigen::Vector2d n = offsets[k] / scale;
+    for (int e = 0; e <= 9; ++e) {
+      x_powers[k][e] = std::pow(n.x(), e);
+      y_powers[k][e] = std::pow(n.y(), e);
+    }
+  }
   for (order = 3; order <= 9; order += 2) {
     std::vector<std::pair<int, int>> powers;
     for (int total = 2; total <= order; ++total) {
@@ -66,8 +77,9 @@ void fitForwardSip(const CameraModel& camera, std::vector<Term>& a, std::vector<
     Eigen::MatrixXd design(offsets.size(), powers.size());
     Eigen::VectorXd du(offsets.size()), dv(offsets.size());
     for (std::size_t k = 0; k < offsets.size(); ++k) {
-      const Eigen::Vector2d n = offsets[k] / scale;
-      for (std::size_t t = 0; t < powers.size(); ++t) design(k, t) = std::pow(n.x(), powers[t].first) * std::pow(n.y(), powers[t].second);
+      const auto& x_power = x_powers[k];
+      const auto& y_power = y_powers[k];
+      for (std::size_t t = 0; t < powers.size(); ++t) design(k, t) = x_power[powers[t].first] * y_power[powers[t].second];
       du[k] = corrections[k].x();
       dv[k] = corrections[k].y();
     }
