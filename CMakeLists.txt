@@ -37,6 +37,7 @@ find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 # OpenImageIO's own CMake config needs python3-imath and openimageio-tools; pkg-config does not.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+find_package(PNG REQUIRED)
 
 # Where the bundled catalog and sensor presets live, so the binary finds them from any directory.
 set(STARCAL_ASSET_DIR "${CMAKE_CURRENT_SOURCE_DIR}/assets")

@@ -81,7 +81,7 @@ void BM_U16ToFloat(benchmark::State& state) {
 BENCHMARK(BM_U16ToFloat)->Unit(benchmark::kMillisecond);
 
 // File decode, measured apart from detection: one frame as a 16-bit PNG and as a 16-bit TIFF,
-// read back through OpenImageIO into counts and float.
+// read back into counts and float (PNG by libpng, TIFF by OpenImageIO in the image plugin).
 void BM_DecodeFrameFile(benchmark::State& state) {
   const auto& f = frames();
   const std::string path = (std::filesystem::temp_directory_path() /

@@ -1,4 +1,4 @@
-// Rendering speed: one he2016 frame into memory, and the 16-bit PNG write on its own.
+// Rendering speed: one he2016 frame into memory, and writing it as PNG or TIFF on its own.
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
@@ -35,14 +35,20 @@ void BM_RenderFrameInMemory(benchmark::State& state) {
 }
 BENCHMARK(BM_RenderFrameInMemory)->Unit(benchmark::kMillisecond);
 
-void BM_WritePng16(benchmark::State& state) {
+// One frame written as a 16-bit PNG (libpng, Huffman only) or an uncompressed 16-bit TIFF (the
+// image plugin, OpenImageIO), with the file's size.
+void BM_WriteFrame(benchmark::State& state) {
   const auto& f = fixture();
   const RenderedFrame frame = renderFrame(f.sensor, f.catalog, {10, 35, 0}, 1);
-  const std::string path = (std::filesystem::temp_directory_path() / "starcal_bench.png").string();
+  const std::string extension = state.range(0) == 0 ? ".png" : ".tif";
+  const std::string path = (std::filesystem::temp_directory_path() / ("starcal_bench" + extension)).string();
+  writeImage16(path, frame.width, frame.height, frame.adu);  // the plugin opened before timing
   for (auto _ : state) writeImage16(path, frame.width, frame.height, frame.adu);
+  state.SetLabel(extension.substr(1));
+  state.counters["bytes"] = static_cast<double>(std::filesystem::file_size(path));
   std::filesystem::remove(path);
 }
-BENCHMARK(BM_WritePng16)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WriteFrame)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace starcal

@@ -12,6 +12,7 @@ starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_ca
              core/test_json_roundtrip.cpp)
 # The image tests write an 8-bit grey file directly.
 target_link_libraries(core_tests PRIVATE PkgConfig::OIIO)
+target_compile_definitions(core_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")
 # The WCS header is checked against WCSLIB, the reference implementation (Debian wcslib-dev).
 pkg_check_modules(WCSLIB REQUIRED IMPORTED_TARGET wcslib)
 starcal_test(wcs_tests core/test_wcs.cpp)

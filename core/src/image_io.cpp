@@ -1,12 +1,15 @@
 #include "starcal/image_io.hpp"
 
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
+#include <dlfcn.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <mutex>
 
+#include "image_plugin.hpp"
+#include "png_codec.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 
@@ -20,11 +23,54 @@ std::string lowerExtension(const std::string& path) {
   return extension;
 }
 
-std::string oiioError(const std::string& fallback) {
-  std::string message = OIIO::geterror();
-  if (message.empty()) return fallback;
-  std::replace(message.begin(), message.end(), '\n', ' ');
-  return message;
+std::string directoryOfExecutable() {
+  std::error_code error;
+  const auto executable = std::filesystem::read_symlink("/proc/self/exe", error);
+  return error ? std::string() : executable.parent_path().string();
+}
+
+// Where the plugin may be: $STARCAL_IMAGE_PLUGIN alone when set, else beside the executable or
+// where the build put it.
+std::vector<std::string> pluginCandidates() {
+  if (const char* chosen = std::getenv("STARCAL_IMAGE_PLUGIN"); chosen && *chosen) return {chosen};
+  std::vector<std::string> candidates;
+  const std::string beside = directoryOfExecutable();
+  if (!beside.empty()) candidates.push_back(beside + "/" STARCAL_IMAGE_PLUGIN_NAME);
+  candidates.push_back(STARCAL_IMAGE_PLUGIN_BUILT);
+  return candidates;
+}
+
+// The plugin, opened once per process on first use and never closed (its libraries register
+// themselves globally). A failure is kept and reported with every file that needed it.
+struct LoadedPlugin {
+  const plugin::ImageFormats* formats = nullptr;
+  std::string failure;
+};
+
+LoadedPlugin openPlugin() {
+  std::string tried;
+  for (const std::string& candidate : pluginCandidates()) {
+    std::error_code error;
+    if (!std::filesystem::exists(candidate, error)) {
+      tried += (tried.empty() ? "" : ", ") + candidate;
+      continue;
+    }
+    void* handle = ::dlopen(candidate.c_str(), RTLD_NOW | RTLD_LOCAL);
+    if (!handle) return {nullptr, "the image plugin " + candidate + " does not load (" + ::dlerror() + ")"};
+    const auto entry = reinterpret_cast<plugin::EntryPoint>(::dlsym(handle, plugin::kEntryPoint));
+    const plugin::ImageFormats* formats = entry ? entry(plugin::kInterfaceVersion) : nullptr;
+    if (!formats) return {nullptr, "the image plugin " + candidate + " is from another starcal version"};
+    return {formats, ""};
+  }
+  return {nullptr, "the image plugin " STARCAL_IMAGE_PLUGIN_NAME " was not found (looked for " + tried + ")"};
+}
+
+const plugin::ImageFormats& imagePlugin(const std::string& path) {
+  static std::once_flag once;
+  static LoadedPlugin loaded;
+  std::call_once(once, [] { loaded = openPlugin(); });
+  if (!loaded.formats) throw InputError(path + ": cannot read or write this format: " + loaded.failure);
+  return *loaded.formats;
 }
 
 // A float frame whose every value is a whole number in 0..65535 (a FITS frame of ADC counts, as
@@ -40,76 +86,66 @@ Image16 countsIfWhole(const Image& image) {
 
 }  // namespace
 
+namespace {
+
+// starcal's frame from decoded samples: integer files keep their counts as ADU, float files
+// their values; colour becomes Rec. 709 luminance.
+LoadedImage fromDecoded(const std::string& path, plugin::DecodedImage& decoded) {
+  LoadedImage loaded;
+  loaded.channels = decoded.channels;
+  loaded.bits = decoded.bits;
+  // Integer types come normalised to [0, 1]; undo that.
+  const double scale = decoded.is_integer ? std::ldexp(1.0, loaded.bits) - 1.0 : 1.0;
+  loaded.max_value = decoded.is_integer ? scale : 0.0;
+  Image& image = loaded.image;
+  image.width = decoded.width;
+  image.height = decoded.height;
+  const std::size_t pixel_count = static_cast<std::size_t>(decoded.width) * decoded.height;
+  if (!decoded.grey_counts.empty()) {
+    // Counts: exact, and the float frame follows from them without a second decode.
+    image.pixels.assign(decoded.grey_counts.begin(), decoded.grey_counts.end());
+    loaded.counts = Image16{decoded.width, decoded.height, std::move(decoded.grey_counts)};
+    return loaded;
+  }
+  const int colour_channels = std::min(decoded.channels, 3);
+  image.pixels.resize(pixel_count);
+  for (std::size_t i = 0; i < pixel_count; ++i) {
+    const float* px = &decoded.samples[i * colour_channels];
+    double value = px[0];
+    if (colour_channels == 3) value = 0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2];
+    if (!std::isfinite(value)) throw InputError(path + ": image holds NaN or infinite pixel values");
+    image.pixels[i] = static_cast<float>(value * scale);
+  }
+  if (!decoded.is_integer && decoded.channels == 1) loaded.counts = countsIfWhole(image);
+  return loaded;
+}
+
+constexpr plugin::SizeLimits kSizeLimits{50000, kMaxImagePixels};
+
+// The plugin names the temporary file it was writing; the user knows the file they asked for.
+std::string namingTheFile(const std::string& message, const std::string& temporary, const std::string& path) {
+  if (message.rfind(temporary, 0) == 0) return path + message.substr(temporary.size());
+  return path + ": " + message;
+}
+
+std::string bytesAsString(const std::vector<unsigned char>& bytes, const std::string& path) {
+  if (bytes.empty()) throw InputError(path + ": PNG encoding failed");
+  return std::string(bytes.begin(), bytes.end());
+}
+
+}  // namespace
+
 LoadedImage loadImage(const std::string& path) {
   std::error_code error;
   if (!std::filesystem::exists(path, error)) throw InputError(path + ": no such file");
   if (std::filesystem::is_directory(path, error)) throw InputError(path + ": is a directory, not an image");
   if (std::filesystem::file_size(path, error) == 0) throw InputError(path + ": file is empty");
-  auto input = OIIO::ImageInput::open(path);
-  if (!input) throw InputError(path + ": cannot read image (" + oiioError("unknown format") + ")");
-  const OIIO::ImageSpec spec = input->spec();
-  const long long pixel_count = static_cast<long long>(spec.width) * spec.height;
-  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) {
-    throw InputError(path + ": image has no pixels");
-  }
-  if (spec.width > 50000 || spec.height > 50000 || pixel_count > kMaxImagePixels || spec.depth > 1) {
-    throw InputError(path + ": image of " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
-                     " pixels is larger than starcal accepts (50000 px a side, 400 Mpx)");
-  }
-  LoadedImage loaded;
-  loaded.channels = spec.nchannels;
-  loaded.bits = static_cast<int>(spec.format.size() * 8);
-  const bool is_integer = spec.format.basetype != OIIO::TypeDesc::FLOAT &&
-                          spec.format.basetype != OIIO::TypeDesc::DOUBLE &&
-                          spec.format.basetype != OIIO::TypeDesc::HALF;
-  // OpenImageIO normalises integer types to [0, 1] when converting to float; undo that.
-  const double scale = is_integer ? std::ldexp(1.0, loaded.bits) - 1.0 : 1.0;
-  loaded.max_value = is_integer ? scale : 0.0;
-  const int colour_channels = std::min(spec.nchannels, 3);
-  auto read_or_throw = [&](int channels, OIIO::TypeDesc type, void* data) {
-    if (input->read_image(0, 0, 0, channels, type, data)) return;
-    // The reader keeps its own error text; take it, or it outlives the reader.
-    std::string message = input->geterror();
-    std::replace(message.begin(), message.end(), '\n', ' ');
-    throw InputError(path + ": truncated or corrupt image (" + (message.empty() ? oiioError("read failed") : message) + ")");
-  };
-  Image& image = loaded.image;
-  image.width = spec.width;
-  image.height = spec.height;
-  image.pixels.resize(static_cast<std::size_t>(pixel_count));
-  const bool unsigned_counts = spec.format.basetype == OIIO::TypeDesc::UINT8 || spec.format.basetype == OIIO::TypeDesc::UINT16;
-  const bool grey_counts = unsigned_counts && (spec.nchannels == 1 || spec.nchannels == 2);
-  if (grey_counts) {
-    // Read as counts: exact, and the float frame follows from them without a second decode.
-    Image16& counts = loaded.counts;
-    counts.width = spec.width;
-    counts.height = spec.height;
-    std::vector<std::uint16_t> data(static_cast<std::size_t>(pixel_count) * spec.nchannels);
-    read_or_throw(spec.nchannels, OIIO::TypeDesc::UINT16, data.data());
-    input->close();
-    counts.pixels.resize(static_cast<std::size_t>(pixel_count));
-    // OpenImageIO widens 8-bit values to 16 bits by multiplying by 257; undo it.
-    const unsigned divisor = loaded.bits == 8 ? 257u : 1u;
-    for (long long i = 0; i < pixel_count; ++i) {
-      const std::uint16_t value = static_cast<std::uint16_t>(data[static_cast<std::size_t>(i) * spec.nchannels] / divisor);
-      counts.pixels[static_cast<std::size_t>(i)] = value;
-      image.pixels[static_cast<std::size_t>(i)] = value;
-    }
-    return loaded;
-  }
-  std::vector<float> data(static_cast<std::size_t>(pixel_count) * colour_channels);
-  read_or_throw(colour_channels, OIIO::TypeDesc::FLOAT, data.data());
-  input->close();
-  for (long long i = 0; i < pixel_count; ++i) {
-    const float* px = &data[static_cast<std::size_t>(i) * colour_channels];
-    double value = px[0];
-    if (colour_channels == 3) value = 0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2];
-    if (colour_channels == 2) value = px[0];  // grey + alpha
-    if (!std::isfinite(value)) throw InputError(path + ": image holds NaN or infinite pixel values");
-    image.pixels[static_cast<std::size_t>(i)] = static_cast<float>(value * scale);
-  }
-  if (!is_integer && spec.nchannels == 1) loaded.counts = countsIfWhole(image);
-  return loaded;
+  plugin::DecodedImage decoded;
+  const std::string failure =
+      png::isPngFile(path) ? png::read(path, kSizeLimits, decoded) : imagePlugin(path).read(path, kSizeLimits, decoded);
+  if (!failure.empty()) throw InputError(failure);
+  if (decoded.width <= 0 || decoded.height <= 0 || decoded.channels <= 0) throw InputError(path + ": image has no pixels");
+  return fromDecoded(path, decoded);
 }
 
 double saturationLevelOf(const LoadedImage& loaded) {
@@ -128,48 +164,33 @@ double saturationLevelOf(const LoadedImage& loaded) {
 
 void writeImage16(const std::string& path, int width, int height, const std::vector<std::uint16_t>& pixels) {
   const std::string extension = lowerExtension(path);
+  if (extension == ".png") {
+    writeFileAtomically(path, bytesAsString(png::encodeGrey16(width, height, pixels.data()), path), Durability::kLater);
+    return;
+  }
   const bool as_float = extension == ".fits" || extension == ".fit";
+  const plugin::ImageFormats& formats = imagePlugin(path);
   writeAtomicallyWith(path, [&](const std::string& temporary) {
-    auto output = OIIO::ImageOutput::create(temporary);
-    if (!output) throw InputError(path + ": cannot write this image format (" + oiioError("unknown") + ")");
-    OIIO::ImageSpec spec(width, height, 1, as_float ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT16);
-    // Star frames are mostly flat noise: heavier zlib levels cost 4x the time for ~5 % smaller files.
-    spec.attribute("png:compressionLevel", 1);
-    if (!output->open(temporary, spec)) throw InputError(path + ": cannot create image (" + oiioError("open") + ")");
-    bool ok = false;
-    if (as_float) {
-      std::vector<float> values(pixels.begin(), pixels.end());
-      ok = output->write_image(OIIO::TypeDesc::FLOAT, values.data());
-    } else {
-      ok = output->write_image(OIIO::TypeDesc::UINT16, pixels.data());
-    }
-    ok = output->close() && ok;
-    if (!ok) throw InputError(path + ": image write failed (" + oiioError("write") + ")");
+    const std::string failure = formats.write_grey16(temporary, width, height, pixels.data(), as_float);
+    if (!failure.empty()) throw InputError(namingTheFile(failure, temporary, path));
   });
 }
 
 void writeImageRgb8(const std::string& path, int width, int height, const std::vector<std::uint8_t>& rgb) {
+  if (lowerExtension(path) == ".png") {
+    writeFileAtomically(path, bytesAsString(png::encodeRgb8(width, height, rgb.data()), path), Durability::kLater);
+    return;
+  }
+  const plugin::ImageFormats& formats = imagePlugin(path);
   writeAtomicallyWith(path, [&](const std::string& temporary) {
-    auto output = OIIO::ImageOutput::create(temporary);
-    if (!output) throw InputError(path + ": cannot write this image format");
-    OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
-    if (!output->open(temporary, spec)) throw InputError(path + ": cannot create image");
-    bool ok = output->write_image(OIIO::TypeDesc::UINT8, rgb.data());
-    ok = output->close() && ok;
-    if (!ok) throw InputError(path + ": image write failed");
+    const std::string failure = formats.write_rgb8(temporary, width, height, rgb.data());
+    if (!failure.empty()) throw InputError(namingTheFile(failure, temporary, path));
   });
 }
 
 std::vector<unsigned char> encodePngRgb8(int width, int height, const std::vector<std::uint8_t>& rgb) {
-  std::vector<unsigned char> bytes;
-  OIIO::Filesystem::IOVecOutput memory(bytes);
-  auto output = OIIO::ImageOutput::create("memory.png");
-  if (!output || !output->supports("ioproxy")) throw InputError("cannot encode PNG in memory");
-  output->set_ioproxy(&memory);
-  const OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
-  bool ok = output->open("memory.png", spec) && output->write_image(OIIO::TypeDesc::UINT8, rgb.data());
-  ok = output->close() && ok;
-  if (!ok) throw InputError("cannot encode PNG in memory");
+  std::vector<unsigned char> bytes = png::encodeRgb8(width, height, rgb.data());
+  if (bytes.empty()) throw InputError("cannot encode PNG in memory");
   return bytes;
 }
 

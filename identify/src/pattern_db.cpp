@@ -5,6 +5,11 @@
 #include <fstream>
 #include <numeric>
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include "starcal/files.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/parallel.hpp"
@@ -13,7 +18,8 @@ namespace starcal {
 namespace {
 
 // Bump when the file layout or the way patterns are formed changes: older files are rebuilt.
-constexpr std::uint32_t kCacheVersion = 2;
+// 3: a faster payload checksum, and the key array aligned to 4 bytes for reading it in place.
+constexpr std::uint32_t kCacheVersion = 3;
 constexpr char kCacheMagic[8] = {'S', 'C', 'P', 'A', 'T', 'D', 'B', '\n'};
 constexpr int kRatioBins = 64;  // per ratio; 5 ratios x 6 bits fit a 32-bit key
 
@@ -130,18 +136,32 @@ void patternsFrom(int a, const StarCatalog& catalog, const std::vector<std::uint
 }
 
 template <class T>
-void writeVector(std::ofstream& out, const std::vector<T>& values) {
-  out.write(reinterpret_cast<const char*>(values.data()), static_cast<std::streamsize>(values.size() * sizeof(T)));
+void writeSpan(std::ofstream& out, std::span<const T> values) {
+  out.write(reinterpret_cast<const char*>(values.data()), static_cast<std::streamsize>(values.size_bytes()));
 }
 
-template <class T>
-bool readVector(std::ifstream& in, std::vector<T>& values, std::size_t count) {
-  values.resize(count);
-  in.read(reinterpret_cast<char*>(values.data()), static_cast<std::streamsize>(count * sizeof(T)));
-  return static_cast<std::size_t>(in.gcount()) == count * sizeof(T);
+// The cache file: header, patterns, ratios, zero padding to 4 bytes, keys.
+constexpr std::size_t kHeaderBytes = sizeof kCacheMagic + 4 + 8 + 8 + 8 + 8;
+std::size_t keysOffset(std::size_t count) {
+  const std::size_t after_ratios = kHeaderBytes + count * (sizeof(PatternDatabase::Pattern) + sizeof(std::array<std::uint16_t, 5>));
+  return (after_ratios + 3) / 4 * 4;
 }
 
 }  // namespace
+
+struct PatternDatabase::Storage {
+  std::vector<Pattern> patterns;
+  std::vector<std::array<std::uint16_t, 5>> ratios;
+  std::vector<std::uint32_t> keys;
+  const unsigned char* mapped = nullptr;  // a cache file's pages, read-only
+  std::size_t mapped_bytes = 0;
+  Storage() = default;
+  Storage(const Storage&) = delete;
+  Storage& operator=(const Storage&) = delete;
+  ~Storage() {
+    if (mapped) ::munmap(const_cast<unsigned char*>(mapped), mapped_bytes);
+  }
+};
 
 PatternDatabaseOptions patternOptionsFor(const CameraModel& nominal) {
   // The field width on a grid of 2 % steps through 20 deg: cameras whose fields differ by less
@@ -183,14 +203,19 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
   std::vector<BuiltPattern> all;
   for (auto& chunk : per_chunk) all.insert(all.end(), chunk.begin(), chunk.end());
   std::stable_sort(all.begin(), all.end(), [](const BuiltPattern& a, const BuiltPattern& b) { return a.key < b.key; });
-  db.patterns_.reserve(all.size());
-  db.ratios_.reserve(all.size());
-  db.keys_.reserve(all.size());
+  auto storage = std::make_shared<Storage>();
+  storage->patterns.reserve(all.size());
+  storage->ratios.reserve(all.size());
+  storage->keys.reserve(all.size());
   for (const auto& p : all) {
-    db.patterns_.push_back(p.pattern);
-    db.ratios_.push_back(p.ratios);
-    db.keys_.push_back(p.key);
+    storage->patterns.push_back(p.pattern);
+    storage->ratios.push_back(p.ratios);
+    storage->keys.push_back(p.key);
   }
+  db.patterns_ = storage->patterns;
+  db.ratios_ = storage->ratios;
+  db.keys_ = storage->keys;
+  db.storage_ = std::move(storage);
   return db;
 }
 
@@ -224,8 +249,7 @@ void PatternDatabase::lookup(const std::array<double, 5>& ratios, std::vector<st
 }
 
 std::size_t PatternDatabase::memoryBytes() const {
-  return patterns_.capacity() * sizeof(Pattern) + ratios_.capacity() * sizeof(ratios_[0]) +
-         keys_.capacity() * sizeof(keys_[0]);
+  return patterns_.size_bytes() + ratios_.size_bytes() + keys_.size_bytes();
 }
 
 std::string PatternDatabase::cacheFileName(const StarCatalog& catalog, const PatternDatabaseOptions& options) {
@@ -235,11 +259,51 @@ std::string PatternDatabase::cacheFileName(const StarCatalog& catalog, const Pat
   return name;
 }
 
+namespace {
+
+// A 64-bit checksum of a payload of tens of megabytes, 8 bytes a step in four independent lanes
+// (a byte-wise FNV-1a over the same bytes took a third of a one-frame `identify`). It guards
+// against a damaged or truncated cache file, not against tampering.
+class PayloadChecksum {
+ public:
+  void add(const void* data, std::size_t size) {
+    const auto* bytes = static_cast<const unsigned char*>(data);
+    std::size_t i = 0;
+    for (; i + 32 <= size; i += 32) {
+      for (int lane = 0; lane < 4; ++lane) mix(lane, wordAt(bytes + i + 8 * lane));
+    }
+    for (; i + 8 <= size; i += 8) mix(0, wordAt(bytes + i));
+    std::uint64_t tail = size;  // the length too, so that trailing zero bytes count
+    for (; i < size; ++i) tail = (tail << 8) | bytes[i];
+    mix(1, tail);
+  }
+  std::uint64_t value() const {
+    std::uint64_t h = 0;
+    for (std::uint64_t lane : lanes_) h = (h ^ lane) * kPrime + 0x9e3779b97f4a7c15ULL;
+    return h ^ (h >> 29);
+  }
+
+ private:
+  static constexpr std::uint64_t kPrime = 1099511628211ULL;
+  static std::uint64_t wordAt(const unsigned char* p) {
+    std::uint64_t word;
+    std::memcpy(&word, p, sizeof word);
+    return word;
+  }
+  void mix(int lane, std::uint64_t word) {
+    std::uint64_t h = (lanes_[lane] ^ word) * kPrime;
+    lanes_[lane] = h ^ (h >> 32);
+  }
+  std::uint64_t lanes_[4] = {14695981039346656037ULL, 1, 2, 3};
+};
+
+}  // namespace
+
 std::uint64_t PatternDatabase::payloadChecksum() const {
-  Fingerprint payload;
-  payload.addBytes(patterns_.data(), patterns_.size() * sizeof(Pattern));
-  payload.addBytes(ratios_.data(), ratios_.size() * sizeof(ratios_[0]));
-  payload.addBytes(keys_.data(), keys_.size() * sizeof(keys_[0]));
+  PayloadChecksum payload;
+  payload.add(patterns_.data(), patterns_.size() * sizeof(Pattern));
+  payload.add(ratios_.data(), ratios_.size() * sizeof(ratios_[0]));
+  payload.add(keys_.data(), keys_.size() * sizeof(keys_[0]));
   return payload.value();
 }
 
@@ -256,45 +320,62 @@ void PatternDatabase::save(const std::string& path, const StarCatalog& catalog) 
     out.write(reinterpret_cast<const char*>(&count), sizeof count);
     out.write(reinterpret_cast<const char*>(&pattern_stars), sizeof pattern_stars);
     out.write(reinterpret_cast<const char*>(&checksum), sizeof checksum);
-    writeVector(out, patterns_);
-    writeVector(out, ratios_);
-    writeVector(out, keys_);
+    writeSpan(out, patterns_);
+    writeSpan(out, ratios_);
+    const char padding[4] = {};
+    out.write(padding, static_cast<std::streamsize>(keysOffset(patterns_.size()) - kHeaderBytes - patterns_.size_bytes() - ratios_.size_bytes()));
+    writeSpan(out, keys_);
     out.close();
     if (!out) throw std::runtime_error(path + ": cannot write the pattern database cache");
   });
 }
 
+namespace {
+
+template <class T>
+T readAt(const unsigned char* bytes, std::size_t& offset) {
+  T value;
+  std::memcpy(&value, bytes + offset, sizeof value);
+  offset += sizeof value;
+  return value;
+}
+
+}  // namespace
+
 std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, const StarCatalog& catalog,
                                                      const PatternDatabaseOptions& options) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return std::nullopt;
-  char magic[sizeof kCacheMagic];
-  std::uint32_t version = 0;
-  std::uint64_t key = 0, count = 0, checksum = 0;
-  std::int64_t pattern_stars = 0;
-  in.read(magic, sizeof magic);
-  in.read(reinterpret_cast<char*>(&version), sizeof version);
-  in.read(reinterpret_cast<char*>(&key), sizeof key);
-  in.read(reinterpret_cast<char*>(&count), sizeof count);
-  in.read(reinterpret_cast<char*>(&pattern_stars), sizeof pattern_stars);
-  in.read(reinterpret_cast<char*>(&checksum), sizeof checksum);
-  if (!in || std::memcmp(magic, kCacheMagic, sizeof magic) != 0 || version != kCacheVersion ||
-      key != cacheKey(catalog, options)) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return std::nullopt;
+  struct stat status {};
+  const bool sized = ::fstat(fd, &status) == 0 && status.st_size >= static_cast<off_t>(kHeaderBytes);
+  void* mapped = sized ? ::mmap(nullptr, static_cast<std::size_t>(status.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0)
+                       : MAP_FAILED;
+  ::close(fd);
+  if (mapped == MAP_FAILED) return std::nullopt;
+  auto storage = std::make_shared<Storage>();
+  storage->mapped = static_cast<const unsigned char*>(mapped);
+  storage->mapped_bytes = static_cast<std::size_t>(status.st_size);
+  const unsigned char* bytes = storage->mapped;
+  std::size_t offset = sizeof kCacheMagic;
+  const auto version = readAt<std::uint32_t>(bytes, offset);
+  const auto key = readAt<std::uint64_t>(bytes, offset);
+  const auto count = readAt<std::uint64_t>(bytes, offset);
+  const auto pattern_stars = readAt<std::int64_t>(bytes, offset);
+  const auto checksum = readAt<std::uint64_t>(bytes, offset);
+  if (std::memcmp(bytes, kCacheMagic, sizeof kCacheMagic) != 0 || version != kCacheVersion || key != cacheKey(catalog, options)) {
     return std::nullopt;
   }
-  // A size that the file cannot hold is refused before anything is allocated.
-  std::error_code error;
-  const auto file_size = std::filesystem::file_size(path, error);
-  const std::uint64_t per_pattern = sizeof(Pattern) + sizeof(std::array<std::uint16_t, 5>) + sizeof(std::uint32_t);
-  if (error || count > file_size / per_pattern) return std::nullopt;
+  // The file must be exactly as long as its count says: nothing is read past its end.
+  if (count > storage->mapped_bytes || keysOffset(count) + count * sizeof(std::uint32_t) != storage->mapped_bytes) return std::nullopt;
   PatternDatabase db;
   db.options_ = options;
   db.bin_width_ = 2.0 * options.ratio_tolerance;
   db.pattern_stars_ = static_cast<int>(pattern_stars);
-  if (!readVector(in, db.patterns_, count) || !readVector(in, db.ratios_, count) || !readVector(in, db.keys_, count)) {
-    return std::nullopt;
-  }
-  if (db.payloadChecksum() != checksum || in.peek() != std::char_traits<char>::eof()) return std::nullopt;
+  db.patterns_ = {reinterpret_cast<const Pattern*>(bytes + kHeaderBytes), count};
+  db.ratios_ = {reinterpret_cast<const std::array<std::uint16_t, 5>*>(bytes + kHeaderBytes + db.patterns_.size_bytes()), count};
+  db.keys_ = {reinterpret_cast<const std::uint32_t*>(bytes + keysOffset(count)), count};
+  db.storage_ = std::move(storage);
+  if (db.payloadChecksum() != checksum) return std::nullopt;
   const std::size_t star_count = catalog.stars().size();
   for (const auto& p : db.patterns_) {
     for (auto s : p.stars) {

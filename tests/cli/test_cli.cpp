@@ -22,8 +22,9 @@ struct Outcome {
   std::string output;
 };
 
-Outcome starcal(const std::string& arguments) {
-  const std::string command = std::string(STARCAL_BINARY) + " " + arguments + " 2>&1";
+// `environment`: assignments put before the command, "NAME=value ".
+Outcome starcal(const std::string& arguments, const std::string& environment = "") {
+  const std::string command = environment + STARCAL_BINARY + " " + arguments + " 2>&1";
   std::FILE* pipe = popen(command.c_str(), "r");
   std::string output;
   char buffer[4096];
@@ -110,6 +111,18 @@ TEST_F(Cli, HugeImageHeaderIsRefusedNotAllocated) {
   const std::string png = std::string("\x89PNG\r\n\x1a\n", 8) + be32(13) + ihdr + be32(crc32(ihdr)) + be32(4) + idat +
                           be32(crc32(idat)) + be32(0) + "IEND" + be32(crc32("IEND"));
   expectError(starcal("detect " + write("huge.png", png) + " --out " + path("o")), 3, "larger than starcal accepts");
+}
+
+// PNG needs no plugin; other formats name the plugin they could not find.
+TEST_F(Cli, WithoutTheImagePluginPngStillWorksAndOtherFormatsSayWhy) {
+  const std::string png = flatImage("flat.png", 1024, 1024, 100);
+  const std::string tif = flatImage("flat.tif", 1024, 1024, 100);
+  const std::string missing = "STARCAL_IMAGE_PLUGIN=" + path("no-such-plugin.so") + " ";
+  auto without_plugin = [&](const std::string& arguments) { return starcal(arguments, missing); };
+  EXPECT_EQ(without_plugin("detect " + png + " --out " + path("o")).exit_code, 0);
+  const Outcome tiff = without_plugin("detect " + tif + " --out " + path("o"));
+  expectError(tiff, 3, "flat.tif: cannot read or write this format: the image plugin libstarcal_image_io.so was not found");
+  EXPECT_NE(tiff.output.find("(looked for " + path("no-such-plugin.so") + ")"), std::string::npos) << tiff.output;
 }
 
 TEST_F(Cli, ImageOfTheWrongSizeForTheSensorIsRefused) {

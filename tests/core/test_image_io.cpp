@@ -3,7 +3,9 @@
 #include <OpenImageIO/imageio.h>
 
 #include <filesystem>
+#include <random>
 
+#include "starcal/error.hpp"
 #include "starcal/image_io.hpp"
 
 namespace starcal {
@@ -94,6 +96,82 @@ TEST(ImageIo, SaturationComesFromAFlatTopInTheDataOrElseTheFileType) {
   frame.max_value = 0.0;  // float data without a clip: never saturated
   frame.image.pixels[6] = frame.image.pixels[9] = 20.0f;
   EXPECT_EQ(saturationLevelOf(frame), 0.0);
+}
+
+// PNG is decoded by libpng in core, every other format by OpenImageIO in the plugin. The two
+// must give the same frame, to the bit, or a PNG and a TIFF of the same data would calibrate
+// differently: PNG files of each sample layout, written and read back by OpenImageIO here.
+void expectSameAsOpenImageIo(const std::string& path) {
+  OIIO::ImageSpec config;
+  config.attribute("oiio:UnassociatedAlpha", 1);  // colour as stored, as starcal reads it
+  auto input = OIIO::ImageInput::open(path, &config);
+  ASSERT_TRUE(input) << path;
+  const OIIO::ImageSpec spec = input->spec();
+  const int colour = std::min(spec.nchannels, 3);
+  std::vector<float> samples(static_cast<std::size_t>(spec.width) * spec.height * colour);
+  ASSERT_TRUE(input->read_image(0, 0, 0, colour, OIIO::TypeDesc::FLOAT, samples.data()));
+  const double scale = std::ldexp(1.0, static_cast<int>(spec.format.size() * 8)) - 1.0;
+  const LoadedImage loaded = loadImage(path);
+  ASSERT_EQ(loaded.image.width, spec.width);
+  ASSERT_EQ(loaded.image.height, spec.height);
+  EXPECT_EQ(loaded.channels, spec.nchannels);
+  EXPECT_EQ(loaded.bits, static_cast<int>(spec.format.size() * 8));
+  for (std::size_t i = 0; i < loaded.image.pixels.size(); ++i) {
+    const float* px = &samples[i * colour];
+    const double value = colour == 3 ? 0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2] : px[0];
+    // Grey files hold counts: OpenImageIO's float of them times (2^bits - 1) rounds to them.
+    const float expected = static_cast<float>(colour == 3 ? value * scale : std::round(value * scale));
+    ASSERT_EQ(loaded.image.pixels[i], expected) << path << " pixel " << i;
+  }
+}
+
+TEST(ImageIo, PngDecodesToTheSameFrameAsOpenImageIoForEverySampleLayout) {
+  std::mt19937 rng(3);
+  for (int channels : {1, 2, 3, 4}) {
+    for (OIIO::TypeDesc type : {OIIO::TypeDesc(OIIO::TypeDesc::UINT8), OIIO::TypeDesc(OIIO::TypeDesc::UINT16)}) {
+      const int width = 37, height = 23;
+      const std::string path = scratchPath("layout_" + std::to_string(channels) + "_" + std::to_string(type.size()) + ".png");
+      std::vector<std::uint16_t> data(static_cast<std::size_t>(width) * height * channels);
+      const unsigned top = type == OIIO::TypeDesc::UINT8 ? 255 : 65535;
+      for (auto& v : data) v = static_cast<std::uint16_t>(rng() % (top + 1));
+      std::vector<std::uint8_t> bytes(data.begin(), data.end());
+      auto output = OIIO::ImageOutput::create(path);
+      ASSERT_TRUE(output && output->open(path, OIIO::ImageSpec(width, height, channels, type)));
+      ASSERT_TRUE(type == OIIO::TypeDesc::UINT8 ? output->write_image(type, bytes.data()) : output->write_image(type, data.data()));
+      ASSERT_TRUE(output->close());
+      expectSameAsOpenImageIo(path);
+    }
+  }
+}
+
+// The real cameras' PNG frames (8-bit RGB), when the shared frames are beside the checkout.
+TEST(ImageIo, RealPngFramesDecodeAsOpenImageIoDecodesThem) {
+  const fs::path dir = STARCAL_REAL_FRAMES_DEFAULT;
+  if (!fs::is_directory(dir)) GTEST_SKIP() << "no real frames at " << dir;
+  int checked = 0;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (entry.path().extension() != ".png") continue;
+    expectSameAsOpenImageIo(entry.path().string());
+    ++checked;
+  }
+  EXPECT_GT(checked, 0);
+}
+
+TEST(ImageIo, FramesWrittenAsPngReadBackExactlyAndACorruptOneIsNamed) {
+  std::vector<std::uint16_t> frame(64 * 48);
+  std::mt19937 rng(5);
+  for (auto& v : frame) v = static_cast<std::uint16_t>(rng());
+  const std::string path = scratchPath("frame.png");
+  writeImage16(path, 64, 48, frame);
+  EXPECT_EQ(loadImage(path).counts.pixels, frame);
+  expectSameAsOpenImageIo(path);
+  fs::resize_file(path, fs::file_size(path) / 2);
+  try {
+    loadImage(path);
+    FAIL() << "a truncated PNG was read";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind(path + ": truncated or corrupt image", 0), 0u) << e.what();
+  }
 }
 
 }  // namespace

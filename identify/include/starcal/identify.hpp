@@ -11,6 +11,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -65,10 +66,14 @@ class PatternDatabase {
   PatternDatabaseOptions options_;
   double bin_width_ = 0.04;
   int pattern_stars_ = 0;
+  // Where the arrays live: vectors of a database just built, or the mapped pages of a cache file
+  // (loading then copies nothing: a one-frame identify no longer waits for 14 MB to be read).
+  struct Storage;
+  std::shared_ptr<const Storage> storage_;
   // Sorted by key; patterns_[i], ratios_[i] and keys_[i] describe pattern i.
-  std::vector<Pattern> patterns_;
-  std::vector<std::array<std::uint16_t, 5>> ratios_;  // edge ratios in units of 1/65535
-  std::vector<std::uint32_t> keys_;                   // five 6-bit ratio bins
+  std::span<const Pattern> patterns_;
+  std::span<const std::array<std::uint16_t, 5>> ratios_;  // edge ratios in units of 1/65535
+  std::span<const std::uint32_t> keys_;                   // five 6-bit ratio bins
 };
 
 // Loads the database for these options from cache_dir, or builds it and stores it there (when

@@ -1,0 +1,106 @@
+// libstarcal_image_io.so: every image format but PNG, through OpenImageIO (see image_plugin.hpp).
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <string>
+#include <vector>
+
+#include "../src/image_plugin.hpp"
+
+namespace starcal::plugin {
+namespace {
+
+std::string oneLine(std::string message, const std::string& fallback) {
+  if (message.empty()) return fallback;
+  std::replace(message.begin(), message.end(), '\n', ' ');
+  return message;
+}
+
+std::string globalError(const std::string& fallback) { return oneLine(OIIO::geterror(), fallback); }
+
+bool isUnsignedCount(OIIO::TypeDesc type) {
+  return type.basetype == OIIO::TypeDesc::UINT8 || type.basetype == OIIO::TypeDesc::UINT16;
+}
+
+bool isFloating(OIIO::TypeDesc type) {
+  return type.basetype == OIIO::TypeDesc::FLOAT || type.basetype == OIIO::TypeDesc::DOUBLE ||
+         type.basetype == OIIO::TypeDesc::HALF;
+}
+
+std::string read(const std::string& path, const SizeLimits& limits, DecodedImage& out) {
+  // Colour as stored: an alpha channel says nothing about the light the pixel measured, so it
+  // must not scale it (OpenImageIO would multiply by alpha by default).
+  OIIO::ImageSpec config;
+  config.attribute("oiio:UnassociatedAlpha", 1);
+  auto input = OIIO::ImageInput::open(path, &config);
+  if (!input) return path + ": cannot read image (" + globalError("unknown format") + ")";
+  const OIIO::ImageSpec spec = input->spec();
+  const long long pixel_count = static_cast<long long>(spec.width) * spec.height;
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) return path + ": image has no pixels";
+  if (spec.width > limits.max_side_px || spec.height > limits.max_side_px || pixel_count > limits.max_pixels || spec.depth > 1) {
+    return path + ": image of " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+           " pixels is larger than starcal accepts (" + std::to_string(limits.max_side_px) + " px a side, " +
+           std::to_string(limits.max_pixels / 1000000) + " Mpx)";
+  }
+  out.width = spec.width;
+  out.height = spec.height;
+  out.channels = spec.nchannels;
+  out.bits = static_cast<int>(spec.format.size() * 8);
+  out.is_integer = !isFloating(spec.format);
+  auto read_all = [&](int channels, OIIO::TypeDesc type, void* data) -> std::string {
+    if (input->read_image(0, 0, 0, channels, type, data)) return "";
+    // The reader keeps its own error text; take it, or it outlives the reader.
+    return path + ": truncated or corrupt image (" + oneLine(input->geterror(), globalError("read failed")) + ")";
+  };
+  std::string error;
+  if (isUnsignedCount(spec.format) && (spec.nchannels == 1 || spec.nchannels == 2)) {
+    std::vector<std::uint16_t> data(static_cast<std::size_t>(pixel_count) * spec.nchannels);
+    error = read_all(spec.nchannels, OIIO::TypeDesc::UINT16, data.data());
+    // OpenImageIO widens 8-bit values to 16 bits by multiplying by 257; undo it.
+    const unsigned divisor = out.bits == 8 ? 257u : 1u;
+    out.grey_counts.resize(static_cast<std::size_t>(pixel_count));
+    for (std::size_t i = 0; i < out.grey_counts.size(); ++i) {
+      out.grey_counts[i] = static_cast<std::uint16_t>(data[i * spec.nchannels] / divisor);
+    }
+  } else {
+    const int colour_channels = std::min(spec.nchannels, 3);
+    out.samples.resize(static_cast<std::size_t>(pixel_count) * colour_channels);
+    error = read_all(colour_channels, OIIO::TypeDesc::FLOAT, out.samples.data());
+  }
+  input->close();
+  return error;
+}
+
+std::string writeImage(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type, const void* data) {
+  auto output = OIIO::ImageOutput::create(path);
+  if (!output) return path + ": cannot write this image format (" + globalError("unknown") + ")";
+  if (!output->open(path, spec)) return path + ": cannot create image (" + oneLine(output->geterror(), globalError("open")) + ")";
+  bool ok = output->write_image(type, data);
+  ok = output->close() && ok;
+  if (!ok) return path + ": image write failed (" + oneLine(output->geterror(), globalError("write")) + ")";
+  return "";
+}
+
+std::string writeGrey16(const std::string& path, int width, int height, const std::uint16_t* pixels, bool as_float) {
+  if (!as_float) {
+    // TIFF frames uncompressed: OpenImageIO deflates them by default, 10x slower than the write.
+    OIIO::ImageSpec spec(width, height, 1, OIIO::TypeDesc::UINT16);
+    spec.attribute("compression", "none");
+    return writeImage(path, spec, OIIO::TypeDesc::UINT16, pixels);
+  }
+  const std::vector<float> values(pixels, pixels + static_cast<std::size_t>(width) * height);
+  return writeImage(path, OIIO::ImageSpec(width, height, 1, OIIO::TypeDesc::FLOAT), OIIO::TypeDesc::FLOAT, values.data());
+}
+
+std::string writeRgb8(const std::string& path, int width, int height, const std::uint8_t* rgb) {
+  return writeImage(path, OIIO::ImageSpec(width, height, 3, OIIO::TypeDesc::UINT8), OIIO::TypeDesc::UINT8, rgb);
+}
+
+const ImageFormats kFormats{read, writeGrey16, writeRgb8};
+
+}  // namespace
+}  // namespace starcal::plugin
+
+extern "C" __attribute__((visibility("default"))) const starcal::plugin::ImageFormats* starcal_image_formats(int interface_version) {
+  return interface_version == starcal::plugin::kInterfaceVersion ? &starcal::plugin::kFormats : nullptr;
+}
