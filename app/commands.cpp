@@ -142,7 +142,7 @@ struct CalibrateCommand {
 
   void add(CLI::App& parent) {
     app = parent.add_subcommand("calibrate", "Calibrate f, principal point (and distortion) from identified stars");
-    app->add_option("ids", id_files, "Identification files from 'starcal identify'")->required();
+    app->add_option("ids", id_files, "Identification files from 'starcal identify', or folders of them")->required();
     camera.add(*app, "Sensor JSON (its nominal camera is the starting point; default: the camera the files were identified with)");
     app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
     app->add_option("--model", model, "paper: f, cx, cy (eqs. 1-6); joint: also q1 (q2, q3)")
@@ -157,10 +157,11 @@ struct CalibrateCommand {
   }
 
   int run() const {
-    const Identification first = loadIdentification(id_files.front());
+    const std::vector<std::string> files = identificationFiles(id_files);
+    const Identification first = loadIdentification(files.front());
     const std::optional<Sensor> identified_with = sensorOfIdentification(first);
     const Sensor sensor = camera.givesCamera() || !identified_with
-                              ? camera.resolve(first.width_px, first.height_px, kDefaultSensor, id_files.front())
+                              ? camera.resolve(first.width_px, first.height_px, kDefaultSensor, files.front())
                               : *identified_with;
     CalibrateJob job;
     job.allow_mixed = allow_mixed;
@@ -170,7 +171,7 @@ struct CalibrateCommand {
     options.epsilon_mm = epsilon;
     options.gamma_deg = gamma;
     options.distortion_terms = distortion_terms;
-    const CalibrationResult result = calibrateIdentificationFiles(id_files, sensor, StarCatalog::load(catalog), job);
+    const CalibrationResult result = calibrateIdentificationFiles(files, sensor, StarCatalog::load(catalog), job);
     writeJsonFile(out, toJson(result));
     writeOpenCvYaml(stripExtension(out) + ".yaml", result.camera);
     std::printf("%s model, %s stars: %d frames, %d stars, %d pairs; f = %.5f mm, cx = %.5f mm, cy = %.5f mm, q1 = %.4e; "

@@ -116,6 +116,26 @@ std::optional<Sensor> sensorOfIdentification(const Identification& id) {
   return sensor;
 }
 
+std::vector<std::string> identificationFiles(const std::vector<std::string>& files_or_folders) {
+  std::vector<std::string> files;
+  for (const std::string& path : files_or_folders) {
+    std::error_code error;
+    if (!std::filesystem::is_directory(path, error)) {
+      files.push_back(path);
+      continue;
+    }
+    std::vector<std::string> in_folder;
+    for (const auto& entry : std::filesystem::directory_iterator(path)) {
+      const std::string name = entry.path().filename().string();
+      if (name.size() > 8 && name.ends_with(".id.json")) in_folder.push_back(entry.path().string());
+    }
+    if (in_folder.empty()) throw InputError(path + ": holds no .id.json files");
+    std::sort(in_folder.begin(), in_folder.end());
+    files.insert(files.end(), in_folder.begin(), in_folder.end());
+  }
+  return files;
+}
+
 CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& id_files, const Sensor& sensor,
                                                const StarCatalog& catalog, const CalibrateJob& job) {
   std::vector<Identification> ids;

@@ -161,6 +161,9 @@ RealFrameCheck checkFrame(const FrameInput& input, const StarCatalog& catalog, D
   return check;
 }
 
+// A comparison that could not be made is null, never a 0 that reads as perfect.
+nlohmann::json numberOrNull(double value) { return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(); }
+
 RealGroupCheck checkGroup(const std::vector<std::string>& stems, const std::map<std::string, FrameInput>& inputs,
                           const std::map<std::string, Identification>& ids, const StarCatalog& catalog) {
   RealGroupCheck group;
@@ -278,13 +281,13 @@ nlohmann::json RealEvaluation::toJson() const {
       j.update({{"matches", f.matches},
                 {"matches_checked", f.checked},
                 {"matches_wrong", f.wrong},
-                {"centre_error_px", f.centre_error_px},
+                {"centre_error_px", numberOrNull(f.centre_error_px)},
                 {"residual_rms_px", f.residual_rms_px},
                 {"reference_rms_px", f.reference_rms_px},
                 {"principal_point_fitted", f.principal_point_fitted},
                 {"false_match_probability", f.false_match_probability},
                 {"calibration", f.calibration}});
-      if (std::isfinite(f.focal_error_percent)) j["focal_error_percent"] = f.focal_error_percent;
+      j["focal_error_percent"] = numberOrNull(f.focal_error_percent);
     }
     out["frames"].push_back(j);
   }

@@ -266,6 +266,11 @@ TEST_F(Cli, CalibrateRefusesIdentificationsOfDifferentRunsOrCamerasUnlessAllowed
   const Outcome one_run = starcal("calibrate " + path("a/frame_0000.id.json") + " " + path("a/frame_0001.id.json") + " --out " +
                                   path("one.json"));
   EXPECT_EQ(one_run.exit_code, 0) << one_run.output;
+  // A run's folder stands for all its .id.json files.
+  const Outcome folder = starcal("calibrate " + path("a") + " --out " + path("folder.json"));
+  EXPECT_EQ(folder.exit_code, 0) << folder.output;
+  EXPECT_EQ(readJsonFile(path("folder.json")), readJsonFile(path("one.json")));
+  expectError(starcal("calibrate " + dir_.string() + " --out " + path("x.json")), 3, "holds no .id.json files");
   // The same frame identified with another nominal focal length is another camera.
   Identification other = loadIdentification(path("a/frame_0001.id.json"));
   ASSERT_TRUE(other.nominal_camera.has_value());

@@ -39,6 +39,20 @@ std::string freshCacheDir() {
     GTEST_SKIP() << "no real frames at " << realFramesDir() << " (set STARCAL_REAL_FRAMES to run)"; \
   }
 
+// A frame starcal solved but the reference did not cannot be checked: its errors are null in the
+// JSON, never a 0 that reads as perfect.
+TEST(RealFrames, ComparisonsThatCouldNotBeMadeAreNullNotZero) {
+  RealEvaluation evaluation;
+  RealFrameCheck unchecked;
+  unchecked.image = "only_starcal_solved.png";
+  unchecked.solved = true;
+  unchecked.reference_solved = false;
+  evaluation.frames.push_back(unchecked);
+  const nlohmann::json frame = evaluation.toJson()["frames"][0];
+  EXPECT_TRUE(frame.at("centre_error_px").is_null()) << frame.dump();
+  EXPECT_TRUE(frame.at("focal_error_percent").is_null()) << frame.dump();
+}
+
 TEST(RealFrames, SolvedFramesAreRightOrRefusedAndTheNegativeFrameIsRefused) {
   SKIP_WITHOUT_REAL_FRAMES();
   const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());

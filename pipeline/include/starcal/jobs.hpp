@@ -54,6 +54,9 @@ struct CalibrateJob {
   CalibrationOptions options;
   bool allow_mixed = false;
 };
+// The identification files named, a folder standing for every <frame>.id.json in it (sorted): a
+// whole run's folder can be calibrated without listing 100 000 files on a command line.
+std::vector<std::string> identificationFiles(const std::vector<std::string>& files_or_folders);
 CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& id_files, const Sensor& sensor,
                                                const StarCatalog& catalog, const CalibrateJob& job);
 // The camera the identifications were made with, as a sensor of geometry alone; empty when the

@@ -1,4 +1,5 @@
 #pragma once
+#include <cmath>
 // Real night-sky frames against independent solves: `starcal eval-real`.
 //
 // A folder holds images and, beside each, <stem>.reference.json from another solver
@@ -48,8 +49,10 @@ struct RealFrameCheck {
   std::string reason;  // why not solved
   int spots = 0;
   int matches = 0, checked = 0, wrong = 0;  // matches near a reference star, and those > 30" off
-  double centre_error_px = 0.0;             // image-centre sky position vs the reference, in px
-  double focal_error_percent = 0.0;         // single-frame calibration vs the reference focal
+  // NaN (null in JSON) when there is nothing to compare with: the reference did not solve the
+  // frame, or the frame's own calibration was not determined.
+  double centre_error_px = std::nan("");      // image-centre sky position vs the reference, in px
+  double focal_error_percent = std::nan("");  // single-frame calibration vs the reference focal
   double residual_rms_px = 0.0, reference_rms_px = 0.0;
   bool principal_point_fitted = false;
   std::string calibration;  // free parameters of the single-frame calibration and its note
