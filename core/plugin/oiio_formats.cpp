@@ -54,13 +54,12 @@ std::string read(const std::string& path, const SizeLimits& limits, DecodedImage
   };
   std::string error;
   if (isUnsignedCount(spec.format) && (spec.nchannels == 1 || spec.nchannels == 2)) {
-    std::vector<std::uint16_t> data(static_cast<std::size_t>(pixel_count) * spec.nchannels);
-    error = read_all(spec.nchannels, OIIO::TypeDesc::UINT16, data.data());
-    // OpenImageIO widens 8-bit values to 16 bits by multiplying by 257; undo it.
-    const unsigned divisor = out.bits == 8 ? 257u : 1u;
+    // Only the grey channel, read straight into the counts.
     out.grey_counts.resize(static_cast<std::size_t>(pixel_count));
-    for (std::size_t i = 0; i < out.grey_counts.size(); ++i) {
-      out.grey_counts[i] = static_cast<std::uint16_t>(data[i * spec.nchannels] / divisor);
+    error = read_all(1, OIIO::TypeDesc::UINT16, out.grey_counts.data());
+    // OpenImageIO widens 8-bit values to 16 bits by multiplying by 257; undo it.
+    if (out.bits == 8) {
+      for (auto& count : out.grey_counts) count = static_cast<std::uint16_t>(count / 257u);
     }
   } else {
     const int colour_channels = std::min(spec.nchannels, 3);
