@@ -107,7 +107,10 @@ void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, 
   record.id = c.stages.identifyStars(record.spots);
   record.id.spots_file = fileName(stem) + ".spots.json";
   // The WCS first: a present .id.json then means the frame's outputs are complete.
-  if (record.id.solved) writeWcsFile(stem + ".wcs", record.id.camera_estimate, record.id.attitude, Durability::kLater);
+  // A .wcs describes an image file: a rendered frame that is not saved gets none (its fit, a
+  // least-squares SIP polynomial, was half of such a frame's cost).
+  const bool image_exists = !c.options.simulate() || isSaved(c.options, record.index);
+  if (record.id.solved && image_exists) writeWcsFile(stem + ".wcs", record.id.camera_estimate, record.id.attitude, Durability::kLater);
   writeJsonFile(stem + ".id.json", toJson(record.id), Durability::kLater);
   record.times.identify_ms = msSince(start);
   record.processed = true;

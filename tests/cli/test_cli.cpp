@@ -240,6 +240,11 @@ TEST_F(Cli, RunWithoutSavingFramesDetectsFromMemoryAndGivesTheSameResults) {
   EXPECT_FALSE(fs::exists(path("none/frame_0000.png")));
   EXPECT_TRUE(fs::exists(path("first/frame_0000.png")));
   EXPECT_FALSE(fs::exists(path("first/frame_0001.png")));
+  // A .wcs describes an image: only frames written as images get one.
+  EXPECT_TRUE(fs::exists(path("all/frame_0001.wcs")));
+  EXPECT_TRUE(fs::exists(path("first/frame_0000.wcs")));
+  EXPECT_FALSE(fs::exists(path("first/frame_0001.wcs")));
+  EXPECT_FALSE(fs::exists(path("none/frame_0000.wcs")));
   EXPECT_EQ(readJsonFile(path("none/summary.json")), readJsonFile(path("all/summary.json")));
   EXPECT_EQ(readJsonFile(path("none/run.json"))["save_frames"].get<std::string>(), "none");
   // A resumed run without images takes its complete frames as they are.
