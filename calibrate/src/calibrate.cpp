@@ -92,6 +92,12 @@ double pairAngleErrorArcsec(const Eigen::Vector3d& wi, const Eigen::Vector3d& wj
   return angle * kRadToArcsec;
 }
 
+Vector6 parametersOf(const CameraModel& camera) {
+  Vector6 theta;
+  theta << camera.focal_mm, camera.cx_mm, camera.cy_mm, camera.q1, camera.q2, camera.q3;
+  return theta;
+}
+
 CameraModel withParameters(const CameraModel& base, const Vector6& theta) {
   CameraModel c = base;
   c.focal_mm = theta[0];
@@ -157,23 +163,6 @@ std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification
     frames.push_back(std::move(frame));
   }
   return frames;
-}
-
-double pairAngleRmsArcsec(const std::vector<CalibrationFrame>& frames, const CameraModel& camera) {
-  double sum = 0.0;
-  long count = 0;
-  for (const auto& frame : frames) {
-    std::vector<Eigen::Vector3d> w;
-    for (const auto& star : frame.stars) w.push_back(measure(camera, star).w);
-    for (std::size_t i = 0; i < w.size(); ++i) {
-      for (std::size_t j = i + 1; j < w.size(); ++j) {
-        const double e = pairAngleErrorArcsec(w[i], w[j], frame.stars[i].reference, frame.stars[j].reference);
-        sum += e * e;
-        ++count;
-      }
-    }
-  }
-  return count ? std::sqrt(sum / count) : 0.0;
 }
 
 std::vector<PairAngleError> pairAngleErrors(const std::vector<CalibrationFrame>& frames, const CameraModel& camera) {
@@ -597,7 +586,7 @@ double PairSystem::angleErrorRms(const Vector6& theta) const {
   });
   double sum = 0.0;
   for (double part : parts) sum += part;
-  return std::sqrt(sum / static_cast<double>(pairs_));
+  return pairs_ ? std::sqrt(sum / static_cast<double>(pairs_)) : 0.0;
 }
 
 // A star is an outlier when the median angle error of its pairs in its frame exceeds both five
@@ -748,12 +737,16 @@ PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, c
 
 PairLinearisation lineariseAllPairs(const std::vector<CalibrationFrame>& frames, const CameraModel& camera, double robust_scale) {
   const PairSystem system(frames, camera, {0, 1, 2, 3, 4, 5});
-  Vector6 theta;
-  theta << camera.focal_mm, camera.cx_mm, camera.cy_mm, camera.q1, camera.q2, camera.q3;
+  const Vector6 theta = parametersOf(camera);
   const PairSystem::Linearised linearised = system.linearise(theta, robust_scale);
   PairLinearisation out{{}, linearised.rhs, linearised.normal};
   forEachPairResidual(frames, {0, frames.size()}, camera, [&](std::size_t, std::size_t, std::size_t, double r) { out.residuals.push_back(r); });
   return out;
+}
+
+double pairAngleRmsArcsec(const std::vector<CalibrationFrame>& frames, const CameraModel& camera) {
+  const PairSystem system(frames, camera, {});
+  return system.angleErrorRms(parametersOf(camera));
 }
 
 CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
