@@ -307,15 +307,20 @@ class StarArrays {
     double *qx = row(6), *qy = row(7), *qz = row(8);
     const double wxi = wx[i], wyi = wy[i], wzi = wz[i];
     const double* c = weighted.data();
+#pragma omp simd
+    for (std::size_t j = i + 1; j < n_; ++j) {
+      qx[j] += c[j] * wxi;
+      qy[j] += c[j] * wyi;
+      qz[j] += c[j] * wzi;
+    }
+    // Summed in order, not as a vector reduction: a reordered sum would make builds that
+    // vectorise differently (-O2, sanitizers) disagree in the last bits, which an
+    // ill-conditioned fit magnifies beyond 1e-9.
     double sx = 0.0, sy = 0.0, sz = 0.0;
-#pragma omp simd reduction(+ : sx, sy, sz)
     for (std::size_t j = i + 1; j < n_; ++j) {
       sx += c[j] * wx[j];
       sy += c[j] * wy[j];
       sz += c[j] * wz[j];
-      qx[j] += c[j] * wxi;
-      qy[j] += c[j] * wyi;
-      qz[j] += c[j] * wzi;
     }
     qx[i] += sx;
     qy[i] += sy;

@@ -6,12 +6,12 @@ camera_matrix: !!opencv-matrix
    rows: 3
    cols: 3
    dt: d
-   data: [ 2.9620160824653412e+03, 0., 5.2150145668339019e+02, 0.,
-       2.9620160824653412e+03, 5.2147925191311742e+02, 0., 0., 1. ]
+   data: [ 2.9620160824653412e+03, 0., 5.2150145668338996e+02, 0.,
+       2.9620160824653412e+03, 5.2147925191311219e+02, 0., 0., 1. ]
 distortion_coefficients: !!opencv-matrix
    rows: 1
    cols: 5
    dt: d
-   data: [ 9.8658504151377913e-01, 0., 0., 0., 0. ]
+   data: [ 9.8658504151374982e-01, 0., 0., 0., 0. ]
 pixel_pitch_mm: 1.4999999999999999e-02
 note: "OpenCV frame = starcal camera frame rotated 180 deg about the boresight"
