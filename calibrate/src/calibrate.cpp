@@ -187,6 +187,12 @@ std::vector<PairAngleError> pairAngleErrors(const std::vector<CalibrationFrame>&
 
 namespace {
 
+// r_ij = v_i.v_j - w_i.w_j, in the order of operations of StarArrays::residualsWith, so that a
+// median is the same value whichever path selects it.
+double cosineResidual(const Eigen::Vector3d& vi, const Eigen::Vector3d& vj, const Eigen::Vector3d& wi, const Eigen::Vector3d& wj) {
+  return (vi.x() * vj.x() + vi.y() * vj.y() + vi.z() * vj.z()) - (wi.x() * wj.x() + wi.y() * wj.y() + wi.z() * wj.z());
+}
+
 // One pair's residual R_ij = v_i.v_j - w_i.w_j (eq. 4) and its gradient (eq. 5): what the solver
 // linearises, and what pairResidual() hands to tests.
 struct PairTerm {
@@ -194,7 +200,7 @@ struct PairTerm {
   Vector6 gradient;
 };
 PairTerm pairTerm(const Measured& a, const Measured& b, const Eigen::Vector3d& reference_a, const Eigen::Vector3d& reference_b) {
-  return {reference_a.dot(reference_b) - a.w.dot(b.w), -(b.w.transpose() * a.jacobian + a.w.transpose() * b.jacobian).transpose()};
+  return {cosineResidual(reference_a, reference_b, a.w, b.w), -(b.w.transpose() * a.jacobian + a.w.transpose() * b.jacobian).transpose()};
 }
 
 // Huber weights: full weight within 3 robust sigmas.
@@ -386,18 +392,16 @@ void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured>&
   sums.normal += normal;
 }
 
-// Every in-frame pair of frames [first, last) handed to visit(frame, i, j, residual), in order.
-template <class Visit>
-void forEachPairResidual(const std::vector<CalibrationFrame>& frames, FrameRange range, const CameraModel& camera, const Visit& visit) {
-  std::vector<Eigen::Vector3d> w;
+// Every in-frame pair's residual of frames [first, last), in order, from the star directions of
+// a linearisation (one per star, frame by frame).
+template <class Take>
+void forEachResidual(const std::vector<CalibrationFrame>& frames, const std::vector<std::vector<Eigen::Vector3d>>& directions,
+                     FrameRange range, const Take& take) {
   for (std::size_t f = range.first; f < range.last; ++f) {
-    const CalibrationFrame& frame = frames[f];
-    w.clear();
-    for (const auto& star : frame.stars) w.push_back(measure(camera, star).w);
+    const auto& stars = frames[f].stars;
+    const auto& w = directions[f];
     for (std::size_t i = 0; i < w.size(); ++i) {
-      for (std::size_t j = i + 1; j < w.size(); ++j) {
-        visit(f, i, j, frame.stars[i].reference.dot(frame.stars[j].reference) - w[i].dot(w[j]));
-      }
+      for (std::size_t j = i + 1; j < w.size(); ++j) take(cosineResidual(stars[i].reference, stars[j].reference, w[i], w[j]));
     }
   }
 }
@@ -523,13 +527,7 @@ double PairSystem::medianAbsoluteResidual(const Linearised& step) const {
   if (step.median_abs_residual) return *step.median_abs_residual;
   if (pairs_ == 0) return 0.0;
   return kthSmallest(frames_.size(), pairs_ / 2, [&](FrameRange range, const auto& take) {
-    for (std::size_t f = range.first; f < range.last; ++f) {
-      const auto& stars = frames_[f].stars;
-      const auto& w = step.directions[f];
-      for (std::size_t i = 0; i < w.size(); ++i) {
-        for (std::size_t j = i + 1; j < w.size(); ++j) take(std::abs(stars[i].reference.dot(stars[j].reference) - w[i].dot(w[j])));
-      }
-    }
+    forEachResidual(frames_, step.directions, range, [&](double r) { take(std::abs(r)); });
   });
 }
 
@@ -745,7 +743,7 @@ PairLinearisation lineariseAllPairs(const std::vector<CalibrationFrame>& frames,
   const Vector6 theta = parametersOf(camera);
   const PairSystem::Linearised linearised = system.linearise(theta, robust_scale);
   PairLinearisation out{{}, linearised.rhs, linearised.normal};
-  forEachPairResidual(frames, {0, frames.size()}, camera, [&](std::size_t, std::size_t, std::size_t, double r) { out.residuals.push_back(r); });
+  forEachResidual(frames, linearised.directions, {0, frames.size()}, [&](double r) { out.residuals.push_back(r); });
   return out;
 }
 
