@@ -6,8 +6,11 @@
 
 #include "commands.hpp"
 #include "starcal/error.hpp"
+#include "starcal/leak_check.hpp"
 
-int main(int argc, char** argv) {
+namespace {
+
+int runCommandLine(int argc, char** argv) {
   using starcal::ExitCode;
   CLI::App app{"starcal: star sensor rendering, detection, identification and calibration"};
   app.require_subcommand(1);
@@ -39,3 +42,7 @@ int main(int argc, char** argv) {
     return static_cast<int>(ExitCode::kInternal);
   }
 }
+
+}  // namespace
+
+int main(int argc, char** argv) { return starcal::checkLeaksBeforeExit(runCommandLine(argc, argv)); }

@@ -18,7 +18,9 @@ namespace starcal {
 namespace {
 
 using selection::FrameRange;
+using selection::kKeepValuesAtMost;
 using selection::kthSmallest;
+using selection::kthSmallestKept;
 using selection::MedianWindow;
 using selection::OctaveHistogram;
 using selection::overChunks;
@@ -285,6 +287,7 @@ struct NormalSums {
   Vector6 rhs = Vector6::Zero();
   std::vector<double> in_window;  // the |residuals| inside the window where the median is expected
   std::size_t below_window = 0;
+  std::vector<double> kept;  // every |residual|, when the pairs are few enough to keep (kKeepValuesAtMost)
 };
 
 // One frame's measured and catalog directions as coordinate arrays, and the per-star sums
@@ -349,7 +352,7 @@ class StarArrays {
 // Per pair only its residual is computed; the few pairs that the Huber weights down-weight are
 // taken out of the unit-weight normal matrix one by one.
 void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured>& m, double robust_scale, const MedianWindow& window,
-                     NormalSums& sums) {
+                     bool keep_values, NormalSums& sums) {
   const std::size_t n = m.size();
   Eigen::Matrix3d w_outer = Eigen::Matrix3d::Zero();
   Eigen::Matrix<double, 6, 9> t = Eigen::Matrix<double, 6, 9>::Zero();  // column 3a+b: t_ab
@@ -369,6 +372,9 @@ void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured>&
   std::size_t below = 0;                    // a local: a counter in `sums` is a store per pair
   for (std::size_t i = 0; i < n; ++i) {
     stars.residualsWith(i, residual);
+    if (keep_values) {
+      for (std::size_t j = i + 1; j < n; ++j) sums.kept.push_back(std::abs(residual[j]));
+    }
     for (std::size_t j = i + 1; j < n; ++j) {
       const double weight = huberWeight(residual[j], robust_scale);
       window.add(std::abs(residual[j]), below, sums.in_window);
@@ -413,33 +419,67 @@ struct SandwichSums {
   std::map<int, Vector6> catalog_star_scores;  // sum of s over the pairs of each catalog star
 };
 
-SandwichSums sumSandwich(const std::vector<CalibrationFrame>& frames, FrameRange range, const CameraModel& camera, double robust_scale) {
-  SandwichSums sums;
-  std::vector<Vector6> star_scores;
-  for (std::size_t f = range.first; f < range.last; ++f) {
-    const CalibrationFrame& frame = frames[f];
-    const std::vector<Measured> measured = measuredStars(camera, frame);
-    const std::size_t n = frame.stars.size();
-    star_scores.assign(n, Vector6::Zero());
-    for (std::size_t i = 0; i < n; ++i) {
-      for (std::size_t j = i + 1; j < n; ++j) {
-        const PairTerm term = pairTerm(measured[i], measured[j], frame.stars[i].reference, frame.stars[j].reference);
-        const double weight = huberWeight(term.residual, robust_scale);
-        const Vector6 score = weight * term.residual * term.gradient;
-        // Huber's psi(r) = w r has slope 1 inside the threshold and 0 beyond: a down-weighted
-        // pair moves the estimate by a bounded amount, so it adds nothing to the bread.
-        if (weight == 1.0) sums.bread.selfadjointView<Eigen::Lower>().rankUpdate(term.gradient, 1.0);
-        star_scores[i] += score;
-        star_scores[j] += score;
-        sums.pair_dyadic -= score * score.transpose();  // counted twice below (once per star), once is right
-      }
-    }
-    for (std::size_t k = 0; k < n; ++k) {
-      auto [it, added] = sums.catalog_star_scores.try_emplace(frame.stars[k].catalog_id, Vector6::Zero());
-      it->second += star_scores[k];
+// One frame's pairs added to the sandwich sums, from its stars measured at the fit.
+void addFrameSandwich(const CalibrationFrame& frame, const std::vector<Measured>& measured, double robust_scale, SandwichSums& sums) {
+  const std::size_t n = frame.stars.size();
+  std::vector<Vector6> star_scores(n, Vector6::Zero());
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = i + 1; j < n; ++j) {
+      const PairTerm term = pairTerm(measured[i], measured[j], frame.stars[i].reference, frame.stars[j].reference);
+      const double weight = huberWeight(term.residual, robust_scale);
+      const Vector6 score = weight * term.residual * term.gradient;
+      // Huber's psi(r) = w r has slope 1 inside the threshold and 0 beyond: a down-weighted
+      // pair moves the estimate by a bounded amount, so it adds nothing to the bread.
+      if (weight == 1.0) sums.bread.selfadjointView<Eigen::Lower>().rankUpdate(term.gradient, 1.0);
+      star_scores[i] += score;
+      star_scores[j] += score;
+      sums.pair_dyadic -= score * score.transpose();  // counted twice below (once per star), once is right
     }
   }
-  return sums;
+  for (std::size_t k = 0; k < n; ++k) {
+    auto [it, added] = sums.catalog_star_scores.try_emplace(frame.stars[k].catalog_id, Vector6::Zero());
+    it->second += star_scores[k];
+  }
+}
+
+// Every pair's angle error (arcsec) of one frame, in pair order, from its star directions.
+void frameAngleErrors(const CalibrationFrame& frame, const std::vector<Eigen::Vector3d>& w, std::vector<double>& errors) {
+  errors.clear();
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    for (std::size_t j = i + 1; j < w.size(); ++j) {
+      errors.push_back(pairAngleErrorArcsec(w[i], w[j], frame.stars[i].reference, frame.stars[j].reference));
+    }
+  }
+}
+
+// The after-fit diagnostics of one chunk of frames: the sum of squared angle errors, their
+// octave histogram (and the |errors| themselves when few enough to keep), and the median |error|
+// of each star's pairs in its frame.
+struct AngleErrorSums {
+  double sum_of_squares = 0.0;
+  OctaveHistogram octaves;
+  std::vector<double> kept;
+  std::vector<std::vector<double>> star_medians;  // per frame of the chunk
+};
+
+void addFrameAngleErrors(const std::vector<double>& errors, std::size_t n, bool keep, AngleErrorSums& sums,
+                         std::vector<std::vector<double>>& per_star) {
+  if (per_star.size() < n) per_star.resize(n);
+  for (auto& values : per_star) values.clear();
+  std::size_t pair = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = i + 1; j < n; ++j, ++pair) {
+      const double size = std::abs(errors[pair]);
+      sums.sum_of_squares += errors[pair] * errors[pair];
+      sums.octaves.add(size);
+      if (keep) sums.kept.push_back(size);
+      per_star[i].push_back(size);
+      per_star[j].push_back(size);
+    }
+  }
+  std::vector<double> medians;
+  for (std::size_t i = 0; i < n; ++i) medians.push_back(medianInPlace(per_star[i]));
+  sums.star_medians.push_back(std::move(medians));
 }
 
 // The pair equations of one calibration: every in-frame pair of the selected stars.
@@ -455,25 +495,26 @@ class PairSystem {
     Eigen::VectorXd rhs;     // J^T W r
     std::optional<double> median_abs_residual;             // when it fell into the window
     std::vector<std::vector<Eigen::Vector3d>> directions;  // w of every star, frame by frame
+    std::vector<std::vector<double>> kept_abs_residuals;   // per chunk, when asked to keep them
   };
   // One pass over all pairs at parameters theta, Huber-weighted at robust_scale, looking for the
-  // median |residual| near expected_median (0: nowhere in particular).
-  Linearised linearise(const Vector6& theta, double robust_scale, double expected_median = 0.0) const;
+  // median |residual| near expected_median (0: nowhere in particular). With keep_values, every
+  // |residual| is kept as well when there are few enough, for a median that missed the window.
+  Linearised linearise(const Vector6& theta, double robust_scale, double expected_median = 0.0, bool keep_values = false) const;
   // The median |residual| of the pairs where `step` was linearised (exact).
   double medianAbsoluteResidual(const Linearised& step) const;
-  struct Sandwich {
-    Eigen::MatrixXd bread;  // sum of psi'(r) g g^T of the free parameters
-    Matrix6 dyadic = Matrix6::Zero();
-  };
-  Sandwich sandwich(const Vector6& theta, double robust_scale) const;
   // RMS of the pairs' angle errors (arcsec) at theta.
   double angleErrorRms(const Vector6& theta) const;
-  // The fit's RMS angle error and the stars whose pairs disagree with it far more than the rest.
-  struct Residuals {
+  // What is known once the fit is at theta, from one measurement of every star: the covariance's
+  // sandwich (at the final robust scale), the RMS angle error, and the stars whose pairs
+  // disagree with the fit far more than the rest.
+  struct AfterFit {
+    Eigen::MatrixXd bread;  // sum of psi'(r) g g^T of the free parameters
+    Matrix6 dyadic = Matrix6::Zero();
     double rms_arcsec = 0.0;
     std::vector<CalibrationResult::Outlier> outliers;
   };
-  Residuals residualsAfter(const Vector6& theta) const;
+  AfterFit afterFit(const Vector6& theta, double robust_scale) const;
 
  private:
   Eigen::MatrixXd freeBlock(const Matrix6& lower) const;  // the free parameters' rows and columns
@@ -487,16 +528,17 @@ class PairSystem {
   std::size_t pairs_ = 0;
 };
 
-PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust_scale, double expected_median) const {
+PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust_scale, double expected_median, bool keep_values) const {
   const CameraModel camera = withParameters(nominal_, theta);
   const MedianWindow window = MedianWindow::around(expected_median, pairs_);
+  const bool keep = keep_values && pairs_ <= kKeepValuesAtMost;
   Linearised out;
   out.directions.resize(frames_.size());
-  const auto parts = overChunks<NormalSums>(frames_.size(), [&](FrameRange range) {
+  auto parts = overChunks<NormalSums>(frames_.size(), [&](FrameRange range) {
     NormalSums sums;
     for (std::size_t f = range.first; f < range.last; ++f) {
       const std::vector<Measured> measured = measuredStars(camera, frames_[f]);
-      addFrameNormals(frames_[f], measured, robust_scale, window, sums);
+      addFrameNormals(frames_[f], measured, robust_scale, window, keep, sums);
       for (const Measured& star : measured) out.directions[f].push_back(star.w);
     }
     return sums;
@@ -505,11 +547,12 @@ PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust
   Vector6 rhs = Vector6::Zero();
   std::size_t below = 0;
   std::vector<double> in_window;
-  for (const auto& part : parts) {
+  for (auto& part : parts) {
     normal += part.normal;
     rhs += part.rhs;
     below += part.below_window;
     in_window.insert(in_window.end(), part.in_window.begin(), part.in_window.end());
+    if (keep) out.kept_abs_residuals.push_back(std::move(part.kept));
   }
   const std::size_t k = pairs_ / 2;
   if (k >= below && k - below < in_window.size()) {
@@ -526,28 +569,10 @@ PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust
 double PairSystem::medianAbsoluteResidual(const Linearised& step) const {
   if (step.median_abs_residual) return *step.median_abs_residual;
   if (pairs_ == 0) return 0.0;
+  if (!step.kept_abs_residuals.empty()) return kthSmallestKept(step.kept_abs_residuals, pairs_ / 2);
   return kthSmallest(frames_.size(), pairs_ / 2, [&](FrameRange range, const auto& take) {
     forEachResidual(frames_, step.directions, range, [&](double r) { take(std::abs(r)); });
   });
-}
-
-PairSystem::Sandwich PairSystem::sandwich(const Vector6& theta, double robust_scale) const {
-  const CameraModel camera = withParameters(nominal_, theta);
-  const auto parts = overChunks<SandwichSums>(frames_.size(), [&](FrameRange range) { return sumSandwich(frames_, range, camera, robust_scale); });
-  Sandwich out;
-  Matrix6 bread = Matrix6::Zero();
-  std::map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
-  for (const auto& part : parts) {
-    bread += part.bread;
-    out.dyadic += part.pair_dyadic;
-    for (const auto& [id, score] : part.catalog_star_scores) {
-      auto [it, added] = catalog_star_scores.try_emplace(id, Vector6::Zero());
-      it->second += score;
-    }
-  }
-  for (const auto& [id, score] : catalog_star_scores) out.dyadic += score * score.transpose();
-  out.bread = freeBlock(bread);
-  return out;
 }
 
 Eigen::MatrixXd PairSystem::freeBlock(const Matrix6& lower) const {
@@ -567,13 +592,8 @@ void PairSystem::forEachFrameAngleErrors(const CameraModel& camera, FrameRange r
   for (std::size_t f = range.first; f < range.last; ++f) {
     const CalibrationFrame& frame = frames_[f];
     w.clear();
-    errors.clear();
     for (const auto& star : frame.stars) w.push_back(measure(camera, star).w);
-    for (std::size_t i = 0; i < w.size(); ++i) {
-      for (std::size_t j = i + 1; j < w.size(); ++j) {
-        errors.push_back(pairAngleErrorArcsec(w[i], w[j], frame.stars[i].reference, frame.stars[j].reference));
-      }
-    }
+    frameAngleErrors(frame, w, errors);
     visit(f, errors);
   }
 }
@@ -594,49 +614,59 @@ double PairSystem::angleErrorRms(const Vector6& theta) const {
 
 // A star is an outlier when the median angle error of its pairs in its frame exceeds both five
 // robust sigmas of all pairs and 1 arcsec. The per-star medians are kept (a number per star);
-// the robust sigma over all pairs is selected exactly in further passes.
-PairSystem::Residuals PairSystem::residualsAfter(const Vector6& theta) const {
+// the robust sigma over all pairs is selected exactly, from the kept |errors| when there are few
+// enough, in further passes over the pairs otherwise.
+PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_scale) const {
   const CameraModel camera = withParameters(nominal_, theta);
+  const bool keep = pairs_ <= kKeepValuesAtMost;
   struct Part {
-    double sum_of_squares = 0.0;
-    OctaveHistogram octaves;                        // of |error|
-    std::vector<std::vector<double>> star_medians;  // per frame of the chunk
+    SandwichSums sandwich;
+    AngleErrorSums errors;
   };
-  const auto parts = overChunks<Part>(frames_.size(), [&](FrameRange range) {
+  auto parts = overChunks<Part>(frames_.size(), [&](FrameRange range) {
     Part part;
     std::vector<std::vector<double>> per_star;
-    forEachFrameAngleErrors(camera, range, [&](std::size_t f, const std::vector<double>& errors) {
-      const std::size_t n = frames_[f].stars.size();
-      if (per_star.size() < n) per_star.resize(n);
-      for (auto& values : per_star) values.clear();
-      std::size_t pair = 0;
-      for (std::size_t i = 0; i < n; ++i) {
-        for (std::size_t j = i + 1; j < n; ++j, ++pair) {
-          part.sum_of_squares += errors[pair] * errors[pair];
-          part.octaves.add(std::abs(errors[pair]));
-          per_star[i].push_back(std::abs(errors[pair]));
-          per_star[j].push_back(std::abs(errors[pair]));
-        }
-      }
-      std::vector<double> medians;
-      for (std::size_t i = 0; i < n; ++i) medians.push_back(medianInPlace(per_star[i]));
-      part.star_medians.push_back(std::move(medians));
-    });
+    std::vector<Eigen::Vector3d> w;
+    std::vector<double> errors;
+    for (std::size_t f = range.first; f < range.last; ++f) {
+      const std::vector<Measured> measured = measuredStars(camera, frames_[f]);
+      addFrameSandwich(frames_[f], measured, robust_scale, part.sandwich);
+      w.clear();
+      for (const Measured& star : measured) w.push_back(star.w);
+      frameAngleErrors(frames_[f], w, errors);
+      addFrameAngleErrors(errors, w.size(), keep, part.errors, per_star);
+    }
     return part;
   });
+  AfterFit out;
+  Matrix6 bread = Matrix6::Zero();
+  std::map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
   OctaveHistogram octaves;
-  for (const auto& part : parts) octaves.add(part.octaves);
+  std::vector<std::vector<double>> kept;
+  for (auto& part : parts) {
+    bread += part.sandwich.bread;
+    out.dyadic += part.sandwich.pair_dyadic;
+    for (const auto& [id, score] : part.sandwich.catalog_star_scores) {
+      auto [it, added] = catalog_star_scores.try_emplace(id, Vector6::Zero());
+      it->second += score;
+    }
+    octaves.add(part.errors.octaves);
+    if (keep) kept.push_back(std::move(part.errors.kept));
+  }
+  for (const auto& [id, score] : catalog_star_scores) out.dyadic += score * score.transpose();
+  out.bread = freeBlock(bread);
+
   auto each_error = [&](FrameRange range, const auto& take) {
     forEachFrameAngleErrors(camera, range, [&](std::size_t, const std::vector<double>& errors) {
       for (double e : errors) take(std::abs(e));
     });
   };
-  const double typical = 1.4826 * kthSmallest(frames_.size(), pairs_ / 2, each_error, &octaves);
-  Residuals out;
+  const double median = keep ? kthSmallestKept(kept, pairs_ / 2, &octaves) : kthSmallest(frames_.size(), pairs_ / 2, each_error, &octaves);
+  const double typical = 1.4826 * median;
   std::size_t f = 0;
   for (const auto& part : parts) {
-    out.rms_arcsec += part.sum_of_squares;
-    for (const auto& medians : part.star_medians) {
+    out.rms_arcsec += part.errors.sum_of_squares;
+    for (const auto& medians : part.errors.star_medians) {
       for (std::size_t i = 0; i < medians.size(); ++i) {
         if (medians[i] > 5.0 * typical && medians[i] > 1.0) out.outliers.push_back({frames_[f].name, frames_[f].stars[i].catalog_id, medians[i]});
       }
@@ -694,13 +724,21 @@ Solution solve(const PairSystem& system, const CameraModel& nominal, const std::
   theta << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, 0.0, 0.0, 0.0;
   const int n_free = static_cast<int>(free.size());
   double robust_scale = 0.0;
+  // While the median moves by more than its window (the first steps), the residuals are kept so
+  // that it is selected from them without another pass; a median found in its window predicts
+  // that the next one will be too.
+  bool median_moving = true;
   for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
-    const PairSystem::Linearised step = system.linearise(theta, robust_scale, robust_scale / 1.4826);
+    const bool median_needed = options.robust && iteration >= 1;
+    const PairSystem::Linearised step = system.linearise(theta, robust_scale, robust_scale / 1.4826, median_needed && median_moving);
     if (iteration == 0) requireWellConditioned(step.normal, result, what);
     const Eigen::VectorXd delta = -step.normal.ldlt().solve(step.rhs);
     if (!delta.allFinite()) throw NoSolutionError(what + ": the least-squares step is not finite");
     // The next step's weights come from the residuals this step was linearised at.
-    if (options.robust && iteration >= 1) robust_scale = 1.4826 * system.medianAbsoluteResidual(step);
+    if (median_needed) {
+      robust_scale = 1.4826 * system.medianAbsoluteResidual(step);
+      median_moving = !step.median_abs_residual.has_value();
+    }
     for (int a = 0; a < n_free; ++a) theta[free[a]] += delta[a];
     result.iterations = iteration + 1;
     if (!(theta[0] > 0.5 * nominal.focal_mm && theta[0] < 2.0 * nominal.focal_mm) || !std::isfinite(theta[0])) {
@@ -775,10 +813,9 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   start << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, 0.0, 0.0, 0.0;
   result.rms_before_arcsec = system.angleErrorRms(start);
   const auto [theta, robust_scale] = solve(system, nominal, free, options, result, what);
-  const PairSystem::Sandwich sandwich = system.sandwich(theta, robust_scale);
-  setEstimate(parameterCovariance(sandwich.bread, sandwich.dyadic, free), theta, free, result);
+  PairSystem::AfterFit after = system.afterFit(theta, robust_scale);
+  setEstimate(parameterCovariance(after.bread, after.dyadic, free), theta, free, result);
   result.camera = withParameters(nominal, theta);
-  PairSystem::Residuals after = system.residualsAfter(theta);
   result.rms_after_arcsec = after.rms_arcsec;
   result.outliers = std::move(after.outliers);
   return result;

@@ -19,6 +19,10 @@ struct FrameRange {
   std::size_t first, last;
 };
 
+// Up to this many pair values (64 MiB of doubles) a pass may keep them all, so that an exact
+// median needs no second pass over the pairs; beyond it the selection passes over them again.
+constexpr std::size_t kKeepValuesAtMost = std::size_t{1} << 23;
+
 template <class Part, class Work>
 std::vector<Part> overChunks(std::size_t frame_count, const Work& work) {
   std::vector<Part> parts((frame_count + kFramesPerChunk - 1) / kFramesPerChunk);
@@ -51,7 +55,8 @@ std::vector<Part> overThreadRanges(std::size_t frame_count, const Work& work) {
 }
 
 // The k-th smallest (from 0) of the non-negative values that each_value(range, take) hands to
-// take(value), range by range (their octave histogram, when the caller has it): an exact
+// take(value), range by range (ranges of frames, or of anything else counted by frame_count),
+// given their octave histogram when the caller has it: an exact
 // selection in a few passes over the values instead of a copy of them all. The bits are found
 // 13 at a time from histograms; once few candidates are left they are collected and the k-th
 // of them picked.
@@ -136,5 +141,14 @@ struct MedianWindow {
     if (bits - low <= span) inside.push_back(value);  // below low wraps to a huge number
   }
 };
+
+// The k-th smallest (from 0) of values kept in parts (one vector per chunk of frames).
+inline double kthSmallestKept(const std::vector<std::vector<double>>& parts, std::size_t k, const OctaveHistogram* octaves = nullptr) {
+  return kthSmallest(parts.size(), k, [&](FrameRange range, const auto& take) {
+    for (std::size_t p = range.first; p < range.last; ++p) {
+      for (double value : parts[p]) take(value);
+    }
+  }, octaves);
+}
 
 }  // namespace starcal::selection
