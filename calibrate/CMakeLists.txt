@@ -3,3 +3,5 @@ target_include_directories(starcal_calibrate PUBLIC include)
 target_link_libraries(starcal_calibrate PUBLIC starcal_core)
 # `#pragma omp simd` in the pair loops, with no OpenMP runtime.
 target_compile_options(starcal_calibrate PRIVATE -fopenmp-simd)
+# sqrt need not set errno (its arguments are sums of squares), so that pair loops with it vectorise.
+target_compile_options(starcal_calibrate PRIVATE -fno-math-errno)

@@ -18,7 +18,6 @@ namespace starcal {
 namespace {
 
 using selection::FrameRange;
-using selection::kKeepValuesAtMost;
 using selection::kthSmallest;
 using selection::kthSmallestKept;
 using selection::MedianWindow;
@@ -82,16 +81,35 @@ bool selected(StarSelection selection, double alpha, double beta, double gamma) 
 // asin by its series where the difference is small, as it is for nearly every pair (below 0.01
 // rad the terms left out are 2e-26 of it, far below rounding), atan2 beyond. Every pair is
 // evaluated two or three times per calibration, and two atan2 calls a pair were a third of it.
+// The formulas are written out, in one order, so that the vectorised rows of a frame
+// (frameAngleErrors) and a single pair give the same bits.
+struct AngleDifference {
+  double sine, cosine;
+};
+// cos and sin of the angle between unit vectors a and b: their dot product and |a x b|.
+inline void cosineAndSine(double ax, double ay, double az, double bx, double by, double bz, double& cosine, double& sine) {
+  cosine = ax * bx + ay * by + az * bz;
+  const double cx = ay * bz - az * by, cy = az * bx - ax * bz, cz = ax * by - ay * bx;
+  sine = std::sqrt(cx * cx + cy * cy + cz * cz);
+}
+inline AngleDifference angleDifference(double cos_m, double sin_m, double cos_r, double sin_r) {
+  return {sin_m * cos_r - cos_m * sin_r, cos_m * cos_r + sin_m * sin_r};
+}
+inline double smallAngleArcsec(double sine) {
+  const double s2 = sine * sine;
+  return sine * (1.0 + s2 * (1.0 / 6 + s2 * (3.0 / 40 + s2 * (5.0 / 112 + s2 * (35.0 / 1152 + s2 * (63.0 / 2816)))))) * kRadToArcsec;
+}
+inline bool seriesHolds(const AngleDifference& d) { return std::abs(d.sine) <= 0.01 && d.cosine > 0.0; }
+inline double angleArcsec(const AngleDifference& d) {
+  return seriesHolds(d) ? smallAngleArcsec(d.sine) : std::atan2(d.sine, d.cosine) * kRadToArcsec;
+}
+
 double pairAngleErrorArcsec(const Eigen::Vector3d& wi, const Eigen::Vector3d& wj, const Eigen::Vector3d& vi,
                             const Eigen::Vector3d& vj) {
-  const double cos_m = wi.dot(wj), sin_m = wi.cross(wj).norm();
-  const double cos_r = vi.dot(vj), sin_r = vi.cross(vj).norm();
-  const double sine = sin_m * cos_r - cos_m * sin_r;
-  const double cosine = cos_m * cos_r + sin_m * sin_r;
-  if (std::abs(sine) > 0.01 || cosine <= 0.0) return std::atan2(sine, cosine) * kRadToArcsec;
-  const double s2 = sine * sine;
-  const double angle = sine * (1.0 + s2 * (1.0 / 6 + s2 * (3.0 / 40 + s2 * (5.0 / 112 + s2 * (35.0 / 1152 + s2 * (63.0 / 2816))))));
-  return angle * kRadToArcsec;
+  double cos_m, sin_m, cos_r, sin_r;
+  cosineAndSine(wi.x(), wi.y(), wi.z(), wj.x(), wj.y(), wj.z(), cos_m, sin_m);
+  cosineAndSine(vi.x(), vi.y(), vi.z(), vj.x(), vj.y(), vj.z(), cos_r, sin_r);
+  return angleArcsec(angleDifference(cos_m, sin_m, cos_r, sin_r));
 }
 
 Vector6 parametersOf(const CameraModel& camera) {
@@ -287,7 +305,7 @@ struct NormalSums {
   Vector6 rhs = Vector6::Zero();
   std::vector<double> in_window;  // the |residuals| inside the window where the median is expected
   std::size_t below_window = 0;
-  std::vector<double> kept;  // every |residual|, when the pairs are few enough to keep (kKeepValuesAtMost)
+  std::vector<double> kept;  // every |residual|, when the pairs are few enough to keep
 };
 
 // One frame's measured and catalog directions as coordinate arrays, and the per-star sums
@@ -367,19 +385,34 @@ void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured>&
   }
   // The pair loops run over coordinate arrays, so that the compiler can vectorise them.
   StarArrays stars(frame, m);
-  std::vector<double> residual(n), weighted(n);
+  std::vector<double> residual(n), size(n), weighted(n), scratch(n);
   Matrix6 down_weighted = Matrix6::Zero();  // sum (1 - weight) g g^T
   std::size_t below = 0;                    // a local: a counter in `sums` is a store per pair
+  const double huber_limit = 3.0 * robust_scale;
   for (std::size_t i = 0; i < n; ++i) {
     stars.residualsWith(i, residual);
-    if (keep_values) {
-      for (std::size_t j = i + 1; j < n; ++j) sums.kept.push_back(std::abs(residual[j]));
+    const std::size_t first = i + 1, count = n - first;
+    double* abs_residual = size.data() + first;
+#pragma omp simd
+    for (std::size_t j = 0; j < count; ++j) abs_residual[j] = std::abs(residual[first + j]);
+    if (keep_values) sums.kept.insert(sums.kept.end(), abs_residual, abs_residual + count);
+    window.addAll(abs_residual, count, below, scratch.data(), sums.in_window);
+    // Nearly every pair has full weight; the few beyond 3 robust sigmas are found first and
+    // their weights applied one by one, so that the loops over all pairs stay branch-free.
+    std::size_t beyond = 0;
+    if (robust_scale > 0.0) {
+#pragma omp simd reduction(+ : beyond)
+      for (std::size_t j = 0; j < count; ++j) beyond += static_cast<std::size_t>(abs_residual[j] > huber_limit);
     }
-    for (std::size_t j = i + 1; j < n; ++j) {
+    if (beyond == 0) {
+      stars.spreadWeighted(i, residual);
+      continue;
+    }
+    std::copy(residual.begin() + static_cast<std::ptrdiff_t>(first), residual.end(), weighted.begin() + static_cast<std::ptrdiff_t>(first));
+    for (std::size_t j = first; j < n; ++j) {
+      if (!(abs_residual[j - first] > huber_limit)) continue;
       const double weight = huberWeight(residual[j], robust_scale);
-      window.add(std::abs(residual[j]), below, sums.in_window);
       weighted[j] = weight * residual[j];
-      if (weight == 1.0) continue;
       const Vector6 g = -(m[i].jacobian.transpose() * m[j].w + m[j].jacobian.transpose() * m[i].w);
       down_weighted.noalias() += (1.0 - weight) * g * g.transpose();
     }
@@ -442,39 +475,67 @@ void addFrameSandwich(const CalibrationFrame& frame, const std::vector<Measured>
   }
 }
 
-// Every pair's angle error (arcsec) of one frame, in pair order, from its star directions.
+// Every pair's angle error (arcsec) of one frame, in pair order, from its star directions: row
+// by row over coordinate arrays, so that the compiler vectorises the pairs, with the few pairs
+// whose difference is too large for the series redone with atan2.
 void frameAngleErrors(const CalibrationFrame& frame, const std::vector<Eigen::Vector3d>& w, std::vector<double>& errors) {
-  errors.clear();
-  for (std::size_t i = 0; i < w.size(); ++i) {
-    for (std::size_t j = i + 1; j < w.size(); ++j) {
-      errors.push_back(pairAngleErrorArcsec(w[i], w[j], frame.stars[i].reference, frame.stars[j].reference));
+  const std::size_t n = w.size();
+  std::vector<double> arrays(8 * n);
+  double *wx = arrays.data(), *wy = wx + n, *wz = wy + n, *vx = wz + n, *vy = vx + n, *vz = vy + n, *sine = vz + n, *cosine = sine + n;
+  for (std::size_t i = 0; i < n; ++i) {
+    wx[i] = w[i].x(), wy[i] = w[i].y(), wz[i] = w[i].z();
+    const Eigen::Vector3d& v = frame.stars[i].reference;
+    vx[i] = v.x(), vy[i] = v.y(), vz[i] = v.z();
+  }
+  errors.resize(n * (n - 1) / 2);
+  double* error = errors.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t first = i + 1;
+#pragma omp simd
+    for (std::size_t j = first; j < n; ++j) {
+      double cos_m, sin_m, cos_r, sin_r;
+      cosineAndSine(wx[i], wy[i], wz[i], wx[j], wy[j], wz[j], cos_m, sin_m);
+      cosineAndSine(vx[i], vy[i], vz[i], vx[j], vy[j], vz[j], cos_r, sin_r);
+      const AngleDifference d = angleDifference(cos_m, sin_m, cos_r, sin_r);
+      sine[j] = d.sine;
+      cosine[j] = d.cosine;
+      error[j - first] = smallAngleArcsec(d.sine);
     }
+    for (std::size_t j = first; j < n; ++j) {
+      const AngleDifference d{sine[j], cosine[j]};
+      if (!seriesHolds(d)) error[j - first] = angleArcsec(d);
+    }
+    error += n - first;
   }
 }
 
 // The after-fit diagnostics of one chunk of frames: the sum of squared angle errors, their
-// octave histogram (and the |errors| themselves when few enough to keep), and the median |error|
-// of each star's pairs in its frame.
+// octave histogram, and either the |errors| themselves (when few enough to keep) or the median
+// |error| of each star's pairs in its frame.
 struct AngleErrorSums {
   double sum_of_squares = 0.0;
   OctaveHistogram octaves;
   std::vector<double> kept;
-  std::vector<std::vector<double>> star_medians;  // per frame of the chunk
+  std::vector<std::vector<double>> star_medians;  // per frame of the chunk, when not kept
 };
 
 void addFrameAngleErrors(const std::vector<double>& errors, std::size_t n, bool keep, AngleErrorSums& sums,
                          std::vector<std::vector<double>>& per_star) {
+  for (double e : errors) {
+    sums.sum_of_squares += e * e;
+    sums.octaves.add(std::abs(e));
+  }
+  if (keep) {
+    for (double e : errors) sums.kept.push_back(std::abs(e));
+    return;
+  }
   if (per_star.size() < n) per_star.resize(n);
   for (auto& values : per_star) values.clear();
   std::size_t pair = 0;
   for (std::size_t i = 0; i < n; ++i) {
     for (std::size_t j = i + 1; j < n; ++j, ++pair) {
-      const double size = std::abs(errors[pair]);
-      sums.sum_of_squares += errors[pair] * errors[pair];
-      sums.octaves.add(size);
-      if (keep) sums.kept.push_back(size);
-      per_star[i].push_back(size);
-      per_star[j].push_back(size);
+      per_star[i].push_back(std::abs(errors[pair]));
+      per_star[j].push_back(std::abs(errors[pair]));
     }
   }
   std::vector<double> medians;
@@ -482,11 +543,42 @@ void addFrameAngleErrors(const std::vector<double>& errors, std::size_t n, bool 
   sums.star_medians.push_back(std::move(medians));
 }
 
+// Index of pair (i, j), i < j, of n stars in pair order.
+std::size_t pairIndex(std::size_t n, std::size_t i, std::size_t j) { return i * n - i * (i + 1) / 2 + (j - i - 1); }
+
+// The stars of one frame whose median |angle error| over their pairs exceeds `threshold`, with
+// that median, from the frame's |errors| in pair order. A star's median exceeds the threshold
+// exactly when no more values than the median's index are at or below it, so medians are
+// selected only for the few stars that do.
+void addFrameOutliers(const CalibrationFrame& frame, const double* sizes, double threshold,
+                      std::vector<CalibrationResult::Outlier>& outliers) {
+  const std::size_t n = frame.stars.size(), median_index = (n - 1) / 2;
+  std::vector<std::size_t> not_above(n, 0);
+  std::size_t pair = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = i + 1; j < n; ++j, ++pair) {
+      const auto within = static_cast<std::size_t>(sizes[pair] <= threshold);
+      not_above[i] += within;
+      not_above[j] += within;
+    }
+  }
+  std::vector<double> values;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (not_above[i] > median_index) continue;
+    values.clear();
+    for (std::size_t j = 0; j < n; ++j) {
+      if (j != i) values.push_back(sizes[pairIndex(n, std::min(i, j), std::max(i, j))]);
+    }
+    outliers.push_back({frame.name, frame.stars[i].catalog_id, medianInPlace(values)});
+  }
+}
+
 // The pair equations of one calibration: every in-frame pair of the selected stars.
 class PairSystem {
  public:
-  PairSystem(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal, std::vector<int> free)
-      : frames_(frames), nominal_(nominal), free_(std::move(free)) {
+  PairSystem(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal, std::vector<int> free,
+             std::size_t keep_values_at_most = CalibrationOptions{}.pair_values_kept_at_most)
+      : frames_(frames), nominal_(nominal), free_(std::move(free)), keep_values_at_most_(keep_values_at_most) {
     for (const auto& f : frames_) pairs_ += f.stars.size() * (f.stars.size() - 1) / 2;
   }
 
@@ -525,13 +617,14 @@ class PairSystem {
   const std::vector<CalibrationFrame>& frames_;
   const CameraModel& nominal_;
   std::vector<int> free_;
+  std::size_t keep_values_at_most_;
   std::size_t pairs_ = 0;
 };
 
 PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust_scale, double expected_median, bool keep_values) const {
   const CameraModel camera = withParameters(nominal_, theta);
   const MedianWindow window = MedianWindow::around(expected_median, pairs_);
-  const bool keep = keep_values && pairs_ <= kKeepValuesAtMost;
+  const bool keep = keep_values && pairs_ <= keep_values_at_most_;
   Linearised out;
   out.directions.resize(frames_.size());
   auto parts = overChunks<NormalSums>(frames_.size(), [&](FrameRange range) {
@@ -613,12 +706,12 @@ double PairSystem::angleErrorRms(const Vector6& theta) const {
 }
 
 // A star is an outlier when the median angle error of its pairs in its frame exceeds both five
-// robust sigmas of all pairs and 1 arcsec. The per-star medians are kept (a number per star);
-// the robust sigma over all pairs is selected exactly, from the kept |errors| when there are few
-// enough, in further passes over the pairs otherwise.
+// robust sigmas of all pairs and 1 arcsec. When the |errors| are few enough to keep, the robust
+// sigma and the outliers come from them; otherwise each star's median is kept (a number per
+// star) and the robust sigma is selected exactly in further passes over the pairs.
 PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_scale) const {
   const CameraModel camera = withParameters(nominal_, theta);
-  const bool keep = pairs_ <= kKeepValuesAtMost;
+  const bool keep = pairs_ <= keep_values_at_most_;
   struct Part {
     SandwichSums sandwich;
     AngleErrorSums errors;
@@ -663,12 +756,20 @@ PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_sc
   };
   const double median = keep ? kthSmallestKept(kept, pairs_ / 2, &octaves) : kthSmallest(frames_.size(), pairs_ / 2, each_error, &octaves);
   const double typical = 1.4826 * median;
-  std::size_t f = 0;
-  for (const auto& part : parts) {
-    out.rms_arcsec += part.errors.sum_of_squares;
-    for (const auto& medians : part.errors.star_medians) {
+  const double outlier_threshold = std::max(5.0 * typical, 1.0);
+  for (std::size_t c = 0; c < parts.size(); ++c) {
+    out.rms_arcsec += parts[c].errors.sum_of_squares;
+    std::size_t f = c * selection::kFramesPerChunk, offset = 0;
+    if (keep) {
+      for (; f < std::min(frames_.size(), (c + 1) * selection::kFramesPerChunk); ++f) {
+        addFrameOutliers(frames_[f], kept[c].data() + offset, outlier_threshold, out.outliers);
+        offset += frames_[f].stars.size() * (frames_[f].stars.size() - 1) / 2;
+      }
+      continue;
+    }
+    for (const auto& medians : parts[c].errors.star_medians) {
       for (std::size_t i = 0; i < medians.size(); ++i) {
-        if (medians[i] > 5.0 * typical && medians[i] > 1.0) out.outliers.push_back({frames_[f].name, frames_[f].stars[i].catalog_id, medians[i]});
+        if (medians[i] > outlier_threshold) out.outliers.push_back({frames_[f].name, frames_[f].stars[i].catalog_id, medians[i]});
       }
       ++f;
     }
@@ -808,7 +909,7 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   const std::string what = toString(options.model) + " model, " + toString(options.selection) + " stars";
   requireEnoughData(frames, result, what);
 
-  const PairSystem system(frames, nominal, free);
+  const PairSystem system(frames, nominal, free, options.pair_values_kept_at_most);
   Vector6 start;
   start << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, 0.0, 0.0, 0.0;
   result.rms_before_arcsec = system.angleErrorRms(start);

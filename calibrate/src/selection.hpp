@@ -19,9 +19,6 @@ struct FrameRange {
   std::size_t first, last;
 };
 
-// Up to this many pair values (64 MiB of doubles) a pass may keep them all, so that an exact
-// median needs no second pass over the pairs; beyond it the selection passes over them again.
-constexpr std::size_t kKeepValuesAtMost = std::size_t{1} << 23;
 
 template <class Part, class Work>
 std::vector<Part> overChunks(std::size_t frame_count, const Work& work) {
@@ -133,12 +130,18 @@ struct MedianWindow {
     const auto low = std::bit_cast<std::uint64_t>(expected_median * (1.0 - relative));
     return {low, std::bit_cast<std::uint64_t>(expected_median * (1.0 + relative)) - low};
   }
-  // One unsigned comparison each, no branch on which side of the window a value falls: that is
-  // a coin toss, which a branch would mispredict half the time.
-  void add(double value, std::size_t& below, std::vector<double>& inside) const {
-    const auto bits = std::bit_cast<std::uint64_t>(value);
-    below += static_cast<std::size_t>(bits < low);
-    if (bits - low <= span) inside.push_back(value);  // below low wraps to a huge number
+  // Counts the values below the window and appends those inside it to `inside`, through
+  // scratch (room for count values). No branch on where a value falls: that is a coin toss
+  // near the median, which a branch would mispredict half the time.
+  void addAll(const double* values, std::size_t count, std::size_t& below, double* scratch, std::vector<double>& inside) const {
+    std::size_t kept = 0;
+    for (std::size_t j = 0; j < count; ++j) {
+      const auto bits = std::bit_cast<std::uint64_t>(values[j]);
+      below += static_cast<std::size_t>(bits < low);
+      scratch[kept] = values[j];
+      kept += static_cast<std::size_t>(bits - low <= span);  // below low wraps to a huge number
+    }
+    inside.insert(inside.end(), scratch, scratch + kept);
   }
 };
 

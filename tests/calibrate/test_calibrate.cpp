@@ -194,6 +194,37 @@ TEST(Calibrate, PerStarNormalEquationsEqualTheSumOverPairsWithHuberWeights) {
 // With a handful of central stars the sandwich's middle matrix, a difference, can lose positive
 // definiteness: the covariance is repaired, the correlations stay within [-1, 1], and the
 // quality says that its standard errors are rough.
+// Keeping every pair's value (for medians without further passes) is only a matter of memory:
+// without it the fit, its standard errors and the outliers it names are the same to the bit.
+TEST(Calibrate, KeepingPairValuesOrNotGivesTheSameResultToTheBit) {
+  const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  std::vector<CalibrationFrame> frames = syntheticFrames(truth, 12, 30, 0.05, 11);
+  for (int f = 0; f < 12; f += 3) frames[f].stars[4].x_px += 25.0;  // four wrong matches
+  CalibrationOptions none_kept;
+  none_kept.pair_values_kept_at_most = 0;
+  const CalibrationResult kept = calibrate(frames, kNominal, {});
+  const CalibrationResult passes = calibrate(frames, kNominal, none_kept);
+  EXPECT_EQ(kept.iterations, passes.iterations);
+  for (Eigen::Index a = 0; a < kept.values.size(); ++a) {
+    EXPECT_EQ(kept.values[a], passes.values[a]) << kept.parameters[a];
+    EXPECT_EQ(kept.standard_errors[a], passes.standard_errors[a]) << kept.parameters[a];
+  }
+  EXPECT_EQ(kept.rms_after_arcsec, passes.rms_after_arcsec);
+  ASSERT_EQ(kept.outliers.size(), passes.outliers.size());
+  EXPECT_GE(kept.outliers.size(), 4u);
+  for (std::size_t k = 0; k < kept.outliers.size(); ++k) {
+    EXPECT_EQ(kept.outliers[k].frame, passes.outliers[k].frame);
+    EXPECT_EQ(kept.outliers[k].catalog_id, passes.outliers[k].catalog_id);
+    EXPECT_EQ(kept.outliers[k].median_residual_arcsec, passes.outliers[k].median_residual_arcsec);
+  }
+  for (int f = 0; f < 12; f += 3) {
+    const std::string name = "synthetic" + std::to_string(f);
+    EXPECT_TRUE(std::any_of(kept.outliers.begin(), kept.outliers.end(),
+                            [&](const auto& o) { return o.frame == name && o.catalog_id == 5; }))
+        << name;
+  }
+}
+
 TEST(Calibrate, AnIndefiniteSandwichIsRepairedAndFlagged) {
   const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
   int flagged = 0;

@@ -48,6 +48,10 @@ struct CalibrationOptions {
   bool fit_principal_point = true;
   bool robust = true;           // Huber weights against the odd bad match
   int max_iterations = 50;
+  // Up to this many star pairs, a pass keeps every pair's value (8 bytes each) so that exact
+  // medians need no further passes; beyond it they are selected in passes over the pairs.
+  // Either way the result is the same, to the bit.
+  std::size_t pair_values_kept_at_most = std::size_t{1} << 23;
 };
 
 struct CalibrationResult {
