@@ -610,6 +610,11 @@ class PairSystem {
 
  private:
   Eigen::MatrixXd freeBlock(const Matrix6& lower) const;  // the free parameters' rows and columns
+  std::size_t pairsIn(FrameRange range) const {
+    std::size_t pairs = 0;
+    for (std::size_t f = range.first; f < range.last; ++f) pairs += frames_[f].stars.size() * (frames_[f].stars.size() - 1) / 2;
+    return pairs;
+  }
   // Every pair's angle error (arcsec) of the frames in range, frame by frame: visit(f, errors).
   template <class Visit>
   void forEachFrameAngleErrors(const CameraModel& camera, FrameRange range, const Visit& visit) const;
@@ -629,6 +634,7 @@ PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust
   out.directions.resize(frames_.size());
   auto parts = overChunks<NormalSums>(frames_.size(), [&](FrameRange range) {
     NormalSums sums;
+    if (keep) sums.kept.reserve(pairsIn(range));
     for (std::size_t f = range.first; f < range.last; ++f) {
       const std::vector<Measured> measured = measuredStars(camera, frames_[f]);
       addFrameNormals(frames_[f], measured, robust_scale, window, keep, sums);
@@ -718,6 +724,7 @@ PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_sc
   };
   auto parts = overChunks<Part>(frames_.size(), [&](FrameRange range) {
     Part part;
+    if (keep) part.errors.kept.reserve(pairsIn(range));
     std::vector<std::vector<double>> per_star;
     std::vector<Eigen::Vector3d> w;
     std::vector<double> errors;

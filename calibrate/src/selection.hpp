@@ -53,13 +53,14 @@ std::vector<Part> overThreadRanges(std::size_t frame_count, const Work& work) {
 
 // The k-th smallest (from 0) of the non-negative values that each_value(range, take) hands to
 // take(value), range by range (ranges of frames, or of anything else counted by frame_count),
-// given their octave histogram when the caller has it: an exact
-// selection in a few passes over the values instead of a copy of them all. The bits are found
-// 13 at a time from histograms; once few candidates are left they are collected and the k-th
-// of them picked.
+// given their octave histogram when the caller has it: an exact selection in a few passes over
+// the values instead of a copy of them all. The bits are found 13 at a time from histograms;
+// once at most collect_at_most candidates are left they are collected and the k-th of them
+// picked. Where a pass is expensive (values computed again) that is many; where it is cheap
+// (values kept in memory) a few, since selecting among many costs more than another pass.
 template <class EachValue>
-double kthSmallest(std::size_t frame_count, std::size_t k, const EachValue& each_value, const OctaveHistogram* octaves = nullptr) {
-  constexpr std::size_t kCollectAtMost = std::size_t{1} << 18;
+double kthSmallest(std::size_t frame_count, std::size_t k, const EachValue& each_value, const OctaveHistogram* octaves = nullptr,
+                   std::size_t collect_at_most = std::size_t{1} << 18) {
   constexpr int kDigitBits = 13;
   std::vector<std::uint64_t> counts;
   if (octaves) {
@@ -85,7 +86,7 @@ double kthSmallest(std::size_t frame_count, std::size_t k, const EachValue& each
     if (known_bits == 64) return std::bit_cast<double>(prefix);
     const int known = known_bits;
     auto matches = [&](double value) { return (std::bit_cast<std::uint64_t>(value) >> (64 - known)) == prefix; };
-    if (counts[bin] <= kCollectAtMost) {
+    if (counts[bin] <= collect_at_most) {
       using Values = std::vector<double>;
       Values candidates;
       for (auto& part : overThreadRanges<Values>(frame_count, [&](FrameRange range) {
@@ -147,11 +148,12 @@ struct MedianWindow {
 
 // The k-th smallest (from 0) of values kept in parts (one vector per chunk of frames).
 inline double kthSmallestKept(const std::vector<std::vector<double>>& parts, std::size_t k, const OctaveHistogram* octaves = nullptr) {
+  constexpr std::size_t kCollectAtMost = 4096;
   return kthSmallest(parts.size(), k, [&](FrameRange range, const auto& take) {
     for (std::size_t p = range.first; p < range.last; ++p) {
       for (double value : parts[p]) take(value);
     }
-  }, octaves);
+  }, octaves, kCollectAtMost);
 }
 
 }  // namespace starcal::selection
