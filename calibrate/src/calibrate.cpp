@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <map>
 #include <optional>
 
@@ -452,18 +453,57 @@ struct SandwichSums {
   std::map<int, Vector6> catalog_star_scores;  // sum of s over the pairs of each catalog star
 };
 
-// One frame's pairs added to the sandwich sums, from its stars measured at the fit.
+// One frame's pairs added to the sandwich sums, from its stars measured at the fit. Each row's
+// pair terms (residual r, weight, gradient g, score s = weight r g) are computed over coordinate
+// arrays, in the operation order of pairTerm, so that the compiler vectorises them; they are
+// then summed pair by pair, in order.
 void addFrameSandwich(const CalibrationFrame& frame, const std::vector<Measured>& measured, double robust_scale, SandwichSums& sums) {
   const std::size_t n = frame.stars.size();
+  // Rows: w x, y, z; v x, y, z; the Jacobian entries (k, c) at 6 + 6k + c; a row's weights,
+  // gradients and scores.
+  std::vector<double> arrays(38 * n);
+  auto row = [&](int k) { return arrays.data() + static_cast<std::size_t>(k) * n; };
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      row(k)[i] = measured[i].w[k];
+      row(3 + k)[i] = frame.stars[i].reference[k];
+      for (int c = 0; c < 6; ++c) row(6 + 6 * k + c)[i] = measured[i].jacobian(k, c);
+    }
+  }
+  const double *wx = row(0), *wy = row(1), *wz = row(2), *vx = row(3), *vy = row(4), *vz = row(5);
+  double* weights = row(24);
+  double* gradients = row(25);  // 6 rows
+  double* scores = row(31);     // 6 rows
+  const double huber_limit = robust_scale > 0.0 ? 3.0 * robust_scale : std::numeric_limits<double>::infinity();
   std::vector<Vector6> star_scores(n, Vector6::Zero());
   for (std::size_t i = 0; i < n; ++i) {
+    const double wxi = wx[i], wyi = wy[i], wzi = wz[i], vxi = vx[i], vyi = vy[i], vzi = vz[i];
+    double jacobian_i[18];
+    for (int e = 0; e < 18; ++e) jacobian_i[e] = row(6 + e)[i];
+#pragma omp simd
     for (std::size_t j = i + 1; j < n; ++j) {
-      const PairTerm term = pairTerm(measured[i], measured[j], frame.stars[i].reference, frame.stars[j].reference);
-      const double weight = huberWeight(term.residual, robust_scale);
-      const Vector6 score = weight * term.residual * term.gradient;
+      const double r = (vxi * vx[j] + vyi * vy[j] + vzi * vz[j]) - (wxi * wx[j] + wyi * wy[j] + wzi * wz[j]);
+      const double size = std::abs(r);
+      const double weight = size > huber_limit ? huber_limit / size : 1.0;  // huberWeight
+      weights[j] = weight;
+      const double weighted = weight * r;
+      for (int c = 0; c < 6; ++c) {
+        const double from_i = wx[j] * jacobian_i[c] + wy[j] * jacobian_i[6 + c] + wz[j] * jacobian_i[12 + c];
+        const double from_j = wxi * row(6 + c)[j] + wyi * row(12 + c)[j] + wzi * row(18 + c)[j];
+        const double g = -(from_i + from_j);
+        gradients[c * n + j] = g;
+        scores[c * n + j] = weighted * g;
+      }
+    }
+    for (std::size_t j = i + 1; j < n; ++j) {
+      Vector6 g, score;
+      for (int c = 0; c < 6; ++c) {
+        g[c] = gradients[c * n + j];
+        score[c] = scores[c * n + j];
+      }
       // Huber's psi(r) = w r has slope 1 inside the threshold and 0 beyond: a down-weighted
       // pair moves the estimate by a bounded amount, so it adds nothing to the bread.
-      if (weight == 1.0) sums.bread.selfadjointView<Eigen::Lower>().rankUpdate(term.gradient, 1.0);
+      if (weights[j] == 1.0) sums.bread.selfadjointView<Eigen::Lower>().rankUpdate(g, 1.0);
       star_scores[i] += score;
       star_scores[j] += score;
       sums.pair_dyadic -= score * score.transpose();  // counted twice below (once per star), once is right
