@@ -5,3 +5,6 @@ target_link_libraries(starcal_calibrate PUBLIC starcal_core)
 target_compile_options(starcal_calibrate PRIVATE -fopenmp-simd)
 # sqrt need not set errno (its arguments are sums of squares), so that pair loops with it vectorise.
 target_compile_options(starcal_calibrate PRIVATE -fno-math-errno)
+# No code here reads floating-point exception flags, so the compiler may compute both sides of a
+# select (e.g. a Huber weight's division) and vectorise the loop; values are unchanged.
+target_compile_options(starcal_calibrate PRIVATE -fno-trapping-math)

@@ -476,6 +476,14 @@ void addFrameSandwich(const CalibrationFrame& frame, const std::vector<Measured>
   double* scores = row(31);     // 6 rows
   const double huber_limit = robust_scale > 0.0 ? 3.0 * robust_scale : std::numeric_limits<double>::infinity();
   std::vector<Vector6> star_scores(n, Vector6::Zero());
+  // The lower triangles of the bread and of the pair dyadic, carried on from earlier frames.
+  double bread[21], dyadic[21];
+  for (int a = 0, e = 0; a < 6; ++a) {
+    for (int b = 0; b <= a; ++b, ++e) {
+      bread[e] = sums.bread(a, b);
+      dyadic[e] = sums.pair_dyadic(a, b);
+    }
+  }
   for (std::size_t i = 0; i < n; ++i) {
     const double wxi = wx[i], wyi = wy[i], wzi = wz[i], vxi = vx[i], vyi = vy[i], vzi = vz[i];
     double jacobian_i[18];
@@ -496,17 +504,32 @@ void addFrameSandwich(const CalibrationFrame& frame, const std::vector<Measured>
       }
     }
     for (std::size_t j = i + 1; j < n; ++j) {
-      Vector6 g, score;
+      double g[6], score[6];
       for (int c = 0; c < 6; ++c) {
         g[c] = gradients[c * n + j];
         score[c] = scores[c * n + j];
       }
       // Huber's psi(r) = w r has slope 1 inside the threshold and 0 beyond: a down-weighted
       // pair moves the estimate by a bounded amount, so it adds nothing to the bread.
-      if (weights[j] == 1.0) sums.bread.selfadjointView<Eigen::Lower>().rankUpdate(g, 1.0);
-      star_scores[i] += score;
-      star_scores[j] += score;
-      sums.pair_dyadic -= score * score.transpose();  // counted twice below (once per star), once is right
+      if (weights[j] == 1.0) {
+        for (int a = 0, e = 0; a < 6; ++a) {
+          for (int b = 0; b <= a; ++b, ++e) bread[e] += g[b] * g[a];
+        }
+      }
+      for (int a = 0, e = 0; a < 6; ++a) {
+        for (int b = 0; b <= a; ++b, ++e) dyadic[e] -= score[a] * score[b];  // counted twice below (once per star), once is right
+      }
+      for (int c = 0; c < 6; ++c) {
+        star_scores[i][c] += score[c];
+        star_scores[j][c] += score[c];
+      }
+    }
+  }
+  // Both triangles of the pair sums hold the same products, so the lower one is summed and copied.
+  for (int a = 0, e = 0; a < 6; ++a) {
+    for (int b = 0; b <= a; ++b, ++e) {
+      sums.bread(a, b) = bread[e];
+      sums.pair_dyadic(a, b) = sums.pair_dyadic(b, a) = dyadic[e];
     }
   }
   for (std::size_t k = 0; k < n; ++k) {
