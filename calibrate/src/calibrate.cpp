@@ -79,9 +79,10 @@ bool selected(StarSelection selection, double alpha, double beta, double gamma) 
 }
 
 // A pair's measured minus catalog angle (arcsec), from the sine and cosine of the difference:
-// asin by its series where the difference is small, as it is for nearly every pair (below 0.01
-// rad the terms left out are 2e-26 of it, far below rounding), atan2 beyond. Every pair is
-// evaluated two or three times per calibration, and two atan2 calls a pair were a third of it.
+// asin by its series where the difference is below 0.1 rad (5.7 deg), as it is for every pair of
+// a camera that is anywhere near its nominal model (the terms left out are below 1e-20 of it,
+// far below rounding), atan2 beyond. Every pair is evaluated twice per calibration, and atan2
+// calls were a third of that, before the fit as much as after it.
 // The formulas are written out, in one order, so that the vectorised rows of a frame
 // (frameAngleErrors) and a single pair give the same bits.
 struct AngleDifference {
@@ -96,11 +97,13 @@ inline void cosineAndSine(double ax, double ay, double az, double bx, double by,
 inline AngleDifference angleDifference(double cos_m, double sin_m, double cos_r, double sin_r) {
   return {sin_m * cos_r - cos_m * sin_r, cos_m * cos_r + sin_m * sin_r};
 }
+// asin(x) = sum over n of (2n)! / (4^n n!^2 (2n + 1)) x^(2n+1), to n = 8.
 inline double smallAngleArcsec(double sine) {
   const double s2 = sine * sine;
-  return sine * (1.0 + s2 * (1.0 / 6 + s2 * (3.0 / 40 + s2 * (5.0 / 112 + s2 * (35.0 / 1152 + s2 * (63.0 / 2816)))))) * kRadToArcsec;
+  const double tail = 35.0 / 1152 + s2 * (63.0 / 2816 + s2 * (231.0 / 13312 + s2 * (143.0 / 10240 + s2 * (6435.0 / 557056))));
+  return sine * (1.0 + s2 * (1.0 / 6 + s2 * (3.0 / 40 + s2 * (5.0 / 112 + s2 * tail)))) * kRadToArcsec;
 }
-inline bool seriesHolds(const AngleDifference& d) { return std::abs(d.sine) <= 0.01 && d.cosine > 0.0; }
+inline bool seriesHolds(const AngleDifference& d) { return std::abs(d.sine) <= 0.1 && d.cosine > 0.0; }
 inline double angleArcsec(const AngleDifference& d) {
   return seriesHolds(d) ? smallAngleArcsec(d.sine) : std::atan2(d.sine, d.cosine) * kRadToArcsec;
 }

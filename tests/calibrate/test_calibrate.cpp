@@ -1,9 +1,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <opencv2/core/persistence.hpp>
 #include <random>
+#include <Eigen/Geometry>
 
 #include "starcal/calibrate.hpp"
 #include "starcal/error.hpp"
@@ -223,6 +225,40 @@ TEST(Calibrate, KeepingPairValuesOrNotGivesTheSameResultToTheBit) {
                             [&](const auto& o) { return o.frame == name && o.catalog_id == 5; }))
         << name;
   }
+}
+
+// A pair's angle error (measured minus catalog separation) is exact, whether it is a fraction of
+// an arcsecond or several degrees (the series and atan2 ranges of its evaluation).
+TEST(Calibrate, PairAngleErrorsAreExactFromArcsecondsToDegrees) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> pixel(5.0, 1018.0), unit(-1.0, 1.0);
+  std::vector<CalibrationFrame> frames(1);
+  for (int s = 0; s < 60; ++s) {
+    const double x = pixel(rng), y = pixel(rng);
+    // The catalog direction is the measured one turned by up to ~10 degrees, more for later stars.
+    const double turn = 1e-6 * std::pow(10.0, 5.3 * s / 59.0) * unit(rng);
+    const Eigen::Vector3d axis = Eigen::Vector3d(unit(rng), unit(rng), unit(rng)).normalized();
+    const Eigen::Vector3d reference = Eigen::AngleAxisd(turn, axis) * bearingFromPixel(kNominal, {x, y});
+    frames[0].stars.push_back({s + 1, x, y, reference});
+  }
+  const auto errors = pairAngleErrors(frames, kNominal);
+  auto angle = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+    const long double cross = a.cross(b).norm(), dot = a.dot(b);
+    return std::atan2(cross, dot);
+  };
+  std::size_t k = 0, large = 0;
+  const auto& stars = frames[0].stars;
+  for (std::size_t i = 0; i < stars.size(); ++i) {
+    for (std::size_t j = i + 1; j < stars.size(); ++j, ++k) {
+      const Eigen::Vector3d wi = bearingFromPixel(kNominal, {stars[i].x_px, stars[i].y_px});
+      const Eigen::Vector3d wj = bearingFromPixel(kNominal, {stars[j].x_px, stars[j].y_px});
+      const long double expected = (angle(wi, wj) - angle(stars[i].reference, stars[j].reference)) * 180.0L / kPi * 3600.0L;
+      const double tolerance = 1e-9 + 1e-12 * std::abs(static_cast<double>(expected));
+      EXPECT_NEAR(errors[k].error_arcsec, static_cast<double>(expected), tolerance) << "pair " << i << ", " << j;
+      large += std::abs(errors[k].error_arcsec) > 0.1 * 206264.8;
+    }
+  }
+  EXPECT_GT(large, 0u);  // some pairs beyond the series' range, evaluated by atan2
 }
 
 TEST(Calibrate, AnIndefiniteSandwichIsRepairedAndFlagged) {
