@@ -20,7 +20,7 @@ target_link_libraries(wcs_tests PRIVATE PkgConfig::WCSLIB)
 starcal_test(render_tests render/test_render.cpp)
 starcal_test(detect_tests detect/test_detect.cpp)
 starcal_test(identify_tests identify/test_identify.cpp)
-starcal_test(calibrate_tests calibrate/test_calibrate.cpp)
+starcal_test(calibrate_tests calibrate/test_calibrate.cpp calibrate/test_selection.cpp)
 
 # The report in a real browser (needs Debian's chromium; skipped with a message without it).
 add_test(NAME Report.RendersInHeadlessChromium

@@ -8,7 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-#include <map>
+#include <unordered_map>
 #include <optional>
 
 #include "starcal/error.hpp"
@@ -453,7 +453,7 @@ void forEachResidual(const std::vector<CalibrationFrame>& frames, const std::vec
 struct SandwichSums {
   Matrix6 pair_dyadic = Matrix6::Zero();       // - sum over pairs of s s^T
   Matrix6 bread = Matrix6::Zero();             // lower triangle of sum psi'(r) g g^T
-  std::map<int, Vector6> catalog_star_scores;  // sum of s over the pairs of each catalog star
+  std::unordered_map<int, Vector6> catalog_star_scores;  // sum of s over the pairs of each catalog star
 };
 
 // One frame's pairs added to the sandwich sums, from its stars measured at the fit. Each row's
@@ -806,7 +806,7 @@ PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_sc
   });
   AfterFit out;
   Matrix6 bread = Matrix6::Zero();
-  std::map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
+  std::unordered_map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
   OctaveHistogram octaves;
   std::vector<std::vector<double>> kept;
   for (auto& part : parts) {
@@ -819,7 +819,12 @@ PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_sc
     octaves.add(part.errors.octaves);
     if (keep) kept.push_back(std::move(part.errors.kept));
   }
-  for (const auto& [id, score] : catalog_star_scores) out.dyadic += score * score.transpose();
+  // In catalog order, so that the sum does not depend on how the map is laid out.
+  std::vector<std::pair<int, const Vector6*>> by_star;
+  by_star.reserve(catalog_star_scores.size());
+  for (const auto& [id, score] : catalog_star_scores) by_star.emplace_back(id, &score);
+  std::sort(by_star.begin(), by_star.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (const auto& [id, score] : by_star) out.dyadic += *score * score->transpose();
   out.bread = freeBlock(bread);
 
   auto each_error = [&](FrameRange range, const auto& take) {

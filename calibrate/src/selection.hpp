@@ -3,6 +3,7 @@
 // medians of hundreds of millions of pair values without keeping them: internal to calibrate.
 #include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -146,8 +147,48 @@ struct MedianWindow {
   }
 };
 
-// The k-th smallest (from 0) of values kept in parts (one vector per chunk of frames).
+// The k-th smallest (from 0) of values kept in parts (one vector per chunk of frames). First
+// from a window around the k-th of an evenly spaced sample of a few thousand values: one pass
+// counts the values below the window and collects those inside, and when the k-th is among
+// them it is picked there. A window that misses it (values ordered in some unlucky way) costs
+// one pass more, before the histogram selection; the answer is exact either way.
 inline double kthSmallestKept(const std::vector<std::vector<double>>& parts, std::size_t k, const OctaveHistogram* octaves = nullptr) {
+  std::size_t total = 0;
+  for (const auto& part : parts) total += part.size();
+  const std::size_t stride = std::max<std::size_t>(1, total / 4096);
+  std::vector<double> sample;
+  std::size_t start = 0;  // index of the part's first value among all
+  for (const auto& part : parts) {
+    for (std::size_t i = (start + stride - 1) / stride * stride - start; i < part.size(); i += stride) sample.push_back(part[i]);
+    start += part.size();
+  }
+  // The k-th value's rank in the sample, give or take four binomial sigmas and two values.
+  const double m = static_cast<double>(sample.size()), q = (static_cast<double>(k) + 0.5) / static_cast<double>(total);
+  const double margin = 4.0 * std::sqrt(q * (1.0 - q) * m) + 2.0;
+  const auto low_rank = static_cast<std::size_t>(std::max(0.0, std::floor(q * m - margin)));
+  const auto high_rank = static_cast<std::size_t>(std::min(m - 1.0, std::ceil(q * m + margin)));
+  std::nth_element(sample.begin(), sample.begin() + static_cast<std::ptrdiff_t>(low_rank), sample.end());
+  const double low = sample[low_rank];
+  std::nth_element(sample.begin() + static_cast<std::ptrdiff_t>(low_rank), sample.begin() + static_cast<std::ptrdiff_t>(high_rank), sample.end());
+  const double high = sample[high_rank];
+  std::size_t below = 0;
+  std::vector<double> inside;
+  for (const auto& part : parts) {
+    const std::size_t first = inside.size();
+    inside.resize(first + part.size());
+    std::size_t kept = first;
+    for (double value : part) {
+      below += static_cast<std::size_t>(value < low);
+      inside[kept] = value;
+      kept += static_cast<std::size_t>(value >= low && value <= high);
+    }
+    inside.resize(kept);
+  }
+  if (k >= below && k - below < inside.size()) {
+    const auto kth = inside.begin() + static_cast<std::ptrdiff_t>(k - below);
+    std::nth_element(inside.begin(), kth, inside.end());
+    return *kth;
+  }
   constexpr std::size_t kCollectAtMost = 4096;
   return kthSmallest(parts.size(), k, [&](FrameRange range, const auto& take) {
     for (std::size_t p = range.first; p < range.last; ++p) {
