@@ -390,31 +390,35 @@ void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured>&
   // The pair loops run over coordinate arrays, so that the compiler can vectorise them.
   StarArrays stars(frame, m);
   std::vector<double> residual(n), size(n), weighted(n), scratch(n);
+  std::vector<std::size_t> beyond(n);       // the pairs of a row that the Huber weights bound
   Matrix6 down_weighted = Matrix6::Zero();  // sum (1 - weight) g g^T
   std::size_t below = 0;                    // a local: a counter in `sums` is a store per pair
-  const double huber_limit = 3.0 * robust_scale;
+  // Beyond this |r| a pair is down-weighted (huberWeight); none is without a robust scale.
+  const double huber_limit = robust_scale > 0.0 ? 3.0 * robust_scale : std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < n; ++i) {
     stars.residualsWith(i, residual);
-    const std::size_t first = i + 1, count = n - first;
-    double* abs_residual = size.data() + first;
-#pragma omp simd
-    for (std::size_t j = 0; j < count; ++j) abs_residual[j] = std::abs(residual[first + j]);
-    if (keep_values) sums.kept.insert(sums.kept.end(), abs_residual, abs_residual + count);
-    window.addAll(abs_residual, count, below, scratch.data(), sums.in_window);
-    // Nearly every pair has full weight; the few beyond 3 robust sigmas are found first and
-    // their weights applied one by one, so that the loops over all pairs stay branch-free.
-    std::size_t beyond = 0;
-    if (robust_scale > 0.0) {
-#pragma omp simd reduction(+ : beyond)
-      for (std::size_t j = 0; j < count; ++j) beyond += static_cast<std::size_t>(abs_residual[j] > huber_limit);
+    const std::size_t first = i + 1;
+    // One pass over the row's |r|: below and inside the median's window, and beyond the Huber
+    // threshold, all without a branch on the value (near the median that is a coin toss).
+    std::size_t in_window = 0, down = 0;
+    for (std::size_t j = first; j < n; ++j) {
+      const double value = std::abs(residual[j]);
+      size[j] = value;
+      below += static_cast<std::size_t>(window.isBelow(value));
+      scratch[in_window] = value;
+      in_window += static_cast<std::size_t>(window.isInside(value));
+      beyond[down] = j;
+      down += static_cast<std::size_t>(value > huber_limit);
     }
-    if (beyond == 0) {
+    if (keep_values) sums.kept.insert(sums.kept.end(), size.begin() + static_cast<std::ptrdiff_t>(first), size.end());
+    sums.in_window.insert(sums.in_window.end(), scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(in_window));
+    if (down == 0) {
       stars.spreadWeighted(i, residual);
       continue;
     }
     std::copy(residual.begin() + static_cast<std::ptrdiff_t>(first), residual.end(), weighted.begin() + static_cast<std::ptrdiff_t>(first));
-    for (std::size_t j = first; j < n; ++j) {
-      if (!(abs_residual[j - first] > huber_limit)) continue;
+    for (std::size_t d = 0; d < down; ++d) {
+      const std::size_t j = beyond[d];
       const double weight = huberWeight(residual[j], robust_scale);
       weighted[j] = weight * residual[j];
       const Vector6 g = -(m[i].jacobian.transpose() * m[j].w + m[j].jacobian.transpose() * m[i].w);

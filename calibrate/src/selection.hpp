@@ -132,19 +132,10 @@ struct MedianWindow {
     const auto low = std::bit_cast<std::uint64_t>(expected_median * (1.0 - relative));
     return {low, std::bit_cast<std::uint64_t>(expected_median * (1.0 + relative)) - low};
   }
-  // Counts the values below the window and appends those inside it to `inside`, through
-  // scratch (room for count values). No branch on where a value falls: that is a coin toss
-  // near the median, which a branch would mispredict half the time.
-  void addAll(const double* values, std::size_t count, std::size_t& below, double* scratch, std::vector<double>& inside) const {
-    std::size_t kept = 0;
-    for (std::size_t j = 0; j < count; ++j) {
-      const auto bits = std::bit_cast<std::uint64_t>(values[j]);
-      below += static_cast<std::size_t>(bits < low);
-      scratch[kept] = values[j];
-      kept += static_cast<std::size_t>(bits - low <= span);  // below low wraps to a huge number
-    }
-    inside.insert(inside.end(), scratch, scratch + kept);
-  }
+  // One unsigned comparison each, so that callers need no branch on where a value falls: near
+  // the median that is a coin toss, which a branch would mispredict half the time.
+  bool isBelow(double value) const { return std::bit_cast<std::uint64_t>(value) < low; }
+  bool isInside(double value) const { return std::bit_cast<std::uint64_t>(value) - low <= span; }  // below wraps
 };
 
 // The k-th smallest (from 0) of values kept in parts (one vector per chunk of frames). First
