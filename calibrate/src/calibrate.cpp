@@ -667,6 +667,8 @@ class PairSystem {
   double medianAbsoluteResidual(const Linearised& step) const;
   // RMS of the pairs' angle errors (arcsec) at theta.
   double angleErrorRms(const Vector6& theta) const;
+  // The same from the star directions of a linearisation (at its parameters).
+  double angleErrorRms(const std::vector<std::vector<Eigen::Vector3d>>& directions) const;
   // What is known once the fit is at theta, from one measurement of every star: the covariance's
   // sandwich (at the final robust scale), the RMS angle error, and the stars whose pairs
   // disagree with the fit far more than the rest.
@@ -769,11 +771,24 @@ void PairSystem::forEachFrameAngleErrors(const CameraModel& camera, FrameRange r
 
 double PairSystem::angleErrorRms(const Vector6& theta) const {
   const CameraModel camera = withParameters(nominal_, theta);
+  std::vector<std::vector<Eigen::Vector3d>> directions(frames_.size());
+  overChunks<int>(frames_.size(), [&](FrameRange range) {
+    for (std::size_t f = range.first; f < range.last; ++f) {
+      for (const auto& star : frames_[f].stars) directions[f].push_back(measure(camera, star).w);
+    }
+    return 0;
+  });
+  return angleErrorRms(directions);
+}
+
+double PairSystem::angleErrorRms(const std::vector<std::vector<Eigen::Vector3d>>& directions) const {
   const auto parts = overChunks<double>(frames_.size(), [&](FrameRange range) {
     double sum = 0.0;
-    forEachFrameAngleErrors(camera, range, [&](std::size_t, const std::vector<double>& errors) {
+    std::vector<double> errors;
+    for (std::size_t f = range.first; f < range.last; ++f) {
+      frameAngleErrors(frames_[f], directions[f], errors);
       for (double e : errors) sum += e * e;
-    });
+    }
     return sum;
   });
   double sum = 0.0;
@@ -896,7 +911,8 @@ Covariance parameterCovariance(const Eigen::MatrixXd& normal, const Matrix6& dya
 }
 
 // Gauss-Newton from the nominal camera, with Huber weights from the second iteration on. The
-// robust scale returned is the one the last step ended with: the final weights.
+// robust scale returned is the one the last step ended with: the final weights. The first step's
+// star directions, at the nominal camera, also give the RMS angle error before the fit.
 struct Solution {
   Vector6 theta;
   double robust_scale = 0.0;
@@ -914,7 +930,10 @@ Solution solve(const PairSystem& system, const CameraModel& nominal, const std::
   for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
     const bool median_needed = options.robust && iteration >= 1;
     const PairSystem::Linearised step = system.linearise(theta, robust_scale, robust_scale / 1.4826, median_needed && median_moving);
-    if (iteration == 0) requireWellConditioned(step.normal, result, what);
+    if (iteration == 0) {
+      requireWellConditioned(step.normal, result, what);
+      result.rms_before_arcsec = system.angleErrorRms(step.directions);  // at the nominal camera
+    }
     const Eigen::VectorXd delta = -step.normal.ldlt().solve(step.rhs);
     if (!delta.allFinite()) throw NoSolutionError(what + ": the least-squares step is not finite");
     // The next step's weights come from the residuals this step was linearised at.
@@ -992,9 +1011,6 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   requireEnoughData(frames, result, what);
 
   const PairSystem system(frames, nominal, free, options.pair_values_kept_at_most);
-  Vector6 start;
-  start << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, 0.0, 0.0, 0.0;
-  result.rms_before_arcsec = system.angleErrorRms(start);
   const auto [theta, robust_scale] = solve(system, nominal, free, options, result, what);
   PairSystem::AfterFit after = system.afterFit(theta, robust_scale);
   setEstimate(parameterCovariance(after.bread, after.dyadic, free), theta, free, result);
