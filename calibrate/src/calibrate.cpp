@@ -36,9 +36,12 @@ struct Measured {
   Jacobian jacobian;
 };
 
-Measured measure(const CameraModel& camera, const CalibrationStar& star) {
-  const Eigen::Vector2d distorted = mmFromPixel(camera, {star.x_px, star.y_px}) - Eigen::Vector2d(camera.cx_mm, camera.cy_mm);
-  const Eigen::Vector2d p = idealFromDistorted(camera, distorted);
+Eigen::Vector2d distortedMm(const CameraModel& camera, const CalibrationStar& star) {
+  return mmFromPixel(camera, {star.x_px, star.y_px}) - Eigen::Vector2d(camera.cx_mm, camera.cy_mm);
+}
+
+// A star at ideal image-plane position p (mm from the principal point).
+Measured measureAt(const CameraModel& camera, const Eigen::Vector2d& p) {
   const double r2 = p.squaredNorm();
   const double factor = radialDistortionFactor(camera, r2);
   const double slope = camera.q1 + r2 * (2.0 * camera.q2 + 3.0 * r2 * camera.q3);
@@ -61,6 +64,10 @@ Measured measure(const CameraModel& camera, const CalibrationStar& star) {
   du(2, 0) = 1.0;
   m.jacobian = (Eigen::Matrix3d::Identity() - m.w * m.w.transpose()) / norm * du;
   return m;
+}
+
+Measured measure(const CameraModel& camera, const CalibrationStar& star) {
+  return measureAt(camera, idealFromDistorted(camera, distortedMm(camera, star)));
 }
 
 double incidenceAngle(const CameraModel& nominal, const CalibrationStar& star) {
@@ -295,10 +302,15 @@ void requireWellConditioned(const Eigen::MatrixXd& normal, const CalibrationResu
   }
 }
 
+// Every star of a frame measured, their distortion inverted together (several times faster).
 std::vector<Measured> measuredStars(const CameraModel& camera, const CalibrationFrame& frame) {
+  const std::size_t n = frame.stars.size();
+  std::vector<Eigen::Vector2d> distorted(n), ideal(n);
+  for (std::size_t i = 0; i < n; ++i) distorted[i] = distortedMm(camera, frame.stars[i]);
+  idealFromDistorted(camera, distorted.data(), ideal.data(), n);
   std::vector<Measured> measured;
-  measured.reserve(frame.stars.size());
-  for (const auto& star : frame.stars) measured.push_back(measure(camera, star));
+  measured.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) measured.push_back(measureAt(camera, ideal[i]));
   return measured;
 }
 

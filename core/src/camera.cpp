@@ -42,18 +42,50 @@ Eigen::Vector2d distortedFromIdeal(const CameraModel& camera, const Eigen::Vecto
   return ideal * radialDistortionFactor(camera, ideal.squaredNorm());
 }
 
-Eigen::Vector2d idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d& distorted) {
-  const double rd = distorted.norm();
-  if (rd == 0.0) return distorted;
-  // Solve r * factor(r^2) = rd for r by Newton's method, starting from r = rd.
-  double r = rd;
-  for (int iteration = 0; iteration < 30; ++iteration) {
-    const double residual = r * radialDistortionFactor(camera, r * r) - rd;
-    const double step = residual / radialMappingSlope(camera, r);
-    r -= step;
-    if (std::abs(step) < 1e-15 * std::max(1.0, rd)) break;
+namespace {
+
+// Solves r * factor(r^2) = rd for r by Newton's method, starting from r = rd, for up to kLanes
+// radii at once: each lane does exactly the steps it would do alone, and stops where it would.
+constexpr std::size_t kLanes = 4;
+void idealRadii(const CameraModel& camera, const double* rd, double* r, std::size_t lanes) {
+  bool active[kLanes];
+  for (std::size_t k = 0; k < lanes; ++k) {
+    r[k] = rd[k];
+    active[k] = true;
   }
-  return distorted * (r / rd);
+  for (int iteration = 0; iteration < 30; ++iteration) {
+    bool any = false;
+    for (std::size_t k = 0; k < lanes; ++k) {
+      if (!active[k]) continue;
+      const double residual = r[k] * radialDistortionFactor(camera, r[k] * r[k]) - rd[k];
+      const double step = residual / radialMappingSlope(camera, r[k]);
+      r[k] -= step;
+      active[k] = !(std::abs(step) < 1e-15 * std::max(1.0, rd[k]));
+      any = any || active[k];
+    }
+    if (!any) break;
+  }
+}
+
+}  // namespace
+
+Eigen::Vector2d idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d& distorted) {
+  Eigen::Vector2d ideal;
+  idealFromDistorted(camera, &distorted, &ideal, 1);
+  return ideal;
+}
+
+void idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d* distorted, Eigen::Vector2d* ideal, std::size_t count) {
+  for (std::size_t first = 0; first < count; first += kLanes) {
+    const std::size_t lanes = std::min(kLanes, count - first);
+    double rd[kLanes], r[kLanes];
+    for (std::size_t k = 0; k < lanes; ++k) rd[k] = distorted[first + k].norm();
+    idealRadii(camera, rd, r, lanes);
+    for (std::size_t k = 0; k < lanes; ++k) {
+      const Eigen::Vector2d& d = distorted[first + k];
+      ideal[first + k] = rd[k] == 0.0 ? d : Eigen::Vector2d(d * (r[k] / rd[k]));
+    }
+  }
 }
 
 Eigen::Vector3d bearingFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal) {

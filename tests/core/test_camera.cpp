@@ -78,6 +78,24 @@ TEST(Camera, IdealDistortedRoundTripBelowMicroPixelEverywhereOnDetector) {
   }
 }
 
+// Many points inverted together give each point's own inversion, to the bit: the centre, the
+// corners, odd counts, and all three distortion terms.
+TEST(Camera, InvertingManyPointsAtOnceEqualsOneAtATime) {
+  CameraModel camera{43.56, 0.1, -0.05, 0.015, 1024, 1024, 5e-4, -2e-6, 3e-8};
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> mm(-11.0, 11.0);
+  std::vector<Eigen::Vector2d> distorted = {{0.0, 0.0}, {10.9, 10.9}, {-10.9, 0.0}};
+  for (int k = 0; k < 98; ++k) distorted.emplace_back(mm(rng), mm(rng));
+  std::vector<Eigen::Vector2d> together(distorted.size());
+  idealFromDistorted(camera, distorted.data(), together.data(), distorted.size());
+  for (std::size_t k = 0; k < distorted.size(); ++k) {
+    const Eigen::Vector2d alone = idealFromDistorted(camera, distorted[k]);
+    EXPECT_EQ(together[k].x(), alone.x()) << k;
+    EXPECT_EQ(together[k].y(), alone.y()) << k;
+    EXPECT_LT((distortedFromIdeal(camera, alone) - distorted[k]).norm(), 1e-12) << k;
+  }
+}
+
 TEST(Camera, BearingRoundTripAndEquation1) {
   const CameraModel camera = he2016TrueCamera();
   const Eigen::Vector2d ideal(2.0, -1.0);

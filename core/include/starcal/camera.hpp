@@ -36,6 +36,10 @@ double radialDistortionFactor(const CameraModel& camera, double r2);
 Eigen::Vector2d distortedFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal);
 // Newton iteration on the radius; exact to ~1e-12 mm wherever the distortion is invertible.
 Eigen::Vector2d idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d& distorted);
+// The same for many points at once: ideal[k] = idealFromDistorted(camera, distorted[k]), to the
+// bit, but with the Newton iterations of several points interleaved (each is a chain of
+// dependent divisions), which is several times faster for a frame of stars.
+void idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d* distorted, Eigen::Vector2d* ideal, std::size_t count);
 
 // Eq. 1 and its inverse. idealFromBearing is empty for directions at or behind the image plane.
 Eigen::Vector3d bearingFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal);
