@@ -343,6 +343,8 @@ TEST(Calibrate, OpenCvYamlIsReadBackByFileStorage) {
   EXPECT_NEAR(k.at<double>(0, 2), 511.5 + 10.0, 1e-9);
   EXPECT_NEAR(d.at<double>(0), 5e-4 * 44.43 * 44.43, 1e-12);
   EXPECT_EQ(static_cast<int>(storage["image_width"]), 1024);
+  storage.release();
+  std::filesystem::remove(path);
 }
 
 }  // namespace

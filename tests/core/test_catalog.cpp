@@ -93,6 +93,7 @@ TEST(Catalog, MalformedCatalogsAreRefusedWithFileAndLine) {
   expect_error("hr,ra_deg,dec_deg,vmag,name\n1,10,5,4,x\n1,11,5,4,y\n", "more than once");
   expect_error("hr,ra_deg,dec_deg,vmag,name\n1,10,5,nan,x\n", "vmag");
   EXPECT_THROW(StarCatalog::load("/nonexistent/catalog.csv"), InputError);
+  std::filesystem::remove(std::filesystem::temp_directory_path() / "starcal_bad_catalog.csv");
 }
 
 }  // namespace

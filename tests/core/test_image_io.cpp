@@ -13,10 +13,28 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// One scratch folder per test process, removed when the process ends (so that no run leaves
+// files in /tmp behind).
+class ScratchFolder {
+ public:
+  ScratchFolder() : path_(fs::temp_directory_path() / ("starcal_image_io_" + std::to_string(::getpid()))) {
+    fs::create_directories(path_);
+  }
+  ~ScratchFolder() {
+    std::error_code ignored;
+    fs::remove_all(path_, ignored);
+  }
+  ScratchFolder(const ScratchFolder&) = delete;
+  ScratchFolder& operator=(const ScratchFolder&) = delete;
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
 std::string scratchPath(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("starcal_image_io_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  return (dir / name).string();
+  static const ScratchFolder folder;
+  return (folder.path() / name).string();
 }
 
 void writeGrey8(const std::string& path, int width, int height, const std::vector<std::uint8_t>& pixels) {
