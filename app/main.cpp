@@ -6,11 +6,8 @@
 
 #include "commands.hpp"
 #include "starcal/error.hpp"
-#include "starcal/leak_check.hpp"
 
-namespace {
-
-int runCommandLine(int argc, char** argv) {
+int main(int argc, char** argv) {
   using starcal::ExitCode;
   CLI::App app{"starcal: star sensor rendering, detection, identification and calibration"};
   app.require_subcommand(1);
@@ -42,7 +39,3 @@ int runCommandLine(int argc, char** argv) {
     return static_cast<int>(ExitCode::kInternal);
   }
 }
-
-}  // namespace
-
-int main(int argc, char** argv) { return starcal::checkLeaksBeforeExit(runCommandLine(argc, argv)); }

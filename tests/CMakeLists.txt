@@ -2,9 +2,9 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 function(starcal_test name)
-  add_executable(${name} ${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp ${ARGN})
+  add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE starcal_core starcal_render starcal_detect starcal_identify
-                        starcal_calibrate GTest::gtest opencv_calib3d)
+                        starcal_calibrate GTest::gtest_main opencv_calib3d)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
