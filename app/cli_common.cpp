@@ -36,7 +36,17 @@ void CameraFlags::add(CLI::App& app, const std::string& sensor_help) {
 Sensor CameraFlags::resolve(int width_px, int height_px, const std::string& fallback, const std::string& what) const {
   if (fov_deg > 0.0) return sensorFromFieldOfView(width_px, height_px, fov_deg, what);
   if (focal_mm > 0.0) return sensorFromFocalLength(width_px, height_px, focal_mm, pitch_mm, what);
-  return loadSensor(sensor.empty() ? fallback : sensor);
+  if (!sensor.empty()) return loadSensor(sensor);
+  Sensor preset = loadSensor(fallback);
+  // The default camera is a rendering preset: data of another size are of another camera, and
+  // identifying them with this one would be silently wrong.
+  if (width_px > 0 && (width_px != preset.nominal.width_px || height_px != preset.nominal.height_px)) {
+    throw UsageError(what + ": the data are " + std::to_string(width_px) + "x" + std::to_string(height_px) +
+                     " px, not the default camera's (" + fileName(fallback) + ", " + std::to_string(preset.nominal.width_px) + "x" +
+                     std::to_string(preset.nominal.height_px) + "): give the camera with --sensor FILE, --fov-deg W, or "
+                     "--focal-mm F --pitch-mm P");
+  }
+  return preset;
 }
 
 std::string CameraFlags::label(const std::string& fallback) const {
@@ -102,6 +112,30 @@ BatchHooks batchHooks(Progress& progress, const InterruptGuard* interrupt) {
   if (interrupt) hooks.stop_requested = [interrupt] { return interrupt->requested(); };
   hooks.skipped = [](const std::string& error) { std::fprintf(stderr, "starcal: error: %s (frame skipped)\n", error.c_str()); };
   return hooks;
+}
+
+CameraParameterSet parameterSetFromList(const std::string& text) {
+  CameraParameterSet set;
+  for (const std::string& name : splitList(text)) {
+    const auto parameter = parameterFromName(name);
+    if (!parameter) throw UsageError("'" + name + "' is not a camera parameter (f, cx, cy, q1, q2, q3)");
+    set.add(*parameter);
+  }
+  return set;
+}
+
+CLI::Validator parameterListValidator(bool focal_allowed) {
+  return CLI::Validator(
+      [focal_allowed](std::string& text) -> std::string {
+        try {
+          const CameraParameterSet set = parameterSetFromList(text);
+          if (!focal_allowed && set.has(CameraParameter::kFocal)) return "f cannot be held or freed: it is always fitted";
+          return "";
+        } catch (const UsageError& error) {
+          return error.what();
+        }
+      },
+      "PARAMS");
 }
 
 std::vector<std::string> splitList(const std::string& text) {

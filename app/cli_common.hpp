@@ -41,6 +41,10 @@ struct CameraFlags {
 std::string defaultCacheDir();
 // One line of a calibration's quality, then one line per warning.
 void printQuality(const CalibrationQuality& quality, double pitch_mm, const char* indent);
+// "cx,cy,q1" -> the camera parameters named; throws UsageError for an unknown name.
+CameraParameterSet parameterSetFromList(const std::string& text);
+// The same check as a CLI11 validator (f may not be held: it is what a calibration is for).
+CLI::Validator parameterListValidator(bool focal_allowed);
 // "a,b,c" -> {"a", "b", "c"} (empty items dropped).
 std::vector<std::string> splitList(const std::string& text);
 // Thread-safe. Prints a progress line every so often (or a bar on a terminal) unless quiet.

@@ -67,7 +67,8 @@ struct RenderCommand {
 
 struct DetectCommand {
   std::vector<std::string> images;
-  std::string out = ".", sensor, method = "gauss";
+  std::string out = ".", method = "gauss";
+  CameraFlags camera;
   double threshold = 5.0;
   bool quiet = false;
   CLI::App* app = nullptr;
@@ -76,21 +77,22 @@ struct DetectCommand {
     app = parent.add_subcommand("detect", "Find star spots and their sub-pixel centroids in images");
     app->add_option("images", images, "Image files (PNG, TIFF, FITS, JPEG; 8/16-bit or float)")->required();
     app->add_option("--out", out, "Output folder for <image>.spots.json")->capture_default_str();
-    app->add_option("--sensor", sensor, "Sensor JSON (gain, saturation, PSF width; checks the image size)");
+    camera.add(*app, "Sensor JSON (its detector section, if any, gives gain, saturation, PSF width; checks the image size)");
     addMethod(app, method);
     app->add_option("--threshold", threshold, "Detection threshold in noise sigmas")->check(CLI::Range(2.0, 100.0))->capture_default_str();
     app->add_flag("--quiet", quiet, "No progress output");
   }
 
   int run() const {
-    std::optional<Sensor> sensor_model;
-    if (!sensor.empty()) sensor_model = loadSensor(sensor);
-    DetectOptions options;
-    options.method = centroidMethodFromString(method);
-    if (sensor_model) options = detectOptionsFor(*sensor_model, options.method);
-    options.threshold_sigma = threshold;
+    // Detection needs no camera; one given checks the images' size, and a sensor's detector
+    // section (rendered frames) gives its gain, saturation and PSF width.
+    std::optional<Sensor> sensor;
+    if (camera.givesCamera()) {
+      const LoadedImage first = loadImage(images.front());
+      sensor = camera.resolve(first.image.width, first.image.height, kDefaultSensor, images.front());
+    }
     Progress progress("detect", static_cast<int>(images.size()), quiet);
-    const BatchOutcome batch = detectImages(images, out, sensor_model, options, batchHooks(progress));
+    const BatchOutcome batch = detectImages(images, out, sensor, centroidMethodFromString(method), threshold, batchHooks(progress));
     progress.finish();
     if (!quiet) std::printf("detected spots in %zu of %zu images\n", images.size() - batch.failed(), images.size());
     return exitCodeOf(batch);
@@ -134,7 +136,7 @@ struct IdentifyCommand {
 struct CalibrateCommand {
   std::vector<std::string> id_files;
   CameraFlags camera;
-  std::string catalog = defaultCatalogPath(), model = "joint", select = "all", out = "calibration.json";
+  std::string catalog = defaultCatalogPath(), model = "joint", select = "all", out = "calibration.json", hold, free;
   double epsilon = 0.05, gamma = 1.0;
   int distortion_terms = 1;
   bool allow_mixed = false;
@@ -154,6 +156,10 @@ struct CalibrateCommand {
     app->add_option("--distortion-terms", distortion_terms, "Joint model: radial terms q1..qN")->check(CLI::Range(1, 3))->capture_default_str();
     app->add_option("--out", out, "Calibrated camera JSON; an OpenCV YAML is written beside it")->capture_default_str();
     app->add_flag("--allow-mixed", allow_mixed, "Calibrate identifications of different cameras or runs together");
+    app->add_option("--hold", hold, "Parameters kept at their nominal values, comma-separated (cx, cy, q1, q2, q3)")
+        ->check(parameterListValidator(/*focal_allowed=*/false));
+    app->add_option("--free", free, "Parameters fitted whatever the data determine, comma-separated (cx, cy, q1, q2, q3)")
+        ->check(parameterListValidator(/*focal_allowed=*/false));
   }
 
   int run() const {
@@ -171,6 +177,9 @@ struct CalibrateCommand {
     options.epsilon_mm = epsilon;
     options.gamma_deg = gamma;
     options.distortion_terms = distortion_terms;
+    options.held = parameterSetFromList(hold);
+    options.kept_free = parameterSetFromList(free);
+    if (options.held.bits & options.kept_free.bits) throw UsageError("--hold and --free name the same parameter");
     const CalibrationResult result = calibrateIdentificationFiles(files, sensor, StarCatalog::load(catalog), job);
     writeJsonFile(out, toJson(result));
     writeOpenCvYaml(stripExtension(out) + ".yaml", result.camera);
@@ -178,6 +187,7 @@ struct CalibrateCommand {
                 "residual rms %.2f\" -> %.2f\"\n",
                 model.c_str(), select.c_str(), result.frames, result.stars, result.pairs, result.camera.focal_mm,
                 result.camera.cx_mm, result.camera.cy_mm, result.camera.q1, result.rms_before_arcsec, result.rms_after_arcsec);
+    if (!result.note.empty()) std::printf("note: %s\n", result.note.c_str());
     printQuality(assessCalibration(result), result.camera.pitch_mm, "");
     return 0;
   }
@@ -308,7 +318,7 @@ struct InspectCommand {
 };
 
 struct EvalRealCommand {
-  std::string dir, catalog = defaultCatalogPath(), cache_dir = defaultCacheDir(), out;
+  std::string dir, catalog = defaultCatalogPath(), cache_dir = defaultCacheDir(), out, sidecars;
   double focal_error_percent = 3.0, focal_tolerance_percent = 15.0;
   std::vector<std::string> groups;
   CLI::App* app = nullptr;
@@ -324,10 +334,12 @@ struct EvalRealCommand {
     app->add_option("--group", groups, "Image stems of one camera to calibrate together, comma-separated (repeatable)");
     app->add_option("--cache-dir", cache_dir, "Pattern-database cache folder ('' for none)")->capture_default_str();
     app->add_option("--out", out, "Write the evaluation as JSON to this file");
+    app->add_option("--sidecars", sidecars, "Write each frame's <stem>.spots.json and <stem>.id.json into this folder");
   }
 
   int run() const {
     RealEvalOptions options;
+    options.sidecar_dir = sidecars;
     options.focal_error_percent = focal_error_percent;
     options.focal_tolerance = focal_tolerance_percent / 100.0;
     options.cache_dir = cache_dir;

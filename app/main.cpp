@@ -28,6 +28,9 @@ int main(int argc, char** argv) {
   }
   try {
     return starcal::cli::runSelected(app, *commands);
+  } catch (const starcal::UsageError& error) {
+    std::fprintf(stderr, "starcal: %s (see --help)\n", error.what());
+    return static_cast<int>(ExitCode::kUsage);
   } catch (const starcal::InputError& error) {
     std::fprintf(stderr, "starcal: error: %s\n", error.what());
     return static_cast<int>(ExitCode::kBadInput);

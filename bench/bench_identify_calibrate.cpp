@@ -3,6 +3,7 @@
 
 #include "starcal/calibrate.hpp"
 #include "starcal/detect.hpp"
+#include "starcal/frames.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/real_frames.hpp"
@@ -65,7 +66,8 @@ void BM_Calibrate100Frames(benchmark::State& state) {
 BENCHMARK(BM_Calibrate100Frames)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 // A real 10.2 deg camera (PiFinder, 512x512): the database for a new camera, built and loaded.
-CameraModel realCamera() { return sensorFromFocalLength(512, 512, 2879.0 * 0.005, 0.005, "bench").nominal; }
+Sensor realCameraSensor() { return sensorFromFocalLength(512, 512, 2879.0 * kAssumedPitchMm, kAssumedPitchMm, "bench"); }
+CameraModel realCamera() { return realCameraSensor().nominal; }
 
 void BM_BuildPatternDatabaseTenDegrees(benchmark::State& state) {
   const auto& w = world();
@@ -98,12 +100,13 @@ void BM_RealFrameDetectAndIdentify(benchmark::State& state) {
     return;
   }
   const auto& w = world();
-  const CameraModel camera = realCamera();
-  const FieldDatabases database(w.catalog, camera, 0.15, "");
+  const Sensor camera = realCameraSensor();
+  const FieldDatabases database(w.catalog, camera.nominal, 0.15, "");
   database.at(0);  // built before timing: this measures the frame, not the database
+  const FrameStages stages = FrameStages::forSensor(camera, w.catalog, database, CentroidMethod::kGaussianFit, 0.15);
   const LoadedImage image = loadImage(path);
   bool solved = false;
-  for (auto _ : state) solved = identifyRealFrame(image, camera, w.catalog, database, identifyOptionsFor(camera, 0.15)).identification.solved;
+  for (auto _ : state) solved = stages.solve(image).identification.solved;
   if (!solved) state.SkipWithError("frame not identified");
 }
 BENCHMARK(BM_RealFrameDetectAndIdentify)->Unit(benchmark::kMillisecond);

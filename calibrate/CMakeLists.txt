@@ -1,4 +1,14 @@
-add_library(starcal_calibrate src/calibrate.cpp src/export.cpp)
+add_library(starcal_calibrate
+  src/angle_errors.cpp
+  src/export.cpp
+  src/normal_sums.cpp
+  src/pair_diagnostics.cpp
+  src/pair_system.cpp
+  src/policy.cpp
+  src/quality.cpp
+  src/sandwich.cpp
+  src/solver.cpp
+  src/star_selection.cpp)
 target_include_directories(starcal_calibrate PUBLIC include)
 target_link_libraries(starcal_calibrate PUBLIC starcal_core)
 # `#pragma omp simd` in the pair loops, with no OpenMP runtime.

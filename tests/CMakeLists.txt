@@ -35,7 +35,7 @@ add_test(NAME Run.InterruptedAndResumedEqualsUninterrupted
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/interrupt_resume.sh $<TARGET_FILE:starcal>)
 set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIMEOUT 300)
 
-starcal_test(pipeline_tests pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
+starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
 target_link_libraries(pipeline_tests PRIVATE starcal_pipeline PkgConfig::WCSLIB)
 target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")
 add_test(NAME Readme.WorkedExampleForARealCameraRunsVerbatim
@@ -53,3 +53,9 @@ starcal_test(report_tests report/test_inspect.cpp)
 target_link_libraries(report_tests PRIVATE starcal_report)
 add_test(NAME Run.FourShardsMergedEqualOneRun COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/shard_merge.sh $<TARGET_FILE:starcal>)
 set_tests_properties(Run.FourShardsMergedEqualOneRun PROPERTIES TIMEOUT 300)
+
+# One answer whatever the door: every command that detects, identifies or calibrates, on the real frames.
+starcal_test(door_tests cli/test_doors.cpp)
+target_compile_definitions(door_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>"
+                           STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")
+add_dependencies(door_tests starcal)

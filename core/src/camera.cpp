@@ -4,6 +4,50 @@
 #include <cmath>
 
 namespace starcal {
+
+const char* parameterName(CameraParameter p) {
+  switch (p) {
+    case CameraParameter::kFocal: return "f_mm";
+    case CameraParameter::kCx: return "cx_mm";
+    case CameraParameter::kCy: return "cy_mm";
+    case CameraParameter::kQ1: return "q1";
+    case CameraParameter::kQ2: return "q2";
+    case CameraParameter::kQ3: return "q3";
+  }
+  return "?";
+}
+
+std::optional<CameraParameter> parameterFromName(const std::string& name) {
+  static constexpr const char* kShortNames[kCameraParameterCount] = {"f", "cx", "cy", "q1", "q2", "q3"};
+  for (CameraParameter p : kAllCameraParameters) {
+    if (name == kShortNames[indexOf(p)] || name == parameterName(p)) return p;
+  }
+  return std::nullopt;
+}
+
+double parameterValue(const CameraModel& camera, CameraParameter p) {
+  switch (p) {
+    case CameraParameter::kFocal: return camera.focal_mm;
+    case CameraParameter::kCx: return camera.cx_mm;
+    case CameraParameter::kCy: return camera.cy_mm;
+    case CameraParameter::kQ1: return camera.q1;
+    case CameraParameter::kQ2: return camera.q2;
+    case CameraParameter::kQ3: return camera.q3;
+  }
+  return 0.0;
+}
+
+void setParameter(CameraModel& camera, CameraParameter p, double value) {
+  switch (p) {
+    case CameraParameter::kFocal: camera.focal_mm = value; break;
+    case CameraParameter::kCx: camera.cx_mm = value; break;
+    case CameraParameter::kCy: camera.cy_mm = value; break;
+    case CameraParameter::kQ1: camera.q1 = value; break;
+    case CameraParameter::kQ2: camera.q2 = value; break;
+    case CameraParameter::kQ3: camera.q3 = value; break;
+  }
+}
+
 namespace {
 
 Eigen::Vector2d detectorCentrePx(const CameraModel& camera) {
@@ -99,24 +143,27 @@ std::optional<Eigen::Vector2d> idealFromBearing(const CameraModel& camera,
                          -camera.focal_mm * bearing.y() / bearing.z());
 }
 
+Eigen::Vector2d principalMmFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel) {
+  return mmFromPixel(camera, pixel) - Eigen::Vector2d(camera.cx_mm, camera.cy_mm);
+}
+
+Eigen::Vector2d pixelFromPrincipalMm(const CameraModel& camera, const Eigen::Vector2d& mm) {
+  return pixelFromMm(camera, mm + Eigen::Vector2d(camera.cx_mm, camera.cy_mm));
+}
+
 std::optional<Eigen::Vector2d> pixelFromBearing(const CameraModel& camera,
                                                 const Eigen::Vector3d& bearing) {
   const auto ideal = idealFromBearing(camera, bearing);
   if (!ideal) return std::nullopt;
-  const Eigen::Vector2d principal(camera.cx_mm, camera.cy_mm);
-  return pixelFromMm(camera, distortedFromIdeal(camera, *ideal) + principal);
+  return pixelFromPrincipalMm(camera, distortedFromIdeal(camera, *ideal));
 }
 
 Eigen::Vector2d idealPixelFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel) {
-  const Eigen::Vector2d principal(camera.cx_mm, camera.cy_mm);
-  const Eigen::Vector2d ideal = idealFromDistorted(camera, mmFromPixel(camera, pixel) - principal);
-  return pixelFromMm(camera, ideal + principal);
+  return pixelFromPrincipalMm(camera, idealFromDistorted(camera, principalMmFromPixel(camera, pixel)));
 }
 
 Eigen::Vector3d bearingFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel) {
-  const Eigen::Vector2d principal(camera.cx_mm, camera.cy_mm);
-  return bearingFromIdeal(camera,
-                          idealFromDistorted(camera, mmFromPixel(camera, pixel) - principal));
+  return bearingFromIdeal(camera, idealFromDistorted(camera, principalMmFromPixel(camera, pixel)));
 }
 
 bool isOnDetector(const CameraModel& camera, const Eigen::Vector2d& pixel) {

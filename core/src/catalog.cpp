@@ -167,13 +167,12 @@ std::vector<VisibleStar> StarCatalog::starsOnDetector(const CameraModel& camera,
     const Eigen::Vector3d bearing = rotation * stars_[index].unit;
     const auto ideal = idealFromBearing(camera, bearing);
     if (!ideal) continue;
-    const Eigen::Vector2d principal(camera.cx_mm, camera.cy_mm);
-    const Eigen::Vector2d pixel = pixelFromMm(camera, distortedFromIdeal(camera, *ideal) + principal);
+    const Eigen::Vector2d pixel = pixelFromPrincipalMm(camera, distortedFromIdeal(camera, *ideal));
     const bool inside = pixel.x() >= -0.5 - margin_px && pixel.y() >= -0.5 - margin_px &&
                         pixel.x() <= camera.width_px - 0.5 + margin_px &&
                         pixel.y() <= camera.height_px - 0.5 + margin_px;
     if (!inside) continue;
-    visible.push_back({index, pixel, pixelFromMm(camera, *ideal + principal), bearing});
+    visible.push_back({index, pixel, pixelFromPrincipalMm(camera, *ideal), bearing});
   }
   return visible;
 }

@@ -444,8 +444,31 @@ Json toJson(const Identification& id) {
     out["false_match_probability"] = id.false_match_probability;
   } else {
     out["reason"] = id.reason;
+    out["failure"] = toString(id.failure);
   }
   return out;
+}
+
+namespace {
+constexpr std::pair<IdentifyFailure, const char*> kFailureNames[] = {{IdentifyFailure::kNone, "none"},
+                                                                     {IdentifyFailure::kTooFewSpots, "too_few_spots"},
+                                                                     {IdentifyFailure::kFieldTooNarrow, "field_too_narrow"},
+                                                                     {IdentifyFailure::kBudgetSpent, "budget_spent"},
+                                                                     {IdentifyFailure::kNoPatternMatched, "no_pattern_matched"}};
+}  // namespace
+
+std::string toString(IdentifyFailure failure) {
+  for (const auto& [kind, name] : kFailureNames) {
+    if (kind == failure) return name;
+  }
+  return "none";
+}
+
+IdentifyFailure identifyFailureFromString(const std::string& text) {
+  for (const auto& [kind, name] : kFailureNames) {
+    if (text == name) return kind;
+  }
+  return IdentifyFailure::kNone;
 }
 
 Identification identificationFromJson(const Json& json, const std::string& file) {
@@ -472,6 +495,7 @@ Identification identificationFromJson(const Json& json, const std::string& file)
     id.false_match_probability = top.number("false_match_probability", 1.0);
   } else {
     id.reason = top.text("reason", "");
+    id.failure = identifyFailureFromString(top.text("failure", "none"));
   }
   const Json& matches = top.array("matches");
   for (std::size_t i = 0; i < matches.size(); ++i) {

@@ -54,7 +54,6 @@ Sensor sensorFromFieldOfView(int width_px, int height_px, double fov_width_deg, 
   if (!(fov_width_deg > 0.0 && fov_width_deg < 170.0)) {
     throw InputError(what + ": field of view " + std::to_string(fov_width_deg) + " deg must lie in (0, 170)");
   }
-  constexpr double kAssumedPitchMm = 0.005;
   const double focal_mm = 0.5 * width_px * kAssumedPitchMm / std::tan(0.5 * fov_width_deg * kDegToRad);
   return sensorFromFocalLength(width_px, height_px, focal_mm, kAssumedPitchMm, what);
 }

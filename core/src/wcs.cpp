@@ -53,7 +53,7 @@ void fitForwardSip(const CameraModel& camera, std::vector<Term>& a, std::vector<
   for (int j = 0; j < kGrid; ++j) {
     for (int i = 0; i < kGrid; ++i) {
       const Eigen::Vector2d pixel(-0.5 + camera.width_px * i / (kGrid - 1.0), -0.5 + camera.height_px * j / (kGrid - 1.0));
-      const Eigen::Vector2d distorted_mm = mmFromPixel(camera, pixel) - Eigen::Vector2d(camera.cx_mm, camera.cy_mm);
+      const Eigen::Vector2d distorted_mm = principalMmFromPixel(camera, pixel);
       const Eigen::Vector2d ideal_mm = idealFromDistorted(camera, distorted_mm);
       offsets.push_back(pixel - centre_px);
       corrections.push_back((ideal_mm - distorted_mm) / camera.pitch_mm);

@@ -87,19 +87,28 @@ Eigen::Matrix3d smallRotation(const Eigen::Vector3d& angles) {
   return Eigen::AngleAxisd(angle, angles / angle).toRotationMatrix();
 }
 
+// The fit's parameter vector: three small rotation angles, then camera parameters (core's
+// CameraParameter names) in the order the data can carry them: f, q1, then the principal point.
+constexpr int kRotationAngles = 3;
+constexpr CameraParameter kFittedCameraParameters[] = {CameraParameter::kFocal, CameraParameter::kQ1, CameraParameter::kCx,
+                                                       CameraParameter::kCy};
+// Finite-difference steps of each entry (rad, then the camera parameters' units).
+constexpr double kJacobianSteps[kRotationAngles + std::size(kFittedCameraParameters)] = {1e-6, 1e-6, 1e-6, 1e-4,
+                                                                                          1e-7, 1e-4, 1e-4};
+
 // Which camera parameters the data can carry: few stars fit attitude and focal length only.
 enum FreeParameters { kAttitudeFocal = 4, kWithDistortion = 5, kWithPrincipalPoint = 7 };
+
+static_assert(kWithPrincipalPoint == kRotationAngles + std::size(kFittedCameraParameters));
 
 int freeParametersFor(std::size_t pairs) { return pairs >= 8 ? kWithDistortion : kAttitudeFocal; }
 
 Model applyStep(const Model& model, const Eigen::VectorXd& step) {
   Model out = model;
-  out.rotation = smallRotation(step.head<3>()) * model.rotation;
-  out.camera.focal_mm += step[3];
-  if (step.size() > 4) out.camera.q1 += step[4];
-  if (step.size() > 6) {
-    out.camera.cx_mm += step[5];
-    out.camera.cy_mm += step[6];
+  out.rotation = smallRotation(step.head<kRotationAngles>()) * model.rotation;
+  for (Eigen::Index k = kRotationAngles; k < step.size(); ++k) {
+    const CameraParameter p = kFittedCameraParameters[k - kRotationAngles];
+    setParameter(out.camera, p, parameterValue(out.camera, p) + step[k]);
   }
   return out;
 }
@@ -124,7 +133,7 @@ struct Refined {
 // Gauss-Newton on pixel residuals with a numerical Jacobian (a handful of parameters).
 Refined refine(const Model& start, const std::vector<Pair>& pairs, const Frame& frame, int free_parameters) {
   Refined out{start, Eigen::MatrixXd::Zero(free_parameters, free_parameters)};
-  const double steps[7] = {1e-6, 1e-6, 1e-6, 1e-4, 1e-7, 1e-4, 1e-4};
+  const double* steps = kJacobianSteps;
   Eigen::VectorXd r0, r1;
   for (int iteration = 0; iteration < 6; ++iteration) {
     if (!residuals(out.model, pairs, frame, r0)) return out;
@@ -436,7 +445,7 @@ void recordSolution(Identification& id, const Verified& verified, const Frame& f
 }
 
 // Why a frame was not identified, as a kind: some reasons hold for every pattern database.
-enum class Failure { kNone, kTooFewSpots, kFieldTooNarrow, kBudgetSpent, kNoPatternMatched };
+using Failure = IdentifyFailure;
 
 struct Attempt {
   Identification id;
@@ -549,6 +558,7 @@ Attempt identifyWith(const SpotList& spots, const CameraModel& nominal, const St
   attempt.id.width_px = spots.width_px;
   attempt.id.height_px = spots.height_px;
   attempt.id.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time).count();
+  attempt.id.failure = attempt.failure;
   return attempt;
 }
 
@@ -561,7 +571,7 @@ FieldOfView fieldOfView(const CameraModel& camera) {
 
 IdentifyOptions identifyOptionsFor(const CameraModel& nominal, double focal_tolerance) {
   IdentifyOptions options;
-  options.max_pattern_edge_deg = std::round(0.75 * fieldOfView(nominal).width_deg * 1000.0) / 1000.0;
+  options.max_pattern_edge_deg = std::round(kImagePatternEdgeOfField * fieldOfView(nominal).width_deg * 1000.0) / 1000.0;
   options.max_focal_scale_error = focal_tolerance;
   return options;
 }

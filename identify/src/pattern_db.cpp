@@ -170,7 +170,7 @@ PatternDatabaseOptions patternOptionsFor(const CameraModel& nominal) {
   const double steps = std::round(std::log(fieldOfView(nominal).width_deg / 20.0) / std::log(1.02));
   const double width_deg = 20.0 * std::pow(1.02, steps);
   PatternDatabaseOptions options;
-  options.max_edge_deg = std::round(0.8 * width_deg * 1000.0) / 1000.0;
+  options.max_edge_deg = std::round(kDatabasePatternEdgeOfField * width_deg * 1000.0) / 1000.0;
   options.density_radius_deg = std::round(0.5 * width_deg * 1000.0) / 1000.0;
   return options;
 }

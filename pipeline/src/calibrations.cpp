@@ -17,8 +17,7 @@ std::vector<CalibrationOutcome> calibrateTable2Fits(const std::vector<Calibratio
     options.selection = fit.selection;
     try {
       // The joint model fits what the data determine (a narrow field may hold the principal point).
-      outcome.result = fit.model == CalibrationModel::kJoint ? calibrateWhatTheDataDetermine(frames, nominal, options)
-                                                             : calibrate(frames, nominal, options);
+      outcome.result = calibrateWithPolicy(frames, nominal, options);
     } catch (const NoSolutionError& error) {
       outcome.reason = error.what();
     }

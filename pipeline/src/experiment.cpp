@@ -40,21 +40,31 @@ void addSeed(const std::vector<CalibrationFrame>& frames, const Sensor& sensor, 
   }
 }
 
+// The spread over seeds, everywhere: the sample standard deviation (n - 1; with 20 seeds the
+// plain one reads 2.5 % low). 0 for fewer than two values.
+double sampleStandardDeviation(const std::vector<double>& values) {
+  if (values.size() < 2) return 0.0;
+  double mean = 0.0, mean_square = 0.0;
+  for (double v : values) {
+    mean += v / values.size();
+    mean_square += v * v / values.size();
+  }
+  return std::sqrt(std::max(0.0, mean_square - mean * mean) * values.size() / (values.size() - 1.0));
+}
+
 // Standard deviation over the fits of each parameter, beside its mean standard error.
 std::vector<TableRow::ParameterCheck> parameterChecks(const std::vector<CalibrationResult>& fits) {
   std::vector<TableRow::ParameterCheck> checks;
   if (fits.size() < 2) return checks;
   for (std::size_t a = 0; a < fits.front().parameters.size(); ++a) {
     TableRow::ParameterCheck check{fits.front().parameters[a], 0.0, 0.0};
-    double mean = 0.0, mean_square = 0.0;
+    std::vector<double> values;
     for (const auto& fit : fits) {
       const auto index = static_cast<Eigen::Index>(a);
-      mean += fit.values[index] / fits.size();
-      mean_square += fit.values[index] * fit.values[index] / fits.size();
+      values.push_back(fit.values[index]);
       check.mean_standard_error += fit.standard_errors[index] / fits.size();
     }
-    // Sample standard deviation (n - 1): with 20 seeds the plain one reads 2.5 % low.
-    check.spread = std::sqrt(std::max(0.0, mean_square - mean * mean) * fits.size() / (fits.size() - 1.0));
+    check.spread = sampleStandardDeviation(values);
     checks.push_back(check);
   }
   return checks;
@@ -63,12 +73,12 @@ std::vector<TableRow::ParameterCheck> parameterChecks(const std::vector<Calibrat
 // Means over the seeds of one fit.
 void averageFits(const std::vector<CalibrationResult>& fits, const Sensor& sensor, TableRow& row) {
   const double true_df = sensor.truth.focal_mm - sensor.nominal.focal_mm;
-  double sum_error2 = 0;
+  std::vector<double> errors;
   for (const auto& fit : fits) {
     const double df = fit.camera.focal_mm - sensor.nominal.focal_mm;
     row.df_mm += df / fits.size();
     row.error_mm += (df - true_df) / fits.size();
-    sum_error2 += (df - true_df) * (df - true_df);
+    errors.push_back(df - true_df);
     row.standard_error_mm += fit.standard_errors[0] / fits.size();
     row.q1 += fit.camera.q1 / fits.size();
     row.cx_error_mm += (fit.camera.cx_mm - sensor.truth.cx_mm) / fits.size();
@@ -77,7 +87,7 @@ void averageFits(const std::vector<CalibrationResult>& fits, const Sensor& senso
     row.frames += fit.frames;
     row.pairs += fit.pairs;
   }
-  row.spread_mm = fits.size() > 1 ? std::sqrt(std::max(0.0, sum_error2 / fits.size() - row.error_mm * row.error_mm)) : 0.0;
+  row.spread_mm = sampleStandardDeviation(errors);
   row.parameters = parameterChecks(fits);
   row.frames /= static_cast<int>(fits.size());
   row.pairs /= static_cast<int>(fits.size());
@@ -108,8 +118,8 @@ TableRow rowOf(const std::string& variant, std::size_t k, const VariantFits& fit
 std::vector<TableRow> runHe2016Experiment(const Sensor& sensor, const StarCatalog& catalog, int frame_count, int seeds,
                                           std::uint64_t first_seed,
                                           const std::function<void(const std::string&)>& progress) {
-  const FieldDatabases databases(catalog, sensor.nominal, 0.10, "");
-  const FrameStages stages = FrameStages::forSensor(sensor, catalog, databases, CentroidMethod::kGaussianFit, 0.10);
+  const FieldDatabases databases(catalog, sensor.nominal, kRenderedFocalTolerance, "");
+  const FrameStages stages = FrameStages::forSensor(sensor, catalog, databases, CentroidMethod::kGaussianFit, kRenderedFocalTolerance);
   std::vector<TableRow> rows;
   auto run_variant = [&](const std::string& variant, int repetitions, auto attitudes_for_seed) {
     VariantFits fits;

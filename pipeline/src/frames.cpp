@@ -27,11 +27,23 @@ bool isImageExtension(std::string ext) {
 
 }  // namespace
 
-SpotList detectFrame(const LoadedImage& image, DetectOptions options, bool saturation_from_data) {
+SpotFinder SpotFinder::forSensor(const Sensor* sensor, CentroidMethod method, double threshold_sigma) {
+  SpotFinder finder;
+  const bool described = sensor && sensor->has_detector;
+  if (described) finder.options = detectOptionsFor(*sensor, method);
+  finder.options.method = method;
+  finder.options.threshold_sigma = threshold_sigma;
   // A camera described by its geometry alone clips where its data say, not where a default
   // detector would.
-  if (saturation_from_data) options.saturation_adu = saturationLevelOf(image);
-  return detectSpots(image, options);
+  finder.saturation_from_data = !described;
+  return finder;
+}
+
+SpotList SpotFinder::detect(const LoadedImage& image) const {
+  if (!saturation_from_data) return detectSpots(image, options);
+  DetectOptions with_saturation = options;
+  with_saturation.saturation_adu = saturationLevelOf(image);
+  return detectSpots(image, with_saturation);
 }
 
 FrameStages FrameStages::forSensor(const Sensor& sensor, const StarCatalog& catalog, const FieldDatabases& databases,
@@ -39,15 +51,28 @@ FrameStages FrameStages::forSensor(const Sensor& sensor, const StarCatalog& cata
   return FrameStages{sensor,
                      catalog,
                      databases,
-                     detectOptionsFor(sensor, method),
+                     SpotFinder::forSensor(&sensor, method),
                      identifyOptionsFor(sensor.nominal, focal_tolerance),
                      sensor.nominal};
 }
 
-SpotList FrameStages::detect(const LoadedImage& image) const { return detectFrame(image, detect_options, !sensor.has_detector); }
+SpotList FrameStages::detect(const LoadedImage& image) const { return spot_finder.detect(image); }
 
 Identification FrameStages::identifyStars(const SpotList& spots) const {
   return starcal::identifyStars(spots, identify_camera, catalog, databases, identify_options);
+}
+
+FrameStages::Solution FrameStages::solve(const LoadedImage& image) const {
+  Solution solution;
+  solution.spots = detect(image);
+  solution.identification = identifyStars(solution.spots);
+  return solution;
+}
+
+LoadedImage loadedFromCounts(Image16 counts) {
+  LoadedImage image;
+  image.counts = std::move(counts);
+  return image;
 }
 
 SimulatedFrame simulateFrame(const FrameStages& stages, const Attitude& attitude, std::uint64_t seed,
@@ -55,11 +80,11 @@ SimulatedFrame simulateFrame(const FrameStages& stages, const Attitude& attitude
   SimulatedFrame frame;
   auto start = std::chrono::steady_clock::now();
   RenderedFrame rendered = renderFrame(stages.sensor, stages.catalog, attitude, seed, options.render);
-  const Image16 counts = countsFromFrame(rendered);
+  const LoadedImage counts = loadedFromCounts(countsFromFrame(rendered));
   frame.truth = std::move(rendered.truth);
   frame.times.render_or_load_ms = msSince(start);
   start = std::chrono::steady_clock::now();
-  frame.spots = detectSpots(counts, stages.detect_options);
+  frame.spots = stages.detect(counts);
   frame.times.detect_ms = msSince(start);
   if (!options.identify) return frame;
   if (options.perturbation) perturbSpots(frame.spots, *options.perturbation, options.perturbation_seed);

@@ -28,11 +28,12 @@ BatchOutcome renderFrames(const Sensor& sensor, const StarCatalog& catalog, cons
 }
 
 BatchOutcome detectImages(const std::vector<std::string>& images, const std::string& out, const std::optional<Sensor>& sensor,
-                          const DetectOptions& options, const BatchHooks& hooks) {
+                          CentroidMethod method, double threshold_sigma, const BatchHooks& hooks) {
   createDirectories(out);
+  const SpotFinder finder = SpotFinder::forSensor(sensor ? &*sensor : nullptr, method, threshold_sigma);
   return runBatch(static_cast<int>(images.size()), defaultThreadCount(), [&](int i) {
     const LoadedImage image = sensor ? loadFrameFor(images[i], *sensor) : loadImage(images[i]);
-    SpotList spots = detectFrame(image, options, !sensor || !sensor->has_detector);
+    SpotList spots = finder.detect(image);
     spots.image = images[i];
     writeJsonFile(sidecarPath(out, images[i], ".spots.json"), toJson(spots));
   }, hooks);
@@ -145,7 +146,8 @@ CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& i
   }
   if (!job.allow_mixed) refuseMixedInputs(id_files, ids);
   try {
-    return calibrate(calibrationFrames(ids, catalog), sensor.nominal, job.options);
+    // The policy of run and eval-real: the same identifications give the same calibration.
+    return calibrateWithPolicy(calibrationFrames(ids, catalog), sensor.nominal, job.options);
   } catch (const NoSolutionError& error) {
     const std::string inputs =
         id_files.size() == 1 ? id_files[0] : id_files[0] + " and " + std::to_string(id_files.size() - 1) + " more";
@@ -155,8 +157,9 @@ CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& i
 
 DetectionCampaign evaluateDetectionCampaign(const Sensor& sensor, const StarCatalog& catalog, int frames, std::uint64_t seed,
                                             CentroidMethod method, const RenderOptions& render) {
-  const FieldDatabases no_databases(catalog, sensor.nominal, 0.10, "");  // built only when used: never here
-  const FrameStages stages = FrameStages::forSensor(sensor, catalog, no_databases, method, 0.10);
+  // Built only when used: never here.
+  const FieldDatabases no_databases(catalog, sensor.nominal, kRenderedFocalTolerance, "");
+  const FrameStages stages = FrameStages::forSensor(sensor, catalog, no_databases, method, kRenderedFocalTolerance);
   const auto attitudes = randomAttitudes(frames, seed);
   std::vector<FrameDetection> detections(frames);
   std::vector<double> detect_ms(frames);
@@ -186,9 +189,10 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
   CameraModel believed = sensor.nominal;
   believed.focal_mm *= 1.0 + focal_error;
   // What a user knows: the believed camera, to 10 %. The first database is timed (no cache).
-  const FieldDatabases databases(catalog, believed, 0.10, "");
-  const FrameStages stages{sensor, catalog, databases, detectOptionsFor(sensor, CentroidMethod::kGaussianFit),
-                           identifyOptionsFor(believed, 0.10), believed};
+  const FieldDatabases databases(catalog, believed, kRenderedFocalTolerance, "");
+  FrameStages stages = FrameStages::forSensor(sensor, catalog, databases, CentroidMethod::kGaussianFit, kRenderedFocalTolerance);
+  stages.identify_options = identifyOptionsFor(believed, kRenderedFocalTolerance);
+  stages.identify_camera = believed;
   IdentificationCampaign campaign;
   campaign.seed = seed;
   campaign.focal_error = focal_error;

@@ -13,12 +13,12 @@
 #include "starcal/detect.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
+#include "starcal/frames.hpp"
 #include "starcal/json_io.hpp"
 
 namespace starcal {
 namespace {
 
-constexpr double kAssumedPitchMm = 0.005;  // eval-real knows focal lengths in px only
 constexpr double kMatchCheckRadiusPx = 3.0;
 constexpr double kSameSpotPx = 1.5;
 constexpr double kMatchCheckArcsec = 30.0;
@@ -117,8 +117,18 @@ std::string describeCalibration(const CalibrationResult& result) {
 struct FrameInput {
   std::string image_path;
   ReferenceSolve reference;
-  CameraModel nominal;
+  Sensor camera;  // what a user would say: the pixel count and a focal-length guess
 };
+
+// The frame's sidecars as `run` writes them (same names, same provenance fields).
+void writeSidecars(const std::string& dir, const std::string& image_path, FrameStages::Solution solution) {
+  createDirectories(dir);
+  const std::string stem = joinPath(dir, frameNameOf(image_path));
+  solution.spots.image = fileName(image_path);
+  writeJsonFile(stem + ".spots.json", toJson(solution.spots));
+  solution.identification.spots_file = fileName(stem) + ".spots.json";
+  writeJsonFile(stem + ".id.json", toJson(solution.identification));
+}
 
 RealFrameCheck checkFrame(const FrameInput& input, const StarCatalog& catalog, DatabaseShelf& shelf,
                           const RealEvalOptions& options, Identification* identification) {
@@ -130,13 +140,15 @@ RealFrameCheck checkFrame(const FrameInput& input, const StarCatalog& catalog, D
   if (image.image.width != input.reference.width_px || image.image.height != input.reference.height_px) {
     throw InputError(input.image_path + ": image size differs from its reference's width_px/height_px");
   }
-  const FieldDatabases& databases = shelf.forCamera(input.nominal);
+  // The per-frame path of every command (run --from-images, detect + identify).
+  const FrameStages stages = FrameStages::forSensor(input.camera, catalog, shelf.forCamera(input.camera.nominal),
+                                                    CentroidMethod::kGaussianFit, options.focal_tolerance);
   const auto start = std::chrono::steady_clock::now();
-  RealFrameResult result = identifyRealFrame(image, input.nominal, catalog, databases,
-                                             identifyOptionsFor(input.nominal, options.focal_tolerance));
+  const FrameStages::Solution result = stages.solve(image);
   check.detect_identify_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   const Identification& id = result.identification;
   *identification = id;
+  if (!options.sidecar_dir.empty()) writeSidecars(options.sidecar_dir, input.image_path, result);
   check.spots = static_cast<int>(result.spots.spots.size());
   check.solved = id.solved;
   check.reason = id.reason;
@@ -151,7 +163,7 @@ RealFrameCheck checkFrame(const FrameInput& input, const StarCatalog& catalog, D
                                            input.reference.centre_dec_deg) /
                           (kRadToArcsec / input.reference.focal_px);
   try {
-    const CalibrationResult calibration = calibrateWhatTheDataDetermine(calibrationFrames({id}, catalog), input.nominal);
+    const CalibrationResult calibration = calibrateWithPolicy(calibrationFrames({id}, catalog), input.camera.nominal);
     check.focal_error_percent = 100.0 * (calibration.camera.focal_mm / calibration.camera.pitch_mm / input.reference.focal_px - 1.0);
     check.calibration = describeCalibration(calibration);
   } catch (const NoSolutionError& error) {
@@ -182,9 +194,9 @@ RealGroupCheck checkGroup(const std::vector<std::string>& stems, const std::map<
     group.reason = std::to_string(stems.size() - members.size()) + " of its frames not identified";
     return group;
   }
-  const CameraModel& nominal = inputs.at(stems.front()).nominal;
+  const CameraModel& nominal = inputs.at(stems.front()).camera.nominal;
   try {
-    const CalibrationResult result = calibrateWhatTheDataDetermine(calibrationFrames(members, catalog), nominal);
+    const CalibrationResult result = calibrateWithPolicy(calibrationFrames(members, catalog), nominal);
     group.calibrated = true;
     group.focal_px = result.camera.focal_mm / result.camera.pitch_mm;
     group.focal_error_percent = 100.0 * (group.focal_px / group.reference_mean_focal_px - 1.0);
@@ -220,16 +232,6 @@ ReferenceSolve loadReferenceSolve(const std::string& path) {
   return r;
 }
 
-RealFrameResult identifyRealFrame(const LoadedImage& image, const CameraModel& nominal, const StarCatalog& catalog,
-                                  const FieldDatabases& databases, const IdentifyOptions& options) {
-  DetectOptions detect;
-  detect.saturation_adu = saturationLevelOf(image);
-  RealFrameResult result;
-  result.spots = detectSpots(image, detect);
-  result.identification = identifyStars(result.spots, nominal, catalog, databases, options);
-  return result;
-}
-
 RealEvaluation evaluateRealFrames(const std::string& dir, const StarCatalog& catalog, const RealEvalOptions& options) {
   std::vector<ReferenceSolve> references;
   std::vector<std::string> stems;
@@ -247,7 +249,7 @@ RealEvaluation evaluateRealFrames(const std::string& dir, const StarCatalog& cat
     const std::string image_path = joinPath(dir, references[i].image);
     FrameInput input{image_path, references[i],
                      sensorFromFocalLength(references[i].width_px, references[i].height_px, guess_px * kAssumedPitchMm,
-                                           kAssumedPitchMm, image_path).nominal};
+                                           kAssumedPitchMm, image_path)};
     RealFrameCheck check = checkFrame(input, catalog, shelf, options, &ids[stems[i]]);
     inputs.emplace(stems[i], std::move(input));
     if (check.reference_solved) {

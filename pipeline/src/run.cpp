@@ -85,10 +85,8 @@ LoadedImage renderAndWrite(const RunContext& c, const Attitude& attitude, FrameR
   frame.truth.sensor = c.options.sensor_label;
   if (isSaved(c.options, record.index)) writeImage16(record.image, frame.width, frame.height, frame.adu);
   writeJsonFile(stemIn(c, record) + ".truth.json", toJson(frame.truth), Durability::kLater);
-  LoadedImage image;  // a rendered frame goes to detection as its counts, like a 16-bit file
-  image.counts = Image16{frame.width, frame.height, std::move(frame.adu)};
   record.truth = std::move(frame.truth);
-  return image;
+  return loadedFromCounts(Image16{frame.width, frame.height, std::move(frame.adu)});
 }
 
 void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, FrameRecord& record) {
@@ -228,7 +226,7 @@ void summariseFrames(const RunResult& result, const BatchOutcome& batch, RunSumm
     if (!r.processed) {
       summary.failures.push_back({fileName(r.image), batch.errors[i]});
     } else if (!r.id.solved) {
-      summary.not_identified.push_back({fileName(r.image), r.id.reason});
+      summary.not_identified.push_back({fileName(r.image), r.id.reason, r.id.failure});
     }
   }
 }
@@ -401,7 +399,7 @@ RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
   result.started = std::chrono::steady_clock::now();
   claimRunFolder(options, runIdentity(options));
   // Rendered frames come from a camera known to a few %; real images from a rough guess.
-  const double tolerance = result.simulate ? 0.10 : options.focal_tolerance;
+  const double tolerance = result.simulate ? kRenderedFocalTolerance : options.focal_tolerance;
   const FieldDatabases databases(result.catalog, result.sensor.nominal, tolerance, options.cache_dir);
   const RunContext context{options, result.sensor, result.catalog,
                            FrameStages::forSensor(result.sensor, result.catalog, databases,
@@ -511,15 +509,14 @@ nlohmann::json toJson(const RunTimings& t) {
 }
 
 std::string mostCommonReason(const std::vector<FrameNote>& not_identified) {
-  // Reasons are grouped by what precedes their details in parentheses.
-  std::map<std::string, int> counts;
-  for (const auto& frame : not_identified) ++counts[frame.text.substr(0, frame.text.find(" ("))];
+  std::map<IdentifyFailure, int> counts;
+  for (const auto& frame : not_identified) ++counts[frame.kind];
   const auto best = std::max_element(counts.begin(), counts.end(), [](auto& a, auto& b) { return a.second < b.second; });
   if (best == counts.end()) return "none recorded";
   for (const auto& frame : not_identified) {  // the first full reason of that kind, with its details
-    if (frame.text.rfind(best->first, 0) == 0) return frame.text + (counts.size() > 1 ? " (and others)" : "");
+    if (frame.kind == best->first) return frame.text + (counts.size() > 1 ? " (and others)" : "");
   }
-  return best->first;
+  return toString(best->first);
 }
 
 }  // namespace starcal

@@ -46,12 +46,11 @@ const cv::Scalar kTruthColour{60, 60, 255}, kSpotColour{80, 220, 80}, kSaturated
 const cv::Scalar kLabelColour{0, 230, 255}, kArrowColour{255, 200, 0};
 
 void drawDistortion(cv::Mat& view, const CameraModel& c, double scale) {
-  const Eigen::Vector2d principal(c.cx_mm, c.cy_mm);
   for (int gy = 1; gy < 8; ++gy) {
     for (int gx = 1; gx < 8; ++gx) {
       const Eigen::Vector2d ideal_px(gx * c.width_px / 8.0, gy * c.height_px / 8.0);
-      const Eigen::Vector2d ideal_mm = mmFromPixel(c, ideal_px) - principal;
-      const Eigen::Vector2d distorted_px = pixelFromMm(c, distortedFromIdeal(c, ideal_mm) + principal);
+      const Eigen::Vector2d ideal_mm = principalMmFromPixel(c, ideal_px);
+      const Eigen::Vector2d distorted_px = pixelFromPrincipalMm(c, distortedFromIdeal(c, ideal_mm));
       const Eigen::Vector2d tip = ideal_px + 10.0 * (distorted_px - ideal_px);
       cv::arrowedLine(view, at(ideal_px.x(), ideal_px.y(), scale), at(tip.x(), tip.y(), scale), kArrowColour, 1, cv::LINE_AA,
                       0, 0.15);

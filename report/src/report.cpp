@@ -276,12 +276,11 @@ std::string distortionSection(const RunResult& run) {
   field.equalAspect();
   auto arrows_of = [](const CameraModel& c) {
     std::vector<SvgPlot::Arrow> arrows;
-    const Eigen::Vector2d principal(c.cx_mm, c.cy_mm);
     for (int gy = 0; gy <= 8; ++gy) {
       for (int gx = 0; gx <= 8; ++gx) {
         const Eigen::Vector2d ideal_px(gx * (c.width_px - 1) / 8.0, gy * (c.height_px - 1) / 8.0);
-        const Eigen::Vector2d ideal_mm = mmFromPixel(c, ideal_px) - principal;
-        const Eigen::Vector2d distorted = pixelFromMm(c, distortedFromIdeal(c, ideal_mm) + principal);
+        const Eigen::Vector2d ideal_mm = principalMmFromPixel(c, ideal_px);
+        const Eigen::Vector2d distorted = pixelFromPrincipalMm(c, distortedFromIdeal(c, ideal_mm));
         arrows.push_back({ideal_px.x(), ideal_px.y(), 10.0 * (distorted.x() - ideal_px.x()), 10.0 * (distorted.y() - ideal_px.y())});
       }
     }

@@ -109,7 +109,7 @@ TEST(Calibrate, QualityIsWeakForADozenStarsAndGoodForManyFrames) {
   EXPECT_TRUE(few.weak);
   EXPECT_NE(std::find(few.warnings.begin(), few.warnings.end(), "only 12 stars"), few.warnings.end());
   CalibrationOptions fixed_point;
-  fixed_point.fit_principal_point = false;
+  fixed_point.held = kPrincipalPoint;
   const CalibrationQuality many = assessCalibration(calibrate(syntheticFrames(truth, 50, 40, 0.05, 8), kNominal, fixed_point));
   EXPECT_FALSE(many.weak);
   EXPECT_EQ(many.held, (std::vector<std::string>{"cx_mm", "cy_mm"}));

@@ -11,27 +11,12 @@
 #include "starcal/catalog.hpp"
 #include "starcal/image_io.hpp"
 #include "starcal/json_io.hpp"
+#include "starcal_process.hpp"
 
 namespace starcal {
 namespace {
 
 namespace fs = std::filesystem;
-
-struct Outcome {
-  int exit_code;
-  std::string output;
-};
-
-// `environment`: assignments put before the command, "NAME=value ".
-Outcome starcal(const std::string& arguments, const std::string& environment = "") {
-  const std::string command = environment + STARCAL_BINARY + " " + arguments + " 2>&1";
-  std::FILE* pipe = popen(command.c_str(), "r");
-  std::string output;
-  char buffer[4096];
-  while (std::fgets(buffer, sizeof buffer, pipe)) output += buffer;
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
-}
 
 class Cli : public ::testing::Test {
  protected:
@@ -202,19 +187,26 @@ TEST_F(Cli, MissingOrCorruptCatalogIsRefused) {
               3, "row.csv:2: ra_deg outside [0, 360)");
 }
 
+// Data of another size than the camera given are refused (bad input); with no camera given, the
+// default rendering preset is not silently assumed for them: the user is told to give the camera.
 TEST_F(Cli, SpotsAndIdentificationsFromAnotherSensorAreRefused) {
   SpotList spots;
   spots.width_px = 2048;
   spots.height_px = 2048;
   writeJsonFile(path("other.spots.json"), toJson(spots));
-  expectError(starcal("identify " + path("other.spots.json") + " --out " + path("o")), 3,
-              "other.spots.json: the spots' image is 2048x2048 but the sensor is 1024x1024");
+  expectError(starcal("identify " + path("other.spots.json") + " --out " + path("o") + " --sensor " +
+                      assetPath("sensors/he2016.json")),
+              3, "other.spots.json: the spots' image is 2048x2048 but the sensor is 1024x1024");
+  expectError(starcal("identify " + path("other.spots.json") + " --out " + path("o")), 2,
+              "other.spots.json: the data are 2048x2048 px, not the default camera's (he2016.json, 1024x1024): give the camera");
   Identification id;
   id.width_px = 640;
   id.height_px = 480;
   writeJsonFile(path("other.id.json"), toJson(id));
-  expectError(starcal("calibrate " + path("other.id.json") + " --out " + path("cal.json")), 3,
-              "other.id.json: the identification's image is 640x480 but the sensor is");
+  expectError(starcal("calibrate " + path("other.id.json") + " --out " + path("cal.json") + " --sensor " +
+                      assetPath("sensors/he2016.json")),
+              3, "other.id.json: the identification's image is 640x480 but the sensor is");
+  expectError(starcal("calibrate " + path("other.id.json") + " --out " + path("cal.json")), 2, "give the camera");
 }
 
 TEST_F(Cli, CalibrationWithoutEnoughDataSaysSoWithExitCodeFour) {
@@ -443,6 +435,44 @@ TEST_F(Cli, RunFolderOfAnotherRunIsRefusedUnlessForced) {
   EXPECT_EQ(readJsonFile(path("f/run.json"))["frames"].get<int>(), 2);
 }
 
+
+// calibrate holds what it is told to hold and frees what it is told to free; the focal length is
+// always fitted, and a parameter cannot be both.
+TEST_F(Cli, CalibrateHoldsAndFreesParametersOnRequest) {
+  ASSERT_EQ(starcal("run --frames 4 --seed 5 --quiet --out " + path("run")).exit_code, 0);
+  const Outcome held = starcal("calibrate " + path("run") + " --hold cx,cy --out " + path("held.json"));
+  ASSERT_EQ(held.exit_code, 0) << held.output;
+  const Json held_json = readJsonFile(path("held.json"));
+  EXPECT_EQ(held_json["parameter_order"], Json({"f_mm", "q1"}));
+  EXPECT_NE(held_json["note"].get<std::string>().find("held at the nominal value on request: cx_mm, cy_mm"), std::string::npos);
+  EXPECT_NE(held.output.find("note: held at the nominal value on request: cx_mm, cy_mm"), std::string::npos) << held.output;
+  EXPECT_NE(held.output.find("held: cx_mm, cy_mm"), std::string::npos) << held.output;
+
+  const Outcome freed = starcal("calibrate " + path("run") + " --free cx,cy,q1 --out " + path("free.json"));
+  ASSERT_EQ(freed.exit_code, 0) << freed.output;
+  EXPECT_EQ(readJsonFile(path("free.json"))["parameter_order"], Json({"f_mm", "cx_mm", "cy_mm", "q1"}));
+
+  expectError(starcal("calibrate " + path("run") + " --hold f --out " + path("f.json")), 2, "f cannot be held");
+  expectError(starcal("calibrate " + path("run") + " --hold cx --free cx --out " + path("x.json")), 2,
+              "--hold and --free name the same parameter");
+  expectError(starcal("calibrate " + path("run") + " --hold cz --out " + path("x.json")), 2, "'cz' is not a camera parameter");
+}
+
+// A narrow field's calibration: run holds the principal point there, and calibrate of the same
+// identifications holds it too, for the same reason (one policy).
+TEST_F(Cli, CalibrateDecidesWhatTheDataDetermineAsRunDoes) {
+  ASSERT_EQ(starcal("run --frames 1 --seed 3 --quiet --sensor " + assetPath("sensors/narrow8.json") + " --out " + path("run"))
+                .exit_code,
+            0);
+  const Json from_run = readJsonFile(path("run/calibration_joint_all.json"));
+  ASSERT_FALSE(from_run["note"].get<std::string>().empty());  // run held something: the case this is about
+  const Outcome again = starcal("calibrate " + path("run") + " --out " + path("again.json"));
+  ASSERT_EQ(again.exit_code, 0) << again.output;
+  const Json from_calibrate = readJsonFile(path("again.json"));
+  EXPECT_EQ(from_calibrate["parameter_order"], from_run["parameter_order"]);
+  EXPECT_EQ(from_calibrate["note"], from_run["note"]);
+  EXPECT_EQ(from_calibrate["camera"], from_run["camera"]);
+}
 
 }  // namespace
 }  // namespace starcal

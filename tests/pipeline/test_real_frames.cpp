@@ -10,6 +10,7 @@
 
 #include <unistd.h>
 
+#include "starcal/frames.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/identify_eval.hpp"
 #include "starcal/real_frames.hpp"
@@ -83,13 +84,13 @@ TEST(RealFrames, MirroredForeignAndRandomSpotsAreRefused) {
   const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
   const std::string image_path = realFramesDir() + "/pifinder_orion_bad.png";
   const ReferenceSolve reference = loadReferenceSolve(realFramesDir() + "/pifinder_orion_bad.reference.json");
-  const double pitch = 0.005;
-  const CameraModel nominal =
-      sensorFromFocalLength(512, 512, reference.focal_px * pitch, pitch, "test").nominal;
+  const Sensor camera = sensorFromFocalLength(512, 512, reference.focal_px * kAssumedPitchMm, kAssumedPitchMm, "test");
+  const CameraModel& nominal = camera.nominal;
   const std::string cache = freshCacheDir();
   const FieldDatabases database(catalog, nominal, 0.15, cache);
   const IdentifyOptions options = identifyOptionsFor(nominal, 0.15);
-  const RealFrameResult real = identifyRealFrame(loadImage(image_path), nominal, catalog, database, options);
+  const FrameStages stages = FrameStages::forSensor(camera, catalog, database, CentroidMethod::kGaussianFit, 0.15);
+  const FrameStages::Solution real = stages.solve(loadImage(image_path));
   ASSERT_TRUE(real.identification.solved) << real.identification.reason;
 
   SpotList mirrored = real.spots;
@@ -115,12 +116,11 @@ TEST(RealFrames, WcsOfASolvedFramePutsTheReferenceStarsWhereTheyWereMeasured) {
   SKIP_WITHOUT_REAL_FRAMES();
   const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
   const ReferenceSolve reference = loadReferenceSolve(realFramesDir() + "/oresat_img_7660.reference.json");
-  const double pitch = 0.005;
-  const CameraModel nominal = sensorFromFocalLength(reference.width_px, reference.height_px,
-                                                    1.03 * reference.focal_px * pitch, pitch, "test").nominal;
-  const FieldDatabases database(catalog, nominal, 0.15, "");
-  const RealFrameResult result = identifyRealFrame(loadImage(realFramesDir() + "/oresat_img_7660.png"), nominal, catalog,
-                                                   database, identifyOptionsFor(nominal, 0.15));
+  const Sensor camera = sensorFromFocalLength(reference.width_px, reference.height_px,
+                                              1.03 * reference.focal_px * kAssumedPitchMm, kAssumedPitchMm, "test");
+  const FieldDatabases database(catalog, camera.nominal, 0.15, "");
+  const FrameStages stages = FrameStages::forSensor(camera, catalog, database, CentroidMethod::kGaussianFit, 0.15);
+  const FrameStages::Solution result = stages.solve(loadImage(realFramesDir() + "/oresat_img_7660.png"));
   ASSERT_TRUE(result.identification.solved) << result.identification.reason;
   std::string header = tanSipHeader(result.identification.camera_estimate, result.identification.attitude);
   int rejected = 0, count = 0;

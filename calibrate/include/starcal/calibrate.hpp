@@ -45,7 +45,10 @@ struct CalibrationOptions {
   double gamma_deg = 1.0;       // half-width of the case-2 band
   double q1_for_beta = 5e-4;    // q1 used in eq. 15 (the paper's assumed distortion)
   int distortion_terms = 1;     // joint model: q1, or q1..q2, or q1..q3
-  bool fit_principal_point = true;
+  // Parameters kept at their nominal values (f cannot be held: it is what is calibrated).
+  CameraParameterSet held;
+  // Parameters calibrateWhatTheDataDetermine leaves free whatever the data say (--free).
+  CameraParameterSet kept_free;
   bool robust = true;           // Huber weights against the odd bad match
   int max_iterations = 50;
   // Up to this many star pairs, a pass keeps every pair's value (8 bytes each) so that exact
@@ -92,11 +95,18 @@ struct PairAngleError {
 std::vector<PairAngleError> pairAngleErrors(const std::vector<CalibrationFrame>& frames, const CameraModel& camera);
 
 // Like calibrate(), but when the data cannot determine every requested parameter (a narrow field
-// with a dozen stars, say) it fits fewer: first without the principal point, then the focal
-// length alone. The result's note says what was left out and why. Throws when even f is not
-// determined.
+// with a dozen stars, say) it fits fewer: first without the principal point, then without the
+// distortion; a fit that does not converge falls back the same way. Parameters in
+// options.kept_free are never dropped, those in options.held never fitted. The result's note
+// says what was left out and why. Throws when even f is not determined.
 CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
                                                 const CalibrationOptions& options = {});
+
+// The calibration policy of every command (run, calibrate, eval-real, experiment): the joint
+// model fits what the data determine; the paper's model fits f, cx, cy as the paper does
+// (less only where options.held says).
+CalibrationResult calibrateWithPolicy(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                                      const CalibrationOptions& options = {});
 
 // Residual R_ij = v_i.v_j - w_i.w_j of one pair and its gradient (eq. 4-5): the solver's own
 // pair term, for tests.

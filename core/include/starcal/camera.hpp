@@ -11,6 +11,7 @@
 //    w = (-x, -y, f) / |(-x, -y, f)|, boresight is camera +z.
 #include <Eigen/Core>
 #include <optional>
+#include <string>
 #include <opencv2/core.hpp>
 
 namespace starcal {
@@ -27,9 +28,47 @@ struct CameraModel {
   double q3 = 0.0;  // mm^-6
 };
 
+// The camera's calibratable parameters, named: one layout for every fit of them (the calibration's
+// parameter vector is in this order; the identifier's fit puts the same parameters after its
+// three rotation angles). A new distortion term is added here, in parameterValue/setParameter and
+// in the model's functions below.
+enum class CameraParameter : int { kFocal = 0, kCx, kCy, kQ1, kQ2, kQ3 };
+inline constexpr int kCameraParameterCount = 6;
+inline constexpr CameraParameter kAllCameraParameters[kCameraParameterCount] = {
+    CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy,
+    CameraParameter::kQ1,    CameraParameter::kQ2, CameraParameter::kQ3};
+inline constexpr int indexOf(CameraParameter p) { return static_cast<int>(p); }
+// "f_mm", "cx_mm", "cy_mm", "q1", "q2", "q3": the names of the JSON outputs.
+const char* parameterName(CameraParameter p);
+// "f", "cx", "cy", "q1", "q2", "q3" (and the JSON names): empty for anything else.
+std::optional<CameraParameter> parameterFromName(const std::string& name);
+double parameterValue(const CameraModel& camera, CameraParameter p);
+void setParameter(CameraModel& camera, CameraParameter p, double value);
+
+// A set of camera parameters (which to hold, which to keep free).
+struct CameraParameterSet {
+  unsigned bits = 0;
+  bool has(CameraParameter p) const { return (bits >> indexOf(p)) & 1u; }
+  CameraParameterSet& add(CameraParameter p) {
+    bits |= 1u << indexOf(p);
+    return *this;
+  }
+  CameraParameterSet& remove(CameraParameter p) {
+    bits &= ~(1u << indexOf(p));
+    return *this;
+  }
+  bool empty() const { return bits == 0; }
+};
+inline constexpr CameraParameterSet kPrincipalPoint{(1u << 1) | (1u << 2)};
+
 // Detector-centred millimetres <-> pixels.
 Eigen::Vector2d mmFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel);
 Eigen::Vector2d pixelFromMm(const CameraModel& camera, const Eigen::Vector2d& mm);
+
+// Pixels <-> millimetres from the principal point (the point distortion is centred on): the step
+// every projection takes, written once. principalMmFromPixel = mmFromPixel - (cx, cy).
+Eigen::Vector2d principalMmFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel);
+Eigen::Vector2d pixelFromPrincipalMm(const CameraModel& camera, const Eigen::Vector2d& mm);
 
 // Radial distortion factor 1 + q1 r^2 + q2 r^4 + q3 r^6 at squared ideal radius r2 (mm^2).
 double radialDistortionFactor(const CameraModel& camera, double r2);

@@ -14,6 +14,12 @@ class InputError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// A usage mistake found only once the data are read (exit 2): a flag the data show is needed.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 // The data are valid but do not determine an answer (too few stars, degenerate geometry, ...).
 class NoSolutionError : public std::runtime_error {
  public:

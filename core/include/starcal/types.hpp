@@ -67,6 +67,11 @@ struct StarMatch {
   double y_px = 0.0;
 };
 
+// Why a frame was not identified, as a kind; Identification::reason gives the details.
+enum class IdentifyFailure { kNone, kTooFewSpots, kFieldTooNarrow, kBudgetSpent, kNoPatternMatched };
+std::string toString(IdentifyFailure failure);  // "too_few_spots", ... ("none" when solved)
+IdentifyFailure identifyFailureFromString(const std::string& name);  // unknown names: kNone
+
 struct Identification {
   std::string spots_file;
   std::string image;
@@ -74,6 +79,7 @@ struct Identification {
   int height_px = 0;
   bool solved = false;
   std::string reason;  // why it failed, empty when solved
+  IdentifyFailure failure = IdentifyFailure::kNone;  // the kind of that reason
   Attitude attitude;            // boresight through the principal point of camera_estimate
   double focal_scale = 1.0;    // estimated focal length / nominal focal length
   CameraModel camera_estimate;  // the identifier's rough camera (f, principal point, q1)

@@ -21,6 +21,17 @@
 
 namespace starcal {
 
+// The largest pattern edge, as a fraction of the field width: the database stores patterns up to
+// kDatabasePatternEdgeOfField, the identifier forms image patterns up to kImagePatternEdgeOfField
+// of the nominal field. The database's reach must exceed the identifier's: its field is the
+// nominal one rounded to a 2 % grid (up to 1 % narrower), and within the focal tolerance a
+// pattern measured at 0.75 of the nominal field may span up to 0.8 of the database's
+// (0.8 / 0.75 = 1.067: 6.7 % of margin; wider guesses go to the tolerance's extreme databases).
+inline constexpr double kDatabasePatternEdgeOfField = 0.8;
+inline constexpr double kImagePatternEdgeOfField = 0.75;
+static_assert(kDatabasePatternEdgeOfField > kImagePatternEdgeOfField * 1.05,
+              "the database must hold every pattern the identifier can form, with margin");
+
 struct PatternDatabaseOptions {
   double max_magnitude = 6.5;        // catalog stars that may form patterns
   double density_radius_deg = 10.0;  // keep at most density_count stars (brightest) ...
@@ -30,7 +41,7 @@ struct PatternDatabaseOptions {
 };
 
 // Database settings for a camera's field of view (the defaults above are those of a 20 deg
-// field). Patterns span up to 0.8 of the field width, and the sky is thinned to about ten
+// field). Patterns span up to kDatabasePatternEdgeOfField of the field width, and the sky is thinned to about ten
 // pattern stars per half-width radius, so that any field holds about ten of them whatever its
 // size and every star has the same number of pattern neighbours (the database grows as 1/FOV^2
 // until the catalog runs out of stars).
@@ -123,7 +134,7 @@ struct IdentifyOptions {
   double max_principal_point_error_px = 2.0;
 };
 
-// Identification settings for a camera: pattern edges up to 0.75 of the nominal field width,
+// Identification settings for a camera: pattern edges up to kImagePatternEdgeOfField of the nominal field width,
 // and the focal length accepted within `focal_tolerance` (fraction) of nominal.
 IdentifyOptions identifyOptionsFor(const CameraModel& nominal, double focal_tolerance = 0.10);
 

@@ -24,9 +24,19 @@ struct StageTimes {
   double identify_ms = 0.0;
 };
 
-// Detection of a frame whose camera may be known by its geometry alone: without a detector
-// description the saturation level is read from the image itself.
-SpotList detectFrame(const LoadedImage& image, DetectOptions options, bool saturation_from_data);
+// How the spots of a frame are found, the same through every command (run, detect, eval-real,
+// the evaluations). A sensor that describes its detector (gain, saturation, PSF width: the
+// rendered sensors) detects with those. A camera known by its geometry alone (--fov-deg,
+// --focal-mm, a sensor file without "detector") or no camera at all detects with the defaults
+// and the saturation level each image shows: nothing is assumed about a detector nobody described.
+struct SpotFinder {
+  DetectOptions options;
+  bool saturation_from_data = true;
+  // `sensor` may be null (no camera given).
+  static SpotFinder forSensor(const Sensor* sensor, CentroidMethod method = CentroidMethod::kGaussianFit,
+                              double threshold_sigma = DetectOptions{}.threshold_sigma);
+  SpotList detect(const LoadedImage& image) const;
+};
 
 // Everything a frame goes through, set up once for a camera. `identify_camera` is the camera the
 // identifier believes (the nominal one, or a deliberately wrong one in evaluations).
@@ -34,17 +44,31 @@ struct FrameStages {
   const Sensor& sensor;
   const StarCatalog& catalog;
   const FieldDatabases& databases;
-  DetectOptions detect_options;
+  SpotFinder spot_finder;
   IdentifyOptions identify_options;
   CameraModel identify_camera;
 
-  // The usual set-up: the sensor's detection options, identification for its nominal camera
-  // known to `focal_tolerance`.
+  // The usual set-up: the sensor's detection (SpotFinder::forSensor), identification for its
+  // nominal camera known to `focal_tolerance`.
   static FrameStages forSensor(const Sensor& sensor, const StarCatalog& catalog, const FieldDatabases& databases,
                                CentroidMethod method, double focal_tolerance);
   SpotList detect(const LoadedImage& image) const;
   Identification identifyStars(const SpotList& spots) const;
+  // detect then identifyStars: one frame from its pixels to its stars.
+  struct Solution {
+    SpotList spots;
+    Identification identification;
+  };
+  Solution solve(const LoadedImage& image) const;
 };
+
+// A rendered frame's counts as detection takes them: like a 16-bit file's, without its type's
+// noise floor (rendered noise is known to be above a count).
+LoadedImage loadedFromCounts(Image16 counts);
+
+// The focal tolerance the rendered-frame commands give the identifier: rendered frames come from
+// a camera known to a few %, so +-10 % (real images take the user's --focal-tolerance).
+inline constexpr double kRenderedFocalTolerance = 0.10;
 
 // One rendered frame taken through every stage in memory.
 struct SimulatedFrame {

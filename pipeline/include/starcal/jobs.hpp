@@ -27,10 +27,10 @@ struct RenderJob {
 };
 BatchOutcome renderFrames(const Sensor& sensor, const StarCatalog& catalog, const RenderJob& job, const BatchHooks& hooks = {});
 
-// `starcal detect`: <out>/<frame>.spots.json for each image. Without a sensor, default options
-// and the saturation level each image shows.
+// `starcal detect`: <out>/<frame>.spots.json for each image, detected by SpotFinder::forSensor
+// (the same detection as every other command); with a sensor, an image of another size is refused.
 BatchOutcome detectImages(const std::vector<std::string>& images, const std::string& out, const std::optional<Sensor>& sensor,
-                          const DetectOptions& options, const BatchHooks& hooks = {});
+                          CentroidMethod method, double threshold_sigma, const BatchHooks& hooks = {});
 
 // `starcal identify`: <out>/<frame>.id.json (and .wcs when solved) for each spot file.
 struct IdentifyJob {

@@ -40,6 +40,9 @@ struct RealEvalOptions {
   double focal_tolerance = 0.15;     // what starcal is told about its guess
   std::string cache_dir;             // pattern databases (empty: built every time)
   std::vector<std::vector<std::string>> groups;  // image stems calibrated together (one camera)
+  // When set, each frame's <stem>.spots.json and <stem>.id.json are written here, as `run` writes
+  // them: what eval-real found can be inspected and calibrated like any other frame's.
+  std::string sidecar_dir;
 };
 
 struct RealFrameCheck {
@@ -79,14 +82,5 @@ struct RealEvaluation {
 
 // Throws InputError when `dir` holds no image with a reference beside it.
 RealEvaluation evaluateRealFrames(const std::string& dir, const StarCatalog& catalog, const RealEvalOptions& options);
-
-// Detect -> identify of one loaded real frame from the camera guess alone: saturation from the
-// image's data, the pattern database of that camera. Exposed for benchmarks and tests.
-struct RealFrameResult {
-  SpotList spots;
-  Identification identification;
-};
-RealFrameResult identifyRealFrame(const LoadedImage& image, const CameraModel& nominal, const StarCatalog& catalog,
-                                  const FieldDatabases& databases, const IdentifyOptions& options);
 
 }  // namespace starcal

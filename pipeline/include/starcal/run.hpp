@@ -69,6 +69,7 @@ struct FrameRecord {
 struct FrameNote {
   std::string image;  // file name
   std::string text;   // the error or the reason it was not identified
+  IdentifyFailure kind = IdentifyFailure::kNone;  // not identified: the kind of the reason
 };
 
 // summary.json: only what the data determine, so that a resumed run reproduces it exactly.
@@ -88,8 +89,8 @@ struct RunSummary {
   double residual_rms_true_camera_arcsec = 0.0;
 };
 nlohmann::json toJson(const RunSummary& summary);
-// The reason most frames were not identified for (its first full text), "(and others)" when
-// there were other kinds too.
+// The reason most frames were not identified for (the first full text of the most common kind),
+// "(and others)" when there were other kinds too.
 std::string mostCommonReason(const std::vector<FrameNote>& not_identified);
 
 // timings.json. Each stage is timed per frame by the wall clock and summed over frames that run

@@ -1,0 +1,128 @@
+// Which parameters a calibration fits: the policy that holds the principal point or the
+// distortion when the data do not determine them, and falls back when a fit fails.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "starcal/calibrate.hpp"
+#include "starcal/camera.hpp"
+#include "starcal/error.hpp"
+
+namespace starcal {
+namespace {
+
+// A principal point known no better than 1 % of the detector diagonal (a lens centred by hand
+// does as well) adds only its correlation with f and q1: the data do not determine it.
+std::optional<std::string> principalPointUndetermined(const CalibrationResult& result, const CameraModel& nominal) {
+  const double se_px = std::max(standardErrorOf(result, "cx_mm"), standardErrorOf(result, "cy_mm")) / nominal.pitch_mm;
+  const double limit_px = 0.01 * std::hypot(nominal.width_px, nominal.height_px);
+  if (!(se_px > limit_px)) return std::nullopt;
+  char text[160];
+  std::snprintf(text, sizeof text, "its standard error would be %.1f px, more than 1 %% of the diagonal (%.1f px)", se_px,
+                limit_px);
+  return std::string(text);
+}
+
+// A distortion term smaller than twice its standard error is noise the fit would hand to f.
+std::optional<std::string> distortionUndetermined(const CalibrationResult& result, const CalibrationOptions& options) {
+  if (options.model != CalibrationModel::kJoint || options.distortion_terms != 1) return std::nullopt;
+  const double q1 = result.camera.q1, se = standardErrorOf(result, "q1");
+  if (!(std::abs(q1) < 2.0 * se)) return std::nullopt;
+  char text[128];
+  std::snprintf(text, sizeof text, "q1 = %.3g is within twice its standard error (%.3g)", q1, se);
+  return std::string(text);
+}
+
+// The principal-point parameters the policy may hold: those free and not kept free by request.
+CameraParameterSet droppablePrincipalPoint(const CalibrationOptions& options) {
+  CameraParameterSet droppable;
+  for (CameraParameter p : {CameraParameter::kCx, CameraParameter::kCy}) {
+    if (!options.held.has(p) && !options.kept_free.has(p)) droppable.add(p);
+  }
+  return droppable;
+}
+
+bool distortionDroppable(const CalibrationOptions& options) {
+  return options.model == CalibrationModel::kJoint && !options.kept_free.has(CameraParameter::kQ1) &&
+         !options.kept_free.has(CameraParameter::kQ2) && !options.kept_free.has(CameraParameter::kQ3);
+}
+
+CalibrationOptions holding(CalibrationOptions options, CameraParameterSet more) {
+  options.held.bits |= more.bits;
+  return options;
+}
+
+// The distortion held at zero is the paper's model (f, cx, cy).
+CalibrationOptions withoutDistortion(CalibrationOptions options) {
+  options.model = CalibrationModel::kPaper;
+  return options;
+}
+
+// A fit that did not converge (or was degenerate) with everything free: fewer parameters, as
+// calibrateWhatTheDataDetermine would hold them; rethrows when nothing may be dropped.
+CalibrationResult calibrateWithFewer(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                                     const CalibrationOptions& options, const NoSolutionError& first) {
+  const CameraParameterSet principal_point = droppablePrincipalPoint(options);
+  if (!principal_point.empty()) {
+    try {
+      CalibrationResult result = calibrate(frames, nominal, holding(options, principal_point));
+      result.note = std::string("principal point fixed at its nominal value: ") + first.what();
+      return result;
+    } catch (const NoSolutionError&) {
+      if (!distortionDroppable(options)) throw;
+    }
+  }
+  if (!distortionDroppable(options)) throw first;
+  CalibrationResult result = calibrate(frames, nominal, withoutDistortion(holding(options, principal_point)));
+  result.note = std::string("focal length only (principal point and distortion fixed): ") + first.what();
+  return result;
+}
+
+}  // namespace
+
+CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                                                const CalibrationOptions& options) {
+  try {
+    CalibrationResult result = calibrate(frames, nominal, options);
+    CalibrationOptions fewer = options;
+    std::string note;
+    const CameraParameterSet principal_point = droppablePrincipalPoint(options);
+    if (!principal_point.empty()) {
+      if (const auto why = principalPointUndetermined(result, nominal)) {
+        fewer = holding(fewer, principal_point);
+        note = "principal point held at its nominal value: " + *why;
+        result = calibrate(frames, nominal, fewer);
+      }
+    }
+    if (distortionDroppable(options)) {
+      if (const auto why = distortionUndetermined(result, options)) {
+        fewer = withoutDistortion(fewer);
+        note += std::string(note.empty() ? "" : "; ") + "distortion held at zero: " + *why;
+        result = calibrate(frames, nominal, fewer);
+      }
+    }
+    result.note = note;
+    return result;
+  } catch (const NoSolutionError& first) {
+    return calibrateWithFewer(frames, nominal, options, first);
+  }
+}
+
+CalibrationResult calibrateWithPolicy(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                                      const CalibrationOptions& options) {
+  CalibrationResult result = options.model == CalibrationModel::kJoint ? calibrateWhatTheDataDetermine(frames, nominal, options)
+                                                                        : calibrate(frames, nominal, options);
+  std::string requested;
+  for (CameraParameter p : kAllCameraParameters) {
+    if (options.held.has(p)) requested += std::string(requested.empty() ? "" : ", ") + parameterName(p);
+  }
+  if (!requested.empty()) {
+    result.note = "held at the nominal value on request: " + requested + (result.note.empty() ? "" : "; " + result.note);
+  }
+  return result;
+}
+
+}  // namespace starcal

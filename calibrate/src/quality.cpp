@@ -1,0 +1,80 @@
+// How far a calibration can be trusted: its standard errors in pixels, its largest correlation,
+// and the warnings that make it weak.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "starcal/calibrate.hpp"
+
+namespace starcal {
+
+double standardErrorOf(const CalibrationResult& result, const std::string& name) {
+  for (std::size_t a = 0; a < result.parameters.size(); ++a) {
+    if (result.parameters[a] == name) return result.standard_errors[static_cast<Eigen::Index>(a)];
+  }
+  return 0.0;
+}
+
+CalibrationQuality assessCalibration(const CalibrationResult& r) {
+  CalibrationQuality q;
+  for (const char* name : {"f_mm", "cx_mm", "cy_mm", "q1"}) {
+    if (std::find(r.parameters.begin(), r.parameters.end(), name) == r.parameters.end()) q.held.push_back(name);
+  }
+  const CameraModel& c = r.camera;
+  const double corner_mm = 0.5 * std::hypot(c.width_px, c.height_px) * c.pitch_mm;
+  for (std::size_t a = 0; a < r.parameters.size(); ++a) {
+    const double se = r.standard_errors[static_cast<Eigen::Index>(a)];
+    const std::string& name = r.parameters[a];
+    if (name == "q1") {
+      q.standard_errors_px.push_back({"q1_at_corner", se * corner_mm * corner_mm * corner_mm / c.pitch_mm});
+    } else if (name == "f_mm" || name == "cx_mm" || name == "cy_mm") {
+      q.standard_errors_px.push_back({name.substr(0, name.size() - 3), se / c.pitch_mm});  // "f", "cx", "cy": in px
+    }
+    for (std::size_t b = a + 1; b < r.parameters.size(); ++b) {
+      const double rho = std::abs(r.correlations(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)));
+      if (rho > q.largest_correlation) {
+        q.largest_correlation = rho;
+        q.most_correlated = r.parameters[a] + "/" + r.parameters[b];
+      }
+    }
+  }
+  char text[160];
+  const double focal_relative = r.standard_errors.size() > 0 ? r.standard_errors[0] / c.focal_mm : 0.0;
+  if (focal_relative > 1e-3) {
+    std::snprintf(text, sizeof text, "focal length known to %.2f %% only", 100.0 * focal_relative);
+    q.warnings.push_back(text);
+  }
+  if (q.largest_correlation > 0.98) {
+    std::snprintf(text, sizeof text, "%s correlated at %.3f: the data barely separate them", q.most_correlated.c_str(),
+                  q.largest_correlation);
+    q.warnings.push_back(text);
+  }
+  const double diagonal_px = std::hypot(c.width_px, c.height_px);
+  for (const auto& [name, px] : q.standard_errors_px) {
+    if ((name == "cx" || name == "cy") && px > 0.01 * diagonal_px) {
+      std::snprintf(text, sizeof text, "%s known to %.1f px only (more than 1 %% of the diagonal)", name.c_str(), px);
+      q.warnings.push_back(text);
+    }
+  }
+  if (r.covariance_negative_eigenvalues > 0) {
+    q.warnings.push_back("standard errors rough: the sandwich covariance had " + std::to_string(r.covariance_negative_eigenvalues) +
+                         " negative eigenvalue(s), set to zero");
+  }
+  if (r.stars < 15) q.warnings.push_back("only " + std::to_string(r.stars) + " stars");
+  q.weak = !q.warnings.empty();
+  return q;
+}
+
+nlohmann::json toJson(const CalibrationQuality& q) {
+  nlohmann::json errors = nlohmann::json::object();
+  for (const auto& [name, px] : q.standard_errors_px) errors[name] = px;
+  return {{"verdict", q.weak ? "weak" : "good"},
+          {"held", q.held},
+          {"standard_errors_px", errors},
+          {"largest_correlation", q.largest_correlation},
+          {"most_correlated", q.most_correlated},
+          {"warnings", q.warnings}};
+}
+
+}  // namespace starcal

@@ -1,0 +1,205 @@
+// The fit: Gauss-Newton over the pair equations, with Huber weights, the checks that the data
+// determine the free parameters, and the sandwich covariance of the estimate.
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "pair_model.hpp"
+#include "pair_system.hpp"
+#include "star_selection.hpp"
+#include "starcal/attitude.hpp"
+#include "starcal/calibrate.hpp"
+#include "starcal/error.hpp"
+
+namespace starcal {
+namespace {
+
+using calib::kMadToSigma;
+using calib::Matrix6;
+using calib::PairSystem;
+using calib::selectStars;
+using calib::Vector6;
+using calib::withParameters;
+
+// Indices (CameraParameter order) of the parameters the options free: f always; the principal
+// point unless held; the joint model's distortion terms unless held.
+std::vector<int> freeParameters(const CalibrationOptions& options) {
+  std::vector<CameraParameter> candidates = {CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy};
+  if (options.model == CalibrationModel::kJoint) {
+    const CameraParameter terms[] = {CameraParameter::kQ1, CameraParameter::kQ2, CameraParameter::kQ3};
+    candidates.insert(candidates.end(), terms, terms + std::clamp(options.distortion_terms, 1, 3));
+  }
+  std::vector<int> free;
+  for (CameraParameter p : candidates) {
+    if (p == CameraParameter::kFocal || !options.held.has(p)) free.push_back(indexOf(p));
+  }
+  return free;
+}
+
+// Too few distinct stars or pairs determine nothing: said before any iteration.
+void requireEnoughData(const std::vector<CalibrationFrame>& frames, const CalibrationResult& result, const std::string& what) {
+  std::vector<int> distinct;
+  for (const auto& f : frames) {
+    for (const auto& star : f.stars) distinct.push_back(star.catalog_id);
+  }
+  std::sort(distinct.begin(), distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+  if (!frames.empty() && distinct.size() < 3) {
+    throw NoSolutionError(what + ": degenerate geometry, the selection holds only " + std::to_string(distinct.size()) +
+                          " distinct stars (" + std::to_string(result.pairs) + " pairs of the same stars in " +
+                          std::to_string(result.frames) + " frames cannot separate f, cx and cy)");
+  }
+  const int n_free = static_cast<int>(result.parameters.size());
+  if (result.pairs < 3 * n_free) {
+    throw NoSolutionError(what + ": only " + std::to_string(result.pairs) + " star pairs in " + std::to_string(result.frames) +
+                          " frames, too few to determine " + std::to_string(n_free) + " parameters");
+  }
+}
+
+// Degenerate geometry shows as a (near-)singular normal matrix once it is scaled to unit
+// diagonal: e.g. one star pair seen 100 times fixes one combination of f, cx, cy only.
+void requireWellConditioned(const Eigen::MatrixXd& normal, const CalibrationResult& result, const std::string& what) {
+  const Eigen::VectorXd scale = normal.diagonal().cwiseSqrt();
+  if ((scale.array() <= 0.0).any()) throw NoSolutionError(what + ": the star positions carry no information on some parameters");
+  const Eigen::MatrixXd scaled = scale.cwiseInverse().asDiagonal() * normal * scale.cwiseInverse().asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(scaled);
+  const double ratio = eigen.eigenvalues().minCoeff() / eigen.eigenvalues().maxCoeff();
+  if (!(ratio > 1e-8)) {
+    throw NoSolutionError(what + ": degenerate geometry (" + std::to_string(result.pairs) + " pairs from " +
+                          std::to_string(result.stars) + " star images cannot separate " +
+                          std::to_string(result.parameters.size()) + " parameters; normal-matrix conditioning " +
+                          std::to_string(ratio) + ")");
+  }
+}
+
+// Covariance of the free parameters. Pairs that share a star are not independent (a frame of n
+// stars gives n(n-1)/2 pairs from only 2n measured coordinates), so the formal sigma^2 (J^T J)^-1
+// is several times too small (6-7x on the he2016 experiment). The dyadic sandwich treats every
+// two pairs that share a star as correlated, and the same catalog star in several frames as one
+// (its catalog position error is common to them): A^-1 M A^-1 with
+// M = sum_k S_k S_k^T - sum_pairs s s^T, s = w r dR/dtheta of a pair, S_k the sum of s over the
+// pairs of catalog star k, and A = sum psi'(r) g g^T the slope of the Huber estimating equation
+// (the pairs the fit down-weights count in M by their bounded influence, not in A).
+// M is a difference, and with few stars a weakly determined direction can come out negative
+// (correlations beyond 1): such eigenvalues are set to zero, as Cameron, Gelbach & Miller (2011)
+// do for multi-way clustering, and the count is returned so that the quality says so.
+struct Covariance {
+  Eigen::MatrixXd matrix;
+  int negative_eigenvalues = 0;
+};
+Covariance parameterCovariance(const Eigen::MatrixXd& normal, const Matrix6& dyadic, const std::vector<int>& free) {
+  const int n_free = static_cast<int>(free.size());
+  Eigen::MatrixXd meat(n_free, n_free);
+  for (int a = 0; a < n_free; ++a) {
+    for (int b = 0; b < n_free; ++b) meat(a, b) = dyadic(free[a], free[b]);
+  }
+  const Eigen::MatrixXd inverse = normal.inverse();
+  Covariance out{inverse * meat * inverse};
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(out.matrix);
+  Eigen::VectorXd values = eigen.eigenvalues();
+  for (Eigen::Index k = 0; k < values.size(); ++k) {
+    if (values[k] < 0.0) {
+      values[k] = 0.0;
+      ++out.negative_eigenvalues;
+    }
+  }
+  if (out.negative_eigenvalues > 0) out.matrix = eigen.eigenvectors() * values.asDiagonal() * eigen.eigenvectors().transpose();
+  return out;
+}
+
+// Gauss-Newton from the nominal camera, with Huber weights from the second iteration on. The
+// robust scale returned is the one the last step ended with: the final weights. The first step's
+// star directions, at the nominal camera, also give the RMS angle error before the fit.
+struct Solution {
+  Vector6 theta;
+  double robust_scale = 0.0;
+};
+Solution solve(const PairSystem& system, const CameraModel& nominal, const std::vector<int>& free, const CalibrationOptions& options,
+              CalibrationResult& result, const std::string& what) {
+  Vector6 theta;
+  theta << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, 0.0, 0.0, 0.0;
+  const int n_free = static_cast<int>(free.size());
+  double robust_scale = 0.0;
+  // While the median moves by more than its window (the first steps), the residuals are kept so
+  // that it is selected from them without another pass; a median found in its window predicts
+  // that the next one will be too.
+  bool median_moving = true;
+  for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
+    const bool median_needed = options.robust && iteration >= 1;
+    const PairSystem::Linearised step = system.linearise(theta, robust_scale, robust_scale / kMadToSigma, median_needed && median_moving);
+    if (iteration == 0) {
+      requireWellConditioned(step.normal, result, what);
+      result.rms_before_arcsec = system.angleErrorRms(step.directions);  // at the nominal camera
+    }
+    const Eigen::VectorXd delta = -step.normal.ldlt().solve(step.rhs);
+    if (!delta.allFinite()) throw NoSolutionError(what + ": the least-squares step is not finite");
+    // The next step's weights come from the residuals this step was linearised at.
+    if (median_needed) {
+      robust_scale = kMadToSigma * system.medianAbsoluteResidual(step);
+      median_moving = !step.median_abs_residual.has_value();
+    }
+    for (int a = 0; a < n_free; ++a) theta[free[a]] += delta[a];
+    result.iterations = iteration + 1;
+    if (!(theta[0] > 0.5 * nominal.focal_mm && theta[0] < 2.0 * nominal.focal_mm) || !std::isfinite(theta[0])) {
+      throw NoSolutionError(what + ": diverged (focal length " + std::to_string(theta[0]) + " mm)");
+    }
+    const bool small = std::abs(delta[0]) < 1e-9 && (n_free < 3 || delta.segment(1, std::min(2, n_free - 1)).norm() < 1e-9);
+    if (small && iteration >= 2) break;
+    if (iteration == options.max_iterations - 1) throw NoSolutionError(what + ": did not converge");
+  }
+  return {theta, robust_scale};
+}
+
+void setEstimate(const Covariance& estimated, const Vector6& theta, const std::vector<int>& free, CalibrationResult& result) {
+  const Eigen::MatrixXd& covariance = estimated.matrix;
+  result.covariance_negative_eigenvalues = estimated.negative_eigenvalues;
+  const int n_free = static_cast<int>(free.size());
+  result.standard_errors_method = "dyadic sandwich: pairs that share a star, in any frame, are correlated; Huber-bounded pairs by their influence";
+  result.values.resize(n_free);
+  result.standard_errors.resize(n_free);
+  result.correlations.resize(n_free, n_free);
+  for (int a = 0; a < n_free; ++a) {
+    result.values[a] = theta[free[a]];
+    result.standard_errors[a] = std::sqrt(covariance(a, a));
+    for (int b = 0; b < n_free; ++b) {
+      const double scale = std::sqrt(covariance(a, a) * covariance(b, b));
+      result.correlations(a, b) = scale > 0.0 ? covariance(a, b) / scale : (a == b ? 1.0 : 0.0);
+    }
+  }
+}
+
+}  // namespace
+
+CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
+                            const CalibrationOptions& options) {
+  CalibrationResult result;
+  result.model = options.model;
+  result.selection = options.selection;
+  const double beta = betaMaxRad(options.q1_for_beta, nominal.focal_mm, options.epsilon_mm);
+  result.beta_max_deg = beta * kRadToDeg;
+  const std::vector<CalibrationFrame> frames = selectStars(input_frames, nominal, options, beta);
+  const std::vector<int> free = freeParameters(options);
+  for (int p : free) result.parameters.push_back(parameterName(static_cast<CameraParameter>(p)));
+  result.frames = static_cast<int>(frames.size());
+  for (const auto& f : frames) {
+    result.stars += static_cast<int>(f.stars.size());
+    result.pairs += static_cast<int>(f.stars.size() * (f.stars.size() - 1) / 2);
+  }
+  const std::string what = toString(options.model) + " model, " + toString(options.selection) + " stars";
+  requireEnoughData(frames, result, what);
+
+  const PairSystem system(frames, nominal, free, options.pair_values_kept_at_most);
+  const auto [theta, robust_scale] = solve(system, nominal, free, options, result, what);
+  PairSystem::AfterFit after = system.afterFit(theta, robust_scale);
+  setEstimate(parameterCovariance(after.bread, after.dyadic, free), theta, free, result);
+  result.camera = withParameters(nominal, theta);
+  result.rms_after_arcsec = after.rms_arcsec;
+  result.outliers = std::move(after.outliers);
+  return result;
+}
+
+}  // namespace starcal

@@ -1,0 +1,71 @@
+#include "star_selection.hpp"
+
+#include <cmath>
+#include <string>
+#include <utility>
+
+#include "pair_model.hpp"
+#include "starcal/attitude.hpp"
+#include "starcal/error.hpp"
+
+namespace starcal {
+namespace calib {
+namespace {
+
+double incidenceAngle(const CameraModel& nominal, const CalibrationStar& star) {
+  const Eigen::Vector2d m = distortedMm(nominal, star);
+  return std::atan2(m.norm(), nominal.focal_mm);
+}
+
+bool selected(StarSelection selection, double alpha, double beta, double gamma) {
+  switch (selection) {
+    case StarSelection::kCase1: return alpha < beta;
+    case StarSelection::kCase2: return std::abs(alpha - beta) <= gamma;
+    case StarSelection::kCase3: return alpha > beta;
+    case StarSelection::kAll: return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+// The stars a selection keeps (incidence angle measured with the nominal camera, as the paper
+// does); frames left with fewer than two stars are dropped.
+std::vector<CalibrationFrame> selectStars(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
+                                          const CalibrationOptions& options, double beta) {
+  const double gamma = options.gamma_deg * kDegToRad;
+  std::vector<CalibrationFrame> frames;
+  for (const auto& frame : input_frames) {
+    CalibrationFrame kept{frame.name, {}};
+    for (const auto& star : frame.stars) {
+      if (selected(options.selection, incidenceAngle(nominal, star), beta, gamma)) kept.stars.push_back(star);
+    }
+    if (kept.stars.size() >= 2) frames.push_back(std::move(kept));
+  }
+  return frames;
+}
+
+}  // namespace calib
+
+double betaMaxRad(double q1, double focal_mm, double epsilon_mm) {
+  return std::atan(std::sqrt(epsilon_mm / (q1 * focal_mm * focal_mm * focal_mm)));
+}
+
+std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification>& identifications,
+                                                const StarCatalog& catalog) {
+  std::vector<CalibrationFrame> frames;
+  for (const auto& id : identifications) {
+    if (!id.solved) continue;
+    CalibrationFrame frame;
+    frame.name = id.image.empty() ? id.spots_file : id.image;
+    for (const auto& match : id.matches) {
+      const int index = catalog.indexOfHr(match.catalog_id);
+      if (index < 0) throw InputError(frame.name + ": HR " + std::to_string(match.catalog_id) + " is not in the catalog");
+      frame.stars.push_back({match.catalog_id, match.x_px, match.y_px, catalog.stars()[index].unit});
+    }
+    frames.push_back(std::move(frame));
+  }
+  return frames;
+}
+
+}  // namespace starcal
