@@ -11,6 +11,7 @@
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
+#include "starcal/run.hpp"
 
 namespace starcal::cli {
 
@@ -106,12 +107,35 @@ void printQuality(const CalibrationQuality& quality, double pitch_mm, const char
   for (const auto& warning : quality.warnings) std::printf("%sWARNING: %s\n", indent, warning.c_str());
 }
 
-BatchHooks batchHooks(Progress& progress, const InterruptGuard* interrupt) {
+BatchHooks batchHooks(Progress& progress) {
   BatchHooks hooks;
   hooks.frame_done = [&progress] { progress.step(); };
-  if (interrupt) hooks.stop_requested = [interrupt] { return interrupt->requested(); };
+  hooks.stop_requested = interruptRequested;
+  hooks.running = deferInterrupts;
   hooks.skipped = [](const std::string& error) { std::fprintf(stderr, "starcal: error: %s (frame skipped)\n", error.c_str()); };
   return hooks;
+}
+
+void requireFileOut(const std::string& path, const std::string& option) {
+  std::error_code error;
+  if (!path.empty() && std::filesystem::is_directory(path, error)) {
+    throw InputError(path + ": " + option + " is a folder; it names the file to write");
+  }
+}
+
+CLI::Validator shardValidator() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        try {
+          shardFromString(text);
+          return "";
+        } catch (const InputError& error) {
+          const std::string message = error.what();
+          const std::string prefix = "--shard: ";  // CLI11 names the option itself
+          return message.rfind(prefix, 0) == 0 ? message.substr(prefix.size()) : message;
+        }
+      },
+      "K/N");
 }
 
 CameraParameterSet parameterSetFromList(const std::string& text) {
@@ -196,13 +220,23 @@ void Progress::finish() {
 
 namespace {
 volatile std::sig_atomic_t interrupt_flag = 0;
-extern "C" void raiseInterruptFlag(int) { interrupt_flag = 1; }
+volatile std::sig_atomic_t interrupt_deferred = 0;
+extern "C" void onInterrupt(int) {
+  interrupt_flag = 1;
+  if (interrupt_deferred) return;
+  constexpr char kMessage[] = "starcal: interrupted\n";
+  const ssize_t ignored = ::write(STDERR_FILENO, kMessage, sizeof kMessage - 1);
+  (void)ignored;
+  ::_exit(kInterruptedExitCode);
+}
 }  // namespace
+
+void deferInterrupts(bool deferred) { interrupt_deferred = deferred ? 1 : 0; }
 
 InterruptGuard::InterruptGuard() : previous_(new struct sigaction[2]) {
   interrupt_flag = 0;
   struct sigaction action {};
-  action.sa_handler = raiseInterruptFlag;
+  action.sa_handler = onInterrupt;
   sigemptyset(&action.sa_mask);
   sigaction(SIGINT, &action, &previous_[0]);
   sigaction(SIGTERM, &action, &previous_[1]);
@@ -214,6 +248,12 @@ InterruptGuard::~InterruptGuard() {
   delete[] previous_;
 }
 
-bool InterruptGuard::requested() const { return interrupt_flag != 0; }
+bool interruptRequested() { return interrupt_flag != 0; }
+
+std::optional<int> interruptedExit(const std::string& command, int done, int total) {
+  if (!interruptRequested()) return std::nullopt;
+  std::fprintf(stderr, "starcal: %s interrupted; %d of %d frames written (each whole)\n", command.c_str(), done, total);
+  return kInterruptedExitCode;
+}
 
 }  // namespace starcal::cli

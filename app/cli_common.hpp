@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,10 @@ void printQuality(const CalibrationQuality& quality, double pitch_mm, const char
 CameraParameterSet parameterSetFromList(const std::string& text);
 // The same check as a CLI11 validator (f may not be held: it is what a calibration is for).
 CLI::Validator parameterListValidator(bool focal_allowed);
+// An --out that names a file must not be a folder: refused (InputError) before any work.
+void requireFileOut(const std::string& path, const std::string& option = "--out");
+// --shard K/N checked as a CLI11 validator, so that 3/2 is a usage error (exit 2).
+CLI::Validator shardValidator();
 // "a,b,c" -> {"a", "b", "c"} (empty items dropped).
 std::vector<std::string> splitList(const std::string& text);
 // Thread-safe. Prints a progress line every so often (or a bar on a terminal) unless quiet.
@@ -64,22 +69,30 @@ class Progress {
   std::mutex mutex_;
 };
 
-// While alive, SIGINT and SIGTERM only raise a flag, so that work in hand finishes and every
-// file is either whole or absent. (The flag is the one piece of process-wide state: a signal
-// handler can reach nothing else.)
+// SIGINT and SIGTERM for every command (main installs one guard). Outside a batch of frames they
+// end the process at once with exit 130: every file is written to a temporary and renamed, so
+// nothing is left half written (a run's leftover temporaries are removed by --resume). While a
+// batch runs (batchHooks) they only raise a flag: the frames in hand finish, no new one begins,
+// and the command reports what is complete and exits 130. (The flags are the one piece of
+// process-wide state: a signal handler can reach nothing else.)
 class InterruptGuard {
  public:
   InterruptGuard();
   ~InterruptGuard();
   InterruptGuard(const InterruptGuard&) = delete;
   InterruptGuard& operator=(const InterruptGuard&) = delete;
-  bool requested() const;
 
  private:
   struct sigaction* previous_ = nullptr;
 };
+bool interruptRequested();
+// true: a signal only raises the flag (batchHooks sets it while frames run).
+void deferInterrupts(bool deferred);
+inline constexpr int kInterruptedExitCode = 130;
 
 // Progress and interruption of a batch, and one "frame skipped" line per frame that failed.
-BatchHooks batchHooks(Progress& progress, const InterruptGuard* interrupt = nullptr);
+BatchHooks batchHooks(Progress& progress);
+// After a batch: when it was interrupted, says how far it got and gives exit 130.
+std::optional<int> interruptedExit(const std::string& command, int done, int total);
 
 }  // namespace starcal::cli

@@ -60,6 +60,8 @@ struct RenderCommand {
     Progress progress("render", static_cast<int>(job.attitudes.size()), quiet);
     const BatchOutcome batch = renderFrames(loadSensor(sensor), StarCatalog::load(catalog), job, batchHooks(progress));
     progress.finish();
+    const int total = static_cast<int>(job.attitudes.size());
+    if (const auto code = interruptedExit("render", total - batch.interrupted() - batch.failed(), total)) return *code;
     if (!quiet) std::printf("rendered %zu frames into %s\n", job.attitudes.size() - batch.failed(), out.c_str());
     return exitCodeOf(batch);
   }
@@ -94,6 +96,8 @@ struct DetectCommand {
     Progress progress("detect", static_cast<int>(images.size()), quiet);
     const BatchOutcome batch = detectImages(images, out, sensor, centroidMethodFromString(method), threshold, batchHooks(progress));
     progress.finish();
+    const int total = static_cast<int>(images.size());
+    if (const auto code = interruptedExit("detect", total - batch.interrupted() - batch.failed(), total)) return *code;
     if (!quiet) std::printf("detected spots in %zu of %zu images\n", images.size() - batch.failed(), images.size());
     return exitCodeOf(batch);
   }
@@ -125,6 +129,10 @@ struct IdentifyCommand {
     const IdentifiedFiles result = identifySpotFiles(spot_files, sensor, StarCatalog::load(catalog),
                                                      {out, focal_tolerance_percent / 100.0, defaultCacheDir()}, batchHooks(progress));
     progress.finish();
+    const int total = static_cast<int>(spot_files.size());
+    if (const auto code = interruptedExit("identify", total - result.batch.interrupted() - result.batch.failed(), total)) {
+      return *code;
+    }
     if (!quiet) {
       for (const auto& [file, reason] : result.not_identified) std::printf("%s: not identified: %s\n", file.c_str(), reason.c_str());
       std::printf("identified %d of %zu frames\n", result.solved, spot_files.size());
@@ -163,6 +171,7 @@ struct CalibrateCommand {
   }
 
   int run() const {
+    requireFileOut(out);
     const std::vector<std::string> files = identificationFiles(id_files);
     const Identification first = loadIdentification(files.front());
     const std::optional<Sensor> identified_with = sensorOfIdentification(first);
@@ -171,6 +180,7 @@ struct CalibrateCommand {
                               : *identified_with;
     CalibrateJob job;
     job.allow_mixed = allow_mixed;
+    job.catalog_path = catalog;
     CalibrationOptions& options = job.options;
     options.model = calibrationModelFromString(model);
     options.selection = starSelectionFromString(select);
@@ -212,6 +222,7 @@ struct EvalDetectCommand {
   }
 
   int run() const {
+    requireFileOut(out);
     RenderOptions render;
     render.hot_pixels = !no_hot_pixels;
     const DetectionCampaign campaign = evaluateDetectionCampaign(loadSensor(sensor), StarCatalog::load(catalog), random, seed,
@@ -246,6 +257,7 @@ struct EvalIdentifyCommand {
   }
 
   int run() const {
+    requireFileOut(out);
     const IdentificationCampaign campaign = evaluateIdentificationCampaign(
         loadSensor(sensor), StarCatalog::load(catalog), random, seed, focal_error_percent / 100.0, {drop_fraction, false_spots, mirror});
     std::printf("pattern database: %zu patterns, %.1f MB, built in %.0f ms\n", campaign.database_patterns,
@@ -338,6 +350,7 @@ struct EvalRealCommand {
   }
 
   int run() const {
+    requireFileOut(out);
     RealEvalOptions options;
     options.sidecar_dir = sidecars;
     options.focal_error_percent = focal_error_percent;

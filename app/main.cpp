@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <exception>
 
+#include "cli_common.hpp"
 #include "commands.hpp"
 #include "starcal/error.hpp"
 
@@ -26,6 +27,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "starcal: %s (see --help)\n", error.what());
     return static_cast<int>(ExitCode::kUsage);
   }
+  const starcal::cli::InterruptGuard interrupt;  // SIGINT/SIGTERM: exit 130 in every command
   try {
     return starcal::cli::runSelected(app, *commands);
   } catch (const starcal::UsageError& error) {

@@ -22,9 +22,18 @@ Sensor runSensor(const CameraFlags& camera, const std::string& from_images) {
   if (!camera.givesCamera()) {
     throw InputError(from_images + ": --from-images needs the camera: --sensor FILE, --fov-deg W, or --focal-mm F with --pitch-mm P");
   }
-  const std::string first = imagesIn(from_images).front();
-  const LoadedImage image = loadImage(first);
-  return camera.resolve(image.image.width, image.image.height, kRenderingSensor, first);
+  // The pixel count from the first image that reads: a bad file that sorts first is skipped
+  // later like any bad frame, not the end of the run.
+  const std::vector<std::string> images = imagesIn(from_images);
+  for (const std::string& path : images) {
+    try {
+      const LoadedImage image = loadImage(path);
+      return camera.resolve(image.image.width, image.image.height, kRenderingSensor, path);
+    } catch (const InputError&) {
+      if (&path == &images.back()) throw;
+    }
+  }
+  throw InputError(from_images + ": holds no readable image");
 }
 
 void printCalibration(const CalibrationOutcome& outcome, const std::optional<CameraModel>& truth) {
@@ -97,7 +106,8 @@ void RunCommand::add(CLI::App& parent) {
       ->check(CLI::Range(1.0, 40.0))->capture_default_str();
   app->add_option("--save-frames", save_frames, "Rendered frames written as images: all, first or none (default all up to 100 frames, else first)")
       ->check(CLI::IsMember({"all", "first", "none"}))->excludes(app->get_option("--from-images"));
-  app->add_option("--shard", shard, "Do only the K-th of N disjoint ranges of the frames (K/N, K from 1); combine with 'starcal merge'");
+  app->add_option("--shard", shard, "Do only the K-th of N disjoint ranges of the frames (K/N, K from 1); combine with 'starcal merge'")
+      ->check(shardValidator());
   auto* resume = app->add_flag("--resume", options.resume, "Keep frames already complete in --out and do the rest");
   app->add_flag("--force", options.force, "Empty --out first when it holds another run (or anything else)")->excludes(resume);
   app->add_flag("--quiet", quiet, "No progress output (the results are still printed)");
@@ -111,15 +121,14 @@ int RunCommand::run() {
   options.sensor = runSensor(camera, options.from_images);
   options.sensor_label = camera.label(kRenderingSensor);
   options.cache_dir = defaultCacheDir();
-  const InterruptGuard interrupt;  // SIGINT/SIGTERM: finish the frames in hand, write nothing half
   const int all_frames = options.simulate() ? options.frames : static_cast<int>(imagesIn(options.from_images).size());
   Progress progress("frames", options.shard.end(all_frames) - options.shard.begin(all_frames), quiet);
-  RunResult result = runPipeline(options, batchHooks(progress, &interrupt));
+  RunResult result = runPipeline(options, batchHooks(progress));
   progress.finish();
-  if (result.interrupted > 0) {
+  if (result.stopped) {
     std::fprintf(stderr, "starcal: interrupted; %zu of %zu frames complete in %s (run again with --resume to finish)\n",
                  result.frames.size() - result.interrupted, result.frames.size(), options.out.c_str());
-    return 130;
+    return kInterruptedExitCode;
   }
   return reportAndExit(result, options.out);
 }

@@ -9,7 +9,7 @@ function(starcal_test name)
 endfunction()
 
 starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_catalog.cpp core/test_image_io.cpp
-             core/test_json_roundtrip.cpp)
+             core/test_json_roundtrip.cpp core/test_input_robustness.cpp)
 # The image tests write an 8-bit grey file directly.
 target_link_libraries(core_tests PRIVATE PkgConfig::OIIO)
 target_compile_definitions(core_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")
@@ -59,3 +59,8 @@ starcal_test(door_tests cli/test_doors.cpp)
 target_compile_definitions(door_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>"
                            STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")
 add_dependencies(door_tests starcal)
+
+# Never delete a user's file, never a wrong answer called good, never hang, never mix runs.
+starcal_test(reliability_tests cli/test_reliability.cpp)
+target_compile_definitions(reliability_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>")
+add_dependencies(reliability_tests starcal)

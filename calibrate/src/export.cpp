@@ -66,6 +66,7 @@ nlohmann::json toJson(const CalibrationResult& r) {
           {"iterations", r.iterations},
           {"residual_rms_before_arcsec", r.rms_before_arcsec},
           {"residual_rms_after_arcsec", r.rms_after_arcsec},
+          {"residual_rms_expected_arcsec", r.rms_expected_arcsec},
           {"standard_errors_method", r.standard_errors_method},
           {"covariance_negative_eigenvalues", r.covariance_negative_eigenvalues},
           {"quality", toJson(assessCalibration(r))},

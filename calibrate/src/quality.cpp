@@ -8,6 +8,14 @@
 #include "starcal/calibrate.hpp"
 
 namespace starcal {
+namespace {
+
+// A residual after the fit this many times what the spots' noise predicts is not noise. Three:
+// the pair-angle RMS from the identifications' residuals is itself a rough prediction (each
+// frame's own fit absorbs some error), so smaller factors would flag honest fits.
+constexpr double kResidualBeyondNoise = 3.0;
+
+}  // namespace
 
 double standardErrorOf(const CalibrationResult& result, const std::string& name) {
   for (std::size_t a = 0; a < result.parameters.size(); ++a) {
@@ -62,6 +70,13 @@ CalibrationQuality assessCalibration(const CalibrationResult& r) {
                          " negative eigenvalue(s), set to zero");
   }
   if (r.stars < 15) q.warnings.push_back("only " + std::to_string(r.stars) + " stars");
+  if (r.rms_expected_arcsec > 0.0 && r.rms_after_arcsec > kResidualBeyondNoise * r.rms_expected_arcsec) {
+    std::snprintf(text, sizeof text,
+                  "residual after the fit %.3g\" is %.0f times what the spots' noise predicts (%.3g\"): the model "
+                  "does not fit or matches are wrong",
+                  r.rms_after_arcsec, r.rms_after_arcsec / r.rms_expected_arcsec, r.rms_expected_arcsec);
+    q.warnings.push_back(text);
+  }
   q.weak = !q.warnings.empty();
   return q;
 }

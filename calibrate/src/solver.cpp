@@ -174,6 +174,24 @@ void setEstimate(const Covariance& estimated, const Vector6& theta, const std::v
 
 }  // namespace
 
+namespace {
+
+// sqrt(2) x the RMS of the frames' position residuals (per axis), as an angle at the nominal
+// pixel scale: a pair's angle error sums two stars' errors along the pair. 0 when a frame does
+// not say (identifications written before the residual was recorded).
+double expectedPairRmsArcsec(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal) {
+  double sum = 0.0;
+  for (const auto& frame : frames) {
+    if (!(frame.residual_rms_px > 0.0)) return 0.0;
+    sum += frame.residual_rms_px * frame.residual_rms_px;
+  }
+  if (frames.empty()) return 0.0;
+  const double pixel_arcsec = nominal.pitch_mm / nominal.focal_mm * kRadToArcsec;
+  return std::sqrt(2.0 * sum / static_cast<double>(frames.size())) * pixel_arcsec;
+}
+
+}  // namespace
+
 CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
                             const CalibrationOptions& options) {
   CalibrationResult result;
@@ -198,6 +216,7 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   setEstimate(parameterCovariance(after.bread, after.dyadic, free), theta, free, result);
   result.camera = withParameters(nominal, theta);
   result.rms_after_arcsec = after.rms_arcsec;
+  result.rms_expected_arcsec = expectedPairRmsArcsec(frames, nominal);
   result.outliers = std::move(after.outliers);
   return result;
 }

@@ -36,7 +36,7 @@ std::vector<CalibrationFrame> selectStars(const std::vector<CalibrationFrame>& i
   const double gamma = options.gamma_deg * kDegToRad;
   std::vector<CalibrationFrame> frames;
   for (const auto& frame : input_frames) {
-    CalibrationFrame kept{frame.name, {}};
+    CalibrationFrame kept{frame.name, {}, frame.residual_rms_px};
     for (const auto& star : frame.stars) {
       if (selected(options.selection, incidenceAngle(nominal, star), beta, gamma)) kept.stars.push_back(star);
     }
@@ -58,6 +58,7 @@ std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification
     if (!id.solved) continue;
     CalibrationFrame frame;
     frame.name = id.image.empty() ? id.spots_file : id.image;
+    frame.residual_rms_px = id.residual_rms_px;
     for (const auto& match : id.matches) {
       const int index = catalog.indexOfHr(match.catalog_id);
       if (index < 0) throw InputError(frame.name + ": HR " + std::to_string(match.catalog_id) + " is not in the catalog");

@@ -10,10 +10,11 @@
 namespace starcal::plugin {
 namespace {
 
+// The first line: a reader records one line per failed strip or scanline, and the first one
+// names the problem.
 std::string oneLine(std::string message, const std::string& fallback) {
-  if (message.empty()) return fallback;
-  std::replace(message.begin(), message.end(), '\n', ' ');
-  return message;
+  message.erase(std::min(message.find('\n'), message.size()));
+  return message.empty() ? fallback : message;
 }
 
 std::string globalError(const std::string& fallback) { return oneLine(OIIO::geterror(), fallback); }
@@ -48,7 +49,11 @@ std::string read(const std::string& path, const SizeLimits& limits, DecodedImage
   out.bits = static_cast<int>(spec.format.size() * 8);
   out.is_integer = !isFloating(spec.format);
   auto read_all = [&](int channels, OIIO::TypeDesc type, void* data) -> std::string {
-    if (input->read_image(0, 0, 0, channels, type, data)) return "";
+    // read_image succeeds on a truncated or damaged JPEG (libjpeg only warns, "Premature end of
+    // JPEG file", and fills the rest with grey) and on a TIFF whose strips are cut short (left
+    // black); OpenImageIO records both as the reader's errors. Whatever it recorded refuses the file.
+    const bool read = input->read_image(0, 0, 0, channels, type, data);
+    if (read && !input->has_error()) return "";
     // The reader keeps its own error text; take it, or it outlives the reader.
     return path + ": truncated or corrupt image (" + oneLine(input->geterror(), globalError("read failed")) + ")";
   };

@@ -3,10 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <fstream>
+#include <filesystem>
 #include <sstream>
 
 #include "starcal/error.hpp"
+#include "starcal/files.hpp"
 
 namespace starcal {
 namespace {
@@ -40,8 +41,10 @@ double parseNumber(const std::string& text, const std::string& where, const char
 }  // namespace
 
 StarCatalog StarCatalog::load(const std::string& path) {
-  std::ifstream file(path);
-  if (!file) throw InputError(path + ": cannot open star catalog");
+  std::error_code error;
+  if (!std::filesystem::exists(path, error)) throw InputError(path + ": cannot open star catalog");
+  // Read whole by readTextFile, which refuses a folder, a FIFO or a device without blocking.
+  std::istringstream file(readTextFile(path));
   std::string line;
   if (!std::getline(file, line) || line.rfind("hr,ra_deg,dec_deg,vmag", 0) != 0) {
     throw InputError(path + ": not a starcal catalog (expected header 'hr,ra_deg,dec_deg,vmag,name')");

@@ -50,9 +50,24 @@ void writeFileAtomically(const std::string& path, const std::string& content, Du
   });
 }
 
+void refuseIfNotRegularFile(const std::string& path, std::filesystem::file_status status) {
+  if (!std::filesystem::exists(status) || std::filesystem::is_regular_file(status) || std::filesystem::is_directory(status)) return;
+  std::string kind = "not a file";
+  switch (status.type()) {
+    case std::filesystem::file_type::fifo: kind = "a FIFO"; break;
+    case std::filesystem::file_type::socket: kind = "a socket"; break;
+    case std::filesystem::file_type::character: kind = "a character device"; break;
+    case std::filesystem::file_type::block: kind = "a block device"; break;
+    default: break;
+  }
+  throw InputError(path + ": not a regular file (" + kind + ")");
+}
+
 std::string readTextFile(const std::string& path) {
   std::error_code error;
-  if (std::filesystem::is_directory(path, error)) throw InputError(path + ": is a directory, not a file");
+  const auto status = std::filesystem::status(path, error);
+  if (std::filesystem::is_directory(status)) throw InputError(path + ": is a directory, not a file");
+  refuseIfNotRegularFile(path, status);
   std::ifstream file(path, std::ios::binary);
   if (!file) throw InputError(path + ": cannot open file");
   std::ostringstream content;

@@ -137,8 +137,11 @@ std::string bytesAsString(const std::vector<unsigned char>& bytes, const std::st
 
 LoadedImage loadImage(const std::string& path) {
   std::error_code error;
-  if (!std::filesystem::exists(path, error)) throw InputError(path + ": no such file");
-  if (std::filesystem::is_directory(path, error)) throw InputError(path + ": is a directory, not an image");
+  const auto status = std::filesystem::status(path, error);
+  if (!std::filesystem::exists(status)) throw InputError(path + ": no such file");
+  if (std::filesystem::is_directory(status)) throw InputError(path + ": is a directory, not an image");
+  // Refused before any reader opens it: opening a FIFO waits for a writer, a device may never end.
+  refuseIfNotRegularFile(path, status);
   if (std::filesystem::file_size(path, error) == 0) throw InputError(path + ": file is empty");
   plugin::DecodedImage decoded;
   const std::string failure =

@@ -46,16 +46,43 @@ double FieldReader::number(const char* key, double fallback) const {
   return has(key) ? number(key) : fallback;
 }
 
+namespace {
+
+// Integer literals are compared as the integers they are: through a double a 64-bit value would
+// be rounded first. A float counts when it is whole (2.0 is 2; every int is exact as a double).
+bool isWholeNumberIn(const Json& value, long long low, long long high) {
+  if (value.is_number_unsigned()) return high >= 0 && value.get<std::uint64_t>() <= static_cast<std::uint64_t>(high);
+  if (value.is_number_integer()) return value.get<std::int64_t>() >= low && value.get<std::int64_t>() <= high;
+  if (!value.is_number()) return false;
+  const double number = value.get<double>();
+  return number == std::floor(number) && number >= static_cast<double>(low) && number <= static_cast<double>(high);
+}
+
+}  // namespace
+
 int FieldReader::integer(const char* key) const {
-  const double value = number(key);
-  if (value != std::floor(value) || std::abs(value) > std::numeric_limits<int>::max()) {
-    fail(key, "must be an integer");
+  constexpr int kLowest = std::numeric_limits<int>::min();
+  constexpr int kHighest = std::numeric_limits<int>::max();
+  const Json* value = find(key);
+  if (!value) fail(key, "is missing");
+  if (!isWholeNumberIn(*value, kLowest, kHighest)) {
+    fail(key, "must be an integer from " + std::to_string(kLowest) + " to " + std::to_string(kHighest));
   }
-  return static_cast<int>(value);
+  return value->get<int>();
 }
 
 int FieldReader::integer(const char* key, int fallback) const {
   return has(key) ? integer(key) : fallback;
+}
+
+std::uint64_t FieldReader::wholeNumber(const char* key, std::uint64_t fallback) const {
+  const Json* value = find(key);
+  if (!value) return fallback;
+  // Only an integer literal is exact: a float (even 5.0) or a literal of 2^64 or more, which the
+  // parser keeps as a double, may already have been rounded.
+  const bool exact = value->is_number_unsigned() || (value->is_number_integer() && value->get<std::int64_t>() >= 0);
+  if (!exact) fail(key, "must be a whole number from 0 to " + std::to_string(std::numeric_limits<std::uint64_t>::max()));
+  return value->get<std::uint64_t>();
 }
 
 std::string FieldReader::text(const char* key) const {
@@ -159,7 +186,8 @@ void validateCamera(const CameraModel& c, const std::string& file, const std::st
   auto bad = [&](const std::string& field, const std::string& problem) {
     throw InputError(file + ": field '" + section + "." + field + "' " + problem);
   };
-  if (!(c.focal_mm > 0.0) || c.focal_mm > 1e5) bad("focal_mm", "must be positive (mm)");
+  if (!(c.focal_mm > 0.0)) bad("focal_mm", "must be positive (mm)");
+  if (c.focal_mm > 1e5) bad("focal_mm", "must be at most 100000 (mm)");
   if (!(c.pitch_mm > 0.0) || c.pitch_mm > 1.0) bad("pitch_mm", "must be in (0, 1] mm");
   if (c.width_px < 1 || c.width_px > 50000) bad("width_px", "must be in [1, 50000]");
   if (c.height_px < 1 || c.height_px > 50000) bad("height_px", "must be in [1, 50000]");
@@ -277,9 +305,7 @@ Sensor sensorFromJson(const Json& json, const std::string& file) {
     d.adc_bits = f.integer("adc_bits", 12);
     d.hot_pixel_fraction = f.number("hot_pixel_fraction", 0.0);
     d.hot_pixel_dark_e_per_s = f.number("hot_pixel_dark_e_per_s", 0.0);
-    const double seed = f.number("hot_pixel_seed", 1.0);
-    if (seed < 0 || seed != std::floor(seed)) f.fail("hot_pixel_seed", "must be a non-negative integer");
-    d.hot_pixel_seed = static_cast<unsigned long long>(seed);
+    d.hot_pixel_seed = f.wholeNumber("hot_pixel_seed", 1);
   } else {
     s.detector.full_well_e = 1e5;
   }
@@ -329,8 +355,7 @@ FrameTruth truthFromJson(const Json& json, const std::string& file) {
   FrameTruth t;
   t.image = top.text("image");
   t.sensor = top.text("sensor", "");
-  if (json.contains("seed") && !json["seed"].is_number_unsigned()) top.fail("seed", "must be a non-negative integer");
-  t.seed = json.value("seed", 0ULL);
+  t.seed = top.wholeNumber("seed", 0);
   t.true_camera = cameraFromJson(top.object("true_camera"));
   t.nominal_camera = cameraFromJson(top.object("nominal_camera"));
   validateCamera(t.true_camera, file, "true_camera");

@@ -253,7 +253,8 @@ void tryPrincipalPoint(Verified& v, const Frame& frame) {
 // the middle of the detector, or distortion that folds or bends the field beyond reason.
 bool isPlausibleCamera(const CameraModel& camera, const Frame& frame) {
   const CameraModel& nominal = frame.nominal;
-  if (std::abs(camera.focal_mm / nominal.focal_mm - 1.0) > frame.options.max_focal_scale_error * 1.05) return false;
+  // The tolerance the user gave, exactly: a camera just outside it is refused, never reported.
+  if (std::abs(camera.focal_mm / nominal.focal_mm - 1.0) > frame.options.max_focal_scale_error) return false;
   const double half_diagonal_mm = 0.5 * std::hypot(nominal.width_px, nominal.height_px) * nominal.pitch_mm;
   if (std::hypot(camera.cx_mm - nominal.cx_mm, camera.cy_mm - nominal.cy_mm) > 0.1 * half_diagonal_mm) return false;
   if (!isDistortionInvertibleOnDetector(camera)) return false;

@@ -344,10 +344,14 @@ T readAt(const unsigned char* bytes, std::size_t& offset) {
 
 std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, const StarCatalog& catalog,
                                                      const PatternDatabaseOptions& options) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) return std::nullopt;
+  // Only a regular file can be the cache: anything else at its path (a FIFO, a device) is
+  // treated as damaged and rebuilt, never opened in a way that waits. O_NONBLOCK covers a FIFO
+  // that takes the file's place between the two checks.
   struct stat status {};
-  const bool sized = ::fstat(fd, &status) == 0 && status.st_size >= static_cast<off_t>(kHeaderBytes);
+  if (::stat(path.c_str(), &status) != 0 || !S_ISREG(status.st_mode)) return std::nullopt;
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (fd < 0) return std::nullopt;
+  const bool sized = ::fstat(fd, &status) == 0 && S_ISREG(status.st_mode) && status.st_size >= static_cast<off_t>(kHeaderBytes);
   void* mapped = sized ? ::mmap(nullptr, static_cast<std::size_t>(status.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0)
                        : MAP_FAILED;
   ::close(fd);

@@ -106,6 +106,11 @@ std::vector<std::string> imagesIn(const std::string& dir) {
   if (!std::filesystem::is_directory(dir, error)) throw InputError(dir + ": not a folder");
   std::vector<std::string> images;
   for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    // A folder named like an image is no frame. A FIFO, device or socket named like one is kept:
+    // loadImage refuses it at once, without opening it (reading one could wait for ever), so a
+    // batch skips it with a line naming it, like any bad frame.
+    std::error_code type_error;
+    if (entry.is_directory(type_error)) continue;
     if (isImageExtension(entry.path().extension().string())) images.push_back(entry.path().string());
   }
   std::sort(images.begin(), images.end());
@@ -137,6 +142,15 @@ BatchOutcome runBatch(int count, int threads, const std::function<void(int)>& wo
   outcome.errors.resize(count);
   outcome.not_begun.assign(count, false);
   std::mutex report_mutex;
+  struct Running {
+    const BatchHooks& hooks;
+    explicit Running(const BatchHooks& h) : hooks(h) {
+      if (hooks.running) hooks.running(true);
+    }
+    ~Running() {
+      if (hooks.running) hooks.running(false);
+    }
+  } running(hooks);
   parallelFor(count, threads, [&](int i) {
     if (hooks.stop_requested && hooks.stop_requested()) {
       outcome.not_begun[i] = true;

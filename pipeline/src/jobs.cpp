@@ -5,12 +5,14 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <set>
 
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
 #include "starcal/run.hpp"
+#include "starcal/run_folder.hpp"
 #include "starcal/wcs.hpp"
 
 namespace starcal {
@@ -105,6 +107,26 @@ void refuseMixedInputs(const std::vector<std::string>& files, const std::vector<
   }
 }
 
+// The run folders the files come from: none may be in the hands of a writer (a run half done, or
+// two runs mixed), and none may have been made with another catalog than the one given.
+void refuseUnfinishedOrOtherCatalog(const std::vector<std::string>& files, const std::string& catalog_path) {
+  std::set<std::string> folders;
+  for (const auto& file : files) folders.insert(parentDirectory(file));
+  const std::string checksum = catalog_path.empty() ? "" : fileChecksum(catalog_path);
+  for (const auto& folder : folders) {
+    requireNoWriterIn(folder);
+    const std::string record = joinPath(folder, "run.json");
+    std::error_code error;
+    if (checksum.empty() || !std::filesystem::is_regular_file(record, error)) continue;
+    const nlohmann::json run = readJsonFile(record);
+    if (run.contains("catalog_checksum") && run["catalog_checksum"] != checksum) {
+      throw InputError(folder + ": identified with another catalog (" + run.value("catalog", "?") + ", checksum " +
+                       run["catalog_checksum"].get<std::string>() + ") than " + catalog_path + " (checksum " + checksum +
+                       "); give that catalog with --catalog");
+    }
+  }
+}
+
 }  // namespace
 
 std::optional<Sensor> sensorOfIdentification(const Identification& id) {
@@ -143,7 +165,13 @@ CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& i
   for (const auto& file : id_files) {
     ids.push_back(loadIdentification(file));
     checkSizeBelongsToSensor(ids.back().width_px, ids.back().height_px, sensor, file, "the identification's image");
+    for (const StarMatch& match : ids.back().matches) {
+      if (catalog.indexOfHr(match.catalog_id) < 0) {
+        throw InputError(file + ": matches HR " + std::to_string(match.catalog_id) + ", which is not in the catalog");
+      }
+    }
   }
+  refuseUnfinishedOrOtherCatalog(id_files, job.catalog_path);
   if (!job.allow_mixed) refuseMixedInputs(id_files, ids);
   try {
     // The policy of run and eval-real: the same identifications give the same calibration.

@@ -11,6 +11,7 @@
 #include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
+#include "starcal/run_folder.hpp"
 #include "starcal/wcs.hpp"
 
 namespace starcal {
@@ -25,10 +26,6 @@ double processCpuSeconds() { return static_cast<double>(std::clock()) / CLOCKS_P
 bool exists(const std::string& path) {
   std::error_code error;
   return std::filesystem::exists(path, error);
-}
-
-bool endsWith(const std::string& text, const std::string& suffix) {
-  return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 // What one run needs beside its options: the camera's stages, set up once.
@@ -121,6 +118,8 @@ nlohmann::json runIdentity(const RunOptions& options) {
   identity["sensor"] = options.sensor_label;
   identity["sensor_contents"] = toJson(options.sensor);
   identity["catalog"] = fileName(options.catalog);
+  // By content too: another catalog under the same name must not share a folder.
+  identity["catalog_checksum"] = fileChecksum(options.catalog);
   identity["centroid_method"] = options.method;
   if (options.simulate()) {
     identity["frames"] = options.frames;
@@ -135,37 +134,53 @@ nlohmann::json runIdentity(const RunOptions& options) {
   return identity;
 }
 
-// Files a run writes (and their temporaries): what --force may delete, and nothing else.
-bool isRunOutput(const std::string& name) {
-  static const char* const kSuffixes[] = {".png", ".tif", ".fits", ".json", ".yaml", ".wcs", ".html"};
-  const bool own_name = name.rfind("frame_", 0) == 0 || name.rfind("calibration_", 0) == 0 || name == "summary.json" ||
-                        name == "timings.json" || name == "run.json" || name == "report.html" || name.rfind(".", 0) == 0 ||
-                        name.find(".spots.json") != std::string::npos || name.find(".id.json") != std::string::npos ||
-                        name.find(".wcs") != std::string::npos;
-  return own_name && std::any_of(std::begin(kSuffixes), std::end(kSuffixes), [&](const char* s) { return endsWith(name, s); });
-}
-
-void emptyRunFolder(const std::string& dir) {
-  // Only a folder of starcal outputs is emptied: --force on the wrong folder must not cost a file.
-  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
-    if (!entry.is_regular_file() || !isRunOutput(entry.path().filename().string())) {
-      throw InputError(dir + ": --force empties only folders of starcal outputs, and " + entry.path().filename().string() +
-                       " is not one; choose another --out");
-    }
+// Every file a run (or a merge, without frames) may write in its folder: its manifest, recorded
+// before any is written.
+std::vector<std::string> plannedOutputs(const std::vector<FrameRecord>& frames, bool simulate) {
+  std::vector<std::string> names = {"run.json", "summary.json", "timings.json", "report.html"};
+  for (const CalibrationFit& fit : kTable2Fits) {
+    const std::string stem = CalibrationOutcome{fit, std::nullopt, ""}.name();
+    names.push_back(stem + ".json");
+    names.push_back(stem + ".yaml");
   }
-  for (const auto& entry : std::filesystem::directory_iterator(dir)) std::filesystem::remove(entry.path());
+  for (const FrameRecord& record : frames) {
+    const std::string frame = frameNameOf(record.image);
+    if (simulate) {
+      names.push_back(fileName(record.image));
+      names.push_back(frame + ".truth.json");
+    }
+    for (const char* suffix : {".spots.json", ".id.json", ".wcs"}) names.push_back(frame + suffix);
+  }
+  return names;
 }
 
-// A run folder belongs to one run. An empty or new folder is claimed; a folder of the same run
-// (its run.json equal) is kept, for --resume or a rerun; anything else is refused, unless
-// --force, which empties it first.
-void claimRunFolder(const RunOptions& options, const nlohmann::json& identity) {
+// Refused before anything is done: an --out that is a file, or that is, lies inside or holds the
+// --from-images folder (--force there would cost the user's images).
+void requireUsableOut(const RunOptions& options) {
+  std::error_code error;
+  if (std::filesystem::exists(options.out, error) && !std::filesystem::is_directory(options.out, error)) {
+    throw InputError(options.out + ": --out is a file, not a folder; choose another --out");
+  }
+  if (!options.from_images.empty() && foldersOverlap(options.out, options.from_images)) {
+    throw InputError(options.out + ": --out must be a folder apart from --from-images " + options.from_images +
+                     " (not the same, not inside it, not holding it); choose another --out");
+  }
+}
+
+// A run folder belongs to one run and one writer. It is locked for the whole run; an empty or
+// new folder is claimed; a folder of the same run (its run.json equal) is kept, for --resume or
+// a rerun; anything else is refused, unless --force, which first removes the files starcal
+// recorded writing there (and refuses when the folder holds anything else). Temporaries a killed
+// run left are removed. The planned outputs are recorded before run.json is written.
+std::shared_ptr<RunFolder> claimRunFolder(const RunOptions& options, const nlohmann::json& identity,
+                                          const std::vector<std::string>& planned) {
+  requireUsableOut(options);
+  auto folder = std::make_shared<RunFolder>(options.out);
   const std::string& dir = options.out;
   const std::string record = joinPath(dir, "run.json");
-  std::error_code error;
-  const bool empty = !std::filesystem::exists(dir, error) || std::filesystem::is_empty(dir, error);
+  const bool empty = folder->contents().empty();
   if (!empty && options.force) {
-    emptyRunFolder(dir);
+    folder->removeRecordedFiles();
   } else if (!empty) {
     std::string difference = "it holds no run.json";
     if (exists(record)) {
@@ -180,8 +195,10 @@ void claimRunFolder(const RunOptions& options, const nlohmann::json& identity) {
                        "); choose another --out, or add --force to empty it first");
     }
   }
-  createDirectories(dir);
+  folder->removeStaleTemporaries();
+  folder->record(planned);
   writeJsonFile(record, identity);
+  return folder;
 }
 
 // The frames of the run, with the attitude of each rendered one.
@@ -351,8 +368,10 @@ RunOptions optionsOfShards(const ShardFolder& first, const std::string& out, con
   options.sensor = sensorFromJson(identity.at("sensor_contents"), joinPath(first.dir, "run.json"));
   options.sensor_label = identity.at("sensor").get<std::string>();
   options.catalog = catalog;
-  if (fileName(catalog) != identity.at("catalog").get<std::string>()) {
-    throw InputError(catalog + ": the shards were made with the catalog " + identity.at("catalog").get<std::string>());
+  if (fileName(catalog) != identity.at("catalog").get<std::string>() ||
+      (identity.contains("catalog_checksum") && identity.at("catalog_checksum") != fileChecksum(catalog))) {
+    throw InputError(catalog + ": the shards were made with another catalog (" + identity.at("catalog").get<std::string>() +
+                     ", checksum " + identity.value("catalog_checksum", "not recorded") + ")");
   }
   options.method = identity.at("centroid_method").get<std::string>();
   if (identity.contains("from_images")) {
@@ -397,19 +416,23 @@ const CalibrationResult* RunResult::joint() const {
 RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
   RunResult result(options.sensor, StarCatalog::load(options.catalog), options.simulate());
   result.started = std::chrono::steady_clock::now();
-  claimRunFolder(options, runIdentity(options));
+  const nlohmann::json identity = runIdentity(options);
+  const auto attitudes = planFrames(options, result.frames);
+  result.folder = claimRunFolder(options, identity, plannedOutputs(result.frames, result.simulate));
   // Rendered frames come from a camera known to a few %; real images from a rough guess.
   const double tolerance = result.simulate ? kRenderedFocalTolerance : options.focal_tolerance;
   const FieldDatabases databases(result.catalog, result.sensor.nominal, tolerance, options.cache_dir);
   const RunContext context{options, result.sensor, result.catalog,
                            FrameStages::forSensor(result.sensor, result.catalog, databases,
                                                   centroidMethodFromString(options.method), tolerance)};
-  const auto attitudes = planFrames(options, result.frames);
   const BatchOutcome batch = runBatch(
       static_cast<int>(result.frames.size()), defaultThreadCount(),
       [&](int i) { processFrame(context, attitudes[i], result.frames[i]); }, hooks);
   result.interrupted = batch.interrupted();
-  if (result.interrupted > 0) return result;
+  // A stop requested during the frames, even after the last began, ends the run before the
+  // calibration: --resume then does only what is left.
+  result.stopped = result.interrupted > 0 || (hooks.stop_requested && hooks.stop_requested());
+  if (result.stopped) return result;
   calibrateAndSummarise(options, batch, result);
   return result;
 }
@@ -424,7 +447,7 @@ RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::str
   BatchOutcome batch;
   for (const auto& folder : shards) readShardFrames(folder, options, images, result.frames, batch.errors);
   batch.not_begun.assign(result.frames.size(), 0);
-  claimRunFolder(options, shards.front().identity);
+  result.folder = claimRunFolder(options, shards.front().identity, plannedOutputs({}, options.simulate()));
   calibrateAndSummarise(options, batch, result);
   return result;
 }

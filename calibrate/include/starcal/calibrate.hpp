@@ -22,6 +22,9 @@ struct CalibrationStar {
 struct CalibrationFrame {
   std::string name;
   std::vector<CalibrationStar> stars;
+  // The identification's own position residual (px per axis, 0 when unknown): the noise its
+  // spots showed, against which the calibration's residual is judged.
+  double residual_rms_px = 0.0;
 };
 
 // Builds calibration frames from identifications (unsolved ones are skipped).
@@ -69,6 +72,10 @@ struct CalibrationResult {
   Eigen::MatrixXd correlations;
   int frames = 0, stars = 0, pairs = 0, iterations = 0;
   double rms_before_arcsec = 0.0, rms_after_arcsec = 0.0;
+  // The pair-angle RMS the spots' own noise predicts (sqrt(2) x the identifications' position
+  // residual, at the nominal pixel scale); 0 when the frames do not say. A residual after the
+  // fit far above it means a wrong model or wrong matches, never a good calibration.
+  double rms_expected_arcsec = 0.0;
   struct Outlier {
     std::string frame;
     int catalog_id;

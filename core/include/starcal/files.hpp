@@ -1,6 +1,8 @@
 #pragma once
 // File helpers: every output is written so that nothing is ever half-written.
+#include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
 
 namespace starcal {
@@ -17,6 +19,27 @@ void syncFolder(const std::string& dir);
 void writeAtomicallyWith(const std::string& path,
                          const std::function<void(const std::string& temporary_path)>& write);
 std::string readTextFile(const std::string& path);
+// Refuses (InputError: "<path>: not a regular file (a FIFO)") a FIFO, socket or device, before
+// anything opens it: opening a FIFO waits for a writer, a device may never end. Missing paths and
+// folders are left to the caller's own message.
+void refuseIfNotRegularFile(const std::string& path, std::filesystem::file_status status);
+// The file a temporary of writeAtomicallyWith stands for ("." + stem + ".tmp-PID-N" + extension,
+// as files.cpp names them): ".frame_0001.id.tmp-42-7.json" -> "frame_0001.id.json"; empty for
+// any other name.
+inline std::optional<std::string> targetOfTemporary(const std::string& name) {
+  const std::size_t mark = name.find(".tmp-");
+  if (name.size() < 2 || name[0] != '.' || mark == std::string::npos || mark < 2) return std::nullopt;
+  std::size_t i = mark + 5;
+  const auto digits = [&] {
+    const std::size_t start = i;
+    while (i < name.size() && name[i] >= '0' && name[i] <= '9') ++i;
+    return i > start;
+  };
+  if (!digits() || i >= name.size() || name[i] != '-') return std::nullopt;
+  ++i;
+  if (!digits()) return std::nullopt;
+  return name.substr(1, mark - 1) + name.substr(i);
+}
 // Creates an output folder and its parents; throws InputError naming it when that is impossible.
 void createDirectories(const std::string& path);
 // "dir/frame_0001.png" -> "dir/frame_0001"

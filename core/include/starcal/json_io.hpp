@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "starcal/files.hpp"
+#include <cstdint>
 #include <string>
 
 #include "starcal/sensor.hpp"
@@ -19,8 +20,10 @@ class FieldReader {
   FieldReader(const Json& object, std::string file, std::string prefix = "");
   double number(const char* key) const;                   // required, finite
   double number(const char* key, double fallback) const;  // optional, finite
-  int integer(const char* key) const;
+  int integer(const char* key) const;                     // a whole number within int's range
   int integer(const char* key, int fallback) const;
+  // Optional, 0 to 2^64 - 1, exactly as written: an integer literal (a float may be rounded).
+  std::uint64_t wholeNumber(const char* key, std::uint64_t fallback) const;
   std::string text(const char* key) const;
   std::string text(const char* key, const std::string& fallback) const;
   bool boolean(const char* key, bool fallback) const;

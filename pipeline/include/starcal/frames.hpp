@@ -104,6 +104,9 @@ struct BatchHooks {
   std::function<void()> frame_done;                        // progress
   std::function<bool()> stop_requested;                    // interruption
   std::function<void(const std::string& error)> skipped;  // one line per skipped frame
+  // Called with true before the first frame and false after the last (also on an exception):
+  // the caller's interruption is deferred to frame boundaries only while frames run.
+  std::function<void(bool running)> running;
 };
 struct BatchOutcome {
   std::vector<std::string> errors;  // per frame: empty when it was processed

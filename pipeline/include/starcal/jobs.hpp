@@ -53,6 +53,7 @@ IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, co
 struct CalibrateJob {
   CalibrationOptions options;
   bool allow_mixed = false;
+  std::string catalog_path;  // compared by content with the catalog a run folder recorded
 };
 // The identification files named, a folder standing for every <frame>.id.json in it (sorted): a
 // whole run's folder can be calibrated without listing 100 000 files on a command line.

@@ -6,6 +6,7 @@
 // (written last: present means the frame is complete); per fit calibration_<model>_<selection>
 // .json/.yaml; summary.json (what the data determine, identical on a resumed run); timings.json.
 #include <chrono>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -16,6 +17,7 @@
 #include "starcal/detect_eval.hpp"
 #include "starcal/frames.hpp"
 #include "starcal/identify_eval.hpp"
+#include "starcal/run_folder.hpp"
 #include "starcal/sensor.hpp"
 
 namespace starcal {
@@ -110,11 +112,15 @@ struct RunResult {
   StarCatalog catalog;
   bool simulate = true;
   std::vector<FrameRecord> frames;
-  int interrupted = 0;  // frames not begun after a stop request: nothing past the frames is written
+  int interrupted = 0;   // frames not begun after a stop request
+  bool stopped = false;  // a stop was requested while the frames ran: nothing past them is written
   RunSummary summary;
   RunTimings timings;
   std::vector<CalibrationFrame> calibration_frames;
   std::chrono::steady_clock::time_point started;
+  // The output folder, locked for this run until the result is destroyed (the caller writes the
+  // report and timings.json into it first).
+  std::shared_ptr<RunFolder> folder;
   const CalibrationResult* joint() const;  // the recommended calibration, when determined
 };
 

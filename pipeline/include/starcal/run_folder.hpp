@@ -1,0 +1,52 @@
+#pragma once
+// A run's output folder, owned by one writer at a time. The writer holds an exclusive lock on
+// <dir>/.starcal-lock for as long as it writes (a second writer is refused, naming the holder's
+// PID), and keeps a manifest, <dir>/.starcal-manifest, of every file it writes there, recorded
+// before the file is written. --force and the clean-up of a killed run remove only files the
+// manifest names: never a user's file, whatever its name.
+#include <set>
+#include <string>
+#include <vector>
+
+namespace starcal {
+
+class RunFolder {
+ public:
+  // Creates `dir` if needed and locks it; InputError when another process holds the lock.
+  explicit RunFolder(const std::string& dir);
+  ~RunFolder();
+  RunFolder(const RunFolder&) = delete;
+  RunFolder& operator=(const RunFolder&) = delete;
+
+  const std::string& dir() const { return dir_; }
+  // Everything in the folder but the lock and the manifest (file names, sorted).
+  std::vector<std::string> contents() const;
+  // The file names the manifest holds.
+  std::set<std::string> recorded() const;
+  // Adds `names` to the manifest (written atomically), before they are written.
+  void record(const std::vector<std::string>& names);
+  // Removes the files the manifest names and temporaries of them, then empties the manifest.
+  // Throws InputError naming the first entry that starcal did not record, before removing any.
+  void removeRecordedFiles();
+  // Removes the temporaries of recorded files that a killed writer left (none is live: the
+  // lock is held).
+  void removeStaleTemporaries();
+
+ private:
+  std::string dir_;
+  int lock_fd_ = -1;
+};
+
+// A checksum of a file's bytes (64-bit FNV-1a, 16 hex digits): tells another version of an input
+// from the one a run recorded, not tampering.
+std::string fileChecksum(const std::string& path);
+
+// A reader of a run folder (calibrate of its .id.json files) is refused while a writer holds it:
+// it would read a run half done, or two runs mixed.
+void requireNoWriterIn(const std::string& dir);
+
+// The path relation that must not hold between a run's --out and its --from-images folder:
+// the same folder, or one inside the other. Compared after resolving links and "..".
+bool foldersOverlap(const std::string& a, const std::string& b);
+
+}  // namespace starcal

@@ -1,0 +1,188 @@
+// Reliability of the commands a user runs: starcal never deletes what a user owns, never calls a
+// wrong answer good, never hangs, never mixes two runs in one folder, and maps every user mistake
+// to exit 2 or 3 with a line naming the file or option.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "starcal/catalog.hpp"
+#include "starcal/json_io.hpp"
+#include "starcal_process.hpp"
+
+namespace starcal {
+namespace {
+
+namespace fs = std::filesystem;
+
+class Reliability : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("starcal_reliability_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  void write(const std::string& name, const std::string& content) const { std::ofstream(path(name)) << content; }
+  static void expectError(const Outcome& outcome, int code, const std::string& fragment) {
+    EXPECT_EQ(outcome.exit_code, code) << outcome.output;
+    EXPECT_NE(outcome.output.find(fragment), std::string::npos) << outcome.output;
+    EXPECT_EQ(outcome.output.find("internal error"), std::string::npos) << outcome.output;
+  }
+  // A small rendered run whose frames are also a folder of images.
+  void renderedRun(const std::string& out, int frames = 3) const {
+    const Outcome run = starcal("run --quiet --frames " + std::to_string(frames) + " --seed 5 --out " + path(out));
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+  }
+  fs::path dir_;
+};
+
+TEST_F(Reliability, AnOutThatIsInsideOrHoldsTheImageFolderIsRefusedBeforeAnythingIsDone) {
+  renderedRun("images");
+  const auto before = std::distance(fs::directory_iterator(path("images")), fs::directory_iterator{});
+  for (const std::string& out : {path("images"), path("images/sub"), path("")}) {
+    expectError(starcal("run --from-images " + path("images") + " --sensor " + assetPath("sensors/he2016.json") + " --force --out " + out),
+                3, "--out must be a folder apart from --from-images");
+  }
+  EXPECT_EQ(std::distance(fs::directory_iterator(path("images")), fs::directory_iterator{}), before);
+  EXPECT_TRUE(fs::exists(path("images/frame_0000.png")));
+}
+
+TEST_F(Reliability, ForceRemovesOnlyTheFilesStarcalRecordedWriting) {
+  renderedRun("run");
+  // Files of the user's that look like starcal's outputs: --force must not take them.
+  write("run/frame_9999.id.json", "{}");
+  write("run/calibration_mine_x.json", "{}");
+  expectError(starcal("run --quiet --frames 2 --seed 6 --force --out " + path("run")), 3, "is not one of them; nothing was removed");
+  EXPECT_TRUE(fs::exists(path("run/frame_9999.id.json")));
+  EXPECT_TRUE(fs::exists(path("run/calibration_mine_x.json")));
+  EXPECT_TRUE(fs::exists(path("run/frame_0002.png")));  // nothing of the old run removed either
+  fs::remove(path("run/frame_9999.id.json"));
+  fs::remove(path("run/calibration_mine_x.json"));
+  // A folder of starcal's own files alone is emptied and reused.
+  const Outcome forced = starcal("run --quiet --frames 2 --seed 6 --force --out " + path("run"));
+  ASSERT_EQ(forced.exit_code, 0) << forced.output;
+  EXPECT_FALSE(fs::exists(path("run/frame_0002.png")));
+  EXPECT_EQ(readJsonFile(path("run/run.json"))["seed"], 6);
+}
+
+TEST_F(Reliability, AFolderWithoutAManifestIsNeverEmptiedByForce) {
+  fs::create_directories(path("mine"));
+  write("mine/frame_0000.png", "my photograph");
+  write("mine/summary.json", "{}");
+  expectError(starcal("run --quiet --frames 1 --force --out " + path("mine")), 3, "nothing was removed");
+  EXPECT_TRUE(fs::exists(path("mine/frame_0000.png")));
+  EXPECT_TRUE(fs::exists(path("mine/summary.json")));
+}
+
+TEST_F(Reliability, ResumeRemovesTheTemporariesAKilledRunLeft) {
+  renderedRun("run");
+  write("run/.frame_0001.id.tmp-99999-3.json", "half");
+  write("run/.notes.tmp-1-1.txt", "a user's hidden file that only looks like a temporary");
+  const Outcome resumed = starcal("run --quiet --frames 3 --seed 5 --resume --out " + path("run"));
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+  EXPECT_FALSE(fs::exists(path("run/.frame_0001.id.tmp-99999-3.json")));
+  EXPECT_TRUE(fs::exists(path("run/.notes.tmp-1-1.txt")));
+}
+
+TEST_F(Reliability, ResumeWithAnotherCatalogOfTheSameNameIsRefused) {
+  renderedRun("run");
+  fs::create_directories(path("other"));
+  fs::copy_file(defaultCatalogPath(), path("other/bsc5.csv"));
+  std::ofstream(path("other/bsc5.csv"), std::ios::app) << "\n";  // the same stars, other bytes
+  expectError(starcal("run --quiet --frames 3 --seed 5 --resume --catalog " + path("other/bsc5.csv") + " --out " + path("run")), 3,
+              "catalog_checksum");
+  expectError(starcal("calibrate " + path("run") + " --catalog " + path("other/bsc5.csv") + " --out " + path("cal.json")), 3,
+              "identified with another catalog");
+}
+
+TEST_F(Reliability, ASecondWriterIsRefusedNamingTheHoldersPid) {
+  renderedRun("run");
+  // Another process holds the folder's lock (as a running starcal does), its PID in the file.
+  std::ofstream(path("run/.starcal-lock")) << "4242\n";
+  const std::string holder = "flock " + path("run/.starcal-lock") + " sleep 20 & echo $! > " + path("holder.pid");
+  ASSERT_EQ(std::system(holder.c_str()), 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  expectError(starcal("run --quiet --frames 3 --seed 5 --force --out " + path("run")), 3, "another starcal (PID 4242) is writing");
+  expectError(starcal("calibrate " + path("run") + " --out " + path("cal.json")), 3, "(PID 4242) is still writing into this folder");
+  std::system(("kill $(cat " + path("holder.pid") + ") 2>/dev/null; pkill -f 'sleep 20' 2>/dev/null").c_str());
+}
+
+TEST_F(Reliability, UserMistakesAreUsageOrBadInputNeverInternalErrors) {
+  write("file", "x");
+  expectError(starcal("run --quiet --frames 1 --force --out " + path("file")), 3, "--out is a file, not a folder");
+  fs::create_directories(path("folder"));
+  renderedRun("run", 2);
+  expectError(starcal("calibrate " + path("run") + " --out " + path("folder")), 3, "--out is a folder");
+  expectError(starcal("eval-real " + path("run") + " --out " + path("folder")), 3, "--out is a folder");
+  expectError(starcal("run --quiet --frames 4 --shard 3/2 --out " + path("s")), 2, "not K/N");
+}
+
+TEST_F(Reliability, AnUnknownStarIsBlamedOnTheIdentificationFile) {
+  renderedRun("run", 1);
+  Json id = readJsonFile(path("run/frame_0000.id.json"));
+  id["matches"][0]["catalog_id"] = 99999;
+  std::ofstream(path("run/frame_0000.id.json")) << id.dump();
+  expectError(starcal("calibrate " + path("run/frame_0000.id.json") + " --out " + path("cal.json")), 3,
+              "frame_0000.id.json: matches HR 99999, which is not in the catalog");
+}
+
+TEST_F(Reliability, AFifoAmongTheImagesNeverBlocks) {
+  renderedRun("images", 2);
+  ASSERT_EQ(::mkfifo(path("images/x.png").c_str(), 0644), 0);
+  const auto start = std::chrono::steady_clock::now();
+  const Outcome run = starcal("run --quiet --from-images " + path("images") + " --sensor " + assetPath("sensors/he2016.json") +
+                                  " --out " + path("out"),
+                              "timeout 60 ");
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(50)) << run.output;
+  EXPECT_NE(run.exit_code, 124) << "run blocked on a FIFO: " << run.output;
+  // The FIFO is skipped with a line naming it (exit 3, a bad frame); the real frames are done.
+  EXPECT_EQ(run.exit_code, 3) << run.output;
+  EXPECT_NE(run.output.find("x.png: not a regular file (a FIFO) (frame skipped)"), std::string::npos) << run.output;
+  EXPECT_TRUE(fs::exists(path("out/frame_0001.id.json"))) << run.output;
+}
+
+// A frame of a camera whose focal length lies outside the tolerance the identifier was given is
+// refused, never solved with a camera outside the tolerance (the nominal focal length 15 % long:
+// the truth 13 % short of it, beyond the 10 % rendered runs allow).
+TEST_F(Reliability, ACameraOutsideTheToleranceIsNeverReportedAsSolved) {
+  Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
+  sensor["nominal_camera"]["focal_mm"] = sensor["nominal_camera"]["focal_mm"].get<double>() * 1.15;
+  write("long.json", sensor.dump());
+  const Outcome run = starcal("run --quiet --frames 50 --seed 1007 --save-frames none --sensor " + path("long.json") + " --out " + path("run"));
+  ASSERT_TRUE(run.exit_code == 0 || run.exit_code == 4) << run.output;
+  const Json summary = readJsonFile(path("run/summary.json"));
+  EXPECT_EQ(summary["identification"]["frames_with_any_wrong_match"], 0) << summary["identification"].dump();
+  for (int i = 0; i < 50; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "run/frame_%04d.id.json", i);
+    const Json id = readJsonFile(path(name));
+    if (id["status"] != "solved") continue;
+    EXPECT_LE(std::abs(id["focal_scale"].get<double>() - 1.0), 0.10) << name;
+  }
+}
+
+// SIGTERM (as SIGINT) ends every command with exit 130: a batch finishes its frames in hand and
+// says how far it got; any other phase stops at once (its files are written atomically).
+int exitAfterSigterm(const std::string& arguments, double after_s) {
+  const std::string script = std::string(STARCAL_BINARY) + " " + arguments + " >/dev/null 2>&1 & pid=$!; sleep " +
+                             std::to_string(after_s) + "; kill -TERM $pid; wait $pid; exit $?";
+  const int status = std::system(("bash -c '" + script + "'").c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST_F(Reliability, SigtermEndsABatchAndEveryOtherPhaseWithExit130) {
+  EXPECT_EQ(exitAfterSigterm("render --random 5000 --quiet --out " + path("frames"), 1.0), 130);
+  EXPECT_EQ(exitAfterSigterm("eval-identify --random 100000", 2.0), 130);
+  EXPECT_EQ(exitAfterSigterm("experiment he2016 --frames 200 --seeds 20 --out " + path("experiment"), 2.0), 130);
+}
+
+}  // namespace
+}  // namespace starcal
