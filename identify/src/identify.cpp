@@ -158,13 +158,17 @@ Refined refine(const Model& start, const std::vector<Pair>& pairs, const Frame& 
 std::vector<Pair> matchPredictions(const Model& model, const Frame& frame, const Eigen::Vector2d& centre,
                                    double reach_px, double tolerance_px, int* predicted_count) {
   const Attitude attitude = attitudeFromCameraFromInertial(model.rotation);
-  const auto predicted = frame.catalog.starsOnDetector(model.camera, attitude, frame.options.verify_magnitude);
+  // Stars predicted up to the tolerance beyond the edge compete for the spots too: a bright star
+  // whose prediction falls just off the detector still owns the spot it makes on the edge, which
+  // a fainter neighbour predicted inside would otherwise take (a wrong match, found in 10 000
+  // rendered frames). Only stars predicted on the detector count as predicted.
+  const auto predicted = frame.catalog.starsOnDetector(model.camera, attitude, frame.options.verify_magnitude, tolerance_px);
   std::vector<int> owner(frame.spots.spots.size(), -1);
   std::vector<double> owner_distance(frame.spots.spots.size(), 1e30);
   *predicted_count = 0;
   for (const auto& star : predicted) {
     if ((star.pixel - centre).norm() > reach_px) continue;
-    ++*predicted_count;
+    if (isOnDetector(model.camera, star.pixel)) ++*predicted_count;
     const int spot = frame.grid.nearest(star.pixel.x(), star.pixel.y(), tolerance_px);
     if (spot < 0) continue;
     const double d = std::hypot(frame.spots.spots[spot].x_px - star.pixel.x(), frame.spots.spots[spot].y_px - star.pixel.y());

@@ -98,6 +98,22 @@ TEST(FrameStages, ARenderedFrameSimulatedInMemoryMatchesTheSameFrameDetectedAsCo
   EXPECT_EQ(toJson(simulated.spots), toJson(stages.detect(loadedFromCounts(countsFromFrame(rendered)))));
 }
 
+// Frame 4839 of `eval-identify --random 10000 --seed 1`: a 3rd-magnitude star on the last row,
+// predicted just off the detector, and a 6th-magnitude neighbour 3 px away predicted on it. The
+// bright star must own its spot; the neighbour took it (the one wrong match in 10 000 frames).
+TEST(FrameStages, AStarPredictedJustOffTheEdgeStillOwnsTheSpotItMakesThere) {
+  const World& w = world();
+  const FieldDatabases databases(w.catalog, w.sensor.nominal, kRenderedFocalTolerance, "");
+  const FrameStages stages =
+      FrameStages::forSensor(w.sensor, w.catalog, databases, CentroidMethod::kGaussianFit, kRenderedFocalTolerance);
+  const int frame = 4839;
+  const SimulatedFrame simulated = simulateFrame(stages, randomAttitudes(frame + 1, 1)[frame], frameSeed(1, frame));
+  ASSERT_TRUE(simulated.identification.solved) << simulated.identification.reason;
+  const IdentifyEvaluation evaluation = evaluateIdentification({{simulated.truth, simulated.identification}});
+  EXPECT_EQ(evaluation.wrong_matches, 0);
+  EXPECT_LT(simulated.identification.residual_rms_px, 0.1);
+}
+
 TEST(BatchRunner, ABadFrameIsSkippedWithItsErrorAndTheOthersComplete) {
   std::atomic<int> done{0};
   std::vector<std::string> reported;
