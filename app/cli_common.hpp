@@ -40,6 +40,11 @@ struct CameraFlags {
 // Pattern-database cache: $STARCAL_CACHE_DIR, else $XDG_CACHE_HOME/starcal, else
 // ~/.cache/starcal; empty (no cache) when none of them is set.
 std::string defaultCacheDir();
+// Where a solved frame looks: "RA 83.8403 deg (05h35m21.7s), Dec -5.3011 deg (-05d18m04s), roll
+// 12.31 deg, 20.61"/px, 24 of 30 predicted stars matched, P(chance) 3.6e-60, residual 0.18 px".
+std::string describeSolvedFrame(const Identification& id);
+// "14.25823 mm = 2851.6 px": a focal length in both units.
+std::string focalInMmAndPx(const CameraModel& camera);
 // One line of a calibration's quality, then one line per warning.
 void printQuality(const CalibrationQuality& quality, double pitch_mm, const char* indent);
 // "cx,cy,q1" -> the camera parameters named; throws UsageError for an unknown name.

@@ -134,6 +134,7 @@ struct IdentifyCommand {
       return *code;
     }
     if (!quiet) {
+      for (const auto& [file, id] : result.solved_frames) std::printf("%s: %s\n", file.c_str(), describeSolvedFrame(id).c_str());
       for (const auto& [file, reason] : result.not_identified) std::printf("%s: not identified: %s\n", file.c_str(), reason.c_str());
       std::printf("identified %d of %zu frames\n", result.solved, spot_files.size());
     }
@@ -193,10 +194,11 @@ struct CalibrateCommand {
     const CalibrationResult result = calibrateIdentificationFiles(files, sensor, StarCatalog::load(catalog), job);
     writeJsonFile(out, toJson(result));
     writeOpenCvYaml(stripExtension(out) + ".yaml", result.camera);
-    std::printf("%s model, %s stars: %d frames, %d stars, %d pairs; f = %.5f mm, cx = %.5f mm, cy = %.5f mm, q1 = %.4e; "
-                "residual rms %.2f\" -> %.2f\"\n",
-                model.c_str(), select.c_str(), result.frames, result.stars, result.pairs, result.camera.focal_mm,
-                result.camera.cx_mm, result.camera.cy_mm, result.camera.q1, result.rms_before_arcsec, result.rms_after_arcsec);
+    const CameraModel& c = result.camera;
+    std::printf("%s model, %s stars: %d frames, %d stars, %d pairs; f = %s, cx = %.5f mm (%+.2f px), cy = %.5f mm (%+.2f px), "
+                "q1 = %.4e; residual rms %.2f\" -> %.2f\"\n",
+                model.c_str(), select.c_str(), result.frames, result.stars, result.pairs, focalInMmAndPx(c).c_str(), c.cx_mm,
+                c.cx_mm / c.pitch_mm, c.cy_mm, c.cy_mm / c.pitch_mm, c.q1, result.rms_before_arcsec, result.rms_after_arcsec);
     if (!result.note.empty()) std::printf("note: %s\n", result.note.c_str());
     printQuality(assessCalibration(result), result.camera.pitch_mm, "");
     return 0;

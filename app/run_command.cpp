@@ -44,12 +44,26 @@ void printCalibration(const CalibrationOutcome& outcome, const std::optional<Cam
   }
   const CalibrationResult& r = *outcome.result;
   const CameraModel& cam = r.camera;
-  std::printf("  %-5s %-5s: f %.5f  cx %+.5f  cy %+.5f mm  q1 %.4e  rms %.2f\" -> %.2f\"", model.c_str(), selection.c_str(),
-              cam.focal_mm, cam.cx_mm, cam.cy_mm, cam.q1, r.rms_before_arcsec, r.rms_after_arcsec);
+  std::printf("  %-5s %-5s: f %.5f mm (%.1f px)  cx %+.5f  cy %+.5f mm  q1 %.4e  rms %.2f\" -> %.2f\"", model.c_str(),
+              selection.c_str(), cam.focal_mm, cam.focal_mm / cam.pitch_mm, cam.cx_mm, cam.cy_mm, cam.q1, r.rms_before_arcsec,
+              r.rms_after_arcsec);
   if (truth) std::printf("  (f error %+.2f um)", (cam.focal_mm - truth->focal_mm) * 1e3);
   std::printf("%s\n", outcome.recommended() ? "  <- recommended" : "");
   if (!r.note.empty()) std::printf("    note: %s\n", r.note.c_str());
   if (outcome.recommended()) printQuality(assessCalibration(r), cam.pitch_mm, "    ");
+}
+
+// Photographs: where each solved frame looks (the first 20; summary.json and the .id.json files
+// hold them all).
+void printSolvedFrames(const RunResult& run) {
+  constexpr int kListed = 20;
+  int listed = 0, solved = 0;
+  for (const FrameRecord& frame : run.frames) {
+    if (!frame.processed || !frame.id.solved) continue;
+    if (++solved <= kListed) std::printf("  %s: %s\n", fileName(frame.image).c_str(), describeSolvedFrame(frame.id).c_str());
+    listed = std::min(solved, kListed);
+  }
+  if (solved > listed) std::printf("  ... and %d more solved frames (their .id.json files hold the same)\n", solved - listed);
 }
 
 void printSummary(const RunResult& run, const std::string& out) {
@@ -63,6 +77,7 @@ void printSummary(const RunResult& run, const std::string& out) {
                 summary.identification->frames_with_wrong);
   } else {
     std::printf("identification: %d/%d frames solved\n", summary.frames_identified, summary.frames);
+    printSolvedFrames(run);
   }
   // Every frame that was not identified, by name and reason (summary.json keeps them all).
   constexpr std::size_t kListed = 20;
@@ -122,6 +137,9 @@ int RunCommand::run() {
   options.sensor_label = camera.label(kRenderingSensor);
   options.cache_dir = defaultCacheDir();
   const int all_frames = options.simulate() ? options.frames : static_cast<int>(imagesIn(options.from_images).size());
+  if (!options.simulate()) {
+    for (const std::string& line : ignoredIn(options.from_images)) std::fprintf(stderr, "starcal: note: %s\n", line.c_str());
+  }
   Progress progress("frames", options.shard.end(all_frames) - options.shard.begin(all_frames), quiet);
   RunResult result = runPipeline(options, batchHooks(progress));
   progress.finish();
@@ -154,6 +172,10 @@ int reportAndExit(RunResult& result, const std::string& out) {
   if (summary.frames_identified == 0 && summary.frames > static_cast<int>(summary.failures.size())) {
     std::fprintf(stderr, "starcal: no solution: no frame was identified (%d frames; most common reason: %s)\n",
                  summary.frames - static_cast<int>(summary.failures.size()), mostCommonReason(summary.not_identified).c_str());
+    if (!result.simulate) {
+      std::fprintf(stderr, "starcal: hint: if the camera's focal length (field of view) may be further off than "
+                           "--focal-tolerance allows (default 15 %%), widen it (up to 40) or give the field of view more closely\n");
+    }
     return static_cast<int>(ExitCode::kNoSolution);
   }
   return summary.failures.empty() ? 0 : static_cast<int>(ExitCode::kBadInput);

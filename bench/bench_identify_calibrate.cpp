@@ -66,7 +66,8 @@ void BM_Calibrate100Frames(benchmark::State& state) {
 BENCHMARK(BM_Calibrate100Frames)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 // A real 10.2 deg camera (PiFinder, 512x512): the database for a new camera, built and loaded.
-Sensor realCameraSensor() { return sensorFromFocalLength(512, 512, 2879.0 * kAssumedPitchMm, kAssumedPitchMm, "bench"); }
+// cedar_orion_belt.jpg's camera (assets/real-frames), its focal length 3 % off.
+Sensor realCameraSensor() { return sensorFromFocalLength(512, 512, 2888.1 * 1.03 * kAssumedPitchMm, kAssumedPitchMm, "bench"); }
 CameraModel realCamera() { return realCameraSensor().nominal; }
 
 void BM_BuildPatternDatabaseTenDegrees(benchmark::State& state) {
@@ -90,11 +91,11 @@ void BM_LoadPatternDatabaseTenDegreesFromCache(benchmark::State& state) {
 }
 BENCHMARK(BM_LoadPatternDatabaseTenDegreesFromCache)->Unit(benchmark::kMillisecond);
 
-// Detect + identify of one real frame in process (image decoded beforehand). Needs the shared
-// real frames beside the checkout or $STARCAL_REAL_FRAMES.
+// Detect + identify of one real frame in process (image decoded beforehand): cedar_orion_belt.jpg
+// of assets/real-frames (or of $STARCAL_REAL_FRAMES).
 void BM_RealFrameDetectAndIdentify(benchmark::State& state) {
   const char* env = std::getenv("STARCAL_REAL_FRAMES");
-  const std::string path = std::string(env ? env : STARCAL_REAL_FRAMES_DEFAULT) + "/pifinder_orion_bad.png";
+  const std::string path = std::string(env ? env : STARCAL_REAL_FRAMES_DEFAULT) + "/cedar_orion_belt.jpg";
   if (!std::filesystem::exists(path)) {
     state.SkipWithError("no real frames");
     return;

@@ -1,4 +1,14 @@
 find_package(GTest REQUIRED)
+
+# The real frames the tests read: the full development set (../shared/real-frames: five
+# cameras) when it is beside the checkout, else the frames shipped in assets/real-frames (one
+# camera, Apache-2.0), so that a clean clone runs every real-frame test too.
+if(EXISTS "${CMAKE_SOURCE_DIR}/../shared/real-frames/INDEX.md")
+  set(STARCAL_REAL_FRAMES_DIR "${CMAKE_SOURCE_DIR}/../shared/real-frames")
+else()
+  set(STARCAL_REAL_FRAMES_DIR "${CMAKE_SOURCE_DIR}/assets/real-frames")
+endif()
+message(STATUS "real frames for the tests: ${STARCAL_REAL_FRAMES_DIR}")
 include(GoogleTest)
 
 function(starcal_test name)
@@ -12,7 +22,7 @@ starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_ca
              core/test_json_roundtrip.cpp core/test_input_robustness.cpp)
 # The image tests write an 8-bit grey file directly.
 target_link_libraries(core_tests PRIVATE PkgConfig::OIIO)
-target_compile_definitions(core_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")
+target_compile_definitions(core_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
 # The WCS header is checked against WCSLIB, the reference implementation (Debian wcslib-dev).
 pkg_check_modules(WCSLIB REQUIRED IMPORTED_TARGET wcslib)
 starcal_test(wcs_tests core/test_wcs.cpp)
@@ -37,7 +47,7 @@ set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIM
 
 starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
 target_link_libraries(pipeline_tests PRIVATE starcal_pipeline PkgConfig::WCSLIB)
-target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")
+target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
 add_test(NAME Readme.WorkedExampleForARealCameraRunsVerbatim
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/readme_worked_example.sh $<TARGET_FILE:starcal> ${CMAKE_SOURCE_DIR}/README.md)
 set_tests_properties(Readme.WorkedExampleForARealCameraRunsVerbatim PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
@@ -57,7 +67,7 @@ set_tests_properties(Run.FourShardsMergedEqualOneRun PROPERTIES TIMEOUT 300)
 # One answer whatever the door: every command that detects, identifies or calibrates, on the real frames.
 starcal_test(door_tests cli/test_doors.cpp)
 target_compile_definitions(door_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>"
-                           STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/../shared/real-frames")
+                           STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
 add_dependencies(door_tests starcal)
 
 # Never delete a user's file, never a wrong answer called good, never hang, never mix runs.

@@ -4,14 +4,18 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 
 #include "image_plugin.hpp"
+#include "jpeg_codec.hpp"
 #include "png_codec.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
+#include "tiff_codec.hpp"
 
 namespace starcal {
 namespace {
@@ -65,10 +69,15 @@ LoadedPlugin openPlugin() {
   return {nullptr, "the image plugin " STARCAL_IMAGE_PLUGIN_NAME " was not found (looked for " + tried + ")"};
 }
 
+std::atomic<bool> plugin_needed{false};  // for imagePluginLoaded()
+
 const plugin::ImageFormats& imagePlugin(const std::string& path) {
   static std::once_flag once;
   static LoadedPlugin loaded;
-  std::call_once(once, [] { loaded = openPlugin(); });
+  std::call_once(once, [] {
+    plugin_needed = true;
+    loaded = openPlugin();
+  });
   if (!loaded.formats) throw InputError(path + ": cannot read or write this format: " + loaded.failure);
   return *loaded.formats;
 }
@@ -133,7 +142,26 @@ std::string bytesAsString(const std::vector<unsigned char>& bytes, const std::st
   return std::string(bytes.begin(), bytes.end());
 }
 
+// PNG, JPEG and TIFF are decoded in core, by their magic bytes, whatever the extension; the
+// plugin gets every other file and the layouts that core's readers leave to it (CMYK, palette
+// TIFF, ...). Returns "" or the reason, the file named.
+std::string decode(const std::string& path, plugin::DecodedImage& decoded) {
+  std::optional<std::string> failure;
+  if (png::isPngFile(path)) {
+    failure = png::read(path, kSizeLimits, decoded);
+  } else if (jpeg::isJpegFile(path)) {
+    failure = jpeg::read(path, kSizeLimits, decoded);
+  } else if (tiff::isTiffFile(path)) {
+    failure = tiff::read(path, kSizeLimits, decoded);
+  }
+  if (failure) return *failure;
+  decoded = {};
+  return imagePlugin(path).read(path, kSizeLimits, decoded);
+}
+
 }  // namespace
+
+bool imagePluginLoaded() { return plugin_needed; }
 
 LoadedImage loadImage(const std::string& path) {
   std::error_code error;
@@ -144,9 +172,7 @@ LoadedImage loadImage(const std::string& path) {
   refuseIfNotRegularFile(path, status);
   if (std::filesystem::file_size(path, error) == 0) throw InputError(path + ": file is empty");
   plugin::DecodedImage decoded;
-  const std::string failure =
-      png::isPngFile(path) ? png::read(path, kSizeLimits, decoded) : imagePlugin(path).read(path, kSizeLimits, decoded);
-  if (!failure.empty()) throw InputError(failure);
+  if (const std::string failure = decode(path, decoded); !failure.empty()) throw InputError(failure);
   if (decoded.width <= 0 || decoded.height <= 0 || decoded.channels <= 0) throw InputError(path + ": image has no pixels");
   return fromDecoded(path, decoded);
 }
@@ -169,6 +195,13 @@ void writeImage16(const std::string& path, int width, int height, const std::vec
   const std::string extension = lowerExtension(path);
   if (extension == ".png") {
     writeFileAtomically(path, bytesAsString(png::encodeGrey16(width, height, pixels.data()), path), Durability::kLater);
+    return;
+  }
+  if (extension == ".tif" || extension == ".tiff") {
+    writeAtomicallyWith(path, [&](const std::string& temporary) {
+      const std::string failure = tiff::writeGrey16(temporary, width, height, pixels.data());
+      if (!failure.empty()) throw InputError(namingTheFile(failure, temporary, path));
+    });
     return;
   }
   const bool as_float = extension == ".fits" || extension == ".fit";

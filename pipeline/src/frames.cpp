@@ -118,6 +118,22 @@ std::vector<std::string> imagesIn(const std::string& dir) {
   return images;
 }
 
+std::vector<std::string> ignoredIn(const std::string& dir) {
+  std::vector<std::string> ignored;
+  std::error_code error;
+  if (!std::filesystem::is_directory(dir, error)) return ignored;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    std::error_code type_error;
+    if (entry.is_directory(type_error)) {
+      ignored.push_back(entry.path().string() + ": ignored: a folder");
+    } else if (!isImageExtension(entry.path().extension().string())) {
+      ignored.push_back(entry.path().string() + ": ignored: not an image (PNG, TIFF, FITS or JPEG by its name)");
+    }
+  }
+  std::sort(ignored.begin(), ignored.end());
+  return ignored;
+}
+
 void checkSizeBelongsToSensor(int width_px, int height_px, const Sensor& sensor, const std::string& file,
                               const std::string& what) {
   if (width_px == sensor.nominal.width_px && height_px == sensor.nominal.height_px) return;

@@ -61,6 +61,7 @@ IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, co
   for (std::size_t i = 0; i < ids.size(); ++i) {
     if (!result.batch.errors[i].empty()) continue;
     result.solved += ids[i].solved;
+    if (ids[i].solved) result.solved_frames.emplace_back(spot_files[i], ids[i]);
     if (!ids[i].solved) result.not_identified.emplace_back(spot_files[i], ids[i].reason);
   }
   return result;

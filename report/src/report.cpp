@@ -134,6 +134,100 @@ std::string identificationSection(const RunResult& run) {
   return s.str();
 }
 
+// "05h35m21.7s" (units_per_degree 1/15) or "-05°18′04.0″".
+std::string sexagesimal(double value, double units_per_degree, const char* const marks[3], bool with_sign) {
+  double rest = std::abs(value) * units_per_degree;
+  const int whole = static_cast<int>(rest);
+  rest = (rest - whole) * 60.0;
+  const int minutes = static_cast<int>(rest);
+  const double seconds = (rest - minutes) * 60.0;
+  char text[64];
+  std::snprintf(text, sizeof text, "%s%02d%s%02d%s%04.1f%s", with_sign ? (value < 0.0 ? "&minus;" : "+") : "", whole, marks[0],
+                minutes, marks[1], seconds, marks[2]);
+  return text;
+}
+
+std::string frameRow(const FrameRecord& frame, const std::string& out_dir) {
+  static const char* const kHours[3] = {"h", "m", "s"};
+  static const char* const kDegrees[3] = {"&deg;", "&prime;", "&Prime;"};
+  const Identification& id = frame.id;
+  std::ostringstream s;
+  s << "<tr><td style=\"text-align:left\">" << escapeHtml(fileName(frame.image)) << "</td>";
+  if (!frame.processed) return s.str() + "<td colspan=\"9\" style=\"text-align:left\">not processed</td></tr>\n";
+  if (!id.solved) {
+    return s.str() + "<td style=\"text-align:left\" colspan=\"9\">not identified: " + escapeHtml(id.reason) + "</td></tr>\n";
+  }
+  const std::string wcs = frameNameOf(frame.image) + ".wcs";
+  std::error_code error;
+  const bool has_wcs = std::filesystem::exists(joinPath(out_dir, wcs), error);
+  char probability[32];
+  std::snprintf(probability, sizeof probability, "%.1e", id.false_match_probability);
+  s << "<td>solved</td><td>" << fixed(id.centre_ra_deg, 4) << "&deg;<br>" << sexagesimal(id.centre_ra_deg, 1.0 / 15.0, kHours, false)
+    << "</td><td>" << fixed(id.centre_dec_deg, 4) << "&deg;<br>" << sexagesimal(id.centre_dec_deg, 1.0, kDegrees, true) << "</td><td>"
+    << fixed(id.attitude.roll_deg, 2) << "&deg;</td><td>" << fixed(id.pixel_scale_arcsec, 3) << "&Prime;</td><td>" << id.matches.size()
+    << " / " << id.predicted_stars << "</td><td>" << probability << "</td><td>" << fixed(id.residual_rms_px, 2) << "</td><td>"
+    << (has_wcs ? "<a href=\"" + escapeHtml(wcs) + "\">" + escapeHtml(wcs) + "</a>" : std::string("-")) << "</td></tr>\n";
+  return s.str();
+}
+
+// Photographs: where each frame looks, from its own identification.
+std::string framesTable(const RunResult& run, const std::string& out_dir) {
+  if (run.simulate) return "";
+  std::ostringstream s;
+  s << "<h2>Frames</h2>\n<p>Each solved frame's image centre (pixel ((w&minus;1)/2, (h&minus;1)/2)) on the sky, the roll, the "
+       "pixel scale there, the catalog stars matched of those predicted on the frame, the probability that chance explains "
+       "the matches, and the position residual of the frame's own fit; the <code>.wcs</code> is the frame's FITS WCS "
+       "header.</p>\n<table><tr><th>frame</th><th>status</th><th>centre RA</th><th>centre Dec</th><th>roll</th>"
+       "<th>pixel scale</th><th>matched / predicted</th><th>P(chance)</th><th>residual (px)</th><th>WCS</th></tr>\n";
+  for (const FrameRecord& frame : run.frames) s << frameRow(frame, out_dir);
+  return s.str() + "</table>\n";
+}
+
+// A value with its standard error in plain decimals ("2851.62 &plusmn; 0.36 px"), or why it was held.
+std::string valueWithError(double value, double error, int digits, const char* unit) {
+  return fixed(value, digits) + " &plusmn; " + fixed(error, digits) + " " + unit;
+}
+
+// The recommended calibration as a star-sensor engineer reads it: verdict, warnings, what was held
+// and why, every value in px and mm.
+std::string recommendedCalibration(const RunResult& run) {
+  const CalibrationResult* joint = run.joint();
+  if (!joint) return "";
+  const CalibrationQuality quality = assessCalibration(*joint);
+  const CameraModel& c = joint->camera;
+  const double pitch = c.pitch_mm;
+  std::ostringstream s;
+  s << "<h3>Recommended calibration (joint model)</h3>\n<p><b>Quality: " << (quality.weak ? "weak" : "good") << "</b>";
+  if (!quality.warnings.empty()) {
+    s << "</p>\n<ul>";
+    for (const auto& warning : quality.warnings) s << "<li>WARNING: " << escapeHtml(warning) << "</li>";
+    s << "</ul>\n<p>";
+  } else {
+    s << ". ";
+  }
+  s << "Largest correlation " << fixed(quality.largest_correlation, 3) << " (" << escapeHtml(quality.most_correlated) << ").";
+  if (!joint->note.empty()) s << " Held: " << escapeHtml(joint->note) << ".";
+  s << "</p>\n<table><tr><th>parameter</th><th>px</th><th>mm</th></tr>\n";
+  const auto row = [&](const char* label, const std::string& name, double value_mm) {
+    const double se_mm = standardErrorOf(*joint, name);
+    const bool held = std::find(joint->parameters.begin(), joint->parameters.end(), name) == joint->parameters.end();
+    s << "<tr><td style=\"text-align:left\">" << label << "</td><td>"
+      << (held ? fixed(value_mm / pitch, 2) + " px (held)" : valueWithError(value_mm / pitch, se_mm / pitch, 2, "px")) << "</td><td>"
+      << (held ? fixed(value_mm, 5) + " mm (held)" : valueWithError(value_mm, se_mm, 5, "mm")) << "</td></tr>\n";
+  };
+  row("focal length f", "f_mm", c.focal_mm);
+  row("principal point cx (from the detector centre)", "cx_mm", c.cx_mm);
+  row("principal point cy (from the detector centre)", "cy_mm", c.cy_mm);
+  s << "</table>\n";
+  for (const auto& [name, px] : quality.standard_errors_px) {
+    if (name == "q1_at_corner") {
+      s << "<p>Radial distortion q1 = " << scientific(c.q1) << " mm<sup>&minus;2</sup>, standard error " << fixed(px, 3)
+        << " px at the detector corner.</p>\n";
+    }
+  }
+  return s.str();
+}
+
 std::vector<std::pair<double, double>> residualPoints(const std::vector<PairAngleError>& errors) {
   std::vector<std::pair<double, double>> points;
   for (const auto& e : thinned(errors, 3000)) points.push_back({0.5 * (e.radius_a_px + e.radius_b_px), e.error_arcsec});
@@ -232,7 +326,7 @@ std::string calibrationSection(const RunResult& run) {
   s << "</table>\n<p>Standard errors: a sandwich estimate (pairs that share a star are correlated; pairs the robust weights bound count by their bounded influence). The "
        "joint model is the recommended calibration: it fits what the data determine.</p>\n";
   if (run.simulate) s << focalErrorPlot(run);
-  return s.str();
+  return s.str() + recommendedCalibration(run);
 }
 
 std::string table2Section(const RunResult& run) {
@@ -271,7 +365,8 @@ std::string table2Section(const RunResult& run) {
 std::string distortionSection(const RunResult& run) {
   const CalibrationResult* joint = run.joint();
   if (!joint && !run.simulate) return "";
-  SvgPlot field("Distortion field (x10): true vs estimated", "x (px)", "y (px)", 560, 560);
+  SvgPlot field(run.simulate ? "Distortion field (x10): true vs estimated" : "Distortion field (x10) of the joint calibration",
+                "x (px)", "y (px)", 560, 560);
   field.flipY();
   field.equalAspect();
   auto arrows_of = [](const CameraModel& c) {
@@ -291,30 +386,63 @@ std::string distortionSection(const RunResult& run) {
   field.line({{-0.5, -0.5}, {w, -0.5}, {w, h}, {-0.5, h}, {-0.5, -0.5}}, "#888", false, "detector");
   if (run.simulate) field.arrows(arrows_of(run.sensor.truth), "#2ca02c", "true");
   if (joint) field.arrows(arrows_of(joint->camera), "#d62728", "estimated (joint)");
-  return "<h2>Distortion field</h2>\n<p>Arrows from the ideal to the distorted position, magnified ten times; where the "
-         "estimate is right the red arrows cover the green ones.</p>\n" + field.render();
+  const std::string caption = run.simulate ? "Arrows from the ideal to the distorted position, magnified ten times; where the "
+                                             "estimate is right the red arrows cover the green (true) ones."
+                                           : "Arrows from the ideal to the distorted position that the joint calibration "
+                                             "estimates, magnified ten times (no truth is known for photographs).";
+  return "<h2>Distortion field</h2>\n<p>" + caption + "</p>\n" + field.render();
 }
 
-// The view of one frame (an identified one when there is one), with its caption.
-std::string frameSection(const RunResult& run) {
-  auto on_disk = [](const FrameRecord& r) {
-    std::error_code error;
-    return r.processed && std::filesystem::exists(r.image, error);
-  };
-  auto first = std::find_if(run.frames.begin(), run.frames.end(), [&](const FrameRecord& r) { return on_disk(r) && r.id.solved; });
-  if (first == run.frames.end()) first = std::find_if(run.frames.begin(), run.frames.end(), on_disk);
-  if (first == run.frames.end()) return "<h2>Frame</h2>\n<p>No frame image was written (--save-frames none).</p>\n";
-  const Image image = loadImage(first->image).image;
-  FrameOverlay overlay;
-  overlay.spots = &first->spots;
-  overlay.identification = &first->id;
-  overlay.truth = first->truth ? &*first->truth : nullptr;
-  overlay.catalog = &run.catalog;
-  const auto png = encodePng(inspectionView(image, overlay, 640.0 / std::max(image.width, image.height)));
-  const std::string caption = fileName(first->image) + ": " + overlayLegend(overlay);
-  return "<h2>Frame</h2>\n<p>" + escapeHtml(caption) + "</p>\n<img alt=\"frame view\" width=\"640\" src=\"data:image/png;base64," +
-         base64(png) + "\">\n";
+bool imageOnDisk(const FrameRecord& r) {
+  std::error_code error;
+  return r.processed && std::filesystem::exists(r.image, error);
 }
+
+// One frame's view with its spots and identified stars, as an embedded PNG, and its caption.
+std::pair<std::string, std::string> frameView(const RunResult& run, const FrameRecord& frame, double longest_px) {
+  const Image image = loadImage(frame.image).image;
+  FrameOverlay overlay;
+  overlay.spots = &frame.spots;
+  overlay.identification = &frame.id;
+  overlay.truth = frame.truth ? &*frame.truth : nullptr;
+  overlay.catalog = &run.catalog;
+  const auto png = encodePng(inspectionView(image, overlay, longest_px / std::max(image.width, image.height)));
+  return {"data:image/png;base64," + base64(png), fileName(frame.image) + ": " + overlayLegend(overlay)};
+}
+
+// Rendered runs: the view of one frame (an identified one when there is one).
+std::string renderedFrameSection(const RunResult& run) {
+  auto first = std::find_if(run.frames.begin(), run.frames.end(), [](const FrameRecord& r) { return imageOnDisk(r) && r.id.solved; });
+  if (first == run.frames.end()) first = std::find_if(run.frames.begin(), run.frames.end(), imageOnDisk);
+  if (first == run.frames.end()) return "<h2>Frame</h2>\n<p>No frame image was written (--save-frames none).</p>\n";
+  const auto [source, caption] = frameView(run, *first, 640.0);
+  return "<h2>Frame</h2>\n<p>" + escapeHtml(caption) + "</p>\n<img alt=\"frame view\" width=\"640\" src=\"" + source + "\">\n";
+}
+
+// Photographs: a thumbnail of each frame (the first kViewed) with its identified stars; a click
+// shows it at full size (a checkbox and CSS: the report has no scripts, and each view is embedded
+// once).
+std::string photographFrameSection(const RunResult& run) {
+  constexpr int kViewed = 24;
+  std::ostringstream s;
+  s << "<h2>Frames</h2>\n<p>Click a frame for its full view; circles are detected spots, labels the identified catalog "
+       "stars (HR numbers).</p>\n<div class=\"row\">";
+  int shown = 0;
+  for (const FrameRecord& frame : run.frames) {
+    if (!imageOnDisk(frame) || shown == kViewed) continue;
+    const auto [source, caption] = frameView(run, frame, 640.0);
+    s << "<div class=\"view\"><input type=\"checkbox\" id=\"view" << shown << "\"><label for=\"view" << shown << "\"><img alt=\""
+      << escapeHtml(fileName(frame.image)) << "\" src=\"" << source << "\"></label><br><small>" << escapeHtml(caption)
+      << "</small></div>";
+    ++shown;
+  }
+  s << "</div>\n";
+  const int processed = static_cast<int>(std::count_if(run.frames.begin(), run.frames.end(), imageOnDisk));
+  if (processed > shown) s << "<p>The first " << shown << " of " << processed << " frames are shown.</p>\n";
+  return s.str();
+}
+
+std::string frameSection(const RunResult& run) { return run.simulate ? renderedFrameSection(run) : photographFrameSection(run); }
 
 std::string summaryParagraph(const RunResult& run) {
   const RunSummary& summary = run.summary;
@@ -342,8 +470,10 @@ std::string runReportHtml(const RunResult& run) {
        "body{font-family:sans-serif;margin:24px;max-width:1200px;color:#222}h1{font-size:22px}h2{font-size:18px;"
        "border-bottom:1px solid #ccc;padding-top:10px}table{border-collapse:collapse;margin:8px 0;font-size:13px}"
        "td,th{border:1px solid #bbb;padding:3px 7px;text-align:right}th{background:#eee}.row{display:flex;flex-wrap:wrap;"
-       "gap:12px}svg.plot{background:#fff;border:1px solid #ddd}\n</style></head><body>\n";
-  s << summaryParagraph(run) << detectionSection(run) << identificationSection(run) << calibrationSection(run)
+       "gap:12px}svg.plot{background:#fff;border:1px solid #ddd}.view{max-width:660px}.view input{display:none}"
+       ".view img{width:200px;cursor:zoom-in}.view input:checked+label img{width:640px;cursor:zoom-out}\n</style></head><body>\n";
+  s << summaryParagraph(run) << framesTable(run, run.folder ? run.folder->dir() : std::string()) << detectionSection(run)
+    << identificationSection(run) << calibrationSection(run)
     << table2Section(run) << distortionSection(run) << frameSection(run);
   s << "</body></html>\n";
   return s.str();

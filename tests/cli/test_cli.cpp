@@ -99,15 +99,18 @@ TEST_F(Cli, HugeImageHeaderIsRefusedNotAllocated) {
 }
 
 // PNG needs no plugin; other formats name the plugin they could not find.
-TEST_F(Cli, WithoutTheImagePluginPngStillWorksAndOtherFormatsSayWhy) {
+// PNG, JPEG and TIFF are read inside core; only the other formats (FITS) need OpenImageIO's plugin.
+TEST_F(Cli, WithoutTheImagePluginPngJpegTiffStillWorkAndOtherFormatsSayWhy) {
   const std::string png = flatImage("flat.png", 1024, 1024, 100);
   const std::string tif = flatImage("flat.tif", 1024, 1024, 100);
+  const std::string fits = flatImage("flat.fits", 1024, 1024, 100);
   const std::string missing = "STARCAL_IMAGE_PLUGIN=" + path("no-such-plugin.so") + " ";
   auto without_plugin = [&](const std::string& arguments) { return starcal(arguments, missing); };
   EXPECT_EQ(without_plugin("detect " + png + " --out " + path("o")).exit_code, 0);
-  const Outcome tiff = without_plugin("detect " + tif + " --out " + path("o"));
-  expectError(tiff, 3, "flat.tif: cannot read or write this format: the image plugin libstarcal_image_io.so was not found");
-  EXPECT_NE(tiff.output.find("(looked for " + path("no-such-plugin.so") + ")"), std::string::npos) << tiff.output;
+  EXPECT_EQ(without_plugin("detect " + tif + " --out " + path("o")).exit_code, 0);
+  const Outcome other = without_plugin("detect " + fits + " --out " + path("o"));
+  expectError(other, 3, "flat.fits: cannot read or write this format: the image plugin libstarcal_image_io.so was not found");
+  EXPECT_NE(other.output.find("(looked for " + path("no-such-plugin.so") + ")"), std::string::npos) << other.output;
 }
 
 TEST_F(Cli, ImageOfTheWrongSizeForTheSensorIsRefused) {

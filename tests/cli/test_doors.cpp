@@ -1,5 +1,5 @@
-// One answer whatever the door: every real frame of ../shared/real-frames (or
-// $STARCAL_REAL_FRAMES), with the camera given each way a user can give it, through every command
+// One answer whatever the door: every real frame ($STARCAL_REAL_FRAMES, else ../shared/real-frames,
+// else the shipped assets/real-frames), with the camera given each way a user can give it, through every command
 // that detects and identifies (detect + identify, run --from-images, eval-real), gives the same
 // spots and the same identification, and `calibrate FRAME.id.json` the calibration `run` gives.
 // Provenance fields (file names, times) aside, the files are compared value for value, exactly.
@@ -196,7 +196,7 @@ TEST_F(Doors, EveryDoorGivesTheSameSpotsIdentificationAndCalibration) {
     const double f_ours = ours["camera"]["focal_mm"].get<double>(), f_run = runs["camera"]["focal_mm"].get<double>();
     EXPECT_LE(std::abs(f_ours - f_run), 1e-9 * f_run) << f_ours << " vs " << f_run;
   }
-  EXPECT_GE(frames, 18);
+  EXPECT_GE(frames, 11);  // 11 shipped frames, 18 in the full set
   EXPECT_EQ(solved_everywhere, evaluation["totals"]["solvable"].get<int>());
 }
 

@@ -2,7 +2,11 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <random>
 
 #include "starcal/error.hpp"
@@ -116,9 +120,10 @@ TEST(ImageIo, SaturationComesFromAFlatTopInTheDataOrElseTheFileType) {
   EXPECT_EQ(saturationLevelOf(frame), 0.0);
 }
 
-// PNG is decoded by libpng in core, every other format by OpenImageIO in the plugin. The two
-// must give the same frame, to the bit, or a PNG and a TIFF of the same data would calibrate
-// differently: PNG files of each sample layout, written and read back by OpenImageIO here.
+// PNG, JPEG and TIFF are decoded in core (libpng, libjpeg, libtiff), every other format by
+// OpenImageIO in the plugin. The two must give the same frame, to the bit, or the same data in
+// two formats would calibrate differently: files of each sample layout, written and read back
+// by OpenImageIO here.
 void expectSameAsOpenImageIo(const std::string& path) {
   OIIO::ImageSpec config;
   config.attribute("oiio:UnassociatedAlpha", 1);  // colour as stored, as starcal reads it
@@ -128,7 +133,8 @@ void expectSameAsOpenImageIo(const std::string& path) {
   const int colour = std::min(spec.nchannels, 3);
   std::vector<float> samples(static_cast<std::size_t>(spec.width) * spec.height * colour);
   ASSERT_TRUE(input->read_image(0, 0, 0, colour, OIIO::TypeDesc::FLOAT, samples.data()));
-  const double scale = std::ldexp(1.0, static_cast<int>(spec.format.size() * 8)) - 1.0;
+  const bool integer = spec.format.basetype != OIIO::TypeDesc::FLOAT;
+  const double scale = integer ? std::ldexp(1.0, static_cast<int>(spec.format.size() * 8)) - 1.0 : 1.0;
   const LoadedImage loaded = loadImage(path);
   ASSERT_EQ(loaded.image.width, spec.width);
   ASSERT_EQ(loaded.image.height, spec.height);
@@ -137,8 +143,8 @@ void expectSameAsOpenImageIo(const std::string& path) {
   for (std::size_t i = 0; i < loaded.image.pixels.size(); ++i) {
     const float* px = &samples[i * colour];
     const double value = colour == 3 ? 0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2] : px[0];
-    // Grey files hold counts: OpenImageIO's float of them times (2^bits - 1) rounds to them.
-    const float expected = static_cast<float>(colour == 3 ? value * scale : std::round(value * scale));
+    // Integer grey files hold counts: OpenImageIO's float of them times (2^bits - 1) rounds to them.
+    const float expected = static_cast<float>(colour == 3 || !integer ? value * scale : std::round(value * scale));
     ASSERT_EQ(loaded.image.pixels[i], expected) << path << " pixel " << i;
   }
 }
@@ -162,7 +168,8 @@ TEST(ImageIo, PngDecodesToTheSameFrameAsOpenImageIoForEverySampleLayout) {
   }
 }
 
-// The real cameras' PNG frames (8-bit RGB), when the shared frames are beside the checkout.
+// The real cameras' PNG frames (8-bit RGB), when the real frames at hand include PNG (the shared
+// set beside the checkout does; the frames in assets/real-frames are JPEG).
 TEST(ImageIo, RealPngFramesDecodeAsOpenImageIoDecodesThem) {
   const fs::path dir = STARCAL_REAL_FRAMES_DEFAULT;
   if (!fs::is_directory(dir)) GTEST_SKIP() << "no real frames at " << dir;
@@ -172,7 +179,7 @@ TEST(ImageIo, RealPngFramesDecodeAsOpenImageIoDecodesThem) {
     expectSameAsOpenImageIo(entry.path().string());
     ++checked;
   }
-  EXPECT_GT(checked, 0);
+  if (checked == 0) GTEST_SKIP() << "no real PNG frames in " << dir;
 }
 
 TEST(ImageIo, FramesWrittenAsPngReadBackExactlyAndACorruptOneIsNamed) {
@@ -190,6 +197,188 @@ TEST(ImageIo, FramesWrittenAsPngReadBackExactlyAndACorruptOneIsNamed) {
   } catch (const InputError& e) {
     EXPECT_EQ(std::string(e.what()).rfind(path + ": truncated or corrupt image", 0), 0u) << e.what();
   }
+}
+
+// ---------------------------------------------------------------- JPEG and TIFF, decoded in core
+
+// Random samples for a file of `spec`: integers over their whole range (given as [0, 1]),
+// floats off the whole numbers and below zero too.
+std::vector<float> randomSamples(const OIIO::ImageSpec& spec, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::vector<float> values(static_cast<std::size_t>(spec.width) * spec.height * spec.nchannels);
+  const bool floating = spec.format.basetype == OIIO::TypeDesc::FLOAT;
+  std::uniform_real_distribution<float> uniform(floating ? -50.0f : 0.0f, floating ? 5000.0f : 1.0f);
+  for (auto& v : values) v = uniform(rng);
+  return values;
+}
+
+void writeWithOpenImageIo(const std::string& path, const OIIO::ImageSpec& spec, const std::vector<float>& values) {
+  auto output = OIIO::ImageOutput::create(path);
+  ASSERT_TRUE(output && output->open(path, spec)) << path << ": " << OIIO::geterror();
+  ASSERT_TRUE(output->write_image(OIIO::TypeDesc::FLOAT, values.data())) << path << ": " << output->geterror();
+  ASSERT_TRUE(output->close()) << path;
+}
+
+// 37 x 23 pixels: neither a multiple of the 16-pixel tiles nor of the strips.
+TEST(ImageIo, TiffDecodesToTheSameFrameAsOpenImageIoForEveryLayoutStarcalMeets) {
+  unsigned seed = 1;
+  for (int channels : {1, 2, 3, 4}) {
+    for (OIIO::TypeDesc type : {OIIO::TypeDesc(OIIO::TypeDesc::UINT8), OIIO::TypeDesc(OIIO::TypeDesc::UINT16),
+                                OIIO::TypeDesc(OIIO::TypeDesc::FLOAT)}) {
+      for (const char* compression : {"none", "lzw", "zip"}) {
+        for (bool tiled : {false, true}) {
+          OIIO::ImageSpec spec(37, 23, channels, type);
+          spec.attribute("compression", compression);
+          if (tiled) spec.tile_width = spec.tile_height = 16;
+          const std::string path = scratchPath("layout_" + std::to_string(channels) + "_" + type.c_str() + "_" + compression +
+                                               (tiled ? "_tiled" : "") + ".tif");
+          writeWithOpenImageIo(path, spec, randomSamples(spec, seed++));
+          expectSameAsOpenImageIo(path);
+        }
+      }
+    }
+  }
+}
+
+// Grey and colour, baseline and progressive, and each chroma subsampling libjpeg upsamples in
+// its own way; 61 x 43 pixels, so that the last blocks are partial.
+TEST(ImageIo, JpegDecodesToTheSameFrameAsOpenImageIoForGreyColourAndProgressive) {
+  unsigned seed = 100;
+  for (int channels : {1, 3}) {
+    for (bool progressive : {false, true}) {
+      for (const char* subsampling : {"4:2:0", "4:2:2", "4:4:4"}) {
+        if (channels == 1 && std::string(subsampling) != "4:2:0") continue;
+        OIIO::ImageSpec spec(61, 43, channels, OIIO::TypeDesc::UINT8);
+        spec.attribute("jpeg:progressive", progressive ? 1 : 0);
+        spec.attribute("jpeg:subsampling", subsampling);
+        std::string name =
+            "jpeg_" + std::to_string(channels) + (progressive ? "_progressive_" : "_baseline_") + subsampling + ".jpg";
+        std::replace(name.begin(), name.end(), ':', '-');
+        const std::string path = scratchPath(name);
+        writeWithOpenImageIo(path, spec, randomSamples(spec, seed++));
+        expectSameAsOpenImageIo(path);
+      }
+    }
+  }
+}
+
+// The real cameras' JPEG frames (8-bit grey and colour): the shared set beside the checkout, or
+// the frames in assets/real-frames.
+TEST(ImageIo, RealJpegFramesDecodeAsOpenImageIoDecodesThem) {
+  const fs::path dir = STARCAL_REAL_FRAMES_DEFAULT;
+  if (!fs::is_directory(dir)) GTEST_SKIP() << "no real frames at " << dir;
+  int checked = 0;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (entry.path().extension() != ".jpg") continue;
+    expectSameAsOpenImageIo(entry.path().string());
+    ++checked;
+  }
+  if (checked == 0) GTEST_SKIP() << "no real JPEG frames in " << dir;
+}
+
+std::string colourJpeg(const std::string& name) {
+  OIIO::ImageSpec spec(64, 48, 3, OIIO::TypeDesc::UINT8);
+  const std::string path = scratchPath(name);
+  writeWithOpenImageIo(path, spec, randomSamples(spec, 7));
+  return path;
+}
+
+// `whole` cut to `bytes`, as a new file.
+std::string cutCopy(const std::string& whole, std::uintmax_t bytes, const std::string& name) {
+  const std::string path = scratchPath(name);
+  fs::copy_file(whole, path, fs::copy_options::overwrite_existing);
+  fs::resize_file(path, bytes);
+  return path;
+}
+
+void expectRefusedAsTruncated(const std::string& path) {
+  try {
+    loadImage(path);
+    ADD_FAILURE() << "a truncated file was read: " << path;
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind(path + ": truncated or corrupt image (", 0), 0u) << e.what();
+  }
+}
+
+// libjpeg only warns at a JPEG that ends early, and libtiff leaves missing strips black; core's
+// readers refuse both, naming the file, and say what libjpeg or libtiff found.
+TEST(ImageIo, TruncatedJpegAndTiffAreRefusedWithTheFileNamed) {
+  const std::string jpeg = colourJpeg("whole.jpg");
+  EXPECT_EQ(loadImage(jpeg).image.width, 64);
+  const std::uintmax_t jpeg_size = fs::file_size(jpeg);
+  expectRefusedAsTruncated(cutCopy(jpeg, jpeg_size / 2, "half.jpg"));
+  expectRefusedAsTruncated(cutCopy(jpeg, jpeg_size - 2, "no_end_marker.jpg"));
+  expectRefusedAsTruncated(cutCopy(jpeg, 200, "header_only.jpg"));
+  std::vector<std::uint16_t> counts(256 * 192);
+  std::mt19937 rng(13);
+  for (auto& count : counts) count = static_cast<std::uint16_t>(rng());
+  const std::string tiff = scratchPath("whole.tif");
+  writeImage16(tiff, 256, 192, counts);
+  EXPECT_EQ(loadImage(tiff).counts.pixels, counts);
+  expectSameAsOpenImageIo(tiff);  // starcal's TIFF, written by libtiff, reads the same in OpenImageIO
+  expectRefusedAsTruncated(cutCopy(tiff, fs::file_size(tiff) / 2, "half.tif"));
+  OIIO::ImageSpec spec(256, 192, 1, OIIO::TypeDesc::UINT16);
+  spec.attribute("compression", "lzw");
+  const std::string lzw = scratchPath("whole_lzw.tif");
+  writeWithOpenImageIo(lzw, spec, randomSamples(spec, 17));
+  expectRefusedAsTruncated(cutCopy(lzw, fs::file_size(lzw) * 3 / 4, "most_lzw.tif"));
+}
+
+std::string writeBytes(const std::string& name, const std::string& bytes) {
+  const std::string path = scratchPath(name);
+  std::ofstream(path, std::ios::binary) << bytes;
+  return path;
+}
+
+void expectTooLarge(const std::string& path) {
+  try {
+    loadImage(path);
+    ADD_FAILURE() << "a 60000 x 60000 header was accepted: " << path;
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              path + ": image of 60000x60000 pixels is larger than starcal accepts (50000 px a side, 400 Mpx)");
+  }
+}
+
+// Headers that claim 60000 x 60000 pixels and hold none are refused before anything is allocated.
+TEST(ImageIo, JpegAndTiffHeadersClaimingAHugeImageAreRefusedBeforeDecoding) {
+  // Start of image, a baseline frame header (8 bits, 60000 x 60000, one component), start of scan.
+  const std::string jpeg("\xFF\xD8"
+                         "\xFF\xC0\x00\x0B\x08\xEA\x60\xEA\x60\x01\x01\x11\x00"
+                         "\xFF\xDA\x00\x08\x01\x01\x00\x00\x3F\x00"
+                         "\x00\x00\xFF\xD9",
+                         29);
+  expectTooLarge(writeBytes("huge.jpg", jpeg));
+  // Little-endian TIFF, one directory: 8-bit grey, 60000 x 60000, one strip of 3.6 GB.
+  auto le16 = [](unsigned v) { return std::string{char(v & 0xFF), char(v >> 8)}; };
+  auto le32 = [&](unsigned long v) { return le16(v & 0xFFFF) + le16(v >> 16); };
+  auto entry = [&](unsigned tag, unsigned type, unsigned long value) {
+    return le16(tag) + le16(type) + le32(1) + (type == 3 ? le16(value) + le16(0) : le32(value));
+  };
+  const std::string tiff = std::string("II*\0", 4) + le32(8) + le16(8) + entry(256, 4, 60000) + entry(257, 4, 60000) +
+                           entry(258, 3, 8) + entry(259, 3, 1) + entry(262, 3, 1) + entry(273, 4, 122) +
+                           entry(278, 4, 60000) + entry(279, 4, 3600000000UL) + le32(0) + std::string(16, '\0');
+  expectTooLarge(writeBytes("huge.tif", tiff));
+}
+
+// Reads a PNG, a TIFF and a JPEG, says on stderr whether their pixels came right and whether
+// the plugin was loaded, and ends the process.
+[[noreturn]] void readEachFormatAndSayWhetherThePluginLoaded() {
+  const std::string png = scratchPath("no_plugin.png");
+  const std::string tiff = scratchPath("no_plugin.tif");
+  writeImage16(png, 4, 3, kCounts);
+  writeImage16(tiff, 4, 3, kCounts);
+  const bool right = loadImage(png).counts.pixels == kCounts && loadImage(tiff).counts.pixels == kCounts &&
+                     loadImage(colourJpeg("no_plugin.jpg")).image.width == 64;
+  std::fprintf(stderr, "pixels %s, plugin %s\n", right ? "right" : "wrong", imagePluginLoaded() ? "loaded" : "not loaded");
+  std::exit(0);
+}
+
+// A one-shot `starcal detect x.jpg` must not load OpenImageIO's 250 libraries. Run in a fresh
+// process of its own ("threadsafe" death test), so that no earlier test has loaded the plugin.
+TEST(ImageIo, ReadingPngJpegAndTiffNeverLoadsThePlugin) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_EXIT(readEachFormatAndSayWhetherThePluginLoaded(), ::testing::ExitedWithCode(0), "pixels right, plugin not loaded");
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
-// Real night-sky frames (../shared/real-frames beside the checkout, or $STARCAL_REAL_FRAMES):
-// every frame the reference solved is either identified correctly or refused, never wrong.
+// Real night-sky frames ($STARCAL_REAL_FRAMES, else ../shared/real-frames beside the checkout,
+// else the frames shipped in assets/real-frames): every frame the reference solved is either
+// identified correctly or refused, never wrong.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -59,7 +60,11 @@ TEST(RealFrames, SolvedFramesAreRightOrRefusedAndTheNegativeFrameIsRefused) {
   const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
   RealEvalOptions options;
   options.cache_dir = freshCacheDir();
-  options.groups = {{"pifinder_orion_bad", "pifinder_pifinder_debug", "pifinder_pifinder_debug_01"}};
+  // Frames of one camera calibrated together: the three PiFinder frames when the full set is
+  // there, else two 1280x960 frames of the shipped camera.
+  options.groups = {std::filesystem::exists(realFramesDir() + "/pifinder_orion_bad.png")
+                        ? std::vector<std::string>{"pifinder_orion_bad", "pifinder_pifinder_debug", "pifinder_pifinder_debug_01"}
+                        : std::vector<std::string>{"cedar_jan1_g90_e100ms", "cedar_jan1_g90_e50ms"}};
   const RealEvaluation evaluation = evaluateRealFrames(realFramesDir(), catalog, options);
   EXPECT_EQ(evaluation.wrong_frames, 0) << evaluation.text();
   EXPECT_EQ(evaluation.refused_negatives, evaluation.negatives);
@@ -82,8 +87,8 @@ TEST(RealFrames, SolvedFramesAreRightOrRefusedAndTheNegativeFrameIsRefused) {
 TEST(RealFrames, MirroredForeignAndRandomSpotsAreRefused) {
   SKIP_WITHOUT_REAL_FRAMES();
   const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
-  const std::string image_path = realFramesDir() + "/pifinder_orion_bad.png";
-  const ReferenceSolve reference = loadReferenceSolve(realFramesDir() + "/pifinder_orion_bad.reference.json");
+  const std::string image_path = realFramesDir() + "/cedar_orion_belt.jpg";
+  const ReferenceSolve reference = loadReferenceSolve(realFramesDir() + "/cedar_orion_belt.reference.json");
   const Sensor camera = sensorFromFocalLength(512, 512, reference.focal_px * kAssumedPitchMm, kAssumedPitchMm, "test");
   const CameraModel& nominal = camera.nominal;
   const std::string cache = freshCacheDir();
@@ -115,12 +120,15 @@ TEST(RealFrames, MirroredForeignAndRandomSpotsAreRefused) {
 TEST(RealFrames, WcsOfASolvedFramePutsTheReferenceStarsWhereTheyWereMeasured) {
   SKIP_WITHOUT_REAL_FRAMES();
   const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
-  const ReferenceSolve reference = loadReferenceSolve(realFramesDir() + "/oresat_img_7660.reference.json");
+  // The 25.7 deg OreSat frame with visible distortion when the full set is there, else a
+  // 1280x960 frame of the shipped camera.
+  const std::string stem = std::filesystem::exists(realFramesDir() + "/oresat_img_7660.png") ? "oresat_img_7660" : "cedar_jan1_g90_e100ms";
+  const ReferenceSolve reference = loadReferenceSolve(realFramesDir() + "/" + stem + ".reference.json");
   const Sensor camera = sensorFromFocalLength(reference.width_px, reference.height_px,
                                               1.03 * reference.focal_px * kAssumedPitchMm, kAssumedPitchMm, "test");
   const FieldDatabases database(catalog, camera.nominal, 0.15, "");
   const FrameStages stages = FrameStages::forSensor(camera, catalog, database, CentroidMethod::kGaussianFit, 0.15);
-  const FrameStages::Solution result = stages.solve(loadImage(realFramesDir() + "/oresat_img_7660.png"));
+  const FrameStages::Solution result = stages.solve(loadImage(realFramesDir() + "/" + reference.image));
   ASSERT_TRUE(result.identification.solved) << result.identification.reason;
   std::string header = tanSipHeader(result.identification.camera_estimate, result.identification.attitude);
   int rejected = 0, count = 0;
@@ -138,9 +146,9 @@ TEST(RealFrames, WcsOfASolvedFramePutsTheReferenceStarsWhereTheyWereMeasured) {
   }
   wcsvfree(&count, &wcs);
   std::sort(errors_px.begin(), errors_px.end());
-  std::printf("%zu reference stars through starcal's WCS: median %.2f px, worst %.2f px\n", errors_px.size(),
+  std::printf("%s: %zu reference stars through starcal's WCS: median %.2f px, worst %.2f px\n", stem.c_str(), errors_px.size(),
               errors_px[errors_px.size() / 2], errors_px.back());
-  // The 25.7 deg frame with visible distortion; the reference's own residual is 0.37 px.
+  // The references' own residuals: 0.37 px (OreSat), 0.14 px (cedar_jan1_g90_e100ms).
   EXPECT_LT(errors_px[errors_px.size() / 2], 0.6);
   EXPECT_LT(errors_px.back(), 2.0);
 }

@@ -28,4 +28,28 @@ echo "report DOM: $plots plots, $images embedded images; screenshot $size bytes"
 grep -q 'Table 2' "$work/dom.html" || { echo "FAIL: no Table 2 section"; exit 1; }
 # A blank page screenshots to a few kB; plots, tables and the frame make it far larger.
 [ "$size" -gt 100000 ] || { echo "FAIL: screenshot is nearly empty"; exit 1; }
+
+# A real-camera run (the shipped frames of one camera): the report shows where each frame looks,
+# as its .id.json says, its pixel scale, and the calibration's verdict; a screenshot is kept too.
+assets=$(cd "$(dirname "$0")/../../assets" && pwd)
+mkdir "$work/photos"
+cp "$assets"/real-frames/cedar_{crappy,orion2,orion_trees,roof}.jpg "$work/photos/"
+"$starcal" run --from-images "$work/photos" --fov-deg 10.2 --quiet --out "$work/real" > "$work/real.txt"
+timeout 120 "$browser" "${flags[@]}" --dump-dom "file://$work/real/report.html" > "$work/real-dom.html" 2>/dev/null
+timeout 120 "$browser" "${flags[@]}" --window-size=1250,3600 --screenshot="$artifacts/report-real-camera.png" \
+  "file://$work/real/report.html" >/dev/null 2>&1
+for id in "$work"/real/*.id.json; do
+  ra=$(grep -o '"centre_ra_deg": [-0-9.e]*' "$id" | grep -o '[-0-9.e]*$')
+  scale=$(grep -o '"pixel_scale_arcsec": [-0-9.e]*' "$id" | grep -o '[-0-9.e]*$')
+  ra_text=$(printf '%.4f' "$ra")
+  scale_text=$(printf '%.3f' "$scale")
+  grep -q "$ra_text" "$work/real-dom.html" || { echo "FAIL: the report lacks $(basename "$id")'s centre RA $ra_text"; exit 1; }
+  grep -q "$scale_text" "$work/real-dom.html" || { echo "FAIL: the report lacks $(basename "$id")'s pixel scale $scale_text"; exit 1; }
+  grep -q "centre RA $ra_text" "$work/real.txt" || { echo "FAIL: the console lacks $(basename "$id")'s centre RA $ra_text"; exit 1; }
+done
+grep -q 'Quality: \(good\|weak\)' "$work/real-dom.html" || { echo "FAIL: no calibration verdict in the real-camera report"; exit 1; }
+grep -q 'true vs estimated' "$work/real-dom.html" && { echo "FAIL: a plot speaks of a truth a photograph does not have"; exit 1; }
+views=$(grep -o 'type="checkbox" id="view' "$work/real-dom.html" | wc -l)
+[ "$views" -eq 4 ] || { echo "FAIL: $views frame views in the real-camera report, 4 expected"; exit 1; }
+echo "real-camera report: 4 frames with their centres, pixel scales and views, and the calibration verdict"
 echo "PASS"

@@ -1,5 +1,6 @@
 #pragma once
-// Frames in memory and on disk (through OpenImageIO: PNG, TIFF, FITS, JPEG, ...).
+// Frames in memory and on disk: PNG, JPEG and TIFF through libpng, libjpeg and libtiff; FITS and
+// the rest through OpenImageIO in a plugin loaded on first use.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -49,5 +50,9 @@ void writeImage16(const std::string& path, int width, int height, const std::vec
 void writeImageRgb8(const std::string& path, int width, int height, const std::vector<std::uint8_t>& rgb);
 // The same pixels as PNG bytes in memory (for a report's embedded image).
 std::vector<unsigned char> encodePngRgb8(int width, int height, const std::vector<std::uint8_t>& rgb);
+
+// Whether this process has loaded, or tried to load, the OpenImageIO plugin (libstarcal_image_io.so):
+// for tests and diagnostics, e.g. that reading PNG, JPEG and TIFF never needs it.
+bool imagePluginLoaded();
 
 }  // namespace starcal

@@ -91,6 +91,8 @@ std::vector<Attitude> randomAttitudes(int count, std::uint64_t seed);
 
 // The images of a folder (PNG, TIFF, FITS, JPEG), sorted; throws InputError when there are none.
 std::vector<std::string> imagesIn(const std::string& dir);
+// What else the folder holds, which a run does not read: "<path>: ignored: <why>", sorted.
+std::vector<std::string> ignoredIn(const std::string& dir);
 // Loads an image for `sensor`, refusing a size that does not belong to it.
 LoadedImage loadFrameFor(const std::string& path, const Sensor& sensor);
 // Refuses an image (or spots, an identification of one: `what`) of another size than the

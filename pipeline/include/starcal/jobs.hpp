@@ -42,6 +42,7 @@ struct IdentifiedFiles {
   BatchOutcome batch;
   int solved = 0;
   std::vector<std::pair<std::string, std::string>> not_identified;  // spot file, reason
+  std::vector<std::pair<std::string, Identification>> solved_frames;  // spot file, its identification
 };
 IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, const Sensor& sensor, const StarCatalog& catalog,
                                   const IdentifyJob& job, const BatchHooks& hooks = {});
