@@ -266,6 +266,26 @@ bool isPlausibleCamera(const CameraModel& camera, const Frame& frame) {
   return std::abs(radialDistortionFactor(camera, r2) - 1.0) <= frame.options.max_corner_distortion;
 }
 
+// A fit near the edge of the focal tolerance may be held there by its own matches: with the true
+// focal length just beyond the tolerance, the outer stars fall outside the match windows of a
+// camera inside it, and the inner ones fit it with a bent distortion (two such frames in 1000
+// with the truth 10.5 % off and a 10 % tolerance, each with wrong matches). Matched again with
+// wide windows, narrowing, and refitted, such a fit walks out of the tolerance; a right one stays.
+bool staysInsideTheTolerance(const Verified& verified, const Eigen::Vector2d& pattern_centre, const Frame& frame) {
+  const CameraModel& camera = verified.model.camera;
+  const double scale_error = std::abs(camera.focal_mm / frame.nominal.focal_mm - 1.0);
+  if (scale_error < 0.8 * frame.options.max_focal_scale_error) return true;
+  const double diagonal = std::hypot(frame.spots.width_px, frame.spots.height_px);
+  Model model = verified.model;
+  int predicted = 0;
+  for (const double window_px : {15.0, 10.0, 6.0}) {
+    const std::vector<Pair> pairs = matchPredictions(model, frame, pattern_centre, 2.0 * diagonal, window_px, &predicted);
+    if (pairs.size() < 8) return true;  // too few to say more than the fit that was accepted
+    model = refine(model, pairs, frame, freeParametersFor(pairs.size())).model;
+  }
+  return isPlausibleCamera(model.camera, frame);
+}
+
 // Grows the match from the pattern outwards, refitting the camera as more stars join, then
 // accepts the hypothesis only if the camera is plausible and chance cannot explain the matches.
 Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame& frame) {
@@ -318,7 +338,7 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
   const IdentifyOptions& options = frame.options;
   result.ok = matched >= options.min_matches && matched >= options.min_match_fraction * result.predicted &&
               result.rms_px < 1.5 && result.false_match_probability <= options.max_false_match_probability &&
-              isPlausibleCamera(result.model.camera, frame);
+              isPlausibleCamera(result.model.camera, frame) && staysInsideTheTolerance(result, pattern_centre, frame);
   return result;
 }
 

@@ -425,7 +425,7 @@ std::string renderedFrameSection(const RunResult& run) {
 std::string photographFrameSection(const RunResult& run) {
   constexpr int kViewed = 24;
   std::ostringstream s;
-  s << "<h2>Frames</h2>\n<p>Click a frame for its full view; circles are detected spots, labels the identified catalog "
+  s << "<h2>Frame views</h2>\n<p>Click a frame for its full view; circles are detected spots, labels the identified catalog "
        "stars (HR numbers).</p>\n<div class=\"row\">";
   int shown = 0;
   for (const FrameRecord& frame : run.frames) {

@@ -169,6 +169,19 @@ TEST_F(Reliability, ACameraOutsideTheToleranceIsNeverReportedAsSolved) {
   }
 }
 
+// Frame 878 of a 1000-frame run whose nominal focal length is 14 % long (the truth 10.5 % short
+// of it, the tolerance 10 %): its fit stopped at a focal scale of 0.906, inside the tolerance,
+// held there by matches that only a camera inside it makes (residual 1.05 px, wrong matches).
+TEST_F(Reliability, AFitHeldInsideTheToleranceByItsOwnMatchesIsRefused) {
+  Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
+  sensor["nominal_camera"]["focal_mm"] = sensor["nominal_camera"]["focal_mm"].get<double>() * 1.14;
+  write("long.json", sensor.dump());
+  const Outcome run = starcal("run --quiet --frames 1000 --seed 1 --shard 879/1000 --save-frames none --sensor " + path("long.json") +
+                              " --out " + path("run"));
+  const Json id = readJsonFile(path("run/frame_0878.id.json"));
+  EXPECT_EQ(id["status"], "failed") << run.output;
+}
+
 // SIGTERM (as SIGINT) ends every command with exit 130: a batch finishes its frames in hand and
 // says how far it got; any other phase stops at once (its files are written atomically).
 int exitAfterSigterm(const std::string& arguments, double after_s) {
