@@ -9,6 +9,7 @@
 #include <fstream>
 #include <random>
 
+#include "scratch_folder.hpp"
 #include "starcal/error.hpp"
 #include "starcal/image_io.hpp"
 
@@ -17,27 +18,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// One scratch folder per test process, removed when the process ends (so that no run leaves
-// files in /tmp behind).
-class ScratchFolder {
- public:
-  ScratchFolder() : path_(fs::temp_directory_path() / ("starcal_image_io_" + std::to_string(::getpid()))) {
-    fs::create_directories(path_);
-  }
-  ~ScratchFolder() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  ScratchFolder(const ScratchFolder&) = delete;
-  ScratchFolder& operator=(const ScratchFolder&) = delete;
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
-
 std::string scratchPath(const std::string& name) {
-  static const ScratchFolder folder;
+  static const testing_support::ScratchFolder folder("starcal_image_io");
   return (folder.path() / name).string();
 }
 

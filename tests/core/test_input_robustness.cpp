@@ -16,6 +16,7 @@
 #include <string>
 
 #include "starcal/catalog.hpp"
+#include "scratch_folder.hpp"
 #include "starcal/error.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/image_io.hpp"
@@ -26,26 +27,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// One scratch folder per test process, removed when the process ends.
-class ScratchFolder {
- public:
-  ScratchFolder() : path_(fs::temp_directory_path() / ("starcal_input_robustness_" + std::to_string(::getpid()))) {
-    fs::create_directories(path_);
-  }
-  ~ScratchFolder() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  ScratchFolder(const ScratchFolder&) = delete;
-  ScratchFolder& operator=(const ScratchFolder&) = delete;
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
-
 std::string scratchPath(const std::string& name) {
-  static const ScratchFolder folder;
+  static const testing_support::ScratchFolder folder("starcal_input_robustness");
   return (folder.path() / name).string();
 }
 
