@@ -107,12 +107,13 @@ TEST_F(Reliability, ASecondWriterIsRefusedNamingTheHoldersPid) {
   renderedRun("run");
   // Another process holds the folder's lock (as a running starcal does), its PID in the file.
   std::ofstream(path("run/.starcal-lock")) << "4242\n";
-  const std::string holder = "flock " + path("run/.starcal-lock") + " sleep 20 & echo $! > " + path("holder.pid");
+  // flock -o: the lock is held by flock itself (not passed on to sleep), so killing it releases it.
+  const std::string holder = "flock -o " + path("run/.starcal-lock") + " sleep 20 & echo $! > " + path("holder.pid");
   ASSERT_EQ(std::system(holder.c_str()), 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   expectError(starcal("run --quiet --frames 3 --seed 5 --force --out " + path("run")), 3, "another starcal (PID 4242) is writing");
   expectError(starcal("calibrate " + path("run") + " --out " + path("cal.json")), 3, "(PID 4242) is still writing into this folder");
-  std::system(("kill $(cat " + path("holder.pid") + ") 2>/dev/null; pkill -f 'sleep 20' 2>/dev/null").c_str());
+  std::system(("kill $(cat " + path("holder.pid") + ") 2>/dev/null").c_str());
 }
 
 TEST_F(Reliability, UserMistakesAreUsageOrBadInputNeverInternalErrors) {
