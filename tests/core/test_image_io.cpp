@@ -152,16 +152,38 @@ TEST(ImageIo, PngDecodesToTheSameFrameAsOpenImageIoForEverySampleLayout) {
 
 // The real cameras' PNG frames (8-bit RGB), when the real frames at hand include PNG (the shared
 // set beside the checkout does; the frames in assets/real-frames are JPEG).
+// A real camera's colour photograph as PNG, written by OpenImageIO from the JPEG it was shipped as.
+std::string realPhotographAsPng(const fs::path& jpeg) {
+  auto input = OIIO::ImageInput::open(jpeg.string());
+  if (!input) return "";
+  const OIIO::ImageSpec spec = input->spec();
+  std::vector<std::uint8_t> pixels(static_cast<std::size_t>(spec.width) * spec.height * spec.nchannels);
+  if (!input->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT8, pixels.data())) return "";
+  const std::string path = scratchPath(jpeg.stem().string() + ".png");
+  auto output = OIIO::ImageOutput::create(path);
+  if (!output || !output->open(path, OIIO::ImageSpec(spec.width, spec.height, spec.nchannels, OIIO::TypeDesc::UINT8)) ||
+      !output->write_image(OIIO::TypeDesc::UINT8, pixels.data()) || !output->close()) {
+    return "";
+  }
+  return path;
+}
+
+// The real cameras' PNG frames (8-bit RGB): those of the full set when it is there, else a shipped
+// JPEG frame written as PNG, so that every clone checks real-camera pixels through both readers.
 TEST(ImageIo, RealPngFramesDecodeAsOpenImageIoDecodesThem) {
   const fs::path dir = STARCAL_REAL_FRAMES_DEFAULT;
-  if (!fs::is_directory(dir)) GTEST_SKIP() << "no real frames at " << dir;
+  ASSERT_TRUE(fs::is_directory(dir)) << "no real frames at " << dir;
   int checked = 0;
   for (const auto& entry : fs::directory_iterator(dir)) {
     if (entry.path().extension() != ".png") continue;
     expectSameAsOpenImageIo(entry.path().string());
     ++checked;
   }
-  if (checked == 0) GTEST_SKIP() << "no real PNG frames in " << dir;
+  if (checked == 0) {
+    const std::string png = realPhotographAsPng(dir / "cedar_orion_belt.jpg");
+    ASSERT_FALSE(png.empty()) << "could not write " << dir / "cedar_orion_belt.jpg" << " as PNG";
+    expectSameAsOpenImageIo(png);
+  }
 }
 
 TEST(ImageIo, FramesWrittenAsPngReadBackExactlyAndACorruptOneIsNamed) {
