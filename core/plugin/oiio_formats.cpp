@@ -36,13 +36,9 @@ std::string read(const std::string& path, const SizeLimits& limits, DecodedImage
   auto input = OIIO::ImageInput::open(path, &config);
   if (!input) return path + ": cannot read image (" + globalError("unknown format") + ")";
   const OIIO::ImageSpec spec = input->spec();
-  const long long pixel_count = static_cast<long long>(spec.width) * spec.height;
   if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) return path + ": image has no pixels";
-  if (spec.width > limits.max_side_px || spec.height > limits.max_side_px || pixel_count > limits.max_pixels || spec.depth > 1) {
-    return path + ": image of " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
-           " pixels is larger than starcal accepts (" + std::to_string(limits.max_side_px) + " px a side, " +
-           std::to_string(limits.max_pixels / 1000000) + " Mpx)";
-  }
+  if (!limits.admits(spec.width, spec.height) || spec.depth > 1) return limits.refusal(path, "image", spec.width, spec.height);
+  const long long pixel_count = static_cast<long long>(spec.width) * spec.height;
   out.width = spec.width;
   out.height = spec.height;
   out.channels = spec.nchannels;

@@ -17,6 +17,15 @@ inline constexpr int kInterfaceVersion = 1;
 struct SizeLimits {
   long long max_side_px = 0;
   long long max_pixels = 0;
+  bool admits(long long width, long long height) const {
+    return width <= max_side_px && height <= max_side_px && width * height <= max_pixels;
+  }
+  // Every reader's words for a header it refuses before allocating ("image", "a tile", ...).
+  std::string refusal(const std::string& path, const std::string& what, long long width, long long height) const {
+    return path + ": " + what + " of " + std::to_string(width) + "x" + std::to_string(height) +
+           " pixels is larger than starcal accepts (" + std::to_string(max_side_px) + " px a side, " +
+           std::to_string(max_pixels / 1000000) + " Mpx)";
+  }
 };
 
 // Decoded samples, before starcal's conversion to ADU (image_io.cpp).

@@ -117,13 +117,6 @@ void toDecoded(const Decoder& decoder, plugin::DecodedImage& out) {
   for (std::size_t i = 0; i < decoder.samples.size(); ++i) out.samples[i] = static_cast<float>(decoder.samples[i]) * kScale;
 }
 
-// png::read's words, so that every reader refuses a huge header alike.
-std::string tooLarge(const std::string& path, long long width, long long height, const plugin::SizeLimits& limits) {
-  return path + ": image of " + std::to_string(width) + "x" + std::to_string(height) +
-         " pixels is larger than starcal accepts (" + std::to_string(limits.max_side_px) + " px a side, " +
-         std::to_string(limits.max_pixels / 1000000) + " Mpx)";
-}
-
 }  // namespace
 
 bool isJpegFile(const std::string& path) {
@@ -144,9 +137,7 @@ std::optional<std::string> read(const std::string& path, const plugin::SizeLimit
   if (!decodedHere(decoder->info.jpeg_color_space)) return std::nullopt;
   const long long width = decoder->info.image_width;
   const long long height = decoder->info.image_height;
-  if (width > limits.max_side_px || height > limits.max_side_px || width * height > limits.max_pixels) {
-    return tooLarge(path, width, height, limits);
-  }
+  if (!limits.admits(width, height)) return limits.refusal(path, "image", width, height);
   if (!decodeRows(*decoder)) return corrupt();
   toDecoded(*decoder, out);
   return "";

@@ -111,10 +111,7 @@ std::string read(const std::string& path, const plugin::SizeLimits& limits, plug
   png_read_info(codec->png, codec->info);
   const long long width = png_get_image_width(codec->png, codec->info);
   const long long height = png_get_image_height(codec->png, codec->info);
-  if (width > limits.max_side_px || height > limits.max_side_px || width * height > limits.max_pixels) {
-    return path + ": image of " + std::to_string(width) + "x" + std::to_string(height) + " pixels is larger than starcal accepts (" +
-           std::to_string(limits.max_side_px) + " px a side, " + std::to_string(limits.max_pixels / 1000000) + " Mpx)";
-  }
+  if (!limits.admits(width, height)) return limits.refusal(path, "image", width, height);
   expandToWholeSamples(codec->png, codec->info);
   const int channels = png_get_channels(codec->png, codec->info);
   const int bits = png_get_bit_depth(codec->png, codec->info);

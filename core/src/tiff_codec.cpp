@@ -101,17 +101,6 @@ bool decodedHere(const Layout& layout) {
   return (counts || floats) && plain_colour && interleaved && !jpeg && layout.depth == 1 && layout.channels >= 1;
 }
 
-std::string tooLarge(const std::string& path, const char* what, long long width, long long height,
-                     const plugin::SizeLimits& limits) {
-  return path + ": " + what + " of " + std::to_string(width) + "x" + std::to_string(height) +
-         " pixels is larger than starcal accepts (" + std::to_string(limits.max_side_px) + " px a side, " +
-         std::to_string(limits.max_pixels / 1000000) + " Mpx)";
-}
-
-bool fits(long long width, long long height, const plugin::SizeLimits& limits) {
-  return width <= limits.max_side_px && height <= limits.max_side_px && width * height <= limits.max_pixels;
-}
-
 // Every strip into `target`, rows of width * channels samples. False when one cannot be read
 // whole (cut short or damaged): libtiff would leave its rows as they were.
 bool readStrips(TIFF* tiff, const Layout& layout, unsigned char* target) {
@@ -213,10 +202,10 @@ void fromBuffer(const std::vector<unsigned char>& buffer, const Layout& layout, 
 
 // The refusal of a file whose header claims more than starcal allocates, or "".
 std::string sizeRefusal(const std::string& path, const Layout& layout, const plugin::SizeLimits& limits) {
-  if (!fits(layout.width, layout.height, limits)) return tooLarge(path, "image", layout.width, layout.height, limits);
+  if (!limits.admits(layout.width, layout.height)) return limits.refusal(path, "image", layout.width, layout.height);
   // A tile is allocated whole, however small the image.
-  if (layout.tiled && !fits(layout.tile_width, layout.tile_height, limits)) {
-    return tooLarge(path, "a tile", layout.tile_width, layout.tile_height, limits);
+  if (layout.tiled && !limits.admits(layout.tile_width, layout.tile_height)) {
+    return limits.refusal(path, "a tile", layout.tile_width, layout.tile_height);
   }
   return "";
 }
