@@ -145,13 +145,24 @@ std::string bytesAsString(const std::vector<unsigned char>& bytes, const std::st
 // PNG, JPEG and TIFF are decoded in core, by their magic bytes, whatever the extension; the
 // plugin gets every other file and the layouts that core's readers leave to it (CMYK, palette
 // TIFF, ...). Returns "" or the reason, the file named.
+// The file's first bytes, read once for every reader to recognise its format by.
+std::size_t firstBytes(const std::string& path, unsigned char (&start)[8]) {
+  std::FILE* file = std::fopen(path.c_str(), "rb");
+  if (!file) return 0;
+  const std::size_t size = std::fread(start, 1, sizeof start, file);
+  std::fclose(file);
+  return size;
+}
+
 std::string decode(const std::string& path, plugin::DecodedImage& decoded) {
+  unsigned char start[8] = {};
+  const std::size_t size = firstBytes(path, start);
   std::optional<std::string> failure;
-  if (png::isPngFile(path)) {
+  if (png::isPngStart(start, size)) {
     failure = png::read(path, kSizeLimits, decoded);
-  } else if (jpeg::isJpegFile(path)) {
+  } else if (jpeg::isJpegStart(start, size)) {
     failure = jpeg::read(path, kSizeLimits, decoded);
-  } else if (tiff::isTiffFile(path)) {
+  } else if (tiff::isTiffStart(start, size)) {
     failure = tiff::read(path, kSizeLimits, decoded);
   }
   if (failure) return *failure;

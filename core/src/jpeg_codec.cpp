@@ -119,13 +119,8 @@ void toDecoded(const Decoder& decoder, plugin::DecodedImage& out) {
 
 }  // namespace
 
-bool isJpegFile(const std::string& path) {
-  std::FILE* file = std::fopen(path.c_str(), "rb");
-  if (!file) return false;
-  unsigned char start[3];
-  const bool complete = std::fread(start, 1, 3, file) == 3;
-  std::fclose(file);
-  return complete && start[0] == 0xFF && start[1] == 0xD8 && start[2] == 0xFF;
+bool isJpegStart(const unsigned char* start, std::size_t size) {
+  return size >= 3 && start[0] == 0xFF && start[1] == 0xD8 && start[2] == 0xFF;
 }
 
 std::optional<std::string> read(const std::string& path, const plugin::SizeLimits& limits, plugin::DecodedImage& out) {

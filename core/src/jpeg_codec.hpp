@@ -9,9 +9,9 @@
 
 namespace starcal::jpeg {
 
-// True when `path` starts with a JPEG start-of-image marker followed by another marker (FF D8 FF),
-// whatever its extension.
-bool isJpegFile(const std::string& path);
+// True when a file's first bytes start with a JPEG start-of-image marker followed by another
+// marker (FF D8 FF), whatever its extension.
+bool isJpegStart(const unsigned char* start, std::size_t size);
 
 // Decodes 8-bit grey and colour (YCbCr or RGB) JPEG, baseline or progressive, to the plugin's
 // DecodedImage, with the same libjpeg settings as OpenImageIO (its defaults), so the same bytes.

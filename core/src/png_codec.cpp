@@ -90,14 +90,7 @@ void toDecoded(const Codec& codec, int width, int height, int channels, int bits
 
 }  // namespace
 
-bool isPngFile(const std::string& path) {
-  std::FILE* file = std::fopen(path.c_str(), "rb");
-  if (!file) return false;
-  unsigned char signature[8];
-  const bool complete = std::fread(signature, 1, 8, file) == 8;
-  std::fclose(file);
-  return complete && png_sig_cmp(signature, 0, 8) == 0;
-}
+bool isPngStart(const unsigned char* start, std::size_t size) { return size >= 8 && png_sig_cmp(start, 0, 8) == 0; }
 
 std::string read(const std::string& path, const plugin::SizeLimits& limits, plugin::DecodedImage& out) {
   const auto codec = std::make_unique<Codec>();

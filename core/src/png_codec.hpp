@@ -10,8 +10,9 @@
 
 namespace starcal::png {
 
-// True when `path` starts with the PNG signature (whatever its extension).
-bool isPngFile(const std::string& path);
+// True when a file's first bytes (`size` of them, up to 8) are the PNG signature, whatever its
+// extension.
+bool isPngStart(const unsigned char* start, std::size_t size);
 
 // Decodes like the plugin does (image_plugin.hpp): palette and grey below 8 bits expanded to 8
 // bits, transparency to an alpha channel, samples left as they are (no gamma). Returns "" or

@@ -212,13 +212,8 @@ std::string sizeRefusal(const std::string& path, const Layout& layout, const plu
 
 }  // namespace
 
-bool isTiffFile(const std::string& path) {
-  std::FILE* file = std::fopen(path.c_str(), "rb");
-  if (!file) return false;
-  unsigned char start[4];
-  const bool complete = std::fread(start, 1, 4, file) == 4;
-  std::fclose(file);
-  return complete && (std::memcmp(start, "II*\0", 4) == 0 || std::memcmp(start, "MM\0*", 4) == 0);
+bool isTiffStart(const unsigned char* start, std::size_t size) {
+  return size >= 4 && (std::memcmp(start, "II*\0", 4) == 0 || std::memcmp(start, "MM\0*", 4) == 0);
 }
 
 std::optional<std::string> read(const std::string& path, const plugin::SizeLimits& limits, plugin::DecodedImage& out) {

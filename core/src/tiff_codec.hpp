@@ -10,8 +10,9 @@
 
 namespace starcal::tiff {
 
-// True when `path` starts with a classic TIFF header ("II*\0" or "MM\0*"), whatever its extension.
-bool isTiffFile(const std::string& path);
+// True when a file's first bytes are a classic TIFF header ("II*\0" or "MM\0*"), whatever its
+// extension.
+bool isTiffStart(const unsigned char* start, std::size_t size);
 
 // Decodes the first image of the file when it holds 8- or 16-bit unsigned or 32-bit float grey
 // or RGB samples (with or without alpha), in strips or tiles, under any compression but JPEG,
