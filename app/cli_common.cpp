@@ -63,19 +63,29 @@ std::string CameraFlags::label(const std::string& fallback) const {
   return fileName(sensor.empty() ? fallback : sensor);
 }
 
-CLI::Validator pointingValidator() {
+namespace {
+
+// A parser's InputError as a CLI11 validator, so that a malformed value is a usage error
+// (exit 2); the option's name is dropped from the message because CLI11 names it itself.
+template <typename Parse>
+CLI::Validator validatorFrom(Parse parse, std::string option, std::string description) {
   return CLI::Validator(
-      [](std::string& text) -> std::string {
+      [parse, option](std::string& text) -> std::string {
         try {
-          parsePointing(text);
+          parse(text);
           return "";
         } catch (const InputError& error) {
-          const std::string message = error.what();
-          const std::string prefix = "--pointing: ";  // CLI11 names the option itself
+          const std::string message = error.what(), prefix = option + ": ";
           return message.rfind(prefix, 0) == 0 ? message.substr(prefix.size()) : message;
         }
       },
-      "RA,DEC,ROLL");
+      std::move(description));
+}
+
+}  // namespace
+
+CLI::Validator pointingValidator() {
+  return validatorFrom([](const std::string& text) { parsePointing(text); }, "--pointing", "RA,DEC,ROLL");
 }
 
 CLI::Validator seedValidator() {
@@ -159,18 +169,7 @@ void requireFileOut(const std::string& path, const std::string& option) {
 }
 
 CLI::Validator shardValidator() {
-  return CLI::Validator(
-      [](std::string& text) -> std::string {
-        try {
-          shardFromString(text);
-          return "";
-        } catch (const InputError& error) {
-          const std::string message = error.what();
-          const std::string prefix = "--shard: ";  // CLI11 names the option itself
-          return message.rfind(prefix, 0) == 0 ? message.substr(prefix.size()) : message;
-        }
-      },
-      "K/N");
+  return validatorFrom([](const std::string& text) { shardFromString(text); }, "--shard", "K/N");
 }
 
 CameraParameterSet parameterSetFromList(const std::string& text) {
