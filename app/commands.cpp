@@ -118,7 +118,7 @@ struct IdentifyCommand {
     app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
     app->add_option("--out", out, "Output folder for <frame>.id.json")->capture_default_str();
     app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) the nominal focal length may be off")
-        ->check(CLI::Range(1.0, 40.0))->capture_default_str();
+        ->check(CLI::Range(1.0, 100.0 * kWidestFocalTolerance))->capture_default_str();
     app->add_flag("--quiet", quiet, "No progress output");
   }
 
@@ -344,7 +344,7 @@ struct EvalRealCommand {
     app->add_option("--focal-error", focal_error_percent, "Focal-length guess: the reference's, wrong by this many %")
         ->check(CLI::Range(-50.0, 50.0))->capture_default_str();
     app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) starcal is told the guess may be off")
-        ->check(CLI::Range(1.0, 40.0))->capture_default_str();
+        ->check(CLI::Range(1.0, 100.0 * kWidestFocalTolerance))->capture_default_str();
     app->add_option("--group", groups, "Image stems of one camera to calibrate together, comma-separated (repeatable)");
     app->add_option("--cache-dir", cache_dir, "Pattern-database cache folder ('' for none)")->capture_default_str();
     app->add_option("--out", out, "Write the evaluation as JSON to this file");

@@ -479,7 +479,8 @@ constexpr std::pair<IdentifyFailure, const char*> kFailureNames[] = {{IdentifyFa
                                                                      {IdentifyFailure::kTooFewSpots, "too_few_spots"},
                                                                      {IdentifyFailure::kFieldTooNarrow, "field_too_narrow"},
                                                                      {IdentifyFailure::kBudgetSpent, "budget_spent"},
-                                                                     {IdentifyFailure::kNoPatternMatched, "no_pattern_matched"}};
+                                                                     {IdentifyFailure::kNoPatternMatched, "no_pattern_matched"},
+                                                                     {IdentifyFailure::kFocalBeyondTolerance, "focal_beyond_tolerance"}};
 }  // namespace
 
 std::string toString(IdentifyFailure failure) {

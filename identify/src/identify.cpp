@@ -528,10 +528,22 @@ std::optional<Attempt> refusedUpFront(const SpotList& spots, int usable, const F
   return attempt;
 }
 
+// How far a pattern search may go, and which focal scales it leaves out (those an earlier search
+// of the same frame tried already).
+struct SearchBudget {
+  int max_hypotheses = 0;
+  double skip_scales_within = -1.0;  // |scale - 1| at or below this: not tried again
+};
+
+struct SearchOutcome {
+  std::optional<Verified> verified;
+  bool budget_spent = false;
+};
+
 // Patterns of the brightest spots against the database, each catalog candidate a hypothesis
 // verified in full, until one holds or the budget is spent.
-Attempt searchPatterns(const std::vector<int>& pattern_spots, const Frame& frame, const PatternDatabase& database) {
-  const IdentifyOptions& options = frame.options;
+SearchOutcome firstVerifiedHypothesis(const std::vector<int>& pattern_spots, const Frame& frame,
+                                      const PatternDatabase& database, const SearchBudget& budget) {
   std::vector<Eigen::Vector3d> bearings;
   for (int index : pattern_spots) {
     const Spot& spot = frame.spots.spots[index];
@@ -540,7 +552,6 @@ Attempt searchPatterns(const std::vector<int>& pattern_spots, const Frame& frame
   std::vector<std::uint32_t> candidates;
   int hypotheses = 0;  // verified in full (the expensive step)
   long lookups = 0;    // candidate patterns looked at
-  Attempt attempt;
   for (const auto& quad : brightestFirstQuads(static_cast<int>(pattern_spots.size()))) {
     const auto image = imagePattern(quad, pattern_spots, bearings, frame);
     if (!image) continue;
@@ -548,24 +559,75 @@ Attempt searchPatterns(const std::vector<int>& pattern_spots, const Frame& frame
     for (int r = 0; r < 5; ++r) ratios[r] = image->edges[r] / image->edges[5];
     database.lookup(ratios, candidates);
     for (std::uint32_t candidate : candidates) {
-      if (hypotheses >= options.max_hypotheses || ++lookups > 50 * options.max_hypotheses) {
-        attempt.id.reason = "no pattern hypothesis verified within " + std::to_string(options.max_hypotheses) + " tries (" +
-                            assumptions(frame.nominal, options, database) + ")";
-        attempt.failure = Failure::kBudgetSpent;
-        return attempt;
-      }
+      if (hypotheses >= budget.max_hypotheses || ++lookups > 50L * budget.max_hypotheses) return {std::nullopt, true};
       const auto model = hypothesisFrom(*image, database.pattern(candidate), frame);
       if (!model) continue;
+      if (std::abs(frame.nominal.focal_mm / model->camera.focal_mm - 1.0) <= budget.skip_scales_within) continue;
       ++hypotheses;
-      const Verified verified = verify(*model, image->centre, frame);
-      if (!verified.ok) continue;
-      recordSolution(attempt.id, verified, frame);
-      return attempt;
+      Verified verified = verify(*model, image->centre, frame);
+      if (verified.ok) return {std::move(verified), false};
     }
   }
-  attempt.id.reason =
-      "no 4-star pattern of the brightest spots matched the catalog (" + assumptions(frame.nominal, options, database) + ")";
-  attempt.failure = Failure::kNoPatternMatched;
+  return {};
+}
+
+// How far beyond the tolerance a frame that failed is searched again, and with what budget: far
+// enough for a field of view guessed 30-50 % wrong, cheap next to the search that failed.
+constexpr double kDiagnosisScaleError = 0.5;
+constexpr int kDiagnosisHypotheses = 200;
+
+// The camera a frame that failed within the tolerance would be identified with if the focal
+// length were allowed further off: an answer the user did not allow, so only a hint for them.
+std::optional<CameraModel> cameraBeyondTheTolerance(const std::vector<int>& pattern_spots, const Frame& frame,
+                                                    const PatternDatabase& database) {
+  if (frame.options.max_focal_scale_error >= kDiagnosisScaleError) return std::nullopt;
+  IdentifyOptions wider = frame.options;
+  wider.max_focal_scale_error = kDiagnosisScaleError;
+  const Frame widened{frame.spots, frame.grid, frame.catalog, frame.nominal, wider};
+  const SearchOutcome outcome = firstVerifiedHypothesis(pattern_spots, widened, database,
+                                                        {kDiagnosisHypotheses, frame.options.max_focal_scale_error});
+  if (!outcome.verified) return std::nullopt;
+  return outcome.verified->model.camera;
+}
+
+// "... but one fits 18.5 mm (+30 %: a field of 21.00 x 15.80 deg), outside that tolerance: widen
+// --focal-tolerance to 35 or give that camera (--fov-deg 21.00)", the tolerance suggested in steps
+// of 5 % a little beyond what the frame needs, and only where the CLI allows it.
+std::string beyondTheToleranceHint(const CameraModel& found, const Frame& frame) {
+  const double off = found.focal_mm / frame.nominal.focal_mm - 1.0;
+  const double suggested_percent = std::ceil((100.0 * std::abs(off) + 3.0) / 5.0) * 5.0;
+  const FieldOfView fov = fieldOfView(found);
+  char found_text[256], widen_text[64] = "";
+  std::snprintf(found_text, sizeof found_text,
+                "no pattern matched with the focal length within +-%.0f %% of the nominal %.4g mm, but one fits %.4g mm "
+                "(%+.0f %%: a field of %.2f x %.2f deg), outside that tolerance: ",
+                100.0 * frame.options.max_focal_scale_error, frame.nominal.focal_mm, found.focal_mm, 100.0 * off,
+                fov.width_deg, fov.height_deg);
+  if (suggested_percent <= 100.0 * kWidestFocalTolerance) {
+    std::snprintf(widen_text, sizeof widen_text, "widen --focal-tolerance to %.0f or ", suggested_percent);
+  }
+  char camera_text[64];
+  std::snprintf(camera_text, sizeof camera_text, "give that camera (--fov-deg %.2f)", fov.width_deg);
+  return std::string(found_text) + widen_text + camera_text;
+}
+
+Attempt searchPatterns(const std::vector<int>& pattern_spots, const Frame& frame, const PatternDatabase& database) {
+  const IdentifyOptions& options = frame.options;
+  Attempt attempt;
+  const SearchOutcome outcome = firstVerifiedHypothesis(pattern_spots, frame, database, {options.max_hypotheses});
+  if (outcome.verified) {
+    recordSolution(attempt.id, *outcome.verified, frame);
+    return attempt;
+  }
+  if (outcome.budget_spent) {
+    attempt.id.reason = "no pattern hypothesis verified within " + std::to_string(options.max_hypotheses) + " tries (" +
+                        assumptions(frame.nominal, options, database) + ")";
+    attempt.failure = Failure::kBudgetSpent;
+  } else {
+    attempt.id.reason =
+        "no 4-star pattern of the brightest spots matched the catalog (" + assumptions(frame.nominal, options, database) + ")";
+    attempt.failure = Failure::kNoPatternMatched;
+  }
   return attempt;
 }
 
@@ -585,6 +647,24 @@ Attempt identifyWith(const SpotList& spots, const CameraModel& nominal, const St
   attempt.id.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time).count();
   attempt.id.failure = attempt.failure;
   return attempt;
+}
+
+
+// A frame no database identified within the tolerance: searched once more (in the nominal
+// database) for a pattern that fits a focal length beyond it, so the reason can say so.
+void explainIfBeyondTheTolerance(Attempt& attempt, const SpotList& spots, const CameraModel& nominal,
+                                 const StarCatalog& catalog, const PatternDatabase& database,
+                                 const IdentifyOptions& options) {
+  if (attempt.failure != Failure::kNoPatternMatched && attempt.failure != Failure::kBudgetSpent) return;
+  const auto start_time = std::chrono::steady_clock::now();
+  const std::vector<int> pattern_spots = patternSpots(spots, options.brightest_spots);
+  const SpotGrid grid(spots, 32);
+  const Frame frame{spots, grid, catalog, nominal, options};
+  if (const auto beyond = cameraBeyondTheTolerance(pattern_spots, frame, database)) {
+    attempt.id.reason = beyondTheToleranceHint(*beyond, frame) + " (" + assumptions(nominal, options, database) + ")";
+    attempt.failure = attempt.id.failure = Failure::kFocalBeyondTolerance;
+  }
+  attempt.id.time_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time).count();
 }
 
 }  // namespace
@@ -615,7 +695,9 @@ Eigen::Matrix3d solveWahba(const std::vector<Eigen::Vector3d>& camera_vectors,
 
 Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
                              const PatternDatabase& database, const IdentifyOptions& options) {
-  return identifyWith(spots, nominal, catalog, database, options).id;
+  Attempt attempt = identifyWith(spots, nominal, catalog, database, options);
+  explainIfBeyondTheTolerance(attempt, spots, nominal, catalog, database, options);
+  return attempt.id;
 }
 
 Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
@@ -632,6 +714,7 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
     }
   }
   attempt.id.time_ms = time_ms;
+  explainIfBeyondTheTolerance(attempt, spots, nominal, catalog, databases.at(0), options);
   return attempt.id;
 }
 

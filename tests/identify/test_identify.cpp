@@ -69,6 +69,34 @@ TEST(Identify, ToleratesNominalFocalLengthFivePercentOffEitherWay) {
   }
 }
 
+// A camera given 30 % wrong is not identified (the tolerance is exact), but the reason says which
+// focal length the frame does fit, so the user knows what to give instead.
+TEST(Identify, FocalLengthBeyondTheToleranceIsRefusedAndNamedInTheReason) {
+  const auto frames = renderAndDetect(6, 10);
+  CameraModel believed = world().sensor.nominal;
+  believed.focal_mm *= 1.3;
+  int named = 0;
+  for (const auto& f : frames) {
+    const Identification id = identifyStars(f.spots, believed, world().catalog, world().database);
+    EXPECT_FALSE(id.solved);
+    if (id.failure != IdentifyFailure::kFocalBeyondTolerance) continue;
+    ++named;
+    const std::string fits = "but one fits ";
+    const auto at = id.reason.find(fits);
+    ASSERT_NE(at, std::string::npos) << id.reason;
+    EXPECT_NEAR(std::stod(id.reason.substr(at + fits.size())), f.truth.true_camera.focal_mm, 0.01 * f.truth.true_camera.focal_mm)
+        << id.reason;
+    const std::string widen = "widen --focal-tolerance to ";
+    const auto suggestion = id.reason.find(widen);
+    ASSERT_NE(suggestion, std::string::npos) << id.reason;
+    const double needed_percent = 100.0 * std::abs(f.truth.true_camera.focal_mm / believed.focal_mm - 1.0);
+    const double suggested_percent = std::stod(id.reason.substr(suggestion + widen.size()));
+    EXPECT_GT(suggested_percent, needed_percent) << id.reason;
+    EXPECT_LE(suggested_percent, 100.0 * kWidestFocalTolerance) << id.reason;
+  }
+  EXPECT_GE(named, 5);
+}
+
 TEST(Identify, ToleratesFalseAndMissingSpots) {
   auto frames = renderAndDetect(30, 7);
   for (std::size_t i = 0; i < frames.size(); ++i) perturbSpots(frames[i].spots, {0.1, 3, false}, 3 + i);

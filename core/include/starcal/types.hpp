@@ -68,7 +68,9 @@ struct StarMatch {
 };
 
 // Why a frame was not identified, as a kind; Identification::reason gives the details.
-enum class IdentifyFailure { kNone, kTooFewSpots, kFieldTooNarrow, kBudgetSpent, kNoPatternMatched };
+// kFocalBeyondTolerance: nothing matched within the focal tolerance, but a pattern fits a focal
+// length beyond it (the reason names it): the camera was given wrongly, or the tolerance too tight.
+enum class IdentifyFailure { kNone, kTooFewSpots, kFieldTooNarrow, kBudgetSpent, kNoPatternMatched, kFocalBeyondTolerance };
 std::string toString(IdentifyFailure failure);  // "too_few_spots", ... ("none" when solved)
 IdentifyFailure identifyFailureFromString(const std::string& name);  // unknown names: kNone
 

@@ -134,6 +134,10 @@ struct IdentifyOptions {
   double max_principal_point_error_px = 2.0;
 };
 
+// The widest focal tolerance (fraction) a user may give: beyond it the pattern database for one
+// field no longer covers the field the tolerance allows.
+inline constexpr double kWidestFocalTolerance = 0.40;
+
 // Identification settings for a camera: pattern edges up to kImagePatternEdgeOfField of the nominal field width,
 // and the focal length accepted within `focal_tolerance` (fraction) of nominal.
 IdentifyOptions identifyOptionsFor(const CameraModel& nominal, double focal_tolerance = 0.10);
