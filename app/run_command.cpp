@@ -1,5 +1,6 @@
 #include "run_command.hpp"
 
+#include <algorithm>
 #include <cstdio>
 
 #include "starcal/error.hpp"
@@ -118,7 +119,7 @@ void RunCommand::add(CLI::App& parent) {
   app->add_option("--from-images", options.from_images, "Run detect -> identify -> calibrate on the images in this folder")
       ->excludes(frames)->excludes(seed)->excludes(fixed);
   app->add_option("--focal-tolerance", focal_tolerance_percent, "--from-images: how far (%) the nominal focal length may be off")
-      ->check(CLI::Range(1.0, 40.0))->capture_default_str();
+      ->check(CLI::Range(1.0, 100.0 * kWidestFocalTolerance))->capture_default_str();
   app->add_option("--save-frames", save_frames, "Rendered frames written as images: all, first or none (default all up to 100 frames, else first)")
       ->check(CLI::IsMember({"all", "first", "none"}))->excludes(app->get_option("--from-images"));
   app->add_option("--shard", shard, "Do only the K-th of N disjoint ranges of the frames (K/N, K from 1); combine with 'starcal merge'")
@@ -165,16 +166,20 @@ int MergeCommand::run() const {
 }
 
 int reportAndExit(RunResult& result, const std::string& out) {
+  stopTheClock(result);  // the report, timings.json and the console give the same times
   writeFileAtomically(joinPath(out, "report.html"), runReportHtml(result));
-  finishRun(result, out);
+  writeTimings(result, out);
   printSummary(result, out);  // --quiet silences progress, never the results
   const RunSummary& summary = result.summary;
   if (summary.frames_identified == 0 && summary.frames > static_cast<int>(summary.failures.size())) {
     std::fprintf(stderr, "starcal: no solution: no frame was identified (%d frames; most common reason: %s)\n",
                  summary.frames - static_cast<int>(summary.failures.size()), mostCommonReason(summary.not_identified).c_str());
-    if (!result.simulate) {
+    const bool reason_names_the_focal = std::any_of(summary.not_identified.begin(), summary.not_identified.end(),
+                                                    [](const FrameNote& note) { return note.kind == IdentifyFailure::kFocalBeyondTolerance; });
+    if (!result.simulate && !reason_names_the_focal) {
       std::fprintf(stderr, "starcal: hint: if the camera's focal length (field of view) may be further off than "
-                           "--focal-tolerance allows (default 15 %%), widen it (up to 40) or give the field of view more closely\n");
+                           "--focal-tolerance allows (default 15 %%), widen it (up to %.0f) or give the field of view more closely\n",
+                   100.0 * kWidestFocalTolerance);
     }
     return static_cast<int>(ExitCode::kNoSolution);
   }

@@ -452,9 +452,12 @@ RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::str
   return result;
 }
 
-void finishRun(RunResult& result, const std::string& out) {
+void stopTheClock(RunResult& result) {
   result.timings.wall_s = msSince(result.started) / 1000;
   result.timings.process_cpu_s = processCpuSeconds();
+}
+
+void writeTimings(const RunResult& result, const std::string& out) {
   writeJsonFile(joinPath(out, "timings.json"), toJson(result.timings));
 }
 

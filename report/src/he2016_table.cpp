@@ -19,7 +19,7 @@ std::string he2016TableMarkdown(const std::vector<TableRow>& rows, const Sensor&
                 betaMaxRad(5e-4, sensor.nominal.focal_mm, 0.05) * kRadToDeg);
   md += line;
   md += "| variant | selection | model | seeds | frames | pairs | est. df (mm) | error (mm) | std. error (mm) | spread (mm) | "
-        "cx, cy error (um) | q1 | rms after (\") | rms, true camera (\") | paper df / accuracy (mm) |\n";
+        "cx, cy error (µm) | q1 | rms after (\") | rms, true camera (\") | paper df / accuracy (mm) |\n";
   md += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& r : rows) {
     const std::string paper = r.paper_df_mm > 0 ? std::to_string(r.paper_df_mm).substr(0, 6) + " / " +

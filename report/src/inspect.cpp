@@ -74,11 +74,20 @@ bool inside(const cv::Rect& box, cv::Size view) {
   return box.x >= 0 && box.y >= 0 && box.br().x <= view.width && box.br().y <= view.height;
 }
 
-// Where one label of `size` may go beside `star` (text origin and box), trying the four
-// corners; none when every place is taken.
+// Where one label of `size` may go near `star` (text origin and box): beside it at one of the four
+// corners, else further out in eight directions (a leader line then joins them); none when every
+// place is taken.
 std::optional<std::pair<cv::Point, cv::Rect>> placeOne(cv::Point2d star, cv::Size size, int baseline, cv::Size view,
                                                        const std::vector<cv::Rect>& taken, const std::vector<cv::Rect>& spots) {
-  const cv::Point offsets[] = {{6, -4}, {6, size.height + 6}, {-6 - size.width, -4}, {-6 - size.width, size.height + 6}};
+  std::vector<cv::Point> offsets = {{6, -4}, {6, size.height + 6}, {-6 - size.width, -4}, {-6 - size.width, size.height + 6}};
+  for (const int reach : {18, 30}) {
+    for (int k = 0; k < 8; ++k) {
+      const double angle = k * 3.14159265358979 / 4.0;
+      const int dx = static_cast<int>(std::lround(reach * std::cos(angle))), dy = static_cast<int>(std::lround(reach * std::sin(angle)));
+      // The box on the far side of the point `reach` away, so it never covers its own star.
+      offsets.push_back({dx >= 0 ? dx : dx - size.width, dy >= 0 ? dy + size.height : dy});
+    }
+  }
   for (const bool avoid_spots : {true, false}) {
     for (const cv::Point& offset : offsets) {
       const cv::Point origin(static_cast<int>(star.x) + offset.x, static_cast<int>(star.y) + offset.y);
@@ -89,6 +98,21 @@ std::optional<std::pair<cv::Point, cv::Rect>> placeOne(cv::Point2d star, cv::Siz
   return std::nullopt;
 }
 
+// The point of `box` nearest to `p`: where a leader line from the star meets its label.
+cv::Point2d nearestPointOf(const cv::Rect& box, cv::Point2d p) {
+  return {std::clamp(p.x, double(box.x), double(box.br().x - 1)), std::clamp(p.y, double(box.y), double(box.br().y - 1))};
+}
+
+// A thin line from the edge of the star's circle to its label, so that a label in a crowd names
+// one star only.
+void drawLeader(cv::Mat& view, cv::Point2d star, const cv::Rect& label, int radius) {
+  const cv::Point2d end = nearestPointOf(label, star);
+  const cv::Point2d along = end - star;
+  const double length = std::hypot(along.x, along.y);
+  if (length <= radius + 1.0) return;  // the label touches the circle
+  cv::line(view, star + along * (radius / length), end, kLabelColour, 1, cv::LINE_AA);
+}
+
 struct LegendEntry {
   cv::Scalar colour;
   std::string text;
@@ -96,8 +120,14 @@ struct LegendEntry {
 
 std::vector<LegendEntry> legendOf(const FrameOverlay& overlay) {
   std::vector<LegendEntry> entries;
-  if (overlay.spots) entries.push_back({kSpotColour, "circle: detected spot (orange: saturated)"});
-  if (overlay.identification && overlay.identification->solved) entries.push_back({kLabelColour, "label: identified star (HR)"});
+  const bool solved = overlay.identification && overlay.identification->solved;
+  if (overlay.spots) {
+    entries.push_back({kSpotColour, solved ? "green circle: detected spot, not identified (orange: saturated)"
+                                           : "circle: detected spot (orange: saturated)"});
+  }
+  if (solved) {
+    entries.push_back({kLabelColour, "yellow circle: identified star; label (HR), joined by a line, where there is room"});
+  }
   if (overlay.truth) entries.push_back({kTruthColour, "cross: truth position"});
   if (overlay.distortion_camera) entries.push_back({kArrowColour, "arrow: distortion x10"});
   return entries;
@@ -157,15 +187,20 @@ cv::Mat inspectionView(const Image& image, const FrameOverlay& overlay, double s
       cv::drawMarker(view, at(star.x_px, star.y_px, scale), kTruthColour, cv::MARKER_CROSS, 7, 1, cv::LINE_AA);
     }
   }
+  const int radius = std::max(4, static_cast<int>(7 * scale));
+  const bool solved = overlay.identification && overlay.identification->solved;
   if (overlay.spots) {
     for (const auto& spot : overlay.spots->spots) {
-      cv::circle(view, at(spot.x_px, spot.y_px, scale), std::max(4, static_cast<int>(7 * scale)),
-                 spot.saturated ? kSaturatedColour : kSpotColour, 1, cv::LINE_AA);
+      cv::circle(view, at(spot.x_px, spot.y_px, scale), radius, spot.saturated ? kSaturatedColour : kSpotColour, 1, cv::LINE_AA);
+    }
+  }
+  if (solved) {  // identified stars stand out from the spots nothing matched
+    for (const auto& match : overlay.identification->matches) {
+      cv::circle(view, at(match.x_px, match.y_px, scale), radius, kLabelColour, 1, cv::LINE_AA);
     }
   }
   const cv::Rect legend = drawLegend(view, legendOf(overlay), text_scale);
-  if (overlay.identification && overlay.identification->solved) {
-    const int radius = std::max(4, static_cast<int>(7 * scale));
+  if (solved) {
     std::vector<cv::Rect> spot_boxes;
     for (const auto& spot : overlay.spots ? overlay.spots->spots : std::vector<Spot>{}) {
       const cv::Point2d p = at(spot.x_px, spot.y_px, scale);
@@ -175,8 +210,11 @@ cv::Mat inspectionView(const Image& image, const FrameOverlay& overlay, double s
     for (const auto& match : overlay.identification->matches) {
       requests.push_back({starLabel(match, overlay.catalog), at(match.x_px, match.y_px, scale)});
     }
-    for (const auto& label : placeLabels(requests, view.size(), text_scale, {legend}, spot_boxes)) {
-      if (label.shown) cv::putText(view, label.text, label.origin, cv::FONT_HERSHEY_SIMPLEX, text_scale, kLabelColour, 1, cv::LINE_AA);
+    const auto placed = placeLabels(requests, view.size(), text_scale, {legend}, spot_boxes);
+    for (std::size_t k = 0; k < placed.size(); ++k) {
+      if (!placed[k].shown) continue;
+      drawLeader(view, requests[k].star, placed[k].box, radius);
+      cv::putText(view, placed[k].text, placed[k].origin, cv::FONT_HERSHEY_SIMPLEX, text_scale, kLabelColour, 1, cv::LINE_AA);
     }
   }
   return view;

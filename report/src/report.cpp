@@ -46,6 +46,24 @@ void histogramOf(SvgPlot& plot, const std::vector<double>& values, double low, d
   plot.histogram(edges, counts, colour, label);
 }
 
+// Each SNR bin of the table with centroids in it, at the median SNR of its stars: open-ended bins
+// ("< 3", ">= 300") have no middle of their own, and every row of the table is a point.
+std::vector<std::pair<double, double>> binnedRms(const DetectionEvaluation& detection,
+                                                 const std::vector<std::pair<double, double>>& snr_and_error) {
+  std::vector<std::pair<double, double>> binned;
+  for (const auto& [bin, centroid] : detection.by_snr) {
+    if (bin.stars == 0 || centroid.stars == 0) continue;
+    std::vector<double> snrs;
+    for (const auto& [snr, error] : snr_and_error) {
+      if (snr >= bin.low && snr < bin.high) snrs.push_back(snr);
+    }
+    if (snrs.empty()) continue;
+    std::nth_element(snrs.begin(), snrs.begin() + snrs.size() / 2, snrs.end());
+    binned.push_back({snrs[snrs.size() / 2], centroid.rms_per_axis_px});
+  }
+  return binned;
+}
+
 std::string detectionSection(const RunResult& run) {
   std::ostringstream s;
   s << "<h2>Detection and centroids</h2>\n";
@@ -72,11 +90,7 @@ std::string detectionSection(const RunResult& run) {
   SvgPlot versus("Centroid error vs SNR against the Cramer-Rao bound", "SNR", "error per axis (px)");
   versus.setLogX(true);
   versus.points(thinned(scatter, 4000), "#999", 1.2, "stars (rms of x, y)");
-  std::vector<std::pair<double, double>> binned;
-  for (const auto& [bin, centroid] : detection.by_snr) {
-    if (centroid.stars >= 20 && bin.low > 0 && bin.high < 1e9) binned.push_back({std::sqrt(bin.low * bin.high), centroid.rms_per_axis_px});
-  }
-  versus.points(binned, "#d62728", 4.0, "binned rms");
+  versus.points(binnedRms(detection, scatter), "#d62728", 4.0, "rms of each SNR bin of the table");
   versus.line(thinned(crlb, 400), "#2ca02c", true, "CRLB (Mortensen 2010)");
   s << "<div class=\"row\">" << histogram.render() << versus.render() << "</div>\n";
   s << "<table><tr><th>SNR</th><th>stars</th><th>found</th><th>completeness</th><th>rms/axis (px)</th><th>CRLB (px)</th>"
@@ -298,8 +312,12 @@ std::string focalErrorPlot(const RunResult& run) {
     bars.push_back(standardErrorOf(r, "f_mm") * 1e3);
   }
   if (errors.empty()) return "";
-  SvgPlot plot("|Focal length error| vs truth (log axis), and the standard error", "fit (order of the table)", "um");
+  SvgPlot plot("|Focal length error| vs truth, and the standard error", "fit (model / selection, as in the table)",
+               "\u00b5m");
   plot.setLogY(true);
+  std::vector<std::string> names;
+  for (const auto& outcome : calibrations) names.push_back(toString(outcome.fit.model) + " / " + toString(outcome.fit.selection));
+  plot.setXCategories(names);
   double low = 1e300, high = 0.0;
   for (std::size_t i = 0; i < errors.size(); ++i) {
     for (double v : {errors[i].second, bars[i]}) {

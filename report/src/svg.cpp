@@ -20,8 +20,8 @@ std::string number(double v) {
   return text;
 }
 
-// About five round tick values covering [low, high].
-std::vector<double> ticks(double low, double high) {
+// About five round tick values covering [low, high]; whole numbers only for counts.
+std::vector<double> ticks(double low, double high, bool integers = false) {
   const double span = high - low;
   if (!(span > 0)) return {low};
   const double raw = span / 5.0;
@@ -33,6 +33,7 @@ std::vector<double> ticks(double low, double high) {
       break;
     }
   }
+  if (integers) step = std::max(1.0, std::round(step));
   std::vector<double> out;
   for (double t = std::ceil(low / step) * step; t <= high + 1e-9 * span; t += step) out.push_back(std::abs(t) < 1e-12 * span ? 0.0 : t);
   return out;
@@ -103,6 +104,7 @@ void SvgPlot::line(const std::vector<std::pair<double, double>>& xy, const std::
 
 void SvgPlot::histogram(const std::vector<double>& edges, const std::vector<double>& counts, const std::string& colour,
                         const std::string& label) {
+  integer_y_ = true;
   Item item{"bars", colour, label, edges, counts, {}, {}, 1.0, false};
   for (std::size_t i = 0; i + 1 < edges.size() && i < counts.size(); ++i) {
     include(edges[i], 0.0);
@@ -185,20 +187,49 @@ std::string SvgPlot::axesSvg() const {
   const double left = kLeft, right = width_ - kRight, top = kTop, bottom = height_ - kBottom;
   s << "<rect x=\"" << left << "\" y=\"" << top << "\" width=\"" << right - left << "\" height=\"" << bottom - top
     << "\" fill=\"none\" stroke=\"#444\"/>\n";
-  for (double t : log_x_ ? logTicks(x0_, x1_) : ticks(x0_, x1_)) {
-    const double x = px(t);
-    s << "<line x1=\"" << x << "\" y1=\"" << bottom << "\" x2=\"" << x << "\" y2=\"" << bottom + 4 << "\" stroke=\"#444\"/>"
-      << "<text x=\"" << x << "\" y=\"" << bottom + 16 << "\" text-anchor=\"middle\">" << number(t) << "</text>\n";
-  }
-  for (double t : log_y_ ? logTicks(y0_, y1_) : ticks(y0_, y1_)) {
+  s << xTicksSvg();
+  for (double t : log_y_ ? logTicks(y0_, y1_) : ticks(y0_, y1_, integer_y_)) {
     const double y = py(t);
     s << "<line x1=\"" << left - 4 << "\" y1=\"" << y << "\" x2=\"" << left << "\" y2=\"" << y << "\" stroke=\"#444\"/>"
       << "<text x=\"" << left - 6 << "\" y=\"" << y + 4 << "\" text-anchor=\"end\">" << number(t) << "</text>\n";
   }
-  s << "<text x=\"" << (left + right) / 2 << "\" y=\"" << height_ - 8 << "\" text-anchor=\"middle\">" << escapeHtml(x_label_)
-    << "</text>\n";
+  // A log axis says so in its label: tick labels 1, 10, 100 alone do not.
+  const std::string log_scale = " (log scale)";
+  s << "<text x=\"" << (left + right) / 2 << "\" y=\"" << height_ - 8 << "\" text-anchor=\"middle\">"
+    << escapeHtml(x_label_ + (log_x_ ? log_scale : "")) << "</text>\n";
   s << "<text transform=\"translate(14," << (top + bottom) / 2 << ") rotate(-90)\" text-anchor=\"middle\">"
-    << escapeHtml(y_label_) << "</text>\n";
+    << escapeHtml(y_label_ + (log_y_ ? log_scale : "")) << "</text>\n";
+  return s.str();
+}
+
+// Numbers under the x axis, or the categories' names (in two lines at " / ").
+std::string SvgPlot::xTicksSvg() const {
+  std::ostringstream s;
+  const double bottom = height_ - kBottom;
+  const auto tick = [&](double x) {
+    s << "<line x1=\"" << x << "\" y1=\"" << bottom << "\" x2=\"" << x << "\" y2=\"" << bottom + 4 << "\" stroke=\"#444\"/>";
+  };
+  if (!x_categories_.empty()) {
+    for (std::size_t k = 0; k < x_categories_.size(); ++k) {
+      const double x = px(static_cast<double>(k));
+      tick(x);
+      const std::string& name = x_categories_[k];
+      const auto split = name.find(" / ");
+      s << "<text x=\"" << x << "\" y=\"" << bottom + 15 << "\" text-anchor=\"middle\" font-size=\"10\">"
+        << escapeHtml(name.substr(0, split)) << "</text>";
+      if (split != std::string::npos) {
+        s << "<text x=\"" << x << "\" y=\"" << bottom + 26 << "\" text-anchor=\"middle\" font-size=\"10\">"
+          << escapeHtml(name.substr(split + 3)) << "</text>";
+      }
+      s << "\n";
+    }
+    return s.str();
+  }
+  for (double t : log_x_ ? logTicks(x0_, x1_) : ticks(x0_, x1_)) {
+    const double x = px(t);
+    tick(x);
+    s << "<text x=\"" << x << "\" y=\"" << bottom + 16 << "\" text-anchor=\"middle\">" << number(t) << "</text>\n";
+  }
   return s.str();
 }
 
@@ -243,26 +274,38 @@ std::string SvgPlot::itemSvg(const Item& item) const {
   return s.str() + "\n";
 }
 
-std::string SvgPlot::legendSvg() const {
+// The legend in rows under the plot, where it covers no data; `height` gets the rows' height.
+std::string SvgPlot::legendSvg(double* height) const {
   std::ostringstream s;
-  const double right = width_ - kRight;
-  int row = 0;
+  constexpr double kRow = 15, kCharWidth = 6.2, kGap = 18;
+  double x = kLeft, row = 0;
+  bool any = false;
   for (const auto& item : items_) {
     if (item.label.empty()) continue;
-    s << "<rect x=\"" << right - 170 << "\" y=\"" << kTop + 8 + 15 * row << "\" width=\"10\" height=\"10\" fill=\""
-      << item.colour << "\"/><text x=\"" << right - 155 << "\" y=\"" << kTop + 17 + 15 * row << "\">"
-      << escapeHtml(item.label) << "</text>\n";
-    ++row;
+    const double entry_width = 14 + kCharWidth * static_cast<double>(item.label.size()) + kGap;
+    if (any && x + entry_width > width_ - kRight) {
+      x = kLeft;
+      ++row;
+    }
+    const double y = height_ + kRow * row;
+    s << "<rect x=\"" << x << "\" y=\"" << y << "\" width=\"10\" height=\"10\" fill=\"" << item.colour << "\"/><text x=\""
+      << x + 14 << "\" y=\"" << y + 9 << "\">" << escapeHtml(item.label) << "</text>\n";
+    x += entry_width;
+    any = true;
   }
+  *height = any ? kRow * (row + 1) + 4 : 0.0;
   return s.str();
 }
 
 std::string SvgPlot::render() const {
   const SvgPlot drawn = withDrawnRange();
   const double left = kLeft, right = width_ - kRight, top = kTop, bottom = height_ - kBottom;
+  double legend_height = 0.0;
+  const std::string legend = legendSvg(&legend_height);
+  const double total_height = height_ + legend_height;
   std::ostringstream s;
-  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"plot\" width=\"" << width_ << "\" height=\"" << height_
-    << "\" viewBox=\"0 0 " << width_ << " " << height_ << "\" font-family=\"sans-serif\" font-size=\"11\">\n";
+  s << "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"plot\" width=\"" << width_ << "\" height=\"" << total_height
+    << "\" viewBox=\"0 0 " << width_ << " " << total_height << "\" font-family=\"sans-serif\" font-size=\"11\">\n";
   s << "<text x=\"" << width_ / 2 << "\" y=\"16\" text-anchor=\"middle\" font-size=\"13\" font-weight=\"bold\">"
     << escapeHtml(title_) << "</text>\n";
   s << drawn.axesSvg();
@@ -270,7 +313,7 @@ std::string SvgPlot::render() const {
   s << "<svg x=\"" << left << "\" y=\"" << top << "\" width=\"" << right - left << "\" height=\"" << bottom - top
     << "\" overflow=\"hidden\"><g transform=\"translate(" << -left << "," << -top << ")\">\n";
   for (const auto& item : items_) s << drawn.itemSvg(item);
-  s << "</g></svg>\n" << legendSvg() << "</svg>\n";
+  s << "</g></svg>\n" << legend << "</svg>\n";
   return s.str();
 }
 

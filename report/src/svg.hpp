@@ -25,6 +25,8 @@ class SvgPlot {
     double x, y, dx, dy;
   };
   void arrows(const std::vector<Arrow>& arrows, const std::string& colour, const std::string& label = "");
+  // The x axis names its ticks: category k at x = k ("joint / all"; " / " breaks the line).
+  void setXCategories(std::vector<std::string> names) { x_categories_ = std::move(names); }
   void equalAspect() { equal_aspect_ = true; }
   void flipY() { flip_y_ = true; }  // image coordinates: y grows downwards
   std::string render() const;
@@ -41,13 +43,16 @@ class SvgPlot {
   SvgPlot withDrawnRange() const;
   std::string axesSvg() const;
   std::string itemSvg(const Item& item) const;
-  std::string legendSvg() const;
+  std::string xTicksSvg() const;
+  std::string legendSvg(double* height) const;
   double px(double x) const;
   double py(double y) const;
   std::string title_, x_label_, y_label_;
   double width_, height_;
   double x0_ = 1e300, x1_ = -1e300, y0_ = 1e300, y1_ = -1e300;
   bool fixed_range_ = false, log_x_ = false, log_y_ = false, equal_aspect_ = false, flip_y_ = false;
+  bool integer_y_ = false;  // counts (histograms): no fractional ticks
+  std::vector<std::string> x_categories_;
   std::vector<Item> items_;
 };
 

@@ -316,11 +316,19 @@ TEST_F(Cli, RunFolderIsCompleteAndSummaryMatchesTheReport) {
   std::snprintf(expected, sizeof expected, "%d frames, %d identified", summary["frames"].get<int>(),
                 summary["frames_identified"].get<int>());
   EXPECT_NE(html.find(expected), std::string::npos) << expected;
-  // Focal errors of the fits span orders of magnitude: their plot has a log axis (ticks 1, 10, ...).
-  const std::size_t plot = html.find("|Focal length error| vs truth (log axis)");
+  // Focal errors of the fits span orders of magnitude: their plot has a log axis (ticks 1, 10, ...),
+  // says so, and names each fit under its tick.
+  const std::size_t plot = html.find("|Focal length error| vs truth");
   ASSERT_NE(plot, std::string::npos);
+  const std::size_t plot_end = html.find("class=\"plot\"", plot);  // the next plot, if any
   EXPECT_NE(html.find(">10</text>", plot), std::string::npos);
+  EXPECT_LT(html.find("\u00b5m (log scale)", plot), plot_end);
+  EXPECT_LT(html.find(">joint</text>", plot), plot_end);
   EXPECT_EQ(html.find("e+300"), std::string::npos);
+  // The header's wall time is the one timings.json records.
+  const Json timings = readJsonFile(path("run/timings.json"));
+  std::snprintf(expected, sizeof expected, "Wall time %.2f s", timings["wall_s"].get<double>());
+  EXPECT_NE(html.find(expected), std::string::npos) << expected;
 }
 
 // PNG and TIFF hold 16-bit counts, FITS holds them as float: all three are read back to the

@@ -127,16 +127,18 @@ struct RunResult {
 // The first way `asked` differs from `stored` (two run.json contents), in words; empty when equal.
 std::string firstDifference(const nlohmann::json& stored, const nlohmann::json& asked);
 
-// Does the run up to and including summary.json and the calibration files; the caller may add
-// files (the report), then calls finishRun for timings.json. Throws InputError for a folder that
+// Does the run up to and including summary.json and the calibration files; the caller stops the
+// clock (so the report and timings.json give the same times), adds files (the report), then
+// writes timings.json. Throws InputError for a folder that
 // is not this run's (naming the first difference) and for unreadable inputs.
 RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks = {});
-void finishRun(RunResult& result, const std::string& out);
+void stopTheClock(RunResult& result);  // wall and CPU time up to now
+void writeTimings(const RunResult& result, const std::string& out);
 
 // `starcal merge`: the shards 1/N..N/N of one run (each complete, in its own folder) combined
 // into `out` as if one run had made them: summary.json, the calibrations, run.json (the
 // shards' identity without the shard); the frames stay in the shard folders. The caller adds
-// the report and calls finishRun. Throws InputError naming a folder that is not a shard of the
+// the report and writes the timings, as after runPipeline. Throws InputError naming a folder that is not a shard of the
 // same run, a missing or repeated shard, or an incomplete one.
 RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::string& out, const std::string& catalog, bool force);
 
