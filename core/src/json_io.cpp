@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <string_view>
 
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
@@ -125,12 +126,23 @@ FieldReader FieldReader::element(const Json& item, const char* array_key, std::s
 
 // ---------------------------------------------------------------- files
 
+// Does the text start like an image file (PNG, JPEG, TIFF, FITS)? Then "not valid JSON" would
+// not tell the user what went wrong: an image given where a sidecar was wanted.
+bool startsLikeAnImage(const std::string& text) {
+  for (const std::string_view magic : {std::string_view("\x89PNG", 4), std::string_view("\xFF\xD8\xFF", 3),
+                                       std::string_view("II*\0", 4), std::string_view("MM\0*", 4), std::string_view("SIMPLE  =", 9)}) {
+    if (std::string_view(text).substr(0, magic.size()) == magic) return true;
+  }
+  return false;
+}
+
 Json readJsonFile(const std::string& path) {
   const std::string text = readTextFile(path);
   if (text.find_first_not_of(" \t\r\n") == std::string::npos) throw InputError(path + ": file is empty");
   try {
     return Json::parse(text);
   } catch (const Json::parse_error& error) {
+    if (startsLikeAnImage(text)) throw InputError(path + ": is an image, not a JSON file (detect it first: starcal detect)");
     throw InputError(path + ": not valid JSON (at byte " + std::to_string(error.byte) + ")");
   } catch (const Json::exception& error) {  // e.g. a number too large for a double
     throw InputError(path + ": not usable JSON (" + std::string(error.what()) + ")");

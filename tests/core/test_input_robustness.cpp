@@ -151,6 +151,12 @@ TEST(NonRegularFiles, AJsonFileThatIsAFifoIsRefusedNotWaitedOn) {
   EXPECT_EQ(finished.input_error, fifo + ": not a regular file (a FIFO)");
 }
 
+// `identify photo.jpg` instead of `identify photo.spots.json`: the message says what was given.
+TEST(JsonFiles, AnImageGivenWhereJsonIsWantedIsNamedAsAnImage) {
+  const std::string jpeg = assetPath("real-frames/cedar_orion2.jpg");
+  EXPECT_EQ(inputErrorOf([&] { readJsonFile(jpeg); }), jpeg + ": is an image, not a JSON file (detect it first: starcal detect)");
+}
+
 TEST(NonRegularFiles, AStarCatalogThatIsAFifoIsRefusedNotWaitedOn) {
   const std::string fifo = fifoAt(scratchPath("catalog.csv"));
   const Finished finished = finishesWithoutWaitingOn(fifo, [&] { StarCatalog::load(fifo); });
