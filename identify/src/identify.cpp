@@ -342,6 +342,33 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
   return result;
 }
 
+Verified grownOutwards(const Verified& accepted, const Eigen::Vector2d& pattern_centre, const Frame& frame) {
+  const double diagonal = std::hypot(frame.spots.width_px, frame.spots.height_px);
+  Model model = accepted.model;
+  std::size_t matched = 0;
+  int predicted = 0;
+  for (int round = 0; round < 8; ++round) {
+    const std::vector<Pair> pairs = matchPredictions(model, frame, pattern_centre, 2.0 * diagonal, 15.0, &predicted);
+    if (pairs.size() <= matched) break;
+    matched = pairs.size();
+    model = refine(model, pairs, frame, freeParametersFor(pairs.size())).model;
+  }
+  Verified grown = verify(model, pattern_centre, frame);
+  if (grown.pairs.size() <= accepted.pairs.size()) return accepted;  // nothing more to find: the fit stands
+  if (grown.ok) return grown;
+  // More stars fit a camera the checks refuse (a focal length beyond the tolerance, most often):
+  // the accepted fit was held where it was by its own few matches, and is not an answer either.
+  Verified refused = accepted;
+  refused.ok = false;
+  return refused;
+}
+
+// An accepted fit whose matches stop short of the frame (the focal length and the distortion
+// traded against each other on the inner stars: residuals far above the centroid noise, the outer
+// predictions tens of pixels off) is grown outwards with wide windows until no more stars join,
+// then verified again from there. The grown fit replaces it when it matches more stars.
+Verified grownOutwards(const Verified& accepted, const Eigen::Vector2d& pattern_centre, const Frame& frame);
+
 // The four spots of an image pattern, their nominal-camera bearings and sorted edges.
 struct ImagePattern {
   std::array<int, 4> spots;
@@ -565,7 +592,9 @@ SearchOutcome firstVerifiedHypothesis(const std::vector<int>& pattern_spots, con
       if (std::abs(frame.nominal.focal_mm / model->camera.focal_mm - 1.0) <= budget.skip_scales_within) continue;
       ++hypotheses;
       Verified verified = verify(*model, image->centre, frame);
-      if (verified.ok) return {std::move(verified), false};
+      if (!verified.ok) continue;
+      Verified grown = grownOutwards(verified, image->centre, frame);
+      if (grown.ok) return {std::move(grown), false};
     }
   }
   return {};

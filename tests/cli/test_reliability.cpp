@@ -183,6 +183,41 @@ TEST_F(Reliability, AFitHeldInsideTheToleranceByItsOwnMatchesIsRefused) {
   EXPECT_EQ(id["status"], "failed") << run.output;
 }
 
+// Frame 837 of the same run: its fit stopped at a focal scale of 0.906 with a distortion bent the
+// wrong way (q1 -7.7e-4 against the true +5e-4), 54 of 142 predicted stars matched, 3 of them
+// wrong. Grown outwards with wide windows, more stars fit the true camera, beyond the tolerance:
+// the frame is refused, and the reason names the focal length it fits.
+TEST_F(Reliability, AFitThatMoreStarsPullBeyondTheToleranceIsRefusedAndTheReasonNamesTheFocalLength) {
+  Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
+  sensor["nominal_camera"]["focal_mm"] = sensor["nominal_camera"]["focal_mm"].get<double>() * 1.14;
+  write("long.json", sensor.dump());
+  const Outcome run = starcal("run --quiet --frames 1000 --seed 1 --shard 838/1000 --save-frames none --sensor " + path("long.json") +
+                              " --out " + path("run"));
+  const Json id = readJsonFile(path("run/frame_0837.id.json"));
+  EXPECT_EQ(id["status"], "failed") << run.output;
+  EXPECT_EQ(id.value("failure", ""), "focal_beyond_tolerance") << id.dump();
+  EXPECT_NE(id.value("reason", "").find("one fits 44.4"), std::string::npos) << id.dump();  // the true 44.43 mm
+}
+
+// Frame 2163 of 10 000 with the nominal focal length 11 % long (the truth 8 % short of it, inside
+// the tolerance): the first fit matched the inner 27 of 60 predicted stars with the focal length
+// and the distortion traded against each other (q1 2.3e-5 against the true 5e-4, residual 0.77 px,
+// the attitude 0.2 deg off, 2 wrong matches). Grown outwards it is the true camera, every star right.
+TEST_F(Reliability, AFitThatStopsShortOfTheFrameIsGrownOutwardsToTheTrueCamera) {
+  Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
+  sensor["nominal_camera"]["focal_mm"] = sensor["nominal_camera"]["focal_mm"].get<double>() * 1.11;
+  write("long.json", sensor.dump());
+  const Outcome run = starcal("run --quiet --frames 10000 --seed 1 --shard 2164/10000 --save-frames none --sensor " +
+                              path("long.json") + " --out " + path("run"));
+  const Json summary = readJsonFile(path("run/summary.json"));
+  EXPECT_EQ(summary["identification"]["frames_with_any_wrong_match"], 0) << run.output;
+  const Json id = readJsonFile(path("run/frame_2163.id.json"));
+  ASSERT_EQ(id["status"], "solved") << run.output;
+  EXPECT_GE(id["matches"].size(), 50u);
+  EXPECT_LT(id["residual_rms_px"].get<double>(), 0.1);
+  EXPECT_NEAR(id["camera_estimate"]["focal_mm"].get<double>(), 44.43, 0.05);
+}
+
 // SIGTERM (as SIGINT) ends every command with exit 130: a batch finishes its frames in hand and
 // says how far it got; any other phase stops at once (its files are written atomically).
 int exitAfterSigterm(const std::string& arguments, double after_s) {
