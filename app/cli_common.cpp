@@ -15,13 +15,6 @@
 
 namespace starcal::cli {
 
-std::string defaultCacheDir() {
-  if (const char* dir = std::getenv("STARCAL_CACHE_DIR")) return dir;
-  if (const char* dir = std::getenv("XDG_CACHE_HOME"); dir && *dir) return std::string(dir) + "/starcal";
-  if (const char* home = std::getenv("HOME"); home && *home) return std::string(home) + "/.cache/starcal";
-  return "";
-}
-
 void CameraFlags::add(CLI::App& app, const std::string& sensor_help) {
   auto* file = app.add_option("--sensor", sensor, sensor_help);
   auto* fov = app.add_option("--fov-deg", fov_deg, "Real camera: field of view across the width (deg), size from the data")
@@ -172,15 +165,7 @@ CLI::Validator shardValidator() {
   return validatorFrom([](const std::string& text) { shardFromString(text); }, "--shard", "K/N");
 }
 
-CameraParameterSet parameterSetFromList(const std::string& text) {
-  CameraParameterSet set;
-  for (const std::string& name : splitList(text)) {
-    const auto parameter = parameterFromName(name);
-    if (!parameter) throw UsageError("'" + name + "' is not a camera parameter (f, cx, cy, q1, q2, q3)");
-    set.add(*parameter);
-  }
-  return set;
-}
+CameraParameterSet parameterSetFromList(const std::string& text) { return parameterSetFromNames(splitCommaList(text)); }
 
 CLI::Validator parameterListValidator(bool focal_allowed) {
   return CLI::Validator(
@@ -194,17 +179,6 @@ CLI::Validator parameterListValidator(bool focal_allowed) {
         }
       },
       "PARAMS");
-}
-
-std::vector<std::string> splitList(const std::string& text) {
-  std::vector<std::string> items;
-  std::size_t start = 0;
-  while (start <= text.size()) {
-    const std::size_t end = std::min(text.find(',', start), text.size());
-    if (end > start) items.push_back(text.substr(start, end - start));
-    start = end + 1;
-  }
-  return items;
 }
 
 Attitude parsePointing(const std::string& text) {

@@ -37,9 +37,6 @@ struct CameraFlags {
   std::string label(const std::string& fallback) const;
 };
 
-// Pattern-database cache: $STARCAL_CACHE_DIR, else $XDG_CACHE_HOME/starcal, else
-// ~/.cache/starcal; empty (no cache) when none of them is set.
-std::string defaultCacheDir();
 // Where a solved frame looks: "RA 83.8403 deg (05h35m21.7s), Dec -5.3011 deg (-05d18m04s), roll
 // 12.31 deg, 20.61"/px, 24 of 30 predicted stars matched, P(chance) 3.6e-60, residual 0.18 px".
 std::string describeSolvedFrame(const Identification& id);
@@ -55,8 +52,6 @@ CLI::Validator parameterListValidator(bool focal_allowed);
 void requireFileOut(const std::string& path, const std::string& option = "--out");
 // --shard K/N checked as a CLI11 validator, so that 3/2 is a usage error (exit 2).
 CLI::Validator shardValidator();
-// "a,b,c" -> {"a", "b", "c"} (empty items dropped).
-std::vector<std::string> splitList(const std::string& text);
 // Thread-safe. Prints a progress line every so often (or a bar on a terminal) unless quiet.
 class Progress {
  public:

@@ -127,7 +127,7 @@ struct IdentifyCommand {
     const Sensor sensor = camera.resolve(first.width_px, first.height_px, kDefaultSensor, spot_files.front());
     Progress progress("identify", static_cast<int>(spot_files.size()), quiet);
     const IdentifiedFiles result = identifySpotFiles(spot_files, sensor, StarCatalog::load(catalog),
-                                                     {out, focal_tolerance_percent / 100.0, defaultCacheDir()}, batchHooks(progress));
+                                                     {out, focal_tolerance_percent / 100.0, defaultPatternCacheDir()}, batchHooks(progress));
     progress.finish();
     const int total = static_cast<int>(spot_files.size());
     if (const auto code = interruptedExit("identify", total - result.batch.interrupted() - result.batch.failed(), total)) {
@@ -332,7 +332,7 @@ struct InspectCommand {
 };
 
 struct EvalRealCommand {
-  std::string dir, catalog = defaultCatalogPath(), cache_dir = defaultCacheDir(), out, sidecars;
+  std::string dir, catalog = defaultCatalogPath(), cache_dir = defaultPatternCacheDir(), out, sidecars;
   double focal_error_percent = 3.0, focal_tolerance_percent = 15.0;
   std::vector<std::string> groups;
   CLI::App* app = nullptr;
@@ -358,7 +358,7 @@ struct EvalRealCommand {
     options.focal_error_percent = focal_error_percent;
     options.focal_tolerance = focal_tolerance_percent / 100.0;
     options.cache_dir = cache_dir;
-    for (const auto& group : groups) options.groups.push_back(splitList(group));
+    for (const auto& group : groups) options.groups.push_back(splitCommaList(group));
     const RealEvaluation evaluation = evaluateRealFrames(dir, StarCatalog::load(catalog), options);
     std::printf("%s", evaluation.text().c_str());
     if (!out.empty()) writeJsonFile(out, evaluation.toJson());

@@ -136,7 +136,7 @@ int RunCommand::run() {
   options.focal_tolerance = focal_tolerance_percent / 100.0;
   options.sensor = runSensor(camera, options.from_images);
   options.sensor_label = camera.label(kRenderingSensor);
-  options.cache_dir = defaultCacheDir();
+  options.cache_dir = defaultPatternCacheDir();
   const int all_frames = options.simulate() ? options.frames : static_cast<int>(imagesIn(options.from_images).size());
   if (!options.simulate()) {
     for (const std::string& line : ignoredIn(options.from_images)) std::fprintf(stderr, "starcal: note: %s\n", line.c_str());

@@ -9,6 +9,7 @@ else()
   set(STARCAL_REAL_FRAMES_DIR "${CMAKE_SOURCE_DIR}/assets/real-frames")
 endif()
 message(STATUS "real frames for the tests: ${STARCAL_REAL_FRAMES_DIR}")
+include(${CMAKE_CURRENT_SOURCE_DIR}/python/ctest.cmake)
 include(GoogleTest)
 
 function(starcal_test name)

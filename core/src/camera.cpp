@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "starcal/error.hpp"
+
 namespace starcal {
 
 const char* parameterName(CameraParameter p) {
@@ -23,6 +25,27 @@ std::optional<CameraParameter> parameterFromName(const std::string& name) {
     if (name == kShortNames[indexOf(p)] || name == parameterName(p)) return p;
   }
   return std::nullopt;
+}
+
+CameraParameterSet parameterSetFromNames(const std::vector<std::string>& names) {
+  CameraParameterSet set;
+  for (const std::string& name : names) {
+    const auto parameter = parameterFromName(name);
+    if (!parameter) throw UsageError("'" + name + "' is not a camera parameter (f, cx, cy, q1, q2, q3)");
+    set.add(*parameter);
+  }
+  return set;
+}
+
+std::vector<std::string> splitCommaList(const std::string& text) {
+  std::vector<std::string> items;
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    const std::size_t end = std::min(text.find(',', start), text.size());
+    if (end > start) items.push_back(text.substr(start, end - start));
+    start = end + 1;
+  }
+  return items;
 }
 
 double parameterValue(const CameraModel& camera, CameraParameter p) {

@@ -82,8 +82,8 @@ const plugin::ImageFormats& imagePlugin(const std::string& path) {
   return *loaded.formats;
 }
 
-// A float frame whose every value is a whole number in 0..65535 (a FITS frame of ADC counts, as
-// starcal and most camera software write them) is also its counts: the same values, exactly.
+}  // namespace
+
 Image16 countsIfWhole(const Image& image) {
   for (float v : image.pixels) {
     if (!(v >= 0.0f && v <= 65535.0f) || v != std::floor(v)) return {};
@@ -92,8 +92,6 @@ Image16 countsIfWhole(const Image& image) {
   counts.pixels.assign(image.pixels.begin(), image.pixels.end());
   return counts;
 }
-
-}  // namespace
 
 namespace {
 

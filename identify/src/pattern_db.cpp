@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -411,6 +412,13 @@ const PatternDatabase& FieldDatabases::at(int index) const {
   auto& slot = databases_.at(static_cast<std::size_t>(index));
   if (!slot) slot = std::make_unique<PatternDatabase>(cachedPatternDatabase(catalog_, options_[index], cache_dir_));
   return *slot;
+}
+
+std::string defaultPatternCacheDir() {
+  if (const char* dir = std::getenv("STARCAL_CACHE_DIR")) return dir;
+  if (const char* dir = std::getenv("XDG_CACHE_HOME"); dir && *dir) return std::string(dir) + "/starcal";
+  if (const char* home = std::getenv("HOME"); home && *home) return std::string(home) + "/.cache/starcal";
+  return "";
 }
 
 PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternDatabaseOptions& options,

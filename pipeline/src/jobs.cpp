@@ -76,20 +76,29 @@ std::string describeCamera(const CameraModel& c) {
   return text;
 }
 
-// One calibration is of one camera: identifications made with different nominal cameras, or
-// taken from the folders of different runs, are refused.
-void refuseMixedInputs(const std::vector<std::string>& files, const std::vector<Identification>& ids) {
-  const std::string hint = "; add --allow-mixed to calibrate them together";
+}  // namespace
+
+void refuseMixedCameras(const std::vector<std::string>& labels, const std::vector<Identification>& ids,
+                        const std::string& hint) {
   std::size_t first_camera = ids.size();
   for (std::size_t k = 0; k < ids.size(); ++k) {
     if (!ids[k].nominal_camera) continue;
     if (first_camera == ids.size()) first_camera = k;
     if (toJson(*ids[k].nominal_camera) != toJson(*ids[first_camera].nominal_camera)) {
-      throw InputError(files[k] + ": identified with another camera than " + files[first_camera] + " (" +
+      throw InputError(labels[k] + ": identified with another camera than " + labels[first_camera] + " (" +
                        describeCamera(*ids[k].nominal_camera) + ", not " + describeCamera(*ids[first_camera].nominal_camera) +
                        ")" + hint);
     }
   }
+}
+
+namespace {
+
+// One calibration is of one camera: identifications made with different nominal cameras, or
+// taken from the folders of different runs, are refused.
+void refuseMixedInputs(const std::vector<std::string>& files, const std::vector<Identification>& ids) {
+  const std::string hint = "; add --allow-mixed to calibrate them together";
+  refuseMixedCameras(files, ids, hint);
   std::map<std::string, std::size_t> folders;  // folder -> first file in it
   for (std::size_t k = 0; k < files.size(); ++k) folders.try_emplace(parentDirectory(files[k]), k);
   std::optional<std::pair<std::size_t, nlohmann::json>> first_run;

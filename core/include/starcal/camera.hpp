@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 #include <optional>
 #include <string>
+#include <vector>
 #include <opencv2/core.hpp>
 
 namespace starcal {
@@ -60,6 +61,10 @@ struct CameraParameterSet {
   bool empty() const { return bits == 0; }
 };
 inline constexpr CameraParameterSet kPrincipalPoint{(1u << 1) | (1u << 2)};
+// {"cx", "cy"} -> the camera parameters named; throws UsageError for an unknown name.
+CameraParameterSet parameterSetFromNames(const std::vector<std::string>& names);
+// "a,b,c" -> {"a", "b", "c"} (empty items dropped): how the CLI and Python give parameter lists.
+std::vector<std::string> splitCommaList(const std::string& text);
 
 // Detector-centred millimetres <-> pixels.
 Eigen::Vector2d mmFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel);

@@ -31,6 +31,11 @@ struct LoadedImage {
   Image16 counts;
 };
 
+// A float frame whose every value is a whole number in 0..65535 (a FITS frame of ADC counts, as
+// starcal and most camera software write them) is also its counts: the same values, exactly.
+// Empty otherwise.
+Image16 countsIfWhole(const Image& image);
+
 // Largest frame that starcal will allocate (pixels); larger headers are refused before reading.
 constexpr long long kMaxImagePixels = 400LL * 1000 * 1000;
 

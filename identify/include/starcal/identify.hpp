@@ -92,6 +92,10 @@ class PatternDatabase {
 PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternDatabaseOptions& options,
                                       const std::string& cache_dir, bool* loaded = nullptr);
 
+// The pattern-database cache folder: $STARCAL_CACHE_DIR, else $XDG_CACHE_HOME/starcal, else
+// ~/.cache/starcal; empty (no cache) when none of them is set.
+std::string defaultPatternCacheDir();
+
 // The databases for a camera whose field is known to +-tolerance: the nominal field first, then
 // (built or loaded only when a frame needs them) the narrowest and the widest field the tolerance
 // allows, so that a guess 10 % off still finds a database thinned for the true field. Safe to

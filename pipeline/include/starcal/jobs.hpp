@@ -47,6 +47,11 @@ struct IdentifiedFiles {
 IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, const Sensor& sensor, const StarCatalog& catalog,
                                   const IdentifyJob& job, const BatchHooks& hooks = {});
 
+// One calibration is of one camera: refuses (InputError, naming labels[k] and the first
+// identification's label, then `hint`) identifications made with different nominal cameras.
+void refuseMixedCameras(const std::vector<std::string>& labels, const std::vector<Identification>& ids,
+                        const std::string& hint);
+
 // `starcal calibrate`: the identifications of `id_files`. Refused (InputError) when one belongs
 // to another image size than the sensor's, and, unless `allow_mixed`, when they were identified
 // with different cameras or come from the folders of different runs (run.json): one calibration

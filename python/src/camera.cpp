@@ -1,0 +1,157 @@
+// starcal.Camera: the camera given as the CLI takes it (--fov-deg, --focal-mm/--pitch-mm,
+// --sensor), and the catalog and pattern databases its identifications reuse.
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include "bindings.hpp"
+#include "starcal/json_io.hpp"
+
+namespace starcal::python {
+
+Identifier::Identifier(std::shared_ptr<const Sensor> camera_sensor, std::shared_ptr<const LoadedCatalog> stars,
+                       double tolerance, const std::string& cache_dir)
+    : sensor(std::move(camera_sensor)),
+      catalog(std::move(stars)),
+      focal_tolerance(tolerance),
+      // As `starcal identify` sets them up (identifySpotFiles): the nominal camera's field, its
+      // tolerance, the user's cache folder.
+      databases(catalog->stars, sensor->nominal, tolerance, cache_dir) {}
+
+FrameStages Identifier::stages(CentroidMethod method, double threshold_sigma) const {
+  FrameStages stages = FrameStages::forSensor(*sensor, catalog->stars, databases, method, focal_tolerance);
+  // forSensor detects at the default threshold; the same choice of detection at the caller's.
+  stages.spot_finder = SpotFinder::forSensor(sensor.get(), method, threshold_sigma);
+  return stages;
+}
+
+Camera::Camera(Sensor sensor) : sensor_(std::make_shared<const Sensor>(std::move(sensor))) {}
+
+std::shared_ptr<const LoadedCatalog> Camera::catalogLocked(const std::string& path) const {
+  if (const auto found = catalogs_.find(path); found != catalogs_.end()) return found->second;
+  // Kept only once it has loaded: a path that failed is tried again next time.
+  auto loaded = std::make_shared<const LoadedCatalog>(LoadedCatalog{path, StarCatalog::load(path)});
+  catalogs_.emplace(path, loaded);
+  return loaded;
+}
+
+std::shared_ptr<const LoadedCatalog> Camera::catalog(const std::string& path) const {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  return catalogLocked(path);
+}
+
+std::shared_ptr<const Identifier> Camera::identifier(const std::string& catalog_path, double focal_tolerance) const {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  const std::pair<std::string, double> key{catalog_path, focal_tolerance};
+  if (const auto found = identifiers_.find(key); found != identifiers_.end()) return found->second;
+  auto made = std::make_shared<const Identifier>(sensor_, catalogLocked(catalog_path), focal_tolerance, defaultPatternCacheDir());
+  identifiers_.emplace(key, made);
+  return made;
+}
+
+CameraPtr cameraOfModel(const CameraModel& model, const std::string& name) {
+  // As sensorOfIdentification (pipeline/src/jobs.cpp) makes the camera an identification recorded.
+  Sensor sensor = sensorFromFocalLength(model.width_px, model.height_px, model.focal_mm, model.pitch_mm, name);
+  sensor.name = name;
+  sensor.nominal = model;
+  sensor.truth = model;
+  return std::make_shared<Camera>(std::move(sensor));
+}
+
+namespace {
+
+const CameraModel& nominalOf(const Camera& camera) { return camera.sensor().nominal; }
+
+double focalPx(const CameraModel& c) { return c.focal_mm / c.pitch_mm; }
+
+py::tuple principalPointPx(const CameraModel& c) {
+  const Eigen::Vector2d pixel = pixelFromMm(c, {c.cx_mm, c.cy_mm});
+  return py::make_tuple(pixel.x(), pixel.y());
+}
+
+std::string describe(const Camera& camera) {
+  const CameraModel& c = nominalOf(camera);
+  const FieldOfView fov = fieldOfView(c);
+  char text[200];
+  std::snprintf(text, sizeof text, "<starcal.Camera '%s': %dx%d px, f %.5g mm = %.1f px, pitch %.4g mm, field %.3f x %.3f deg>",
+                camera.sensor().name.c_str(), c.width_px, c.height_px, c.focal_mm, focalPx(c), c.pitch_mm, fov.width_deg,
+                fov.height_deg);
+  return text;
+}
+
+}  // namespace
+
+void bindCamera(py::module_& module) {
+  py::class_<Camera, CameraPtr>(module, "Camera", R"doc(
+A camera (a starcal sensor): its nominal geometry, and for rendering its true camera, photometry
+and detector. Made as the CLI takes a camera:
+
+- ``Camera.from_fov(width_px, height_px, fov_deg)`` is ``--fov-deg``,
+- ``Camera.from_focal(width_px, height_px, focal_mm, pitch_mm)`` is ``--focal-mm --pitch-mm``,
+- ``Camera.load(path)`` is ``--sensor FILE``.
+
+Attributes describe the nominal camera, in pixels and millimetres (detector millimetres relative
+to the detector centre; pixel (0, 0) is the centre of the top-left pixel, x right, y down).
+
+A Camera keeps the star catalog and the pattern database its identifications need once it has
+loaded them (the first ``identify``/``solve`` with it: the catalog, and the database from the
+cache folder or built in about 0.4 s), so use one Camera object for all frames of a camera.
+It is immutable otherwise, and may be shared between threads.
+)doc")
+      .def_static(
+          "from_fov",
+          [](int width_px, int height_px, double fov_deg) {
+            return std::make_shared<Camera>(sensorFromFieldOfView(width_px, height_px, fov_deg, "Camera.from_fov"));
+          },
+          py::arg("width_px"), py::arg("height_px"), py::arg("fov_deg"),
+          R"doc(A camera of this pixel count and field of view across the width (degrees, pinhole), as ``--fov-deg``:
+the pitch is taken as 0.005 mm (angles depend on focal/pitch alone). Raises ValueError for an
+impossible field (NaN, <= 0, >= 170 deg) or size.)doc")
+      .def_static(
+          "from_focal",
+          [](int width_px, int height_px, double focal_mm, double pitch_mm) {
+            return std::make_shared<Camera>(sensorFromFocalLength(width_px, height_px, focal_mm, pitch_mm, "Camera.from_focal"));
+          },
+          py::arg("width_px"), py::arg("height_px"), py::arg("focal_mm"), py::arg("pitch_mm"),
+          R"doc(A camera of this pixel count, focal length and pixel pitch (mm), as ``--focal-mm F --pitch-mm P``.
+Raises ValueError (the sensor-file message, naming the field) for a NaN or out-of-range value.)doc")
+      .def_static(
+          "load", [](const py::object& path) { return std::make_shared<Camera>(loadSensor(pathOf(path))); }, py::arg("path"),
+          R"doc(The camera of a sensor JSON file (``--sensor FILE``; format in docs/formats.md). A file with a
+``detector`` section detects with its gain, saturation and PSF width, as the CLI does.)doc")
+      .def_property_readonly("name", [](const Camera& c) { return c.sensor().name; }, "The sensor's name.")
+      .def_property_readonly("width_px", [](const Camera& c) { return nominalOf(c).width_px; }, "Pixels across.")
+      .def_property_readonly("height_px", [](const Camera& c) { return nominalOf(c).height_px; }, "Pixels down.")
+      .def_property_readonly("focal_mm", [](const Camera& c) { return nominalOf(c).focal_mm; }, "Focal length (mm).")
+      .def_property_readonly("pitch_mm", [](const Camera& c) { return nominalOf(c).pitch_mm; }, "Pixel pitch (mm).")
+      .def_property_readonly("focal_px", [](const Camera& c) { return focalPx(nominalOf(c)); }, "Focal length in pixels.")
+      .def_property_readonly(
+          "principal_point_mm", [](const Camera& c) { return py::make_tuple(nominalOf(c).cx_mm, nominalOf(c).cy_mm); },
+          "(cx, cy): the principal point in mm from the detector centre.")
+      .def_property_readonly(
+          "principal_point_px", [](const Camera& c) { return principalPointPx(nominalOf(c)); },
+          "(x, y): the principal point in pixel coordinates (pixel (0, 0) the centre of the top-left pixel).")
+      .def_property_readonly(
+          "distortion", [](const Camera& c) { return py::make_tuple(nominalOf(c).q1, nominalOf(c).q2, nominalOf(c).q3); },
+          "(q1, q2, q3): radial distortion, distorted = ideal (1 + q1 r^2 + q2 r^4 + q3 r^6), r in mm (mm^-2, mm^-4, mm^-6).")
+      .def_property_readonly(
+          "fov_deg",
+          [](const Camera& c) {
+            const FieldOfView fov = fieldOfView(nominalOf(c));
+            return py::make_tuple(fov.width_deg, fov.height_deg);
+          },
+          "(across, down): the pinhole field of view in degrees.")
+      .def_property_readonly(
+          "has_detector", [](const Camera& c) { return c.sensor().has_detector; },
+          "True when the sensor describes its detector (gain, saturation, PSF): detection then uses it.")
+      .def("to_opencv", [](const Camera& c) { return openCvArrays(nominalOf(c)); },
+           R"doc(``(K, distortion)``: OpenCV's 3x3 camera matrix and its coefficients (k1, k2, p1, p2, k3) as numpy
+arrays, k1 = q1 f^2, k2 = q2 f^4, k3 = q3 f^6 (f in mm). OpenCV's camera frame is starcal's
+rotated 180 degrees about the boresight: rotate object points by diag(-1, -1, 1) before
+cv2.projectPoints to get starcal's pixels.)doc")
+      .def("to_json", [](const Camera& c) { return jsonFileText(toJson(c.sensor())); },
+           "The camera as a sensor JSON file's text (``--sensor`` reads it).")
+      .def("__repr__", &describe);
+}
+
+}  // namespace starcal::python
