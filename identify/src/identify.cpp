@@ -161,20 +161,24 @@ std::vector<Pair> matchPredictions(const Model& model, const Frame& frame, const
   // Stars predicted up to the tolerance beyond the edge compete for the spots too: a bright star
   // whose prediction falls just off the detector still owns the spot it makes on the edge, which
   // a fainter neighbour predicted inside would otherwise take (a wrong match, found in 10 000
-  // rendered frames). Only stars predicted on the detector count as predicted.
+  // rendered frames). But it is no match: only part of its image is on the detector, and the
+  // centroid of that part lies pixels inside the star (found in 10 000 frames with false and
+  // dropped spots). Only stars predicted on the detector count as predicted, or are matched.
   const auto predicted = frame.catalog.starsOnDetector(model.camera, attitude, frame.options.verify_magnitude, tolerance_px);
-  std::vector<int> owner(frame.spots.spots.size(), -1);
+  constexpr int kNoOwner = -1, kOwnedFromOffTheDetector = -2;
+  std::vector<int> owner(frame.spots.spots.size(), kNoOwner);
   std::vector<double> owner_distance(frame.spots.spots.size(), 1e30);
   *predicted_count = 0;
   for (const auto& star : predicted) {
     if ((star.pixel - centre).norm() > reach_px) continue;
-    if (isOnDetector(model.camera, star.pixel)) ++*predicted_count;
+    const bool on_detector = isOnDetector(model.camera, star.pixel);
+    if (on_detector) ++*predicted_count;
     const int spot = frame.grid.nearest(star.pixel.x(), star.pixel.y(), tolerance_px);
     if (spot < 0) continue;
     const double d = std::hypot(frame.spots.spots[spot].x_px - star.pixel.x(), frame.spots.spots[spot].y_px - star.pixel.y());
     if (d < owner_distance[spot]) {
       owner_distance[spot] = d;
-      owner[spot] = star.catalog_index;
+      owner[spot] = on_detector ? star.catalog_index : kOwnedFromOffTheDetector;
     }
   }
   std::vector<Pair> pairs;
@@ -234,6 +238,48 @@ struct Verified {
   double false_match_probability = 1.0;
   bool principal_point_fitted = false;
 };
+
+// A spot far brighter than the magnitude of the star it is matched to says (kMaxExcessBrightnessDex
+// above the flux the frame's other matches give a star of that magnitude) is not that star but
+// a false spot (a glint, a satellite, a hot cluster) where a star too faint to be seen was
+// predicted. Real frames' right matches stay within 0.9 dex of their frame's relation (18 frames
+// of 5 cameras, JPEG gamma and red giants included); saturated spots, whose flux is only a
+// floor, are never judged. Returns the pairs without such spots (all of them when fewer than 8
+// can be judged, or the frame shows no brighter-for-brighter relation to judge by).
+constexpr double kMaxExcessBrightnessDex = 1.3;
+constexpr std::size_t kMinPhotometricPairs = 8;
+
+std::vector<Pair> withoutPhotometricMisfits(std::vector<Pair> pairs, const Frame& frame) {
+  for (;;) {
+    std::vector<std::size_t> judged;
+    for (std::size_t i = 0; i < pairs.size(); ++i) {
+      const Spot& spot = frame.spots.spots[pairs[i].spot];
+      if (!spot.saturated && spot.flux > 0.0) judged.push_back(i);
+    }
+    if (judged.size() < kMinPhotometricPairs) return pairs;
+    // log10(flux) = a + b V by least squares over the judged matches.
+    double sx = 0, sy = 0, sxx = 0, sxy = 0;
+    for (std::size_t i : judged) {
+      const double v = frame.catalog.stars()[pairs[i].catalog_index].vmag;
+      const double y = std::log10(frame.spots.spots[pairs[i].spot].flux);
+      sx += v, sy += y, sxx += v * v, sxy += v * y;
+    }
+    const double n = static_cast<double>(judged.size());
+    const double denominator = n * sxx - sx * sx;
+    if (!(denominator > 0.0)) return pairs;
+    const double b = (n * sxy - sx * sy) / denominator, a = (sy - b * sx) / n;
+    if (!(b < 0.0)) return pairs;  // no brighter-for-brighter relation: nothing to judge by
+    std::size_t worst = pairs.size();
+    double worst_excess = kMaxExcessBrightnessDex;
+    for (std::size_t i : judged) {
+      const double v = frame.catalog.stars()[pairs[i].catalog_index].vmag;
+      const double excess = std::log10(frame.spots.spots[pairs[i].spot].flux) - (a + b * v);
+      if (excess > worst_excess) worst_excess = excess, worst = i;
+    }
+    if (worst == pairs.size()) return pairs;
+    pairs.erase(pairs.begin() + static_cast<std::ptrdiff_t>(worst));  // then judge the rest again without it
+  }
+}
 
 // The principal point is freed only when the matches pin it down (formal standard error in px).
 void tryPrincipalPoint(Verified& v, const Frame& frame) {
@@ -311,7 +357,8 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
   // Last match at a tolerance the fit has earned: the tighter it is, the less chance explains.
   if (!residuals(model, result.pairs, frame, r)) return result;
   const double tolerance = std::clamp(4.0 * rmsPx(r), 1.0, 2.5);
-  std::vector<Pair> final_pairs = matchPredictions(model, frame, pattern_centre, 2.0 * diagonal, tolerance, &result.predicted);
+  std::vector<Pair> final_pairs = withoutPhotometricMisfits(
+      matchPredictions(model, frame, pattern_centre, 2.0 * diagonal, tolerance, &result.predicted), frame);
   if (final_pairs.size() < 4) return result;
   const int free = freeParametersFor(final_pairs.size());
   model = refine(model, final_pairs, frame, free).model;
@@ -322,7 +369,8 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
   tryPrincipalPoint(result, frame);
   if (result.principal_point_fitted) {
     // With the principal point in place the outer stars fall closer: match them once more.
-    std::vector<Pair> again = matchPredictions(result.model, frame, pattern_centre, 2.0 * diagonal, tolerance, &result.predicted);
+    std::vector<Pair> again = withoutPhotometricMisfits(
+        matchPredictions(result.model, frame, pattern_centre, 2.0 * diagonal, tolerance, &result.predicted), frame);
     if (again.size() >= result.pairs.size()) {
       const Model refitted = refine(result.model, again, frame, kWithPrincipalPoint).model;
       if (residuals(refitted, again, frame, r)) {

@@ -40,13 +40,22 @@ void perturbSpots(SpotList& spots, const SpotPerturbation& perturbation, std::ui
 
 namespace {
 
-// Wrong matches of a solved frame: catalog stars not within radius_px of the spot in the truth.
-int wrongMatches(const FrameIdentification& frame, double radius_px) {
-  int wrong = 0;
+// Wrong matches of a solved frame: catalog stars not within radius_px of the spot in the truth,
+// each said as "HR 1234 at (x, y) px, true (x, y) px" (or "not on the frame").
+std::vector<std::string> wrongMatches(const FrameIdentification& frame, double radius_px) {
+  std::vector<std::string> wrong;
   for (const auto& m : frame.identification.matches) {
     const auto& stars = frame.truth.stars;
     const auto it = std::find_if(stars.begin(), stars.end(), [&](const TruthStar& s) { return s.catalog_id == m.catalog_id; });
-    if (it == stars.end() || std::hypot(it->x_px - m.x_px, it->y_px - m.y_px) > radius_px) ++wrong;
+    if (it != stars.end() && std::hypot(it->x_px - m.x_px, it->y_px - m.y_px) <= radius_px) continue;
+    char text[160];
+    if (it == stars.end()) {
+      std::snprintf(text, sizeof text, "HR %d at (%.1f, %.1f) px, not on the frame", m.catalog_id, m.x_px, m.y_px);
+    } else {
+      std::snprintf(text, sizeof text, "HR %d at (%.1f, %.1f) px, true (%.1f, %.1f) px", m.catalog_id, m.x_px, m.y_px, it->x_px,
+                    it->y_px);
+    }
+    wrong.push_back(text);
   }
   return wrong;
 }
@@ -72,13 +81,15 @@ IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>
       if (result.failures.size() < kListedFailures) result.failures.push_back({static_cast<int>(f), id.reason});
       continue;
     }
-    const int wrong = wrongMatches(frames[f], radius_px);
-    result.wrong_matches += wrong;
+    const std::vector<std::string> wrong = wrongMatches(frames[f], radius_px);
+    result.wrong_matches += static_cast<int>(wrong.size());
     result.matches_total += static_cast<int>(id.matches.size());
-    if (wrong > 0) {
+    if (!wrong.empty()) {
       ++result.frames_with_wrong;
       if (result.failures.size() < kListedFailures) {
-        result.failures.push_back({static_cast<int>(f), "wrong matches: " + std::to_string(wrong)});
+        std::string text = "wrong matches: " + std::to_string(wrong.size()) + " of " + std::to_string(id.matches.size());
+        for (const auto& match : wrong) text += "; " + match;
+        result.failures.push_back({static_cast<int>(f), text});
       }
       continue;
     }
