@@ -13,6 +13,7 @@
 #include "starcal/json_io.hpp"
 #include "starcal/real_frames.hpp"
 #include "starcal/report.hpp"
+#include "starcal/run_folder.hpp"
 
 namespace starcal::cli {
 namespace {
@@ -192,8 +193,14 @@ struct CalibrateCommand {
     options.kept_free = parameterSetFromList(free);
     if (options.held.bits & options.kept_free.bits) throw UsageError("--hold and --free name the same parameter");
     const CalibrationResult result = calibrateIdentificationFiles(files, sensor, StarCatalog::load(catalog), job);
-    writeJsonFile(out, toJson(result));
-    writeOpenCvYaml(stripExtension(out) + ".yaml", result.camera);
+    {
+      // One writer at a time in the folder (the lock a run holds): a run writing there, or another
+      // calibrate of the same --out, is refused, so the JSON and the YAML are of one calibration.
+      // Taken after the reading, which refuses a folder some writer holds, this one included.
+      const RunFolder writing(parentDirectory(out));
+      writeJsonFile(out, toJson(result));
+      writeOpenCvYaml(stripExtension(out) + ".yaml", result.camera);
+    }
     const CameraModel& c = result.camera;
     std::printf("%s model, %s stars: %d frames, %d stars, %d pairs; f = %s, cx = %.5f mm (%+.2f px), cy = %.5f mm (%+.2f px), "
                 "q1 = %.4e; residual rms %.2f\" -> %.2f\"\n",

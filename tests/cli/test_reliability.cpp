@@ -113,6 +113,10 @@ TEST_F(Reliability, ASecondWriterIsRefusedNamingTheHoldersPid) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   expectError(starcal("run --quiet --frames 3 --seed 5 --force --out " + path("run")), 3, "another starcal (PID 4242) is writing");
   expectError(starcal("calibrate " + path("run") + " --out " + path("cal.json")), 3, "(PID 4242) is still writing into this folder");
+  // calibrate --out into the held folder: refused as a second writer, nothing written there.
+  renderedRun("other");
+  expectError(starcal("calibrate " + path("other") + " --out " + path("run/mine.json")), 3, "another starcal (PID 4242) is writing");
+  EXPECT_FALSE(fs::exists(path("run/mine.json")));
   std::system(("kill $(cat " + path("holder.pid") + ") 2>/dev/null").c_str());
 }
 
