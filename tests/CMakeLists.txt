@@ -64,6 +64,14 @@ starcal_test(report_tests report/test_inspect.cpp)
 target_link_libraries(report_tests PRIVATE starcal_report)
 add_test(NAME Run.FourShardsMergedEqualOneRun COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/shard_merge.sh $<TARGET_FILE:starcal>)
 set_tests_properties(Run.FourShardsMergedEqualOneRun PROPERTIES TIMEOUT 300)
+# The README's campaign recipes, taken from its text and run: GNU parallel, and Slurm on a
+# one-node cluster the test starts (skipped, with the reason, where the packages or daemons are missing).
+add_test(NAME Readme.ParallelRecipeMergesToOneRun
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/parallel_recipe.sh $<TARGET_FILE:starcal> ${CMAKE_SOURCE_DIR}/README.md)
+set_tests_properties(Readme.ParallelRecipeMergesToOneRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+add_test(NAME Readme.SlurmRecipeMergesToOneRun
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/slurm_recipe.sh $<TARGET_FILE:starcal> ${CMAKE_SOURCE_DIR}/README.md)
+set_tests_properties(Readme.SlurmRecipeMergesToOneRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 
 # One answer whatever the door: every command that detects, identifies or calibrates, on the real frames.
 starcal_test(door_tests cli/test_doors.cpp)
