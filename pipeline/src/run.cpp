@@ -315,7 +315,7 @@ struct ShardFolder {
   std::string dir;
   nlohmann::json identity;  // its run.json without "shard"
   Shard shard;
-  nlohmann::json summary;
+  nlohmann::json summary;  // null while the shard is not complete
 };
 
 ShardFolder readShardFolder(const std::string& dir) {
@@ -328,11 +328,26 @@ ShardFolder readShardFolder(const std::string& dir) {
   folder.shard = shardFromString(folder.identity["shard"].get<std::string>());
   folder.identity.erase("shard");
   const std::string summary = joinPath(dir, "summary.json");
-  if (!exists(summary)) {
-    throw InputError(dir + ": shard " + folder.shard.label() + " is not complete (no summary.json; finish it with --resume)");
-  }
-  folder.summary = readJsonFile(summary);
+  if (exists(summary)) folder.summary = readJsonFile(summary);
   return folder;
+}
+
+// Every shard a campaign still lacks, in shard order, in one message: "shard 2/4 is not complete
+// (shard-2: no summary.json; finish it with --resume); shard 4/4 is missing". Empty when none.
+std::string unfinishedShards(const std::vector<const ShardFolder*>& by_index) {
+  std::string problems;
+  const int count = static_cast<int>(by_index.size());
+  for (int k = 0; k < count; ++k) {
+    const std::string label = "shard " + std::to_string(k + 1) + "/" + std::to_string(count);
+    std::string problem;
+    if (!by_index[k]) {
+      problem = label + " is missing";
+    } else if (by_index[k]->summary.is_null()) {
+      problem = label + " is not complete (" + by_index[k]->dir + ": no summary.json; finish it with --resume)";
+    }
+    if (!problem.empty()) problems += (problems.empty() ? "" : "; ") + problem;
+  }
+  return problems;
 }
 
 // The shards 1/N..N/N of one run, in order; refused when they are not.
@@ -353,11 +368,9 @@ std::vector<ShardFolder> shardsOfOneRun(const std::vector<std::string>& dirs) {
     if (slot) throw InputError(folder.dir + ": shard " + folder.shard.label() + " is also in " + slot->dir);
     slot = &folder;
   }
+  if (const std::string unfinished = unfinishedShards(by_index); !unfinished.empty()) throw InputError(unfinished);
   std::vector<ShardFolder> ordered;
-  for (int k = 0; k < count; ++k) {
-    if (!by_index[k]) throw InputError("shard " + std::to_string(k + 1) + "/" + std::to_string(count) + " is missing");
-    ordered.push_back(*by_index[k]);
-  }
+  for (int k = 0; k < count; ++k) ordered.push_back(*by_index[k]);
   return ordered;
 }
 

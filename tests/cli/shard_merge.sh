@@ -29,6 +29,11 @@ expect_refusal() {  # what it should say, then the command
   fi
 }
 expect_refusal "shard 4/4 is missing" "$starcal" merge shard1 shard2 shard3 --out m2
+# Every shard a campaign lacks is named at once: one unfinished (no summary.json) and one missing.
+mv shard2/summary.json shard2-summary.json
+expect_refusal "shard 2/4 is not complete (shard2: no summary.json; finish it with --resume); shard 4/4 is missing" \
+  "$starcal" merge shard1 shard2 shard3 --out m6
+mv shard2-summary.json shard2/summary.json
 expect_refusal "is also in" "$starcal" merge shard1 shard2 shard3 shard3 --out m3
 "$starcal" run --frames 14 --seed 22 --shard 4/4 --quiet --out other4 > /dev/null
 expect_refusal "not a shard of the same run" "$starcal" merge shard1 shard2 shard3 other4 --out m4
