@@ -41,6 +41,12 @@ class Reliability : public ::testing::Test {
     const Outcome run = starcal("run --quiet --frames " + std::to_string(frames) + " --seed 5 --out " + path(out));
     ASSERT_EQ(run.exit_code, 0) << run.output;
   }
+  // The he2016 sensor told a nominal focal length `factor` times its own (the truth stays).
+  void writeLongSensor(const std::string& name, double factor) const {
+    Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
+    sensor["nominal_camera"]["focal_mm"] = sensor["nominal_camera"]["focal_mm"].get<double>() * factor;
+    write(name, sensor.dump());
+  }
   fs::path dir_;
 };
 
@@ -158,9 +164,7 @@ TEST_F(Reliability, AFifoAmongTheImagesNeverBlocks) {
 // refused, never solved with a camera outside the tolerance (the nominal focal length 15 % long:
 // the truth 13 % short of it, beyond the 10 % rendered runs allow).
 TEST_F(Reliability, ACameraOutsideTheToleranceIsNeverReportedAsSolved) {
-  Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
-  sensor["nominal_camera"]["focal_mm"] = sensor["nominal_camera"]["focal_mm"].get<double>() * 1.15;
-  write("long.json", sensor.dump());
+  writeLongSensor("long.json", 1.15);
   const Outcome run = starcal("run --quiet --frames 50 --seed 1007 --save-frames none --sensor " + path("long.json") + " --out " + path("run"));
   ASSERT_TRUE(run.exit_code == 0 || run.exit_code == 4) << run.output;
   const Json summary = readJsonFile(path("run/summary.json"));
@@ -178,9 +182,7 @@ TEST_F(Reliability, ACameraOutsideTheToleranceIsNeverReportedAsSolved) {
 // of it, the tolerance 10 %): its fit stopped at a focal scale of 0.906, inside the tolerance,
 // held there by matches that only a camera inside it makes (residual 1.05 px, wrong matches).
 TEST_F(Reliability, AFitHeldInsideTheToleranceByItsOwnMatchesIsRefused) {
-  Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
-  sensor["nominal_camera"]["focal_mm"] = sensor["nominal_camera"]["focal_mm"].get<double>() * 1.14;
-  write("long.json", sensor.dump());
+  writeLongSensor("long.json", 1.14);
   const Outcome run = starcal("run --quiet --frames 1000 --seed 1 --shard 879/1000 --save-frames none --sensor " + path("long.json") +
                               " --out " + path("run"));
   const Json id = readJsonFile(path("run/frame_0878.id.json"));
@@ -192,9 +194,7 @@ TEST_F(Reliability, AFitHeldInsideTheToleranceByItsOwnMatchesIsRefused) {
 // wrong. Grown outwards with wide windows, more stars fit the true camera, beyond the tolerance:
 // the frame is refused, and the reason names the focal length it fits.
 TEST_F(Reliability, AFitThatMoreStarsPullBeyondTheToleranceIsRefusedAndTheReasonNamesTheFocalLength) {
-  Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
-  sensor["nominal_camera"]["focal_mm"] = sensor["nominal_camera"]["focal_mm"].get<double>() * 1.14;
-  write("long.json", sensor.dump());
+  writeLongSensor("long.json", 1.14);
   const Outcome run = starcal("run --quiet --frames 1000 --seed 1 --shard 838/1000 --save-frames none --sensor " + path("long.json") +
                               " --out " + path("run"));
   const Json id = readJsonFile(path("run/frame_0837.id.json"));
@@ -208,9 +208,7 @@ TEST_F(Reliability, AFitThatMoreStarsPullBeyondTheToleranceIsRefusedAndTheReason
 // and the distortion traded against each other (q1 2.3e-5 against the true 5e-4, residual 0.77 px,
 // the attitude 0.2 deg off, 2 wrong matches). Grown outwards it is the true camera, every star right.
 TEST_F(Reliability, AFitThatStopsShortOfTheFrameIsGrownOutwardsToTheTrueCamera) {
-  Json sensor = readJsonFile(assetPath("sensors/he2016.json"));
-  sensor["nominal_camera"]["focal_mm"] = sensor["nominal_camera"]["focal_mm"].get<double>() * 1.11;
-  write("long.json", sensor.dump());
+  writeLongSensor("long.json", 1.11);
   const Outcome run = starcal("run --quiet --frames 10000 --seed 1 --shard 2164/10000 --save-frames none --sensor " +
                               path("long.json") + " --out " + path("run"));
   const Json summary = readJsonFile(path("run/summary.json"));
