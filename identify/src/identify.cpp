@@ -390,7 +390,12 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
   return result;
 }
 
+// A fit that matched this share of the stars it predicts has no outer stars left to find: growing
+// it would cost a second verification for nothing (the usual frame matches 90 % and more).
+constexpr double kNothingLeftToGrowInto = 0.8;
+
 Verified grownOutwards(const Verified& accepted, const Eigen::Vector2d& pattern_centre, const Frame& frame) {
+  if (static_cast<double>(accepted.pairs.size()) >= kNothingLeftToGrowInto * accepted.predicted) return accepted;
   const double diagonal = std::hypot(frame.spots.width_px, frame.spots.height_px);
   Model model = accepted.model;
   std::size_t matched = 0;
