@@ -47,6 +47,21 @@ class Reliability : public ::testing::Test {
     sensor["nominal_camera"]["focal_mm"] = sensor["nominal_camera"]["focal_mm"].get<double>() * factor;
     write(name, sensor.dump());
   }
+  // Frame `frame` of a `frames`-frame run (seed 1) of that sensor, run alone as its shard into
+  // run/: the run's outcome and the frame's identification.
+  struct OneFrame {
+    Outcome run;
+    Json id;
+  };
+  OneFrame oneFrameWithLongSensor(double factor, int frames, int frame) const {
+    writeLongSensor("long.json", factor);
+    const std::string shard = std::to_string(frame + 1) + "/" + std::to_string(frames);
+    Outcome run = starcal("run --quiet --frames " + std::to_string(frames) + " --seed 1 --shard " + shard +
+                          " --save-frames none --sensor " + path("long.json") + " --out " + path("run"));
+    char name[32];
+    std::snprintf(name, sizeof name, "run/frame_%04d.id.json", frame);
+    return {std::move(run), readJsonFile(path(name))};
+  }
   fs::path dir_;
 };
 
@@ -182,10 +197,7 @@ TEST_F(Reliability, ACameraOutsideTheToleranceIsNeverReportedAsSolved) {
 // of it, the tolerance 10 %): its fit stopped at a focal scale of 0.906, inside the tolerance,
 // held there by matches that only a camera inside it makes (residual 1.05 px, wrong matches).
 TEST_F(Reliability, AFitHeldInsideTheToleranceByItsOwnMatchesIsRefused) {
-  writeLongSensor("long.json", 1.14);
-  const Outcome run = starcal("run --quiet --frames 1000 --seed 1 --shard 879/1000 --save-frames none --sensor " + path("long.json") +
-                              " --out " + path("run"));
-  const Json id = readJsonFile(path("run/frame_0878.id.json"));
+  const auto [run, id] = oneFrameWithLongSensor(1.14, 1000, 878);
   EXPECT_EQ(id["status"], "failed") << run.output;
 }
 
@@ -194,10 +206,7 @@ TEST_F(Reliability, AFitHeldInsideTheToleranceByItsOwnMatchesIsRefused) {
 // wrong. Grown outwards with wide windows, more stars fit the true camera, beyond the tolerance:
 // the frame is refused, and the reason names the focal length it fits.
 TEST_F(Reliability, AFitThatMoreStarsPullBeyondTheToleranceIsRefusedAndTheReasonNamesTheFocalLength) {
-  writeLongSensor("long.json", 1.14);
-  const Outcome run = starcal("run --quiet --frames 1000 --seed 1 --shard 838/1000 --save-frames none --sensor " + path("long.json") +
-                              " --out " + path("run"));
-  const Json id = readJsonFile(path("run/frame_0837.id.json"));
+  const auto [run, id] = oneFrameWithLongSensor(1.14, 1000, 837);
   EXPECT_EQ(id["status"], "failed") << run.output;
   EXPECT_EQ(id.value("failure", ""), "focal_beyond_tolerance") << id.dump();
   EXPECT_NE(id.value("reason", "").find("one fits 44.4"), std::string::npos) << id.dump();  // the true 44.43 mm
@@ -208,12 +217,9 @@ TEST_F(Reliability, AFitThatMoreStarsPullBeyondTheToleranceIsRefusedAndTheReason
 // and the distortion traded against each other (q1 2.3e-5 against the true 5e-4, residual 0.77 px,
 // the attitude 0.2 deg off, 2 wrong matches). Grown outwards it is the true camera, every star right.
 TEST_F(Reliability, AFitThatStopsShortOfTheFrameIsGrownOutwardsToTheTrueCamera) {
-  writeLongSensor("long.json", 1.11);
-  const Outcome run = starcal("run --quiet --frames 10000 --seed 1 --shard 2164/10000 --save-frames none --sensor " +
-                              path("long.json") + " --out " + path("run"));
+  const auto [run, id] = oneFrameWithLongSensor(1.11, 10000, 2163);
   const Json summary = readJsonFile(path("run/summary.json"));
   EXPECT_EQ(summary["identification"]["frames_with_any_wrong_match"], 0) << run.output;
-  const Json id = readJsonFile(path("run/frame_2163.id.json"));
   ASSERT_EQ(id["status"], "solved") << run.output;
   EXPECT_GE(id["matches"].size(), 50u);
   EXPECT_LT(id["residual_rms_px"].get<double>(), 0.1);
