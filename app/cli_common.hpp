@@ -14,6 +14,15 @@
 
 namespace starcal::cli {
 
+// What --catalog says.
+inline constexpr char kCatalogHelp[] =
+    "Star catalog: auto (by the field: the bundled BSC where it fills the field, about 7 deg and wider; else the deep "
+    "catalog from stellarium-data), bsc, deep, or a CSV file";
+
+inline constexpr char kEpochHelp[] =
+    "Year the frames were taken (e.g. 2026.96), for the stars' proper motions (default: each image's own EXIF or "
+    "FITS date, else J2000.0)";
+
 // Parses "RA,DEC,ROLL" in degrees; throws InputError naming the option.
 Attitude parsePointing(const std::string& text);
 // The same check as a CLI11 validator, so that a malformed --pointing is a usage error (exit 2).

@@ -5,6 +5,8 @@
 
 #include "cli_common.hpp"
 #include "run_command.hpp"
+#include "starcal/cache_folder.hpp"
+#include "starcal/deep_catalog.hpp"
 #include "starcal/error.hpp"
 #include "starcal/experiment.hpp"
 #include "starcal/files.hpp"
@@ -29,7 +31,7 @@ int exitCodeOf(const BatchOutcome& batch) { return batch.failed() ? static_cast<
 }  // namespace
 
 struct RenderCommand {
-  std::string sensor = kDefaultSensor, catalog = defaultCatalogPath(), pointing, out = "frames", format = "png";
+  std::string sensor = kDefaultSensor, catalog = kAutomaticCatalog, pointing, out = "frames", format = "png";
   int frames = 1, random = 0;
   std::uint64_t seed = 1;
   bool no_hot_pixels = false, quiet = false;
@@ -38,7 +40,7 @@ struct RenderCommand {
   void add(CLI::App& parent) {
     app = parent.add_subcommand("render", "Render distorted star frames with their truth sidecars");
     app->add_option("--sensor", sensor, "Sensor JSON file")->capture_default_str();
-    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--catalog", catalog, kCatalogHelp)->capture_default_str();
     app->add_option("--pointing", pointing, "Fixed boresight RA,DEC,ROLL in degrees")->check(pointingValidator());
     app->add_option("--frames", frames, "Frames at the fixed pointing (independent noise)")->check(CLI::Range(1, 100000));
     app->add_option("--random", random, "Frames at uniform random attitudes")->check(CLI::Range(1, 100000));
@@ -59,7 +61,9 @@ struct RenderCommand {
     job.options.hot_pixels = !no_hot_pixels;
     job.sensor_label = fileName(sensor);
     Progress progress("render", static_cast<int>(job.attitudes.size()), quiet);
-    const BatchOutcome batch = renderFrames(loadSensor(sensor), StarCatalog::load(catalog), job, batchHooks(progress));
+    const Sensor rendered = loadSensor(sensor);
+    const BatchOutcome batch =
+        renderFrames(rendered, catalogFor(catalog, rendered.nominal, defaultPatternCacheDir()), job, batchHooks(progress));
     progress.finish();
     const int total = static_cast<int>(job.attitudes.size());
     if (const auto code = interruptedExit("render", total - batch.interrupted() - batch.failed(), total)) return *code;
@@ -108,7 +112,8 @@ struct IdentifyCommand {
   std::vector<std::string> spot_files;
   double focal_tolerance_percent = 15.0;
   CameraFlags camera;
-  std::string catalog = defaultCatalogPath(), out = ".";
+  std::string catalog = kAutomaticCatalog, out = ".";
+  std::optional<double> epoch;
   bool quiet = false;
   CLI::App* app = nullptr;
 
@@ -116,10 +121,11 @@ struct IdentifyCommand {
     app = parent.add_subcommand("identify", "Identify detected spots with catalog stars (lost in space)");
     app->add_option("spots", spot_files, "Spot files from 'starcal detect'")->required();
     camera.add(*app, "Sensor JSON (only its nominal camera is used; default he2016)");
-    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--catalog", catalog, kCatalogHelp)->capture_default_str();
     app->add_option("--out", out, "Output folder for <frame>.id.json")->capture_default_str();
     app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) the nominal focal length may be off")
         ->check(CLI::Range(1.0, 100.0 * kWidestFocalTolerance))->capture_default_str();
+    app->add_option("--epoch", epoch, kEpochHelp)->check(CLI::Range(1900.0, 2200.0));
     app->add_flag("--quiet", quiet, "No progress output");
   }
 
@@ -127,8 +133,8 @@ struct IdentifyCommand {
     const SpotList first = loadSpots(spot_files.front());
     const Sensor sensor = camera.resolve(first.width_px, first.height_px, kDefaultSensor, spot_files.front());
     Progress progress("identify", static_cast<int>(spot_files.size()), quiet);
-    const IdentifiedFiles result = identifySpotFiles(spot_files, sensor, StarCatalog::load(catalog),
-                                                     {out, focal_tolerance_percent / 100.0, defaultPatternCacheDir()}, batchHooks(progress));
+    const IdentifiedFiles result = identifySpotFiles(spot_files, sensor, catalogFor(catalog, sensor.nominal, defaultPatternCacheDir()),
+                                                     {out, focal_tolerance_percent / 100.0, defaultPatternCacheDir(), epoch}, batchHooks(progress));
     progress.finish();
     const int total = static_cast<int>(spot_files.size());
     if (const auto code = interruptedExit("identify", total - result.batch.interrupted() - result.batch.failed(), total)) {
@@ -146,7 +152,7 @@ struct IdentifyCommand {
 struct CalibrateCommand {
   std::vector<std::string> id_files;
   CameraFlags camera;
-  std::string catalog = defaultCatalogPath(), model = "joint", select = "all", out = "calibration.json", hold, free;
+  std::string catalog = kAutomaticCatalog, model = "joint", select = "all", out = "calibration.json", hold, free;
   double epsilon = 0.05, gamma = 1.0;
   int distortion_terms = 1;
   bool allow_mixed = false;
@@ -156,7 +162,7 @@ struct CalibrateCommand {
     app = parent.add_subcommand("calibrate", "Calibrate f, principal point (and distortion) from identified stars");
     app->add_option("ids", id_files, "Identification files from 'starcal identify', or folders of them")->required();
     camera.add(*app, "Sensor JSON (its nominal camera is the starting point; default: the camera the files were identified with)");
-    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--catalog", catalog, kCatalogHelp)->capture_default_str();
     app->add_option("--model", model, "paper: f, cx, cy (eqs. 1-6); joint: also q1 (q2, q3)")
         ->check(CLI::IsMember({"paper", "joint"}))->capture_default_str();
     app->add_option("--select", select, "Stars by incidence angle vs beta_max")
@@ -182,7 +188,7 @@ struct CalibrateCommand {
                               : *identified_with;
     CalibrateJob job;
     job.allow_mixed = allow_mixed;
-    job.catalog_path = catalog;
+    job.catalog_path = resolvedCatalogChoice(catalog, std::vector<Identification>{first});
     CalibrationOptions& options = job.options;
     options.model = calibrationModelFromString(model);
     options.selection = starSelectionFromString(select);
@@ -192,7 +198,7 @@ struct CalibrateCommand {
     options.held = parameterSetFromList(hold);
     options.kept_free = parameterSetFromList(free);
     if (options.held.bits & options.kept_free.bits) throw UsageError("--hold and --free name the same parameter");
-    const CalibrationResult result = calibrateIdentificationFiles(files, sensor, StarCatalog::load(catalog), job);
+    const CalibrationResult result = calibrateIdentificationFiles(files, sensor, catalogFor(job.catalog_path, sensor.nominal, defaultPatternCacheDir()), job);
     {
       // One writer at a time in the folder (the lock a run holds): a run writing there, or another
       // calibrate of the same --out, is refused, so the JSON and the YAML are of one calibration.
@@ -213,7 +219,7 @@ struct CalibrateCommand {
 };
 
 struct EvalDetectCommand {
-  std::string sensor = kDefaultSensor, catalog = defaultCatalogPath(), method = "gauss", out;
+  std::string sensor = kDefaultSensor, catalog = kAutomaticCatalog, method = "gauss", out;
   int random = 200;
   std::uint64_t seed = 1;
   bool no_hot_pixels = false;
@@ -222,7 +228,7 @@ struct EvalDetectCommand {
   void add(CLI::App& parent) {
     app = parent.add_subcommand("eval-detect", "Render frames in memory, detect, and compare with the truth");
     app->add_option("--sensor", sensor, "Sensor JSON file")->capture_default_str();
-    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--catalog", catalog, kCatalogHelp)->capture_default_str();
     app->add_option("--random", random, "Frames at uniform random attitudes")->check(CLI::Range(1, 100000))->capture_default_str();
     app->add_option("--seed", seed, "Random seed")->check(seedValidator())->capture_default_str();
     addMethod(app, method);
@@ -234,8 +240,10 @@ struct EvalDetectCommand {
     requireFileOut(out);
     RenderOptions render;
     render.hot_pixels = !no_hot_pixels;
-    const DetectionCampaign campaign = evaluateDetectionCampaign(loadSensor(sensor), StarCatalog::load(catalog), random, seed,
-                                                                 centroidMethodFromString(method), render);
+    const Sensor rendered = loadSensor(sensor);
+    const DetectionCampaign campaign =
+        evaluateDetectionCampaign(rendered, catalogFor(catalog, rendered.nominal, defaultPatternCacheDir()), random, seed,
+                                  centroidMethodFromString(method), render);
     std::printf("%s", toText(campaign.evaluation).c_str());
     std::printf("detect time per frame (two frames at a time on 2 cores): median %.3f ms\n", campaign.detect_ms_median);
     if (!out.empty()) writeJsonFile(out, toJson(campaign));
@@ -244,7 +252,7 @@ struct EvalDetectCommand {
 };
 
 struct EvalIdentifyCommand {
-  std::string sensor = kDefaultSensor, catalog = defaultCatalogPath(), out;
+  std::string sensor = kDefaultSensor, catalog = kAutomaticCatalog, out;
   int random = 1000, false_spots = 0;
   std::uint64_t seed = 1;
   double focal_error_percent = 0.0, drop_fraction = 0.0;
@@ -254,7 +262,7 @@ struct EvalIdentifyCommand {
   void add(CLI::App& parent) {
     app = parent.add_subcommand("eval-identify", "Render, detect and identify frames in memory; compare with the truth");
     app->add_option("--sensor", sensor, "Sensor JSON file")->capture_default_str();
-    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--catalog", catalog, kCatalogHelp)->capture_default_str();
     app->add_option("--random", random, "Frames at uniform random attitudes")->check(CLI::Range(1, 100000))->capture_default_str();
     app->add_option("--seed", seed, "Random seed")->check(seedValidator())->capture_default_str();
     app->add_option("--focal-error", focal_error_percent, "Make the nominal focal length wrong by this many %")
@@ -267,8 +275,10 @@ struct EvalIdentifyCommand {
 
   int run() const {
     requireFileOut(out);
+    const Sensor rendered = loadSensor(sensor);
     const IdentificationCampaign campaign = evaluateIdentificationCampaign(
-        loadSensor(sensor), StarCatalog::load(catalog), random, seed, focal_error_percent / 100.0, {drop_fraction, false_spots, mirror});
+        rendered, catalogFor(catalog, rendered.nominal, defaultPatternCacheDir()), random, seed, focal_error_percent / 100.0,
+        {drop_fraction, false_spots, mirror});
     std::printf("pattern database: %zu patterns, %.1f MB, built in %.0f ms\n", campaign.database_patterns,
                 campaign.database_megabytes, campaign.database_build_ms);
     std::printf("%s", toText(campaign.evaluation).c_str());
@@ -278,7 +288,7 @@ struct EvalIdentifyCommand {
 };
 
 struct ExperimentCommand {
-  std::string name, sensor = kDefaultSensor, catalog = defaultCatalogPath(), out = "experiment-he2016";
+  std::string name, sensor = kDefaultSensor, catalog = kAutomaticCatalog, out = "experiment-he2016";
   int frames = 100, seeds = 5;
   std::uint64_t seed = 1;
   CLI::App* app = nullptr;
@@ -287,7 +297,7 @@ struct ExperimentCommand {
     app = parent.add_subcommand("experiment", "Reproduce a paper's experiment end to end (he2016: Table 2)");
     app->add_option("name", name, "Experiment name")->check(CLI::IsMember({"he2016"}))->required();
     app->add_option("--sensor", sensor, "Sensor JSON file")->capture_default_str();
-    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--catalog", catalog, kCatalogHelp)->capture_default_str();
     app->add_option("--frames", frames, "Frames per run")->check(CLI::Range(2, 10000))->capture_default_str();
     app->add_option("--seeds", seeds, "Repetitions of Variant B with seeds seed, seed+1, ...")->check(CLI::Range(1, 100))->capture_default_str();
     app->add_option("--seed", seed, "First seed")->check(seedValidator())->capture_default_str();
@@ -297,7 +307,7 @@ struct ExperimentCommand {
   int run() const {
     const Sensor sensor_model = loadSensor(sensor);
     createDirectories(out);
-    const auto rows = runHe2016Experiment(sensor_model, StarCatalog::load(catalog), frames, seeds, seed, [](const std::string& line) {
+    const auto rows = runHe2016Experiment(sensor_model, catalogFor(catalog, sensor_model.nominal, defaultPatternCacheDir()), frames, seeds, seed, [](const std::string& line) {
       std::fprintf(stderr, "experiment: %s\n", line.c_str());
     });
     const std::string markdown = he2016TableMarkdown(rows, sensor_model);
@@ -314,7 +324,7 @@ struct InspectCommand {
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent) {
-    request.catalog = defaultCatalogPath();
+    request.catalog = kAutomaticCatalog;
     app = parent.add_subcommand("inspect", "Display view of a frame with spots, identified stars and truth drawn on it");
     app->add_option("frame", request.frame, "Image file (any format OpenImageIO reads)")->required();
     app->add_option("--spots", request.spots, "Spot file (default: <frame>.spots.json beside the frame, if present)");
@@ -339,7 +349,7 @@ struct InspectCommand {
 };
 
 struct EvalRealCommand {
-  std::string dir, catalog = defaultCatalogPath(), cache_dir = defaultPatternCacheDir(), out, sidecars;
+  std::string dir, catalog = kAutomaticCatalog, cache_dir = defaultPatternCacheDir(), out, sidecars;
   double focal_error_percent = 3.0, focal_tolerance_percent = 15.0;
   std::vector<std::string> groups;
   CLI::App* app = nullptr;
@@ -347,7 +357,7 @@ struct EvalRealCommand {
   void add(CLI::App& parent) {
     app = parent.add_subcommand("eval-real", "Detect, identify and calibrate real frames; compare with <stem>.reference.json beside each");
     app->add_option("dir", dir, "Folder of images with <stem>.reference.json solves beside them")->required();
-    app->add_option("--catalog", catalog, "Star catalog CSV")->capture_default_str();
+    app->add_option("--catalog", catalog, kCatalogHelp)->capture_default_str();
     app->add_option("--focal-error", focal_error_percent, "Focal-length guess: the reference's, wrong by this many %")
         ->check(CLI::Range(-50.0, 50.0))->capture_default_str();
     app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) starcal is told the guess may be off")
@@ -366,14 +376,43 @@ struct EvalRealCommand {
     options.focal_tolerance = focal_tolerance_percent / 100.0;
     options.cache_dir = cache_dir;
     for (const auto& group : groups) options.groups.push_back(splitCommaList(group));
-    const RealEvaluation evaluation = evaluateRealFrames(dir, StarCatalog::load(catalog), options);
+    const RealEvaluation evaluation = evaluateRealFrames(dir, catalog, options);
     std::printf("%s", evaluation.text().c_str());
     if (!out.empty()) writeJsonFile(out, evaluation.toJson());
     return 0;
   }
 };
 
+// starcal cache list|clear: what the cache folder holds of starcal's, and emptying it.
+struct CacheCommand {
+  std::string action, cache_dir = defaultPatternCacheDir();
+  CLI::App* app = nullptr;
+
+  void add(CLI::App& parent) {
+    app = parent.add_subcommand("cache", "List or clear the cached pattern databases and deep catalog");
+    app->add_option("action", action, "list or clear")->required()->check(CLI::IsMember({"list", "clear"}));
+    app->add_option("--cache-dir", cache_dir, "The cache folder")->capture_default_str();
+  }
+
+  int run() const {
+    if (cache_dir.empty()) throw InputError("no cache folder: set STARCAL_CACHE_DIR or HOME, or give --cache-dir");
+    if (action == "clear") {
+      std::printf("removed %d files from %s\n", clearCache(cache_dir), cache_dir.c_str());
+      return 0;
+    }
+    std::uint64_t total = 0;
+    for (const auto& entry : cacheEntries(cache_dir)) {
+      std::printf("%8.1f MB  %6.1f days old  %s\n", entry.bytes / 1e6, entry.age_days, entry.path.c_str());
+      total += entry.bytes;
+    }
+    std::printf("%.1f MB in %s (limit %.0f MB: the oldest files go beyond it; STARCAL_CACHE_LIMIT_MB sets it)\n", total / 1e6,
+                cache_dir.c_str(), cacheLimitBytes() / 1e6);
+    return 0;
+  }
+};
+
 struct Commands {
+  CacheCommand cache;
   RenderCommand render;
   DetectCommand detect;
   EvalDetectCommand eval_detect;
@@ -400,6 +439,7 @@ std::shared_ptr<Commands> registerCommands(CLI::App& app) {
   commands->merge.add(app);
   commands->inspect.add(app);
   commands->eval_real.add(app);
+  commands->cache.add(app);
   return commands;
 }
 
@@ -415,6 +455,7 @@ int runSelected(const CLI::App& /*app*/, Commands& commands) {
   if (commands.merge.app->parsed()) return commands.merge.run();
   if (commands.inspect.app->parsed()) return commands.inspect.run();
   if (commands.eval_real.app->parsed()) return commands.eval_real.run();
+  if (commands.cache.app->parsed()) return commands.cache.run();
   throw InputError("no subcommand given");
 }
 

@@ -108,7 +108,8 @@ int reportAndExit(RunResult& result, const std::string& out);
 void RunCommand::add(CLI::App& parent) {
   app = parent.add_subcommand("run", "The whole pipeline: render -> detect -> identify -> calibrate, into one folder");
   camera.add(*app, "Sensor JSON file (default he2016 for rendering; required with --from-images unless --fov-deg or --focal-mm)");
-  app->add_option("--catalog", options.catalog, "Star catalog CSV")->capture_default_str();
+  options.catalog = kAutomaticCatalog;
+  app->add_option("--catalog", options.catalog, kCatalogHelp)->capture_default_str();
   auto* frames = app->add_option("--frames", options.frames, "Frames to render")->check(CLI::Range(1, 100000))->capture_default_str();
   auto* seed = app->add_option("--seed", options.seed, "Random seed")->check(seedValidator())->capture_default_str();
   auto* fixed = app->add_option("--pointing", pointing, "Fixed pointing RA,DEC,ROLL (deg) instead of random attitudes")
@@ -120,6 +121,7 @@ void RunCommand::add(CLI::App& parent) {
       ->excludes(frames)->excludes(seed)->excludes(fixed);
   app->add_option("--focal-tolerance", focal_tolerance_percent, "--from-images: how far (%) the nominal focal length may be off")
       ->check(CLI::Range(1.0, 100.0 * kWidestFocalTolerance))->capture_default_str();
+  app->add_option("--epoch", options.epoch_year, kEpochHelp)->check(CLI::Range(1900.0, 2200.0));
   app->add_option("--save-frames", save_frames, "Rendered frames written as images: all, first or none (default all up to 100 frames, else first)")
       ->check(CLI::IsMember({"all", "first", "none"}))->excludes(app->get_option("--from-images"));
   app->add_option("--shard", shard, "Do only the K-th of N disjoint ranges of the frames (K/N, K from 1); combine with 'starcal merge'")
@@ -137,6 +139,7 @@ int RunCommand::run() {
   options.sensor = runSensor(camera, options.from_images);
   options.sensor_label = camera.label(kRenderingSensor);
   options.cache_dir = defaultPatternCacheDir();
+  options.catalog = resolvedCatalogChoice(options.catalog, options.sensor.nominal);
   const int all_frames = options.simulate() ? options.frames : static_cast<int>(imagesIn(options.from_images).size());
   if (!options.simulate()) {
     for (const std::string& line : ignoredIn(options.from_images)) std::fprintf(stderr, "starcal: note: %s\n", line.c_str());
@@ -156,7 +159,7 @@ void MergeCommand::add(CLI::App& parent) {
   app = parent.add_subcommand("merge", "Combine the shards of one run (run --shard K/N) into one summary, calibration and report");
   app->add_option("shards", shards, "The shard folders, 1/N to N/N")->required();
   app->add_option("--out", out, "Output folder for the merged summary, calibrations and report")->required();
-  app->add_option("--catalog", catalog, "Star catalog CSV (the one the shards used)")->capture_default_str();
+  app->add_option("--catalog", catalog, "Star catalog (default: the one the shards name)")->capture_default_str();
   app->add_flag("--force", force, "Empty --out first when it holds another run's outputs");
 }
 

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "cli_common.hpp"
+#include "starcal/deep_catalog.hpp"
 #include "starcal/run.hpp"
 
 namespace starcal::cli {
@@ -25,7 +26,7 @@ struct RunCommand {
 // `starcal merge`: shards of one run combined as if one run had made them.
 struct MergeCommand {
   std::vector<std::string> shards;
-  std::string out, catalog = defaultCatalogPath();
+  std::string out, catalog = kAutomaticCatalog;
   bool force = false;
   CLI::App* app = nullptr;
 

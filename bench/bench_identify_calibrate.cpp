@@ -72,7 +72,7 @@ CameraModel realCamera() { return realCameraSensor().nominal; }
 
 void BM_BuildPatternDatabaseTenDegrees(benchmark::State& state) {
   const auto& w = world();
-  const PatternDatabaseOptions options = patternOptionsFor(realCamera());
+  const PatternDatabaseOptions options = patternOptionsFor(realCamera(), w.catalog);
   std::size_t size = 0;
   for (auto _ : state) size = PatternDatabase::build(w.catalog, options).size();
   state.counters["patterns"] = static_cast<double>(size);
@@ -81,7 +81,7 @@ BENCHMARK(BM_BuildPatternDatabaseTenDegrees)->Unit(benchmark::kMillisecond);
 
 void BM_LoadPatternDatabaseTenDegreesFromCache(benchmark::State& state) {
   const auto& w = world();
-  const PatternDatabaseOptions options = patternOptionsFor(realCamera());
+  const PatternDatabaseOptions options = patternOptionsFor(realCamera(), w.catalog);
   const std::string dir = (std::filesystem::temp_directory_path() / ("starcal-bench-" + std::to_string(::getpid()))).string();
   cachedPatternDatabase(w.catalog, options, dir);
   bool loaded = false;

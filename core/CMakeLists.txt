@@ -7,7 +7,10 @@ set_target_properties(starcal_image_io PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CM
 
 add_library(starcal_core
   src/attitude.cpp
+  src/cache_folder.cpp
   src/camera.cpp
+  src/deep_catalog.cpp
+  src/image_date.cpp
   src/catalog.cpp
   src/files.cpp
   src/image_io.cpp
@@ -15,6 +18,8 @@ add_library(starcal_core
   src/json_io.cpp
   src/png_codec.cpp
   src/sensor.cpp
+  src/stellarium_stars.cpp
+  src/star_id.cpp
   src/tiff_codec.cpp
   src/wcs.cpp)
 target_include_directories(starcal_core PUBLIC include)

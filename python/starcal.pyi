@@ -20,7 +20,7 @@ PathLike = Union[str, bytes, os.PathLike]
 ImageLike = Union[npt.NDArray[np.uint8], npt.NDArray[np.uint16], npt.NDArray[np.float32], PathLike]
 # Structured arrays:
 #   spots:   x_px f8, y_px f8, flux f8, peak f8, snr f8, npix i4, flags u1 (brightest first)
-#   matches: spot i4, hr i4, x_px f8, y_px f8, ra_deg f8, dec_deg f8, residual_px f8
+#   matches: spot i4, catalog S4 (b"HR", b"HIP", b"STL"), catalog_id i8, x_px f8, y_px f8, ra_deg f8, dec_deg f8, residual_px f8
 SpotArray = npt.NDArray[np.void]
 MatchArray = npt.NDArray[np.void]
 

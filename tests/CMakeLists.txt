@@ -20,7 +20,8 @@ function(starcal_test name)
 endfunction()
 
 starcal_test(core_tests core/test_camera.cpp core/test_attitude.cpp core/test_catalog.cpp core/test_image_io.cpp
-             core/test_json_roundtrip.cpp core/test_input_robustness.cpp)
+             core/test_json_roundtrip.cpp core/test_input_robustness.cpp core/test_deep_catalog.cpp
+             core/test_image_date.cpp)
 # The image tests write an 8-bit grey file directly.
 target_link_libraries(core_tests PRIVATE PkgConfig::OIIO)
 target_compile_definitions(core_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
@@ -30,7 +31,7 @@ starcal_test(wcs_tests core/test_wcs.cpp)
 target_link_libraries(wcs_tests PRIVATE PkgConfig::WCSLIB)
 starcal_test(render_tests render/test_render.cpp)
 starcal_test(detect_tests detect/test_detect.cpp)
-starcal_test(identify_tests identify/test_identify.cpp)
+starcal_test(identify_tests identify/test_identify.cpp identify/test_narrow_fields.cpp)
 starcal_test(calibrate_tests calibrate/test_calibrate.cpp calibrate/test_selection.cpp)
 
 # The report in a real browser (needs Debian's chromium; skipped with a message without it).

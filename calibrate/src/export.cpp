@@ -6,6 +6,7 @@
 #include "starcal/calibrate.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
+#include "starcal/json_io.hpp"
 
 namespace starcal {
 
@@ -48,7 +49,9 @@ nlohmann::json toJson(const CalibrationResult& r) {
   }
   nlohmann::json outliers = nlohmann::json::array();
   for (const auto& o : r.outliers) {
-    outliers.push_back({{"frame", o.frame}, {"catalog_id", o.catalog_id}, {"median_residual_arcsec", o.median_residual_arcsec}});
+    nlohmann::json outlier = {{"frame", o.frame}, {"median_residual_arcsec", o.median_residual_arcsec}};
+    addStarId(outlier, o.catalog_id);
+    outliers.push_back(std::move(outlier));
   }
   const auto& c = r.camera;
   return {{"model", toString(r.model)},

@@ -158,7 +158,7 @@ PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_sc
   });
   AfterFit out;
   Matrix6 bread = Matrix6::Zero();
-  std::unordered_map<int, Vector6> catalog_star_scores;  // the same catalog star across frames
+  std::unordered_map<StarId, Vector6, StarIdHash> catalog_star_scores;  // the same catalog star across frames
   OctaveHistogram octaves;
   std::vector<std::vector<double>> kept;
   for (auto& part : parts) {
@@ -172,7 +172,7 @@ PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_sc
     if (keep) kept.push_back(std::move(part.errors.kept));
   }
   // In catalog order, so that the sum does not depend on how the map is laid out.
-  std::vector<std::pair<int, const Vector6*>> by_star;
+  std::vector<std::pair<StarId, const Vector6*>> by_star;
   by_star.reserve(catalog_star_scores.size());
   for (const auto& [id, score] : catalog_star_scores) by_star.emplace_back(id, &score);
   std::sort(by_star.begin(), by_star.end(), [](const auto& a, const auto& b) { return a.first < b.first; });

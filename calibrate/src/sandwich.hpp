@@ -13,7 +13,7 @@ namespace starcal::calib {
 struct SandwichSums {
   Matrix6 pair_dyadic = Matrix6::Zero();       // - sum over pairs of s s^T
   Matrix6 bread = Matrix6::Zero();             // lower triangle of sum psi'(r) g g^T
-  std::unordered_map<int, Vector6> catalog_star_scores;  // sum of s over the pairs of each catalog star
+  std::unordered_map<StarId, Vector6, StarIdHash> catalog_star_scores;  // sum of s over the pairs of each catalog star
 };
 
 // One frame's pairs added to the sandwich sums, from its stars measured at the fit. Each row's

@@ -42,7 +42,7 @@ std::vector<int> freeParameters(const CalibrationOptions& options) {
 
 // Too few distinct stars or pairs determine nothing: said before any iteration.
 void requireEnoughData(const std::vector<CalibrationFrame>& frames, const CalibrationResult& result, const std::string& what) {
-  std::vector<int> distinct;
+  std::vector<StarId> distinct;
   for (const auto& f : frames) {
     for (const auto& star : f.stars) distinct.push_back(star.catalog_id);
   }

@@ -60,9 +60,12 @@ std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification
     frame.name = id.image.empty() ? id.spots_file : id.image;
     frame.residual_rms_px = id.residual_rms_px;
     for (const auto& match : id.matches) {
-      const int index = catalog.indexOfHr(match.catalog_id);
-      if (index < 0) throw InputError(frame.name + ": HR " + std::to_string(match.catalog_id) + " is not in the catalog");
-      frame.stars.push_back({match.catalog_id, match.x_px, match.y_px, catalog.stars()[index].unit});
+      const int index = catalog.indexOf(match.catalog_id);
+      if (index < 0) {
+        throw InputError(frame.name + ": " + toString(match.catalog_id) + " is not in the catalog (" + catalog.description() + ")");
+      }
+      // Where the star was when the frame was taken: the epoch its identification used.
+      frame.stars.push_back({match.catalog_id, match.x_px, match.y_px, catalog.unitAtEpoch(index, id.epoch_year)});
     }
     frames.push_back(std::move(frame));
   }

@@ -40,15 +40,85 @@ double parseNumber(const std::string& text, const std::string& where, const char
 
 }  // namespace
 
+namespace {
+
+// The CSV's columns: the bundled file has no proper motions; a file with them names them
+// before the name, which is last because it may hold commas.
+struct CsvLayout {
+  bool has_proper_motion = false;
+  int fields = 5;
+};
+
+CsvLayout csvLayout(const std::string& header, const std::string& path) {
+  if (header.rfind("hr,ra_deg,dec_deg,vmag,pm_ra_mas_per_year,pm_dec_mas_per_year,name", 0) == 0) return {true, 7};
+  if (header.rfind("hr,ra_deg,dec_deg,vmag", 0) == 0) return {false, 5};
+  throw InputError(path + ": not a starcal catalog (expected header 'hr,ra_deg,dec_deg,vmag,name' or "
+                   "'hr,ra_deg,dec_deg,vmag,pm_ra_mas_per_year,pm_dec_mas_per_year,name')");
+}
+
+CatalogStar starFromCsv(const std::vector<std::string>& fields, const CsvLayout& layout, const std::string& where) {
+  if (static_cast<int>(fields.size()) < layout.fields - 1) {
+    throw InputError(where + ": expected " + std::to_string(layout.fields) + " comma-separated fields");
+  }
+  CatalogStar star;
+  const double hr = parseNumber(fields[0], where, "hr");
+  if (hr < 1 || hr >= kMaxHr || hr != std::floor(hr)) {
+    throw InputError(where + ": field 'hr' must be an integer in [1, " + std::to_string(kMaxHr) + ")");
+  }
+  star.id = hrStar(static_cast<std::int64_t>(hr));
+  star.ra_deg = parseNumber(fields[1], where, "ra_deg");
+  star.dec_deg = parseNumber(fields[2], where, "dec_deg");
+  star.vmag = parseNumber(fields[3], where, "vmag");
+  if (star.ra_deg < 0.0 || star.ra_deg >= 360.0) throw InputError(where + ": ra_deg outside [0, 360)");
+  if (std::abs(star.dec_deg) > 90.0) throw InputError(where + ": dec_deg outside [-90, 90]");
+  if (star.vmag < -30.0 || star.vmag > 30.0) throw InputError(where + ": vmag outside [-30, 30]");
+  int next = 4;
+  if (layout.has_proper_motion) {
+    star.pm_ra_mas_per_year = parseNumber(fields[4], where, "pm_ra_mas_per_year");
+    star.pm_dec_mas_per_year = parseNumber(fields[5], where, "pm_dec_mas_per_year");
+    // Barnard's star, the fastest, moves 10.4 arcsec a year.
+    if (std::hypot(star.pm_ra_mas_per_year, star.pm_dec_mas_per_year) > 20000.0) {
+      throw InputError(where + ": proper motion above 20 arcsec per year");
+    }
+    next = 6;
+  }
+  star.name = static_cast<int>(fields.size()) > next ? fields[next] : "";
+  return star;
+}
+
+std::uint64_t idKey(const StarId& id) {
+  return (static_cast<std::uint64_t>(id.catalogue) << 56) ^ static_cast<std::uint64_t>(id.number);
+}
+
+}  // namespace
+
+namespace {
+
+// A star's J2000.0 direction moved by its proper motion for `years`, along the tangent plane (east
+// and north at the star): a century of the fastest motion is 0.3 deg, where the plane and the
+// sphere differ by 0.05".
+Eigen::Vector3d movedUnit(const CatalogStar& star, double years) {
+  const double ra = star.ra_deg * kDegToRad, dec = star.dec_deg * kDegToRad;
+  const Eigen::Vector3d east(-std::sin(ra), std::cos(ra), 0.0);
+  const Eigen::Vector3d north(-std::sin(dec) * std::cos(ra), -std::sin(dec) * std::sin(ra), std::cos(dec));
+  const double mas_to_rad = kDegToRad / 3.6e6;
+  const Eigen::Vector3d at_j2000 = unitVectorFromRaDec(star.ra_deg, star.dec_deg);
+  return (at_j2000 + years * mas_to_rad * (star.pm_ra_mas_per_year * east + star.pm_dec_mas_per_year * north)).normalized();
+}
+
+bool moves(const CatalogStar& star) { return star.pm_ra_mas_per_year != 0.0 || star.pm_dec_mas_per_year != 0.0; }
+
+}  // namespace
+
 StarCatalog StarCatalog::load(const std::string& path) {
   std::error_code error;
   if (!std::filesystem::exists(path, error)) throw InputError(path + ": cannot open star catalog");
   // Read whole by readTextFile, which refuses a folder, a FIFO or a device without blocking.
   std::istringstream file(readTextFile(path));
   std::string line;
-  if (!std::getline(file, line) || line.rfind("hr,ra_deg,dec_deg,vmag", 0) != 0) {
-    throw InputError(path + ": not a starcal catalog (expected header 'hr,ra_deg,dec_deg,vmag,name')");
-  }
+  if (!std::getline(file, line)) csvLayout("", path);
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  const CsvLayout layout = csvLayout(line, path);
   std::vector<CatalogStar> stars;
   int line_number = 1;
   while (std::getline(file, line)) {
@@ -56,49 +126,59 @@ StarCatalog StarCatalog::load(const std::string& path) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty()) continue;
     const std::string where = path + ":" + std::to_string(line_number);
-    const auto fields = splitCsv(line, 5);
-    if (fields.size() < 4) throw InputError(where + ": expected 5 comma-separated fields");
-    CatalogStar star;
-    const double hr = parseNumber(fields[0], where, "hr");
-    if (hr < 1 || hr >= kMaxHr || hr != std::floor(hr)) {
-      throw InputError(where + ": field 'hr' must be an integer in [1, " +
-                       std::to_string(kMaxHr) + ")");
-    }
-    star.hr = static_cast<int>(hr);
-    star.ra_deg = parseNumber(fields[1], where, "ra_deg");
-    star.dec_deg = parseNumber(fields[2], where, "dec_deg");
-    star.vmag = parseNumber(fields[3], where, "vmag");
-    if (star.ra_deg < 0.0 || star.ra_deg >= 360.0) throw InputError(where + ": ra_deg outside [0, 360)");
-    if (std::abs(star.dec_deg) > 90.0) throw InputError(where + ": dec_deg outside [-90, 90]");
-    if (star.vmag < -30.0 || star.vmag > 30.0) throw InputError(where + ": vmag outside [-30, 30]");
-    star.name = fields.size() > 4 ? fields[4] : "";
-    stars.push_back(std::move(star));
+    stars.push_back(starFromCsv(splitCsv(line, layout.fields), layout, where));
   }
   if (file.bad()) throw InputError(path + ": read error");
   if (stars.empty()) throw InputError(path + ": star catalog holds no stars");
   std::vector<int> seen(kMaxHr, 0);
   for (const auto& star : stars) {
-    if (seen[star.hr]++) {
-      throw InputError(path + ": HR " + std::to_string(star.hr) + " appears more than once");
+    if (seen[star.id.number]++) {
+      throw InputError(path + ": HR " + std::to_string(star.id.number) + " appears more than once");
     }
   }
   return StarCatalog(std::move(stars));
 }
 
-StarCatalog::StarCatalog(std::vector<CatalogStar> stars) : stars_(std::move(stars)) {
-  int max_hr = 0;
-  for (auto& star : stars_) {
+StarCatalog::StarCatalog(std::vector<CatalogStar> stars, std::string description, double complete_to)
+    : stars_(std::move(stars)), description_(std::move(description)), complete_to_(complete_to) {
+  faintest_ = -1e9;
+  index_of_id_.reserve(stars_.size());
+  for (int i = 0; i < static_cast<int>(stars_.size()); ++i) {
+    auto& star = stars_[i];
     star.unit = unitVectorFromRaDec(star.ra_deg, star.dec_deg);
-    max_hr = std::max(max_hr, star.hr);
+    faintest_ = std::max(faintest_, star.vmag);
+    has_proper_motions_ = has_proper_motions_ || moves(star);
+    index_of_id_.emplace(idKey(star.id), i);
   }
-  hr_to_index_.assign(max_hr + 1, -1);
-  for (int i = 0; i < static_cast<int>(stars_.size()); ++i) hr_to_index_[stars_[i].hr] = i;
+  sorted_magnitudes_.reserve(stars_.size());
+  for (const auto& star : stars_) sorted_magnitudes_.push_back(star.vmag);
+  std::sort(sorted_magnitudes_.begin(), sorted_magnitudes_.end());
   buildZones();
 }
 
-int StarCatalog::indexOfHr(int hr) const {
-  if (hr < 0 || hr >= static_cast<int>(hr_to_index_.size())) return -1;
-  return hr_to_index_[hr];
+std::size_t StarCatalog::countToMagnitude(double magnitude) const {
+  return static_cast<std::size_t>(std::upper_bound(sorted_magnitudes_.begin(), sorted_magnitudes_.end(), magnitude) -
+                                  sorted_magnitudes_.begin());
+}
+
+int StarCatalog::indexOf(const StarId& id) const {
+  const auto it = index_of_id_.find(idKey(id));
+  return it == index_of_id_.end() ? -1 : it->second;
+}
+
+StarCatalog StarCatalog::atEpoch(double year) const {
+  StarCatalog moved = *this;
+  moved.epoch_year_ = year;
+  for (auto& star : moved.stars_) {
+    if (moves(star)) star.unit = movedUnit(star, year - 2000.0);
+  }
+  return moved;
+}
+
+Eigen::Vector3d StarCatalog::unitAtEpoch(int index, double year) const {
+  const CatalogStar& star = stars_.at(static_cast<std::size_t>(index));
+  if (year == epoch_year_ || !moves(star)) return star.unit;
+  return movedUnit(star, year - 2000.0);
 }
 
 void StarCatalog::buildZones() {

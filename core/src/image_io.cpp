@@ -183,7 +183,9 @@ LoadedImage loadImage(const std::string& path) {
   plugin::DecodedImage decoded;
   if (const std::string failure = decode(path, decoded); !failure.empty()) throw InputError(failure);
   if (decoded.width <= 0 || decoded.height <= 0 || decoded.channels <= 0) throw InputError(path + ": image has no pixels");
-  return fromDecoded(path, decoded);
+  LoadedImage loaded = fromDecoded(path, decoded);
+  loaded.date = imageDate(path);
+  return loaded;
 }
 
 double saturationLevelOf(const LoadedImage& loaded) {

@@ -334,19 +334,43 @@ Sensor sensorFromJson(const Json& json, const std::string& file) {
 
 Sensor loadSensor(const std::string& path) { return sensorFromJson(readJsonFile(path), path); }
 
+// ---------------------------------------------------------------- star ids
+
+// A star id as two fields: "catalog_id" (the number) and "catalog" ("HIP", "STL"), the latter
+// left out for HR, the bundled catalogue, so that files of HR stars read as they always did.
+void addStarId(Json& out, const StarId& id) {
+  out["catalog_id"] = id.number;
+  if (id.catalogue != Catalogue::kHR) out["catalog"] = catalogueCode(id.catalogue);
+}
+
+StarId starIdFrom(const FieldReader& f) {
+  StarId id;
+  const std::string code = f.text("catalog", "HR");
+  const auto catalogue = catalogueFromCode(code);
+  if (!catalogue) f.fail("catalog", "must be \"HR\", \"HIP\" or \"STL\", not \"" + code + "\"");
+  id.catalogue = *catalogue;
+  const std::uint64_t number = f.wholeNumber("catalog_id", 0);
+  if (number < 1 || number > static_cast<std::uint64_t>(9 * kStellariumLevelStride)) {
+    f.fail("catalog_id", "must be a positive catalogue number");
+  }
+  id.number = static_cast<std::int64_t>(number);
+  return id;
+}
+
 // ---------------------------------------------------------------- truth
 
 Json toJson(const FrameTruth& t) {
   Json stars = Json::array();
   for (const auto& s : t.stars) {
-    stars.push_back({{"catalog_id", s.catalog_id},
-                     {"mag", s.mag},
+    Json star = {{"mag", s.mag},
                      {"x_px", s.x_px},
                      {"y_px", s.y_px},
                      {"x_ideal_px", s.x_ideal_px},
                      {"y_ideal_px", s.y_ideal_px},
                      {"electrons", s.electrons},
-                     {"on_detector", s.on_detector}});
+                     {"on_detector", s.on_detector}};
+    addStarId(star, s.catalog_id);
+    stars.push_back(std::move(star));
   }
   return {{"image", t.image},
           {"sensor", t.sensor},
@@ -382,7 +406,7 @@ FrameTruth truthFromJson(const Json& json, const std::string& file) {
   for (std::size_t i = 0; i < stars.size(); ++i) {
     const FieldReader f = top.element(stars[i], "stars", i);
     TruthStar s;
-    s.catalog_id = f.integer("catalog_id");
+    s.catalog_id = starIdFrom(f);
     s.mag = f.number("mag");
     s.x_px = f.number("x_px");
     s.y_px = f.number("y_px");
@@ -412,10 +436,16 @@ Json toJson(const SpotList& list) {
                      {"blended", s.blended},
                      {"cluttered", s.cluttered}});
   }
-  return {{"image", list.image},         {"width_px", list.width_px},
-          {"height_px", list.height_px}, {"method", list.method},
-          {"background_adu", list.background_adu}, {"noise_adu", list.noise_adu},
-          {"spots", spots}};
+  Json out = {{"image", list.image},         {"width_px", list.width_px},
+              {"height_px", list.height_px}, {"method", list.method},
+              {"background_adu", list.background_adu}, {"noise_adu", list.noise_adu},
+              {"spots", spots}};
+  if (list.epoch_year) {
+    out["epoch_year"] = *list.epoch_year;
+    out["epoch_source"] = list.epoch_source;
+  }
+  if (!list.note.empty()) out["note"] = list.note;
+  return out;
 }
 
 SpotList spotListFromJson(const Json& json, const std::string& file) {
@@ -430,6 +460,12 @@ SpotList spotListFromJson(const Json& json, const std::string& file) {
   list.method = top.text("method", "");
   list.background_adu = top.number("background_adu", 0.0);
   list.noise_adu = top.number("noise_adu", 0.0);
+  list.note = top.text("note", "");
+  if (top.has("epoch_year")) {
+    list.epoch_year = top.number("epoch_year");
+    if (*list.epoch_year < 1000.0 || *list.epoch_year > 3000.0) top.fail("epoch_year", "must be a year from 1000 to 3000");
+    list.epoch_source = top.text("epoch_source", "");
+  }
   const Json& spots = top.array("spots");
   for (std::size_t i = 0; i < spots.size(); ++i) {
     const FieldReader f = top.element(spots[i], "spots", i);
@@ -459,13 +495,17 @@ SpotList loadSpots(const std::string& path) { return spotListFromJson(readJsonFi
 Json toJson(const Identification& id) {
   Json matches = Json::array();
   for (const auto& m : id.matches) {
-    matches.push_back({{"spot", m.spot}, {"catalog_id", m.catalog_id}, {"x_px", m.x_px}, {"y_px", m.y_px}});
+    Json match = {{"spot", m.spot}, {"x_px", m.x_px}, {"y_px", m.y_px}};
+    addStarId(match, m.catalog_id);
+    matches.push_back(std::move(match));
   }
   Json out = {{"spots_file", id.spots_file},
               {"image", id.image},
               {"width_px", id.width_px},
               {"height_px", id.height_px},
               {"status", id.solved ? "solved" : "failed"},
+              {"star_catalog", id.star_catalog},
+              {"epoch", {{"year", id.epoch_year}, {"source", id.epoch_source}}},
               {"matches", matches}};
   if (id.nominal_camera) out["nominal_camera"] = toJson(*id.nominal_camera);
   if (id.solved) {
@@ -520,6 +560,12 @@ Identification identificationFromJson(const Json& json, const std::string& file)
   if (status != "solved" && status != "failed") top.fail("status", "must be \"solved\" or \"failed\"");
   id.solved = status == "solved";
   if (top.has("nominal_camera")) id.nominal_camera = cameraFromJson(top.object("nominal_camera"));
+  id.star_catalog = top.text("star_catalog", "BSC");
+  if (top.has("epoch")) {
+    const FieldReader epoch = top.object("epoch");
+    id.epoch_year = epoch.number("year");
+    id.epoch_source = epoch.text("source");
+  }
   if (id.solved) {
     id.attitude = attitudeFromJson(top.object("attitude"));
     id.focal_scale = top.number("focal_scale", 1.0);
@@ -540,7 +586,7 @@ Identification identificationFromJson(const Json& json, const std::string& file)
     const FieldReader f = top.element(matches[i], "matches", i);
     StarMatch m;
     m.spot = f.integer("spot");
-    m.catalog_id = f.integer("catalog_id");
+    m.catalog_id = starIdFrom(f);
     m.x_px = f.number("x_px");
     m.y_px = f.number("y_px");
     if (m.x_px < -0.5 || m.y_px < -0.5 || m.x_px > id.width_px - 0.5 || m.y_px > id.height_px - 0.5) {

@@ -1,3 +1,4 @@
+#include <cstdlib>
 #include <algorithm>
 #include <cmath>
 #ifdef __SSE2__
@@ -464,8 +465,67 @@ void measureRegion(const PixelImage<Pixel>& image, const Region& region, const s
   }
 }
 
+// Noise that comes in single-pixel spikes (a high-gain CMOS at short exposure): more than
+// kLoneSpikeShare of the pixels stand 5 sigma above the background with no 4-neighbour 3 sigma
+// up. Gaussian noise puts 3e-7 of them there, and a star's pixels are never alone (its PSF is
+// wider than a pixel); on real frames such spikes are 0.34-0.41 % of the pixels of the cameras
+// whose noise is like this, at most 0.08 % of the others' (23 frames of 6 cameras). Thresholds on
+// single pixels then find thousands of "spots" of noise and few of the stars.
+constexpr double kLoneSpikeShare = 0.002;
+
 template <class Pixel>
-SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& options) {
+bool hasSpikyNoise(const PixelImage<Pixel>& image, const BackgroundModel& background) {
+  const TileLookup tiles(image.width, image.height, background.tile_px, background.tiles_x);
+  std::size_t lone = 0, counted = 0;
+  for (int y = 1; y + 1 < image.height; y += 2) {
+    for (int x = 1; x + 1 < image.width; x += 2) {
+      const int tile = tiles.at(x, y);
+      const float level = background.level[tile], noise = background.noise[tile];
+      ++counted;
+      if (!(image.at(x, y) > level + 5.0f * noise)) continue;
+      const float neighbour_limit = level + 3.0f * noise;
+      lone += image.at(x - 1, y) <= neighbour_limit && image.at(x + 1, y) <= neighbour_limit &&
+              image.at(x, y - 1) <= neighbour_limit && image.at(x, y + 1) <= neighbour_limit;
+    }
+  }
+  return static_cast<double>(lone) > kLoneSpikeShare * static_cast<double>(counted);
+}
+
+// The image smoothed by a Gaussian of the PSF's width (a matched filter): spikes one pixel wide
+// are spread to a sixth of their height, a star keeps most of its peak.
+template <class Pixel>
+Image smoothedByPsf(const PixelImage<Pixel>& image, double psf_sigma_px) {
+  const double sigma = std::max(0.5, psf_sigma_px);
+  const int radius = static_cast<int>(std::ceil(2.0 * sigma));
+  std::vector<float> kernel(2 * radius + 1);
+  double sum = 0.0;
+  for (int k = -radius; k <= radius; ++k) sum += kernel[k + radius] = static_cast<float>(std::exp(-0.5 * k * k / (sigma * sigma)));
+  for (float& w : kernel) w = static_cast<float>(w / sum);
+  const int w = image.width, h = image.height;
+  std::vector<float> rows(image.pixels.size());
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      double v = 0.0;
+      for (int k = -radius; k <= radius; ++k) v += kernel[k + radius] * static_cast<float>(image.at(std::clamp(x + k, 0, w - 1), y));
+      rows[static_cast<std::size_t>(y) * w + x] = static_cast<float>(v);
+    }
+  }
+  Image out{w, h, std::vector<float>(image.pixels.size())};
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      double v = 0.0;
+      for (int k = -radius; k <= radius; ++k) v += kernel[k + radius] * rows[static_cast<std::size_t>(std::clamp(y + k, 0, h - 1)) * w + x];
+      out.pixels[static_cast<std::size_t>(y) * w + x] = static_cast<float>(v);
+    }
+  }
+  return out;
+}
+
+template <class Pixel>
+SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& options, bool smoothed = false);
+
+template <class Pixel>
+SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& options, bool smoothed) {
   SpotList list;
   list.width_px = image.width;
   list.height_px = image.height;
@@ -473,6 +533,19 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
   if (image.width <= 0 || image.height <= 0) return list;
   BackgroundModel background = estimateBackground(image, options.tile_px);
   for (float& noise : background.noise) noise = std::max(noise, static_cast<float>(options.min_noise_adu));
+  if (!smoothed && hasSpikyNoise(image, background)) {
+    // Found on the matched-filtered image, measured there too: its noise is the smoothed one (no
+    // one-count floor: the smoothed values are not counts).
+    DetectOptions on_smoothed = options;
+    on_smoothed.min_noise_adu = 0.0;
+    SpotList found = detectSpotsIn(smoothedByPsf(image, options.psf_sigma_px), on_smoothed, true);
+    // Ordered by their matched-filter peak, the best test of a point source: flux summed over a
+    // region grown on such noise counts the noise's clumps as bright as faint stars.
+    std::stable_sort(found.spots.begin(), found.spots.end(), [](const Spot& a, const Spot& b) { return a.peak > b.peak; });
+    found.note = "noise in single-pixel spikes: spots found and measured on the image smoothed by the PSF, "
+                 "brightest peak first";
+    return found;
+  }
   list.background_adu = median(background.level);
   list.noise_adu = median(background.noise);
   const double clutter_noise = 2.0 * list.noise_adu;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include "starcal/attitude.hpp"
+#include "starcal/json_io.hpp"
 
 namespace starcal {
 namespace {
@@ -317,8 +318,9 @@ nlohmann::json toJson(const DetectionEvaluation& e) {
   j["s_curve_y"] = toJson(e.s_curve_y);
   j["missed_snr_ge_10_first_100"] = nlohmann::json::array();
   for (const auto& m : e.missed_snr_ge_10) {
-    j["missed_snr_ge_10_first_100"].push_back({{"frame", m.frame}, {"catalog_id", m.catalog_id}, {"mag", m.mag},
-                                               {"x_px", m.x_px}, {"y_px", m.y_px}, {"snr", m.snr}});
+    nlohmann::json missed = {{"frame", m.frame}, {"mag", m.mag}, {"x_px", m.x_px}, {"y_px", m.y_px}, {"snr", m.snr}};
+    addStarId(missed, m.catalog_id);
+    j["missed_snr_ge_10_first_100"].push_back(std::move(missed));
   }
   j["false_detections_first_100"] = nlohmann::json::array();
   for (const auto& s : e.false_examples) {

@@ -1,6 +1,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/SVD>
 #include <algorithm>
+#include <cstdlib>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -15,7 +16,6 @@ double angleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::atan2(a.cross(b).norm(), a.dot(b));
 }
 
-constexpr double kSkySquareDegrees = 41252.96;
 
 // Spots binned on a coarse grid, for nearest-spot queries during verification.
 class SpotGrid {
@@ -492,14 +492,6 @@ std::string assumptions(const CameraModel& nominal, const IdentifyOptions& optio
   return text;
 }
 
-// Mean number of catalog stars (to the database's depth) in the camera's field.
-double catalogStarsPerField(const StarCatalog& catalog, const CameraModel& nominal, double max_magnitude) {
-  const FieldOfView fov = fieldOfView(nominal);
-  const auto count = std::count_if(catalog.stars().begin(), catalog.stars().end(),
-                                   [&](const CatalogStar& s) { return s.vmag <= max_magnitude; });
-  return count * fov.width_deg * fov.height_deg / kSkySquareDegrees;
-}
-
 // The spots patterns are formed from: the brightest point-like ones. Spots on a textured
 // background (trees, roofs, lit cloud) and spots spread far wider than the frame's compact
 // population (flux over peak more than 3x its 20th percentile among the 100 brightest clean
@@ -544,7 +536,7 @@ void recordSolution(Identification& id, const Verified& verified, const Frame& f
       angleBetween(bearingFromPixel(camera, centre - half_px), bearingFromPixel(camera, centre + half_px)) * kRadToArcsec;
   for (const auto& pair : verified.pairs) {
     const Spot& spot = frame.spots.spots[pair.spot];
-    id.matches.push_back({pair.spot, frame.catalog.stars()[pair.catalog_index].hr, spot.x_px, spot.y_px});
+    id.matches.push_back({pair.spot, frame.catalog.stars()[pair.catalog_index].id, spot.x_px, spot.y_px});
   }
   std::sort(id.matches.begin(), id.matches.end(), [](auto& x, auto& y) { return x.spot < y.spot; });
 }
@@ -599,10 +591,10 @@ std::optional<Attempt> refusedUpFront(const SpotList& spots, int usable, const F
     return attempt;
   }
   const double per_field = catalogStarsPerField(frame.catalog, frame.nominal, database.options().max_magnitude);
-  if (per_field >= 8.0) return std::nullopt;
-  char text[96];
-  std::snprintf(text, sizeof text, "the field is too narrow for the catalog (%.1f catalog stars in it on average, 8 needed); ",
-                per_field);
+  if (per_field >= kMinCatalogStarsPerField) return std::nullopt;
+  char text[160];
+  std::snprintf(text, sizeof text, "the field is too narrow for the catalog (%.1f catalog stars in it on average, %.0f needed); ",
+                per_field, kMinCatalogStarsPerField);
   attempt.id.reason = text + assumptions(frame.nominal, frame.options, database);
   attempt.failure = Failure::kFieldTooNarrow;
   return attempt;
@@ -724,6 +716,8 @@ Attempt identifyWith(const SpotList& spots, const CameraModel& nominal, const St
   if (attempt.id.reason.empty()) attempt = searchPatterns(pattern_spots, frame, database);
   attempt.id.image = spots.image;
   attempt.id.nominal_camera = nominal;
+  attempt.id.star_catalog = catalog.description();
+  attempt.id.epoch_year = catalog.epochYear();
   attempt.id.width_px = spots.width_px;
   attempt.id.height_px = spots.height_px;
   attempt.id.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time).count();
@@ -756,9 +750,14 @@ FieldOfView fieldOfView(const CameraModel& camera) {
           2.0 * std::atan(0.5 * camera.height_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg};
 }
 
-IdentifyOptions identifyOptionsFor(const CameraModel& nominal, double focal_tolerance) {
+IdentifyOptions identifyOptionsFor(const CameraModel& nominal, const StarCatalog& catalog, double focal_tolerance) {
   IdentifyOptions options;
-  options.max_pattern_edge_deg = std::round(kImagePatternEdgeOfField * fieldOfView(nominal).width_deg * 1000.0) / 1000.0;
+  options.verify_magnitude = catalogDepthFor(catalog, nominal);
+  const double width_deg = fieldOfView(nominal).width_deg;
+  options.max_pattern_edge_deg = std::round(kImagePatternEdgeOfField * width_deg * 1000.0) / 1000.0;
+  if (patternNeighboursFor(catalog) > 0) {
+    options.min_pattern_edge_deg = std::round(kDeepImageMinEdgeOfField * width_deg * 1000.0) / 1000.0;
+  }
   options.max_focal_scale_error = focal_tolerance;
   return options;
 }

@@ -50,9 +50,9 @@ std::vector<std::string> wrongMatches(const FrameIdentification& frame, double r
     if (it != stars.end() && std::hypot(it->x_px - m.x_px, it->y_px - m.y_px) <= radius_px) continue;
     char text[160];
     if (it == stars.end()) {
-      std::snprintf(text, sizeof text, "HR %d at (%.1f, %.1f) px, not on the frame", m.catalog_id, m.x_px, m.y_px);
+      std::snprintf(text, sizeof text, "%s at (%.1f, %.1f) px, not on the frame", toString(m.catalog_id).c_str(), m.x_px, m.y_px);
     } else {
-      std::snprintf(text, sizeof text, "HR %d at (%.1f, %.1f) px, true (%.1f, %.1f) px", m.catalog_id, m.x_px, m.y_px, it->x_px,
+      std::snprintf(text, sizeof text, "%s at (%.1f, %.1f) px, true (%.1f, %.1f) px", toString(m.catalog_id).c_str(), m.x_px, m.y_px, it->x_px,
                     it->y_px);
     }
     wrong.push_back(text);

@@ -5,12 +5,14 @@
 #include <filesystem>
 #include <fstream>
 #include <numeric>
+#include <unordered_map>
 
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "starcal/cache_folder.hpp"
 #include "starcal/files.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/parallel.hpp"
@@ -20,7 +22,8 @@ namespace {
 
 // Bump when the file layout or the way patterns are formed changes: older files are rebuilt.
 // 3: a faster payload checksum, and the key array aligned to 4 bytes for reading it in place.
-constexpr std::uint32_t kCacheVersion = 3;
+// 4: 32-bit star indices (the deep catalog holds more than 65 535 stars).
+constexpr std::uint32_t kCacheVersion = 4;
 constexpr char kCacheMagic[8] = {'S', 'C', 'P', 'A', 'T', 'D', 'B', '\n'};
 constexpr int kRatioBins = 64;  // per ratio; 5 ratios x 6 bits fit a 32-bit key
 
@@ -49,7 +52,8 @@ std::uint64_t cacheKey(const StarCatalog& catalog, const PatternDatabaseOptions&
   Fingerprint f;
   f.add(kCacheVersion);
   for (const auto& star : catalog.stars()) {
-    f.add(star.hr);
+    f.add(star.id.catalogue);
+    f.add(star.id.number);
     f.add(star.ra_deg);
     f.add(star.dec_deg);
     f.add(star.vmag);
@@ -59,8 +63,54 @@ std::uint64_t cacheKey(const StarCatalog& catalog, const PatternDatabaseOptions&
   f.add(options.density_count);
   f.add(options.max_edge_deg);
   f.add(options.ratio_tolerance);
+  if (options.nearest_neighbours > 0) {  // older keys stay as they were
+    f.add(options.nearest_neighbours);
+    f.add(options.min_edge_deg);
+  }
   return f.value();
 }
+
+// The stars kept so far, in cubes of the unit vectors' space as wide as the chord of `radius`: the
+// stars within `radius` of a direction lie in the 27 cubes around it. Counting kept stars there
+// instead of querying the catalog's cone (which holds every star, kept or not) makes thinning the
+// deep catalog's 600 000 stars take a fraction of a second.
+class KeptStars {
+ public:
+  KeptStars(const StarCatalog& catalog, double radius_rad)
+      : stars_(catalog.stars()), min_dot_(std::cos(radius_rad)), cell_(2.0 * std::sin(0.5 * radius_rad)) {}
+  void add(int index) { cells_[keyOf(cellOf(stars_[index].unit))].push_back(index); }
+  // Kept stars within the radius of `unit`, counted up to `enough`.
+  int countNear(const Eigen::Vector3d& unit, int enough) const {
+    const std::array<long, 3> centre = cellOf(unit);
+    int count = 0;
+    for (long dx = -1; dx <= 1; ++dx) {
+      for (long dy = -1; dy <= 1; ++dy) {
+        for (long dz = -1; dz <= 1; ++dz) {
+          const auto found = cells_.find(keyOf({centre[0] + dx, centre[1] + dy, centre[2] + dz}));
+          if (found == cells_.end()) continue;
+          for (int other : found->second) {
+            if (stars_[other].unit.dot(unit) >= min_dot_ && ++count >= enough) return count;
+          }
+        }
+      }
+    }
+    return count;
+  }
+
+ private:
+  std::array<long, 3> cellOf(const Eigen::Vector3d& v) const {
+    return {static_cast<long>(std::floor(v.x() / cell_)), static_cast<long>(std::floor(v.y() / cell_)),
+            static_cast<long>(std::floor(v.z() / cell_))};
+  }
+  static std::uint64_t keyOf(const std::array<long, 3>& c) {
+    // Cells span at most +-1/cell_ < 2^20 per axis for radii above 0.0002 deg.
+    return (static_cast<std::uint64_t>(c[0] + (1 << 20)) << 42) | (static_cast<std::uint64_t>(c[1] + (1 << 20)) << 21) |
+           static_cast<std::uint64_t>(c[2] + (1 << 20));
+  }
+  const std::vector<CatalogStar>& stars_;
+  double min_dot_, cell_;
+  std::unordered_map<std::uint64_t, std::vector<int>> cells_;
+};
 
 // Stars that may take part in patterns: the brightest, thinned so that dense regions do not
 // drown the database (at most `count` stars within `radius` of each kept star).
@@ -72,16 +122,11 @@ std::vector<int> patternStars(const StarCatalog& catalog, const PatternDatabaseO
   std::stable_sort(order.begin(), order.end(),
                    [&](int a, int b) { return catalog.stars()[a].vmag < catalog.stars()[b].vmag; });
   std::vector<int> kept;
-  std::vector<std::uint8_t> is_kept(catalog.stars().size(), 0);
-  const double radius = options.density_radius_deg * kDegToRad;
+  KeptStars near(catalog, options.density_radius_deg * kDegToRad);
   for (int index : order) {
-    int nearby = 0;
-    for (int other : catalog.queryCone(catalog.stars()[index].unit, radius, options.max_magnitude)) {
-      nearby += is_kept[other];
-    }
-    if (nearby < options.density_count) {
+    if (near.countNear(catalog.stars()[index].unit, options.density_count) < options.density_count) {
       kept.push_back(index);
-      is_kept[index] = 1;
+      near.add(index);
     }
   }
   return kept;
@@ -97,6 +142,55 @@ std::uint32_t keyOfBins(const std::array<int, 5>& bins) {
   std::uint32_t key = 0;
   for (int b : bins) key = key * kRatioBins + static_cast<std::uint32_t>(std::clamp(b, 0, kRatioBins - 1));
   return key;
+}
+
+// The pattern of four catalog stars, unless two of them nearly coincide (unstable ratios).
+void addPattern(const std::array<int, 4>& set, const StarCatalog& catalog, const PatternDatabaseOptions& options,
+                double bin_width, std::vector<BuiltPattern>& out) {
+  const auto& all = catalog.stars();
+  const std::array<Eigen::Vector3d, 4> v = {all[set[0]].unit, all[set[1]].unit, all[set[2]].unit, all[set[3]].unit};
+  const auto edges = sortedEdges(v);
+  if (edges[0] < options.min_edge_deg * kDegToRad) return;
+  BuiltPattern built;
+  std::array<int, 5> bins;
+  for (int r = 0; r < 5; ++r) {
+    const double ratio = edges[r] / edges[5];
+    built.ratios[r] = static_cast<std::uint16_t>(std::lround(ratio * 65535.0));
+    bins[r] = static_cast<int>(ratio / bin_width);
+  }
+  built.key = keyOfBins(bins);
+  for (int s = 0; s < 4; ++s) built.pattern.stars[s] = static_cast<std::uint32_t>(set[s]);
+  out.push_back(built);
+}
+
+// Every 4-set of `a` and three of its `count` nearest pattern stars within max_edge, all within
+// max_edge of each other, its stars in ascending index order (the same set from another of its
+// stars is a duplicate, removed after sorting).
+void nearestNeighbourPatternsFrom(int a, const StarCatalog& catalog, const std::vector<std::uint8_t>& is_pattern_star,
+                                  const PatternDatabaseOptions& options, double bin_width, std::vector<BuiltPattern>& out) {
+  const auto& all = catalog.stars();
+  const double max_edge = options.max_edge_deg * kDegToRad;
+  const double min_dot = std::cos(max_edge);
+  std::vector<std::pair<double, int>> by_distance;
+  for (int b : catalog.queryCone(all[a].unit, max_edge, options.max_magnitude)) {
+    if (b != a && is_pattern_star[b]) by_distance.push_back({-all[a].unit.dot(all[b].unit), b});
+  }
+  std::sort(by_distance.begin(), by_distance.end());
+  if (static_cast<int>(by_distance.size()) > options.nearest_neighbours) by_distance.resize(options.nearest_neighbours);
+  const int n = static_cast<int>(by_distance.size());
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) {
+      for (int k = j + 1; k < n; ++k) {
+        std::array<int, 4> set = {a, by_distance[i].second, by_distance[j].second, by_distance[k].second};
+        if (all[set[1]].unit.dot(all[set[2]].unit) < min_dot || all[set[1]].unit.dot(all[set[3]].unit) < min_dot ||
+            all[set[2]].unit.dot(all[set[3]].unit) < min_dot) {
+          continue;
+        }
+        std::sort(set.begin(), set.end());
+        addPattern(set, catalog, options, bin_width, out);
+      }
+    }
+  }
 }
 
 // Every 4-set of pattern stars within max_edge of each other whose lowest catalog index is `a`.
@@ -117,20 +211,7 @@ void patternsFrom(int a, const StarCatalog& catalog, const std::vector<std::uint
       for (int k = j + 1; k < n; ++k) {
         if (all[near[i]].unit.dot(all[near[k]].unit) < min_dot) continue;
         if (all[near[j]].unit.dot(all[near[k]].unit) < min_dot) continue;
-        const std::array<Eigen::Vector3d, 4> v = {all[a].unit, all[near[i]].unit, all[near[j]].unit, all[near[k]].unit};
-        const auto edges = sortedEdges(v);
-        if (edges[0] < 0.2 * kDegToRad) continue;  // near-coincident stars: unstable ratios
-        BuiltPattern built;
-        std::array<int, 5> bins;
-        for (int r = 0; r < 5; ++r) {
-          const double ratio = edges[r] / edges[5];
-          built.ratios[r] = static_cast<std::uint16_t>(std::lround(ratio * 65535.0));
-          bins[r] = static_cast<int>(ratio / bin_width);
-        }
-        built.key = keyOfBins(bins);
-        built.pattern = {{static_cast<std::uint16_t>(a), static_cast<std::uint16_t>(near[i]),
-                          static_cast<std::uint16_t>(near[j]), static_cast<std::uint16_t>(near[k])}};
-        out.push_back(built);
+        addPattern({a, near[i], near[j], near[k]}, catalog, options, bin_width, out);
       }
     }
   }
@@ -164,7 +245,11 @@ struct PatternDatabase::Storage {
   }
 };
 
-PatternDatabaseOptions patternOptionsFor(const CameraModel& nominal) {
+int patternNeighboursFor(const StarCatalog& catalog) {
+  return catalog.completeToMagnitude() > kBundledCatalogDepth ? kDeepCatalogPatternNeighbours : 0;
+}
+
+PatternDatabaseOptions patternOptionsFor(const CameraModel& nominal, const StarCatalog& catalog) {
   // The field width on a grid of 2 % steps through 20 deg: cameras whose fields differ by less
   // (one camera described with slightly different focal guesses) share one database and one
   // cache file, and a 20 deg field gets the defaults exactly.
@@ -172,7 +257,12 @@ PatternDatabaseOptions patternOptionsFor(const CameraModel& nominal) {
   const double width_deg = 20.0 * std::pow(1.02, steps);
   PatternDatabaseOptions options;
   options.max_edge_deg = std::round(kDatabasePatternEdgeOfField * width_deg * 1000.0) / 1000.0;
+  options.nearest_neighbours = patternNeighboursFor(catalog);
+  if (options.nearest_neighbours > 0) options.min_edge_deg = std::round(kDeepDatabaseMinEdgeOfField * width_deg * 1000.0) / 1000.0;
   options.density_radius_deg = std::round(0.5 * width_deg * 1000.0) / 1000.0;
+  // Patterns of the deep catalog are made of all its stars: the thinning keeps the brightest ten
+  // per circle, so the faint ones join only where the sky is sparse, and there they are needed.
+  options.max_magnitude = patternNeighboursFor(catalog) > 0 ? catalog.completeToMagnitude() : kBundledCatalogDepth;
   return options;
 }
 
@@ -198,12 +288,25 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
   std::vector<std::vector<BuiltPattern>> per_chunk(chunks);
   parallelFor(chunks, defaultThreadCount(), [&](int c) {
     for (int s = c * kChunk; s < std::min<int>(stars.size(), (c + 1) * kChunk); ++s) {
-      patternsFrom(stars[s], catalog, is_pattern_star, options, db.bin_width_, per_chunk[c]);
+      if (options.nearest_neighbours > 0) {
+        nearestNeighbourPatternsFrom(stars[s], catalog, is_pattern_star, options, db.bin_width_, per_chunk[c]);
+      } else {
+        patternsFrom(stars[s], catalog, is_pattern_star, options, db.bin_width_, per_chunk[c]);
+      }
     }
   });
   std::vector<BuiltPattern> all;
   for (auto& chunk : per_chunk) all.insert(all.end(), chunk.begin(), chunk.end());
   std::stable_sort(all.begin(), all.end(), [](const BuiltPattern& a, const BuiltPattern& b) { return a.key < b.key; });
+  if (options.nearest_neighbours > 0) {
+    // The same four stars reached from two of them: one copy (equal sets have equal keys).
+    std::stable_sort(all.begin(), all.end(), [](const BuiltPattern& a, const BuiltPattern& b) {
+      return a.key != b.key ? a.key < b.key : a.pattern.stars < b.pattern.stars;
+    });
+    all.erase(std::unique(all.begin(), all.end(),
+                          [](const BuiltPattern& a, const BuiltPattern& b) { return a.pattern.stars == b.pattern.stars; }),
+              all.end());
+  }
   auto storage = std::make_shared<Storage>();
   storage->patterns.reserve(all.size());
   storage->ratios.reserve(all.size());
@@ -394,13 +497,14 @@ std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, co
 FieldDatabases::FieldDatabases(const StarCatalog& catalog, const CameraModel& nominal, double focal_tolerance,
                                std::string cache_dir)
     : catalog_(catalog), cache_dir_(std::move(cache_dir)) {
-  options_.push_back(patternOptionsFor(nominal));
+  options_.push_back(patternOptionsFor(nominal, catalog));
   for (double factor : {1.0 + focal_tolerance, 1.0 / (1.0 + focal_tolerance)}) {
     CameraModel other = nominal;
     other.focal_mm *= factor;
-    const PatternDatabaseOptions candidate = patternOptionsFor(other);
+    const PatternDatabaseOptions candidate = patternOptionsFor(other, catalog);
     const bool seen = std::any_of(options_.begin(), options_.end(), [&](const PatternDatabaseOptions& o) {
-      return o.max_edge_deg == candidate.max_edge_deg && o.density_radius_deg == candidate.density_radius_deg;
+      return o.max_edge_deg == candidate.max_edge_deg && o.density_radius_deg == candidate.density_radius_deg &&
+             o.max_magnitude == candidate.max_magnitude;
     });
     if (!seen) options_.push_back(candidate);
   }
@@ -435,6 +539,7 @@ PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternD
     std::error_code error;
     std::filesystem::create_directories(cache_dir, error);
     db.save(path, catalog);
+    evictOldestBeyond(cache_dir, cacheLimitBytes(), path);
   } catch (const std::exception&) {
     // A cache that cannot be written costs time on the next call, nothing else.
   }

@@ -40,10 +40,14 @@ SpotFinder SpotFinder::forSensor(const Sensor* sensor, CentroidMethod method, do
 }
 
 SpotList SpotFinder::detect(const LoadedImage& image) const {
-  if (!saturation_from_data) return detectSpots(image, options);
   DetectOptions with_saturation = options;
-  with_saturation.saturation_adu = saturationLevelOf(image);
-  return detectSpots(image, with_saturation);
+  if (saturation_from_data) with_saturation.saturation_adu = saturationLevelOf(image);
+  SpotList spots = detectSpots(image, with_saturation);
+  if (image.date) {
+    spots.epoch_year = image.date->julian_year;
+    spots.epoch_source = image.date->source;
+  }
+  return spots;
 }
 
 FrameStages FrameStages::forSensor(const Sensor& sensor, const StarCatalog& catalog, const FieldDatabases& databases,
@@ -52,14 +56,35 @@ FrameStages FrameStages::forSensor(const Sensor& sensor, const StarCatalog& cata
                      catalog,
                      databases,
                      SpotFinder::forSensor(&sensor, method),
-                     identifyOptionsFor(sensor.nominal, focal_tolerance),
-                     sensor.nominal};
+                     identifyOptionsFor(sensor.nominal, catalog, focal_tolerance),
+                     sensor.nominal,
+                     std::nullopt,
+                     std::make_shared<const CatalogAtEpochs>(catalog)};
 }
 
 SpotList FrameStages::detect(const LoadedImage& image) const { return spot_finder.detect(image); }
 
+const StarCatalog& CatalogAtEpochs::at(double year) const {
+  if (!catalog_.hasProperMotions()) return catalog_;
+  const double epoch = rounded(year);
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto& slot = moved_[epoch];
+  if (!slot) slot = std::make_unique<const StarCatalog>(catalog_.atEpoch(epoch));
+  return *slot;
+}
+
 Identification FrameStages::identifyStars(const SpotList& spots) const {
-  return starcal::identifyStars(spots, identify_camera, catalog, databases, identify_options);
+  const std::optional<double> year = epoch_year ? epoch_year : spots.epoch_year;
+  const StarCatalog& moved = year && epochs ? epochs->at(*year) : catalog;
+  Identification id = starcal::identifyStars(spots, identify_camera, moved, databases, identify_options);
+  if (year) {
+    id.epoch_year = CatalogAtEpochs::rounded(*year);
+    id.epoch_source = epoch_year ? "given (--epoch)" : "image (" + spots.epoch_source + ")";
+  } else {
+    id.epoch_year = 2000.0;
+    id.epoch_source = "none: the image carries no date, J2000.0 assumed (give --epoch)";
+  }
+  return id;
 }
 
 FrameStages::Solution FrameStages::solve(const LoadedImage& image) const {

@@ -7,6 +7,7 @@
 #include <map>
 #include <set>
 
+#include "starcal/deep_catalog.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
@@ -45,7 +46,8 @@ IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, co
                                   const IdentifyJob& job, const BatchHooks& hooks) {
   createDirectories(job.out);
   const FieldDatabases databases(catalog, sensor.nominal, job.focal_tolerance, job.cache_dir);
-  const FrameStages stages = FrameStages::forSensor(sensor, catalog, databases, CentroidMethod::kGaussianFit, job.focal_tolerance);
+  FrameStages stages = FrameStages::forSensor(sensor, catalog, databases, CentroidMethod::kGaussianFit, job.focal_tolerance);
+  stages.epoch_year = job.epoch_year;
   std::vector<Identification> ids(spot_files.size());
   IdentifiedFiles result;
   result.batch = runBatch(static_cast<int>(spot_files.size()), defaultThreadCount(), [&](int i) {
@@ -122,7 +124,7 @@ void refuseMixedInputs(const std::vector<std::string>& files, const std::vector<
 void refuseUnfinishedOrOtherCatalog(const std::vector<std::string>& files, const std::string& catalog_path) {
   std::set<std::string> folders;
   for (const auto& file : files) folders.insert(parentDirectory(file));
-  const std::string checksum = catalog_path.empty() ? "" : fileChecksum(catalog_path);
+  const std::string checksum = catalog_path.empty() ? "" : catalogRecordChecksum(catalog_path);
   for (const auto& folder : folders) {
     requireNoWriterIn(folder);
     const std::string record = joinPath(folder, "run.json");
@@ -176,8 +178,9 @@ CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& i
     ids.push_back(loadIdentification(file));
     checkSizeBelongsToSensor(ids.back().width_px, ids.back().height_px, sensor, file, "the identification's image");
     for (const StarMatch& match : ids.back().matches) {
-      if (catalog.indexOfHr(match.catalog_id) < 0) {
-        throw InputError(file + ": matches HR " + std::to_string(match.catalog_id) + ", which is not in the catalog");
+      if (catalog.indexOf(match.catalog_id) < 0) {
+        throw InputError(file + ": matches " + toString(match.catalog_id) + ", which is not in the catalog (" +
+                         catalog.description() + ")");
       }
     }
   }
@@ -229,7 +232,7 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
   // What a user knows: the believed camera, to 10 %. The first database is timed (no cache).
   const FieldDatabases databases(catalog, believed, kRenderedFocalTolerance, "");
   FrameStages stages = FrameStages::forSensor(sensor, catalog, databases, CentroidMethod::kGaussianFit, kRenderedFocalTolerance);
-  stages.identify_options = identifyOptionsFor(believed, kRenderedFocalTolerance);
+  stages.identify_options = identifyOptionsFor(believed, catalog, kRenderedFocalTolerance);
   stages.identify_camera = believed;
   IdentificationCampaign campaign;
   campaign.seed = seed;

@@ -1,3 +1,4 @@
+#include "starcal/deep_catalog.hpp"
 #include "starcal/real_frames.hpp"
 
 #include <algorithm>
@@ -60,20 +61,19 @@ double focalGuessPx(const ReferenceSolve& reference, const std::vector<Reference
   return 0.0;
 }
 
-// Pattern databases by the nominal field's cache file name: frames of one camera share them.
+// Pattern databases by the nominal field's cache file name (which names the catalog too): frames of
+// one camera share them.
 class DatabaseShelf {
  public:
-  DatabaseShelf(const StarCatalog& catalog, std::string cache_dir, double tolerance)
-      : catalog_(catalog), cache_dir_(std::move(cache_dir)), tolerance_(tolerance) {}
-  const FieldDatabases& forCamera(const CameraModel& nominal) {
-    const std::string key = PatternDatabase::cacheFileName(catalog_, patternOptionsFor(nominal));
+  DatabaseShelf(std::string cache_dir, double tolerance) : cache_dir_(std::move(cache_dir)), tolerance_(tolerance) {}
+  const FieldDatabases& forCamera(const StarCatalog& catalog, const CameraModel& nominal) {
+    const std::string key = PatternDatabase::cacheFileName(catalog, patternOptionsFor(nominal, catalog));
     auto& slot = shelf_[key];
-    if (!slot) slot = std::make_unique<FieldDatabases>(catalog_, nominal, tolerance_, cache_dir_);
+    if (!slot) slot = std::make_unique<FieldDatabases>(catalog, nominal, tolerance_, cache_dir_);
     return *slot;
   }
 
  private:
-  const StarCatalog& catalog_;
   std::string cache_dir_;
   double tolerance_;
   std::map<std::string, std::unique_ptr<FieldDatabases>> shelf_;
@@ -85,7 +85,7 @@ class DatabaseShelf {
 // unchecked.
 void checkMatches(const Identification& id, const ReferenceSolve& reference, const StarCatalog& catalog, RealFrameCheck& check) {
   for (const auto& match : id.matches) {
-    const CatalogStar& star = catalog.stars()[catalog.indexOfHr(match.catalog_id)];
+    const CatalogStar& star = catalog.stars()[catalog.indexOf(match.catalog_id)];
     const ReferenceStar* at_spot = nullptr;
     const ReferenceStar* same_star = nullptr;
     double nearest_px = kSameSpotPx;
@@ -141,7 +141,7 @@ RealFrameCheck checkFrame(const FrameInput& input, const StarCatalog& catalog, D
     throw InputError(input.image_path + ": image size differs from its reference's width_px/height_px");
   }
   // The per-frame path of every command (run --from-images, detect + identify).
-  const FrameStages stages = FrameStages::forSensor(input.camera, catalog, shelf.forCamera(input.camera.nominal),
+  const FrameStages stages = FrameStages::forSensor(input.camera, catalog, shelf.forCamera(catalog, input.camera.nominal),
                                                     CentroidMethod::kGaussianFit, options.focal_tolerance);
   const auto start = std::chrono::steady_clock::now();
   const FrameStages::Solution result = stages.solve(image);
@@ -177,7 +177,7 @@ RealFrameCheck checkFrame(const FrameInput& input, const StarCatalog& catalog, D
 nlohmann::json numberOrNull(double value) { return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(); }
 
 RealGroupCheck checkGroup(const std::vector<std::string>& stems, const std::map<std::string, FrameInput>& inputs,
-                          const std::map<std::string, Identification>& ids, const StarCatalog& catalog) {
+                          const std::map<std::string, Identification>& ids, const CatalogShelf& catalogs) {
   RealGroupCheck group;
   group.images = stems;
   std::vector<Identification> members;
@@ -196,7 +196,7 @@ RealGroupCheck checkGroup(const std::vector<std::string>& stems, const std::map<
   }
   const CameraModel& nominal = inputs.at(stems.front()).camera.nominal;
   try {
-    const CalibrationResult result = calibrateWithPolicy(calibrationFrames(members, catalog), nominal);
+    const CalibrationResult result = calibrateWithPolicy(calibrationFrames(members, catalogs.forCamera(nominal)), nominal);
     group.calibrated = true;
     group.focal_px = result.camera.focal_mm / result.camera.pitch_mm;
     group.focal_error_percent = 100.0 * (group.focal_px / group.reference_mean_focal_px - 1.0);
@@ -232,7 +232,7 @@ ReferenceSolve loadReferenceSolve(const std::string& path) {
   return r;
 }
 
-RealEvaluation evaluateRealFrames(const std::string& dir, const StarCatalog& catalog, const RealEvalOptions& options) {
+RealEvaluation evaluateRealFrames(const std::string& dir, const std::string& catalog_choice, const RealEvalOptions& options) {
   std::vector<ReferenceSolve> references;
   std::vector<std::string> stems;
   for (const auto& path : referencesIn(dir)) {
@@ -240,7 +240,8 @@ RealEvaluation evaluateRealFrames(const std::string& dir, const StarCatalog& cat
     stems.push_back(stemOf(path));
   }
   RealEvaluation evaluation;
-  DatabaseShelf shelf(catalog, options.cache_dir, options.focal_tolerance);
+  const CatalogShelf catalogs(catalog_choice, options.cache_dir);
+  DatabaseShelf shelf(options.cache_dir, options.focal_tolerance);
   std::map<std::string, FrameInput> inputs;
   std::map<std::string, Identification> ids;
   for (std::size_t i = 0; i < references.size(); ++i) {
@@ -250,7 +251,7 @@ RealEvaluation evaluateRealFrames(const std::string& dir, const StarCatalog& cat
     FrameInput input{image_path, references[i],
                      sensorFromFocalLength(references[i].width_px, references[i].height_px, guess_px * kAssumedPitchMm,
                                            kAssumedPitchMm, image_path)};
-    RealFrameCheck check = checkFrame(input, catalog, shelf, options, &ids[stems[i]]);
+    RealFrameCheck check = checkFrame(input, catalogs.forCamera(input.camera.nominal), shelf, options, &ids[stems[i]]);
     inputs.emplace(stems[i], std::move(input));
     if (check.reference_solved) {
       ++evaluation.solvable;
@@ -264,7 +265,7 @@ RealEvaluation evaluateRealFrames(const std::string& dir, const StarCatalog& cat
     }
     evaluation.frames.push_back(std::move(check));
   }
-  for (const auto& group : options.groups) evaluation.groups.push_back(checkGroup(group, inputs, ids, catalog));
+  for (const auto& group : options.groups) evaluation.groups.push_back(checkGroup(group, inputs, ids, catalogs));
   return evaluation;
 }
 

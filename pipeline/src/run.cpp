@@ -7,6 +7,7 @@
 #include <map>
 #include <memory>
 
+#include "starcal/deep_catalog.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
@@ -111,16 +112,22 @@ void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, 
   record.processed = true;
 }
 
+// The run's catalog as run.json names it: the CSV's file name, or "deep"; its checksum the CSV's,
+// or (the deep catalog being read from Stellarium's files) their folder.
+std::string catalogName(const std::string& catalog) { return catalogRecordName(catalog); }
+std::string catalogChecksum(const std::string& catalog) { return catalogRecordChecksum(catalog); }
+
 // What makes a run the run it is (not resume or force): stored as run.json in its folder, so
 // that a later --resume or rerun can tell whether the folder is its own.
 nlohmann::json runIdentity(const RunOptions& options) {
   nlohmann::json identity;
   identity["sensor"] = options.sensor_label;
   identity["sensor_contents"] = toJson(options.sensor);
-  identity["catalog"] = fileName(options.catalog);
+  identity["catalog"] = catalogName(options.catalog);
   // By content too: another catalog under the same name must not share a folder.
-  identity["catalog_checksum"] = fileChecksum(options.catalog);
+  identity["catalog_checksum"] = catalogChecksum(options.catalog);
   identity["centroid_method"] = options.method;
+  if (options.epoch_year) identity["epoch_year"] = *options.epoch_year;
   if (options.simulate()) {
     identity["frames"] = options.frames;
     identity["seed"] = options.seed;
@@ -380,9 +387,13 @@ RunOptions optionsOfShards(const ShardFolder& first, const std::string& out, con
   RunOptions options;
   options.sensor = sensorFromJson(identity.at("sensor_contents"), joinPath(first.dir, "run.json"));
   options.sensor_label = identity.at("sensor").get<std::string>();
-  options.catalog = catalog;
-  if (fileName(catalog) != identity.at("catalog").get<std::string>() ||
-      (identity.contains("catalog_checksum") && identity.at("catalog_checksum") != fileChecksum(catalog))) {
+  // "auto": the catalog the shards name.
+  const std::string named = identity.at("catalog").get<std::string>();
+  options.catalog = catalog != kAutomaticCatalog ? resolvedCatalogChoice(catalog, options.sensor.nominal)
+                    : named == kDeepCatalog       ? std::string(kDeepCatalog)
+                                                  : defaultCatalogPath();
+  if (catalogName(options.catalog) != named ||
+      (identity.contains("catalog_checksum") && identity.at("catalog_checksum") != catalogChecksum(options.catalog))) {
     throw InputError(catalog + ": the shards were made with another catalog (" + identity.at("catalog").get<std::string>() +
                      ", checksum " + identity.value("catalog_checksum", "not recorded") + ")");
   }
@@ -427,7 +438,7 @@ const CalibrationResult* RunResult::joint() const {
 }
 
 RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
-  RunResult result(options.sensor, StarCatalog::load(options.catalog), options.simulate());
+  RunResult result(options.sensor, catalogFor(options.catalog, options.sensor.nominal, options.cache_dir), options.simulate());
   result.started = std::chrono::steady_clock::now();
   const nlohmann::json identity = runIdentity(options);
   const auto attitudes = planFrames(options, result.frames);
@@ -435,9 +446,10 @@ RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
   // Rendered frames come from a camera known to a few %; real images from a rough guess.
   const double tolerance = result.simulate ? kRenderedFocalTolerance : options.focal_tolerance;
   const FieldDatabases databases(result.catalog, result.sensor.nominal, tolerance, options.cache_dir);
-  const RunContext context{options, result.sensor, result.catalog,
-                           FrameStages::forSensor(result.sensor, result.catalog, databases,
-                                                  centroidMethodFromString(options.method), tolerance)};
+  FrameStages stages =
+      FrameStages::forSensor(result.sensor, result.catalog, databases, centroidMethodFromString(options.method), tolerance);
+  stages.epoch_year = options.epoch_year;
+  const RunContext context{options, result.sensor, result.catalog, stages};
   const BatchOutcome batch = runBatch(
       static_cast<int>(result.frames.size()), defaultThreadCount(),
       [&](int i) { processFrame(context, attitudes[i], result.frames[i]); }, hooks);
@@ -454,7 +466,7 @@ RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::str
   if (shard_dirs.empty()) throw InputError("merge: no shard folders given");
   const std::vector<ShardFolder> shards = shardsOfOneRun(shard_dirs);
   const RunOptions options = optionsOfShards(shards.front(), out, catalog, force);
-  RunResult result(options.sensor, StarCatalog::load(options.catalog), options.simulate());
+  RunResult result(options.sensor, catalogFor(options.catalog, options.sensor.nominal, options.cache_dir), options.simulate());
   result.started = std::chrono::steady_clock::now();
   const std::vector<std::string> images = options.simulate() ? std::vector<std::string>{} : imagesIn(options.from_images);
   BatchOutcome batch;

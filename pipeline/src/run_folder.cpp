@@ -1,5 +1,7 @@
 #include "starcal/run_folder.hpp"
 
+#include "starcal/deep_catalog.hpp"
+
 #include <fcntl.h>
 #include <sys/file.h>
 #include <unistd.h>
@@ -149,6 +151,14 @@ bool foldersOverlap(const std::string& a, const std::string& b) {
     return !relative.empty() && *relative.begin() != "..";
   };
   return within(pa, pb) || within(pb, pa);
+}
+
+std::string catalogRecordName(const std::string& resolved) {
+  return resolved == kDeepCatalog ? resolved : std::filesystem::path(resolved).filename().string();
+}
+
+std::string catalogRecordChecksum(const std::string& resolved) {
+  return resolved == kDeepCatalog ? "stellarium " + stellariumStarsDir() : fileChecksum(resolved);
 }
 
 }  // namespace starcal

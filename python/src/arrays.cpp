@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "bindings.hpp"
+#include "starcal/deep_catalog.hpp"
 #include "starcal/error.hpp"
 
 namespace starcal::python {
@@ -146,7 +147,9 @@ struct SpotRecord {
   std::uint8_t flags;
 };
 struct MatchRecord {
-  std::int32_t spot, hr;
+  std::int32_t spot;
+  char catalog[4];  // "HR", "HIP", "STL", NUL-padded
+  std::int64_t catalog_id;
   double x_px, y_px, ra_deg, dec_deg, residual_px;
 };
 
@@ -181,7 +184,8 @@ py::dtype spotDtype() {
 
 py::dtype matchDtype() {
   return recordDtype({{"spot", "i4", offsetof(MatchRecord, spot)},
-                      {"hr", "i4", offsetof(MatchRecord, hr)},
+                      {"catalog", "S4", offsetof(MatchRecord, catalog)},
+                      {"catalog_id", "i8", offsetof(MatchRecord, catalog_id)},
                       {"x_px", "f8", offsetof(MatchRecord, x_px)},
                       {"y_px", "f8", offsetof(MatchRecord, y_px)},
                       {"ra_deg", "f8", offsetof(MatchRecord, ra_deg)},
@@ -332,11 +336,13 @@ py::array matchArray(const Solution& solution) {
   const double unknown = std::nan("");
   for (const StarMatch& match : id.matches) {
     out->spot = match.spot;
-    out->hr = match.catalog_id;
+    const std::string code = catalogueCode(match.catalog_id.catalogue);
+    std::memcpy(out->catalog, code.data(), std::min(code.size(), sizeof out->catalog));
+    out->catalog_id = match.catalog_id.number;
     out->x_px = match.x_px;
     out->y_px = match.y_px;
     out->ra_deg = out->dec_deg = out->residual_px = unknown;
-    if (const int index = catalog.indexOfHr(match.catalog_id); index >= 0) {
+    if (const int index = catalog.indexOf(match.catalog_id); index >= 0) {
       const CatalogStar& star = catalog.stars()[index];
       out->ra_deg = star.ra_deg;
       out->dec_deg = star.dec_deg;
@@ -391,7 +397,7 @@ void checkThreshold(double threshold_sigma) {
   }
 }
 
-std::string catalogPathOr(const py::object& catalog) { return catalog.is_none() ? defaultCatalogPath() : pathOf(catalog); }
+std::string catalogPathOr(const py::object& catalog) { return catalog.is_none() ? std::string(kAutomaticCatalog) : pathOf(catalog); }
 
 std::string pathOf(const py::object& path) {
   if (!isPath(path)) throw py::type_error("expected a path (str or os.PathLike), got " + typeName(path));

@@ -25,7 +25,7 @@ namespace py = pybind11;
 
 // ------------------------------------------------------------------ the camera and what it caches
 
-// A star catalog with the file it was read from (ids are that file's HR numbers).
+// A star catalog with what --catalog called it ("auto", "bsc", "deep" or a CSV path).
 struct LoadedCatalog {
   std::string path;
   StarCatalog stars;

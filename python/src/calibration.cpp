@@ -141,7 +141,8 @@ py::list outliersOf(const CalibrationResult& result) {
   for (const auto& outlier : result.outliers) {
     py::dict entry;
     entry["frame"] = outlier.frame;
-    entry["hr"] = outlier.catalog_id;
+    entry["catalog"] = catalogueCode(outlier.catalog_id.catalogue);
+    entry["catalog_id"] = outlier.catalog_id.number;
     entry["median_residual_arcsec"] = outlier.median_residual_arcsec;
     out.append(entry);
   }

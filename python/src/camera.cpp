@@ -5,6 +5,7 @@
 #include <cstdlib>
 
 #include "bindings.hpp"
+#include "starcal/deep_catalog.hpp"
 #include "starcal/json_io.hpp"
 
 namespace starcal::python {
@@ -30,7 +31,7 @@ Camera::Camera(Sensor sensor) : sensor_(std::make_shared<const Sensor>(std::move
 std::shared_ptr<const LoadedCatalog> Camera::catalogLocked(const std::string& path) const {
   if (const auto found = catalogs_.find(path); found != catalogs_.end()) return found->second;
   // Kept only once it has loaded: a path that failed is tried again next time.
-  auto loaded = std::make_shared<const LoadedCatalog>(LoadedCatalog{path, StarCatalog::load(path)});
+  auto loaded = std::make_shared<const LoadedCatalog>(LoadedCatalog{path, catalogFor(path, sensor_->nominal, defaultPatternCacheDir())});
   catalogs_.emplace(path, loaded);
   return loaded;
 }

@@ -196,8 +196,9 @@ identified are None and ``reason`` says why.
           "Fitted focal length / nominal focal length.")
       .def_property_readonly(
           "matches", [](Self s) { return matchArray(s); },
-          "Structured array, one record per matched star: spot (index into spots), hr (the star's Bright Star "
-          "Catalogue HR number: the .id.json's catalog_id), x_px, y_px (the spot), ra_deg, dec_deg (the catalog's "
+          "Structured array, one record per matched star: spot (index into spots), catalog (b'HR' for the "
+          "bundled Bright Star Catalogue, b'HIP' or b'STL' for the deep one) and catalog_id (its number, as in the "
+          ".id.json), x_px, y_px (the spot), ra_deg, dec_deg (the catalog's "
           "J2000 position), residual_px (spot to where camera_estimate and the attitude put the star).")
       .def_property_readonly(
           "spots", [](Self s) { return spotArray(s.spots); },

@@ -191,7 +191,7 @@ RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, cons
     const auto track = smearTrack(camera, star.bearing, rate, exposure, detector.psf_sigma_px, options.motion_smear);
     if (track.empty()) continue;
     depositStar(track, electrons, detector.psf_sigma_px, width, height, signal, touched, touched_list);
-    truth.stars.push_back({entry.hr, entry.vmag, star.pixel.x(), star.pixel.y(), star.ideal_pixel.x(),
+    truth.stars.push_back({entry.id, entry.vmag, star.pixel.x(), star.pixel.y(), star.ideal_pixel.x(),
                            star.ideal_pixel.y(), electrons, isOnDetector(camera, star.pixel)});
   }
   std::sort(truth.stars.begin(), truth.stars.end(),

@@ -59,9 +59,9 @@ void drawDistortion(cv::Mat& view, const CameraModel& c, double scale) {
 }
 
 std::string starLabel(const StarMatch& match, const StarCatalog* catalog) {
-  std::string label = "HR " + std::to_string(match.catalog_id);
+  std::string label = toString(match.catalog_id);
   if (!catalog) return label;
-  const int index = catalog->indexOfHr(match.catalog_id);
+  const int index = catalog->indexOf(match.catalog_id);
   if (index >= 0 && !catalog->stars()[index].name.empty()) label += " " + catalog->stars()[index].name;
   return label;
 }

@@ -28,7 +28,7 @@ std::vector<CalibrationFrame> syntheticFrames(const CameraModel& truth, int fram
     for (int s = 0; s < stars_per_frame; ++s) {
       const Eigen::Vector2d px(pixel(rng), pixel(rng));
       const Eigen::Vector3d reference = inertial_from_camera * bearingFromPixel(truth, px);
-      frame.stars.push_back({s + 1, px.x() + (noise_px > 0 ? noise(rng) : 0.0), px.y() + (noise_px > 0 ? noise(rng) : 0.0),
+      frame.stars.push_back({hrStar(s + 1), px.x() + (noise_px > 0 ? noise(rng) : 0.0), px.y() + (noise_px > 0 ? noise(rng) : 0.0),
                              reference});
     }
     out.push_back(frame);
@@ -117,8 +117,8 @@ TEST(Calibrate, QualityIsWeakForADozenStarsAndGoodForManyFrames) {
 
 TEST(Calibrate, AnalyticJacobianMatchesFiniteDifferences) {
   const CameraModel camera{44.0, 0.1, -0.2, 0.015, 1024, 1024, 4e-4, 2e-6, -1e-8};
-  const CalibrationStar a{1, 100.0, 900.0, unitVectorFromRaDec(10, 20)};
-  const CalibrationStar b{2, 800.0, 300.0, unitVectorFromRaDec(14, 28)};
+  const CalibrationStar a{hrStar(1), 100.0, 900.0, unitVectorFromRaDec(10, 20)};
+  const CalibrationStar b{hrStar(2), 800.0, 300.0, unitVectorFromRaDec(14, 28)};
   const PairResidual analytic = pairResidual(camera, a, b);
   const double steps[6] = {1e-5, 1e-6, 1e-6, 1e-9, 1e-11, 1e-13};
   for (int p = 0; p < 6; ++p) {
@@ -222,7 +222,7 @@ TEST(Calibrate, KeepingPairValuesOrNotGivesTheSameResultToTheBit) {
   for (int f = 0; f < 12; f += 3) {
     const std::string name = "synthetic" + std::to_string(f);
     EXPECT_TRUE(std::any_of(kept.outliers.begin(), kept.outliers.end(),
-                            [&](const auto& o) { return o.frame == name && o.catalog_id == 5; }))
+                            [&](const auto& o) { return o.frame == name && o.catalog_id == hrStar(5); }))
         << name;
   }
 }
@@ -239,7 +239,7 @@ TEST(Calibrate, PairAngleErrorsAreExactFromArcsecondsToDegrees) {
     const double turn = 1e-6 * std::pow(10.0, 5.3 * s / 59.0) * unit(rng);
     const Eigen::Vector3d axis = Eigen::Vector3d(unit(rng), unit(rng), unit(rng)).normalized();
     const Eigen::Vector3d reference = Eigen::AngleAxisd(turn, axis) * bearingFromPixel(kNominal, {x, y});
-    frames[0].stars.push_back({s + 1, x, y, reference});
+    frames[0].stars.push_back({hrStar(s + 1), x, y, reference});
   }
   const auto errors = pairAngleErrors(frames, kNominal);
   auto angle = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {

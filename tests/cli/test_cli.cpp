@@ -216,7 +216,7 @@ TEST_F(Cli, CalibrationWithoutEnoughDataSaysSoWithExitCodeFour) {
   Identification id;
   id.width_px = id.height_px = 1024;
   id.solved = true;
-  id.matches = {{0, 2491, 100.0, 100.0}, {1, 2294, 300.0, 500.0}};
+  id.matches = {{0, hrStar(2491), 100.0, 100.0}, {1, hrStar(2294), 300.0, 500.0}};
   writeJsonFile(path("few.id.json"), toJson(id));
   expectError(starcal("calibrate " + path("few.id.json") + " --out " + path("cal.json")), 4,
               "few.id.json");

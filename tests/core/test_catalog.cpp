@@ -18,16 +18,16 @@ const StarCatalog& bundled() {
 TEST(Catalog, BundledBrightStarCatalogueHasAllStarsAndFamousOnes) {
   const auto& catalog = bundled();
   EXPECT_EQ(catalog.stars().size(), 9096u);
-  const auto& sirius = catalog.stars()[catalog.indexOfHr(2491)];
+  const auto& sirius = catalog.stars()[catalog.indexOf(hrStar(2491))];
   EXPECT_NEAR(sirius.vmag, -1.46, 1e-9);
   EXPECT_NEAR(sirius.ra_deg, 101.2875, 1e-3);
   EXPECT_NEAR(sirius.dec_deg, -16.7161, 1e-3);
   EXPECT_NE(sirius.name.find("CMa"), std::string::npos);
-  const auto& vega = catalog.stars()[catalog.indexOfHr(7001)];
+  const auto& vega = catalog.stars()[catalog.indexOf(hrStar(7001))];
   EXPECT_NEAR(vega.vmag, 0.03, 1e-9);
-  const auto& polaris = catalog.stars()[catalog.indexOfHr(424)];
+  const auto& polaris = catalog.stars()[catalog.indexOf(hrStar(424))];
   EXPECT_GT(polaris.dec_deg, 89.0);
-  EXPECT_EQ(catalog.indexOfHr(999999), -1);
+  EXPECT_EQ(catalog.indexOf(hrStar(999999)), -1);
 }
 
 TEST(Catalog, ConeQueryMatchesBruteForce) {

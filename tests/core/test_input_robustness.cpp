@@ -168,7 +168,7 @@ TEST(NonRegularFiles, AStarCatalogThatIsAFifoIsRefusedNotWaitedOn) {
 // like a damaged cache, and never waited on.
 TEST(NonRegularFiles, APatternCacheThatIsAFifoIsRebuiltNotWaitedOn) {
   const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
-  const PatternDatabaseOptions options = patternOptionsFor(loadSensor(assetPath("sensors/he2016.json")).nominal);
+  const PatternDatabaseOptions options = patternOptionsFor(loadSensor(assetPath("sensors/he2016.json")).nominal, catalog);
   const std::string cache_dir = scratchPath("cache");
   fs::create_directories(cache_dir);
   const std::string fifo = fifoAt(cache_dir + "/" + PatternDatabase::cacheFileName(catalog, options));

@@ -43,11 +43,11 @@ TEST(JsonRoundTrip, TruthAndSpots) {
 TEST(JsonRoundTrip, SolvedAndFailedIdentifications) {
   const auto& s = sample();
   const FieldDatabases databases(s.catalog, s.sensor.nominal, 0.10, "");
-  const Identification solved = identifyStars(s.spots, s.sensor.nominal, s.catalog, databases, identifyOptionsFor(s.sensor.nominal));
+  const Identification solved = identifyStars(s.spots, s.sensor.nominal, s.catalog, databases, identifyOptionsFor(s.sensor.nominal, s.catalog));
   ASSERT_TRUE(solved.solved) << solved.reason;
   SpotList three = s.spots;
   three.spots.resize(3);
-  const Identification failed = identifyStars(three, s.sensor.nominal, s.catalog, databases, identifyOptionsFor(s.sensor.nominal));
+  const Identification failed = identifyStars(three, s.sensor.nominal, s.catalog, databases, identifyOptionsFor(s.sensor.nominal, s.catalog));
   ASSERT_FALSE(failed.solved);
   for (const Identification& id : {solved, failed}) {
     const std::string first = toJson(id).dump(2);

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "starcal/detect.hpp"
@@ -265,6 +266,54 @@ TEST(Detect, AccuracyAgainstRenderTruthOnASeededBatch) {
   EXPECT_EQ(json["completeness_snr_ge_10"].get<double>(), evaluation.completenessSnrGe10());
   EXPECT_EQ(json["centroid_snr_ge_20"]["rms_per_axis_px"].get<double>(), centroid.rms_per_axis_px);
   EXPECT_EQ(json["by_snr"].size(), evaluation.by_snr.size());
+}
+
+// A sensor whose noise comes in single-pixel spikes (a high-gain CMOS at short exposure: a tenth
+// of its pixels several sigma up, clipped at black): thresholds on single pixels would find
+// thousands of noise "spots". Such a frame is searched on the image smoothed by the PSF, and its
+// stars come first.
+Image spikyFrame(bool spikes, std::vector<Eigen::Vector2d>& stars) {
+  std::mt19937_64 rng(77);
+  std::normal_distribution<double> gaussian(0.0, 1.0);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  std::exponential_distribution<double> spike(1.0 / 8.0);
+  Image image{400, 300, std::vector<float>(400 * 300)};
+  for (auto& p : image.pixels) {
+    double v = 2.0 + gaussian(rng);
+    if (spikes && uniform(rng) < 0.12) v += spike(rng);
+    p = static_cast<float>(std::round(std::max(0.0, v)));
+  }
+  stars.clear();
+  for (int k = 0; k < 12; ++k) {
+    const Eigen::Vector2d at(30.0 + 340.0 * uniform(rng), 30.0 + 240.0 * uniform(rng));
+    stars.push_back(at);
+    const double amplitude = 25.0 + 10.0 * k;
+    for (int y = static_cast<int>(at.y()) - 6; y <= static_cast<int>(at.y()) + 6; ++y) {
+      for (int x = static_cast<int>(at.x()) - 6; x <= static_cast<int>(at.x()) + 6; ++x) {
+        const double r2 = (x - at.x()) * (x - at.x()) + (y - at.y()) * (y - at.y());
+        image.pixels[static_cast<std::size_t>(y) * image.width + x] += static_cast<float>(std::round(amplitude * std::exp(-0.5 * r2 / 1.44)));
+      }
+    }
+  }
+  return image;
+}
+
+TEST(Detect, NoiseInSinglePixelSpikesIsSearchedOnTheSmoothedImageAndTheStarsComeFirst) {
+  std::vector<Eigen::Vector2d> stars;
+  DetectOptions options;
+  options.psf_sigma_px = 1.2;
+  options.min_noise_adu = 1.0;  // an integer file
+  const SpotList spiky = detectSpots(spikyFrame(true, stars), options);
+  EXPECT_NE(spiky.note.find("spikes"), std::string::npos) << spiky.note;
+  ASSERT_GE(spiky.spots.size(), stars.size());
+  int found_first = 0;
+  for (std::size_t i = 0; i < stars.size(); ++i) {
+    for (const auto& star : stars) found_first += std::hypot(spiky.spots[i].x_px - star.x(), spiky.spots[i].y_px - star.y()) < 0.5;
+  }
+  EXPECT_EQ(found_first, static_cast<int>(stars.size())) << "the brightest spots are the stars, centred to 0.5 px";
+  // Gaussian noise alone is detected as always.
+  const SpotList plain = detectSpots(spikyFrame(false, stars), options);
+  EXPECT_TRUE(plain.note.empty()) << plain.note;
 }
 
 }  // namespace

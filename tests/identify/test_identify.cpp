@@ -152,7 +152,7 @@ TEST(Identify, FieldsFromEightToFortyDegreesAreIdentifiedWithoutAWrongMatch) {
   for (const char* name : {"sensors/wide40.json", "sensors/narrow8.json"}) {
     const Sensor sensor = loadSensor(assetPath(name));
     const FieldDatabases databases(w.catalog, sensor.nominal, 0.10, "");
-    const IdentifyOptions options = identifyOptionsFor(sensor.nominal, 0.10);
+    const IdentifyOptions options = identifyOptionsFor(sensor.nominal, w.catalog, 0.10);
     std::mt19937_64 rng(11);
     std::vector<FrameIdentification> results;
     for (int i = 0; i < 12; ++i) {

@@ -16,7 +16,7 @@ namespace {
 struct CacheFixture : ::testing::Test {
   StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
   std::string dir = (std::filesystem::temp_directory_path() / ("starcal-cache-test-" + std::to_string(::getpid()))).string();
-  PatternDatabaseOptions options = patternOptionsFor(loadSensor(assetPath("sensors/he2016.json")).nominal);
+  PatternDatabaseOptions options = patternOptionsFor(loadSensor(assetPath("sensors/he2016.json")).nominal, catalog);
   void SetUp() override { std::filesystem::remove_all(dir); }
   void TearDown() override { std::filesystem::remove_all(dir); }
   std::string path() const { return dir + "/" + PatternDatabase::cacheFileName(catalog, options); }
@@ -24,11 +24,11 @@ struct CacheFixture : ::testing::Test {
 
 TEST(PatternOptions, TwentyDegreeFieldGetsTheDefaultsAndNarrowerFieldsShorterEdges) {
   const Sensor he2016 = loadSensor(assetPath("sensors/he2016.json"));
-  const PatternDatabaseOptions wide = patternOptionsFor(he2016.nominal);
+  const PatternDatabaseOptions wide = patternOptionsFor(he2016.nominal, StarCatalog::load(defaultCatalogPath()));
   EXPECT_DOUBLE_EQ(wide.max_edge_deg, PatternDatabaseOptions{}.max_edge_deg);
   EXPECT_DOUBLE_EQ(wide.density_radius_deg, PatternDatabaseOptions{}.density_radius_deg);
   const CameraModel narrow = sensorFromFieldOfView(512, 512, 10.0, "test").nominal;
-  EXPECT_NEAR(patternOptionsFor(narrow).max_edge_deg, 8.0, 0.2);
+  EXPECT_NEAR(patternOptionsFor(narrow, StarCatalog::load(defaultCatalogPath())).max_edge_deg, 8.0, 0.2);
   EXPECT_NEAR(fieldOfView(narrow).width_deg, 10.0, 1e-9);
 }
 

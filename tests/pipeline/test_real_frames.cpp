@@ -11,6 +11,7 @@
 
 #include <unistd.h>
 
+#include "starcal/deep_catalog.hpp"
 #include "starcal/frames.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/identify_eval.hpp"
@@ -65,7 +66,7 @@ TEST(RealFrames, SolvedFramesAreRightOrRefusedAndTheNegativeFrameIsRefused) {
   options.groups = {std::filesystem::exists(realFramesDir() + "/pifinder_orion_bad.png")
                         ? std::vector<std::string>{"pifinder_orion_bad", "pifinder_pifinder_debug", "pifinder_pifinder_debug_01"}
                         : std::vector<std::string>{"cedar_jan1_g90_e100ms", "cedar_jan1_g90_e50ms"}};
-  const RealEvaluation evaluation = evaluateRealFrames(realFramesDir(), catalog, options);
+  const RealEvaluation evaluation = evaluateRealFrames(realFramesDir(), kAutomaticCatalog, options);
   EXPECT_EQ(evaluation.wrong_frames, 0) << evaluation.text();
   EXPECT_EQ(evaluation.refused_negatives, evaluation.negatives);
   // 16 of 17 on the day this was written (cedar_tree: a lit tree fills half the frame).
@@ -93,7 +94,7 @@ TEST(RealFrames, MirroredForeignAndRandomSpotsAreRefused) {
   const CameraModel& nominal = camera.nominal;
   const std::string cache = freshCacheDir();
   const FieldDatabases database(catalog, nominal, 0.15, cache);
-  const IdentifyOptions options = identifyOptionsFor(nominal, 0.15);
+  const IdentifyOptions options = identifyOptionsFor(nominal, catalog, 0.15);
   const FrameStages stages = FrameStages::forSensor(camera, catalog, database, CentroidMethod::kGaussianFit, 0.15);
   const FrameStages::Solution real = stages.solve(loadImage(image_path));
   ASSERT_TRUE(real.identification.solved) << real.identification.reason;
@@ -105,7 +106,7 @@ TEST(RealFrames, MirroredForeignAndRandomSpotsAreRefused) {
   CameraModel other = nominal;
   other.focal_mm *= 0.5;
   const FieldDatabases other_database(catalog, other, 0.15, cache);
-  EXPECT_FALSE(identifyStars(real.spots, other, catalog, other_database, identifyOptionsFor(other, 0.15)).solved);
+  EXPECT_FALSE(identifyStars(real.spots, other, catalog, other_database, identifyOptionsFor(other, catalog, 0.15)).solved);
 
   SpotList random = real.spots;
   std::mt19937_64 rng(7);

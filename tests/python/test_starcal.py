@@ -473,9 +473,10 @@ def test_a_solution_says_where_the_frame_looks_and_which_stars_it_holds(cli):
     assert solution.false_match_probability < 1e-9
     # Matches: the .id.json's, with each star's catalog position and its residual.
     matches = solution.matches
-    assert matches.dtype.names == ("spot", "hr", "x_px", "y_px", "ra_deg", "dec_deg", "residual_px")
-    assert [(int(m["spot"]), int(m["hr"]), float(m["x_px"]), float(m["y_px"])) for m in matches] == [
-        (m["spot"], m["catalog_id"], m["x_px"], m["y_px"]) for m in written["matches"]]
+    assert matches.dtype.names == ("spot", "catalog", "catalog_id", "x_px", "y_px", "ra_deg", "dec_deg", "residual_px")
+    assert [(int(m["spot"]), m["catalog"].decode(), int(m["catalog_id"]), float(m["x_px"]), float(m["y_px"]))
+            for m in matches] == [
+        (m["spot"], m.get("catalog", "HR"), m["catalog_id"], m["x_px"], m["y_px"]) for m in written["matches"]]
     # Each residual is the identifier's own: their RMS is the identification's residual.
     assert np.sqrt(np.mean(matches["residual_px"] ** 2)) == pytest.approx(solution.residual_rms_px, rel=1e-6)
     # Every matched star lies within the field around the centre.
@@ -537,7 +538,7 @@ def test_solve_refuses_a_frame_of_another_size():
 
 def test_the_pattern_database_is_cached_where_the_cli_caches_it():
     solve_frame(SOLVABLE[0])
-    cached = list(pathlib.Path(os.environ["STARCAL_CACHE_DIR"]).glob("patterns-v3-*.bin"))
+    cached = list(pathlib.Path(os.environ["STARCAL_CACHE_DIR"]).glob("patterns-v4-*.bin"))
     assert cached, "no pattern database in $STARCAL_CACHE_DIR"
 
 
@@ -600,7 +601,7 @@ def test_the_wcs_header_is_a_tan_sip_header_that_puts_each_matched_spot_on_its_s
     for star in solution.matches:
         off_px = angular_separation_deg(*sky_of_pixel(values, star["x_px"], star["y_px"]), star["ra_deg"],
                                         star["dec_deg"]) * 3600 / solution.pixel_scale_arcsec
-        assert off_px <= 1.1 * star["residual_px"] + 0.02, int(star["hr"])
+        assert off_px <= 1.1 * star["residual_px"] + 0.02, int(star["catalog_id"])
 
 
 def test_astropy_reads_the_wcs_header():
@@ -787,7 +788,8 @@ def test_a_rendered_frame_is_solved_where_it_was_rendered():
     assert angular_separation_deg(solution.boresight_ra_deg, solution.boresight_dec_deg, 83.8, -5.4) < 0.5
     assert solution.roll_deg == pytest.approx(30.0, abs=0.5)
     truth_stars = {star["catalog_id"] for star in truth["stars"]}
-    assert set(solution.matches["hr"].tolist()) <= truth_stars
+    assert set(solution.matches["catalog"].tolist()) == {b"HR"}
+    assert set(solution.matches["catalog_id"].tolist()) <= truth_stars
 
 
 def test_render_refuses_an_impossible_pointing():

@@ -13,7 +13,7 @@ Sensor he2016() { return loadSensor(assetPath("sensors/he2016.json")); }
 // A one-star sky: the star sits at (ra, dec) = (10.3, 35.2), close to the boresight (10, 35).
 StarCatalog oneStar(double vmag) {
   CatalogStar star;
-  star.hr = 1;
+  star.id = hrStar(1);
   star.ra_deg = 10.3;
   star.dec_deg = 35.2;
   star.vmag = vmag;
@@ -124,7 +124,7 @@ TEST(Render, TruthPositionsAgreeWithIndependentOpenCvProjection) {
     const Eigen::Matrix3d rotation = openCvFromCameraRotation() * cameraFromInertial(attitude);
     for (const auto& star : frame.truth.stars) {
       if (!star.on_detector) continue;
-      const Eigen::Vector3d v = rotation * catalog.stars()[catalog.indexOfHr(star.catalog_id)].unit;
+      const Eigen::Vector3d v = rotation * catalog.stars()[catalog.indexOf(star.catalog_id)].unit;
       std::vector<cv::Point2d> projected;
       cv::projectPoints(std::vector<cv::Point3d>{{v.x(), v.y(), v.z()}}, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0),
                         cv_camera.camera_matrix, cv_camera.distortion, projected);

@@ -33,7 +33,7 @@ class Inspect : public ::testing::Test {
     writeImage16(path("frame.png"), frame.width, frame.height, frame.adu);
     const SpotList spots = detectSpots(countsFromFrame(frame), detectOptionsFor(sensor));
     const FieldDatabases databases(catalog, sensor.nominal, 0.10, "");
-    Identification id = identifyStars(spots, sensor.nominal, catalog, databases, identifyOptionsFor(sensor.nominal));
+    Identification id = identifyStars(spots, sensor.nominal, catalog, databases, identifyOptionsFor(sensor.nominal, catalog));
     ASSERT_TRUE(id.solved) << id.reason;
     writeJsonFile(path("elsewhere/frame.spots.json"), toJson(spots));
     writeJsonFile(path("elsewhere/frame.id.json"), toJson(id));

@@ -15,7 +15,7 @@ namespace starcal {
 
 // One identified star: where it was measured and where the catalog says it is.
 struct CalibrationStar {
-  int catalog_id = 0;
+  StarId catalog_id;
   double x_px = 0.0, y_px = 0.0;
   Eigen::Vector3d reference;  // eq. 2, inertial unit vector
 };
@@ -78,7 +78,7 @@ struct CalibrationResult {
   double rms_expected_arcsec = 0.0;
   struct Outlier {
     std::string frame;
-    int catalog_id;
+    StarId catalog_id;
     double median_residual_arcsec;
   };
   std::vector<Outlier> outliers;

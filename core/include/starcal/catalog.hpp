@@ -1,21 +1,27 @@
 #pragma once
-// The star catalog (Yale Bright Star Catalogue, HR numbers as ids) and a field-of-view query.
+// The star catalog (the bundled Yale Bright Star Catalogue with HR numbers, or the deep catalog
+// with HIP numbers) and a field-of-view query.
 #include <Eigen/Core>
+#include <cstdint>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "starcal/attitude.hpp"
 #include "starcal/camera.hpp"
+#include "starcal/star_id.hpp"
 
 namespace starcal {
 
 struct CatalogStar {
-  int hr = 0;
-  double ra_deg = 0.0;
+  StarId id;
+  double ra_deg = 0.0;   // J2000 position at the epoch J2000.0
   double dec_deg = 0.0;
   double vmag = 0.0;
   std::string name;
-  Eigen::Vector3d unit = Eigen::Vector3d::Zero();  // eq. 2
+  double pm_ra_mas_per_year = 0.0;   // proper motion in RA, times cos(dec)
+  double pm_dec_mas_per_year = 0.0;
+  Eigen::Vector3d unit = Eigen::Vector3d::Zero();  // eq. 2, at the catalog's epoch (epochYear())
 };
 
 // A catalog star as it falls on a detector.
@@ -28,14 +34,33 @@ struct VisibleStar {
 
 class StarCatalog {
  public:
-  // Reads the bundled CSV format (hr,ra_deg,dec_deg,vmag,name); throws InputError naming the
-  // file and line on anything malformed, duplicated or out of range.
+  // Reads the bundled CSV format (hr,ra_deg,dec_deg,vmag,name[,pm_ra_mas_per_year,
+  // pm_dec_mas_per_year]); throws InputError naming the file and line on anything malformed,
+  // duplicated or out of range.
   static StarCatalog load(const std::string& path);
-  explicit StarCatalog(std::vector<CatalogStar> stars);
+  // `complete_to`: the magnitude down to which the catalog holds every star (the bundled BSC:
+  // about V 6.5); identification uses it no deeper than that.
+  explicit StarCatalog(std::vector<CatalogStar> stars, std::string description = "BSC", double complete_to = 6.5);
 
   const std::vector<CatalogStar>& stars() const { return stars_; }
-  // Index of the star with this HR number, or -1.
-  int indexOfHr(int hr) const;
+  // Index of the star with this id, or -1.
+  int indexOf(const StarId& id) const;
+  // "BSC" or "deep (HIP + Tycho-2 to V 10.5)": what the catalog is, for messages and reports.
+  const std::string& description() const { return description_; }
+  // The faintest star's magnitude.
+  double faintestMagnitude() const { return faintest_; }
+  double completeToMagnitude() const { return complete_to_; }
+  // How many stars are no fainter than `magnitude`.
+  std::size_t countToMagnitude(double magnitude) const;
+
+  // The same catalog with every star moved by its proper motion to the epoch `year` (Julian
+  // years, 2000.0 = J2000.0): the unit vectors move, ra_deg/dec_deg stay the J2000.0 values (so
+  // that pattern databases built from them are shared by every epoch).
+  StarCatalog atEpoch(double year) const;
+  double epochYear() const { return epoch_year_; }
+  // One star's unit vector at the epoch `year` (its J2000.0 one when it has no proper motion).
+  Eigen::Vector3d unitAtEpoch(int index, double year) const;
+  bool hasProperMotions() const { return has_proper_motions_; }
 
   // Indices of stars within `radius_rad` of `direction` and no fainter than `mag_limit`.
   std::vector<int> queryCone(const Eigen::Vector3d& direction, double radius_rad,
@@ -48,7 +73,13 @@ class StarCatalog {
   void buildZones();
 
   std::vector<CatalogStar> stars_;
-  std::vector<int> hr_to_index_;
+  std::string description_;
+  double faintest_ = 0.0;
+  double complete_to_ = 6.5;
+  bool has_proper_motions_ = false;
+  std::vector<double> sorted_magnitudes_;
+  double epoch_year_ = 2000.0;
+  std::unordered_map<std::uint64_t, int> index_of_id_;
   // Declination zones of kZoneDeg each, holding star indices sorted by RA.
   static constexpr double kZoneDeg = 2.0;
   std::vector<std::vector<int>> zones_;

@@ -2,8 +2,11 @@
 // Frames in memory and on disk: PNG, JPEG and TIFF through libpng, libjpeg and libtiff; FITS and
 // the rest through OpenImageIO in a plugin loaded on first use.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "starcal/image_date.hpp"
 
 namespace starcal {
 
@@ -29,6 +32,8 @@ struct LoadedImage {
   // The same pixels as counts (empty otherwise): single-channel 8/16-bit files, and float files
   // whose values are all whole numbers in 0..65535 (FITS frames of ADC counts).
   Image16 counts;
+  // When it was taken, from the file's EXIF DateTimeOriginal or FITS DATE-OBS (none: unknown).
+  std::optional<ImageDate> date;
 };
 
 // A float frame whose every value is a whole number in 0..65535 (a FITS frame of ADC counts, as

@@ -58,6 +58,11 @@ Sensor loadSensor(const std::string& path);
 void validateSensor(const Sensor& sensor, const std::string& file);
 void validateCamera(const CameraModel& camera, const std::string& file, const std::string& section);
 
+// A star id as "catalog_id" (the number) and "catalog" ("HIP", "STL"; left out for HR, so that
+// files of the bundled catalogue's stars read and write as they always did).
+void addStarId(Json& out, const StarId& id);
+StarId starIdFrom(const FieldReader& fields);
+
 Json toJson(const FrameTruth& truth);
 FrameTruth truthFromJson(const Json& json, const std::string& file);
 FrameTruth loadTruth(const std::string& path);

@@ -6,12 +6,13 @@
 
 #include "starcal/attitude.hpp"
 #include "starcal/camera.hpp"
+#include "starcal/star_id.hpp"
 
 namespace starcal {
 
 // One star of a rendered frame, as the renderer put it there.
 struct TruthStar {
-  int catalog_id = 0;  // HR number
+  StarId catalog_id;  // "HR 2491", "HIP 32349", ...
   double mag = 0.0;
   double x_px = 0.0;  // distorted (where the light lands)
   double y_px = 0.0;
@@ -57,12 +58,16 @@ struct SpotList {
   std::string method;  // centroid method used for every spot
   double background_adu = 0.0;  // median background level
   double noise_adu = 0.0;       // median background noise sigma
+  std::string note;  // how detection departed from its usual way, and why (empty: it did not)
+  // When the image was taken (Julian year), from its FITS DATE-OBS or EXIF DateTimeOriginal.
+  std::optional<double> epoch_year;
+  std::string epoch_source;  // the date it came from ("EXIF DateTimeOriginal 2023:01:01 21:03:44")
   std::vector<Spot> spots;      // brightest first
 };
 
 struct StarMatch {
   int spot = 0;        // index into SpotList::spots
-  int catalog_id = 0;  // HR number
+  StarId catalog_id;   // the catalogue and its number
   double x_px = 0.0;
   double y_px = 0.0;
 };
@@ -98,6 +103,12 @@ struct Identification {
   int predicted_stars = 0;              // catalog stars expected on the frame
   double false_match_probability = 1.0;  // chance of this many matches at a wrong attitude
   double time_ms = 0.0;
+  // The catalog the frame was identified with (StarCatalog::description()), and the epoch its
+  // stars were moved to by their proper motions (Julian year) with where that epoch came from:
+  // "image" (the file's date), "given" (--epoch), "none" (unknown: J2000.0 assumed).
+  std::string star_catalog = "BSC";
+  double epoch_year = 2000.0;
+  std::string epoch_source = "none";
   std::vector<StarMatch> matches;
 };
 

@@ -48,7 +48,8 @@ struct PhaseBin {
 };
 
 struct MissedStar {
-  int frame = 0, catalog_id = 0;
+  int frame = 0;
+  StarId catalog_id;
   double mag = 0, x_px = 0, y_px = 0, snr = 0;
 };
 

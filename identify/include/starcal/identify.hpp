@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "starcal/catalog.hpp"
+#include "starcal/deep_catalog.hpp"
 #include "starcal/sensor.hpp"
 #include "starcal/types.hpp"
 
@@ -31,6 +32,15 @@ inline constexpr double kDatabasePatternEdgeOfField = 0.8;
 inline constexpr double kImagePatternEdgeOfField = 0.75;
 static_assert(kDatabasePatternEdgeOfField > kImagePatternEdgeOfField * 1.05,
               "the database must hold every pattern the identifier can form, with margin");
+// The deep catalog's databases (narrow fields) make each pattern star's patterns with its nearest
+// pattern neighbours only: all of the 25 within reach give a 2 deg field's database of the whole
+// sky gigabytes, the nearest few tens of MB. The bundled catalog's make them with all.
+inline constexpr int kDeepCatalogPatternNeighbours = 6;
+// Their closest pattern pairs, as a fraction of the field: the bundled catalog's fixed 0.2 deg (and
+// the identifier's 0.5 deg) would leave a 2 deg field almost no patterns.
+inline constexpr double kDeepDatabaseMinEdgeOfField = 0.01;
+inline constexpr double kDeepImageMinEdgeOfField = 0.025;
+int patternNeighboursFor(const StarCatalog& catalog);  // 0: all
 
 struct PatternDatabaseOptions {
   double max_magnitude = 6.5;        // catalog stars that may form patterns
@@ -38,6 +48,8 @@ struct PatternDatabaseOptions {
   int density_count = 10;            // ... within this radius of any kept star
   double max_edge_deg = 16.0;        // largest inter-star angle within a pattern
   double ratio_tolerance = 0.02;     // edge-ratio tolerance the bins are sized for
+  int nearest_neighbours = 0;        // > 0: a star's patterns use only its nearest pattern stars
+  double min_edge_deg = 0.2;         // closer pairs give unstable ratios
 };
 
 // Database settings for a camera's field of view (the defaults above are those of a 20 deg
@@ -45,14 +57,16 @@ struct PatternDatabaseOptions {
 // pattern stars per half-width radius, so that any field holds about ten of them whatever its
 // size and every star has the same number of pattern neighbours (the database grows as 1/FOV^2
 // until the catalog runs out of stars).
-PatternDatabaseOptions patternOptionsFor(const CameraModel& nominal);
+// Patterns are made of the catalog's stars to catalogDepthFor(catalog, field): V 6.5 for the
+// bundled catalog, deeper for narrow fields of the deep one.
+PatternDatabaseOptions patternOptionsFor(const CameraModel& nominal, const StarCatalog& catalog);
 
 class PatternDatabase {
  public:
   static PatternDatabase build(const StarCatalog& catalog, const PatternDatabaseOptions& options);
 
   struct Pattern {
-    std::array<std::uint16_t, 4> stars;  // catalog indices
+    std::array<std::uint32_t, 4> stars;  // catalog indices
   };
   // Patterns whose edge ratios lie within the tolerance of `ratios`.
   void lookup(const std::array<double, 5>& ratios, std::vector<std::uint32_t>& out) const;
@@ -143,8 +157,9 @@ struct IdentifyOptions {
 inline constexpr double kWidestFocalTolerance = 0.40;
 
 // Identification settings for a camera: pattern edges up to kImagePatternEdgeOfField of the nominal field width,
-// and the focal length accepted within `focal_tolerance` (fraction) of nominal.
-IdentifyOptions identifyOptionsFor(const CameraModel& nominal, double focal_tolerance = 0.10);
+// the focal length accepted within `focal_tolerance` (fraction) of nominal, and stars verified to
+// the catalog's depth for the field (catalogDepthFor).
+IdentifyOptions identifyOptionsFor(const CameraModel& nominal, const StarCatalog& catalog, double focal_tolerance = 0.10);
 
 // Field of view of a camera (pinhole, degrees) across its width and height.
 struct FieldOfView {

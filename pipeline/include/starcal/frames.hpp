@@ -1,7 +1,11 @@
 #pragma once
 // The per-frame path, written once: render (or load) -> detect -> identify, and the batch runner
 // that takes many frames through it (threads, skip a bad frame and report it, stop on request).
+#include <cmath>
 #include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -38,6 +42,21 @@ struct SpotFinder {
   SpotList detect(const LoadedImage& image) const;
 };
 
+// A catalog moved by its stars' proper motions to each epoch frames ask for, made once per epoch
+// (rounded to 0.1 year: 36 days of the fastest star's motion is 1") and shared between threads.
+// A catalog without proper motions is the same at every epoch.
+class CatalogAtEpochs {
+ public:
+  explicit CatalogAtEpochs(const StarCatalog& catalog) : catalog_(catalog) {}
+  static double rounded(double year) { return std::round(year * 10.0) / 10.0; }
+  const StarCatalog& at(double year) const;
+
+ private:
+  const StarCatalog& catalog_;
+  mutable std::mutex mutex_;
+  mutable std::map<double, std::unique_ptr<const StarCatalog>> moved_;
+};
+
 // Everything a frame goes through, set up once for a camera. `identify_camera` is the camera the
 // identifier believes (the nominal one, or a deliberately wrong one in evaluations).
 struct FrameStages {
@@ -47,6 +66,10 @@ struct FrameStages {
   SpotFinder spot_finder;
   IdentifyOptions identify_options;
   CameraModel identify_camera;
+  // The epoch (Julian year) every frame's catalog is moved to (--epoch); unset: each frame's own
+  // date (its spots' epoch_year), else J2000.0, said so in the identification.
+  std::optional<double> epoch_year;
+  std::shared_ptr<const CatalogAtEpochs> epochs;  // made by forSensor; null: never moved
 
   // The usual set-up: the sensor's detection (SpotFinder::forSensor), identification for its
   // nominal camera known to `focal_tolerance`.

@@ -37,6 +37,7 @@ struct IdentifyJob {
   std::string out;
   double focal_tolerance = 0.15;
   std::string cache_dir;
+  std::optional<double> epoch_year;  // --epoch: every frame's; unset: each frame's own date
 };
 struct IdentifiedFiles {
   BatchOutcome batch;

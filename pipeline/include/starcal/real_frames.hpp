@@ -81,6 +81,7 @@ struct RealEvaluation {
 };
 
 // Throws InputError when `dir` holds no image with a reference beside it.
-RealEvaluation evaluateRealFrames(const std::string& dir, const StarCatalog& catalog, const RealEvalOptions& options);
+// `catalog_choice`: as --catalog ("auto": each frame's camera gets the catalog its field needs).
+RealEvaluation evaluateRealFrames(const std::string& dir, const std::string& catalog_choice, const RealEvalOptions& options);
 
 }  // namespace starcal

@@ -48,6 +48,7 @@ struct RunOptions {
   std::string out = "starcal-out";
   std::string from_images;        // detect -> identify -> calibrate on these images instead of rendering
   double focal_tolerance = 0.15;  // --from-images: how far the nominal focal length may be off
+  std::optional<double> epoch_year;  // --epoch: every frame's; unset: each image's own date
   std::string cache_dir;          // pattern databases ("" for none)
   bool resume = false;
   bool force = false;  // empty a non-empty `out` that holds another run's (or no run's) outputs first

@@ -40,6 +40,10 @@ class RunFolder {
 // A checksum of a file's bytes (64-bit FNV-1a, 16 hex digits): tells another version of an input
 // from the one a run recorded, not tampering.
 std::string fileChecksum(const std::string& path);
+// How run.json records a catalog (a resolvedCatalogChoice): the CSV's file name and checksum, or
+// "deep" and the folder its stars are read from.
+std::string catalogRecordName(const std::string& resolved);
+std::string catalogRecordChecksum(const std::string& resolved);
 
 // A reader of a run folder (calibrate of its .id.json files) is refused while a writer holds it:
 // it would read a run half done, or two runs mixed.

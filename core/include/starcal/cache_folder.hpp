@@ -1,0 +1,32 @@
+#pragma once
+// The cache folder starcal keeps its derived files in (pattern databases, the converted deep
+// catalog): what is there, emptying it, and a size limit kept by evicting the oldest files.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace starcal {
+
+// Files starcal writes to the cache: patterns-*.bin, deep-catalog-*.bin. Nothing else in the
+// folder is listed, counted or removed.
+bool isStarcalCacheFile(const std::string& file_name);
+
+struct CacheEntry {
+  std::string path;
+  std::uint64_t bytes = 0;
+  double age_days = 0.0;  // since it was last written
+};
+// starcal's files in the folder, newest first (none when the folder does not exist).
+std::vector<CacheEntry> cacheEntries(const std::string& cache_dir);
+
+// Removes starcal's files from the folder; returns how many.
+int clearCache(const std::string& cache_dir);
+
+// The limit: $STARCAL_CACHE_LIMIT_MB, else 512 MB.
+std::uint64_t cacheLimitBytes();
+
+// Removes the oldest of starcal's files until they take at most `limit_bytes`, never `keep` (the
+// file just written, which a caller is about to use).
+void evictOldestBeyond(const std::string& cache_dir, std::uint64_t limit_bytes, const std::string& keep);
+
+}  // namespace starcal

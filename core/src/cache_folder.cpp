@@ -1,0 +1,62 @@
+#include "starcal/cache_folder.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+
+namespace starcal {
+
+bool isStarcalCacheFile(const std::string& name) {
+  const bool ours = name.rfind("patterns-", 0) == 0 || name.rfind("deep-catalog-", 0) == 0;
+  return ours && name.size() > 4 && name.compare(name.size() - 4, 4, ".bin") == 0;
+}
+
+std::vector<CacheEntry> cacheEntries(const std::string& cache_dir) {
+  std::vector<CacheEntry> entries;
+  std::error_code error;
+  const auto now = std::filesystem::file_time_type::clock::now();
+  for (const auto& entry : std::filesystem::directory_iterator(cache_dir, error)) {
+    if (!entry.is_regular_file(error) || !isStarcalCacheFile(entry.path().filename().string())) continue;
+    const auto written = entry.last_write_time(error);
+    const double age_s = std::chrono::duration<double>(now - written).count();
+    entries.push_back({entry.path().string(), entry.file_size(error), age_s / 86400.0});
+  }
+  std::sort(entries.begin(), entries.end(), [](const CacheEntry& a, const CacheEntry& b) {
+    return a.age_days != b.age_days ? a.age_days < b.age_days : a.path < b.path;
+  });
+  return entries;
+}
+
+int clearCache(const std::string& cache_dir) {
+  int removed = 0;
+  for (const auto& entry : cacheEntries(cache_dir)) {
+    std::error_code error;
+    removed += std::filesystem::remove(entry.path, error) ? 1 : 0;
+  }
+  return removed;
+}
+
+std::uint64_t cacheLimitBytes() {
+  if (const char* text = std::getenv("STARCAL_CACHE_LIMIT_MB"); text && *text) {
+    char* end = nullptr;
+    const double mb = std::strtod(text, &end);
+    if (end != text && *end == '\0' && mb >= 0.0) return static_cast<std::uint64_t>(mb * 1e6);
+  }
+  return 512ull * 1000 * 1000;
+}
+
+void evictOldestBeyond(const std::string& cache_dir, std::uint64_t limit_bytes, const std::string& keep) {
+  std::vector<CacheEntry> entries = cacheEntries(cache_dir);  // newest first
+  std::uint64_t total = 0;
+  for (const auto& entry : entries) total += entry.bytes;
+  const std::filesystem::path kept = std::filesystem::path(keep).lexically_normal();
+  for (auto it = entries.rbegin(); it != entries.rend() && total > limit_bytes; ++it) {
+    if (std::filesystem::path(it->path).lexically_normal() == kept) continue;
+    std::error_code error;
+    // Another process may be reading it: its mapping stays valid after the unlink (POSIX).
+    if (std::filesystem::remove(it->path, error)) total -= it->bytes;
+  }
+}
+
+}  // namespace starcal

@@ -1,0 +1,324 @@
+#include "starcal/deep_catalog.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <optional>
+#include <unordered_set>
+
+#include "starcal/cache_folder.hpp"
+#include "starcal/error.hpp"
+#include "starcal/files.hpp"
+#include "starcal/stellarium_stars.hpp"
+
+namespace starcal {
+namespace {
+
+constexpr double kSkySquareDegrees = 41252.96;
+constexpr char kCacheMagic[8] = {'S', 'C', 'D', 'E', 'E', 'P', 'C', '\n'};
+// Bump when the record layout or the way stars are chosen from the source changes.
+constexpr std::uint32_t kCacheVersion = 1;
+
+// One star of the cache file, fixed width and little-endian as the machine writes it.
+struct CachedStar {
+  std::int64_t number;
+  std::uint8_t catalogue;
+  std::uint8_t padding[3];
+  float vmag;
+  double ra_deg, dec_deg;
+  float pm_ra_mas_per_year, pm_dec_mas_per_year;
+};
+static_assert(sizeof(CachedStar) == 40);
+
+// FNV-1a, 8 bytes a step: a fingerprint of the source files and a guard against a damaged cache
+// file, not a defence against a forged one.
+class Checksum {
+ public:
+  void add(const void* data, std::size_t size) {
+    const auto* bytes = static_cast<const unsigned char*>(data);
+    std::size_t i = 0;
+    for (; i + 8 <= size; i += 8) {
+      std::uint64_t word;
+      std::memcpy(&word, bytes + i, 8);
+      mix(word);
+    }
+    std::uint64_t tail = size;
+    for (; i < size; ++i) tail = (tail << 8) | bytes[i];
+    mix(tail);
+  }
+  std::uint64_t value() const { return hash_; }
+
+ private:
+  void mix(std::uint64_t word) {
+    hash_ = (hash_ ^ word) * 1099511628211ULL;
+    hash_ ^= hash_ >> 29;
+  }
+  std::uint64_t hash_ = 14695981039346656037ULL;
+};
+
+std::string readBinaryFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  if (!in) return {};
+  std::string bytes(static_cast<std::size_t>(std::max<std::streamoff>(0, in.tellg())), '\0');
+  in.seekg(0);
+  in.read(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  if (!in) return {};
+  return bytes;
+}
+
+// The Stellarium star files (stars_<level>_*.cat) in the folder, sorted by name.
+std::vector<std::string> sourceFiles(const std::string& dir) {
+  std::vector<std::string> files;
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind("stars_", 0) == 0 && name.size() > 4 && name.compare(name.size() - 4, 4, ".cat") == 0 &&
+        name.find("hip") == std::string::npos) {
+      files.push_back(entry.path().string());
+    }
+  }
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+// The source files as one fingerprint of their names, sizes and modification times (as make
+// judges a file; hashing their 9 MB took longer than reading the cache): a cache made from other
+// files, or from these before a package upgrade, is never used.
+std::uint64_t sourceFingerprint(const std::vector<std::string>& files) {
+  Checksum checksum;
+  checksum.add(&kCacheVersion, sizeof kCacheVersion);
+  for (const auto& file : files) {
+    const std::string name = std::filesystem::path(file).filename().string();
+    std::error_code error;
+    const std::uint64_t size = std::filesystem::file_size(file, error);
+    const auto modified = std::filesystem::last_write_time(file, error).time_since_epoch().count();
+    checksum.add(name.data(), name.size());
+    checksum.add(&size, sizeof size);
+    checksum.add(&modified, sizeof modified);
+  }
+  return checksum.value();
+}
+
+// A HIP number names one star: Stellarium gives the components of some double stars a record each
+// under their system's HIP number (6 513 numbers at V <= 10.5). The first record (the brightest
+// file's) keeps the number; the others are named by their record, so that no id means two stars.
+std::vector<CatalogStar> starsFromStellarium(const std::string& dir) {
+  std::vector<CatalogStar> stars;
+  std::unordered_set<std::int32_t> named;
+  for (const StellariumStar& source : readStellariumStars(dir, kDeepCatalogDepth)) {
+    CatalogStar star;
+    const int level = std::clamp(source.level, 0, 8);
+    const bool hip = source.hip > 0 && named.insert(source.hip).second;
+    star.id = hip ? StarId{Catalogue::kHIP, source.hip}
+                  : StarId{Catalogue::kStellarium, level * kStellariumLevelStride + source.record};
+    star.ra_deg = source.ra_deg;
+    star.dec_deg = source.dec_deg;
+    star.vmag = source.vmag;
+    star.pm_ra_mas_per_year = source.pm_ra_mas_per_year;
+    star.pm_dec_mas_per_year = source.pm_dec_mas_per_year;
+    stars.push_back(std::move(star));
+  }
+  return stars;
+}
+
+std::string cacheBytes(const std::vector<CatalogStar>& stars, std::uint64_t fingerprint) {
+  std::vector<CachedStar> records(stars.size());
+  for (std::size_t i = 0; i < stars.size(); ++i) {
+    const CatalogStar& s = stars[i];
+    CachedStar& r = records[i];
+    std::memset(&r, 0, sizeof r);
+    r.number = s.id.number;
+    r.catalogue = static_cast<std::uint8_t>(s.id.catalogue);
+    r.vmag = static_cast<float>(s.vmag);
+    r.ra_deg = s.ra_deg;
+    r.dec_deg = s.dec_deg;
+    r.pm_ra_mas_per_year = static_cast<float>(s.pm_ra_mas_per_year);
+    r.pm_dec_mas_per_year = static_cast<float>(s.pm_dec_mas_per_year);
+  }
+  Checksum payload;
+  payload.add(records.data(), records.size() * sizeof(CachedStar));
+  const std::uint64_t count = records.size(), checksum = payload.value();
+  std::string bytes(kCacheMagic, sizeof kCacheMagic);
+  auto append = [&](const void* data, std::size_t size) { bytes.append(static_cast<const char*>(data), size); };
+  append(&kCacheVersion, sizeof kCacheVersion);
+  append(&fingerprint, sizeof fingerprint);
+  append(&count, sizeof count);
+  append(&checksum, sizeof checksum);
+  append(records.data(), records.size() * sizeof(CachedStar));
+  return bytes;
+}
+
+constexpr std::size_t kHeaderBytes = sizeof kCacheMagic + 4 + 8 + 8 + 8;
+
+// The stars of a cache file, or nothing for a missing, damaged, older or other-source file.
+std::optional<std::vector<CatalogStar>> starsFromCache(const std::string& path, std::uint64_t fingerprint) {
+  std::error_code error;
+  if (!std::filesystem::is_regular_file(path, error)) return std::nullopt;
+  const std::string bytes = readBinaryFile(path);
+  if (bytes.size() < kHeaderBytes || std::memcmp(bytes.data(), kCacheMagic, sizeof kCacheMagic) != 0) return std::nullopt;
+  std::uint32_t version;
+  std::uint64_t stored_fingerprint, count, checksum;
+  std::size_t offset = sizeof kCacheMagic;
+  auto take = [&](void* out, std::size_t size) {
+    std::memcpy(out, bytes.data() + offset, size);
+    offset += size;
+  };
+  take(&version, 4);
+  take(&stored_fingerprint, 8);
+  take(&count, 8);
+  take(&checksum, 8);
+  if (version != kCacheVersion || stored_fingerprint != fingerprint) return std::nullopt;
+  if (count > bytes.size() / sizeof(CachedStar) || kHeaderBytes + count * sizeof(CachedStar) != bytes.size()) {
+    return std::nullopt;
+  }
+  Checksum payload;
+  payload.add(bytes.data() + kHeaderBytes, count * sizeof(CachedStar));
+  if (payload.value() != checksum) return std::nullopt;
+  std::vector<CatalogStar> stars;
+  stars.reserve(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    CachedStar r;
+    std::memcpy(&r, bytes.data() + kHeaderBytes + i * sizeof(CachedStar), sizeof r);
+    if (r.catalogue > static_cast<std::uint8_t>(Catalogue::kStellarium)) return std::nullopt;
+    CatalogStar& star = stars.emplace_back();
+    star.id = {static_cast<Catalogue>(r.catalogue), r.number};
+    star.vmag = r.vmag;
+    star.ra_deg = r.ra_deg;
+    star.dec_deg = r.dec_deg;
+    star.pm_ra_mas_per_year = r.pm_ra_mas_per_year;
+    star.pm_dec_mas_per_year = r.pm_dec_mas_per_year;
+  }
+  return stars;
+}
+
+// The stars as the cache stores them (float magnitudes and motions), so that a catalog read from
+// the source and one read from the cache are the same to the bit, and so are their databases.
+void roundAsCached(std::vector<CatalogStar>& stars) {
+  for (auto& s : stars) {
+    s.vmag = static_cast<float>(s.vmag);
+    s.pm_ra_mas_per_year = static_cast<float>(s.pm_ra_mas_per_year);
+    s.pm_dec_mas_per_year = static_cast<float>(s.pm_dec_mas_per_year);
+  }
+}
+
+// The pinhole field (width x height, square degrees) as a share of the whole sky.
+double fieldShareOfSky(const CameraModel& camera) {
+  const double width_deg = 2.0 * std::atan(0.5 * camera.width_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg;
+  const double height_deg = 2.0 * std::atan(0.5 * camera.height_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg;
+  return width_deg * height_deg / kSkySquareDegrees;
+}
+
+std::string deepDescription() { return "deep (Hipparcos + Tycho-2 to V 10.5, Stellarium)"; }
+
+std::string bundledOrCsv(const std::string& choice) { return choice == kBundledCatalog ? defaultCatalogPath() : choice; }
+
+}  // namespace
+
+std::string stellariumStarsDir() {
+  if (const char* dir = std::getenv("STARCAL_STELLARIUM_STARS"); dir && *dir) return dir;
+  return "/usr/share/stellarium/stars/default";
+}
+
+StarCatalog loadDeepCatalog(const std::string& cache_dir, const std::string& source_dir) {
+  const std::vector<std::string> files = sourceFiles(source_dir);
+  if (files.empty()) {
+    throw InputError(source_dir + ": no Stellarium star files (stars_*.cat) for the deep catalog a field narrower "
+                     "than about 7 deg needs: install them with 'apt-get install stellarium-data', or set "
+                     "STARCAL_STELLARIUM_STARS to their folder");
+  }
+  const std::uint64_t fingerprint = sourceFingerprint(files);
+  char name[64];
+  std::snprintf(name, sizeof name, "deep-catalog-v%u-%016llx.bin", kCacheVersion,
+                static_cast<unsigned long long>(fingerprint));
+  const std::string path = cache_dir.empty() ? "" : joinPath(cache_dir, name);
+  if (!path.empty()) {
+    if (auto cached = starsFromCache(path, fingerprint)) {
+      return StarCatalog(std::move(*cached), deepDescription(), kDeepCatalogDepth);
+    }
+  }
+  std::vector<CatalogStar> stars = starsFromStellarium(source_dir);
+  roundAsCached(stars);
+  if (!path.empty()) {
+    try {
+      std::error_code error;
+      std::filesystem::create_directories(cache_dir, error);
+      const std::string bytes = cacheBytes(stars, fingerprint);
+      writeAtomicallyWith(path, [&](const std::string& temporary) {
+        std::ofstream out(temporary, std::ios::binary);
+        out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+        out.close();
+        if (!out) throw std::runtime_error(path + ": cannot write the deep catalog cache");
+      });
+      evictOldestBeyond(cache_dir, cacheLimitBytes(), path);
+    } catch (const std::exception&) {
+      // A cache that cannot be written costs time on the next call, nothing else.
+    }
+  }
+  return StarCatalog(std::move(stars), deepDescription(), kDeepCatalogDepth);
+}
+
+double catalogStarsPerField(const StarCatalog& catalog, const CameraModel& camera, double max_magnitude) {
+  return static_cast<double>(catalog.countToMagnitude(max_magnitude)) * fieldShareOfSky(camera);
+}
+
+bool bundledCatalogFills(const StarCatalog& bundled, const CameraModel& camera) {
+  return catalogStarsPerField(bundled, camera, kBundledCatalogDepth) >= kMinCatalogStarsPerField;
+}
+
+std::string resolvedCatalogChoice(const std::string& choice, const CameraModel& camera) {
+  if (choice == kDeepCatalog) return kDeepCatalog;
+  if (choice != kAutomaticCatalog) return bundledOrCsv(choice);
+  return bundledCatalogFills(StarCatalog::load(defaultCatalogPath()), camera) ? defaultCatalogPath() : kDeepCatalog;
+}
+
+StarCatalog catalogFor(const std::string& choice, const CameraModel& camera, const std::string& cache_dir) {
+  if (choice == kDeepCatalog) return loadDeepCatalog(cache_dir);
+  if (choice != kAutomaticCatalog) return StarCatalog::load(bundledOrCsv(choice));
+  StarCatalog bundled = StarCatalog::load(defaultCatalogPath());
+  if (bundledCatalogFills(bundled, camera)) return bundled;
+  return loadDeepCatalog(cache_dir);
+}
+
+std::string resolvedCatalogChoice(const std::string& choice, const std::vector<Identification>& identifications) {
+  if (choice != kAutomaticCatalog) return resolvedCatalogChoice(choice, CameraModel{});
+  for (const auto& id : identifications) {
+    if (id.star_catalog.rfind("deep", 0) == 0) return kDeepCatalog;
+    for (const auto& match : id.matches) {
+      if (match.catalog_id.catalogue != Catalogue::kHR) return kDeepCatalog;
+    }
+  }
+  return defaultCatalogPath();
+}
+
+
+CatalogShelf::CatalogShelf(std::string choice, std::string cache_dir)
+    : choice_(std::move(choice)), cache_dir_(std::move(cache_dir)) {}
+
+const StarCatalog& CatalogShelf::forCamera(const CameraModel& camera) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto loaded = [](std::unique_ptr<StarCatalog>& slot, auto load) -> const StarCatalog& {
+    if (!slot) slot = std::make_unique<StarCatalog>(load());
+    return *slot;
+  };
+  if (choice_ == kDeepCatalog) return loaded(deep_, [&] { return loadDeepCatalog(cache_dir_); });
+  if (choice_ != kAutomaticCatalog) return loaded(given_, [&] { return StarCatalog::load(bundledOrCsv(choice_)); });
+  const StarCatalog& bundled = loaded(bundled_, [] { return StarCatalog::load(defaultCatalogPath()); });
+  if (bundledCatalogFills(bundled, camera)) return bundled;
+  return loaded(deep_, [&] { return loadDeepCatalog(cache_dir_); });
+}
+
+double catalogDepthFor(const StarCatalog& catalog, const CameraModel& camera) {
+  constexpr double kStarsPerFieldWanted = 30.0;
+  const double deepest = catalog.completeToMagnitude();
+  if (deepest <= kBundledCatalogDepth) return kBundledCatalogDepth;
+  for (double depth = kBundledCatalogDepth; depth < deepest; depth += 0.25) {
+    if (catalogStarsPerField(catalog, camera, depth) >= kStarsPerFieldWanted) return depth;
+  }
+  return deepest;
+}
+
+}  // namespace starcal
