@@ -148,8 +148,9 @@ StarCatalog::StarCatalog(std::vector<CatalogStar> stars, std::string description
     star.unit = unitVectorFromRaDec(star.ra_deg, star.dec_deg);
     faintest_ = std::max(faintest_, star.vmag);
     has_proper_motions_ = has_proper_motions_ || moves(star);
-    index_of_id_.emplace(idKey(star.id), i);
+    index_of_id_.push_back({idKey(star.id), i});
   }
+  std::sort(index_of_id_.begin(), index_of_id_.end());
   sorted_magnitudes_.reserve(stars_.size());
   for (const auto& star : stars_) sorted_magnitudes_.push_back(star.vmag);
   std::sort(sorted_magnitudes_.begin(), sorted_magnitudes_.end());
@@ -162,8 +163,9 @@ std::size_t StarCatalog::countToMagnitude(double magnitude) const {
 }
 
 int StarCatalog::indexOf(const StarId& id) const {
-  const auto it = index_of_id_.find(idKey(id));
-  return it == index_of_id_.end() ? -1 : it->second;
+  const std::uint64_t key = idKey(id);
+  const auto it = std::lower_bound(index_of_id_.begin(), index_of_id_.end(), std::pair<std::uint64_t, int>{key, -1});
+  return it == index_of_id_.end() || it->first != key ? -1 : it->second;
 }
 
 StarCatalog StarCatalog::atEpoch(double year) const {

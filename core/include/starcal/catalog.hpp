@@ -4,7 +4,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <string>
-#include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "starcal/attitude.hpp"
@@ -79,7 +79,9 @@ class StarCatalog {
   bool has_proper_motions_ = false;
   std::vector<double> sorted_magnitudes_;
   double epoch_year_ = 2000.0;
-  std::unordered_map<std::uint64_t, int> index_of_id_;
+  // (packed id, index) sorted by id, equal ids in index order: the first star of an id is found.
+  // A sorted vector, not a hash map: one allocation for the deep catalog's 593 247 stars.
+  std::vector<std::pair<std::uint64_t, int>> index_of_id_;
   // Declination zones of kZoneDeg each, holding star indices sorted by RA.
   static constexpr double kZoneDeg = 2.0;
   std::vector<std::vector<int>> zones_;
