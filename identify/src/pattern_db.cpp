@@ -70,30 +70,37 @@ std::uint64_t cacheKey(const StarCatalog& catalog, const PatternDatabaseOptions&
   return f.value();
 }
 
-// The stars kept so far, in cubes of the unit vectors' space as wide as the chord of `radius`: the
-// stars within `radius` of a direction lie in the 27 cubes around it. Counting kept stars there
-// instead of querying the catalog's cone (which holds every star, kept or not) makes thinning the
-// deep catalog's 600 000 stars take a fraction of a second.
-class KeptStars {
+// A set of catalog stars in cubes of the unit vectors' space twice as wide as the chord of
+// `radius`: the stars within `radius` of a direction lie in the 2 x 2 x 2 cubes nearest it (8 hash
+// lookups a query, not the 27 of cubes one chord wide). Asking these cubes instead
+// of the catalog's cone (which holds every star, in the set or not) makes thinning the deep
+// catalog's 593 247 stars, and finding each pattern star's neighbours, take a fraction of a second.
+class StarCells {
  public:
-  KeptStars(const StarCatalog& catalog, double radius_rad)
-      : stars_(catalog.stars()), min_dot_(std::cos(radius_rad)), cell_(2.0 * std::sin(0.5 * radius_rad)) {}
+  StarCells(const StarCatalog& catalog, double radius_rad)
+      : stars_(catalog.stars()), min_dot_(std::cos(radius_rad)), chord_(2.0 * std::sin(0.5 * radius_rad)), cell_(2.0 * chord_) {}
   void add(int index) { cells_[keyOf(cellOf(stars_[index].unit))].push_back(index); }
-  // Kept stars within the radius of `unit`, counted up to `enough`.
-  int countNear(const Eigen::Vector3d& unit, int enough) const {
-    const std::array<long, 3> centre = cellOf(unit);
-    int count = 0;
-    for (long dx = -1; dx <= 1; ++dx) {
-      for (long dy = -1; dy <= 1; ++dy) {
-        for (long dz = -1; dz <= 1; ++dz) {
-          const auto found = cells_.find(keyOf({centre[0] + dx, centre[1] + dy, centre[2] + dz}));
+  // Calls visit(index) for each star of the set within the radius of `unit` until it returns false.
+  template <class Visit>
+  void forEachNear(const Eigen::Vector3d& unit, Visit visit) const {
+    // The cubes the ball of the chord around `unit` overlaps: from the one holding unit - chord.
+    const std::array<long, 3> low = cellOf(unit - Eigen::Vector3d::Constant(chord_));
+    for (long dx = 0; dx <= 1; ++dx) {
+      for (long dy = 0; dy <= 1; ++dy) {
+        for (long dz = 0; dz <= 1; ++dz) {
+          const auto found = cells_.find(keyOf({low[0] + dx, low[1] + dy, low[2] + dz}));
           if (found == cells_.end()) continue;
           for (int other : found->second) {
-            if (stars_[other].unit.dot(unit) >= min_dot_ && ++count >= enough) return count;
+            if (stars_[other].unit.dot(unit) >= min_dot_ && !visit(other)) return;
           }
         }
       }
     }
+  }
+  // Stars of the set within the radius of `unit`, counted up to `enough`.
+  int countNear(const Eigen::Vector3d& unit, int enough) const {
+    int count = 0;
+    forEachNear(unit, [&](int) { return ++count < enough; });
     return count;
   }
 
@@ -108,7 +115,7 @@ class KeptStars {
            static_cast<std::uint64_t>(c[2] + (1 << 20));
   }
   const std::vector<CatalogStar>& stars_;
-  double min_dot_, cell_;
+  double min_dot_, chord_, cell_;
   std::unordered_map<std::uint64_t, std::vector<int>> cells_;
 };
 
@@ -122,7 +129,7 @@ std::vector<int> patternStars(const StarCatalog& catalog, const PatternDatabaseO
   std::stable_sort(order.begin(), order.end(),
                    [&](int a, int b) { return catalog.stars()[a].vmag < catalog.stars()[b].vmag; });
   std::vector<int> kept;
-  KeptStars near(catalog, options.density_radius_deg * kDegToRad);
+  StarCells near(catalog, options.density_radius_deg * kDegToRad);
   for (int index : order) {
     if (near.countNear(catalog.stars()[index].unit, options.density_count) < options.density_count) {
       kept.push_back(index);
@@ -166,17 +173,18 @@ void addPattern(const std::array<int, 4>& set, const StarCatalog& catalog, const
 // Every 4-set of `a` and three of its `count` nearest pattern stars within max_edge, all within
 // max_edge of each other, its stars in ascending index order (the same set from another of its
 // stars is a duplicate, removed after sorting).
-void nearestNeighbourPatternsFrom(int a, const StarCatalog& catalog, const std::vector<std::uint8_t>& is_pattern_star,
+void nearestNeighbourPatternsFrom(int a, const StarCatalog& catalog, const StarCells& pattern_stars,
                                   const PatternDatabaseOptions& options, double bin_width, std::vector<BuiltPattern>& out) {
   const auto& all = catalog.stars();
-  const double max_edge = options.max_edge_deg * kDegToRad;
-  const double min_dot = std::cos(max_edge);
+  const double min_dot = std::cos(options.max_edge_deg * kDegToRad);
   std::vector<std::pair<double, int>> by_distance;
-  for (int b : catalog.queryCone(all[a].unit, max_edge, options.max_magnitude)) {
-    if (b != a && is_pattern_star[b]) by_distance.push_back({-all[a].unit.dot(all[b].unit), b});
-  }
-  std::sort(by_distance.begin(), by_distance.end());
-  if (static_cast<int>(by_distance.size()) > options.nearest_neighbours) by_distance.resize(options.nearest_neighbours);
+  pattern_stars.forEachNear(all[a].unit, [&](int b) {
+    if (b != a) by_distance.push_back({-all[a].unit.dot(all[b].unit), b});
+    return true;
+  });
+  const auto keep = std::min<std::size_t>(by_distance.size(), static_cast<std::size_t>(options.nearest_neighbours));
+  std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(keep), by_distance.end());
+  by_distance.resize(keep);
   const int n = static_cast<int>(by_distance.size());
   for (int i = 0; i < n; ++i) {
     for (int j = i + 1; j < n; ++j) {
@@ -281,6 +289,10 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
   db.pattern_stars_ = static_cast<int>(stars.size());
   std::vector<std::uint8_t> is_pattern_star(catalog.stars().size(), 0);
   for (int s : stars) is_pattern_star[s] = 1;
+  StarCells pattern_cells(catalog, options.max_edge_deg * kDegToRad);
+  if (options.nearest_neighbours > 0) {
+    for (int s : stars) pattern_cells.add(s);
+  }
   // Chunks of stars on both cores; each chunk's patterns are merged in star order, and the final
   // sort is stable, so the database does not depend on the thread count.
   constexpr int kChunk = 64;
@@ -289,18 +301,26 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
   parallelFor(chunks, defaultThreadCount(), [&](int c) {
     for (int s = c * kChunk; s < std::min<int>(stars.size(), (c + 1) * kChunk); ++s) {
       if (options.nearest_neighbours > 0) {
-        nearestNeighbourPatternsFrom(stars[s], catalog, is_pattern_star, options, db.bin_width_, per_chunk[c]);
+        nearestNeighbourPatternsFrom(stars[s], catalog, pattern_cells, options, db.bin_width_, per_chunk[c]);
       } else {
         patternsFrom(stars[s], catalog, is_pattern_star, options, db.bin_width_, per_chunk[c]);
       }
     }
   });
+  std::size_t total = 0;
+  for (const auto& chunk : per_chunk) total += chunk.size();
   std::vector<BuiltPattern> all;
-  for (auto& chunk : per_chunk) all.insert(all.end(), chunk.begin(), chunk.end());
-  std::stable_sort(all.begin(), all.end(), [](const BuiltPattern& a, const BuiltPattern& b) { return a.key < b.key; });
-  if (options.nearest_neighbours > 0) {
-    // The same four stars reached from two of them: one copy (equal sets have equal keys).
-    std::stable_sort(all.begin(), all.end(), [](const BuiltPattern& a, const BuiltPattern& b) {
+  all.reserve(total);  // one allocation: a 2 deg field's database passes through here 80 MB strong
+  for (auto& chunk : per_chunk) {
+    all.insert(all.end(), chunk.begin(), chunk.end());
+    std::vector<BuiltPattern>().swap(chunk);
+  }
+  if (options.nearest_neighbours == 0) {
+    std::stable_sort(all.begin(), all.end(), [](const BuiltPattern& a, const BuiltPattern& b) { return a.key < b.key; });
+  } else {
+    // By key, then by stars: the same four stars reached from two of them are neighbours, one copy
+    // is kept (equal sets have equal keys), and the order does not depend on the build's chunks.
+    std::sort(all.begin(), all.end(), [](const BuiltPattern& a, const BuiltPattern& b) {
       return a.key != b.key ? a.key < b.key : a.pattern.stars < b.pattern.stars;
     });
     all.erase(std::unique(all.begin(), all.end(),
