@@ -330,7 +330,7 @@ struct InspectCommand {
     app->add_option("--spots", request.spots, "Spot file (default: <frame>.spots.json beside the frame, if present)");
     app->add_option("--id", request.id, "Identification file (default: <frame>.id.json beside the frame, if present)");
     app->add_option("--truth", request.truth, "Truth sidecar (default: <frame>.truth.json beside the frame, if present)");
-    app->add_option("--catalog", request.catalog, "Star catalog CSV (for star names)")->capture_default_str();
+    app->add_option("--catalog", request.catalog, "Star catalog for the identified stars' names (auto: the one the identification names; bsc, deep or a CSV file)")->capture_default_str();
     app->add_flag("--distortion-arrows", request.distortion_arrows, "Draw the true (or identified) distortion as arrows, x10");
     app->add_option("--scale", request.scale, "Output scale")->check(CLI::Range(0.1, 4.0))->capture_default_str();
     app->add_option("--out", out, "Output PNG")->required();

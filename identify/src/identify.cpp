@@ -595,7 +595,11 @@ std::optional<Attempt> refusedUpFront(const SpotList& spots, int usable, const F
   char text[160];
   std::snprintf(text, sizeof text, "the field is too narrow for the catalog (%.1f catalog stars in it on average, %.0f needed); ",
                 per_field, kMinCatalogStarsPerField);
-  attempt.id.reason = text + assumptions(frame.nominal, frame.options, database);
+  // The bundled catalog given for a field it cannot fill: the deep one could.
+  const std::string deeper = frame.catalog.completeToMagnitude() <= kBundledCatalogDepth
+                                 ? "the deep catalog (--catalog auto or deep) goes to V 10.5; "
+                                 : "";
+  attempt.id.reason = text + deeper + assumptions(frame.nominal, frame.options, database);
   attempt.failure = Failure::kFieldTooNarrow;
   return attempt;
 }

@@ -6,8 +6,10 @@
 #include <optional>
 #include <opencv2/imgproc.hpp>
 
+#include "starcal/deep_catalog.hpp"
 #include "starcal/detect.hpp"
 #include "starcal/error.hpp"
+#include "starcal/identify.hpp"
 #include "starcal/files.hpp"
 #include "starcal/image_io.hpp"
 #include "starcal/json_io.hpp"
@@ -266,7 +268,9 @@ Inspection inspectFrame(const InspectRequest& request) {
   if (const auto path = sidecarFor(request.id, request.frame, ".id.json"); !path.empty()) {
     identification = loadIdentification(path);
     checkSameSize(request.frame, image, identification->width_px, identification->height_px, "identification");
-    catalog = StarCatalog::load(request.catalog);
+    // The catalog the frame was identified with ("auto": the one its star_catalog names).
+    catalog = catalogFor(resolvedCatalogChoice(request.catalog, std::vector<Identification>{*identification}),
+                         CameraModel{}, defaultPatternCacheDir());
     overlay.identification = &*identification;
     overlay.catalog = &*catalog;
   }

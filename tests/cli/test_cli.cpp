@@ -485,5 +485,49 @@ TEST_F(Cli, CalibrateDecidesWhatTheDataDetermineAsRunDoes) {
   EXPECT_EQ(from_calibrate["camera"], from_run["camera"]);
 }
 
+// The cache folder: listed with sizes, cleared of starcal's files only.
+TEST_F(Cli, CacheListAndClearTouchOnlyStarcalsFiles) {
+  fs::create_directories(path("cache"));
+  write("cache/patterns-v4-0123456789abcdef.bin", std::string(2000, 'x'));
+  write("cache/deep-catalog-v1-0123456789abcdef.bin", std::string(3000, 'x'));
+  write("cache/mine.txt", "keep");
+  const Outcome list = starcal("cache list --cache-dir " + path("cache"));
+  EXPECT_EQ(list.exit_code, 0) << list.output;
+  EXPECT_NE(list.output.find("patterns-v4-0123456789abcdef.bin"), std::string::npos) << list.output;
+  EXPECT_NE(list.output.find("deep-catalog-v1-0123456789abcdef.bin"), std::string::npos) << list.output;
+  EXPECT_EQ(list.output.find("mine.txt"), std::string::npos) << list.output;
+  EXPECT_NE(list.output.find("0.0 MB in"), std::string::npos) << list.output;
+  const Outcome clear = starcal("cache clear --cache-dir " + path("cache"));
+  EXPECT_EQ(clear.exit_code, 0) << clear.output;
+  EXPECT_NE(clear.output.find("removed 2 files"), std::string::npos) << clear.output;
+  EXPECT_TRUE(fs::exists(path("cache/mine.txt")));
+  expectError(starcal("cache tidy"), 2, "tidy");
+}
+
+// The epoch an identification used is written in it, with where it came from.
+TEST_F(Cli, TheEpochGivenIsRecordedAndWithoutADateJ2000IsSaidSo) {
+  ASSERT_EQ(starcal("render --frames 1 --pointing 83.8,-5.4,0 --quiet --out " + path("f")).exit_code, 0);
+  ASSERT_EQ(starcal("detect " + path("f/frame_0000.png") + " --out " + path("f")).exit_code, 0);
+  ASSERT_EQ(starcal("identify " + path("f/frame_0000.spots.json") + " --quiet --epoch 2026.5 --out " + path("given")).exit_code, 0);
+  const Identification given = loadIdentification(path("given/frame_0000.id.json"));
+  EXPECT_TRUE(given.solved) << given.reason;
+  EXPECT_DOUBLE_EQ(given.epoch_year, 2026.5);
+  EXPECT_EQ(given.epoch_source, "given (--epoch)");
+  EXPECT_EQ(given.star_catalog, "BSC");
+  ASSERT_EQ(starcal("identify " + path("f/frame_0000.spots.json") + " --quiet --out " + path("none")).exit_code, 0);
+  const Identification none = loadIdentification(path("none/frame_0000.id.json"));
+  EXPECT_DOUBLE_EQ(none.epoch_year, 2000.0);
+  EXPECT_NE(none.epoch_source.find("J2000.0 assumed"), std::string::npos) << none.epoch_source;
+  // The bundled catalog has no proper motions: the same matches at either epoch.
+  ASSERT_EQ(given.matches.size(), none.matches.size());
+  for (std::size_t i = 0; i < given.matches.size(); ++i) EXPECT_EQ(given.matches[i].catalog_id, none.matches[i].catalog_id);
+  expectError(starcal("identify " + path("f/frame_0000.spots.json") + " --epoch 3000 --out " + path("x")), 2, "--epoch");
+  // inspect names the stars from the catalog the identification names.
+  const Outcome inspect = starcal("inspect " + path("f/frame_0000.png") + " --id " + path("given/frame_0000.id.json") +
+                                  " --out " + path("view.png"));
+  EXPECT_EQ(inspect.exit_code, 0) << inspect.output;
+  EXPECT_TRUE(fs::exists(path("view.png")));
+}
+
 }  // namespace
 }  // namespace starcal
