@@ -16,10 +16,18 @@
 namespace starcal {
 namespace {
 
+// This process's cache folder, removed when it ends (a function's static: it outlives every use).
+struct BenchCache {
+  std::string dir = (std::filesystem::temp_directory_path() / ("starcal-bench-narrow-" + std::to_string(::getpid()))).string();
+  ~BenchCache() {
+    std::error_code ignored;
+    std::filesystem::remove_all(dir, ignored);
+  }
+};
+
 std::string benchCache() {
-  static const std::string dir =
-      (std::filesystem::temp_directory_path() / ("starcal-bench-narrow-" + std::to_string(::getpid()))).string();
-  return dir;
+  static const BenchCache cache;
+  return cache.dir;
 }
 
 const StarCatalog& deep() {
@@ -109,10 +117,6 @@ void BM_IdentifyTwentyDegreeFrameControl(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(identifyStars(spots[i++ % spots.size()], sensor.nominal, bundled, database, options).solved);
 }
 BENCHMARK(BM_IdentifyTwentyDegreeFrameControl)->Unit(benchmark::kMillisecond);
-
-struct RemoveCache {
-  ~RemoveCache() { std::filesystem::remove_all(benchCache()); }
-} remove_cache_at_exit;
 
 }  // namespace
 }  // namespace starcal

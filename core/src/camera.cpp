@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "starcal/attitude.hpp"
 #include "starcal/error.hpp"
 
 namespace starcal {
@@ -192,6 +193,11 @@ Eigen::Vector3d bearingFromPixel(const CameraModel& camera, const Eigen::Vector2
 bool isOnDetector(const CameraModel& camera, const Eigen::Vector2d& pixel) {
   return pixel.x() >= -0.5 && pixel.y() >= -0.5 && pixel.x() <= camera.width_px - 0.5 &&
          pixel.y() <= camera.height_px - 0.5;
+}
+
+FieldOfView fieldOfView(const CameraModel& camera) {
+  return {2.0 * std::atan(0.5 * camera.width_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg,
+          2.0 * std::atan(0.5 * camera.height_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg};
 }
 
 double maxFieldAngleRad(const CameraModel& camera) {

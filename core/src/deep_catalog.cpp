@@ -207,9 +207,8 @@ void roundAsCached(std::vector<CatalogStar>& stars) {
 
 // The pinhole field (width x height, square degrees) as a share of the whole sky.
 double fieldShareOfSky(const CameraModel& camera) {
-  const double width_deg = 2.0 * std::atan(0.5 * camera.width_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg;
-  const double height_deg = 2.0 * std::atan(0.5 * camera.height_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg;
-  return width_deg * height_deg / kSkySquareDegrees;
+  const FieldOfView fov = fieldOfView(camera);
+  return fov.width_deg * fov.height_deg / kSkySquareDegrees;
 }
 
 std::string deepDescription() { return "deep (Hipparcos + Tycho-2 to V 10.5, Stellarium)"; }

@@ -749,11 +749,6 @@ void explainIfBeyondTheTolerance(Attempt& attempt, const SpotList& spots, const 
 
 }  // namespace
 
-FieldOfView fieldOfView(const CameraModel& camera) {
-  return {2.0 * std::atan(0.5 * camera.width_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg,
-          2.0 * std::atan(0.5 * camera.height_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg};
-}
-
 IdentifyOptions identifyOptionsFor(const CameraModel& nominal, const StarCatalog& catalog, double focal_tolerance) {
   IdentifyOptions options;
   options.verify_magnitude = catalogDepthFor(catalog, nominal);

@@ -6,6 +6,7 @@
 #include <random>
 #include <unistd.h>
 
+#include "../core/scratch_folder.hpp"
 #include "starcal/deep_catalog.hpp"
 #include "starcal/detect.hpp"
 #include "starcal/identify.hpp"
@@ -16,15 +17,12 @@
 namespace starcal {
 namespace {
 
+// The cache of this test process, removed when it ends (a function's static, so that it outlives
+// every use: a global removing it would run after the path's own destruction).
 std::string scratchCache() {
-  static const std::string dir =
-      (std::filesystem::temp_directory_path() / ("starcal-narrow-test-" + std::to_string(::getpid()))).string();
-  return dir;
+  static const testing_support::ScratchFolder folder("starcal_narrow_test");
+  return (folder.path() / "cache").string();
 }
-
-struct Removed {
-  ~Removed() { std::filesystem::remove_all(scratchCache()); }
-} removed_at_exit;
 
 IdentifyEvaluation renderAndIdentify(const std::string& sensor_file, int frames, std::uint64_t seed, double focal_factor) {
   const Sensor sensor = loadSensor(assetPath(sensor_file));

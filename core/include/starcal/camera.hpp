@@ -100,6 +100,11 @@ Eigen::Vector2d idealPixelFromPixel(const CameraModel& camera, const Eigen::Vect
 bool isOnDetector(const CameraModel& camera, const Eigen::Vector2d& pixel);
 // Largest angle between the boresight and any direction that images onto the detector.
 double maxFieldAngleRad(const CameraModel& camera);
+// Field of view of a camera (pinhole, degrees) across its width and height.
+struct FieldOfView {
+  double width_deg = 0.0, height_deg = 0.0;
+};
+FieldOfView fieldOfView(const CameraModel& camera);
 // The radial mapping r -> r * factor(r^2) must be monotonic up to the detector corners,
 // otherwise two directions share one pixel and the inverse is ambiguous.
 bool isDistortionInvertibleOnDetector(const CameraModel& camera);

@@ -161,12 +161,6 @@ inline constexpr double kWidestFocalTolerance = 0.40;
 // the catalog's depth for the field (catalogDepthFor).
 IdentifyOptions identifyOptionsFor(const CameraModel& nominal, const StarCatalog& catalog, double focal_tolerance = 0.10);
 
-// Field of view of a camera (pinhole, degrees) across its width and height.
-struct FieldOfView {
-  double width_deg = 0.0, height_deg = 0.0;
-};
-FieldOfView fieldOfView(const CameraModel& camera);
-
 // Identifies the spots of one frame with the catalog, knowing only the nominal camera.
 Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
                              const PatternDatabase& database, const IdentifyOptions& options = {});
