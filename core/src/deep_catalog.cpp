@@ -11,6 +11,7 @@
 #include <unordered_set>
 
 #include "starcal/cache_folder.hpp"
+#include "starcal/checksum.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 #include "starcal/stellarium_stars.hpp"
@@ -20,8 +21,9 @@ namespace {
 
 constexpr double kSkySquareDegrees = 41252.96;
 constexpr char kCacheMagic[8] = {'S', 'C', 'D', 'E', 'E', 'P', 'C', '\n'};
-// Bump when the record layout or the way stars are chosen from the source changes.
-constexpr std::uint32_t kCacheVersion = 1;
+// Bump when the record layout, its checksum or the way stars are chosen from the source changes.
+// 2: the pattern cache's checksum (starcal/checksum.hpp) instead of one of its own.
+constexpr std::uint32_t kCacheVersion = 2;
 
 // One star of the cache file, fixed width and little-endian as the machine writes it.
 struct CachedStar {
@@ -33,32 +35,6 @@ struct CachedStar {
   float pm_ra_mas_per_year, pm_dec_mas_per_year;
 };
 static_assert(sizeof(CachedStar) == 40);
-
-// FNV-1a, 8 bytes a step: a fingerprint of the source files and a guard against a damaged cache
-// file, not a defence against a forged one.
-class Checksum {
- public:
-  void add(const void* data, std::size_t size) {
-    const auto* bytes = static_cast<const unsigned char*>(data);
-    std::size_t i = 0;
-    for (; i + 8 <= size; i += 8) {
-      std::uint64_t word;
-      std::memcpy(&word, bytes + i, 8);
-      mix(word);
-    }
-    std::uint64_t tail = size;
-    for (; i < size; ++i) tail = (tail << 8) | bytes[i];
-    mix(tail);
-  }
-  std::uint64_t value() const { return hash_; }
-
- private:
-  void mix(std::uint64_t word) {
-    hash_ = (hash_ ^ word) * 1099511628211ULL;
-    hash_ ^= hash_ >> 29;
-  }
-  std::uint64_t hash_ = 14695981039346656037ULL;
-};
 
 std::string readBinaryFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary | std::ios::ate);
@@ -89,7 +65,7 @@ std::vector<std::string> sourceFiles(const std::string& dir) {
 // judges a file; hashing their 9 MB took longer than reading the cache): a cache made from other
 // files, or from these before a package upgrade, is never used.
 std::uint64_t sourceFingerprint(const std::vector<std::string>& files) {
-  Checksum checksum;
+  PayloadChecksum checksum;
   checksum.add(&kCacheVersion, sizeof kCacheVersion);
   for (const auto& file : files) {
     const std::string name = std::filesystem::path(file).filename().string();
@@ -139,7 +115,7 @@ std::string cacheBytes(const std::vector<CatalogStar>& stars, std::uint64_t fing
     r.pm_ra_mas_per_year = static_cast<float>(s.pm_ra_mas_per_year);
     r.pm_dec_mas_per_year = static_cast<float>(s.pm_dec_mas_per_year);
   }
-  Checksum payload;
+  PayloadChecksum payload;
   payload.add(records.data(), records.size() * sizeof(CachedStar));
   const std::uint64_t count = records.size(), checksum = payload.value();
   std::string bytes(kCacheMagic, sizeof kCacheMagic);
@@ -175,7 +151,7 @@ std::optional<std::vector<CatalogStar>> starsFromCache(const std::string& path, 
   if (count > bytes.size() / sizeof(CachedStar) || kHeaderBytes + count * sizeof(CachedStar) != bytes.size()) {
     return std::nullopt;
   }
-  Checksum payload;
+  PayloadChecksum payload;
   payload.add(bytes.data() + kHeaderBytes, count * sizeof(CachedStar));
   if (payload.value() != checksum) return std::nullopt;
   std::vector<CatalogStar> stars;

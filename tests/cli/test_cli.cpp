@@ -489,12 +489,12 @@ TEST_F(Cli, CalibrateDecidesWhatTheDataDetermineAsRunDoes) {
 TEST_F(Cli, CacheListAndClearTouchOnlyStarcalsFiles) {
   fs::create_directories(path("cache"));
   write("cache/patterns-v4-0123456789abcdef.bin", std::string(2000, 'x'));
-  write("cache/deep-catalog-v1-0123456789abcdef.bin", std::string(3000, 'x'));
+  write("cache/deep-catalog-v2-0123456789abcdef.bin", std::string(3000, 'x'));
   write("cache/mine.txt", "keep");
   const Outcome list = starcal("cache list --cache-dir " + path("cache"));
   EXPECT_EQ(list.exit_code, 0) << list.output;
   EXPECT_NE(list.output.find("patterns-v4-0123456789abcdef.bin"), std::string::npos) << list.output;
-  EXPECT_NE(list.output.find("deep-catalog-v1-0123456789abcdef.bin"), std::string::npos) << list.output;
+  EXPECT_NE(list.output.find("deep-catalog-v2-0123456789abcdef.bin"), std::string::npos) << list.output;
   EXPECT_EQ(list.output.find("mine.txt"), std::string::npos) << list.output;
   EXPECT_NE(list.output.find("0.0 MB in"), std::string::npos) << list.output;
   const Outcome clear = starcal("cache clear --cache-dir " + path("cache"));

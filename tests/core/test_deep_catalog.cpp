@@ -159,14 +159,14 @@ TEST(CacheFolder, TheOldestOfStarcalsFilesGoBeyondTheLimitAndNothingElse) {
   };
   write("patterns-v4-old.bin", 1000, 30);
   write("patterns-v4-middle.bin", 1000, 20);
-  write("deep-catalog-v1-new.bin", 1000, 10);
+  write("deep-catalog-v2-new.bin", 1000, 10);
   write("patterns-v4-just-written.bin", 1000, 40);  // oldest by time, but the one being used
   write("notes.txt", 5000, 50);                     // not starcal's
   ASSERT_EQ(cacheEntries(dir.string()).size(), 4u);
   evictOldestBeyond(dir.string(), 2500, (dir / "patterns-v4-just-written.bin").string());
   EXPECT_FALSE(std::filesystem::exists(dir / "patterns-v4-old.bin"));
   EXPECT_FALSE(std::filesystem::exists(dir / "patterns-v4-middle.bin"));
-  EXPECT_TRUE(std::filesystem::exists(dir / "deep-catalog-v1-new.bin"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "deep-catalog-v2-new.bin"));
   EXPECT_TRUE(std::filesystem::exists(dir / "patterns-v4-just-written.bin"));
   EXPECT_TRUE(std::filesystem::exists(dir / "notes.txt"));
   EXPECT_EQ(clearCache(dir.string()), 2);
