@@ -110,7 +110,9 @@ void RunCommand::add(CLI::App& parent) {
   camera.add(*app, "Sensor JSON file (default he2016 for rendering; required with --from-images unless --fov-deg or --focal-mm)");
   options.catalog = kAutomaticCatalog;
   app->add_option("--catalog", options.catalog, kCatalogHelp)->capture_default_str();
-  auto* frames = app->add_option("--frames", options.frames, "Frames to render")->check(CLI::Range(1, 100000))->capture_default_str();
+  auto* frames = app->add_option("--frames", options.frames, "Frames to render (at most 100 000 in one run or shard)")
+                    ->check(CLI::Range(1, kMostFramesInCampaign))
+                    ->capture_default_str();
   auto* seed = app->add_option("--seed", options.seed, "Random seed")->check(seedValidator())->capture_default_str();
   auto* fixed = app->add_option("--pointing", pointing, "Fixed pointing RA,DEC,ROLL (deg) instead of random attitudes")
                     ->check(pointingValidator());
@@ -161,10 +163,16 @@ void MergeCommand::add(CLI::App& parent) {
   app->add_option("--out", out, "Output folder for the merged summary, calibrations and report")->required();
   app->add_option("--catalog", catalog, "Star catalog (default: the one the shards name)")->capture_default_str();
   app->add_flag("--force", force, "Empty --out first when it holds another run's outputs");
+  auto* refit_flag = app->add_flag("--refit", refit, "Fit the calibrations again from every frame (byte-identical to one run; "
+                                                     "the default up to 10 000 frames)");
+  app->add_flag("--combine", combine, "Combine the shards' own fits through their normal equations, without reading the frames "
+                                      "(the default beyond 10 000 frames)")
+      ->excludes(refit_flag);
 }
 
 int MergeCommand::run() const {
-  RunResult result = mergeShards(shards, out, catalog, force);
+  const MergeCalibration calibration = refit ? MergeCalibration::kRefit : combine ? MergeCalibration::kCombine : MergeCalibration::kAutomatic;
+  RunResult result = mergeShards(shards, out, catalog, force, calibration);
   return reportAndExit(result, out);
 }
 

@@ -27,7 +27,7 @@ struct RunCommand {
 struct MergeCommand {
   std::vector<std::string> shards;
   std::string out, catalog = kAutomaticCatalog;
-  bool force = false;
+  bool force = false, refit = false, combine = false;
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent);

@@ -1,5 +1,6 @@
 add_library(starcal_calibrate
   src/angle_errors.cpp
+  src/combine.cpp
   src/export.cpp
   src/normal_sums.cpp
   src/pair_diagnostics.cpp

@@ -32,7 +32,7 @@ target_link_libraries(wcs_tests PRIVATE PkgConfig::WCSLIB)
 starcal_test(render_tests render/test_render.cpp)
 starcal_test(detect_tests detect/test_detect.cpp)
 starcal_test(identify_tests identify/test_identify.cpp identify/test_narrow_fields.cpp)
-starcal_test(calibrate_tests calibrate/test_calibrate.cpp calibrate/test_selection.cpp)
+starcal_test(calibrate_tests calibrate/test_calibrate.cpp calibrate/test_selection.cpp calibrate/test_combine.cpp)
 
 # The report in a real browser (needs Debian's chromium; skipped with a message without it).
 add_test(NAME Report.RendersInHeadlessChromium
@@ -47,7 +47,7 @@ add_test(NAME Run.InterruptedAndResumedEqualsUninterrupted
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/interrupt_resume.sh $<TARGET_FILE:starcal>)
 set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIMEOUT 300)
 
-starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
+starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_frame_table.cpp pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
 target_link_libraries(pipeline_tests PRIVATE starcal_pipeline PkgConfig::WCSLIB)
 target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
 add_test(NAME Readme.WorkedExampleForARealCameraRunsVerbatim

@@ -1,6 +1,7 @@
 // Text forms of a calibration: the names of its models and selections, its JSON, and the
 // camera as OpenCV's YAML.
 #include <opencv2/core/persistence.hpp>
+#include <cmath>
 #include <string>
 
 #include "starcal/calibrate.hpp"
@@ -47,6 +48,12 @@ nlohmann::json toJson(const CalibrationResult& r) {
     for (Eigen::Index b = 0; b < r.correlations.cols(); ++b) row.push_back(r.correlations(a, b));
     correlations.push_back(row);
   }
+  nlohmann::json information = nlohmann::json::array();
+  for (Eigen::Index a = 0; a < r.information.rows(); ++a) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index b = 0; b < r.information.cols(); ++b) row.push_back(r.information(a, b));
+    information.push_back(row);
+  }
   nlohmann::json outliers = nlohmann::json::array();
   for (const auto& o : r.outliers) {
     nlohmann::json outlier = {{"frame", o.frame}, {"median_residual_arcsec", o.median_residual_arcsec}};
@@ -63,6 +70,7 @@ nlohmann::json toJson(const CalibrationResult& r) {
           {"parameters", parameters},
           {"parameter_order", r.parameters},
           {"correlations", correlations},
+          {"information_matrix", information},
           {"frames", r.frames},
           {"stars", r.stars},
           {"pairs", r.pairs},
@@ -75,6 +83,62 @@ nlohmann::json toJson(const CalibrationResult& r) {
           {"quality", toJson(assessCalibration(r))},
           {"outliers", outliers},
           {"note", r.note}};
+}
+
+namespace {
+
+Eigen::MatrixXd squareMatrixFrom(const FieldReader& fields, const char* key, std::size_t size) {
+  const Json& rows = fields.array(key);
+  if (rows.size() != size) fields.fail(key, "has " + std::to_string(rows.size()) + " rows, not " + std::to_string(size));
+  Eigen::MatrixXd matrix(size, size);
+  for (std::size_t a = 0; a < size; ++a) {
+    if (!rows[a].is_array() || rows[a].size() != size) fields.fail(key, "row " + std::to_string(a) + " is not " + std::to_string(size) + " numbers");
+    for (std::size_t b = 0; b < size; ++b) {
+      if (!rows[a][b].is_number() || !std::isfinite(rows[a][b].get<double>())) fields.fail(key, "holds a value that is not a finite number");
+      matrix(a, b) = rows[a][b].get<double>();
+    }
+  }
+  return matrix;
+}
+
+}  // namespace
+
+CalibrationResult calibrationResultFromJson(const nlohmann::json& json, const std::string& file) {
+  const FieldReader fields(json, file);
+  CalibrationResult r;
+  r.model = calibrationModelFromString(fields.text("model"));
+  r.selection = starSelectionFromString(fields.text("selection"));
+  r.beta_max_deg = fields.number("beta_max_deg");
+  r.camera = cameraFromJson(fields.object("camera"));
+  const Json& order = fields.array("parameter_order");
+  const FieldReader parameters = fields.object("parameters");
+  r.values.resize(static_cast<Eigen::Index>(order.size()));
+  r.standard_errors.resize(static_cast<Eigen::Index>(order.size()));
+  for (std::size_t a = 0; a < order.size(); ++a) {
+    if (!order[a].is_string() || !parameterFromName(order[a].get<std::string>())) fields.fail("parameter_order", "names an unknown parameter");
+    r.parameters.push_back(order[a].get<std::string>());
+    const FieldReader parameter = parameters.object(r.parameters.back().c_str());
+    r.values[static_cast<Eigen::Index>(a)] = parameter.number("value");
+    r.standard_errors[static_cast<Eigen::Index>(a)] = parameter.number("standard_error");
+  }
+  r.correlations = squareMatrixFrom(fields, "correlations", order.size());
+  r.information = squareMatrixFrom(fields, "information_matrix", order.size());
+  r.frames = fields.integer("frames");
+  r.stars = fields.integer("stars");
+  r.pairs = fields.integer("pairs");
+  r.iterations = fields.integer("iterations");
+  r.rms_before_arcsec = fields.number("residual_rms_before_arcsec");
+  r.rms_after_arcsec = fields.number("residual_rms_after_arcsec");
+  r.rms_expected_arcsec = fields.number("residual_rms_expected_arcsec", 0.0);
+  r.standard_errors_method = fields.text("standard_errors_method", "");
+  r.covariance_negative_eigenvalues = fields.integer("covariance_negative_eigenvalues", 0);
+  const Json& outliers = fields.array("outliers");
+  for (std::size_t k = 0; k < outliers.size(); ++k) {
+    const FieldReader outlier = fields.element(outliers[k], "outliers", k);
+    r.outliers.push_back({outlier.text("frame"), starIdFrom(outlier), outlier.number("median_residual_arcsec")});
+  }
+  r.note = fields.text("note", "");
+  return r;
 }
 
 void writeOpenCvYaml(const std::string& path, const CameraModel& camera) {

@@ -214,6 +214,7 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   const auto [theta, robust_scale] = solve(system, nominal, free, options, result, what);
   PairSystem::AfterFit after = system.afterFit(theta, robust_scale);
   setEstimate(parameterCovariance(after.bread, after.dyadic, free), theta, free, result);
+  result.information = after.bread;
   result.camera = withParameters(nominal, theta);
   result.rms_after_arcsec = after.rms_arcsec;
   result.rms_expected_arcsec = expectedPairRmsArcsec(frames, nominal);

@@ -201,6 +201,18 @@ std::vector<PhaseBin> phaseCurve(const std::vector<Accumulator>& bins, bool x_ax
   return curve;
 }
 
+// The largest mean error of either S-curve, with its standard error.
+void setSCurveMaximum(DetectionEvaluation& result) {
+  for (const auto* curve : {&result.s_curve_x, &result.s_curve_y}) {
+    for (const auto& bin : *curve) {
+      if (std::abs(bin.mean_error_px) > result.s_curve_max_abs_px) {
+        result.s_curve_max_abs_px = std::abs(bin.mean_error_px);
+        result.s_curve_max_abs_standard_error_px = bin.standard_error_px;
+      }
+    }
+  }
+}
+
 // Centroid accuracy: isolated, unsaturated stars (saturated and crowded ones reported apart).
 void summariseCentroids(const std::vector<MatchedStar>& matched, DetectionEvaluation& result) {
   Accumulator clean_snr20, saturated, crowded;
@@ -231,14 +243,7 @@ void summariseCentroids(const std::vector<MatchedStar>& matched, DetectionEvalua
   result.centroid_crowded_or_blended = crowded.accuracy();
   result.s_curve_x = phaseCurve(phase_x, true);
   result.s_curve_y = phaseCurve(phase_y, false);
-  for (const auto* curve : {&result.s_curve_x, &result.s_curve_y}) {
-    for (const auto& bin : *curve) {
-      if (std::abs(bin.mean_error_px) > result.s_curve_max_abs_px) {
-        result.s_curve_max_abs_px = std::abs(bin.mean_error_px);
-        result.s_curve_max_abs_standard_error_px = bin.standard_error_px;
-      }
-    }
-  }
+  setSCurveMaximum(result);
 }
 
 nlohmann::json toJson(const CentroidAccuracy& a) {
@@ -330,6 +335,152 @@ nlohmann::json toJson(const DetectionEvaluation& e) {
   j["s_curve_max_abs_px"] = e.s_curve_max_abs_px;
   j["s_curve_max_abs_standard_error_px"] = e.s_curve_max_abs_standard_error_px;
   return j;
+}
+
+namespace {
+
+CentroidAccuracy centroidFromJson(const FieldReader& f) {
+  return {f.integer("stars"), f.number("bias_x_px", 0.0), f.number("bias_y_px", 0.0), f.number("rms_per_axis_px"),
+          f.number("crlb_per_axis_px")};
+}
+
+std::vector<PhaseBin> phaseCurveFromJson(const FieldReader& top, const char* key) {
+  std::vector<PhaseBin> curve;
+  const Json& bins = top.array(key);
+  for (std::size_t k = 0; k < bins.size(); ++k) {
+    const FieldReader f = top.element(bins[k], key, k);
+    curve.push_back({f.number("phase_from"), f.integer("stars"), f.number("mean_error_px"), f.number("standard_error_px")});
+  }
+  return curve;
+}
+
+// Sums of a centroid statistic over its stars, so that parts pool exactly as their stars would.
+struct PooledAccuracy {
+  double n = 0, sum_dx = 0, sum_dy = 0, sum_sq = 0, sum_crlb = 0;
+  void add(const CentroidAccuracy& a) {
+    n += a.stars;
+    sum_dx += a.stars * a.bias_x_px;
+    sum_dy += a.stars * a.bias_y_px;
+    sum_sq += 2.0 * a.stars * a.rms_per_axis_px * a.rms_per_axis_px;
+    sum_crlb += a.stars * a.crlb_per_axis_px * a.crlb_per_axis_px;
+  }
+  CentroidAccuracy accuracy() const {
+    if (n == 0) return {};
+    return {static_cast<int>(n), sum_dx / n, sum_dy / n, std::sqrt(sum_sq / (2.0 * n)), std::sqrt(sum_crlb / n)};
+  }
+};
+
+// One phase bin's sums from its mean and standard error (phaseCurve's inverse; a bin of one star
+// has its square in the mean, since the other axis is zero).
+void addPhaseBin(const PhaseBin& bin, Accumulator& sums) {
+  sums.n += bin.stars;
+  sums.sum_dx += bin.stars * bin.mean_error_px;  // phaseCurve reads the axis of its curve
+  sums.sum_dy += bin.stars * bin.mean_error_px;
+  const double n = bin.stars;
+  sums.sum_sq += bin.stars > 1 ? bin.standard_error_px * bin.standard_error_px * n * n : n * bin.mean_error_px * bin.mean_error_px;
+}
+
+template <class Example>
+void appendExamples(const std::vector<Example>& from, int frame_offset, std::vector<Example>& to) {
+  for (const Example& example : from) {
+    if (to.size() >= kListedExamples) return;
+    to.push_back(example);
+    to.back().frame += frame_offset;
+  }
+}
+
+}  // namespace
+
+DetectionEvaluation detectionEvaluationFromJson(const nlohmann::json& json, const std::string& file) {
+  const FieldReader f(json, file);
+  DetectionEvaluation e;
+  e.frames = f.integer("frames");
+  e.match_radius_px = f.number("match_radius_px");
+  e.truth_stars = f.integer("truth_stars_on_detector");
+  e.detected = f.integer("detected");
+  e.unresolved_companions = f.integer("unresolved_companions_excluded");
+  e.false_detections = f.integer("false_detections");
+  e.stars_snr_ge_10 = f.integer("stars_snr_ge_10");
+  e.found_snr_ge_10 = static_cast<int>(std::lround(f.number("completeness_snr_ge_10") * e.stars_snr_ge_10));
+  const std::vector<CompletenessBin> magnitudes = magnitudeBins(), snrs = snrBins();
+  const Json& by_magnitude = f.array("completeness_by_magnitude");
+  const Json& by_snr = f.array("by_snr");
+  if (by_magnitude.size() != magnitudes.size() || by_snr.size() != snrs.size()) f.fail("by_snr", "does not hold this version's bins");
+  for (std::size_t k = 0; k < magnitudes.size(); ++k) {
+    const FieldReader bin = f.element(by_magnitude[k], "completeness_by_magnitude", k);
+    e.by_magnitude.push_back(magnitudes[k]);
+    e.by_magnitude.back().stars = bin.integer("stars");
+    e.by_magnitude.back().found = bin.integer("found");
+  }
+  for (std::size_t k = 0; k < snrs.size(); ++k) {
+    const FieldReader bin = f.element(by_snr[k], "by_snr", k);
+    SnrBin& out = e.by_snr.emplace_back(SnrBin{snrs[k], {}});
+    out.completeness.stars = bin.integer("stars");
+    out.completeness.found = bin.integer("found");
+    out.centroid = {bin.integer("centroid_stars"), 0.0, 0.0, bin.number("rms_per_axis_px"), bin.number("crlb_per_axis_px")};
+  }
+  e.centroid_snr_ge_20 = centroidFromJson(f.object("centroid_snr_ge_20"));
+  e.centroid_saturated = centroidFromJson(f.object("centroid_saturated"));
+  e.centroid_crowded_or_blended = centroidFromJson(f.object("centroid_crowded_or_blended"));
+  e.s_curve_x = phaseCurveFromJson(f, "s_curve_x");
+  e.s_curve_y = phaseCurveFromJson(f, "s_curve_y");
+  const Json& missed = f.array("missed_snr_ge_10_first_100");
+  for (std::size_t k = 0; k < missed.size(); ++k) {
+    const FieldReader m = f.element(missed[k], "missed_snr_ge_10_first_100", k);
+    e.missed_snr_ge_10.push_back({m.integer("frame"), starIdFrom(m), m.number("mag"), m.number("x_px"), m.number("y_px"), m.number("snr")});
+  }
+  const Json& false_examples = f.array("false_detections_first_100");
+  for (std::size_t k = 0; k < false_examples.size(); ++k) {
+    const FieldReader m = f.element(false_examples[k], "false_detections_first_100", k);
+    e.false_examples.push_back(
+        {m.integer("frame"), m.number("x_px"), m.number("y_px"), m.number("snr"), m.integer("npix"), m.boolean("blended", false)});
+  }
+  e.s_curve_max_abs_px = f.number("s_curve_max_abs_px");
+  e.s_curve_max_abs_standard_error_px = f.number("s_curve_max_abs_standard_error_px");
+  return e;
+}
+
+DetectionEvaluation combineDetections(const std::vector<DetectionEvaluation>& parts) {
+  DetectionEvaluation out;
+  out.by_magnitude = magnitudeBins();
+  for (const auto& bin : snrBins()) out.by_snr.push_back({bin, {}});
+  PooledAccuracy snr20, saturated, crowded;
+  std::vector<PooledAccuracy> by_snr(out.by_snr.size());
+  std::vector<Accumulator> phase_x(kPhaseBins), phase_y(kPhaseBins);
+  for (const DetectionEvaluation& part : parts) {
+    appendExamples(part.missed_snr_ge_10, out.frames, out.missed_snr_ge_10);
+    appendExamples(part.false_examples, out.frames, out.false_examples);
+    out.frames += part.frames;
+    out.match_radius_px = part.match_radius_px;
+    out.truth_stars += part.truth_stars;
+    out.detected += part.detected;
+    out.false_detections += part.false_detections;
+    out.unresolved_companions += part.unresolved_companions;
+    out.stars_snr_ge_10 += part.stars_snr_ge_10;
+    out.found_snr_ge_10 += part.found_snr_ge_10;
+    for (std::size_t b = 0; b < out.by_magnitude.size() && b < part.by_magnitude.size(); ++b) {
+      out.by_magnitude[b].stars += part.by_magnitude[b].stars;
+      out.by_magnitude[b].found += part.by_magnitude[b].found;
+    }
+    for (std::size_t b = 0; b < out.by_snr.size() && b < part.by_snr.size(); ++b) {
+      out.by_snr[b].completeness.stars += part.by_snr[b].completeness.stars;
+      out.by_snr[b].completeness.found += part.by_snr[b].completeness.found;
+      by_snr[b].add(part.by_snr[b].centroid);
+    }
+    snr20.add(part.centroid_snr_ge_20);
+    saturated.add(part.centroid_saturated);
+    crowded.add(part.centroid_crowded_or_blended);
+    for (std::size_t b = 0; b < part.s_curve_x.size() && b < phase_x.size(); ++b) addPhaseBin(part.s_curve_x[b], phase_x[b]);
+    for (std::size_t b = 0; b < part.s_curve_y.size() && b < phase_y.size(); ++b) addPhaseBin(part.s_curve_y[b], phase_y[b]);
+  }
+  for (std::size_t b = 0; b < out.by_snr.size(); ++b) out.by_snr[b].centroid = by_snr[b].accuracy();
+  out.centroid_snr_ge_20 = snr20.accuracy();
+  out.centroid_saturated = saturated.accuracy();
+  out.centroid_crowded_or_blended = crowded.accuracy();
+  out.s_curve_x = phaseCurve(phase_x, true);
+  out.s_curve_y = phaseCurve(phase_y, false);
+  setSCurveMaximum(out);
+  return out;
 }
 
 std::string toText(const DetectionEvaluation& e) {

@@ -67,40 +67,57 @@ std::vector<double> absolute(std::vector<double> values) {
 
 }  // namespace
 
-IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>& frames, double radius_px) {
+IdentificationOutcome identificationOutcome(const FrameIdentification& frame, double radius_px) {
+  const auto& truth = frame.truth;
+  const auto& id = frame.identification;
+  IdentificationOutcome outcome;
+  outcome.time_ms = id.time_ms;
+  outcome.solved = id.solved;
+  if (!id.solved) {
+    outcome.failure = id.reason;
+    return outcome;
+  }
+  const std::vector<std::string> wrong = wrongMatches(frame, radius_px);
+  outcome.matches = static_cast<int>(id.matches.size());
+  outcome.wrong_matches = static_cast<int>(wrong.size());
+  if (!wrong.empty()) {
+    outcome.failure = "wrong matches: " + std::to_string(wrong.size()) + " of " + std::to_string(id.matches.size());
+    for (const auto& match : wrong) outcome.failure += "; " + match;
+    return outcome;
+  }
+  outcome.boresight_error_arcsec = boresightSeparationDeg(id.attitude, truth.attitude) * 3600.0;
+  outcome.roll_error_arcsec = std::abs(rollDifferenceDeg(id.attitude, truth.attitude)) * 3600.0;
+  // focal_scale is relative to the camera the identifier was told, which an evaluation may
+  // make deliberately wrong.
+  const double told_focal_mm = id.nominal_camera ? id.nominal_camera->focal_mm : truth.nominal_camera.focal_mm;
+  outcome.focal_scale_error = id.focal_scale - truth.true_camera.focal_mm / told_focal_mm;
+  return outcome;
+}
+
+IdentifyEvaluation evaluateOutcomes(const std::vector<IdentificationOutcome>& outcomes) {
   constexpr std::size_t kListedFailures = 50;
   IdentifyEvaluation result;
-  result.frames = static_cast<int>(frames.size());
+  result.frames = static_cast<int>(outcomes.size());
   std::vector<double> times, boresight_arcsec, roll_arcsec, matches, focal_scale_error;
-  for (std::size_t f = 0; f < frames.size(); ++f) {
-    const auto& truth = frames[f].truth;
-    const auto& id = frames[f].identification;
-    times.push_back(id.time_ms);
-    if (!id.solved) {
+  for (std::size_t f = 0; f < outcomes.size(); ++f) {
+    const IdentificationOutcome& outcome = outcomes[f];
+    times.push_back(outcome.time_ms);
+    if (!outcome.solved) {
       ++result.failed;
-      if (result.failures.size() < kListedFailures) result.failures.push_back({static_cast<int>(f), id.reason});
+    } else {
+      result.wrong_matches += outcome.wrong_matches;
+      result.matches_total += outcome.matches;
+      result.frames_with_wrong += outcome.wrong_matches > 0;
+    }
+    if (!outcome.allRight()) {
+      if (result.failures.size() < kListedFailures) result.failures.push_back({static_cast<int>(f), outcome.failure});
       continue;
     }
-    const std::vector<std::string> wrong = wrongMatches(frames[f], radius_px);
-    result.wrong_matches += static_cast<int>(wrong.size());
-    result.matches_total += static_cast<int>(id.matches.size());
-    if (!wrong.empty()) {
-      ++result.frames_with_wrong;
-      if (result.failures.size() < kListedFailures) {
-        std::string text = "wrong matches: " + std::to_string(wrong.size()) + " of " + std::to_string(id.matches.size());
-        for (const auto& match : wrong) text += "; " + match;
-        result.failures.push_back({static_cast<int>(f), text});
-      }
-      continue;
-    }
-    if (id.matches.size() >= 5) ++result.solved;
-    matches.push_back(static_cast<double>(id.matches.size()));
-    boresight_arcsec.push_back(boresightSeparationDeg(id.attitude, truth.attitude) * 3600.0);
-    roll_arcsec.push_back(std::abs(rollDifferenceDeg(id.attitude, truth.attitude)) * 3600.0);
-    // focal_scale is relative to the camera the identifier was told, which an evaluation may
-    // make deliberately wrong.
-    const double told_focal_mm = id.nominal_camera ? id.nominal_camera->focal_mm : truth.nominal_camera.focal_mm;
-    focal_scale_error.push_back(id.focal_scale - truth.true_camera.focal_mm / told_focal_mm);
+    if (outcome.matches >= 5) ++result.solved;
+    matches.push_back(static_cast<double>(outcome.matches));
+    boresight_arcsec.push_back(outcome.boresight_error_arcsec);
+    roll_arcsec.push_back(outcome.roll_error_arcsec);
+    focal_scale_error.push_back(outcome.focal_scale_error);
   }
   result.matches_per_solved_frame_median = percentile(matches, 0.5);
   result.boresight_error_arcsec_median = percentile(boresight_arcsec, 0.5);
@@ -112,6 +129,13 @@ IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>
   result.time_ms_p99 = percentile(times, 0.99);
   result.time_ms_max = percentile(times, 1.0);
   return result;
+}
+
+IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>& frames, double radius_px) {
+  std::vector<IdentificationOutcome> outcomes;
+  outcomes.reserve(frames.size());
+  for (const auto& frame : frames) outcomes.push_back(identificationOutcome(frame, radius_px));
+  return evaluateOutcomes(outcomes);
 }
 
 nlohmann::json toJson(const IdentifyEvaluation& e, bool with_times) {

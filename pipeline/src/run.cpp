@@ -1,6 +1,7 @@
 #include "starcal/run.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -144,7 +145,7 @@ nlohmann::json runIdentity(const RunOptions& options) {
 // Every file a run (or a merge, without frames) may write in its folder: its manifest, recorded
 // before any is written.
 std::vector<std::string> plannedOutputs(const std::vector<FrameRecord>& frames, bool simulate) {
-  std::vector<std::string> names = {"run.json", "summary.json", "timings.json", "report.html"};
+  std::vector<std::string> names = {"run.json", "summary.json", kFrameTableFile, "timings.json", "report.html"};
   for (const CalibrationFit& fit : kTable2Fits) {
     const std::string stem = CalibrationOutcome{fit, std::nullopt, ""}.name();
     names.push_back(stem + ".json");
@@ -255,20 +256,43 @@ void summariseFrames(const RunResult& result, const BatchOutcome& batch, RunSumm
   }
 }
 
+// The frame table: every frame in order, with its identification against the truth when known.
+std::vector<FrameTableRow> frameTable(const RunResult& result, const std::vector<IdentificationOutcome>& truth_checks) {
+  std::vector<FrameTableRow> rows;
+  std::size_t checked = 0;
+  for (const FrameRecord& r : result.frames) {
+    FrameTableRow& row = rows.emplace_back();
+    row.index = r.index;
+    row.image = fileName(r.image);
+    row.status = !r.processed ? FrameStatus::kNotProcessed : r.id.solved ? FrameStatus::kIdentified : FrameStatus::kNotIdentified;
+    row.matches = r.processed && r.id.solved ? static_cast<int>(r.id.matches.size()) : 0;
+    if (r.processed && checked < truth_checks.size()) row.truth_check = truth_checks[checked++];
+  }
+  return rows;
+}
+
 // Rendered runs are checked against their truth: detection, identification, and the residual
-// the true camera leaves (the centroid-noise floor).
-void evaluateAgainstTruth(const RunResult& result, RunSummary& summary) {
+// the true camera leaves (the centroid-noise floor). Returns each processed frame's check.
+std::vector<IdentificationOutcome> evaluateAgainstTruth(const RunResult& result, RunSummary& summary) {
   std::vector<FrameDetection> detections;
-  std::vector<FrameIdentification> identifications;
+  std::vector<IdentificationOutcome> checks;
   for (const auto& r : result.frames) {
     if (!r.processed) continue;
     detections.push_back({*r.truth, r.spots});
-    identifications.push_back({*r.truth, r.id});
+    checks.push_back(identificationOutcome({*r.truth, r.id}));
   }
   summary.detection = evaluateDetection(detections);
-  summary.identification = evaluateIdentification(identifications);
+  summary.identification = evaluateOutcomes(checks);
   summary.residual_rms_true_camera_arcsec = pairAngleRmsArcsec(result.calibration_frames, result.sensor.truth);
   summary.truth_camera = result.sensor.truth;
+  return checks;
+}
+
+// frames.csv, the calibrations, then summary.json: the summary is the last a complete run writes.
+void writeSummaryFiles(const RunResult& result, const std::string& out) {
+  writeFrameTable(joinPath(out, kFrameTableFile), result.frame_table);
+  writeCalibrationFiles(result.summary, out);
+  writeJsonFile(joinPath(out, "summary.json"), toJson(result.summary));
 }
 
 RunTimings timingsOf(const RunResult& result, double calibrate_ms) {
@@ -305,9 +329,9 @@ void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch,
   summary.seed = options.seed;
   summary.centroid_method = options.method;
   summariseFrames(result, batch, summary);
-  if (result.simulate) evaluateAgainstTruth(result, summary);
-  writeCalibrationFiles(summary, options.out);
-  writeJsonFile(joinPath(options.out, "summary.json"), toJson(summary));
+  const std::vector<IdentificationOutcome> checks = result.simulate ? evaluateAgainstTruth(result, summary) : std::vector<IdentificationOutcome>{};
+  result.frame_table = frameTable(result, checks);
+  writeSummaryFiles(result, options.out);
   result.timings = timingsOf(result, calibrate_ms);
 }
 
@@ -322,7 +346,8 @@ struct ShardFolder {
   std::string dir;
   nlohmann::json identity;  // its run.json without "shard"
   Shard shard;
-  nlohmann::json summary;  // null while the shard is not complete
+  bool complete = false;  // its summary.json is written (the last file a run writes)
+  std::string summaryPath() const { return joinPath(dir, "summary.json"); }
 };
 
 ShardFolder readShardFolder(const std::string& dir) {
@@ -334,8 +359,7 @@ ShardFolder readShardFolder(const std::string& dir) {
   }
   folder.shard = shardFromString(folder.identity["shard"].get<std::string>());
   folder.identity.erase("shard");
-  const std::string summary = joinPath(dir, "summary.json");
-  if (exists(summary)) folder.summary = readJsonFile(summary);
+  folder.complete = exists(folder.summaryPath());
   return folder;
 }
 
@@ -349,7 +373,7 @@ std::string unfinishedShards(const std::vector<const ShardFolder*>& by_index) {
     std::string problem;
     if (!by_index[k]) {
       problem = label + " is missing";
-    } else if (by_index[k]->summary.is_null()) {
+    } else if (!by_index[k]->complete) {
       problem = label + " is not complete (" + by_index[k]->dir + ": no summary.json; finish it with --resume)";
     }
     if (!problem.empty()) problems += (problems.empty() ? "" : "; ") + problem;
@@ -415,17 +439,173 @@ RunOptions optionsOfShards(const ShardFolder& first, const std::string& out, con
 void readShardFrames(const ShardFolder& folder, const RunOptions& options, const std::vector<std::string>& images,
                      std::vector<FrameRecord>& records, std::vector<std::string>& errors) {
   const int total = options.simulate() ? options.frames : static_cast<int>(images.size());
+  const nlohmann::json shard_summary = readJsonFile(folder.summaryPath());
   for (int i = folder.shard.begin(total); i < folder.shard.end(total); ++i) {
     FrameRecord& record = records.emplace_back();
     record.index = i;
     record.image = options.simulate() ? joinPath(folder.dir, frameStem(i) + ".png") : images[i];
     std::string& error = errors.emplace_back();
     if (loadFrameOutputs(folder.dir, options.simulate(), false, record)) continue;
-    for (const auto& failure : folder.summary.value("failures", nlohmann::json::array())) {
+    for (const auto& failure : shard_summary.value("failures", nlohmann::json::array())) {
       if (failure.value("image", "") == fileName(record.image)) error = failure.value("error", "");
     }
     if (error.empty()) throw InputError(folder.dir + ": " + fileName(record.image) + " is incomplete (finish the shard with --resume)");
   }
+}
+
+// A shard's frame table appended to `table`; it must list exactly the frames of its range.
+void appendShardFrameTable(const ShardFolder& folder, int total_frames, std::vector<FrameTableRow>& table) {
+  const std::string path = joinPath(folder.dir, kFrameTableFile);
+  if (!exists(path)) {
+    throw InputError(folder.dir + ": no " + std::string(kFrameTableFile) +
+                     " (the shard was made by an older starcal); merge with --refit, which reads its frames");
+  }
+  std::vector<FrameTableRow> rows = readFrameTable(path);
+  const int begin = folder.shard.begin(total_frames), end = folder.shard.end(total_frames);
+  bool listed = static_cast<int>(rows.size()) == end - begin;
+  for (std::size_t k = 0; listed && k < rows.size(); ++k) listed = rows[k].index == begin + static_cast<int>(k);
+  if (!listed) {
+    throw InputError(path + ": does not list the frames " + std::to_string(begin) + " to " + std::to_string(end - 1) + " of shard " +
+                     folder.shard.label());
+  }
+  table.insert(table.end(), std::make_move_iterator(rows.begin()), std::make_move_iterator(rows.end()));
+}
+
+std::vector<FrameNote> notesFrom(const nlohmann::json& notes, const char* text_key) {
+  std::vector<FrameNote> out;
+  for (const auto& note : notes) out.push_back({note.value("image", ""), note.value(text_key, ""), IdentifyFailure::kNone});
+  return out;
+}
+
+// What `merge` combines of one shard, read from its summary.json (one shard's summary at a
+// time: a thousand of them held as JSON would take gigabytes).
+struct ShardResults {
+  std::vector<FrameNote> failures, not_identified;
+  int frames_identified = 0;
+  std::vector<std::optional<CalibrationResult>> fits;  // kTable2Fits' order
+  std::vector<std::string> reasons;                    // why a fit was not determined
+  std::optional<DetectionEvaluation> detection;        // rendered runs
+  std::vector<IdentifyEvaluation::Failure> identification_failures;
+  double residual_rms_true_camera_arcsec = 0.0;
+};
+
+ShardResults readShardResults(const ShardFolder& folder, bool rendered) {
+  const std::string file = folder.summaryPath();
+  const nlohmann::json summary = readJsonFile(file);
+  ShardResults shard;
+  shard.failures = notesFrom(summary.value("failures", nlohmann::json::array()), "error");
+  shard.not_identified = notesFrom(summary.value("not_identified", nlohmann::json::array()), "reason");
+  shard.frames_identified = summary.value("frames_identified", 0);
+  const nlohmann::json& fits = summary.at("calibrations");
+  if (fits.size() != std::size(kTable2Fits)) throw InputError(file + ": holds " + std::to_string(fits.size()) + " calibrations, not " +
+                                                              std::to_string(std::size(kTable2Fits)));
+  for (const auto& fit : fits) {
+    const bool determined = fit.value("determined", true);
+    shard.fits.push_back(determined ? std::optional(calibrationResultFromJson(fit, file)) : std::nullopt);
+    shard.reasons.push_back(determined ? "" : fit.value("reason", "not determined"));
+  }
+  if (rendered) {
+    shard.detection = detectionEvaluationFromJson(summary.at("detection"), file);
+    for (const auto& failure : summary.at("identification").value("failures_first_50", nlohmann::json::array())) {
+      shard.identification_failures.push_back({failure.value("frame", 0), failure.value("reason", "")});
+    }
+    shard.residual_rms_true_camera_arcsec = summary.value("residual_rms_true_camera_arcsec", 0.0);
+  }
+  return shard;
+}
+
+// One fit of kTable2Fits across the shards: their results combined, or the first shard's reason.
+CalibrationOutcome combinedOutcome(const std::vector<ShardFolder>& shards, std::vector<ShardResults>& results, std::size_t fit_index) {
+  CalibrationOutcome outcome{kTable2Fits[fit_index], std::nullopt, ""};
+  std::vector<CalibrationResult> parts;
+  std::string first_reason;
+  for (std::size_t k = 0; k < results.size(); ++k) {
+    std::optional<CalibrationResult>& fit = results[k].fits[fit_index];
+    if (fit) {
+      parts.push_back(std::move(*fit));
+      fit.reset();
+    } else if (first_reason.empty()) {
+      first_reason = shards[k].dir + ": " + results[k].reasons[fit_index];
+    }
+  }
+  if (parts.empty()) {
+    outcome.reason = "not determined in any shard (" + first_reason + ")";
+    return outcome;
+  }
+  try {
+    outcome.result = combineCalibrations(parts);
+    if (parts.size() < shards.size()) {
+      outcome.result->note += "; determined in " + std::to_string(parts.size()) + " of " + std::to_string(shards.size()) +
+                              " shards only (" + first_reason + ")";
+    }
+  } catch (const NoSolutionError& error) {
+    outcome.reason = std::string("the shards' fits cannot be combined (") + error.what() + "); merge with --refit";
+  }
+  return outcome;
+}
+
+// Rendered campaigns: detection and identification from the shards' summaries and frame
+// tables (the table's checks moved out of it), the true camera's residual pooled over the pairs.
+void combineTruthChecks(std::vector<ShardResults>& results, const std::vector<std::size_t>& table_begins, RunResult& result) {
+  RunSummary& summary = result.summary;
+  std::vector<DetectionEvaluation> detections;
+  std::vector<IdentificationOutcome> checks;
+  std::vector<IdentifyEvaluation::Failure> failures;
+  double residual_sum = 0.0, pairs_total = 0.0;
+  for (std::size_t k = 0; k < results.size(); ++k) {
+    detections.push_back(std::move(*results[k].detection));
+    const int checked_before = static_cast<int>(checks.size());
+    double pairs = 0.0;
+    const std::size_t end = k + 1 < table_begins.size() ? table_begins[k + 1] : result.frame_table.size();
+    for (std::size_t row = table_begins[k]; row < end; ++row) {
+      FrameTableRow& frame = result.frame_table[row];
+      if (frame.truth_check) checks.push_back(std::move(*frame.truth_check));
+      if (frame.status == FrameStatus::kIdentified) pairs += 0.5 * frame.matches * (frame.matches - 1.0);
+    }
+    for (const auto& failure : results[k].identification_failures) failures.push_back({checked_before + failure.frame, failure.reason});
+    const double rms = results[k].residual_rms_true_camera_arcsec;
+    residual_sum += pairs * rms * rms;
+    pairs_total += pairs;
+  }
+  summary.detection = combineDetections(detections);
+  summary.identification = evaluateOutcomes(checks);
+  failures.resize(std::min(failures.size(), summary.identification->failures.size()));
+  summary.identification->failures = std::move(failures);
+  summary.residual_rms_true_camera_arcsec = pairs_total > 0.0 ? std::sqrt(residual_sum / pairs_total) : 0.0;
+  summary.truth_camera = result.sensor.truth;
+}
+
+// merge without the frames: every number from the shards' summaries and frame tables. The
+// merged frame table is written first, and its truth checks then moved into the evaluation.
+void combineShards(const std::vector<ShardFolder>& shards, const RunOptions& options, RunResult& result) {
+  const int total = options.simulate() ? options.frames : static_cast<int>(imagesIn(options.from_images).size());
+  RunSummary& summary = result.summary;
+  std::vector<ShardResults> results;
+  std::vector<std::size_t> table_begins;
+  for (const ShardFolder& folder : shards) {
+    table_begins.push_back(result.frame_table.size());
+    appendShardFrameTable(folder, total, result.frame_table);
+    ShardResults& shard = results.emplace_back(readShardResults(folder, options.simulate()));
+    summary.failures.insert(summary.failures.end(), shard.failures.begin(), shard.failures.end());
+    summary.not_identified.insert(summary.not_identified.end(), shard.not_identified.begin(), shard.not_identified.end());
+    summary.frames_identified += shard.frames_identified;
+  }
+  writeFrameTable(joinPath(options.out, kFrameTableFile), result.frame_table);
+  summary.frames = static_cast<int>(result.frame_table.size());
+  summary.sensor = options.sensor_label;
+  summary.seed = options.seed;
+  summary.centroid_method = options.method;
+  const auto calibrate_start = std::chrono::steady_clock::now();
+  for (std::size_t fit = 0; fit < std::size(kTable2Fits); ++fit) summary.calibrations.push_back(combinedOutcome(shards, results, fit));
+  summary.calibrations_combined_from_shards = static_cast<int>(shards.size());
+  if (result.simulate) combineTruthChecks(results, table_begins, result);
+  result.frame_table.clear();  // written; its checks are moved out
+  result.timings.calibrate_s = msSince(calibrate_start) / 1000;
+  writeCalibrationFiles(summary, options.out);
+  writeJsonFile(joinPath(options.out, "summary.json"), toJson(summary));
+  result.timings.threads = 1;
+  result.timings.process_cpu_s = processCpuSeconds();
+  result.timings.wall_s = msSince(result.started) / 1000;
 }
 
 }  // namespace
@@ -438,6 +618,11 @@ const CalibrationResult* RunResult::joint() const {
 }
 
 RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
+  if (options.simulate() && options.shard.end(options.frames) - options.shard.begin(options.frames) > kMostFramesInOneRun) {
+    throw InputError("--frames " + std::to_string(options.frames) + " in " + std::to_string(options.shard.count) +
+                     " shard(s) is more than " + std::to_string(kMostFramesInOneRun) + " frames in one; split it with --shard K/N, N >= " +
+                     std::to_string((options.frames + kMostFramesInOneRun - 1) / kMostFramesInOneRun));
+  }
   RunResult result(options.sensor, catalogFor(options.catalog, options.sensor.nominal, options.cache_dir), options.simulate());
   result.started = std::chrono::steady_clock::now();
   const nlohmann::json identity = runIdentity(options);
@@ -462,13 +647,21 @@ RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
   return result;
 }
 
-RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::string& out, const std::string& catalog, bool force) {
+RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::string& out, const std::string& catalog, bool force,
+                      MergeCalibration calibration) {
   if (shard_dirs.empty()) throw InputError("merge: no shard folders given");
   const std::vector<ShardFolder> shards = shardsOfOneRun(shard_dirs);
   const RunOptions options = optionsOfShards(shards.front(), out, catalog, force);
   RunResult result(options.sensor, catalogFor(options.catalog, options.sensor.nominal, options.cache_dir), options.simulate());
   result.started = std::chrono::steady_clock::now();
   const std::vector<std::string> images = options.simulate() ? std::vector<std::string>{} : imagesIn(options.from_images);
+  const int total = options.simulate() ? options.frames : static_cast<int>(images.size());
+  const bool refit = calibration == MergeCalibration::kRefit || (calibration == MergeCalibration::kAutomatic && total <= kRefitFramesAtMost);
+  if (!refit) {
+    result.folder = claimRunFolder(options, shards.front().identity, plannedOutputs({}, options.simulate()));
+    combineShards(shards, options, result);
+    return result;
+  }
   BatchOutcome batch;
   for (const auto& folder : shards) readShardFrames(folder, options, images, result.frames, batch.errors);
   batch.not_begun.assign(result.frames.size(), 0);
@@ -504,6 +697,7 @@ nlohmann::json toJson(const RunSummary& summary) {
     j["identification"] = toJson(*summary.identification, /*with_times=*/false);
     j["residual_rms_true_camera_arcsec"] = summary.residual_rms_true_camera_arcsec;
   }
+  if (summary.calibrations_combined_from_shards > 0) j["calibrations_combined_from_shards"] = summary.calibrations_combined_from_shards;
   return j;
 }
 

@@ -268,6 +268,54 @@ TEST(Detect, AccuracyAgainstRenderTruthOnASeededBatch) {
   EXPECT_EQ(json["by_snr"].size(), evaluation.by_snr.size());
 }
 
+// A campaign's shards are evaluated as one from their summaries' JSON: counts add exactly,
+// centroid statistics pool over their stars as if evaluated together, examples are numbered
+// by frame in the whole.
+TEST(Detect, EvaluationsOfConsecutiveFramesCombineFromTheirJsonAsOne) {
+  const Sensor sensor = loadSensor(assetPath("sensors/he2016.json"));
+  const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
+  const DetectOptions options = detectOptionsFor(sensor);
+  std::mt19937_64 rng(78);
+  std::vector<FrameDetection> frames;
+  for (int i = 0; i < 9; ++i) {
+    RenderedFrame frame = renderFrame(sensor, catalog, randomAttitude(rng), 2000 + i);
+    frames.push_back({frame.truth, detectSpots(countsFromFrame(frame), options)});
+  }
+  // A missed star in the last frame: the example keeps its frame number in the whole.
+  frames[8].spots.spots.erase(frames[8].spots.spots.begin());
+  const DetectionEvaluation whole = evaluateDetection(frames);
+  std::vector<DetectionEvaluation> parts;
+  for (int k = 0; k < 3; ++k) {
+    const std::vector<FrameDetection> part(frames.begin() + 3 * k, frames.begin() + 3 * (k + 1));
+    parts.push_back(detectionEvaluationFromJson(toJson(evaluateDetection(part)), "part.json"));
+  }
+  const DetectionEvaluation combined = combineDetections(parts);
+  EXPECT_EQ(combined.frames, 9);
+  EXPECT_EQ(combined.truth_stars, whole.truth_stars);
+  EXPECT_EQ(combined.detected, whole.detected);
+  EXPECT_EQ(combined.false_detections, whole.false_detections);
+  EXPECT_EQ(combined.found_snr_ge_10, whole.found_snr_ge_10);
+  const auto close = [](double a, double b) { return std::abs(a - b) <= 1e-12 * std::max(std::abs(a), std::abs(b)) + 1e-300; };
+  EXPECT_TRUE(close(combined.centroid_snr_ge_20.rms_per_axis_px, whole.centroid_snr_ge_20.rms_per_axis_px));
+  EXPECT_TRUE(close(combined.centroid_snr_ge_20.bias_x_px, whole.centroid_snr_ge_20.bias_x_px));
+  EXPECT_TRUE(close(combined.centroid_snr_ge_20.crlb_per_axis_px, whole.centroid_snr_ge_20.crlb_per_axis_px));
+  for (std::size_t b = 0; b < whole.by_snr.size(); ++b) {
+    EXPECT_EQ(combined.by_snr[b].completeness.found, whole.by_snr[b].completeness.found);
+    EXPECT_TRUE(close(combined.by_snr[b].centroid.rms_per_axis_px, whole.by_snr[b].centroid.rms_per_axis_px)) << b;
+  }
+  for (std::size_t b = 0; b < whole.s_curve_y.size(); ++b) {
+    EXPECT_EQ(combined.s_curve_y[b].stars, whole.s_curve_y[b].stars);
+    EXPECT_TRUE(close(combined.s_curve_y[b].mean_error_px, whole.s_curve_y[b].mean_error_px)) << b;
+    EXPECT_TRUE(close(combined.s_curve_y[b].standard_error_px, whole.s_curve_y[b].standard_error_px)) << b;
+  }
+  ASSERT_EQ(combined.missed_snr_ge_10.size(), whole.missed_snr_ge_10.size());
+  for (std::size_t k = 0; k < whole.missed_snr_ge_10.size(); ++k) {
+    EXPECT_EQ(combined.missed_snr_ge_10[k].frame, whole.missed_snr_ge_10[k].frame);
+    EXPECT_EQ(combined.missed_snr_ge_10[k].catalog_id, whole.missed_snr_ge_10[k].catalog_id);
+  }
+  EXPECT_TRUE(close(combined.s_curve_max_abs_px, whole.s_curve_max_abs_px));
+}
+
 // A sensor whose noise comes in single-pixel spikes (a high-gain CMOS at short exposure: a tenth
 // of its pixels several sigma up, clipped at black): thresholds on single pixels would find
 // thousands of noise "spots". Such a frame is searched on the image smoothed by the PSF, and its

@@ -70,6 +70,9 @@ struct CalibrationResult {
   std::string standard_errors_method;  // how the standard errors account for pairs sharing stars
   int covariance_negative_eigenvalues = 0;  // set to zero in the sandwich covariance (0: none)
   Eigen::MatrixXd correlations;
+  // The information the pairs carry on the free parameters at the estimate (the sandwich's bread,
+  // A = sum psi'(r) g g^T, in the parameters' own units): what `merge` combines shards' fits by.
+  Eigen::MatrixXd information;
   int frames = 0, stars = 0, pairs = 0, iterations = 0;
   double rms_before_arcsec = 0.0, rms_after_arcsec = 0.0;
   // The pair-angle RMS the spots' own noise predicts (sqrt(2) x the identifications' position
@@ -153,6 +156,16 @@ nlohmann::json toJson(const CalibrationQuality& quality);
 
 // Exports: the project's JSON and OpenCV's YAML (readable by cv::FileStorage).
 nlohmann::json toJson(const CalibrationResult& result);
+// Reads what toJson writes; InputError naming the file and field otherwise.
+CalibrationResult calibrationResultFromJson(const nlohmann::json& json, const std::string& file);
+
+// Fits of the same model and selection on disjoint sets of frames (the shards of a campaign),
+// combined through their normal equations without the frames: the information-weighted mean of
+// their estimates, x = (sum A_k)^-1 sum A_k x_k, with the covariance (sum A_k)^-1 (sum M_k)
+// (sum A_k)^-1 from each part's sandwich M_k = A_k C_k A_k (the parts as independent clusters).
+// Counts add; residual RMS combine over the pairs. The parts must fit the same parameters
+// (NoSolutionError naming the first that does not); the result's note says it was combined.
+CalibrationResult combineCalibrations(const std::vector<CalibrationResult>& parts);
 void writeOpenCvYaml(const std::string& path, const CameraModel& camera);
 
 }  // namespace starcal

@@ -90,6 +90,12 @@ struct FrameDetection {
 
 DetectionEvaluation evaluateDetection(const std::vector<FrameDetection>& frames, double match_radius_px = 2.0);
 nlohmann::json toJson(const DetectionEvaluation& evaluation);
+// Reads what toJson writes (without the per-star records, which it does not hold).
+DetectionEvaluation detectionEvaluationFromJson(const nlohmann::json& json, const std::string& file);
+// Evaluations of consecutive sets of frames (a campaign's shards, in order) as one: counts add,
+// centroid statistics pool over their stars, the examples keep the first 100 with the frame
+// numbered in the whole. Equal to evaluating all the frames at once but for the rounding of sums.
+DetectionEvaluation combineDetections(const std::vector<DetectionEvaluation>& parts);
 std::string toText(const DetectionEvaluation& evaluation);  // the same, as printable tables
 
 }  // namespace starcal

@@ -45,7 +45,21 @@ struct SpotPerturbation {
 };
 void perturbSpots(SpotList& spots, const SpotPerturbation& perturbation, std::uint64_t seed);
 
+// One frame's identification against its truth: what the evaluation counts, and what the run's
+// frame table (frames.csv) lists, so that a campaign's shards are evaluated as one from it.
+struct IdentificationOutcome {
+  bool solved = false;  // by the identifier (right or wrong)
+  int matches = 0, wrong_matches = 0;
+  // Solved with every match right only:
+  double boresight_error_arcsec = 0, roll_error_arcsec = 0, focal_scale_error = 0;
+  double time_ms = 0;
+  std::string failure;  // not solved: the reason; wrong matches: each said
+  bool allRight() const { return solved && wrong_matches == 0; }
+};
 // A match is wrong when its catalog star is not within `radius_px` of the spot in the truth.
+IdentificationOutcome identificationOutcome(const FrameIdentification& frame, double radius_px = 3.0);
+// The evaluation of frames from their outcomes, in order (failures numbered by that order).
+IdentifyEvaluation evaluateOutcomes(const std::vector<IdentificationOutcome>& outcomes);
 IdentifyEvaluation evaluateIdentification(const std::vector<FrameIdentification>& frames, double radius_px = 3.0);
 // Without times the JSON depends on the data alone (summary.json of a resumed run is identical).
 nlohmann::json toJson(const IdentifyEvaluation& evaluation, bool with_times = true);

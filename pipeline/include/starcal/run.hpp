@@ -15,6 +15,7 @@
 #include "starcal/calibrations.hpp"
 #include "starcal/catalog.hpp"
 #include "starcal/detect_eval.hpp"
+#include "starcal/frame_table.hpp"
 #include "starcal/frames.hpp"
 #include "starcal/identify_eval.hpp"
 #include "starcal/run_folder.hpp"
@@ -36,6 +37,11 @@ struct Shard {
   std::string label() const { return std::to_string(index) + "/" + std::to_string(count); }
 };
 Shard shardFromString(const std::string& text);  // "K/N"; throws InputError
+
+// A run (or one shard of it) holds its frames' results in memory: at most this many frames; a
+// campaign of more is split into shards (--frames up to kMostFramesInCampaign).
+inline constexpr int kMostFramesInOneRun = 100000;
+inline constexpr int kMostFramesInCampaign = 10000000;
 
 struct RunOptions {
   Sensor sensor;
@@ -90,6 +96,8 @@ struct RunSummary {
   std::optional<DetectionEvaluation> detection;
   std::optional<IdentifyEvaluation> identification;
   double residual_rms_true_camera_arcsec = 0.0;
+  // A merge that combined its shards' fits instead of fitting again: how many (0: fitted).
+  int calibrations_combined_from_shards = 0;
 };
 nlohmann::json toJson(const RunSummary& summary);
 // The reason most frames were not identified for (the first full text of the most common kind),
@@ -118,6 +126,7 @@ struct RunResult {
   RunSummary summary;
   RunTimings timings;
   std::vector<CalibrationFrame> calibration_frames;
+  std::vector<FrameTableRow> frame_table;  // frames.csv
   std::chrono::steady_clock::time_point started;
   // The output folder, locked for this run until the result is destroyed (the caller writes the
   // report and timings.json into it first).
@@ -136,11 +145,21 @@ RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks = {});
 void stopTheClock(RunResult& result);  // wall and CPU time up to now
 void writeTimings(const RunResult& result, const std::string& out);
 
+// How `merge` makes the calibrations. Fitting again from every frame gives exactly what one run
+// of the same frames gives (byte for byte), at a cost that grows with the frames (about 3.5 ms a
+// frame of 70 stars on this machine); combining the shards' own fits through their normal
+// equations costs nothing per frame and agrees to a small fraction of a standard error. The
+// identification and detection statistics are exact either way.
+enum class MergeCalibration { kAutomatic, kRefit, kCombine };
+// kAutomatic fits again up to this many frames in all, and combines beyond.
+inline constexpr int kRefitFramesAtMost = 10000;
+
 // `starcal merge`: the shards 1/N..N/N of one run (each complete, in its own folder) combined
-// into `out` as if one run had made them: summary.json, the calibrations, run.json (the
-// shards' identity without the shard); the frames stay in the shard folders. The caller adds
-// the report and writes the timings, as after runPipeline. Throws InputError naming a folder that is not a shard of the
-// same run, a missing or repeated shard, or an incomplete one.
-RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::string& out, const std::string& catalog, bool force);
+// into `out` as if one run had made them: summary.json, frames.csv, the calibrations, run.json
+// (the shards' identity without the shard); the frames stay in the shard folders. The caller
+// adds the report and writes the timings, as after runPipeline. Throws InputError naming a
+// folder that is not a shard of the same run, a missing or repeated shard, or an incomplete one.
+RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::string& out, const std::string& catalog, bool force,
+                      MergeCalibration calibration = MergeCalibration::kAutomatic);
 
 }  // namespace starcal

@@ -1,0 +1,32 @@
+#pragma once
+// frames.csv: one row per frame of a run (or merged campaign), in the run's frame order: what
+// became of it and, for rendered frames, how far its identification was from the truth. Numbers
+// are written to round-trip exactly (%.17g), so that `merge` evaluates a campaign from its
+// shards' tables exactly as from their frames.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "starcal/identify_eval.hpp"
+
+namespace starcal {
+
+enum class FrameStatus { kIdentified, kNotIdentified, kNotProcessed };
+std::string toString(FrameStatus status);  // "identified", "not identified", "not processed"
+
+struct FrameTableRow {
+  int index = 0;      // in the whole run, whichever shard holds it
+  std::string image;  // file name
+  FrameStatus status = FrameStatus::kNotProcessed;
+  int matches = 0;
+  // Rendered frames that were processed: the identification against the truth (its failure
+  // text is not in the table).
+  std::optional<IdentificationOutcome> truth_check;
+};
+
+inline constexpr const char* kFrameTableFile = "frames.csv";
+void writeFrameTable(const std::string& path, const std::vector<FrameTableRow>& rows);
+// InputError naming the file and line for anything but what writeFrameTable writes.
+std::vector<FrameTableRow> readFrameTable(const std::string& path);
+
+}  // namespace starcal

@@ -1,0 +1,157 @@
+#include "starcal/frame_table.hpp"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+
+#include "starcal/error.hpp"
+#include "starcal/files.hpp"
+
+namespace starcal {
+namespace {
+
+constexpr const char* kHeader = "index,image,status,matches,wrong_matches,boresight_error_arcsec,roll_error_arcsec,focal_scale_error";
+
+std::string exact(double value) {
+  char text[40];
+  std::snprintf(text, sizeof text, "%.17g", value);
+  return text;
+}
+
+// RFC 4180 quoting: only a name with a comma, quote or line break is quoted.
+std::string csvField(const std::string& text) {
+  if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+  std::string quoted(1, '"');
+  for (char c : text) {
+    quoted.push_back(c);
+    if (c == '"') quoted.push_back('"');  // a quote inside is doubled
+  }
+  quoted.push_back('"');
+  return quoted;
+}
+
+// The fields of one record starting at `at`, which is left after its line break.
+std::vector<std::string> csvRecord(const std::string& text, std::size_t& at) {
+  std::vector<std::string> fields(1);
+  bool quoted = false;
+  for (; at < text.size(); ++at) {
+    const char c = text[at];
+    if (quoted) {
+      if (c == '"' && at + 1 < text.size() && text[at + 1] == '"') {
+        fields.back() += '"';
+        ++at;
+      } else if (c == '"') {
+        quoted = false;
+      } else {
+        fields.back() += c;
+      }
+    } else if (c == '"') {
+      quoted = true;
+    } else if (c == ',') {
+      fields.emplace_back();
+    } else if (c == '\n') {
+      ++at;
+      break;
+    } else {
+      fields.back() += c;
+    }
+  }
+  return fields;
+}
+
+FrameStatus statusFromString(const std::string& text, const std::string& where) {
+  for (FrameStatus status : {FrameStatus::kIdentified, FrameStatus::kNotIdentified, FrameStatus::kNotProcessed}) {
+    if (text == toString(status)) return status;
+  }
+  throw InputError(where + ": status '" + text + "' is not identified, not identified or not processed");
+}
+
+double numberFrom(const std::string& text, const std::string& where, const char* column) {
+  errno = 0;
+  char* end = nullptr;
+  const double value = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0' || errno == ERANGE || !std::isfinite(value)) {
+    throw InputError(where + ": " + column + " '" + text + "' is not a finite number");
+  }
+  return value;
+}
+
+int countFrom(const std::string& text, const std::string& where, const char* column) {
+  const double value = numberFrom(text, where, column);
+  if (value < 0 || value > 2e9 || value != static_cast<double>(static_cast<long long>(value))) {
+    throw InputError(where + ": " + column + " '" + text + "' is not a whole number");
+  }
+  return static_cast<int>(value);
+}
+
+}  // namespace
+
+std::string toString(FrameStatus status) {
+  switch (status) {
+    case FrameStatus::kIdentified: return "identified";
+    case FrameStatus::kNotIdentified: return "not identified";
+    case FrameStatus::kNotProcessed: return "not processed";
+  }
+  return "not processed";
+}
+
+// Written as a stream: a campaign's table is hundreds of MB, not to be held as one string too.
+void writeFrameTable(const std::string& path, const std::vector<FrameTableRow>& rows) {
+  writeAtomicallyWith(path, [&](const std::string& temporary) {
+    std::ofstream out(temporary, std::ios::binary);
+    out << kHeader << '\n';
+    for (const FrameTableRow& row : rows) {
+      out << row.index << ',' << csvField(row.image) << ',' << toString(row.status) << ',' << row.matches << ',';
+      if (row.truth_check) {
+        const IdentificationOutcome& check = *row.truth_check;
+        out << check.wrong_matches;
+        if (check.allRight()) {
+          out << ',' << exact(check.boresight_error_arcsec) << ',' << exact(check.roll_error_arcsec) << ',' << exact(check.focal_scale_error);
+        } else {
+          out << ",,,";
+        }
+      } else {
+        out << ",,,";
+      }
+      out << '\n';
+    }
+    out.close();
+    if (!out) throw InputError(path + ": cannot write the frame table (disk full?)");
+  });
+  // On the disk before the summary that says the run is complete.
+  syncFolder(parentDirectory(path));
+}
+
+std::vector<FrameTableRow> readFrameTable(const std::string& path) {
+  const std::string text = readTextFile(path);
+  std::size_t at = 0;
+  std::vector<std::string> header = csvRecord(text, at);
+  std::string first;
+  for (const auto& field : header) first += (first.empty() ? "" : ",") + field;
+  if (first != kHeader) throw InputError(path + ": not a starcal frame table (its first line is not '" + std::string(kHeader) + "')");
+  std::vector<FrameTableRow> rows;
+  for (int line = 2; at < text.size(); ++line) {
+    const std::vector<std::string> fields = csvRecord(text, at);
+    const std::string where = path + ": line " + std::to_string(line);
+    if (fields.size() != 8) throw InputError(where + ": " + std::to_string(fields.size()) + " fields, not 8");
+    FrameTableRow& row = rows.emplace_back();
+    row.index = countFrom(fields[0], where, "index");
+    row.image = fields[1];
+    row.status = statusFromString(fields[2], where);
+    row.matches = countFrom(fields[3], where, "matches");
+    if (fields[4].empty()) continue;  // no truth
+    IdentificationOutcome& check = row.truth_check.emplace();
+    check.solved = row.status == FrameStatus::kIdentified;
+    check.matches = row.matches;
+    check.wrong_matches = countFrom(fields[4], where, "wrong_matches");
+    if (!check.allRight()) continue;
+    check.boresight_error_arcsec = numberFrom(fields[5], where, "boresight_error_arcsec");
+    check.roll_error_arcsec = numberFrom(fields[6], where, "roll_error_arcsec");
+    check.focal_scale_error = numberFrom(fields[7], where, "focal_scale_error");
+  }
+  return rows;
+}
+
+}  // namespace starcal

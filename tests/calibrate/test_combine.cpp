@@ -1,0 +1,99 @@
+// Fits on disjoint frames combined through their normal equations (what `merge --combine` does
+// for a campaign's shards) agree with one fit over all the frames.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <random>
+
+#include "starcal/calibrate.hpp"
+#include "starcal/error.hpp"
+
+namespace starcal {
+namespace {
+
+const CameraModel kNominal{43.56, 0.0, 0.0, 0.015, 1024, 1024, 0.0, 0.0, 0.0};
+const CameraModel kTruth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+
+// Frames of stars imaged through `truth` with centroid noise (px), every star its own HR number.
+std::vector<CalibrationFrame> noisyFrames(int frames, int stars_per_frame, double noise_px, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> pixel(5.0, 1018.0);
+  std::normal_distribution<double> noise(0.0, noise_px);
+  std::vector<CalibrationFrame> out;
+  for (int f = 0; f < frames; ++f) {
+    const Eigen::Matrix3d inertial_from_camera = cameraFromInertial(randomAttitude(rng)).transpose();
+    CalibrationFrame frame{"frame" + std::to_string(f), {}, noise_px};
+    for (int s = 0; s < stars_per_frame; ++s) {
+      const Eigen::Vector2d px(pixel(rng), pixel(rng));
+      frame.stars.push_back({hrStar(1 + f * stars_per_frame + s), px.x() + noise(rng), px.y() + noise(rng),
+                             inertial_from_camera * bearingFromPixel(kTruth, px)});
+    }
+    out.push_back(frame);
+  }
+  return out;
+}
+
+std::vector<CalibrationFrame> slice(const std::vector<CalibrationFrame>& frames, std::size_t begin, std::size_t end) {
+  return {frames.begin() + static_cast<std::ptrdiff_t>(begin), frames.begin() + static_cast<std::ptrdiff_t>(end)};
+}
+
+TEST(CombineCalibrations, FourPartsAgreeWithOneFitOverAllFramesToAHundredthOfTheirStandardError) {
+  const auto frames = noisyFrames(80, 40, 0.05, 11);
+  const CalibrationResult whole = calibrate(frames, kNominal);
+  std::vector<CalibrationResult> parts;
+  for (std::size_t k = 0; k < 4; ++k) parts.push_back(calibrate(slice(frames, 20 * k, 20 * (k + 1)), kNominal));
+  const CalibrationResult combined = combineCalibrations(parts);
+  ASSERT_EQ(combined.parameters, whole.parameters);
+  for (Eigen::Index a = 0; a < whole.values.size(); ++a) {
+    EXPECT_LT(std::abs(combined.values[a] - whole.values[a]), 0.01 * whole.standard_errors[a]) << whole.parameters[a];
+    EXPECT_NEAR(combined.standard_errors[a] / whole.standard_errors[a], 1.0, 0.1) << whole.parameters[a];
+  }
+  EXPECT_EQ(combined.frames, whole.frames);
+  EXPECT_EQ(combined.stars, whole.stars);
+  EXPECT_EQ(combined.pairs, 4 * parts[0].pairs);
+  EXPECT_NEAR(combined.rms_after_arcsec, whole.rms_after_arcsec, 0.02 * whole.rms_after_arcsec);
+  EXPECT_NEAR(combined.rms_expected_arcsec, whole.rms_expected_arcsec, 1e-12 * whole.rms_expected_arcsec);
+  EXPECT_DOUBLE_EQ(combined.camera.focal_mm, combined.values[0]);
+  EXPECT_NE(combined.note.find("combined from 4 fits"), std::string::npos) << combined.note;
+}
+
+TEST(CombineCalibrations, OnePartIsItself) {
+  const CalibrationResult fit = calibrate(noisyFrames(10, 30, 0.05, 12), kNominal);
+  const CalibrationResult combined = combineCalibrations({fit});
+  for (Eigen::Index a = 0; a < fit.values.size(); ++a) {
+    EXPECT_NEAR(combined.values[a], fit.values[a], 1e-12 * std::abs(fit.values[a]) + 1e-18);
+    EXPECT_NEAR(combined.standard_errors[a], fit.standard_errors[a], 1e-9 * fit.standard_errors[a]);
+  }
+}
+
+TEST(CombineCalibrations, PartsThatFittedOtherParametersAreRefusedNamingThem) {
+  const auto frames = noisyFrames(10, 30, 0.05, 13);
+  CalibrationOptions held;
+  held.held = kPrincipalPoint;
+  const std::vector<CalibrationResult> parts = {calibrate(frames, kNominal), calibrate(frames, kNominal, held)};
+  try {
+    combineCalibrations(parts);
+    FAIL() << "combined fits of different parameters";
+  } catch (const NoSolutionError& error) {
+    EXPECT_NE(std::string(error.what()).find("part 2 fitted f_mm, q1, part 1 f_mm, cx_mm, cy_mm, q1"), std::string::npos) << error.what();
+  }
+  EXPECT_THROW(combineCalibrations({}), NoSolutionError);
+}
+
+TEST(CombineCalibrations, TheJsonCarriesWhatCombiningNeedsAndReadsBackExactly) {
+  const CalibrationResult fit = calibrate(noisyFrames(10, 30, 0.05, 14), kNominal);
+  ASSERT_EQ(fit.information.rows(), 4);
+  const CalibrationResult read = calibrationResultFromJson(toJson(fit), "fit.json");
+  EXPECT_EQ(toJson(read), toJson(fit));
+  nlohmann::json broken = toJson(fit);
+  broken["information_matrix"][1] = {1.0, 2.0};
+  try {
+    calibrationResultFromJson(broken, "fit.json");
+    FAIL() << "a ragged information matrix was read";
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("fit.json: field 'information_matrix'"), std::string::npos) << error.what();
+  }
+}
+
+}  // namespace
+}  // namespace starcal

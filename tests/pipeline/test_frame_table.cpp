@@ -1,0 +1,82 @@
+// frames.csv: a run's frames, one row each, read back exactly (merge evaluates a campaign from
+// its shards' tables).
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "../core/scratch_folder.hpp"
+#include "starcal/error.hpp"
+#include "starcal/frame_table.hpp"
+
+namespace starcal {
+namespace {
+
+const std::string& scratch() {
+  static const testing_support::ScratchFolder folder("starcal_frame_table");
+  static const std::string path = folder.path().string();
+  return path;
+}
+
+std::string writeText(const std::string& name, const std::string& text) {
+  const std::string path = scratch() + "/" + name;
+  std::ofstream(path) << text;
+  return path;
+}
+
+TEST(FrameTable, EveryRowReadsBackExactlyWithAwkwardNames) {
+  IdentificationOutcome right;
+  right.solved = true;
+  right.matches = 58;
+  right.boresight_error_arcsec = 14.580321214757889;
+  right.roll_error_arcsec = 0.1 + 0.2;
+  right.focal_scale_error = -3.2613514131529797e-06;
+  IdentificationOutcome wrong;
+  wrong.solved = true;
+  wrong.matches = 12;
+  wrong.wrong_matches = 2;
+  std::vector<FrameTableRow> rows(4);
+  rows[0] = {7, "frame_0007.png", FrameStatus::kIdentified, 58, right};
+  rows[1] = {8, "night, 2026 \"M42\".jpg", FrameStatus::kIdentified, 12, wrong};
+  rows[2] = {9, "empty.png", FrameStatus::kNotIdentified, 0, IdentificationOutcome{}};
+  rows[3] = {10, "broken.png", FrameStatus::kNotProcessed, 0, std::nullopt};
+  const std::string path = scratch() + "/frames.csv";
+  writeFrameTable(path, rows);
+  const std::vector<FrameTableRow> read = readFrameTable(path);
+  ASSERT_EQ(read.size(), rows.size());
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    EXPECT_EQ(read[k].index, rows[k].index);
+    EXPECT_EQ(read[k].image, rows[k].image);
+    EXPECT_EQ(read[k].status, rows[k].status);
+    EXPECT_EQ(read[k].matches, rows[k].matches);
+    ASSERT_EQ(read[k].truth_check.has_value(), rows[k].truth_check.has_value()) << k;
+  }
+  // Bit for bit: medians of a merged campaign come from these values.
+  EXPECT_EQ(read[0].truth_check->boresight_error_arcsec, 14.580321214757889);
+  EXPECT_EQ(read[0].truth_check->roll_error_arcsec, 0.1 + 0.2);
+  EXPECT_EQ(read[0].truth_check->focal_scale_error, -3.2613514131529797e-06);
+  EXPECT_TRUE(read[0].truth_check->allRight());
+  EXPECT_EQ(read[1].truth_check->wrong_matches, 2);
+  EXPECT_FALSE(read[2].truth_check->solved);
+}
+
+TEST(FrameTable, AnythingElseIsRefusedNamingTheFileAndLine) {
+  const std::string header = "index,image,status,matches,wrong_matches,boresight_error_arcsec,roll_error_arcsec,focal_scale_error\n";
+  const auto refusal = [](const std::string& path) {
+    try {
+      readFrameTable(path);
+    } catch (const InputError& error) {
+      return std::string(error.what());
+    }
+    return std::string("read without complaint");
+  };
+  EXPECT_NE(refusal(writeText("other.csv", "a,b\n1,2\n")).find("other.csv: not a starcal frame table"), std::string::npos);
+  EXPECT_NE(refusal(writeText("short.csv", header + "0,a.png,identified,5\n")).find("short.csv: line 2: 4 fields, not 8"), std::string::npos);
+  EXPECT_NE(refusal(writeText("status.csv", header + "0,a.png,solved,5,0,1,1,0\n")).find("line 2: status 'solved'"), std::string::npos);
+  EXPECT_NE(refusal(writeText("nan.csv", header + "0,a.png,identified,5,0,nan,1,0\n")).find("line 2: boresight_error_arcsec 'nan'"),
+            std::string::npos);
+  EXPECT_NE(refusal(writeText("count.csv", header + "0,a.png,identified,-5,0,1,1,0\n")).find("matches '-5' is not a whole number"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace starcal
