@@ -95,6 +95,12 @@ void printSummary(const RunResult& run, const std::string& out) {
   }
   const RunTimings& t = run.timings;
   std::printf("report: %s\n", joinPath(out, "report.html").c_str());
+  if (summary.calibrations_combined_from_shards > 0) {
+    std::printf("merged from %d shards without reading their frames (calibrations combined through their normal equations); "
+                "wall %.2f s, CPU %.2f s\n",
+                summary.calibrations_combined_from_shards, t.wall_s, t.process_cpu_s);
+    return;
+  }
   std::printf("time: render/load+write %.2f s, detect %.2f s, identify %.2f s (per-frame wall clock summed over frames, "
               "%d at a time), calibrate %.2f s; wall %.2f s, CPU %.2f s\n",
               t.render_or_load_and_write_s, t.detect_s, t.identify_s, t.threads, t.calibrate_s, t.wall_s, t.process_cpu_s);

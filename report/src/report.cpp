@@ -143,7 +143,14 @@ std::string identificationSection(const RunResult& run) {
          "<th>boresight error median</th><th>roll error median</th><th>time median / p99</th></tr><tr><td>"
       << r.frames << "</td><td>" << r.solved << "</td><td>" << r.frames_with_wrong << "</td><td>" << r.failed << "</td><td>"
       << fixed(r.boresight_error_arcsec_median, 1) << "&Prime;</td><td>" << fixed(r.roll_error_arcsec_median, 1)
-      << "&Prime;</td><td>" << fixed(r.time_ms_median, 3) << " / " << fixed(r.time_ms_p99, 3) << " ms</td></tr></table>\n";
+      << "&Prime;</td><td>";
+    // A merge that combined its shards did not read the frames' identification times.
+    if (run.summary.calibrations_combined_from_shards > 0) {
+      s << "in the shards' reports";
+    } else {
+      s << fixed(r.time_ms_median, 3) << " / " << fixed(r.time_ms_p99, 3) << " ms";
+    }
+    s << "</td></tr></table>\n";
   }
   return s.str();
 }
@@ -220,7 +227,7 @@ std::string recommendedCalibration(const RunResult& run) {
     s << ". ";
   }
   s << "Largest correlation " << fixed(quality.largest_correlation, 3) << " (" << escapeHtml(quality.most_correlated) << ").";
-  if (!joint->note.empty()) s << " Held: " << escapeHtml(joint->note) << ".";
+  if (!joint->note.empty()) s << " Note: " << escapeHtml(joint->note) << ".";
   s << "</p>\n<table><tr><th>parameter</th><th>px</th><th>mm</th></tr>\n";
   const auto row = [&](const char* label, const std::string& name, double value_mm) {
     const double se_mm = standardErrorOf(*joint, name);
@@ -469,6 +476,13 @@ std::string summaryParagraph(const RunResult& run) {
   s << "<h1>starcal report</h1>\n<p>Sensor <code>" << escapeHtml(summary.sensor) << "</code>, " << summary.frames << " frames, "
     << summary.frames_identified << " identified, " << summary.failures.size() << " could not be processed. Wall time "
     << fixed(t.wall_s, 2) << " s, CPU time " << fixed(t.process_cpu_s, 2) << " s.</p>\n";
+  if (summary.calibrations_combined_from_shards > 0) {
+    s << "<p>Merged from " << summary.calibrations_combined_from_shards
+      << " shards without reading their frames: the counts, medians and <code>frames.csv</code> are the frames' own, the "
+         "calibrations are the shards' fits combined through their normal equations. The frames, their plots and their "
+         "times are in the shard folders and their reports.</p>\n";
+    return s.str();
+  }
   s << "<table><tr><th>stage</th><th>time (s, wall clock per frame, summed over frames; frames run " << t.threads
     << " at a time)</th></tr>\n";
   const std::pair<const char*, double> stages[] = {{"render or load, and write", t.render_or_load_and_write_s},
