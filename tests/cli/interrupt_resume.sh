@@ -29,7 +29,7 @@ done_before=$(find "$work/parts" -name "*.id.json" | wc -l)
 echo "frames complete before --resume: $done_before of 60"
 "$starcal" run --frames 60 --seed 7 --quiet --resume --out "$work/parts"
 status=0
-for file in "$work/whole"/*.json "$work/whole"/*.png; do
+for file in "$work/whole"/*.json "$work/whole"/frames.csv "$work/whole"/*.png; do
   name=$(basename "$file")
   [ "$name" = timings.json ] && continue
   cmp -s "$file" "$work/parts/$name" || { echo "FAIL: $name differs after resume"; status=1; }

@@ -53,7 +53,7 @@ merge_line=$(printf '%s\n' "$merge_line" | scale)
 
 compare() {  # merged folder against one run
   local merged=$1 file name
-  for file in "$work"/whole/summary.json "$work"/whole/calibration_*.json "$work"/whole/calibration_*.yaml; do
+  for file in "$work"/whole/summary.json "$work"/whole/frames.csv "$work"/whole/calibration_*.json "$work"/whole/calibration_*.yaml; do
     name=$(basename "$file")
     cmp -s "$file" "$merged/$name" || fail "$merged/$name differs from one run's (or is missing)"
   done

@@ -274,7 +274,7 @@ missing=$(comm -23 <(printf '%s\n' "$done_before") <(kept) | wc -l)
 stop_cluster
 
 # --- The merged folder against one run ---------------------------------------------------------------
-for file in "$work"/whole/summary.json "$work"/whole/calibration_*.json "$work"/whole/calibration_*.yaml; do
+for file in "$work"/whole/summary.json "$work"/whole/frames.csv "$work"/whole/calibration_*.json "$work"/whole/calibration_*.yaml; do
   name=$(basename "$file")
   cmp -s "$file" "$campaign/campaign/$name" || fail "campaign/$name differs from one run's (or is missing)"
 done

@@ -447,6 +447,17 @@ TEST_F(Cli, RunFolderOfAnotherRunIsRefusedUnlessForced) {
 }
 
 
+// A run holds its frames' results in memory: more than 100 000 frames in one run or shard are
+// refused before anything is written, naming how many shards it needs; a campaign of millions
+// is split by --shard. merge fits again or combines, not both.
+TEST_F(Cli, TooManyFramesInOneShardAreRefusedBeforeAnyWork) {
+  expectError(starcal("run --frames 200003 --shard 1/2 --quiet --out " + path("big")), 3,
+              "--frames 200003 in 2 shard(s) is more than 100000 frames in one; split it with --shard K/N, N >= 3");
+  EXPECT_FALSE(fs::exists(path("big")));
+  expectError(starcal("run --frames 10000001 --shard 1/1000 --quiet --out " + path("big")), 2, "--frames");
+  expectError(starcal("merge a b --refit --combine --out " + path("m")), 2, "--refit excludes --combine");
+}
+
 // calibrate holds what it is told to hold and frees what it is told to free; the focal length is
 // always fitted, and a parameter cannot be both.
 TEST_F(Cli, CalibrateHoldsAndFreesParametersOnRequest) {
