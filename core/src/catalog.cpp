@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <sstream>
 
+#include "starcal/checksum.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 
@@ -143,13 +144,18 @@ StarCatalog::StarCatalog(std::vector<CatalogStar> stars, std::string description
     : stars_(std::move(stars)), description_(std::move(description)), complete_to_(complete_to) {
   faintest_ = -1e9;
   index_of_id_.reserve(stars_.size());
+  PayloadChecksum contents;
   for (int i = 0; i < static_cast<int>(stars_.size()); ++i) {
     auto& star = stars_[i];
+    const double record[4] = {static_cast<double>(star.id.number) + 1e12 * static_cast<double>(star.id.catalogue), star.ra_deg,
+                              star.dec_deg, star.vmag};
+    contents.add(record, sizeof record);
     star.unit = unitVectorFromRaDec(star.ra_deg, star.dec_deg);
     faintest_ = std::max(faintest_, star.vmag);
     has_proper_motions_ = has_proper_motions_ || moves(star);
     index_of_id_.push_back({idKey(star.id), i});
   }
+  contents_checksum_ = contents.value();
   std::sort(index_of_id_.begin(), index_of_id_.end());
   sorted_magnitudes_.reserve(stars_.size());
   for (const auto& star : stars_) sorted_magnitudes_.push_back(star.vmag);

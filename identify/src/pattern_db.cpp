@@ -5,7 +5,6 @@
 #include <filesystem>
 #include <fstream>
 #include <numeric>
-#include <unordered_map>
 
 #include <fcntl.h>
 #include <sys/mman.h>
@@ -52,13 +51,7 @@ class Fingerprint {
 std::uint64_t cacheKey(const StarCatalog& catalog, const PatternDatabaseOptions& options) {
   Fingerprint f;
   f.add(kCacheVersion);
-  for (const auto& star : catalog.stars()) {
-    f.add(star.id.catalogue);
-    f.add(star.id.number);
-    f.add(star.ra_deg);
-    f.add(star.dec_deg);
-    f.add(star.vmag);
-  }
+  f.add(catalog.contentsChecksum());
   f.add(options.max_magnitude);
   f.add(options.density_radius_deg);
   f.add(options.density_count);
@@ -80,7 +73,7 @@ class StarCells {
  public:
   StarCells(const StarCatalog& catalog, double radius_rad)
       : stars_(catalog.stars()), min_dot_(std::cos(radius_rad)), chord_(2.0 * std::sin(0.5 * radius_rad)), cell_(2.0 * chord_) {}
-  void add(int index) { cells_[keyOf(cellOf(stars_[index].unit))].push_back(index); }
+  void add(int index) { cells_.at(keyOf(cellOf(stars_[index].unit))).push_back({stars_[index].unit, index}); }
   // Calls visit(index) for each star of the set within the radius of `unit` until it returns false.
   template <class Visit>
   void forEachNear(const Eigen::Vector3d& unit, Visit visit) const {
@@ -89,10 +82,10 @@ class StarCells {
     for (long dx = 0; dx <= 1; ++dx) {
       for (long dy = 0; dy <= 1; ++dy) {
         for (long dz = 0; dz <= 1; ++dz) {
-          const auto found = cells_.find(keyOf({low[0] + dx, low[1] + dy, low[2] + dz}));
-          if (found == cells_.end()) continue;
-          for (int other : found->second) {
-            if (stars_[other].unit.dot(unit) >= min_dot_ && !visit(other)) return;
+          const std::vector<Member>* found = cells_.find(keyOf({low[0] + dx, low[1] + dy, low[2] + dz}));
+          if (!found) continue;
+          for (const Member& other : *found) {
+            if (other.unit.dot(unit) >= min_dot_ && !visit(other.index)) return;
           }
         }
       }
@@ -115,9 +108,56 @@ class StarCells {
     return (static_cast<std::uint64_t>(c[0] + (1 << 20)) << 42) | (static_cast<std::uint64_t>(c[1] + (1 << 20)) << 21) |
            static_cast<std::uint64_t>(c[2] + (1 << 20));
   }
+  // A member's direction is kept beside its index: a query reads the cells' members in a row,
+  // not the catalog's stars scattered through memory.
+  struct Member {
+    Eigen::Vector3d unit;
+    int index;
+  };
   const std::vector<CatalogStar>& stars_;
   double min_dot_, chord_, cell_;
-  std::unordered_map<std::uint64_t, std::vector<int>> cells_;
+  // Open addressing over a power-of-two table (the standard map's buckets made thinning the
+  // deep catalog a third slower): the cells' keys, and for each the index of its members.
+  class CellTable {
+   public:
+    const std::vector<Member>* find(std::uint64_t key) const {
+      if (keys_.empty()) return nullptr;
+      for (std::size_t slot = slotOf(key);; slot = (slot + 1) & (keys_.size() - 1)) {
+        if (slots_[slot] < 0) return nullptr;
+        if (keys_[slot] == key) return &members_[static_cast<std::size_t>(slots_[slot])];
+      }
+    }
+    std::vector<Member>& at(std::uint64_t key) {
+      if (2 * (members_.size() + 1) > keys_.size()) grow();
+      std::size_t slot = slotOf(key);
+      for (; slots_[slot] >= 0; slot = (slot + 1) & (keys_.size() - 1)) {
+        if (keys_[slot] == key) return members_[static_cast<std::size_t>(slots_[slot])];
+      }
+      keys_[slot] = key;
+      slots_[slot] = static_cast<int>(members_.size());
+      return members_.emplace_back();
+    }
+
+   private:
+    std::size_t slotOf(std::uint64_t key) const { return static_cast<std::size_t>((key * 0x9e3779b97f4a7c15ULL) >> 20) & (keys_.size() - 1); }
+    void grow() {
+      const std::vector<std::uint64_t> old_keys = std::move(keys_);
+      const std::vector<int> old_slots = std::move(slots_);
+      keys_.assign(std::max<std::size_t>(64, 2 * old_keys.size()), 0);
+      slots_.assign(keys_.size(), -1);
+      for (std::size_t k = 0; k < old_keys.size(); ++k) {
+        if (old_slots[k] < 0) continue;
+        std::size_t slot = slotOf(old_keys[k]);
+        while (slots_[slot] >= 0) slot = (slot + 1) & (keys_.size() - 1);
+        keys_[slot] = old_keys[k];
+        slots_[slot] = old_slots[k];
+      }
+    }
+    std::vector<std::uint64_t> keys_;
+    std::vector<int> slots_;  // index into members_, -1: empty
+    std::vector<std::vector<Member>> members_;
+  };
+  CellTable cells_;
 };
 
 // Stars that may take part in patterns: the brightest, thinned so that dense regions do not
@@ -171,31 +211,80 @@ void addPattern(const std::array<int, 4>& set, const StarCatalog& catalog, const
   out.push_back(built);
 }
 
-// Every 4-set of `a` and three of its `count` nearest pattern stars within max_edge, all within
-// max_edge of each other, its stars in ascending index order (the same set from another of its
-// stars is a duplicate, removed after sorting).
-void nearestNeighbourPatternsFrom(int a, const StarCatalog& catalog, const StarCells& pattern_stars,
-                                  const PatternDatabaseOptions& options, double bin_width, std::vector<BuiltPattern>& out) {
+// Each pattern star's `nearest_neighbours` nearest pattern stars within max_edge, nearest first
+// (ties by catalog index), by position in `stars`.
+struct NearestPatternStars {
+  std::vector<int> neighbours;  // nearest_neighbours a star, -1 where it has fewer
+  std::vector<int> position;    // a catalog star's position in `stars`, -1 for other stars
+  int per_star = 0;
+  const int* of(int position_in_stars) const { return neighbours.data() + static_cast<std::size_t>(position_in_stars) * per_star; }
+  bool hasNeighbour(int position_in_stars, int catalog_index) const {
+    const int* list = of(position_in_stars);
+    return std::find(list, list + per_star, catalog_index) != list + per_star;
+  }
+};
+
+NearestPatternStars nearestPatternStars(const std::vector<int>& stars, const StarCatalog& catalog, const StarCells& pattern_cells,
+                                        int per_star) {
+  const auto& all = catalog.stars();
+  NearestPatternStars nearest;
+  nearest.per_star = per_star;
+  nearest.neighbours.assign(stars.size() * static_cast<std::size_t>(per_star), -1);
+  nearest.position.assign(all.size(), -1);
+  for (std::size_t p = 0; p < stars.size(); ++p) nearest.position[stars[p]] = static_cast<int>(p);
+  constexpr int kChunk = 256;
+  const int chunks = (static_cast<int>(stars.size()) + kChunk - 1) / kChunk;
+  parallelFor(chunks, defaultThreadCount(), [&](int c) {
+    std::vector<std::pair<double, int>> by_distance;
+    for (int p = c * kChunk; p < std::min<int>(stars.size(), (c + 1) * kChunk); ++p) {
+      const int a = stars[p];
+      by_distance.clear();
+      pattern_cells.forEachNear(all[a].unit, [&](int b) {
+        if (b != a) by_distance.push_back({-all[a].unit.dot(all[b].unit), b});
+        return true;
+      });
+      const auto keep = std::min<std::size_t>(by_distance.size(), static_cast<std::size_t>(per_star));
+      std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(keep), by_distance.end());
+      int* list = nearest.neighbours.data() + static_cast<std::size_t>(p) * per_star;
+      for (std::size_t k = 0; k < keep; ++k) list[k] = by_distance[k].second;
+    }
+  });
+  return nearest;
+}
+
+// Every 4-set of the star at `position` and three of its nearest pattern stars, all within
+// max_edge of each other, its stars in ascending index order. A set that several of its stars
+// reach is made once, by the first of them in catalog order, so no duplicate is ever stored.
+void nearestNeighbourPatternsFrom(int position, const std::vector<int>& stars, const StarCatalog& catalog,
+                                  const NearestPatternStars& nearest, const PatternDatabaseOptions& options, double bin_width,
+                                  std::vector<BuiltPattern>& out) {
   const auto& all = catalog.stars();
   const double min_dot = std::cos(options.max_edge_deg * kDegToRad);
-  std::vector<std::pair<double, int>> by_distance;
-  pattern_stars.forEachNear(all[a].unit, [&](int b) {
-    if (b != a) by_distance.push_back({-all[a].unit.dot(all[b].unit), b});
-    return true;
-  });
-  const auto keep = std::min<std::size_t>(by_distance.size(), static_cast<std::size_t>(options.nearest_neighbours));
-  std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(keep), by_distance.end());
-  by_distance.resize(keep);
-  const int n = static_cast<int>(by_distance.size());
+  const int a = stars[position];
+  const int* list = nearest.of(position);
+  int n = 0;
+  while (n < nearest.per_star && list[n] >= 0) ++n;
+  // Another star of the set, earlier in catalog order, that reaches the set itself.
+  const auto madeEarlier = [&](const std::array<int, 4>& set) {
+    for (int x : set) {
+      if (x >= a) return false;  // the set is sorted
+      const int x_position = nearest.position[x];
+      bool reaches = true;
+      for (int y : set) reaches = reaches && (y == x || nearest.hasNeighbour(x_position, y));
+      if (reaches) return true;
+    }
+    return false;
+  };
   for (int i = 0; i < n; ++i) {
     for (int j = i + 1; j < n; ++j) {
       for (int k = j + 1; k < n; ++k) {
-        std::array<int, 4> set = {a, by_distance[i].second, by_distance[j].second, by_distance[k].second};
+        std::array<int, 4> set = {a, list[i], list[j], list[k]};
         if (all[set[1]].unit.dot(all[set[2]].unit) < min_dot || all[set[1]].unit.dot(all[set[3]].unit) < min_dot ||
             all[set[2]].unit.dot(all[set[3]].unit) < min_dot) {
           continue;
         }
         std::sort(set.begin(), set.end());
+        if (madeEarlier(set)) continue;
         addPattern(set, catalog, options, bin_width, out);
       }
     }
@@ -291,8 +380,10 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
   std::vector<std::uint8_t> is_pattern_star(catalog.stars().size(), 0);
   for (int s : stars) is_pattern_star[s] = 1;
   StarCells pattern_cells(catalog, options.max_edge_deg * kDegToRad);
+  NearestPatternStars nearest;
   if (options.nearest_neighbours > 0) {
     for (int s : stars) pattern_cells.add(s);
+    nearest = nearestPatternStars(stars, catalog, pattern_cells, options.nearest_neighbours);
   }
   // Chunks of stars on both cores; each chunk's patterns are merged in star order, and the final
   // sort is stable, so the database does not depend on the thread count.
@@ -300,9 +391,12 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
   const int chunks = (static_cast<int>(stars.size()) + kChunk - 1) / kChunk;
   std::vector<std::vector<BuiltPattern>> per_chunk(chunks);
   parallelFor(chunks, defaultThreadCount(), [&](int c) {
+    // A star makes at most C(n, 3) patterns of its n nearest neighbours (20 of 6).
+    const int n = options.nearest_neighbours;
+    if (n > 0) per_chunk[c].reserve(static_cast<std::size_t>(kChunk) * n * (n - 1) * (n - 2) / 6);
     for (int s = c * kChunk; s < std::min<int>(stars.size(), (c + 1) * kChunk); ++s) {
       if (options.nearest_neighbours > 0) {
-        nearestNeighbourPatternsFrom(stars[s], catalog, pattern_cells, options, db.bin_width_, per_chunk[c]);
+        nearestNeighbourPatternsFrom(s, stars, catalog, nearest, options, db.bin_width_, per_chunk[c]);
       } else {
         patternsFrom(stars[s], catalog, is_pattern_star, options, db.bin_width_, per_chunk[c]);
       }
@@ -319,14 +413,17 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
   if (options.nearest_neighbours == 0) {
     std::stable_sort(all.begin(), all.end(), [](const BuiltPattern& a, const BuiltPattern& b) { return a.key < b.key; });
   } else {
-    // By key, then by stars: the same four stars reached from two of them are neighbours, one copy
-    // is kept (equal sets have equal keys), and the order does not depend on the build's chunks.
-    std::sort(all.begin(), all.end(), [](const BuiltPattern& a, const BuiltPattern& b) {
+    // By key, then by stars (each set is made once, so the order is total and does not depend
+    // on the build's chunks): the two halves sorted on both cores, then merged.
+    const auto by_key_then_stars = [](const BuiltPattern& a, const BuiltPattern& b) {
       return a.key != b.key ? a.key < b.key : a.pattern.stars < b.pattern.stars;
+    };
+    const auto middle = all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2);
+    parallelFor(2, defaultThreadCount(), [&](int half) {
+      if (half == 0) std::sort(all.begin(), middle, by_key_then_stars);
+      if (half == 1) std::sort(middle, all.end(), by_key_then_stars);
     });
-    all.erase(std::unique(all.begin(), all.end(),
-                          [](const BuiltPattern& a, const BuiltPattern& b) { return a.pattern.stars == b.pattern.stars; }),
-              all.end());
+    std::inplace_merge(all.begin(), middle, all.end(), by_key_then_stars);
   }
   auto storage = std::make_shared<Storage>();
   storage->patterns.reserve(all.size());

@@ -61,6 +61,10 @@ class StarCatalog {
   // One star's unit vector at the epoch `year` (its J2000.0 one when it has no proper motion).
   Eigen::Vector3d unitAtEpoch(int index, double year) const;
   bool hasProperMotions() const { return has_proper_motions_; }
+  // A checksum of every star's id, J2000.0 position and magnitude, in order: what a pattern
+  // database made from the catalog depends on (the same at every epoch). Computed once here,
+  // so that finding a cached database does not go over the stars again.
+  std::uint64_t contentsChecksum() const { return contents_checksum_; }
 
   // Indices of stars within `radius_rad` of `direction` and no fainter than `mag_limit`.
   std::vector<int> queryCone(const Eigen::Vector3d& direction, double radius_rad,
@@ -77,6 +81,7 @@ class StarCatalog {
   double faintest_ = 0.0;
   double complete_to_ = 6.5;
   bool has_proper_motions_ = false;
+  std::uint64_t contents_checksum_ = 0;
   std::vector<double> sorted_magnitudes_;
   double epoch_year_ = 2000.0;
   // (packed id, index) sorted by id, equal ids in index order: the first star of an id is found.
