@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "starcal/error.hpp"
+#include "starcal/field_search.hpp"
 #include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/run.hpp"
@@ -17,8 +18,15 @@ namespace starcal::cli {
 
 void CameraFlags::add(CLI::App& app, const std::string& sensor_help) {
   auto* file = app.add_option("--sensor", sensor, sensor_help);
-  auto* fov = app.add_option("--fov-deg", fov_deg, "Real camera: field of view across the width (deg), size from the data")
-                  ->check(CLI::Range(0.5, 170.0));
+  auto* fov = app.add_option_function<std::string>(
+                    "--fov-deg",
+                    [this](const std::string& text) {
+                      fov_range = fieldRangeFromString(text);
+                      if (!fov_range) fov_deg = std::stod(text);
+                    },
+                    "Real camera: field of view across the width (deg), size from the data; or MIN:MAX to search it "
+                    "(identify, run --from-images)")
+                  ->check(fieldOfViewValidator());
   auto* focal = app.add_option("--focal-mm", focal_mm, "Real camera: focal length (mm), with --pitch-mm; size from the data")
                     ->check(CLI::Range(0.1, 1e5));
   auto* pitch = app.add_option("--pitch-mm", pitch_mm, "Real camera: pixel pitch (mm), with --focal-mm")->check(CLI::Range(1e-4, 1.0));
@@ -28,6 +36,10 @@ void CameraFlags::add(CLI::App& app, const std::string& sensor_help) {
 }
 
 Sensor CameraFlags::resolve(int width_px, int height_px, const std::string& fallback, const std::string& what) const {
+  if (fov_range) {
+    throw UsageError("--fov-deg MIN:MAX searches the field for identify and run --from-images; give this command the camera "
+                     "(--fov-deg W, --focal-mm F --pitch-mm P or --sensor FILE)");
+  }
   if (fov_deg > 0.0) return sensorFromFieldOfView(width_px, height_px, fov_deg, what);
   if (focal_mm > 0.0) return sensorFromFocalLength(width_px, height_px, focal_mm, pitch_mm, what);
   if (!sensor.empty()) return loadSensor(sensor);
@@ -43,8 +55,30 @@ Sensor CameraFlags::resolve(int width_px, int height_px, const std::string& fall
   return preset;
 }
 
+Sensor CameraFlags::resolveBySearch(const std::vector<SpotList>& frames, const std::vector<std::string>& names,
+                                    const std::string& catalog) const {
+  const FieldSearch search(*fov_range, catalog, defaultPatternCacheDir());
+  std::string reason = "no frame";
+  for (std::size_t k = 0; k < frames.size() && k < static_cast<std::size_t>(kFieldSearchFrames); ++k) {
+    if (const auto found = search.search(frames[k], &reason)) {
+      searched_fov_deg_ = found->width_deg;
+      std::fprintf(stderr, "starcal: field of view %.3f deg across the width, searched in %g:%g on %s (%d fields tried)\n",
+                   found->width_deg, fov_range->min_deg, fov_range->max_deg, names[k].c_str(), found->rungs_tried);
+      return sensorFromFieldOfView(frames[k].width_px, frames[k].height_px, found->width_deg, names[k]);
+    }
+  }
+  char range[64];
+  std::snprintf(range, sizeof range, "%g:%g", fov_range->min_deg, fov_range->max_deg);
+  throw NoSolutionError("--fov-deg " + std::string(range) + ": no field of view in the range identifies any of the first " +
+                        std::to_string(std::min<std::size_t>(frames.size(), kFieldSearchFrames)) + " frames (the last: " + reason + ")");
+}
+
 std::string CameraFlags::label(const std::string& fallback) const {
   char text[96];
+  if (fov_range) {
+    std::snprintf(text, sizeof text, "--fov-deg %g:%g (searched: %.3f)", fov_range->min_deg, fov_range->max_deg, searched_fov_deg_);
+    return text;
+  }
   if (fov_deg > 0.0) {
     std::snprintf(text, sizeof text, "--fov-deg %g", fov_deg);
     return text;
@@ -76,6 +110,27 @@ CLI::Validator validatorFrom(Parse parse, std::string option, std::string descri
 }
 
 }  // namespace
+
+CLI::Validator fieldOfViewValidator() {
+  return validatorFrom(
+      [](const std::string& text) {
+        if (fieldRangeFromString(text)) return;
+        char* end = nullptr;
+        const double width = std::strtod(text.c_str(), &end);
+        if (text.empty() || *end != '\0' || !(width >= 0.5 && width <= 170.0)) {
+          throw InputError("--fov-deg: '" + text + "' is neither a field of view W nor a range MIN:MAX, in [0.5, 170] deg");
+        }
+      },
+      "--fov-deg", "W or MIN:MAX");
+}
+
+CLI::Validator fieldRangeValidator() {
+  return validatorFrom(
+      [](const std::string& text) {
+        if (!fieldRangeFromString(text)) throw InputError("--fov-deg: '" + text + "' is not a range MIN:MAX (deg)");
+      },
+      "--fov-deg", "MIN:MAX");
+}
 
 CLI::Validator pointingValidator() {
   return validatorFrom([](const std::string& text) { parsePointing(text); }, "--pointing", "RA,DEC,ROLL");

@@ -9,6 +9,7 @@
 
 #include "starcal/attitude.hpp"
 #include "starcal/calibrate.hpp"
+#include "starcal/field_search.hpp"
 #include "starcal/frames.hpp"
 #include "starcal/sensor.hpp"
 
@@ -27,24 +28,40 @@ inline constexpr char kEpochHelp[] =
 Attitude parsePointing(const std::string& text);
 // The same check as a CLI11 validator, so that a malformed --pointing is a usage error (exit 2).
 CLI::Validator pointingValidator();
+// --fov-deg MIN:MAX as a CLI11 validator (a malformed range is a usage error, exit 2).
+CLI::Validator fieldRangeValidator();
+// --fov-deg W or MIN:MAX.
+CLI::Validator fieldOfViewValidator();
 // Seeds are whole numbers >= 0 (CLI11 would wrap -1 round to 18446744073709551615).
 CLI::Validator seedValidator();
 // The camera: --sensor FILE, or a real camera by --fov-deg W (across the width) or by
 // --focal-mm F with --pitch-mm P, its pixel count then read from the data (first image, spots
 // or identification file).
+// `--fov-deg MIN:MAX` (identify, run --from-images): a field not known; it is searched on the
+// first frames (FieldSearch) and then used as if given.
 struct CameraFlags {
   std::string sensor;
   double fov_deg = 0.0;
+  std::optional<FieldRange> fov_range;
   double focal_mm = 0.0;
   double pitch_mm = 0.0;
   void add(CLI::App& app, const std::string& sensor_help);
   bool givesGeometry() const { return fov_deg > 0.0 || focal_mm > 0.0; }
   bool givesCamera() const { return givesGeometry() || !sensor.empty(); }
+  bool searchesField() const { return fov_range.has_value(); }
   // The sensor for data of width x height px; `fallback` (a sensor file) when no flag was given.
   Sensor resolve(int width_px, int height_px, const std::string& fallback, const std::string& what) const;
+  // With a field range: the field searched on these frames' spots in turn (the first that a
+  // rung identifies gives it), as a camera known by that field; NoSolutionError when none does.
+  Sensor resolveBySearch(const std::vector<SpotList>& frames, const std::vector<std::string>& names, const std::string& catalog) const;
   // What summary.json records as the sensor.
   std::string label(const std::string& fallback) const;
+
+ private:
+  mutable double searched_fov_deg_ = 0.0;
 };
+// Frames the field is searched on before the search gives up.
+inline constexpr int kFieldSearchFrames = 5;
 
 // Where a solved frame looks: "RA 83.8403 deg (05h35m21.7s), Dec -5.3011 deg (-05d18m04s), roll
 // 12.31 deg, 20.61"/px, 24 of 30 predicted stars matched, P(chance) 3.6e-60, residual 0.18 px".

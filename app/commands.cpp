@@ -94,7 +94,8 @@ struct DetectCommand {
     // Detection needs no camera; one given checks the images' size, and a sensor's detector
     // section (rendered frames) gives its gain, saturation and PSF width.
     std::optional<Sensor> sensor;
-    if (camera.givesCamera()) {
+    // A field range is no camera yet: spots are found as for a camera known by its geometry.
+    if (camera.givesCamera() && !camera.searchesField()) {
       const LoadedImage first = loadImage(images.front());
       sensor = camera.resolve(first.image.width, first.image.height, kDefaultSensor, images.front());
     }
@@ -129,9 +130,22 @@ struct IdentifyCommand {
     app->add_flag("--quiet", quiet, "No progress output");
   }
 
+  // --fov-deg MIN:MAX: the field searched on the first spot files that read.
+  Sensor searchedSensor() const {
+    std::vector<SpotList> frames;
+    std::vector<std::string> names;
+    for (const auto& file : spot_files) {
+      if (frames.size() >= static_cast<std::size_t>(kFieldSearchFrames)) break;
+      frames.push_back(loadSpots(file));
+      names.push_back(file);
+    }
+    return camera.resolveBySearch(frames, names, catalog);
+  }
+
   int run() const {
     const SpotList first = loadSpots(spot_files.front());
-    const Sensor sensor = camera.resolve(first.width_px, first.height_px, kDefaultSensor, spot_files.front());
+    const Sensor sensor = camera.searchesField() ? searchedSensor()
+                                                 : camera.resolve(first.width_px, first.height_px, kDefaultSensor, spot_files.front());
     Progress progress("identify", static_cast<int>(spot_files.size()), quiet);
     const IdentifiedFiles result = identifySpotFiles(spot_files, sensor, catalogFor(catalog, sensor.nominal, defaultPatternCacheDir()),
                                                      {out, focal_tolerance_percent / 100.0, defaultPatternCacheDir(), epoch}, batchHooks(progress));
@@ -183,7 +197,7 @@ struct CalibrateCommand {
     const std::vector<std::string> files = identificationFiles(id_files);
     const Identification first = loadIdentification(files.front());
     const std::optional<Sensor> identified_with = sensorOfIdentification(first);
-    const Sensor sensor = camera.givesCamera() || !identified_with
+    const Sensor sensor = camera.givesCamera() || camera.searchesField() || !identified_with
                               ? camera.resolve(first.width_px, first.height_px, kDefaultSensor, files.front())
                               : *identified_with;
     CalibrateJob job;
@@ -349,7 +363,7 @@ struct InspectCommand {
 };
 
 struct EvalRealCommand {
-  std::string dir, catalog = kAutomaticCatalog, cache_dir = defaultPatternCacheDir(), out, sidecars;
+  std::string dir, catalog = kAutomaticCatalog, cache_dir = defaultPatternCacheDir(), out, sidecars, field_range;
   double focal_error_percent = 3.0, focal_tolerance_percent = 15.0;
   std::vector<std::string> groups;
   CLI::App* app = nullptr;
@@ -358,8 +372,12 @@ struct EvalRealCommand {
     app = parent.add_subcommand("eval-real", "Detect, identify and calibrate real frames; compare with <stem>.reference.json beside each");
     app->add_option("dir", dir, "Folder of images with <stem>.reference.json solves beside them")->required();
     app->add_option("--catalog", catalog, kCatalogHelp)->capture_default_str();
-    app->add_option("--focal-error", focal_error_percent, "Focal-length guess: the reference's, wrong by this many %")
-        ->check(CLI::Range(-50.0, 50.0))->capture_default_str();
+    auto* error = app->add_option("--focal-error", focal_error_percent, "Focal-length guess: the reference's, wrong by this many %")
+                      ->check(CLI::Range(-50.0, 50.0))
+                      ->capture_default_str();
+    app->add_option("--fov-deg", field_range, "No focal guess: search each frame's field of view in MIN:MAX (deg across the width)")
+        ->check(fieldRangeValidator())
+        ->excludes(error);
     app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) starcal is told the guess may be off")
         ->check(CLI::Range(1.0, 100.0 * kWidestFocalTolerance))->capture_default_str();
     app->add_option("--group", groups, "Image stems of one camera to calibrate together, comma-separated (repeatable)");
@@ -375,6 +393,7 @@ struct EvalRealCommand {
     options.focal_error_percent = focal_error_percent;
     options.focal_tolerance = focal_tolerance_percent / 100.0;
     options.cache_dir = cache_dir;
+    if (!field_range.empty()) options.field_range = fieldRangeFromString(field_range);
     for (const auto& group : groups) options.groups.push_back(splitCommaList(group));
     const RealEvaluation evaluation = evaluateRealFrames(dir, catalog, options);
     std::printf("%s", evaluation.text().c_str());

@@ -12,20 +12,40 @@ namespace {
 
 const std::string kRenderingSensor = assetPath("sensors/he2016.json");
 
+// --fov-deg MIN:MAX: the field searched on the first images that read, their spots found as for
+// any camera known by its geometry alone.
+Sensor searchedSensor(const CameraFlags& camera, const std::vector<std::string>& images, const std::string& catalog) {
+  std::vector<SpotList> frames;
+  std::vector<std::string> names;
+  for (const std::string& path : images) {
+    if (frames.size() >= static_cast<std::size_t>(kFieldSearchFrames)) break;
+    try {
+      frames.push_back(SpotFinder::forSensor(nullptr).detect(loadImage(path)));
+      names.push_back(path);
+    } catch (const InputError&) {
+      // a bad image is skipped later like any bad frame
+    }
+  }
+  if (frames.empty()) throw InputError(parentDirectory(images.front()) + ": holds no readable image");
+  return camera.resolveBySearch(frames, names, catalog);
+}
+
 // Rendering needs a sensor file (default he2016); real images need the camera said, never assumed.
-Sensor runSensor(const CameraFlags& camera, const std::string& from_images) {
+Sensor runSensor(const CameraFlags& camera, const std::string& from_images, const std::string& catalog) {
   if (from_images.empty()) {
-    if (camera.givesGeometry()) {
+    if (camera.givesGeometry() || camera.searchesField()) {
       throw InputError("--fov-deg and --focal-mm describe a real camera for --from-images; rendering needs a --sensor file");
     }
     return camera.resolve(0, 0, kRenderingSensor, "");
   }
-  if (!camera.givesCamera()) {
-    throw InputError(from_images + ": --from-images needs the camera: --sensor FILE, --fov-deg W, or --focal-mm F with --pitch-mm P");
+  if (!camera.givesCamera() && !camera.searchesField()) {
+    throw InputError(from_images + ": --from-images needs the camera: --sensor FILE, --fov-deg W (or MIN:MAX to search it), or "
+                                   "--focal-mm F with --pitch-mm P");
   }
   // The pixel count from the first image that reads: a bad file that sorts first is skipped
   // later like any bad frame, not the end of the run.
   const std::vector<std::string> images = imagesIn(from_images);
+  if (camera.searchesField()) return searchedSensor(camera, images, catalog);
   for (const std::string& path : images) {
     try {
       const LoadedImage image = loadImage(path);
@@ -144,7 +164,7 @@ int RunCommand::run() {
   if (!save_frames.empty()) options.save_frames = saveFramesFromString(save_frames);
   if (!shard.empty()) options.shard = shardFromString(shard);
   options.focal_tolerance = focal_tolerance_percent / 100.0;
-  options.sensor = runSensor(camera, options.from_images);
+  options.sensor = runSensor(camera, options.from_images, options.catalog);
   options.sensor_label = camera.label(kRenderingSensor);
   options.cache_dir = defaultPatternCacheDir();
   options.catalog = resolvedCatalogChoice(options.catalog, options.sensor.nominal);

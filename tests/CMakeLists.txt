@@ -47,7 +47,7 @@ add_test(NAME Run.InterruptedAndResumedEqualsUninterrupted
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/interrupt_resume.sh $<TARGET_FILE:starcal>)
 set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIMEOUT 300)
 
-starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_frame_table.cpp pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
+starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_frame_table.cpp pipeline/test_field_search.cpp pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
 target_link_libraries(pipeline_tests PRIVATE starcal_pipeline PkgConfig::WCSLIB)
 target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
 add_test(NAME Readme.WorkedExampleForARealCameraRunsVerbatim

@@ -10,6 +10,7 @@
 #include <map>
 #include <memory>
 
+#include "starcal/attitude.hpp"
 #include "starcal/calibrate.hpp"
 #include "starcal/detect.hpp"
 #include "starcal/error.hpp"
@@ -173,6 +174,12 @@ RealFrameCheck checkFrame(const FrameInput& input, const StarCatalog& catalog, D
   return check;
 }
 
+std::string formatRange(const FieldRange& range) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%g:%g deg", range.min_deg, range.max_deg);
+  return text;
+}
+
 // A comparison that could not be made is null, never a 0 that reads as perfect.
 nlohmann::json numberOrNull(double value) { return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(); }
 
@@ -244,15 +251,39 @@ RealEvaluation evaluateRealFrames(const std::string& dir, const std::string& cat
   DatabaseShelf shelf(options.cache_dir, options.focal_tolerance);
   std::map<std::string, FrameInput> inputs;
   std::map<std::string, Identification> ids;
+  const std::unique_ptr<FieldSearch> search =
+      options.field_range ? std::make_unique<FieldSearch>(*options.field_range, catalog_choice, options.cache_dir) : nullptr;
   for (std::size_t i = 0; i < references.size(); ++i) {
-    const double guess_px = focalGuessPx(references[i], references) * (1.0 + options.focal_error_percent / 100.0);
-    if (!(guess_px > 0.0)) continue;  // neither solved nor of a size seen solved: nothing to guess from
     const std::string image_path = joinPath(dir, references[i].image);
-    FrameInput input{image_path, references[i],
-                     sensorFromFocalLength(references[i].width_px, references[i].height_px, guess_px * kAssumedPitchMm,
-                                           kAssumedPitchMm, image_path)};
-    RealFrameCheck check = checkFrame(input, catalogs.forCamera(input.camera.nominal), shelf, options, &ids[stems[i]]);
-    inputs.emplace(stems[i], std::move(input));
+    RealFrameCheck check;
+    double guess_px = 0.0;
+    if (search) {
+      // What a user without a focal guess does: the field searched on the frame's spots (found
+      // as every command finds them for a camera known by its geometry alone).
+      std::string reason;
+      const auto found = search->search(SpotFinder::forSensor(nullptr).detect(loadImage(image_path)), &reason);
+      if (found) {
+        guess_px = 0.5 * references[i].width_px / std::tan(0.5 * found->width_deg * kDegToRad);
+        check.searched_field_deg = found->width_deg;
+      } else {
+        check.reason = "no field of view in " + formatRange(*options.field_range) + " identifies it (last: " + reason + ")";
+      }
+    } else {
+      guess_px = focalGuessPx(references[i], references) * (1.0 + options.focal_error_percent / 100.0);
+      if (!(guess_px > 0.0)) continue;  // neither solved nor of a size seen solved: nothing to guess from
+    }
+    if (guess_px > 0.0) {
+      FrameInput input{image_path, references[i],
+                       sensorFromFocalLength(references[i].width_px, references[i].height_px, guess_px * kAssumedPitchMm,
+                                             kAssumedPitchMm, image_path)};
+      const double searched = check.searched_field_deg;
+      check = checkFrame(input, catalogs.forCamera(input.camera.nominal), shelf, options, &ids[stems[i]]);
+      check.searched_field_deg = searched;
+      inputs.emplace(stems[i], std::move(input));
+    } else {
+      check.image = references[i].image;
+      check.reference_solved = references[i].solved;
+    }
     if (check.reference_solved) {
       ++evaluation.solvable;
       const bool wrong = check.solved && (check.wrong > 0 || check.centre_error_px > 50.0);
@@ -278,6 +309,7 @@ nlohmann::json RealEvaluation::toJson() const {
                         {"solved", f.solved},
                         {"spots", f.spots},
                         {"detect_identify_ms", f.detect_identify_ms}};
+    if (std::isfinite(f.searched_field_deg)) j["searched_field_deg"] = f.searched_field_deg;
     if (!f.solved) {
       j["reason"] = f.reason;
     } else {
@@ -331,6 +363,10 @@ std::string RealEvaluation::text() const {
                     f.residual_rms_px, f.reference_rms_px, f.false_match_probability);
     }
     out += line;
+    if (std::isfinite(f.searched_field_deg)) {
+      std::snprintf(line, sizeof line, "%-31s field searched: %.3f deg across the width\n", "", f.searched_field_deg);
+      out += line;
+    }
   }
   for (const auto& g : groups) {
     std::string names;

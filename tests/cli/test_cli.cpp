@@ -408,6 +408,39 @@ TEST_F(Cli, FromImagesWithOnlyAFieldOfViewSolvesAndWritesAWcsPerFrame) {
   expectError(starcal("identify x.spots.json --focal-mm 35"), 2, "requires --pitch-mm");
 }
 
+// A camera whose field nobody knows: --fov-deg MIN:MAX searches it on the first frames, then
+// the frames go on as if it had been given, through run and through detect -> identify, to the
+// same focal length; calibrate, which takes the identifications' camera, refuses a range.
+TEST_F(Cli, AFieldOfViewRangeIsSearchedAndEveryDoorGivesTheSameCalibration) {
+  const std::string sensor = assetPath("sensors/narrow-8bit.json");
+  ASSERT_EQ(starcal("render --random 4 --seed 5 --quiet --sensor " + sensor + " --out " + path("frames")).exit_code, 0);
+  fs::create_directories(path("photos"));
+  for (const auto& entry : fs::directory_iterator(path("frames"))) {
+    if (entry.path().extension() == ".png") fs::copy(entry.path(), path("photos/" + entry.path().filename().string()));
+  }
+  const Outcome run = starcal("run --from-images " + path("photos") + " --fov-deg 5:40 --quiet --out " + path("out"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_NE(run.output.find("starcal: field of view 12.4"), std::string::npos) << run.output;  // 12.5 deg true
+  const Json summary = readJsonFile(path("out/summary.json"));
+  EXPECT_GE(summary["frames_identified"].get<int>(), 3) << run.output;
+  EXPECT_EQ(summary["sensor"].get<std::string>().rfind("--fov-deg 5:40 (searched: 12.4", 0), 0u) << summary["sensor"];
+  const std::string images = path("photos") + "/frame_0000.png " + path("photos") + "/frame_0001.png " + path("photos") +
+                             "/frame_0002.png " + path("photos") + "/frame_0003.png";
+  ASSERT_EQ(starcal("detect " + images + " --quiet --fov-deg 5:40 --out " + path("stages")).exit_code, 0);
+  const Outcome identify = starcal("identify " + path("stages") + "/*.spots.json --fov-deg 5:40 --quiet --out " + path("stages"));
+  ASSERT_EQ(identify.exit_code, 0) << identify.output;
+  ASSERT_EQ(starcal("calibrate " + path("stages") + " --out " + path("stages/calibration.json")).exit_code, 0);
+  const double from_run = readJsonFile(path("out/calibration_joint_all.json"))["camera"]["focal_mm"].get<double>();
+  const double from_stages = readJsonFile(path("stages/calibration.json"))["camera"]["focal_mm"].get<double>();
+  EXPECT_NEAR(from_stages / from_run, 1.0, 1e-9) << from_run << " mm by run, " << from_stages << " mm by the stages";
+  expectError(starcal("calibrate " + path("stages") + " --fov-deg 5:40 --out " + path("c.json")), 2,
+              "--fov-deg MIN:MAX searches the field for identify and run --from-images");
+  expectError(starcal("identify " + path("stages") + "/*.spots.json --fov-deg 40:5"), 2, "is neither a field of view W nor a range");
+  const Outcome none = starcal("identify " + path("stages") + "/*.spots.json --fov-deg 60:80 --quiet --out " + path("none"));
+  EXPECT_EQ(none.exit_code, 4) << none.output;
+  EXPECT_NE(none.output.find("no field of view in the range identifies any of the first 4 frames"), std::string::npos) << none.output;
+}
+
 // A run in which no frame is identified says so once, with the most common reason, and exits 4;
 // each frame that was not identified is named with its reason on the console and in summary.json.
 TEST_F(Cli, RunWithNoFrameIdentifiedExitsFourNamingTheReason) {

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "starcal/field_search.hpp"
 #include "starcal/catalog.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/image_io.hpp"
@@ -38,6 +39,9 @@ ReferenceSolve loadReferenceSolve(const std::string& path);
 struct RealEvalOptions {
   double focal_error_percent = 3.0;  // the guess handed to starcal: reference focal * (1 + this)
   double focal_tolerance = 0.15;     // what starcal is told about its guess
+  // Set: no guess at all; each frame's field is searched in this range (--fov-deg MIN:MAX), and
+  // the frame then identified and calibrated with the field found.
+  std::optional<FieldRange> field_range;
   std::string cache_dir;             // pattern databases (empty: built every time)
   std::vector<std::vector<std::string>> groups;  // image stems calibrated together (one camera)
   // When set, each frame's <stem>.spots.json and <stem>.id.json are written here, as `run` writes
@@ -61,6 +65,7 @@ struct RealFrameCheck {
   std::string calibration;  // free parameters of the single-frame calibration and its note
   double false_match_probability = 1.0;
   double detect_identify_ms = 0.0;
+  double searched_field_deg = std::nan("");  // with a field range: the field the search found
 };
 
 struct RealGroupCheck {

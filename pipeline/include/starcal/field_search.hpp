@@ -1,0 +1,59 @@
+#pragma once
+// A camera whose field of view is not known (`--fov-deg MIN:MAX`): the field is found from a
+// frame by identifying it on a ladder of fields from the widest down, each rung a nominal
+// camera known to +-kFieldSearchTolerance and the rungs overlapping, until one identifies it.
+// The identification's focal length then gives the field, and the frames go on exactly as if
+// `--fov-deg` had named it.
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "starcal/deep_catalog.hpp"
+#include "starcal/identify.hpp"
+#include "starcal/types.hpp"
+
+namespace starcal {
+
+struct FieldRange {
+  double min_deg = 0.0, max_deg = 0.0;  // across the image width
+};
+// "MIN:MAX" (degrees, 0.5 <= MIN < MAX <= 170) as a range; a single number is no range
+// (nullopt). InputError naming --fov-deg otherwise.
+std::optional<FieldRange> fieldRangeFromString(const std::string& text);
+
+// How far each rung's nominal focal length may be off; the rungs are 1.3x apart in focal length,
+// so that their tolerances overlap.
+inline constexpr double kFieldSearchTolerance = 0.15;
+inline constexpr double kFieldLadderStep = 1.3;
+
+// The rungs' fields (degrees across `width_px`), widest first, covering the range.
+std::vector<double> fieldLadder(const FieldRange& range, int width_px);
+
+struct FoundField {
+  double width_deg = 0.0;  // measured by the identification (its focal length)
+  double rung_deg = 0.0;   // the rung that identified it
+  int rungs_tried = 0;
+};
+
+// Safe to share between threads; the rungs' catalogs and databases are loaded once each.
+class FieldSearch {
+ public:
+  FieldSearch(FieldRange range, std::string catalog_choice, std::string cache_dir);
+  // The field of the camera that took `spots`, or nullopt when no rung identifies them (the
+  // reason of the last rung in `reason`).
+  std::optional<FoundField> search(const SpotList& spots, std::string* reason = nullptr) const;
+  const FieldRange& range() const { return range_; }
+
+ private:
+  const FieldDatabases& databasesFor(const StarCatalog& catalog, const CameraModel& nominal) const;
+  FieldRange range_;
+  std::string cache_dir_;
+  CatalogShelf catalogs_;
+  mutable std::mutex mutex_;
+  mutable std::map<std::string, std::unique_ptr<FieldDatabases>> databases_;
+};
+
+}  // namespace starcal

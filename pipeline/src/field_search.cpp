@@ -1,0 +1,76 @@
+#include "starcal/field_search.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+#include "starcal/camera.hpp"
+#include "starcal/error.hpp"
+#include "starcal/frames.hpp"
+#include "starcal/sensor.hpp"
+
+namespace starcal {
+namespace {
+
+double focalPxForField(double width_deg, int width_px) { return 0.5 * width_px / std::tan(0.5 * width_deg * kDegToRad); }
+double fieldForFocalPx(double focal_px, int width_px) { return 2.0 * std::atan(0.5 * width_px / focal_px) * kRadToDeg; }
+
+}  // namespace
+
+std::optional<FieldRange> fieldRangeFromString(const std::string& text) {
+  const auto colon = text.find(':');
+  if (colon == std::string::npos) return std::nullopt;
+  FieldRange range;
+  char* end = nullptr;
+  range.min_deg = std::strtod(text.c_str(), &end);
+  const bool min_ok = end == text.c_str() + colon;
+  range.max_deg = std::strtod(text.c_str() + colon + 1, &end);
+  const bool max_ok = colon + 1 < text.size() && *end == '\0';
+  if (!min_ok || !max_ok || !(range.min_deg >= 0.5) || !(range.max_deg <= 170.0) || !(range.min_deg < range.max_deg)) {
+    throw InputError("--fov-deg: '" + text + "' is neither a field of view W nor a range MIN:MAX with 0.5 <= MIN < MAX <= 170 (deg)");
+  }
+  return range;
+}
+
+std::vector<double> fieldLadder(const FieldRange& range, int width_px) {
+  // In focal length, from the widest field's: a rung f accepts focal lengths within
+  // f (1 +- tolerance), so the first sits just above the shortest and the last reaches the longest.
+  const double shortest = focalPxForField(range.max_deg, width_px), longest = focalPxForField(range.min_deg, width_px);
+  std::vector<double> fields;
+  for (double focal = shortest * (1.0 + kFieldSearchTolerance); ; focal *= kFieldLadderStep) {
+    fields.push_back(fieldForFocalPx(focal, width_px));
+    if (focal * (1.0 + kFieldSearchTolerance) >= longest) break;
+  }
+  return fields;
+}
+
+FieldSearch::FieldSearch(FieldRange range, std::string catalog_choice, std::string cache_dir)
+    : range_(range), cache_dir_(cache_dir), catalogs_(std::move(catalog_choice), std::move(cache_dir)) {}
+
+const FieldDatabases& FieldSearch::databasesFor(const StarCatalog& catalog, const CameraModel& nominal) const {
+  const std::string key = PatternDatabase::cacheFileName(catalog, patternOptionsFor(nominal, catalog)) + "/" +
+                          std::to_string(nominal.focal_mm / nominal.pitch_mm);
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto& slot = databases_[key];
+  if (!slot) slot = std::make_unique<FieldDatabases>(catalog, nominal, kFieldSearchTolerance, cache_dir_);
+  return *slot;
+}
+
+std::optional<FoundField> FieldSearch::search(const SpotList& spots, std::string* reason) const {
+  FoundField found;
+  for (double rung : fieldLadder(range_, spots.width_px)) {
+    ++found.rungs_tried;
+    const Sensor sensor = sensorFromFieldOfView(spots.width_px, spots.height_px, rung, "--fov-deg");
+    const StarCatalog& catalog = catalogs_.forCamera(sensor.nominal);
+    const FrameStages stages = FrameStages::forSensor(sensor, catalog, databasesFor(catalog, sensor.nominal),
+                                                      CentroidMethod::kGaussianFit, kFieldSearchTolerance);
+    const Identification id = stages.identifyStars(spots);
+    if (reason) *reason = id.reason;
+    if (!id.solved) continue;
+    found.rung_deg = rung;
+    found.width_deg = fieldForFocalPx(sensor.nominal.focal_mm / sensor.nominal.pitch_mm * id.focal_scale, spots.width_px);
+    return found;
+  }
+  return std::nullopt;
+}
+
+}  // namespace starcal

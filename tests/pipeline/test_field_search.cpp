@@ -1,0 +1,89 @@
+// A camera of unknown field (--fov-deg MIN:MAX): the field is found by identifying a frame on a
+// ladder of fields whose tolerances overlap, and measured by the identification.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "../core/scratch_folder.hpp"
+#include "starcal/attitude.hpp"
+#include "starcal/camera.hpp"
+#include "starcal/detect.hpp"
+#include "starcal/error.hpp"
+#include "starcal/field_search.hpp"
+#include "starcal/json_io.hpp"
+#include "starcal/render.hpp"
+
+namespace starcal {
+namespace {
+
+std::string scratchCache() {
+  static const testing_support::ScratchFolder folder("starcal_field_search_test");
+  return (folder.path() / "cache").string();
+}
+
+TEST(FieldSearch, ARangeIsMinColonMaxAndAnythingElseIsRefusedNamingTheOption) {
+  const auto range = fieldRangeFromString("2:60");
+  ASSERT_TRUE(range.has_value());
+  EXPECT_EQ(range->min_deg, 2.0);
+  EXPECT_EQ(range->max_deg, 60.0);
+  EXPECT_FALSE(fieldRangeFromString("10.5").has_value()) << "one number is a field, not a range";
+  for (const char* bad : {"60:2", "2:", ":5", "0.1:5", "2:200", "a:b", "2:5:7"}) {
+    try {
+      fieldRangeFromString(bad);
+      ADD_FAILURE() << bad << " was read as a range";
+    } catch (const InputError& error) {
+      EXPECT_NE(std::string(error.what()).find("--fov-deg: '" + std::string(bad) + "'"), std::string::npos) << error.what();
+    }
+  }
+}
+
+TEST(FieldSearch, TheLadderRunsWidestFirstAndEveryFieldOfTheRangeLiesWithinARungsTolerance) {
+  constexpr int kWidth = 1024;
+  const std::vector<double> rungs = fieldLadder({2.0, 60.0}, kWidth);
+  ASSERT_GE(rungs.size(), 10u);
+  for (std::size_t k = 1; k < rungs.size(); ++k) EXPECT_LT(rungs[k], rungs[k - 1]);
+  const auto focal = [](double field_deg) { return 0.5 * kWidth / std::tan(0.5 * field_deg * kDegToRad); };
+  for (int k = 0; k <= 200; ++k) {
+    const double field = 2.0 * std::pow(30.0, k / 200.0);
+    bool covered = false;
+    for (double rung : rungs) covered = covered || std::abs(focal(field) / focal(rung) - 1.0) <= kFieldSearchTolerance;
+    EXPECT_TRUE(covered) << field << " deg is in no rung's tolerance";
+  }
+}
+
+// The field found for a rendered frame of a sensor whose nominal camera nobody gave.
+double fieldFoundFor(const std::string& sensor_file, FieldRange range, double* true_field) {
+  const Sensor sensor = loadSensor(assetPath(sensor_file));
+  const StarCatalog catalog = catalogFor(kAutomaticCatalog, sensor.nominal, scratchCache());
+  std::mt19937_64 rng(31);
+  const RenderedFrame frame = renderFrame(sensor, catalog, randomAttitude(rng), 31);
+  const SpotList spots = detectSpots(imageFromFrame(frame), detectOptionsFor(sensor));
+  *true_field = fieldOfView(sensor.truth).width_deg;
+  const FieldSearch search(range, kAutomaticCatalog, scratchCache());
+  std::string reason;
+  const auto found = search.search(spots, &reason);
+  EXPECT_TRUE(found.has_value()) << reason;
+  return found ? found->width_deg : 0.0;
+}
+
+TEST(FieldSearch, AWideAndANarrowRenderedFieldAreFoundToAFewTenthsOfAPercent) {
+  double truth = 0.0;
+  const double wide = fieldFoundFor("sensors/he2016.json", {5.0, 40.0}, &truth);
+  EXPECT_NEAR(wide / truth, 1.0, 0.003) << wide << " deg found, " << truth << " deg true";
+  const double narrow = fieldFoundFor("sensors/narrow4.json", {2.0, 10.0}, &truth);
+  EXPECT_NEAR(narrow / truth, 1.0, 0.003) << narrow << " deg found, " << truth << " deg true";
+}
+
+TEST(FieldSearch, AFrameOfNoStarsFindsNoFieldAndSaysWhy) {
+  SpotList spots;
+  spots.width_px = 1024;
+  spots.height_px = 1024;
+  const FieldSearch search({10.0, 30.0}, kAutomaticCatalog, scratchCache());
+  std::string reason;
+  EXPECT_FALSE(search.search(spots, &reason).has_value());
+  EXPECT_FALSE(reason.empty());
+}
+
+}  // namespace
+}  // namespace starcal
