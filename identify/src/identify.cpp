@@ -735,6 +735,7 @@ Attempt identifyWith(const SpotList& spots, const CameraModel& nominal, const St
 void explainIfBeyondTheTolerance(Attempt& attempt, const SpotList& spots, const CameraModel& nominal,
                                  const StarCatalog& catalog, const PatternDatabase& database,
                                  const IdentifyOptions& options) {
+  if (!options.explain_beyond_tolerance) return;
   if (attempt.failure != Failure::kNoPatternMatched && attempt.failure != Failure::kBudgetSpent) return;
   const auto start_time = std::chrono::steady_clock::now();
   const std::vector<int> pattern_spots = patternSpots(spots, options.brightest_spots);

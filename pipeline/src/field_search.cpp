@@ -61,8 +61,9 @@ std::optional<FoundField> FieldSearch::search(const SpotList& spots, std::string
     ++found.rungs_tried;
     const Sensor sensor = sensorFromFieldOfView(spots.width_px, spots.height_px, rung, "--fov-deg");
     const StarCatalog& catalog = catalogs_.forCamera(sensor.nominal);
-    const FrameStages stages = FrameStages::forSensor(sensor, catalog, databasesFor(catalog, sensor.nominal),
-                                                      CentroidMethod::kGaussianFit, kFieldSearchTolerance);
+    FrameStages stages = FrameStages::forSensor(sensor, catalog, databasesFor(catalog, sensor.nominal),
+                                                CentroidMethod::kGaussianFit, kFieldSearchTolerance);
+    stages.identify_options.explain_beyond_tolerance = false;  // the next rung tries that focal length
     const Identification id = stages.identifyStars(spots);
     if (reason) *reason = id.reason;
     if (!id.solved) continue;

@@ -150,6 +150,10 @@ struct IdentifyOptions {
   // pixels (standard error); otherwise it stays at the nominal value (a frame rarely separates
   // it from the attitude).
   double max_principal_point_error_px = 2.0;
+  // A frame that fits no focal length within the tolerance is searched once more, to +-50 %, so
+  // that the reason can name the focal length it fits (a search over fields turns this off: its
+  // next field tries that focal length anyway).
+  bool explain_beyond_tolerance = true;
 };
 
 // The widest focal tolerance (fraction) a user may give: beyond it the pattern database for one
