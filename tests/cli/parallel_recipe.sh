@@ -41,7 +41,7 @@ frames=$((4 * shard_frames))
 echo "campaign of $frames frames in 4 shards (20 frames took $(((t1 - t0) / 1000000)) ms)"
 
 # --- The recipe, from the README's text: the section's first sh block ------------------------------
-recipe=$(sed -n '/^## Campaigns across machines/,/^## /p' "$readme" | awk '/^```sh/{f=1;next} /^```/{if(f){exit}} f')
+recipe=$(sed -n '/^## Campaigns across machines/,/^## /p' "$readme" | awk '/^```sh/{if(!done)f=1;next} /^```/{if(f){f=0;done=1}} f')
 run_line=$(printf '%s\n' "$recipe" | grep '^parallel ') || die "no 'parallel ...' line in the first sh block of $readme's campaign section"
 merge_line=$(printf '%s\n' "$recipe" | grep ' merge ') || die "no merge line in the first sh block of $readme's campaign section"
 # Scaled down, changing only this: 100000 frames -> $frames (sized above); 16 shards -> 4
@@ -96,7 +96,7 @@ set +e
 said=$(cd "$work/interrupted" && eval "$merge_line" 2>&1)
 code=$?
 set -e
-named=$(printf '%s\n' "$said" | grep -o 'shard [0-9]*/4 is \(missing\|not complete\)' | head -1 | cut -d' ' -f2 | cut -d/ -f1)
+named=$(printf '%s\n' "$said" | grep -o 'shard [0-9]*/4 is \(missing\|not complete\)' | sed -n 1p | cut -d' ' -f2 | cut -d/ -f1)
 [ "$code" -ne 0 ] && [[ " ${unfinished[*]} " == *" ${named:-x} "* ]] ||
   fail "the merge of the interrupted campaign exited $code and named no unfinished shard (${unfinished[*]}); it said: $said"
 echo "merge of the interrupted campaign (exit $code): $said"

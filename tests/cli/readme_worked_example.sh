@@ -11,8 +11,8 @@ trap 'rm -rf "$work"' EXIT
 # The section's first JSON block is the sensor file; its first sh block holds the commands.
 section=$(sed -n '/^## Real cameras/,/^## /p' "$readme")
 sensor_name=$(printf '%s\n' "$section" | grep -o -- '--sensor [^ ]*\.json' | head -1 | cut -d' ' -f2)
-printf '%s\n' "$section" | awk '/^```json/{f=1;next} /^```/{if(f){exit}} f' > "$work/$sensor_name"
-commands=$(printf '%s\n' "$section" | awk '/^```sh/{f=1;next} /^```/{if(f){exit}} f')
+printf '%s\n' "$section" | awk '/^```json/{if(!done)f=1;next} /^```/{if(f){f=0;done=1}} f' > "$work/$sensor_name"
+commands=$(printf '%s\n' "$section" | awk '/^```sh/{if(!done)f=1;next} /^```/{if(f){f=0;done=1}} f')
 [ -s "$work/$sensor_name" ] && [ -n "$commands" ] || { echo "FAIL: no worked example found in $readme"; exit 1; }
 cd "$work"
 status=0
