@@ -497,8 +497,13 @@ ShardResults readShardResults(const ShardFolder& folder, bool rendered) {
   shard.not_identified = notesFrom(summary.value("not_identified", nlohmann::json::array()), "reason");
   shard.frames_identified = summary.value("frames_identified", 0);
   const nlohmann::json& fits = summary.at("calibrations");
-  if (fits.size() != std::size(kTable2Fits)) throw InputError(file + ": holds " + std::to_string(fits.size()) + " calibrations, not " +
-                                                              std::to_string(std::size(kTable2Fits)));
+  // A shard that identified no frame fitted nothing (its list is empty).
+  if (fits.empty()) {
+    shard.fits.resize(std::size(kTable2Fits));
+    shard.reasons.assign(std::size(kTable2Fits), "no frame identified");
+  } else if (fits.size() != std::size(kTable2Fits)) {
+    throw InputError(file + ": holds " + std::to_string(fits.size()) + " calibrations, not " + std::to_string(std::size(kTable2Fits)));
+  }
   for (const auto& fit : fits) {
     const bool determined = fit.value("determined", true);
     shard.fits.push_back(determined ? std::optional(calibrationResultFromJson(fit, file)) : std::nullopt);
@@ -596,7 +601,10 @@ void combineShards(const std::vector<ShardFolder>& shards, const RunOptions& opt
   summary.seed = options.seed;
   summary.centroid_method = options.method;
   const auto calibrate_start = std::chrono::steady_clock::now();
-  for (std::size_t fit = 0; fit < std::size(kTable2Fits); ++fit) summary.calibrations.push_back(combinedOutcome(shards, results, fit));
+  // With no frame identified there is nothing to calibrate: said once, not per model (as a run does).
+  if (summary.frames_identified > 0) {
+    for (std::size_t fit = 0; fit < std::size(kTable2Fits); ++fit) summary.calibrations.push_back(combinedOutcome(shards, results, fit));
+  }
   summary.calibrations_combined_from_shards = static_cast<int>(shards.size());
   if (result.simulate) combineTruthChecks(results, table_begins, result);
   result.frame_table.clear();  // written; its checks are moved out

@@ -408,6 +408,38 @@ TEST_F(Cli, FromImagesWithOnlyAFieldOfViewSolvesAndWritesAWcsPerFrame) {
   expectError(starcal("identify x.spots.json --focal-mm 35"), 2, "requires --pitch-mm");
 }
 
+// merge --combine of a photograph campaign whose first shard holds only a black frame: that
+// shard fitted nothing, the others are combined and the note says so; the counts and the frame
+// table are those of fitting again.
+TEST_F(Cli, MergeCombinesAPhotographCampaignWithAShardThatIdentifiedNothing) {
+  ASSERT_EQ(starcal("render --random 3 --seed 5 --quiet --sensor " + assetPath("sensors/narrow-8bit.json") + " --out " + path("frames"))
+                .exit_code,
+            0);
+  fs::create_directories(path("photos"));
+  for (const auto& entry : fs::directory_iterator(path("frames"))) {
+    if (entry.path().extension() == ".png") fs::copy(entry.path(), path("photos/" + entry.path().filename().string()));
+  }
+  writeImage16(path("photos/a_black.png"), 1280, 960, std::vector<std::uint16_t>(1280 * 960, 40));
+  std::string shards;
+  for (int k = 1; k <= 4; ++k) {
+    const std::string out = path("shard" + std::to_string(k));
+    starcal("run --from-images " + path("photos") + " --fov-deg 12 --quiet --shard " + std::to_string(k) + "/4 --out " + out);
+    shards += " " + out;
+  }
+  ASSERT_EQ(starcal("merge" + shards + " --refit --out " + path("refit")).exit_code, 0);
+  const Outcome combined = starcal("merge" + shards + " --combine --out " + path("combined"));
+  ASSERT_EQ(combined.exit_code, 0) << combined.output;
+  const Json refit = readJsonFile(path("refit/summary.json")), summary = readJsonFile(path("combined/summary.json"));
+  EXPECT_EQ(summary["frames_identified"], refit["frames_identified"]);
+  EXPECT_EQ(summary["not_identified"], refit["not_identified"]);
+  EXPECT_EQ(readTextFile(path("combined/frames.csv")), readTextFile(path("refit/frames.csv")));
+  const Json& joint = summary["calibrations"][0];
+  EXPECT_NE(joint["note"].get<std::string>().find("determined in 3 of 4 shards only"), std::string::npos) << joint["note"];
+  const double f_refit = refit["calibrations"][0]["parameters"]["f_mm"]["value"].get<double>();
+  const double sigma = refit["calibrations"][0]["parameters"]["f_mm"]["standard_error"].get<double>();
+  EXPECT_LT(std::abs(joint["parameters"]["f_mm"]["value"].get<double>() - f_refit), 0.2 * sigma);
+}
+
 // A camera whose field nobody knows: --fov-deg MIN:MAX searches it on the first frames, then
 // the frames go on as if it had been given, through run and through detect -> identify, to the
 // same focal length; calibrate, which takes the identifications' camera, refuses a range.
