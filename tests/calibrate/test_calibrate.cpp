@@ -9,32 +9,14 @@
 
 #include "starcal/calibrate.hpp"
 #include "starcal/error.hpp"
+#include "synthetic_frames.hpp"
 
 namespace starcal {
 namespace {
 
-const CameraModel kNominal{43.56, 0.0, 0.0, 0.015, 1024, 1024, 0.0, 0.0, 0.0};
+using testing_support::syntheticFrames;
 
-// Frames of stars imaged exactly through `truth` (optionally with centroid noise in px).
-std::vector<CalibrationFrame> syntheticFrames(const CameraModel& truth, int frames, int stars_per_frame,
-                                              double noise_px, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> pixel(5.0, 1018.0);
-  std::normal_distribution<double> noise(0.0, noise_px);
-  std::vector<CalibrationFrame> out;
-  for (int f = 0; f < frames; ++f) {
-    const Eigen::Matrix3d inertial_from_camera = cameraFromInertial(randomAttitude(rng)).transpose();
-    CalibrationFrame frame{"synthetic" + std::to_string(f), {}};
-    for (int s = 0; s < stars_per_frame; ++s) {
-      const Eigen::Vector2d px(pixel(rng), pixel(rng));
-      const Eigen::Vector3d reference = inertial_from_camera * bearingFromPixel(truth, px);
-      frame.stars.push_back({hrStar(s + 1), px.x() + (noise_px > 0 ? noise(rng) : 0.0), px.y() + (noise_px > 0 ? noise(rng) : 0.0),
-                             reference});
-    }
-    out.push_back(frame);
-  }
-  return out;
-}
+const CameraModel kNominal{43.56, 0.0, 0.0, 0.015, 1024, 1024, 0.0, 0.0, 0.0};
 
 TEST(Calibrate, BetaMaxOfThePaperIsTwoDegrees) {
   EXPECT_NEAR(betaMaxRad(5e-4, 43.56, 0.05) * 180.0 / kPi, 1.99, 0.01);

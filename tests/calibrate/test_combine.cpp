@@ -2,11 +2,9 @@
 // for a campaign's shards) agree with one fit over all the frames.
 #include <gtest/gtest.h>
 
-#include <Eigen/Geometry>
-#include <random>
-
 #include "starcal/calibrate.hpp"
 #include "starcal/error.hpp"
+#include "synthetic_frames.hpp"
 
 namespace starcal {
 namespace {
@@ -14,21 +12,14 @@ namespace {
 const CameraModel kNominal{43.56, 0.0, 0.0, 0.015, 1024, 1024, 0.0, 0.0, 0.0};
 const CameraModel kTruth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
 
-// Frames of stars imaged through `truth` with centroid noise (px), every star its own HR number.
+// Frames with centroid noise (px) that says how noisy they are, every star its own HR number
+// (no catalog star shared between the parts).
 std::vector<CalibrationFrame> noisyFrames(int frames, int stars_per_frame, double noise_px, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> pixel(5.0, 1018.0);
-  std::normal_distribution<double> noise(0.0, noise_px);
-  std::vector<CalibrationFrame> out;
-  for (int f = 0; f < frames; ++f) {
-    const Eigen::Matrix3d inertial_from_camera = cameraFromInertial(randomAttitude(rng)).transpose();
-    CalibrationFrame frame{"frame" + std::to_string(f), {}, noise_px};
-    for (int s = 0; s < stars_per_frame; ++s) {
-      const Eigen::Vector2d px(pixel(rng), pixel(rng));
-      frame.stars.push_back({hrStar(1 + f * stars_per_frame + s), px.x() + noise(rng), px.y() + noise(rng),
-                             inertial_from_camera * bearingFromPixel(kTruth, px)});
-    }
-    out.push_back(frame);
+  std::vector<CalibrationFrame> out = testing_support::syntheticFrames(kTruth, frames, stars_per_frame, noise_px, seed);
+  std::int64_t number = 0;
+  for (auto& frame : out) {
+    frame.residual_rms_px = noise_px;
+    for (auto& star : frame.stars) star.catalog_id = hrStar(++number);
   }
   return out;
 }
