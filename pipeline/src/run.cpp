@@ -288,11 +288,23 @@ std::vector<IdentificationOutcome> evaluateAgainstTruth(const RunResult& result,
   return checks;
 }
 
-// frames.csv, the calibrations, then summary.json: the summary is the last a complete run writes.
+// The calibrations, then summary.json: the summary is the last a complete run writes (after
+// frames.csv).
+void writeCalibrationsAndSummary(const RunSummary& summary, const std::string& out) {
+  writeCalibrationFiles(summary, out);
+  writeJsonFile(joinPath(out, "summary.json"), toJson(summary));
+}
+
 void writeSummaryFiles(const RunResult& result, const std::string& out) {
   writeFrameTable(joinPath(out, kFrameTableFile), result.frame_table);
-  writeCalibrationFiles(result.summary, out);
-  writeJsonFile(joinPath(out, "summary.json"), toJson(result.summary));
+  writeCalibrationsAndSummary(result.summary, out);
+}
+
+// What summary.json records of the run itself.
+void recordRunSettings(const RunOptions& options, RunSummary& summary) {
+  summary.sensor = options.sensor_label;
+  summary.seed = options.seed;
+  summary.centroid_method = options.method;
 }
 
 RunTimings timingsOf(const RunResult& result, double calibrate_ms) {
@@ -325,9 +337,7 @@ void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch,
     summary.calibrations = calibrateTable2Fits(result.calibration_frames, result.sensor.nominal);
   }
   const double calibrate_ms = msSince(calibrate_start);
-  summary.sensor = options.sensor_label;
-  summary.seed = options.seed;
-  summary.centroid_method = options.method;
+  recordRunSettings(options, summary);
   summariseFrames(result, batch, summary);
   const std::vector<IdentificationOutcome> checks = result.simulate ? evaluateAgainstTruth(result, summary) : std::vector<IdentificationOutcome>{};
   result.frame_table = frameTable(result, checks);
@@ -582,8 +592,7 @@ void combineTruthChecks(std::vector<ShardResults>& results, const std::vector<st
 
 // merge without the frames: every number from the shards' summaries and frame tables. The
 // merged frame table is written first, and its truth checks then moved into the evaluation.
-void combineShards(const std::vector<ShardFolder>& shards, const RunOptions& options, RunResult& result) {
-  const int total = options.simulate() ? options.frames : static_cast<int>(imagesIn(options.from_images).size());
+void combineShards(const std::vector<ShardFolder>& shards, const RunOptions& options, int total, RunResult& result) {
   RunSummary& summary = result.summary;
   std::vector<ShardResults> results;
   std::vector<std::size_t> table_begins;
@@ -597,9 +606,7 @@ void combineShards(const std::vector<ShardFolder>& shards, const RunOptions& opt
   }
   writeFrameTable(joinPath(options.out, kFrameTableFile), result.frame_table);
   summary.frames = static_cast<int>(result.frame_table.size());
-  summary.sensor = options.sensor_label;
-  summary.seed = options.seed;
-  summary.centroid_method = options.method;
+  recordRunSettings(options, summary);
   const auto calibrate_start = std::chrono::steady_clock::now();
   // With no frame identified there is nothing to calibrate: said once, not per model (as a run does).
   if (summary.frames_identified > 0) {
@@ -609,8 +616,7 @@ void combineShards(const std::vector<ShardFolder>& shards, const RunOptions& opt
   if (result.simulate) combineTruthChecks(results, table_begins, result);
   result.frame_table.clear();  // written; its checks are moved out
   result.timings.calibrate_s = msSince(calibrate_start) / 1000;
-  writeCalibrationFiles(summary, options.out);
-  writeJsonFile(joinPath(options.out, "summary.json"), toJson(summary));
+  writeCalibrationsAndSummary(summary, options.out);
   result.timings.threads = 1;
   result.timings.process_cpu_s = processCpuSeconds();
   result.timings.wall_s = msSince(result.started) / 1000;
@@ -667,7 +673,7 @@ RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::str
   const bool refit = calibration == MergeCalibration::kRefit || (calibration == MergeCalibration::kAutomatic && total <= kRefitFramesAtMost);
   if (!refit) {
     result.folder = claimRunFolder(options, shards.front().identity, plannedOutputs({}, options.simulate()));
-    combineShards(shards, options, result);
+    combineShards(shards, options, total, result);
     return result;
   }
   BatchOutcome batch;
