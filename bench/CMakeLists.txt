@@ -12,3 +12,6 @@ starcal_bench(bench_identify_calibrate bench_identify_calibrate.cpp)
 target_link_libraries(bench_identify_calibrate PRIVATE starcal_pipeline)
 target_compile_definitions(bench_identify_calibrate PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${CMAKE_SOURCE_DIR}/assets/real-frames")
 starcal_bench(bench_narrow_fields bench_narrow_fields.cpp)
+# Not a Google Benchmark: the sizes and build times of the databases for a range of fields.
+add_executable(database_sizes database_sizes.cpp)
+target_link_libraries(database_sizes PRIVATE starcal_pipeline)

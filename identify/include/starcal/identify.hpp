@@ -66,13 +66,14 @@ class PatternDatabase {
   static PatternDatabase build(const StarCatalog& catalog, const PatternDatabaseOptions& options);
 
   struct Pattern {
-    std::array<std::uint32_t, 4> stars;  // catalog indices
+    std::array<std::uint32_t, 4> stars;  // catalog indices, ascending
   };
-  // Patterns whose edge ratios lie within the tolerance of `ratios`.
+  // Patterns whose edge ratios lie within the tolerance of `ratios`, in the database's order.
   void lookup(const std::array<double, 5>& ratios, std::vector<std::uint32_t>& out) const;
-  const Pattern& pattern(std::uint32_t index) const { return patterns_[index]; }
-  std::size_t size() const { return patterns_.size(); }
-  std::size_t memoryBytes() const;
+  Pattern pattern(std::uint32_t index) const;
+  std::size_t size() const { return count_; }
+  std::size_t memoryBytes() const;  // as held in memory (the file's payload and the stars' directions)
+  std::size_t fileBytes() const;    // as its cache file
   const PatternDatabaseOptions& options() const { return options_; }
   // Stars taking part in patterns, and their mean number in a field of `area_sq_deg`.
   int patternStarCount() const { return pattern_stars_; }
@@ -87,18 +88,16 @@ class PatternDatabase {
   static std::string cacheFileName(const StarCatalog& catalog, const PatternDatabaseOptions& options);
 
  private:
-  std::uint64_t payloadChecksum() const;  // of the pattern arrays, as the cache file stores it
   PatternDatabaseOptions options_;
   double bin_width_ = 0.04;
   int pattern_stars_ = 0;
-  // Where the arrays live: vectors of a database just built, or the mapped pages of a cache file
-  // (loading then copies nothing: a one-frame identify no longer waits for 14 MB to be read).
+  std::size_t count_ = 0;
+  // The patterns, packed (docs/formats.md): which bucket of edge-ratio bins each lies in, its
+  // stars, and which half of each bin each ratio lies in. The ratios themselves are measured
+  // again on the stars' directions when a lookup needs them (storing them tripled the files).
+  // Held in a database just built, or in the mapped pages of a cache file (loading copies nothing).
   struct Storage;
   std::shared_ptr<const Storage> storage_;
-  // Sorted by key; patterns_[i], ratios_[i] and keys_[i] describe pattern i.
-  std::span<const Pattern> patterns_;
-  std::span<const std::array<std::uint16_t, 5>> ratios_;  // edge ratios in units of 1/65535
-  std::span<const std::uint32_t> keys_;                   // five 6-bit ratio bins
 };
 
 // Loads the database for these options from cache_dir, or builds it and stores it there (when
