@@ -8,7 +8,7 @@
 namespace starcal {
 
 bool isStarcalCacheFile(const std::string& name) {
-  const bool ours = name.rfind("patterns-", 0) == 0 || name.rfind("deep-catalog-", 0) == 0;
+  const bool ours = name.rfind("patterns-", 0) == 0 || name.rfind("deep-catalog-", 0) == 0 || name.rfind("bsc-motions-", 0) == 0;
   return ours && name.size() > 4 && name.compare(name.size() - 4, 4, ".bin") == 0;
 }
 

@@ -137,11 +137,15 @@ StarCatalog StarCatalog::load(const std::string& path) {
       throw InputError(path + ": HR " + std::to_string(star.id.number) + " appears more than once");
     }
   }
-  return StarCatalog(std::move(stars));
+  const bool moving = std::any_of(stars.begin(), stars.end(), moves);
+  return StarCatalog(std::move(stars), "BSC", 6.5,
+                     moving ? "the catalog file's own" : "none: the catalog file has no proper-motion columns");
 }
 
-StarCatalog::StarCatalog(std::vector<CatalogStar> stars, std::string description, double complete_to)
-    : stars_(std::move(stars)), description_(std::move(description)), complete_to_(complete_to) {
+StarCatalog::StarCatalog(std::vector<CatalogStar> stars, std::string description, double complete_to,
+                         std::string proper_motion_source)
+    : stars_(std::move(stars)), description_(std::move(description)), proper_motion_source_(std::move(proper_motion_source)),
+      complete_to_(complete_to) {
   faintest_ = -1e9;
   index_of_id_.reserve(stars_.size());
   PayloadChecksum contents;

@@ -6,8 +6,12 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <charconv>
 #include <iterator>
+#include <map>
 #include <optional>
+#include <string_view>
+#include <unordered_map>
 #include <unordered_set>
 
 #include "starcal/cache_folder.hpp"
@@ -188,8 +192,140 @@ double fieldShareOfSky(const CameraModel& camera) {
 }
 
 std::string deepDescription() { return "deep (Hipparcos + Tycho-2 to V 10.5, Stellarium)"; }
+constexpr char kDeepMotions[] = "Hipparcos and Tycho-2's, from stellarium-data's star files";
+
+// Writes a cache file whole or not at all; a cache that cannot be written costs time on the next
+// call, nothing else.
+void storeInCache(const std::string& cache_dir, const std::string& path, const std::string& bytes) {
+  try {
+    std::error_code error;
+    std::filesystem::create_directories(cache_dir, error);
+    writeAtomicallyWith(path, [&](const std::string& temporary) {
+      std::ofstream out(temporary, std::ios::binary);
+      out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+      out.close();
+      if (!out) throw std::runtime_error(path + ": cannot write the cache file");
+    });
+    evictOldestBeyond(cache_dir, cacheLimitBytes(), path);
+  } catch (const std::exception&) {
+  }
+}
+
+// ---- Proper motions for the bundled catalog ----------------------------------------------------
+// Its source copy (xplanet's BSC) has none. Each HR star gets its Hipparcos proper motion through
+// Stellarium's cross-identification: cross-id.dat (HIP, component, SAO, HD, HR) and hip_pm.dat (HIP,
+// pmRA cos dec, pmDec in mas/yr), read at run time like the deep catalog and kept converted in
+// the cache (reading the 4.4 MB of text took longer than a one-frame identify).
+
+constexpr char kMotionsMagic[8] = {'S', 'C', 'B', 'S', 'C', 'P', 'M', '\n'};
+constexpr std::uint32_t kMotionsVersion = 1;
+
+struct HrMotion {
+  std::int32_t hr;
+  float pm_ra_mas_per_year, pm_dec_mas_per_year;
+};
+static_assert(sizeof(HrMotion) == 12);
+
+// The tab-separated fields of each line that is not a comment.
+template <class Visit>
+void forEachTabbedLine(const std::string& text, Visit visit) {
+  std::vector<std::string_view> fields;
+  std::size_t start = 0;
+  while (start < text.size()) {
+    std::size_t end = text.find('\n', start);
+    if (end == std::string::npos) end = text.size();
+    std::string_view line(text.data() + start, end - start);
+    start = end + 1;
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    if (line.empty() || line.front() == '#') continue;
+    fields.clear();
+    for (std::size_t from = 0;;) {
+      const std::size_t tab = line.find('\t', from);
+      fields.push_back(line.substr(from, tab == std::string_view::npos ? std::string_view::npos : tab - from));
+      if (tab == std::string_view::npos) break;
+      from = tab + 1;
+    }
+    visit(fields);
+  }
+}
+
+template <class T>
+bool parsed(std::string_view field, T& value) {
+  const auto [end, error] = std::from_chars(field.data(), field.data() + field.size(), value);
+  return error == std::errc() && end == field.data() + field.size();
+}
+
+// Each HR star's Hipparcos motion, by HR number (the first HIP number a HR number is given).
+std::vector<HrMotion> motionsFromStellarium(const std::string& cross_id_path, const std::string& hip_pm_path) {
+  std::unordered_map<std::int32_t, std::pair<float, float>> motion_of_hip;
+  forEachTabbedLine(readTextFile(hip_pm_path), [&](const std::vector<std::string_view>& f) {
+    std::int32_t hip = 0;
+    double pm_ra = 0.0, pm_dec = 0.0;
+    if (f.size() >= 3 && parsed(f[0], hip) && parsed(f[1], pm_ra) && parsed(f[2], pm_dec)) {
+      motion_of_hip.emplace(hip, std::pair<float, float>{static_cast<float>(pm_ra), static_cast<float>(pm_dec)});
+    }
+  });
+  std::map<std::int32_t, std::int32_t> hip_of_hr;
+  forEachTabbedLine(readTextFile(cross_id_path), [&](const std::vector<std::string_view>& f) {
+    std::int32_t hip = 0, hr = 0;
+    // HIP, component letter (A, B, or none), SAO, HD, HR.
+    if (f.size() >= 5 && parsed(f[0], hip) && parsed(f[4], hr) && hr > 0) hip_of_hr.emplace(hr, hip);
+  });
+  std::vector<HrMotion> motions;
+  for (const auto& [hr, hip] : hip_of_hr) {
+    if (const auto found = motion_of_hip.find(hip); found != motion_of_hip.end()) {
+      motions.push_back({hr, found->second.first, found->second.second});
+    }
+  }
+  return motions;
+}
+
+std::string motionsCacheBytes(const std::vector<HrMotion>& motions, std::uint64_t fingerprint) {
+  PayloadChecksum payload;
+  payload.add(motions.data(), motions.size() * sizeof(HrMotion));
+  const std::uint64_t count = motions.size(), checksum = payload.value();
+  std::string bytes(kMotionsMagic, sizeof kMotionsMagic);
+  auto append = [&](const void* data, std::size_t size) { bytes.append(static_cast<const char*>(data), size); };
+  append(&kMotionsVersion, sizeof kMotionsVersion);
+  append(&fingerprint, sizeof fingerprint);
+  append(&count, sizeof count);
+  append(&checksum, sizeof checksum);
+  append(motions.data(), motions.size() * sizeof(HrMotion));
+  return bytes;
+}
+
+// The motions of a cache file, or nothing for a missing, damaged, older or other-source file.
+std::optional<std::vector<HrMotion>> motionsFromCache(const std::string& path, std::uint64_t fingerprint) {
+  constexpr std::size_t kMotionsHeaderBytes = sizeof kMotionsMagic + 4 + 8 + 8 + 8;
+  std::error_code error;
+  if (!std::filesystem::is_regular_file(path, error)) return std::nullopt;
+  const std::string bytes = readBinaryFile(path);
+  if (bytes.size() < kMotionsHeaderBytes || std::memcmp(bytes.data(), kMotionsMagic, sizeof kMotionsMagic) != 0) return std::nullopt;
+  std::uint32_t version;
+  std::uint64_t stored_fingerprint, count, checksum;
+  std::size_t offset = sizeof kMotionsMagic;
+  for (auto [out, size] : {std::pair<void*, std::size_t>{&version, 4}, {&stored_fingerprint, 8}, {&count, 8}, {&checksum, 8}}) {
+    std::memcpy(out, bytes.data() + offset, size);
+    offset += size;
+  }
+  if (version != kMotionsVersion || stored_fingerprint != fingerprint || count > bytes.size() / sizeof(HrMotion) ||
+      kMotionsHeaderBytes + count * sizeof(HrMotion) != bytes.size()) {
+    return std::nullopt;
+  }
+  PayloadChecksum payload;
+  payload.add(bytes.data() + kMotionsHeaderBytes, count * sizeof(HrMotion));
+  if (payload.value() != checksum) return std::nullopt;
+  std::vector<HrMotion> motions(count);
+  std::memcpy(motions.data(), bytes.data() + kMotionsHeaderBytes, count * sizeof(HrMotion));
+  return motions;
+}
 
 std::string bundledOrCsv(const std::string& choice) { return choice == kBundledCatalog ? defaultCatalogPath() : choice; }
+
+bool isBundledCatalog(const std::string& path) {
+  std::error_code error;
+  return path == defaultCatalogPath() || std::filesystem::equivalent(path, defaultCatalogPath(), error);
+}
 
 }  // namespace
 
@@ -212,28 +348,51 @@ StarCatalog loadDeepCatalog(const std::string& cache_dir, const std::string& sou
   const std::string path = cache_dir.empty() ? "" : joinPath(cache_dir, name);
   if (!path.empty()) {
     if (auto cached = starsFromCache(path, fingerprint)) {
-      return StarCatalog(std::move(*cached), deepDescription(), kDeepCatalogDepth);
+      return StarCatalog(std::move(*cached), deepDescription(), kDeepCatalogDepth, kDeepMotions);
     }
   }
   std::vector<CatalogStar> stars = starsFromStellarium(source_dir);
   roundAsCached(stars);
-  if (!path.empty()) {
-    try {
-      std::error_code error;
-      std::filesystem::create_directories(cache_dir, error);
-      const std::string bytes = cacheBytes(stars, fingerprint);
-      writeAtomicallyWith(path, [&](const std::string& temporary) {
-        std::ofstream out(temporary, std::ios::binary);
-        out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-        out.close();
-        if (!out) throw std::runtime_error(path + ": cannot write the deep catalog cache");
-      });
-      evictOldestBeyond(cache_dir, cacheLimitBytes(), path);
-    } catch (const std::exception&) {
-      // A cache that cannot be written costs time on the next call, nothing else.
-    }
+  if (!path.empty()) storeInCache(cache_dir, path, cacheBytes(stars, fingerprint));
+  return StarCatalog(std::move(stars), deepDescription(), kDeepCatalogDepth, kDeepMotions);
+}
+
+StarCatalog loadBundledCatalog(const std::string& cache_dir, const std::string& source_dir) {
+  const StarCatalog bundled = StarCatalog::load(defaultCatalogPath());
+  const std::string cross_id = joinPath(source_dir, "cross-id.dat"), hip_pm = joinPath(source_dir, "hip_pm.dat");
+  std::error_code error;
+  if (!std::filesystem::is_regular_file(cross_id, error) || !std::filesystem::is_regular_file(hip_pm, error)) {
+    return StarCatalog(bundled.stars(), bundled.description(), kBundledCatalogDepth,
+                       "none: " + source_dir + " holds no cross-id.dat and hip_pm.dat (apt-get install stellarium-data), "
+                       "so the BSC stars stay at their J2000.0 positions");
   }
-  return StarCatalog(std::move(stars), deepDescription(), kDeepCatalogDepth);
+  const std::uint64_t fingerprint = sourceFingerprint({cross_id, hip_pm});
+  char name[64];
+  std::snprintf(name, sizeof name, "bsc-motions-v%u-%016llx.bin", kMotionsVersion, static_cast<unsigned long long>(fingerprint));
+  const std::string path = cache_dir.empty() ? "" : joinPath(cache_dir, name);
+  std::optional<std::vector<HrMotion>> motions = path.empty() ? std::nullopt : motionsFromCache(path, fingerprint);
+  if (!motions) {
+    motions = motionsFromStellarium(cross_id, hip_pm);
+    if (!path.empty()) storeInCache(cache_dir, path, motionsCacheBytes(*motions, fingerprint));
+  }
+  std::vector<CatalogStar> stars = bundled.stars();
+  int moved = 0;
+  for (CatalogStar& star : stars) {
+    const auto found = std::lower_bound(motions->begin(), motions->end(), star.id.number,
+                                        [](const HrMotion& m, std::int64_t hr) { return m.hr < hr; });
+    if (found == motions->end() || found->hr != star.id.number) continue;
+    star.pm_ra_mas_per_year = found->pm_ra_mas_per_year;
+    star.pm_dec_mas_per_year = found->pm_dec_mas_per_year;
+    ++moved;
+  }
+  char source[160];
+  std::snprintf(source, sizeof source, "Hipparcos, through stellarium-data's cross-id.dat and hip_pm.dat (%d of %zu stars)",
+                moved, stars.size());
+  return StarCatalog(std::move(stars), bundled.description(), kBundledCatalogDepth, source);
+}
+
+StarCatalog loadCatalogFile(const std::string& path, const std::string& cache_dir) {
+  return isBundledCatalog(path) ? loadBundledCatalog(cache_dir) : StarCatalog::load(path);
 }
 
 double catalogStarsPerField(const StarCatalog& catalog, const CameraModel& camera, double max_magnitude) {
@@ -252,8 +411,8 @@ std::string resolvedCatalogChoice(const std::string& choice, const CameraModel& 
 
 StarCatalog catalogFor(const std::string& choice, const CameraModel& camera, const std::string& cache_dir) {
   if (choice == kDeepCatalog) return loadDeepCatalog(cache_dir);
-  if (choice != kAutomaticCatalog) return StarCatalog::load(bundledOrCsv(choice));
-  StarCatalog bundled = StarCatalog::load(defaultCatalogPath());
+  if (choice != kAutomaticCatalog) return loadCatalogFile(bundledOrCsv(choice), cache_dir);
+  StarCatalog bundled = loadBundledCatalog(cache_dir);
   if (bundledCatalogFills(bundled, camera)) return bundled;
   return loadDeepCatalog(cache_dir);
 }
@@ -280,8 +439,8 @@ const StarCatalog& CatalogShelf::forCamera(const CameraModel& camera) const {
     return *slot;
   };
   if (choice_ == kDeepCatalog) return loaded(deep_, [&] { return loadDeepCatalog(cache_dir_); });
-  if (choice_ != kAutomaticCatalog) return loaded(given_, [&] { return StarCatalog::load(bundledOrCsv(choice_)); });
-  const StarCatalog& bundled = loaded(bundled_, [] { return StarCatalog::load(defaultCatalogPath()); });
+  if (choice_ != kAutomaticCatalog) return loaded(given_, [&] { return loadCatalogFile(bundledOrCsv(choice_), cache_dir_); });
+  const StarCatalog& bundled = loaded(bundled_, [&] { return loadBundledCatalog(cache_dir_); });
   if (bundledCatalogFills(bundled, camera)) return bundled;
   return loaded(deep_, [&] { return loadDeepCatalog(cache_dir_); });
 }

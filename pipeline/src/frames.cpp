@@ -79,7 +79,8 @@ Identification FrameStages::identifyStars(const SpotList& spots) const {
   Identification id = starcal::identifyStars(spots, identify_camera, moved, databases, identify_options);
   if (year) {
     id.epoch_year = CatalogAtEpochs::rounded(*year);
-    id.epoch_source = epoch_year ? "given (--epoch)" : "image (" + spots.epoch_source + ")";
+    id.epoch_source = (epoch_year ? "given (--epoch)" : "image (" + spots.epoch_source + ")") +
+                      "; proper motions: " + catalog.properMotionSource();
   } else {
     id.epoch_year = 2000.0;
     id.epoch_source = "none: the image carries no date, J2000.0 assumed (give --epoch)";

@@ -588,13 +588,14 @@ TEST_F(Cli, TheEpochGivenIsRecordedAndWithoutADateJ2000IsSaidSo) {
   const Identification given = loadIdentification(path("given/frame_0000.id.json"));
   EXPECT_TRUE(given.solved) << given.reason;
   EXPECT_DOUBLE_EQ(given.epoch_year, 2026.5);
-  EXPECT_EQ(given.epoch_source, "given (--epoch)");
+  // The bundled catalog's stars move by their Hipparcos proper motions, and the epoch says so.
+  EXPECT_EQ(given.epoch_source.rfind("given (--epoch); proper motions: Hipparcos", 0), 0u) << given.epoch_source;
   EXPECT_EQ(given.star_catalog, "BSC");
   ASSERT_EQ(starcal("identify " + path("f/frame_0000.spots.json") + " --quiet --out " + path("none")).exit_code, 0);
   const Identification none = loadIdentification(path("none/frame_0000.id.json"));
   EXPECT_DOUBLE_EQ(none.epoch_year, 2000.0);
   EXPECT_NE(none.epoch_source.find("J2000.0 assumed"), std::string::npos) << none.epoch_source;
-  // The bundled catalog has no proper motions: the same matches at either epoch.
+  // Moved by arcseconds in 26.5 years, the same stars are matched at either epoch.
   ASSERT_EQ(given.matches.size(), none.matches.size());
   for (std::size_t i = 0; i < given.matches.size(); ++i) EXPECT_EQ(given.matches[i].catalog_id, none.matches[i].catalog_id);
   expectError(starcal("identify " + path("f/frame_0000.spots.json") + " --epoch 3000 --out " + path("x")), 2, "--epoch");

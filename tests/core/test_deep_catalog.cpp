@@ -105,6 +105,51 @@ TEST(CatalogChoice, TheBundledCatalogForFieldsItFillsTheDeepOneForNarrower) {
   EXPECT_GE(catalogStarsPerField(deep(), narrow4.nominal, four_degrees), 30.0);
 }
 
+TEST(BundledCatalog, EveryHrStarWithAHipparcosNumberGetsItsHipparcosProperMotion) {
+  const StarCatalog plain = StarCatalog::load(defaultCatalogPath());
+  const StarCatalog bundled = loadBundledCatalog((scratch().path() / "cache-bsc").string());
+  ASSERT_EQ(bundled.stars().size(), plain.stars().size());
+  EXPECT_TRUE(bundled.hasProperMotions());
+  // Only the motions are added: the same stars at the same J2000.0 positions, so the pattern
+  // databases are shared with the catalog as it was.
+  EXPECT_EQ(bundled.contentsChecksum(), plain.contentsChecksum());
+  EXPECT_EQ(bundled.description(), "BSC");
+  int moving = 0;
+  for (const auto& star : bundled.stars()) moving += star.pm_ra_mas_per_year != 0.0 || star.pm_dec_mas_per_year != 0.0;
+  EXPECT_GT(moving, 9000);  // 9 031 HR numbers have a HIP one in cross-id.dat
+  EXPECT_NE(bundled.properMotionSource().find("Hipparcos"), std::string::npos) << bundled.properMotionSource();
+  // Sirius (HR 2491) matches the deep catalog's Hipparcos record, HIP 32349.
+  const CatalogStar& sirius = bundled.stars()[bundled.indexOf({Catalogue::kHR, 2491})];
+  const CatalogStar& hip = deep().stars()[deep().indexOf({Catalogue::kHIP, 32349})];
+  EXPECT_NEAR(sirius.pm_ra_mas_per_year, hip.pm_ra_mas_per_year, 0.1);
+  EXPECT_NEAR(sirius.pm_dec_mas_per_year, hip.pm_dec_mas_per_year, 0.1);
+  // The converted motions are cached, and the cached ones are the same.
+  const StarCatalog again = loadBundledCatalog((scratch().path() / "cache-bsc").string());
+  EXPECT_EQ(again.stars()[again.indexOf({Catalogue::kHR, 2491})].pm_dec_mas_per_year, sirius.pm_dec_mas_per_year);
+  bool cached = false;
+  for (const auto& entry : std::filesystem::directory_iterator(scratch().path() / "cache-bsc")) {
+    const std::string name = entry.path().filename().string();
+    cached = cached || (name.rfind("bsc-motions-", 0) == 0 && isStarcalCacheFile(name));  // listed and evicted as starcal's
+  }
+  EXPECT_TRUE(cached);
+}
+
+TEST(BundledCatalog, WithoutStellariumTheStarsStayAtJ2000AndTheCatalogSaysWhy) {
+  const StarCatalog bundled = loadBundledCatalog("", (scratch().path() / "no-such-folder").string());
+  EXPECT_FALSE(bundled.hasProperMotions());
+  EXPECT_NE(bundled.properMotionSource().find("stellarium-data"), std::string::npos) << bundled.properMotionSource();
+  EXPECT_NE(bundled.properMotionSource().find("J2000.0"), std::string::npos);
+}
+
+TEST(BundledCatalog, EveryDoorThatNamesTheBundledCatalogGetsItsMotions) {
+  const Sensor he2016 = loadSensor(assetPath("sensors/he2016.json"));
+  const std::string cache = (scratch().path() / "cache-doors").string();
+  for (const std::string& choice : {std::string(kAutomaticCatalog), std::string(kBundledCatalog), defaultCatalogPath()}) {
+    EXPECT_TRUE(catalogFor(choice, he2016.nominal, cache).hasProperMotions()) << choice;
+    EXPECT_TRUE(CatalogShelf(choice, cache).forCamera(he2016.nominal).hasProperMotions()) << choice;
+  }
+}
+
 TEST(StarIds, NameTheirCatalogueInFilesAndOldFilesReadAsHr) {
   Identification id;
   id.width_px = id.height_px = 100;

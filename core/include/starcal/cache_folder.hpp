@@ -7,8 +7,8 @@
 
 namespace starcal {
 
-// Files starcal writes to the cache: patterns-*.bin, deep-catalog-*.bin. Nothing else in the
-// folder is listed, counted or removed.
+// Files starcal writes to the cache: patterns-*.bin, deep-catalog-*.bin, bsc-motions-*.bin.
+// Nothing else in the folder is listed, counted or removed.
 bool isStarcalCacheFile(const std::string& file_name);
 
 struct CacheEntry {

@@ -40,7 +40,8 @@ class StarCatalog {
   static StarCatalog load(const std::string& path);
   // `complete_to`: the magnitude down to which the catalog holds every star (the bundled BSC:
   // about V 6.5); identification uses it no deeper than that.
-  explicit StarCatalog(std::vector<CatalogStar> stars, std::string description = "BSC", double complete_to = 6.5);
+  explicit StarCatalog(std::vector<CatalogStar> stars, std::string description = "BSC", double complete_to = 6.5,
+                       std::string proper_motion_source = "none: the catalog has no proper motions");
 
   const std::vector<CatalogStar>& stars() const { return stars_; }
   // Index of the star with this id, or -1.
@@ -61,6 +62,9 @@ class StarCatalog {
   // One star's unit vector at the epoch `year` (its J2000.0 one when it has no proper motion).
   Eigen::Vector3d unitAtEpoch(int index, double year) const;
   bool hasProperMotions() const { return has_proper_motions_; }
+  // Where the stars' proper motions come from, or why there are none, for the identification's
+  // epoch ("Hipparcos, through stellarium-data's cross-id.dat and hip_pm.dat (9 0xx stars)").
+  const std::string& properMotionSource() const { return proper_motion_source_; }
   // A checksum of every star's id, J2000.0 position and magnitude, in order: what a pattern
   // database made from the catalog depends on (the same at every epoch). Computed once here,
   // so that finding a cached database does not go over the stars again.
@@ -78,6 +82,7 @@ class StarCatalog {
 
   std::vector<CatalogStar> stars_;
   std::string description_;
+  std::string proper_motion_source_;
   double faintest_ = 0.0;
   double complete_to_ = 6.5;
   bool has_proper_motions_ = false;

@@ -39,6 +39,16 @@ std::string stellariumStarsDir();
 // how to install it when the files are missing.
 StarCatalog loadDeepCatalog(const std::string& cache_dir, const std::string& source_dir = stellariumStarsDir());
 
+// The bundled catalog (assets/catalog/bsc5.csv) with proper motions. Its source copy has none, so
+// each HR star gets its Hipparcos proper motion through stellarium-data's cross-identification
+// (cross-id.dat: HR -> HIP; hip_pm.dat: HIP -> mas/yr), read at run time like the deep catalog
+// and kept converted in cache_dir. Without those files the stars stay at their J2000.0 positions,
+// and properMotionSource() says so.
+StarCatalog loadBundledCatalog(const std::string& cache_dir, const std::string& source_dir = stellariumStarsDir());
+
+// A catalog file: the bundled one (by path) through loadBundledCatalog, any other CSV as it is.
+StarCatalog loadCatalogFile(const std::string& path, const std::string& cache_dir);
+
 // Mean number of stars no fainter than max_magnitude in a field of the camera's size.
 double catalogStarsPerField(const StarCatalog& catalog, const CameraModel& camera, double max_magnitude);
 
