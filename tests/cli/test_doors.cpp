@@ -200,5 +200,36 @@ TEST_F(Doors, EveryDoorGivesTheSameSpotsIdentificationAndCalibration) {
   EXPECT_EQ(solved_everywhere, evaluation["totals"]["solvable"].get<int>());
 }
 
+// A date moves the bundled catalog's stars by their proper motions, and every door moves them
+// alike: run --from-images --epoch and detect + identify --epoch + calibrate give the same
+// identification and calibration, and not the J2000.0 one.
+TEST_F(Doors, AnEpochMovesTheStarsAlikeThroughEveryDoor) {
+  const std::string real = realFramesDir();
+  if (!fs::exists(real + "/INDEX.md")) GTEST_SKIP() << "no real frames at " << real << " (set STARCAL_REAL_FRAMES to run)";
+  const auto frames = framesWithGuesses(real);
+  const auto solved = std::find_if(frames.begin(), frames.end(), [](const Frame& f) { return f.reference_solved; });
+  ASSERT_NE(solved, frames.end());
+  const Frame& frame = *solved;
+  const std::string image = real + "/" + frame.image;
+  const std::string camera = "--focal-mm " + exact(frame.guess_px * kAssumedPitchMm) + " --pitch-mm " + exact(kAssumedPitchMm);
+  runFromImages("run-2026", image, camera + " --epoch 2026.5");
+  runFromImages("run-2000", image, camera);
+  detectAndIdentify("cli-2026", image, frame.stem, camera, camera + " --epoch 2026.5");
+  const std::string id = path("cli-2026/" + frame.stem + ".id.json");
+  expectSame("identification at 2026.5", id, path("run-2026/" + frame.stem + ".id.json"));
+  const Identification moved = loadIdentification(id);
+  ASSERT_TRUE(moved.solved) << moved.reason;
+  EXPECT_DOUBLE_EQ(moved.epoch_year, 2026.5);
+  EXPECT_NE(moved.epoch_source.find("proper motions: Hipparcos"), std::string::npos) << moved.epoch_source;
+  const Outcome calibrate = starcalWithCache("calibrate " + id + " --out " + path("calibration-2026.json"), cache());
+  ASSERT_EQ(calibrate.exit_code, 0) << calibrate.output;
+  const Json ours = readJsonFile(path("calibration-2026.json"));
+  const Json run_2026 = readJsonFile(path("run-2026/calibration_joint_all.json"));
+  const Json run_2000 = readJsonFile(path("run-2000/calibration_joint_all.json"));
+  const double f = ours["camera"]["focal_mm"].get<double>();
+  EXPECT_LE(std::abs(f - run_2026["camera"]["focal_mm"].get<double>()), 1e-9 * f);
+  EXPECT_NE(f, run_2000["camera"]["focal_mm"].get<double>()) << "the stars did not move";
+}
+
 }  // namespace
 }  // namespace starcal
