@@ -58,14 +58,13 @@ Sensor CameraFlags::resolve(int width_px, int height_px, const std::string& fall
 Sensor CameraFlags::resolveBySearch(const std::vector<SpotList>& frames, const std::vector<std::string>& names,
                                     const std::string& catalog) const {
   const FieldSearch search(*fov_range, catalog, defaultPatternCacheDir());
-  std::string reason = "no frame";
-  for (std::size_t k = 0; k < frames.size() && k < static_cast<std::size_t>(kFieldSearchFrames); ++k) {
-    if (const auto found = search.search(frames[k], &reason)) {
-      searched_fov_deg_ = found->width_deg;
-      std::fprintf(stderr, "starcal: field of view %.3f deg across the width, searched in %g:%g on %s (%d fields tried)\n",
-                   found->width_deg, fov_range->min_deg, fov_range->max_deg, names[k].c_str(), found->rungs_tried);
-      return sensorFromFieldOfView(frames[k].width_px, frames[k].height_px, found->width_deg, names[k]);
-    }
+  std::string reason;
+  if (const auto searched = searchCamera(search, frames, "--fov-deg", &reason)) {
+    searched_fov_deg_ = searched->found.width_deg;
+    std::fprintf(stderr, "starcal: field of view %.3f deg across the width, searched in %g:%g on %s (%d fields tried)\n",
+                 searched->found.width_deg, fov_range->min_deg, fov_range->max_deg, names[searched->frame].c_str(),
+                 searched->found.rungs_tried);
+    return searched->sensor;
   }
   char range[64];
   std::snprintf(range, sizeof range, "%g:%g", fov_range->min_deg, fov_range->max_deg);

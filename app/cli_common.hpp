@@ -60,8 +60,6 @@ struct CameraFlags {
  private:
   mutable double searched_fov_deg_ = 0.0;
 };
-// Frames the field is searched on before the search gives up.
-inline constexpr int kFieldSearchFrames = 5;
 
 // Where a solved frame looks: "RA 83.8403 deg (05h35m21.7s), Dec -5.3011 deg (-05d18m04s), roll
 // 12.31 deg, 20.61"/px, 24 of 30 predicted stars matched, P(chance) 3.6e-60, residual 0.18 px".

@@ -193,6 +193,14 @@ def solve(
     name: Optional[str] = None,
     catalog: Optional[PathLike] = None,
 ) -> Solution: ...
+def search_fov(
+    image: ImageLike,
+    fov_range: Tuple[float, float] = (2.0, 60.0),
+    *,
+    max_value: Optional[float] = None,
+    name: Optional[str] = None,
+    catalog: Optional[PathLike] = None,
+) -> Camera: ...
 def calibrate(
     solutions: Sequence[Solution],
     model: str = "joint",

@@ -74,4 +74,16 @@ std::optional<FoundField> FieldSearch::search(const SpotList& spots, std::string
   return std::nullopt;
 }
 
+std::optional<SearchedCamera> searchCamera(const FieldSearch& search, const std::vector<SpotList>& frames,
+                                           const std::string& what, std::string* reason) {
+  if (reason) *reason = "no frame";
+  for (std::size_t k = 0; k < frames.size() && k < static_cast<std::size_t>(kFieldSearchFrames); ++k) {
+    if (const auto found = search.search(frames[k], reason)) {
+      return SearchedCamera{sensorFromFieldOfView(frames[k].width_px, frames[k].height_px, found->width_deg, what), *found,
+                            static_cast<int>(k)};
+    }
+  }
+  return std::nullopt;
+}
+
 }  // namespace starcal

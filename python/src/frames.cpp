@@ -5,6 +5,7 @@
 
 #include "bindings.hpp"
 #include "starcal/error.hpp"
+#include "starcal/field_search.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/render.hpp"
 #include "starcal/wcs.hpp"
@@ -86,6 +87,30 @@ SolutionPtr solve(const py::object& image, const Camera& camera, double toleranc
     solveFrame(argument, camera, catalog_path, tolerance, centroid, threshold_sigma, *solution);
   }
   return solution;
+}
+
+// As `--fov-deg MIN:MAX` (searchCamera, the CLI's search): the frame's spots found as for any
+// camera known by its geometry alone, the field searched on them, and the camera of that field.
+CameraPtr searchFov(const py::object& image, std::pair<double, double> fov_range, std::optional<double> max_value,
+                    std::optional<std::string> name, const py::object& catalog) {
+  char text[80];
+  std::snprintf(text, sizeof text, "%.17g:%.17g", fov_range.first, fov_range.second);
+  const FieldRange range = *fieldRangeFromString(text);  // the CLI's checks and message
+  const std::string catalog_choice = catalogPathOr(catalog);
+  const ImageArgument argument = imageArgument(image, max_value, std::move(name));
+  std::optional<SearchedCamera> searched;
+  std::string reason;
+  {
+    const py::gil_scoped_release released;
+    const SpotList spots = SpotFinder::forSensor(nullptr).detect(loadImageArgument(argument));
+    const FieldSearch search(range, catalog_choice, defaultPatternCacheDir());
+    searched = searchCamera(search, {spots}, "search_fov", &reason);
+  }
+  if (!searched) {
+    throw NoSolutionError(argument.what + ": no field of view in " + std::string(text) + " identifies it (the last field tried: " +
+                          reason + ")");
+  }
+  return std::make_shared<Camera>(std::move(searched->sensor));
 }
 
 py::array loadImageArray(const py::object& path) {
@@ -281,6 +306,17 @@ detect then identify, one frame from its pixels to its stars: the per-frame path
 ``starcal run --from-images`` and of ``detect`` + ``identify``, with the same results. Arguments as
 for detect and identify; an image of another size than the camera's is refused (ValueError).
 Returns a Solution. The GIL is released from reading the pixels to the end.
+)doc");
+  module.def("search_fov", &searchFov, py::arg("image"), py::arg("fov_range") = std::pair<double, double>{2.0, 60.0},
+             py::kw_only(), py::arg("max_value") = py::none(), py::arg("name") = py::none(), py::arg("catalog") = py::none(), R"doc(
+The camera of a frame whose field of view is not known, as ``--fov-deg MIN:MAX``: the frame's
+spots are found (with no camera), the field is searched on them over ``fov_range`` (degrees
+across the width, widest first), and the camera of the field the identification measures is
+returned, as ``Camera.from_fov`` of that field: then ``solve(image, camera)`` and ``calibrate``
+go on as with a known field, and give what ``run --from-images --fov-deg MIN:MAX`` gives for the
+same first frame. The first search of narrow fields builds their pattern databases (seconds);
+they are cached. Raises ValueError for a range outside 0.5..170 deg, NoSolutionError (with the
+reason) when no field in the range identifies the frame.
 )doc");
   module.def("render", &render, py::arg("camera"), py::arg("ra_deg"), py::arg("dec_deg"), py::arg("roll_deg"),
              py::arg("seed") = 1, py::kw_only(), py::arg("hot_pixels") = true, py::arg("catalog") = py::none(), R"doc(

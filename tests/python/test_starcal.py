@@ -451,6 +451,32 @@ def test_identify_of_the_cli_spots_is_the_cli_identification(frame, cli):
     assert without_spots_file(json.loads(solution.to_json())) == without_spots_file(read_json(written.identification))
 
 
+def test_search_fov_finds_the_camera_identify_with_a_field_range_finds(cli):
+    """starcal.search_fov(image, (MIN, MAX)) is `identify --fov-deg MIN:MAX`: the same camera, to the
+    bit, and solving with it gives that command's identification."""
+    frame = SOLVABLE[0]
+    out = cli.folder / f"{frame.stem}-searched"
+    cli.run("detect", frame.image, "--quiet", "--out", out)
+    cli.run("identify", out / f"{frame.stem}.spots.json", "--fov-deg", "5:30", "--quiet", "--out", out)
+    written = read_json(out / f"{frame.stem}.id.json")
+    pixels, max_value = frame_pixels(frame.image)
+    camera = starcal.search_fov(pixels, (5, 30), max_value=max_value)
+    assert camera.focal_mm == written["nominal_camera"]["focal_mm"]
+    assert abs(camera.fov_deg[0] - frame.fov_deg) < 0.04 * frame.fov_deg  # the guess is the reference's, 3 % off
+    solution = starcal.solve(pixels, camera, max_value=max_value, name=frame.image)
+    assert without_spots_file(json.loads(solution.to_json())) == without_spots_file(written)
+
+
+def test_search_fov_refuses_a_bad_range_and_says_when_no_field_identifies_the_frame():
+    frame = SOLVABLE[0]
+    pixels, max_value = frame_pixels(frame.image)
+    with pytest.raises(ValueError, match="0.5 <= MIN < MAX <= 170"):
+        starcal.search_fov(pixels, (30, 5), max_value=max_value)
+    blank = np.zeros((frame.height, frame.width), dtype=np.uint16)
+    with pytest.raises(starcal.NoSolutionError, match="no field of view in 5:30 identifies it"):
+        starcal.search_fov(blank, (5, 30))
+
+
 def test_identify_of_detected_spots_is_solve():
     frame = SOLVABLE[0]
     pixels, max_value = frame_pixels(frame.image)

@@ -13,6 +13,7 @@
 
 #include "starcal/deep_catalog.hpp"
 #include "starcal/identify.hpp"
+#include "starcal/sensor.hpp"
 #include "starcal/types.hpp"
 
 namespace starcal {
@@ -56,5 +57,21 @@ class FieldSearch {
   mutable std::mutex mutex_;
   mutable std::map<std::string, std::unique_ptr<FieldDatabases>> databases_;
 };
+
+// Frames the field is searched on before the search gives up.
+inline constexpr int kFieldSearchFrames = 5;
+
+// The camera of the first of `frames` (up to kFieldSearchFrames of them, in order) that the search
+// identifies: a nominal camera of the field it measured, as `--fov-deg W` of that field gives it.
+// Every door that takes a field range (identify, run --from-images, Python's
+// Camera.search_fov) finds its camera here, so they find the same one. Nothing when no frame is
+// identified; `reason` then holds the last frame's reason.
+struct SearchedCamera {
+  Sensor sensor;
+  FoundField found;
+  int frame = -1;  // which of `frames`
+};
+std::optional<SearchedCamera> searchCamera(const FieldSearch& search, const std::vector<SpotList>& frames,
+                                           const std::string& what, std::string* reason = nullptr);
 
 }  // namespace starcal
