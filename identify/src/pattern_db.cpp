@@ -402,8 +402,8 @@ void appendScalar(std::vector<unsigned char>& out, T value) {
 
 // Sorted edge ratios give bins that never decrease (b0 <= ... <= b4, each at most 1 / bin width):
 // a pattern's bucket is its tuple of bins, numbered in the order of the patterns' keys (b0 the
-// most significant). Ten thousand times fewer buckets than keys, so a table of where each bucket
-// begins replaces a key per pattern.
+// most significant). There are about 170 000 such tuples (of 2^30 keys), so a table of where each
+// bucket begins replaces a key per pattern.
 class BinTuples {
  public:
   explicit BinTuples(double bin_width) : values_(std::min(kRatioBins, static_cast<int>(1.0 / bin_width) + 2)) {
@@ -437,11 +437,13 @@ constexpr std::size_t kLayoutHeaderBytes = 6 * 4 + 2 * 8;
 
 // The payload's arrays, in the order the file holds them.
 struct Layout {
-  std::uint32_t nearest_neighbours = 0;  // 0: patterns of any four stars (their indices stored)
+  std::uint32_t nearest_neighbours = 0;  // 0: patterns of any four stars (their four stored)
   PackedValues bucket_bases;    // where every kBucketsPerBase-th bucket begins
   PackedValues bucket_offsets;  // each bucket's beginning, past its base's (one more: the end)
   PackedValues pattern_stars;   // the stars patterns are made of: catalog indices
-  PackedValues neighbours;      // nearest-neighbour patterns: each pattern star's nearest (positions in pattern_stars; their count: none) ...
+  // Nearest-neighbour patterns: each pattern star's nearest pattern stars (positions in
+  // pattern_stars; their count where there is none) ...
+  PackedValues neighbours;
   PackedValues anchors;         // ... and each pattern's making star and three neighbours
   PackedValues stars;           // other patterns: four positions in pattern_stars each
   PackedValues quarters;        // 10 bits a pattern: the quarter of its bin each ratio lies in
@@ -496,11 +498,10 @@ struct PatternDatabase::Storage {
   Layout layout;
   BinTuples buckets;
   NeighbourTriples triples;
-  // The directions of the stars patterns name, copied from the catalog so that a lookup measures
-  // candidates' ratios without reaching into the catalog's much larger records: for
-  // nearest-neighbour patterns a block for each pattern star of its own
+  // The pattern stars' directions, copied from the catalog so that a lookup measures candidates'
+  // ratios without reaching into the catalog's much larger records: by position for patterns of
+  // any four stars; for nearest-neighbour patterns a block for each pattern star of its own
   // direction and its neighbours' (a candidate's four directions in one place, not four).
-  // (Every pattern star's by position, for patterns of any four.)
   std::vector<Eigen::Vector3d> units;
   Storage(double bin_width, int nearest_neighbours) : buckets(bin_width), triples(nearest_neighbours) {}
   std::uint64_t blockSize() const { return 1 + layout.nearest_neighbours; }
@@ -534,38 +535,39 @@ struct PatternDatabase::Storage {
     const std::array<int, 3>& triple = triples.triples[anchor % choices];
     return {units[block], units[block + 1 + triple[0]], units[block + 1 + triple[1]], units[block + 1 + triple[2]]};
   }
-  bool ratiosMatch(std::uint64_t index, const std::array<double, 5>& wanted, double tolerance) const;
   // ... and in the order of its stars' catalog indices, the order its ratios were measured in.
   std::array<Eigen::Vector3d, 4> directionsInCatalogOrder(std::uint64_t index) const {
     const Stars stars = starsOf(index);
     const std::uint64_t step = layout.nearest_neighbours == 0 ? 1 : blockSize();
-    return {units[stars.unit[0] * step], units[stars.unit[1] * step], units[stars.unit[2] * step], units[stars.unit[3] * step]};
+    return {units[stars.position[0] * step], units[stars.position[1] * step], units[stars.position[2] * step], units[stars.position[3] * step]};
   }
-  // Pattern `index`'s stars, ascending by catalog index, and where each one's direction is.
+  // Whether pattern `index`'s ratios lie within `tolerance` of `wanted` (defined below).
+  bool ratiosMatch(std::uint64_t index, const std::array<double, 5>& wanted, double tolerance) const;
+  // Pattern `index`'s stars, ascending by catalog index, and their positions among the pattern stars.
   struct Stars {
     std::array<std::uint32_t, 4> catalog;
-    std::array<std::uint32_t, 4> unit;  // position among the pattern stars
+    std::array<std::uint32_t, 4> position;
   };
   Stars starsOf(std::uint64_t index) const {
     Stars s;
     if (layout.nearest_neighbours == 0) {  // stored ascending by catalog index
       for (int k = 0; k < 4; ++k) {
-        s.unit[k] = static_cast<std::uint32_t>(layout.stars[4 * index + k]);
-        s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[s.unit[k]]);
+        s.position[k] = static_cast<std::uint32_t>(layout.stars[4 * index + k]);
+        s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[s.position[k]]);
       }
       return s;
     }
     const std::uint64_t anchor = layout.anchors[index], choices = triples.triples.size();
     const std::uint64_t position = anchor / choices, list = position * layout.nearest_neighbours;
     const std::array<int, 3>& triple = triples.triples[anchor % choices];
-    s.unit = {static_cast<std::uint32_t>(position), static_cast<std::uint32_t>(layout.neighbours[list + triple[0]]),
+    s.position = {static_cast<std::uint32_t>(position), static_cast<std::uint32_t>(layout.neighbours[list + triple[0]]),
               static_cast<std::uint32_t>(layout.neighbours[list + triple[1]]), static_cast<std::uint32_t>(layout.neighbours[list + triple[2]])};
-    for (int k = 0; k < 4; ++k) s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[s.unit[k]]);
+    for (int k = 0; k < 4; ++k) s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[s.position[k]]);
     // Ascending by catalog index, as the pattern was made (its ratios measured in that order).
     for (int i = 1; i < 4; ++i) {
       for (int j = i; j > 0 && s.catalog[j - 1] > s.catalog[j]; --j) {
         std::swap(s.catalog[j - 1], s.catalog[j]);
-        std::swap(s.unit[j - 1], s.unit[j]);
+        std::swap(s.position[j - 1], s.position[j]);
       }
     }
     return s;
