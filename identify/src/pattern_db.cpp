@@ -941,6 +941,23 @@ std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, co
   return db;
 }
 
+double databaseLevelFocalWidths(int level) {
+  const double twenty_degrees = 0.5 / std::tan(0.5 * 20.0 * kDegToRad);
+  return twenty_degrees * std::pow(kDatabaseLevelStep, level);
+}
+
+double databaseLevelOf(double focal_widths) {
+  return std::log(focal_widths / databaseLevelFocalWidths(0)) / std::log(kDatabaseLevelStep);
+}
+
+CameraModel atNearestDatabaseLevel(const CameraModel& camera) {
+  const double focal_widths = camera.focal_mm / camera.pitch_mm / camera.width_px;
+  CameraModel level = camera;
+  level.focal_mm = databaseLevelFocalWidths(static_cast<int>(std::lround(databaseLevelOf(focal_widths)))) * camera.width_px *
+                   camera.pitch_mm;
+  return level;
+}
+
 FieldDatabases::FieldDatabases(const StarCatalog& catalog, const CameraModel& nominal, double focal_tolerance,
                                std::string cache_dir)
     : catalog_(catalog), cache_dir_(std::move(cache_dir)) {
@@ -948,7 +965,7 @@ FieldDatabases::FieldDatabases(const StarCatalog& catalog, const CameraModel& no
   for (double factor : {1.0 + focal_tolerance, 1.0 / (1.0 + focal_tolerance)}) {
     CameraModel other = nominal;
     other.focal_mm *= factor;
-    const PatternDatabaseOptions candidate = patternOptionsFor(other, catalog);
+    const PatternDatabaseOptions candidate = patternOptionsFor(atNearestDatabaseLevel(other), catalog);
     const bool seen = std::any_of(options_.begin(), options_.end(), [&](const PatternDatabaseOptions& o) {
       return o.max_edge_deg == candidate.max_edge_deg && o.density_radius_deg == candidate.density_radius_deg &&
              o.max_magnitude == candidate.max_magnitude;

@@ -32,13 +32,18 @@ std::optional<FieldRange> fieldRangeFromString(const std::string& text) {
 }
 
 std::vector<double> fieldLadder(const FieldRange& range, int width_px) {
-  // In focal length, from the widest field's: a rung f accepts focal lengths within
-  // f (1 +- tolerance), so the first sits just above the shortest and the last reaches the longest.
-  const double shortest = focalPxForField(range.max_deg, width_px), longest = focalPxForField(range.min_deg, width_px);
+  // In focal length per pixel width: the rungs are every other shared database level, each
+  // accepting its focal length +-tolerance, so that the levels between are its tolerance's ends
+  // (and their databases every search's and camera's). From the rung whose tolerance holds the
+  // widest field to the first whose tolerance reaches the narrowest.
+  static_assert(1.0 + kFieldSearchTolerance == kDatabaseLevelStep, "a rung's tolerance ends are the levels beside it");
+  const double shortest = focalPxForField(range.max_deg, width_px) / width_px;
+  const double longest = focalPxForField(range.min_deg, width_px) / width_px;
   std::vector<double> fields;
-  for (double focal = shortest * (1.0 + kFieldSearchTolerance); ; focal *= kFieldLadderStep) {
-    fields.push_back(fieldForFocalPx(focal, width_px));
-    if (focal * (1.0 + kFieldSearchTolerance) >= longest) break;
+  for (int level = 2 * static_cast<int>(std::lround(0.5 * databaseLevelOf(shortest)));; level += 2) {
+    const double focal_widths = databaseLevelFocalWidths(level);
+    fields.push_back(fieldForFocalPx(focal_widths * width_px, width_px));
+    if (focal_widths * (1.0 + kFieldSearchTolerance) >= longest) break;
   }
   return fields;
 }

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <random>
+#include <set>
 
 #include "../core/scratch_folder.hpp"
 #include "starcal/attitude.hpp"
@@ -49,6 +50,38 @@ TEST(FieldSearch, TheLadderRunsWidestFirstAndEveryFieldOfTheRangeLiesWithinARung
     bool covered = false;
     for (double rung : rungs) covered = covered || std::abs(focal(field) / focal(rung) - 1.0) <= kFieldSearchTolerance;
     EXPECT_TRUE(covered) << field << " deg is in no rung's tolerance";
+  }
+}
+
+// The database a camera's field takes (its options' cache file name, which names the options).
+std::string databaseOf(const CameraModel& camera, const StarCatalog& catalog) {
+  return PatternDatabase::cacheFileName(catalog, patternOptionsFor(camera, catalog));
+}
+
+TEST(FieldSearch, SearchesOfAnyRangeAndEveryCamerasToleranceShareTheLevelsDatabases) {
+  const StarCatalog bundled = StarCatalog::load(defaultCatalogPath());
+  // Every database the 2:60 search of a 1024 px camera takes: its rungs' and the levels between.
+  std::set<std::string> ladder;
+  for (double rung : fieldLadder({2.0, 60.0}, 1024)) {
+    const CameraModel camera = sensorFromFieldOfView(1024, 1024, rung, "test").nominal;
+    for (double factor : {1.0, 1.0 + kFieldSearchTolerance, 1.0 / (1.0 + kFieldSearchTolerance)}) {
+      CameraModel end = camera;
+      end.focal_mm *= factor;
+      ladder.insert(databaseOf(end, bundled));
+      EXPECT_EQ(databaseOf(atNearestDatabaseLevel(end), bundled), databaseOf(end, bundled)) << "rungs and their ends are levels";
+    }
+  }
+  // A search of another range, by a camera of another pixel count, takes the same databases.
+  for (double rung : fieldLadder({7.0, 30.0}, 3000)) {
+    EXPECT_TRUE(ladder.count(databaseOf(sensorFromFieldOfView(3000, 2000, rung, "test").nominal, bundled))) << rung;
+  }
+  // So do the ends of a known camera's tolerance, whatever its focal guess.
+  for (double fov_deg : {8.4, 11.3, 19.7, 20.0, 33.0}) {
+    for (double tolerance : {0.10, 0.15, 0.25}) {
+      CameraModel end = sensorFromFieldOfView(640, 480, fov_deg, "test").nominal;
+      end.focal_mm *= 1.0 + tolerance;
+      EXPECT_TRUE(ladder.count(databaseOf(atNearestDatabaseLevel(end), bundled))) << fov_deg << " deg +" << tolerance;
+    }
   }
 }
 

@@ -109,10 +109,23 @@ PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternD
 // ~/.cache/starcal; empty (no cache) when none of them is set.
 std::string defaultPatternCacheDir();
 
-// The databases for a camera whose field is known to +-tolerance: the nominal field first, then
-// (built or loaded only when a frame needs them) the narrowest and the widest field the tolerance
-// allows, so that a guess 10 % off still finds a database thinned for the true field. Safe to
-// share between threads.
+// The shared database levels: cameras whose focal length is kDatabaseLevelStep^k times that of
+// a 20 deg field, in pixel widths (focal_px / width_px), so for any pixel count. The ends of every
+// camera's focal tolerance and the field search's rungs take the levels' databases, so that
+// cameras, focal guesses and searches of any range share them; a camera's own field keeps the
+// database of its own field (on patternOptionsFor's 2 % grid).
+inline constexpr double kDatabaseLevelStep = 1.15;
+// Level k's focal length, in pixel widths.
+double databaseLevelFocalWidths(int level);
+// The level nearest a focal length (in pixel widths), in log steps.
+double databaseLevelOf(double focal_widths);
+// `camera` with its focal length moved to the nearest level.
+CameraModel atNearestDatabaseLevel(const CameraModel& camera);
+
+// The databases for a camera whose field is known to +-tolerance: the nominal field's first, then
+// (built or loaded only when a frame needs them) those of the levels nearest the narrowest and the
+// widest field the tolerance allows, so that a guess 10 % off still finds a database thinned for
+// about the true field. Safe to share between threads.
 class FieldDatabases {
  public:
   FieldDatabases(const StarCatalog& catalog, const CameraModel& nominal, double focal_tolerance, std::string cache_dir);

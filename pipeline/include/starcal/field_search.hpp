@@ -25,13 +25,15 @@ struct FieldRange {
 // (nullopt). InputError naming --fov-deg otherwise.
 std::optional<FieldRange> fieldRangeFromString(const std::string& text);
 
-// How far each rung's nominal focal length may be off. The rungs are (1 + tolerance)^2 apart in
-// focal length, so that their tolerances meet, and a rung's narrower pattern database (for a
-// focal length 1 + tolerance longer) is the next rung's wider one: each is built and cached once.
+// How far each rung's nominal focal length may be off. The rungs are every other shared database
+// level (identify.hpp), (1 + tolerance)^2 apart in focal length, so that their tolerances meet and
+// the levels between hold their tolerances' ends: a search of any range, and any camera's
+// tolerance, take the same levels' databases, each built and cached once.
 inline constexpr double kFieldSearchTolerance = 0.15;
 inline constexpr double kFieldLadderStep = (1.0 + kFieldSearchTolerance) * (1.0 + kFieldSearchTolerance);
 
-// The rungs' fields (degrees across `width_px`), widest first, covering the range.
+// The rungs' fields (degrees across `width_px`: the levels' fields, whatever the pixel count),
+// widest first, covering the range.
 std::vector<double> fieldLadder(const FieldRange& range, int width_px);
 
 struct FoundField {
