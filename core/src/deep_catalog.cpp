@@ -105,6 +105,52 @@ std::vector<CatalogStar> starsFromStellarium(const std::string& dir) {
   return stars;
 }
 
+// A cache file of fixed-size records: magic, version, the source files' fingerprint, the record
+// count and a payload checksum, then the records as the machine lays them out.
+template <class Record>
+std::string recordFileBytes(const char (&magic)[8], std::uint32_t version, std::uint64_t fingerprint,
+                            const std::vector<Record>& records) {
+  PayloadChecksum payload;
+  payload.add(records.data(), records.size() * sizeof(Record));
+  const std::uint64_t count = records.size(), checksum = payload.value();
+  std::string bytes(magic, sizeof magic);
+  auto append = [&](const void* data, std::size_t size) { bytes.append(static_cast<const char*>(data), size); };
+  append(&version, sizeof version);
+  append(&fingerprint, sizeof fingerprint);
+  append(&count, sizeof count);
+  append(&checksum, sizeof checksum);
+  append(records.data(), records.size() * sizeof(Record));
+  return bytes;
+}
+
+// The records of such a file, or nothing for a missing, damaged, older or other-source one.
+template <class Record>
+std::optional<std::vector<Record>> recordsFromFile(const std::string& path, const char (&magic)[8], std::uint32_t version,
+                                                   std::uint64_t fingerprint) {
+  constexpr std::size_t kHeaderBytes = sizeof magic + 4 + 8 + 8 + 8;
+  std::error_code error;
+  if (!std::filesystem::is_regular_file(path, error)) return std::nullopt;
+  const std::string bytes = readBinaryFile(path);
+  if (bytes.size() < kHeaderBytes || std::memcmp(bytes.data(), magic, sizeof magic) != 0) return std::nullopt;
+  std::uint32_t stored_version;
+  std::uint64_t stored_fingerprint, count, checksum;
+  std::size_t offset = sizeof magic;
+  for (auto [out, size] : {std::pair<void*, std::size_t>{&stored_version, 4}, {&stored_fingerprint, 8}, {&count, 8}, {&checksum, 8}}) {
+    std::memcpy(out, bytes.data() + offset, size);
+    offset += size;
+  }
+  if (stored_version != version || stored_fingerprint != fingerprint || count > bytes.size() / sizeof(Record) ||
+      kHeaderBytes + count * sizeof(Record) != bytes.size()) {
+    return std::nullopt;
+  }
+  PayloadChecksum payload;
+  payload.add(bytes.data() + kHeaderBytes, count * sizeof(Record));
+  if (payload.value() != checksum) return std::nullopt;
+  std::vector<Record> records(count);
+  std::memcpy(records.data(), bytes.data() + kHeaderBytes, count * sizeof(Record));
+  return records;
+}
+
 std::string cacheBytes(const std::vector<CatalogStar>& stars, std::uint64_t fingerprint) {
   std::vector<CachedStar> records(stars.size());
   for (std::size_t i = 0; i < stars.size(); ++i) {
@@ -119,50 +165,16 @@ std::string cacheBytes(const std::vector<CatalogStar>& stars, std::uint64_t fing
     r.pm_ra_mas_per_year = static_cast<float>(s.pm_ra_mas_per_year);
     r.pm_dec_mas_per_year = static_cast<float>(s.pm_dec_mas_per_year);
   }
-  PayloadChecksum payload;
-  payload.add(records.data(), records.size() * sizeof(CachedStar));
-  const std::uint64_t count = records.size(), checksum = payload.value();
-  std::string bytes(kCacheMagic, sizeof kCacheMagic);
-  auto append = [&](const void* data, std::size_t size) { bytes.append(static_cast<const char*>(data), size); };
-  append(&kCacheVersion, sizeof kCacheVersion);
-  append(&fingerprint, sizeof fingerprint);
-  append(&count, sizeof count);
-  append(&checksum, sizeof checksum);
-  append(records.data(), records.size() * sizeof(CachedStar));
-  return bytes;
+  return recordFileBytes(kCacheMagic, kCacheVersion, fingerprint, records);
 }
-
-constexpr std::size_t kHeaderBytes = sizeof kCacheMagic + 4 + 8 + 8 + 8;
 
 // The stars of a cache file, or nothing for a missing, damaged, older or other-source file.
 std::optional<std::vector<CatalogStar>> starsFromCache(const std::string& path, std::uint64_t fingerprint) {
-  std::error_code error;
-  if (!std::filesystem::is_regular_file(path, error)) return std::nullopt;
-  const std::string bytes = readBinaryFile(path);
-  if (bytes.size() < kHeaderBytes || std::memcmp(bytes.data(), kCacheMagic, sizeof kCacheMagic) != 0) return std::nullopt;
-  std::uint32_t version;
-  std::uint64_t stored_fingerprint, count, checksum;
-  std::size_t offset = sizeof kCacheMagic;
-  auto take = [&](void* out, std::size_t size) {
-    std::memcpy(out, bytes.data() + offset, size);
-    offset += size;
-  };
-  take(&version, 4);
-  take(&stored_fingerprint, 8);
-  take(&count, 8);
-  take(&checksum, 8);
-  if (version != kCacheVersion || stored_fingerprint != fingerprint) return std::nullopt;
-  if (count > bytes.size() / sizeof(CachedStar) || kHeaderBytes + count * sizeof(CachedStar) != bytes.size()) {
-    return std::nullopt;
-  }
-  PayloadChecksum payload;
-  payload.add(bytes.data() + kHeaderBytes, count * sizeof(CachedStar));
-  if (payload.value() != checksum) return std::nullopt;
+  const auto records = recordsFromFile<CachedStar>(path, kCacheMagic, kCacheVersion, fingerprint);
+  if (!records) return std::nullopt;
   std::vector<CatalogStar> stars;
-  stars.reserve(count);
-  for (std::size_t i = 0; i < count; ++i) {
-    CachedStar r;
-    std::memcpy(&r, bytes.data() + kHeaderBytes + i * sizeof(CachedStar), sizeof r);
+  stars.reserve(records->size());
+  for (const CachedStar& r : *records) {
     if (r.catalogue > static_cast<std::uint8_t>(Catalogue::kStellarium)) return std::nullopt;
     CatalogStar& star = stars.emplace_back();
     star.id = {static_cast<Catalogue>(r.catalogue), r.number};
@@ -280,46 +292,6 @@ std::vector<HrMotion> motionsFromStellarium(const std::string& cross_id_path, co
   return motions;
 }
 
-std::string motionsCacheBytes(const std::vector<HrMotion>& motions, std::uint64_t fingerprint) {
-  PayloadChecksum payload;
-  payload.add(motions.data(), motions.size() * sizeof(HrMotion));
-  const std::uint64_t count = motions.size(), checksum = payload.value();
-  std::string bytes(kMotionsMagic, sizeof kMotionsMagic);
-  auto append = [&](const void* data, std::size_t size) { bytes.append(static_cast<const char*>(data), size); };
-  append(&kMotionsVersion, sizeof kMotionsVersion);
-  append(&fingerprint, sizeof fingerprint);
-  append(&count, sizeof count);
-  append(&checksum, sizeof checksum);
-  append(motions.data(), motions.size() * sizeof(HrMotion));
-  return bytes;
-}
-
-// The motions of a cache file, or nothing for a missing, damaged, older or other-source file.
-std::optional<std::vector<HrMotion>> motionsFromCache(const std::string& path, std::uint64_t fingerprint) {
-  constexpr std::size_t kMotionsHeaderBytes = sizeof kMotionsMagic + 4 + 8 + 8 + 8;
-  std::error_code error;
-  if (!std::filesystem::is_regular_file(path, error)) return std::nullopt;
-  const std::string bytes = readBinaryFile(path);
-  if (bytes.size() < kMotionsHeaderBytes || std::memcmp(bytes.data(), kMotionsMagic, sizeof kMotionsMagic) != 0) return std::nullopt;
-  std::uint32_t version;
-  std::uint64_t stored_fingerprint, count, checksum;
-  std::size_t offset = sizeof kMotionsMagic;
-  for (auto [out, size] : {std::pair<void*, std::size_t>{&version, 4}, {&stored_fingerprint, 8}, {&count, 8}, {&checksum, 8}}) {
-    std::memcpy(out, bytes.data() + offset, size);
-    offset += size;
-  }
-  if (version != kMotionsVersion || stored_fingerprint != fingerprint || count > bytes.size() / sizeof(HrMotion) ||
-      kMotionsHeaderBytes + count * sizeof(HrMotion) != bytes.size()) {
-    return std::nullopt;
-  }
-  PayloadChecksum payload;
-  payload.add(bytes.data() + kMotionsHeaderBytes, count * sizeof(HrMotion));
-  if (payload.value() != checksum) return std::nullopt;
-  std::vector<HrMotion> motions(count);
-  std::memcpy(motions.data(), bytes.data() + kMotionsHeaderBytes, count * sizeof(HrMotion));
-  return motions;
-}
-
 std::string bundledOrCsv(const std::string& choice) { return choice == kBundledCatalog ? defaultCatalogPath() : choice; }
 
 bool isBundledCatalog(const std::string& path) {
@@ -370,10 +342,11 @@ StarCatalog loadBundledCatalog(const std::string& cache_dir, const std::string& 
   char name[64];
   std::snprintf(name, sizeof name, "bsc-motions-v%u-%016llx.bin", kMotionsVersion, static_cast<unsigned long long>(fingerprint));
   const std::string path = cache_dir.empty() ? "" : joinPath(cache_dir, name);
-  std::optional<std::vector<HrMotion>> motions = path.empty() ? std::nullopt : motionsFromCache(path, fingerprint);
+  std::optional<std::vector<HrMotion>> motions =
+      path.empty() ? std::nullopt : recordsFromFile<HrMotion>(path, kMotionsMagic, kMotionsVersion, fingerprint);
   if (!motions) {
     motions = motionsFromStellarium(cross_id, hip_pm);
-    if (!path.empty()) storeInCache(cache_dir, path, motionsCacheBytes(*motions, fingerprint));
+    if (!path.empty()) storeInCache(cache_dir, path, recordFileBytes(kMotionsMagic, kMotionsVersion, fingerprint, *motions));
   }
   std::vector<CatalogStar> stars = bundled.stars();
   int moved = 0;
