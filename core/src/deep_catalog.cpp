@@ -5,8 +5,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <charconv>
+#include <fstream>
 #include <iterator>
 #include <map>
 #include <optional>

@@ -5,8 +5,9 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <stdexcept>
 #include <numeric>
+#include <span>
+#include <stdexcept>
 
 #include <fcntl.h>
 #include <sys/mman.h>

@@ -30,7 +30,6 @@ std::optional<FieldRange> fieldRangeFromString(const std::string& text);
 // the levels between hold their tolerances' ends: a search of any range, and any camera's
 // tolerance, take the same levels' databases, each built and cached once.
 inline constexpr double kFieldSearchTolerance = 0.15;
-inline constexpr double kFieldLadderStep = (1.0 + kFieldSearchTolerance) * (1.0 + kFieldSearchTolerance);
 
 // The rungs' fields (degrees across `width_px`: the levels' fields, whatever the pixel count),
 // widest first, covering the range.
@@ -66,7 +65,7 @@ inline constexpr int kFieldSearchFrames = 5;
 // The camera of the first of `frames` (up to kFieldSearchFrames of them, in order) that the search
 // identifies: a nominal camera of the field it measured, as `--fov-deg W` of that field gives it.
 // Every door that takes a field range (identify, run --from-images, Python's
-// Camera.search_fov) finds its camera here, so they find the same one. Nothing when no frame is
+// starcal.search_fov) finds its camera here, so they find the same one. Nothing when no frame is
 // identified; `reason` then holds the last frame's reason.
 struct SearchedCamera {
   Sensor sensor;
