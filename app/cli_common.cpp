@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstdio>
@@ -173,21 +174,17 @@ std::string describeSolvedFrame(const Identification& id) {
   return text;
 }
 
-std::string focalInMmAndPx(const CameraModel& camera) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.5f mm = %.1f px", camera.focal_mm, camera.focal_mm / camera.pitch_mm);
-  return text;
-}
-
 // "quality: good; standard errors f_mm 0.15 px (0.8 um), ...; held: cx_mm, cy_mm" and warnings.
-void printQuality(const CalibrationQuality& quality, double pitch_mm, const char* indent) {
+void printQuality(const CalibrationQuality& quality, const CameraModel& camera, const char* indent) {
   std::string errors;
   for (const auto& [name, px] : quality.standard_errors_px) {
     char text[96];
     if (name == "q1_at_corner") {
       std::snprintf(text, sizeof text, "%sq1 %.2g px at the corner", errors.empty() ? "" : ", ", px);
+    } else if (camera.pitch_known) {
+      std::snprintf(text, sizeof text, "%s%s %.2g px (%.2g um)", errors.empty() ? "" : ", ", name.c_str(), px, px * camera.pitch_mm * 1e3);
     } else {
-      std::snprintf(text, sizeof text, "%s%s %.2g px (%.2g um)", errors.empty() ? "" : ", ", name.c_str(), px, px * pitch_mm * 1e3);
+      std::snprintf(text, sizeof text, "%s%s %.2g px", errors.empty() ? "" : ", ", name.c_str(), px);
     }
     errors += text;
   }
@@ -316,6 +313,66 @@ std::optional<int> interruptedExit(const std::string& command, int done, int tot
   if (!interruptRequested()) return std::nullopt;
   std::fprintf(stderr, "starcal: %s interrupted; %d of %d frames written (each whole)\n", command.c_str(), done, total);
   return kInterruptedExitCode;
+}
+
+}  // namespace starcal::cli
+
+namespace starcal::cli {
+namespace {
+
+// Edits (insert, delete, replace) between two words: how far a typo is from a name.
+std::size_t editDistance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t above = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+// The known name nearest to `typed`, when it is near enough to be what was meant (a third of
+// its letters at most, and at least one).
+std::string nearestName(const std::string& typed, const std::vector<std::string>& known) {
+  std::string best;
+  std::size_t best_distance = std::max<std::size_t>(1, typed.size() / 3) + 1;
+  for (const std::string& name : known) {
+    const std::size_t distance = editDistance(typed, name);
+    if (distance < best_distance) best = name, best_distance = distance;
+  }
+  return best;
+}
+
+}  // namespace
+
+std::string suggestionFor(const CLI::App& app, int argc, char** argv) {
+  const CLI::App* command = nullptr;
+  std::vector<std::string> commands;
+  for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+    commands.push_back(sub->get_name());
+    if (argc > 1 && sub->get_name() == argv[1]) command = sub;
+  }
+  std::vector<std::string> options;
+  if (command) {
+    for (const CLI::Option* option : command->get_options()) {
+      for (const std::string& name : option->get_lnames()) options.push_back("--" + name);
+    }
+  }
+  for (int k = command ? 2 : 1; k < argc; ++k) {
+    std::string word = argv[k];
+    word = word.substr(0, word.find('='));
+    const bool is_option = word.rfind("--", 0) == 0;
+    if (is_option && std::find(options.begin(), options.end(), word) != options.end()) continue;
+    if (!is_option && (command || word.rfind('-', 0) == 0)) continue;  // a value, not a name
+    const std::string near = nearestName(word, is_option ? options : commands);
+    if (!near.empty()) return "; did you mean " + near + "?";
+  }
+  return "";
 }
 
 }  // namespace starcal::cli

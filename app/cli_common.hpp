@@ -64,10 +64,12 @@ struct CameraFlags {
 // Where a solved frame looks: "RA 83.8403 deg (05h35m21.7s), Dec -5.3011 deg (-05d18m04s), roll
 // 12.31 deg, 20.61"/px, 24 of 30 predicted stars matched, P(chance) 3.6e-60, residual 0.18 px".
 std::string describeSolvedFrame(const Identification& id);
-// "14.25823 mm = 2851.6 px": a focal length in both units.
-std::string focalInMmAndPx(const CameraModel& camera);
+// After "The following arguments were not expected": "; did you mean --from-images?" for the
+// first unexpected word that is near a name the command knows (an option of the command given
+// first, or a command), else "".
+std::string suggestionFor(const CLI::App& app, int argc, char** argv);
 // One line of a calibration's quality, then one line per warning.
-void printQuality(const CalibrationQuality& quality, double pitch_mm, const char* indent);
+void printQuality(const CalibrationQuality& quality, const CameraModel& camera, const char* indent);
 // "cx,cy,q1" -> the camera parameters named; throws UsageError for an unknown name.
 CameraParameterSet parameterSetFromList(const std::string& text);
 // The same check as a CLI11 validator (f may not be held: it is what a calibration is for).

@@ -222,12 +222,11 @@ struct CalibrateCommand {
       writeOpenCvYaml(stripExtension(out) + ".yaml", result.camera);
     }
     const CameraModel& c = result.camera;
-    std::printf("%s model, %s stars: %d frames, %d stars, %d pairs; f = %s, cx = %.5f mm (%+.2f px), cy = %.5f mm (%+.2f px), "
-                "q1 = %.4e; residual rms %.2f\" -> %.2f\"\n",
-                model.c_str(), select.c_str(), result.frames, result.stars, result.pairs, focalInMmAndPx(c).c_str(), c.cx_mm,
-                c.cx_mm / c.pitch_mm, c.cy_mm, c.cy_mm / c.pitch_mm, c.q1, result.rms_before_arcsec, result.rms_after_arcsec);
+    std::printf("%s model, %s stars: %d frames, %d stars, %d pairs; %s; residual rms %.2f\" -> %.2f\"\n", model.c_str(),
+                select.c_str(), result.frames, result.stars, result.pairs, describeInPixels(c).c_str(), result.rms_before_arcsec,
+                result.rms_after_arcsec);
     if (!result.note.empty()) std::printf("note: %s\n", result.note.c_str());
-    printQuality(assessCalibration(result), result.camera.pitch_mm, "");
+    printQuality(assessCalibration(result), result.camera, "");
     return 0;
   }
 };
@@ -447,16 +446,18 @@ struct Commands {
 
 std::shared_ptr<Commands> registerCommands(CLI::App& app) {
   auto commands = std::make_shared<Commands>();
-  commands->render.add(app);
-  commands->detect.add(app);
-  commands->eval_detect.add(app);
-  commands->identify.add(app);
-  commands->eval_identify.add(app);
-  commands->calibrate.add(app);
-  commands->experiment.add(app);
+  // In the order a user needs them (`starcal --help` lists them so): the whole job, its stages,
+  // campaigns, rendering and the paper, then the evaluations.
   commands->run.add(app);
-  commands->merge.add(app);
+  commands->detect.add(app);
+  commands->identify.add(app);
+  commands->calibrate.add(app);
   commands->inspect.add(app);
+  commands->merge.add(app);
+  commands->render.add(app);
+  commands->experiment.add(app);
+  commands->eval_detect.add(app);
+  commands->eval_identify.add(app);
   commands->eval_real.add(app);
   commands->cache.add(app);
   return commands;

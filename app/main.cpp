@@ -24,7 +24,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& version) {
     return app.exit(version);
   } catch (const CLI::ParseError& error) {
-    std::fprintf(stderr, "starcal: %s (see --help)\n", error.what());
+    // A misspelt option or command ("did you mean --from-images?") is the commonest mistake.
+    std::fprintf(stderr, "starcal: %s%s (see --help)\n", error.what(), starcal::cli::suggestionFor(app, argc, argv).c_str());
     return static_cast<int>(ExitCode::kUsage);
   }
   const starcal::cli::InterruptGuard interrupt;  // SIGINT/SIGTERM: exit 130 in every command

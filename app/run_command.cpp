@@ -65,13 +65,12 @@ void printCalibration(const CalibrationOutcome& outcome, const std::optional<Cam
   }
   const CalibrationResult& r = *outcome.result;
   const CameraModel& cam = r.camera;
-  std::printf("  %-5s %-5s: f %.5f mm (%.1f px)  cx %+.5f  cy %+.5f mm  q1 %.4e  rms %.2f\" -> %.2f\"", model.c_str(),
-              selection.c_str(), cam.focal_mm, cam.focal_mm / cam.pitch_mm, cam.cx_mm, cam.cy_mm, cam.q1, r.rms_before_arcsec,
-              r.rms_after_arcsec);
+  std::printf("  %-5s %-5s: %s  rms %.2f\" -> %.2f\"", model.c_str(), selection.c_str(), describeInPixels(cam).c_str(),
+              r.rms_before_arcsec, r.rms_after_arcsec);
   if (truth) std::printf("  (f error %+.2f um)", (cam.focal_mm - truth->focal_mm) * 1e3);
   std::printf("%s\n", outcome.recommended() ? "  <- recommended" : "");
   if (!r.note.empty()) std::printf("    note: %s\n", r.note.c_str());
-  if (outcome.recommended()) printQuality(assessCalibration(r), cam.pitch_mm, "    ");
+  if (outcome.recommended()) printQuality(assessCalibration(r), cam, "    ");
 }
 
 // Photographs: where each solved frame looks (the first 20; summary.json and the .id.json files
@@ -132,7 +131,8 @@ void printSummary(const RunResult& run, const std::string& out) {
 int reportAndExit(RunResult& result, const std::string& out);
 
 void RunCommand::add(CLI::App& parent) {
-  app = parent.add_subcommand("run", "The whole pipeline: render -> detect -> identify -> calibrate, into one folder");
+  app = parent.add_subcommand("run", "The whole job into one folder: your photographs (--from-images DIR) or rendered frames, "
+                                     "detected, identified and calibrated");
   camera.add(*app, "Sensor JSON file (default he2016 for rendering; required with --from-images unless --fov-deg or --focal-mm)");
   options.catalog = kAutomaticCatalog;
   app->add_option("--catalog", options.catalog, kCatalogHelp)->capture_default_str();

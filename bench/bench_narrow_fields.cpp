@@ -1,4 +1,4 @@
-// Narrow fields (issue 22): the deep catalog loaded from its cache, a 4 deg and a 2 deg field's
+// Narrow fields: the deep catalog loaded from its cache, a 4 deg and a 2 deg field's
 // pattern database built and loaded, and identification of rendered 4 deg frames. A control
 // (the bundled catalog's 20 deg identification) runs in the same process for comparison.
 #include <benchmark/benchmark.h>

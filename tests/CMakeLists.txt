@@ -47,14 +47,15 @@ add_test(NAME Run.InterruptedAndResumedEqualsUninterrupted
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/interrupt_resume.sh $<TARGET_FILE:starcal>)
 set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIMEOUT 300)
 
-starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_frame_table.cpp pipeline/test_field_search.cpp pipeline/test_real_frames.cpp identify/test_pattern_cache.cpp)
+starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_frame_table.cpp pipeline/test_field_search.cpp pipeline/test_real_frames.cpp
+             pipeline/test_paper_computation.cpp identify/test_pattern_cache.cpp)
 target_link_libraries(pipeline_tests PRIVATE starcal_pipeline PkgConfig::WCSLIB)
 target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
 add_test(NAME Readme.WorkedExampleForARealCameraRunsVerbatim
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/readme_worked_example.sh $<TARGET_FILE:starcal> ${CMAKE_SOURCE_DIR}/README.md)
 set_tests_properties(Readme.WorkedExampleForARealCameraRunsVerbatim PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 
-# The restructuring of issue 12 changes no number: outputs compared with ones recorded before it.
+# A restructuring changes no number: outputs compared with ones recorded before it.
 starcal_test(golden_tests cli/test_golden_outputs.cpp)
 target_compile_definitions(golden_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>"
                            STARCAL_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden")
@@ -73,6 +74,9 @@ set_tests_properties(Readme.ParallelRecipeMergesToOneRun PROPERTIES SKIP_RETURN_
 add_test(NAME Readme.SlurmRecipeMergesToOneRun
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/slurm_recipe.sh $<TARGET_FILE:starcal> ${CMAKE_SOURCE_DIR}/README.md)
 set_tests_properties(Readme.SlurmRecipeMergesToOneRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# The manual: its length, its words, and every figure it quotes found in docs/results.md.
+add_test(NAME Docs.ReadmeIsAManualWhoseFiguresAreMeasured COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/docs/manual.sh ${CMAKE_SOURCE_DIR})
 
 # One answer whatever the door: every command that detects, identifies or calibrates, on the real frames.
 starcal_test(door_tests cli/test_doors.cpp)

@@ -60,13 +60,18 @@ nlohmann::json toJson(const CalibrationResult& r) {
     addStarId(outlier, o.catalog_id);
     outliers.push_back(std::move(outlier));
   }
-  const auto& c = r.camera;
+  const CameraInPixels px = cameraInPixels(r.camera);
   return {{"model", toString(r.model)},
           {"selection", toString(r.selection)},
           {"beta_max_deg", r.beta_max_deg},
-          {"camera",
-           {{"focal_mm", c.focal_mm}, {"cx_mm", c.cx_mm}, {"cy_mm", c.cy_mm}, {"pitch_mm", c.pitch_mm},
-            {"width_px", c.width_px}, {"height_px", c.height_px}, {"q1", c.q1}, {"q2", c.q2}, {"q3", c.q3}}},
+          {"camera", toJson(r.camera)},
+          // The same camera as a user without a pixel pitch has it (no assumed pitch changes it).
+          {"camera_px",
+           {{"focal_px", px.focal_px},
+            {"principal_point_px", {px.principal_x_px, px.principal_y_px}},
+            {"k1", px.k1},
+            {"k2", px.k2},
+            {"k3", px.k3}}},
           {"parameters", parameters},
           {"parameter_order", r.parameters},
           {"correlations", correlations},

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "starcal/attitude.hpp"
 #include "starcal/error.hpp"
@@ -104,6 +106,25 @@ Eigen::Vector2d pixelFromMm(const CameraModel& camera, const Eigen::Vector2d& mm
 
 double radialDistortionFactor(const CameraModel& c, double r2) {
   return 1.0 + r2 * (c.q1 + r2 * (c.q2 + r2 * c.q3));
+}
+
+CameraInPixels cameraInPixels(const CameraModel& camera) {
+  const Eigen::Vector2d principal = pixelFromMm(camera, Eigen::Vector2d(camera.cx_mm, camera.cy_mm));
+  const double f2 = camera.focal_mm * camera.focal_mm;
+  return {camera.focal_mm / camera.pitch_mm, principal.x(), principal.y(), camera.q1 * f2, camera.q2 * f2 * f2, camera.q3 * f2 * f2 * f2};
+}
+
+std::string describeInPixels(const CameraModel& camera) {
+  const CameraInPixels px = cameraInPixels(camera);
+  char text[256];
+  if (camera.pitch_known) {
+    std::snprintf(text, sizeof text, "f %.1f px (%.5f mm)  principal point (%.1f, %.1f) px (%+.5f, %+.5f mm)  k1 %+.4g (q1 %.4e mm^-2)",
+                  px.focal_px, camera.focal_mm, px.principal_x_px, px.principal_y_px, camera.cx_mm, camera.cy_mm, px.k1, camera.q1);
+  } else {
+    std::snprintf(text, sizeof text, "f %.1f px  principal point (%.1f, %.1f) px  k1 %+.4g", px.focal_px, px.principal_x_px,
+                  px.principal_y_px, px.k1);
+  }
+  return text;
 }
 
 Eigen::Vector2d distortedFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal) {

@@ -156,9 +156,11 @@ void writeJsonFile(const std::string& path, const Json& value, Durability durabi
 // ---------------------------------------------------------------- camera, attitude
 
 Json toJson(const CameraModel& c) {
-  return {{"focal_mm", c.focal_mm}, {"cx_mm", c.cx_mm},       {"cy_mm", c.cy_mm},
-          {"pitch_mm", c.pitch_mm}, {"width_px", c.width_px}, {"height_px", c.height_px},
-          {"q1", c.q1},             {"q2", c.q2},             {"q3", c.q3}};
+  Json j = {{"focal_mm", c.focal_mm}, {"cx_mm", c.cx_mm},       {"cy_mm", c.cy_mm},
+            {"pitch_mm", c.pitch_mm}, {"width_px", c.width_px}, {"height_px", c.height_px},
+            {"q1", c.q1},             {"q2", c.q2},             {"q3", c.q3}};
+  if (!c.pitch_known) j["pitch_known"] = false;  // the pitch is kAssumedPitchMm, nobody's measurement
+  return j;
 }
 
 CameraModel cameraFromJson(const FieldReader& f) {
@@ -166,7 +168,9 @@ CameraModel cameraFromJson(const FieldReader& f) {
   c.focal_mm = f.number("focal_mm");
   c.cx_mm = f.number("cx_mm", 0.0);
   c.cy_mm = f.number("cy_mm", 0.0);
-  c.pitch_mm = f.number("pitch_mm");
+  // A camera nobody gave the pitch of: the assumed one, said so.
+  c.pitch_known = f.has("pitch_mm") && f.boolean("pitch_known", true);
+  c.pitch_mm = c.pitch_known || f.has("pitch_mm") ? f.number("pitch_mm") : kAssumedPitchMm;
   c.width_px = f.integer("width_px");
   c.height_px = f.integer("height_px");
   c.q1 = f.number("q1", 0.0);

@@ -55,7 +55,9 @@ Sensor sensorFromFieldOfView(int width_px, int height_px, double fov_width_deg, 
     throw InputError(what + ": field of view " + std::to_string(fov_width_deg) + " deg must lie in (0, 170)");
   }
   const double focal_mm = 0.5 * width_px * kAssumedPitchMm / std::tan(0.5 * fov_width_deg * kDegToRad);
-  return sensorFromFocalLength(width_px, height_px, focal_mm, kAssumedPitchMm, what);
+  Sensor sensor = sensorFromFocalLength(width_px, height_px, focal_mm, kAssumedPitchMm, what);
+  sensor.nominal.pitch_known = sensor.truth.pitch_known = false;
+  return sensor;
 }
 
 }  // namespace starcal

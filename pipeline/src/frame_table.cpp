@@ -12,7 +12,14 @@
 namespace starcal {
 namespace {
 
-constexpr const char* kHeader = "index,image,status,matches,wrong_matches,boresight_error_arcsec,roll_error_arcsec,focal_scale_error";
+constexpr const char* kHeader =
+    "index,image,status,matches,predicted_stars,centre_ra_deg,centre_dec_deg,roll_deg,pixel_scale_arcsec,residual_rms_px,"
+    "wrong_matches,boresight_error_arcsec,roll_error_arcsec,focal_scale_error";
+constexpr std::size_t kColumns = 14;
+// The table before its pointing columns, still read (a campaign's older shards).
+constexpr const char* kHeaderWithoutPointings =
+    "index,image,status,matches,wrong_matches,boresight_error_arcsec,roll_error_arcsec,focal_scale_error";
+constexpr std::size_t kColumnsWithoutPointings = 8;
 
 std::string exact(double value) {
   char text[40];
@@ -86,7 +93,23 @@ int countFrom(const std::string& text, const std::string& where, const char* col
   return static_cast<int>(value);
 }
 
+// Columns 4-9 of a row with pointings.
+FramePointing pointingFrom(const std::vector<std::string>& fields, const std::string& where) {
+  FramePointing p;
+  p.predicted_stars = countFrom(fields[4], where, "predicted_stars");
+  p.centre_ra_deg = numberFrom(fields[5], where, "centre_ra_deg");
+  p.centre_dec_deg = numberFrom(fields[6], where, "centre_dec_deg");
+  p.roll_deg = numberFrom(fields[7], where, "roll_deg");
+  p.pixel_scale_arcsec = numberFrom(fields[8], where, "pixel_scale_arcsec");
+  p.residual_rms_px = numberFrom(fields[9], where, "residual_rms_px");
+  return p;
+}
+
 }  // namespace
+
+FramePointing framePointing(const Identification& id) {
+  return {id.centre_ra_deg, id.centre_dec_deg, id.attitude.roll_deg, id.pixel_scale_arcsec, id.predicted_stars, id.residual_rms_px};
+}
 
 std::string toString(FrameStatus status) {
   switch (status) {
@@ -104,6 +127,13 @@ void writeFrameTable(const std::string& path, const std::vector<FrameTableRow>& 
     out << kHeader << '\n';
     for (const FrameTableRow& row : rows) {
       out << row.index << ',' << csvField(row.image) << ',' << toString(row.status) << ',' << row.matches << ',';
+      if (row.pointing) {
+        const FramePointing& p = *row.pointing;
+        out << p.predicted_stars << ',' << exact(p.centre_ra_deg) << ',' << exact(p.centre_dec_deg) << ',' << exact(p.roll_deg) << ','
+            << exact(p.pixel_scale_arcsec) << ',' << exact(p.residual_rms_px) << ',';
+      } else {
+        out << ",,,,,,";
+      }
       if (row.truth_check) {
         const IdentificationOutcome& check = *row.truth_check;
         out << check.wrong_matches;
@@ -130,26 +160,37 @@ std::vector<FrameTableRow> readFrameTable(const std::string& path) {
   std::vector<std::string> header = csvRecord(text, at);
   std::string first;
   for (const auto& field : header) first += (first.empty() ? "" : ",") + field;
-  if (first != kHeader) throw InputError(path + ": not a starcal frame table (its first line is not '" + std::string(kHeader) + "')");
+  const bool with_pointings = first == kHeader;
+  if (!with_pointings && first != kHeaderWithoutPointings) {
+    throw InputError(path + ": not a starcal frame table (its first line is not '" + std::string(kHeader) + "')");
+  }
+  const std::size_t columns = with_pointings ? kColumns : kColumnsWithoutPointings;
   std::vector<FrameTableRow> rows;
   for (int line = 2; at < text.size(); ++line) {
     const std::vector<std::string> fields = csvRecord(text, at);
     const std::string where = path + ": line " + std::to_string(line);
-    if (fields.size() != 8) throw InputError(where + ": " + std::to_string(fields.size()) + " fields, not 8");
+    if (fields.size() != columns) {
+      throw InputError(where + ": " + std::to_string(fields.size()) + " fields, not " + std::to_string(columns));
+    }
     FrameTableRow& row = rows.emplace_back();
     row.index = countFrom(fields[0], where, "index");
     row.image = fields[1];
     row.status = statusFromString(fields[2], where);
     row.matches = countFrom(fields[3], where, "matches");
-    if (fields[4].empty()) continue;  // no truth
+    std::size_t truth_column = 4;
+    if (with_pointings) {
+      if (!fields[4].empty()) row.pointing = pointingFrom(fields, where);
+      truth_column = 10;
+    }
+    if (fields[truth_column].empty()) continue;  // no truth
     IdentificationOutcome& check = row.truth_check.emplace();
     check.solved = row.status == FrameStatus::kIdentified;
     check.matches = row.matches;
-    check.wrong_matches = countFrom(fields[4], where, "wrong_matches");
+    check.wrong_matches = countFrom(fields[truth_column], where, "wrong_matches");
     if (!check.allRight()) continue;
-    check.boresight_error_arcsec = numberFrom(fields[5], where, "boresight_error_arcsec");
-    check.roll_error_arcsec = numberFrom(fields[6], where, "roll_error_arcsec");
-    check.focal_scale_error = numberFrom(fields[7], where, "focal_scale_error");
+    check.boresight_error_arcsec = numberFrom(fields[truth_column + 1], where, "boresight_error_arcsec");
+    check.roll_error_arcsec = numberFrom(fields[truth_column + 2], where, "roll_error_arcsec");
+    check.focal_scale_error = numberFrom(fields[truth_column + 3], where, "focal_scale_error");
   }
   return rows;
 }

@@ -252,6 +252,8 @@ void summariseFrames(const RunResult& result, const BatchOutcome& batch, RunSumm
       summary.failures.push_back({fileName(r.image), batch.errors[i]});
     } else if (!r.id.solved) {
       summary.not_identified.push_back({fileName(r.image), r.id.reason, r.id.failure});
+    } else if (!result.simulate) {
+      summary.pointings.push_back({fileName(r.image), static_cast<int>(r.id.matches.size()), framePointing(r.id)});
     }
   }
 }
@@ -266,6 +268,7 @@ std::vector<FrameTableRow> frameTable(const RunResult& result, const std::vector
     row.image = fileName(r.image);
     row.status = !r.processed ? FrameStatus::kNotProcessed : r.id.solved ? FrameStatus::kIdentified : FrameStatus::kNotIdentified;
     row.matches = r.processed && r.id.solved ? static_cast<int>(r.id.matches.size()) : 0;
+    if (r.processed && r.id.solved) row.pointing = framePointing(r.id);
     if (r.processed && checked < truth_checks.size()) row.truth_check = truth_checks[checked++];
   }
   return rows;
@@ -712,6 +715,19 @@ nlohmann::json toJson(const RunSummary& summary) {
     j["residual_rms_true_camera_arcsec"] = summary.residual_rms_true_camera_arcsec;
   }
   if (summary.calibrations_combined_from_shards > 0) j["calibrations_combined_from_shards"] = summary.calibrations_combined_from_shards;
+  if (!summary.pointings.empty()) {
+    nlohmann::json& pointings = j["pointings"] = nlohmann::json::array();
+    for (const auto& [image, matched, p] : summary.pointings) {
+      pointings.push_back({{"image", image},
+                           {"matched_stars", matched},
+                           {"predicted_stars", p.predicted_stars},
+                           {"centre_ra_deg", p.centre_ra_deg},
+                           {"centre_dec_deg", p.centre_dec_deg},
+                           {"roll_deg", p.roll_deg},
+                           {"pixel_scale_arcsec", p.pixel_scale_arcsec},
+                           {"residual_rms_px", p.residual_rms_px}});
+    }
+  }
   return j;
 }
 

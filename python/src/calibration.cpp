@@ -153,13 +153,10 @@ std::string describe(const Calibration& calibration) {
   const CalibrationResult& r = calibration.result;
   const CameraModel& c = r.camera;
   const CalibrationQuality quality = assessCalibration(r);
-  char text[320];
-  std::snprintf(text, sizeof text,
-                "<starcal.Calibration %s/%s: %d frames, %d stars; f %.5f mm = %.1f px, cx %+.2f px, cy %+.2f px, q1 %.4e; "
-                "residual %.2f\" -> %.2f\"; quality %s>",
-                toString(r.model).c_str(), toString(r.selection).c_str(), r.frames, r.stars, c.focal_mm, c.focal_mm / c.pitch_mm,
-                c.cx_mm / c.pitch_mm, c.cy_mm / c.pitch_mm, c.q1, r.rms_before_arcsec, r.rms_after_arcsec,
-                quality.weak ? "weak" : "good");
+  char text[480];
+  std::snprintf(text, sizeof text, "<starcal.Calibration %s/%s: %d frames, %d stars; %s; residual %.2f\" -> %.2f\"; quality %s>",
+                toString(r.model).c_str(), toString(r.selection).c_str(), r.frames, r.stars, describeInPixels(c).c_str(),
+                r.rms_before_arcsec, r.rms_after_arcsec, quality.weak ? "weak" : "good");
   return text;
 }
 
@@ -188,6 +185,16 @@ JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q
       .def_property_readonly(
           "distortion", [](Self c) { return py::make_tuple(c.result.camera.q1, c.result.camera.q2, c.result.camera.q3); },
           "(q1, q2, q3): distorted = ideal (1 + q1 r^2 + q2 r^4 + q3 r^6), r in mm.")
+      .def_property_readonly(
+          "distortion_k",
+          [](Self c) {
+            const CameraInPixels px = cameraInPixels(c.result.camera);
+            return py::make_tuple(px.k1, px.k2, px.k3);
+          },
+          "(k1, k2, k3): the radial distortion as OpenCV's, in normalised coordinates (k1 = q1 f^2): no pixel pitch changes it.")
+      .def_property_readonly(
+          "pitch_known", [](Self c) { return c.result.camera.pitch_known; },
+          "False when the camera was known by its field of view alone: the mm values then rest on an assumed 0.005 mm pitch.")
       .def_property_readonly("parameters", [](Self c) { return c.result.parameters; }, "The fitted parameters' names, in order.")
       .def_property_readonly("values", [](Self c) { return byParameter(c.result, c.result.values); }, "Fitted value of each parameter.")
       .def_property_readonly(

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <unistd.h>
 
 #include "starcal/catalog.hpp"
@@ -60,6 +61,16 @@ TEST_F(Cli, UsageErrorsExitWithTwo) {
   const Outcome version = starcal("--version");
   EXPECT_EQ(version.exit_code, 0);
   EXPECT_EQ(version.output.rfind("starcal ", 0), 0u) << version.output;
+}
+
+TEST_F(Cli, AMisspeltOptionOrCommandIsAnsweredWithTheNearestName) {
+  expectError(starcal("run --from-image " + path("photos") + " --fov-deg 10"), 2, "did you mean --from-images?");
+  expectError(starcal("calibrate --modle joint x.id.json"), 2, "did you mean --model?");
+  expectError(starcal("calibrat x.id.json"), 2, "did you mean calibrate?");
+  // Nothing near: no guess.
+  const Outcome far = starcal("detect --completely-unknown x.png");
+  EXPECT_EQ(far.exit_code, 2);
+  EXPECT_EQ(far.output.find("did you mean"), std::string::npos) << far.output;
 }
 
 TEST_F(Cli, MissingEmptyDirectoryAndCorruptImages) {
@@ -402,6 +413,36 @@ TEST_F(Cli, FromImagesWithOnlyAFieldOfViewSolvesAndWritesAWcsPerFrame) {
   int wcs_files = 0;
   for (const auto& entry : fs::directory_iterator(path("out"))) wcs_files += entry.path().extension() == ".wcs";
   EXPECT_EQ(wcs_files, summary["frames_identified"].get<int>());
+  // No pitch was given: the calibration is printed in pixels and OpenCV's k1, never in the
+  // millimetres of a pitch nobody measured; the JSON says the pitch is assumed and gives pixels.
+  EXPECT_NE(outcome.output.find("joint all  : f "), std::string::npos) << outcome.output;
+  EXPECT_EQ(outcome.output.find(" mm"), std::string::npos) << outcome.output;
+  EXPECT_EQ(outcome.output.find("um)"), std::string::npos) << outcome.output;
+  const Json joint = readJsonFile(path("out/calibration_joint_all.json"));
+  EXPECT_FALSE(joint["camera"]["pitch_known"].get<bool>());
+  EXPECT_NEAR(joint["camera_px"]["focal_px"].get<double>(),
+              joint["camera"]["focal_mm"].get<double>() / joint["camera"]["pitch_mm"].get<double>(), 1e-9);
+  // Every identified frame's pointing in frames.csv and summary.json, as its .id.json has it.
+  std::ifstream table(path("out/frames.csv"));
+  std::string line;
+  std::getline(table, line);
+  EXPECT_EQ(line.rfind("index,image,status,matches,predicted_stars,centre_ra_deg,centre_dec_deg,roll_deg,pixel_scale_arcsec", 0), 0u);
+  int pointings = 0;
+  while (std::getline(table, line)) {
+    std::vector<std::string> fields;
+    std::stringstream row(line);
+    for (std::string field; std::getline(row, field, ',');) fields.push_back(field);
+    if (fields.size() < 7 || fields[2] != "identified") continue;
+    const std::string stem = fields[1].substr(0, fields[1].rfind('.'));
+    const Json id = readJsonFile(path("out/" + stem + ".id.json"));
+    EXPECT_NEAR(std::stod(fields[5]), id["centre_ra_deg"].get<double>(), 1e-9) << line;
+    EXPECT_NEAR(std::stod(fields[6]), id["centre_dec_deg"].get<double>(), 1e-9) << line;
+    const Json& listed = summary["pointings"].at(pointings);
+    EXPECT_EQ(listed["image"], fields[1]);
+    EXPECT_NEAR(listed["centre_ra_deg"].get<double>(), id["centre_ra_deg"].get<double>(), 1e-9);
+    ++pointings;
+  }
+  EXPECT_EQ(pointings, summary["frames_identified"].get<int>());
   expectError(starcal("run --from-images " + path("photos") + " --out " + path("out2")), 3, "--from-images needs the camera");
   expectError(starcal("run --from-images " + path("photos") + " --fov-deg 12 --sensor " + sensor + " --out " + path("out3")), 2,
               "excludes");

@@ -39,9 +39,15 @@ std::string exact(double value) {
 }
 
 // A sidecar without what only says where and when it was made.
+// Names, times and how the camera was told aside. Whether a pitch was given is how the camera
+// reached starcal (--fov-deg gives none, --focal-mm --pitch-mm one), not what was found: it
+// changes the units results are printed in, never a value.
 Json withoutProvenance(const std::string& path) {
   Json json = readJsonFile(path);
   for (const char* key : {"image", "spots_file", "time_ms"}) json.erase(key);
+  for (const char* camera : {"nominal_camera", "camera_estimate", "camera"}) {
+    if (json.contains(camera)) json[camera].erase("pitch_known");
+  }
   return json;
 }
 

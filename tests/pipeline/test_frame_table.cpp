@@ -35,10 +35,11 @@ TEST(FrameTable, EveryRowReadsBackExactlyWithAwkwardNames) {
   wrong.matches = 12;
   wrong.wrong_matches = 2;
   std::vector<FrameTableRow> rows(4);
-  rows[0] = {7, "frame_0007.png", FrameStatus::kIdentified, 58, right};
-  rows[1] = {8, "night, 2026 \"M42\".jpg", FrameStatus::kIdentified, 12, wrong};
-  rows[2] = {9, "empty.png", FrameStatus::kNotIdentified, 0, IdentificationOutcome{}};
-  rows[3] = {10, "broken.png", FrameStatus::kNotProcessed, 0, std::nullopt};
+  const FramePointing pointing{83.84031234567891, -5.301123456789012, 359.99999999999994, 20.610000000000003, 30, 0.1 + 0.7};
+  rows[0] = {7, "frame_0007.png", FrameStatus::kIdentified, 58, pointing, right};
+  rows[1] = {8, "night, 2026 \"M42\".jpg", FrameStatus::kIdentified, 12, pointing, wrong};
+  rows[2] = {9, "empty.png", FrameStatus::kNotIdentified, 0, std::nullopt, IdentificationOutcome{}};
+  rows[3] = {10, "broken.png", FrameStatus::kNotProcessed, 0, std::nullopt, std::nullopt};
   const std::string path = scratch() + "/frames.csv";
   writeFrameTable(path, rows);
   const std::vector<FrameTableRow> read = readFrameTable(path);
@@ -49,7 +50,15 @@ TEST(FrameTable, EveryRowReadsBackExactlyWithAwkwardNames) {
     EXPECT_EQ(read[k].status, rows[k].status);
     EXPECT_EQ(read[k].matches, rows[k].matches);
     ASSERT_EQ(read[k].truth_check.has_value(), rows[k].truth_check.has_value()) << k;
+    ASSERT_EQ(read[k].pointing.has_value(), rows[k].pointing.has_value()) << k;
   }
+  // Where a frame points, bit for bit too.
+  EXPECT_EQ(read[1].pointing->centre_ra_deg, pointing.centre_ra_deg);
+  EXPECT_EQ(read[1].pointing->centre_dec_deg, pointing.centre_dec_deg);
+  EXPECT_EQ(read[1].pointing->roll_deg, pointing.roll_deg);
+  EXPECT_EQ(read[1].pointing->pixel_scale_arcsec, pointing.pixel_scale_arcsec);
+  EXPECT_EQ(read[1].pointing->predicted_stars, 30);
+  EXPECT_EQ(read[1].pointing->residual_rms_px, 0.1 + 0.7);
   // Bit for bit: medians of a merged campaign come from these values.
   EXPECT_EQ(read[0].truth_check->boresight_error_arcsec, 14.580321214757889);
   EXPECT_EQ(read[0].truth_check->roll_error_arcsec, 0.1 + 0.2);
@@ -57,6 +66,18 @@ TEST(FrameTable, EveryRowReadsBackExactlyWithAwkwardNames) {
   EXPECT_TRUE(read[0].truth_check->allRight());
   EXPECT_EQ(read[1].truth_check->wrong_matches, 2);
   EXPECT_FALSE(read[2].truth_check->solved);
+}
+
+TEST(FrameTable, ATableWrittenBeforeThePointingColumnsStillReads) {
+  const std::string path = writeText("older.csv",
+                                     "index,image,status,matches,wrong_matches,boresight_error_arcsec,roll_error_arcsec,focal_scale_error\n"
+                                     "0,a.png,identified,5,0,1.5,2.5,0.001\n1,b.png,not identified,0,,,,\n");
+  const std::vector<FrameTableRow> rows = readFrameTable(path);
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_FALSE(rows[0].pointing.has_value());
+  ASSERT_TRUE(rows[0].truth_check.has_value());
+  EXPECT_EQ(rows[0].truth_check->boresight_error_arcsec, 1.5);
+  EXPECT_FALSE(rows[1].truth_check.has_value());
 }
 
 TEST(FrameTable, AnythingElseIsRefusedNamingTheFileAndLine) {

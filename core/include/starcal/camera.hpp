@@ -27,7 +27,27 @@ struct CameraModel {
   double q1 = 0.0;  // mm^-2
   double q2 = 0.0;  // mm^-4
   double q3 = 0.0;  // mm^-6
+  // False when nobody gave the pitch (a camera known by its field of view, or a sensor file
+  // without pitch_mm): pitch_mm is then kAssumedPitchMm, millimetres mean nothing to the user,
+  // and results are given in pixels and dimensionless distortion only.
+  bool pitch_known = true;
 };
+// The pitch taken when none is given: angles depend on focal/pitch alone.
+inline constexpr double kAssumedPitchMm = 0.005;
+
+// What a user without a pixel pitch reads: the camera in pixels, and its distortion as OpenCV's
+// k1-k3 in normalised coordinates (k1 = q1 f^2, k2 = q2 f^4, k3 = q3 f^6), which no pitch changes.
+struct CameraInPixels {
+  double focal_px = 0.0;
+  double principal_x_px = 0.0, principal_y_px = 0.0;  // image pixel coordinates, (0,0) the top-left pixel's centre
+  double k1 = 0.0, k2 = 0.0, k3 = 0.0;
+};
+CameraInPixels cameraInPixels(const CameraModel& camera);
+// The camera as every door prints it, pixels first:
+// "f 2851.6 px  principal point (253.0, 253.0) px  k1 -0.0123", and when the pitch is known the
+// millimetres beside: "f 2962.0 px (44.43024 mm)  principal point (526.5, 521.5) px
+// (+0.15002, +0.14969 mm)  k1 +0.9866 (q1 4.9978e-04 mm^-2)".
+std::string describeInPixels(const CameraModel& camera);
 
 // The camera's calibratable parameters, named: one layout for every fit of them (the calibration's
 // parameter vector is in this order; the identifier's fit puts the same parameters after its

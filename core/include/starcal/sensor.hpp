@@ -49,8 +49,8 @@ struct Sensor {
 
 // A real camera known by its size and field of view across the width (pinhole), or by its
 // focal length and pixel pitch. With only the field known the pitch is taken as 5 um: angles
-// depend on focal/pitch alone. Throws InputError (naming `what`) for impossible values.
-inline constexpr double kAssumedPitchMm = 0.005;
+// depend on focal/pitch alone (the camera says its pitch is not known). Throws InputError
+// (naming `what`) for impossible values.
 Sensor sensorFromFieldOfView(int width_px, int height_px, double fov_width_deg, const std::string& what);
 Sensor sensorFromFocalLength(int width_px, int height_px, double focal_mm, double pitch_mm, const std::string& what);
 

@@ -98,6 +98,14 @@ struct RunSummary {
   double residual_rms_true_camera_arcsec = 0.0;
   // A merge that combined its shards' fits instead of fitting again: how many (0: fitted).
   int calibrations_combined_from_shards = 0;
+  // Runs from images: where each identified frame points, in frame order (frames.csv holds the
+  // same for every run; a rendered campaign's summary would grow with its millions of frames).
+  struct Pointing {
+    std::string image;
+    int matched_stars = 0;
+    FramePointing pointing;
+  };
+  std::vector<Pointing> pointings;
 };
 nlohmann::json toJson(const RunSummary& summary);
 // The reason most frames were not identified for (the first full text of the most common kind),

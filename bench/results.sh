@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# Measures what docs/results.md reports and writes it: every figure there comes from the outputs
+# of the commands below (JSON, or the console a user sees), run on this checkout's build, and
+# the page is stamped with the date, the commit and the machine. The README quotes only figures
+# this page holds (tests/docs/manual.sh checks it).
+#
+# Usage: bash bench/results.sh [DIR...]   (after bash .ci/build; DIR: further folders of real
+#        frames with <stem>.reference.json solves, evaluated beside assets/real-frames)
+# Environment: STARCAL_RESULTS_QUICK=1 runs each evaluation small (a check of this script, not
+#        figures to publish: the page then says so).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+top=$(pwd)
+starcal=$top/build/starcal
+[ -x "$starcal" ] || { echo "bench/results.sh: no build/starcal (run bash .ci/build first)" >&2; exit 2; }
+quick=${STARCAL_RESULTS_QUICK:-0}
+scale() { if [ "$quick" = 1 ]; then echo "$2"; else echo "$1"; fi; }  # full size, quick size
+
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+raw=$work/raw
+mkdir -p "$raw"
+step() { printf 'bench/results.sh: %s\n' "$*" >&2; }
+
+# The worked example of the README, as a user runs it: four frames of one camera.
+step "worked example"
+mkdir -p "$work/cedar-frames"
+cp assets/real-frames/cedar_{crappy,orion2,orion_trees,roof}.jpg "$work/cedar-frames/"
+(cd "$work" && "$starcal" run --from-images cedar-frames/ --fov-deg 10.2 --out cedar-out --quiet) > "$raw/worked_example.txt"
+(cd "$work" && "$starcal" run --from-images cedar-frames/ --fov-deg 2:60 --out cedar-search --quiet) > "$raw/worked_example_search.txt" 2>&1
+
+# The main job on its defaults, three times: the range of its whole-process time, and the same
+# for a fixed control workload in the same sitting (the machine's state at the time).
+step "main job timings"
+for k in 1 2 3; do
+  /usr/bin/time -f '%e' -o "$raw/main_$k.time" "$starcal" run --frames "$(scale 100 10)" --out "$work/main-$k" --quiet > /dev/null
+  /usr/bin/time -f '%e' -o "$raw/control_$k.time" "$starcal" eval-detect --random 20 --seed 1 --out "$work/control-$k.json" > /dev/null
+done
+
+step "eval-detect"
+"$starcal" eval-detect --random "$(scale 200 20)" --seed 1 --out "$raw/eval_detect.json" > /dev/null
+step "eval-identify"
+"$starcal" eval-identify --random "$(scale 1000 50)" --seed 1 --out "$raw/eval_identify.json" > /dev/null
+"$starcal" eval-identify --random "$(scale 1000 50)" --seed 8007 --false-spots 5 --drop-fraction 0.2 \
+  --out "$raw/eval_identify_false_spots.json" > /dev/null
+step "experiment he2016"
+"$starcal" experiment he2016 --seeds "$(scale 5 2)" --frames "$(scale 100 10)" --out "$raw/experiment" > /dev/null
+step "eval-real"
+dirs=("assets/real-frames" "$@")
+for dir in "${dirs[@]}"; do
+  name=$(basename "$dir")
+  "$starcal" eval-real "$dir" --out "$raw/eval_real_$name.json" > "$raw/eval_real_$name.txt" 2>&1 || true
+done
+
+step "benchmarks"
+for bench in bench_detect bench_identify_calibrate; do
+  [ -x "build/bench/$bench" ] || continue
+  "build/bench/$bench" --benchmark_format=json --benchmark_repetitions="$(scale 5 1)" --benchmark_min_time=0.05 \
+    > "$raw/$bench.json" 2> /dev/null || true
+done
+
+step "writing docs/results.md"
+python3 bench/write_results.py "$raw" "$quick" > "$work/results.md"
+mv "$work/results.md" docs/results.md
+step "done: docs/results.md"

@@ -1,0 +1,187 @@
+#!/usr/bin/env python3
+"""docs/results.md from the raw outputs bench/results.sh collected (argv[1]); argv[2] is "1" for a
+quick run. Every figure printed here is read from those files: none is typed in."""
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+raw = Path(sys.argv[1])
+quick = len(sys.argv) > 2 and sys.argv[2] == "1"
+
+
+def load(name):
+    path = raw / name
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def text(name):
+    path = raw / name
+    return path.read_text().rstrip("\n") if path.exists() else None
+
+
+def machine():
+    cpu = "unknown processor"
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            cpu = line.split(":", 1)[1].strip()
+            break
+    memory_gib = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    return f"{os.cpu_count()} cores ({cpu}), {memory_gib:.0f} GiB, {platform.system()} {platform.release()}"
+
+
+def commit():
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
+        return head + (" with uncommitted changes" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def seconds_range(prefix):
+    times = sorted(float((raw / f"{prefix}_{k}.time").read_text().split()[-1]) for k in (1, 2, 3) if (raw / f"{prefix}_{k}.time").exists())
+    return f"{times[0]:.1f}–{times[-1]:.1f} s" if times else "not measured"
+
+
+out = []
+emit = out.append
+stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+emit("# Measured results")
+emit("")
+emit("Written by `bash bench/results.sh` from the outputs of the commands named in each section; "
+     "nothing here is typed by hand. Run it again to measure your machine.")
+emit("")
+emit(f"- measured: {stamp}")
+emit(f"- commit: {commit()}")
+emit(f"- machine: {machine()}")
+if quick:
+    emit("- **quick run** (STARCAL_RESULTS_QUICK=1): small evaluations that check the script; not figures to quote")
+emit("")
+
+emit("## The worked example (README, \"Real cameras\")")
+emit("")
+emit("`starcal run --from-images cedar-frames/ --fov-deg 10.2 --out cedar-out --quiet`, on the four "
+     "frames the README copies from `assets/real-frames`:")
+emit("")
+emit("```text")
+emit(text("worked_example.txt") or "(not run)")
+emit("```")
+emit("")
+emit("The same frames with no field given, `--fov-deg 2:60` (the search's line is on stderr):")
+emit("")
+emit("```text")
+emit(text("worked_example_search.txt") or "(not run)")
+emit("```")
+emit("")
+
+emit("## Whole-process times")
+emit("")
+emit("Three sittings of each, in turn; the control is a fixed workload (`eval-detect --random 20 --seed 1`) "
+     "that shows how busy the machine was meanwhile.")
+emit("")
+emit("| command | wall time, range of 3 |")
+emit("|---|---|")
+emit(f"| `starcal run` (the main job on its defaults{', 10 frames in a quick run' if quick else ''}) | {seconds_range('main')} |")
+emit(f"| control: `starcal eval-detect --random 20 --seed 1` | {seconds_range('control')} |")
+emit("")
+
+detect = load("eval_detect.json")
+if detect:
+    emit(f"## Detection: `starcal eval-detect --random {detect['frames']} --seed {detect['seed']}`")
+    emit("")
+    c = detect["centroid_snr_ge_20"]
+    emit(f"- centroid method {detect['method']}; completeness at SNR ≥ 10: {100 * detect['completeness_snr_ge_10']:.2f} % "
+         f"of {detect['stars_snr_ge_10']} stars; false detections {detect['false_detections_per_frame']:.3f} per frame")
+    emit(f"- centroid error at SNR ≥ 20: {c.get('rms_per_axis_px', float('nan')):.4f} px per axis, "
+         f"{c.get('rms_over_crlb', float('nan')):.3f} × the Cramér–Rao bound")
+    emit(f"- detection time per frame, median: {detect['detect_ms_median']:.3f} ms")
+    emit("")
+    emit("| SNR | stars | completeness | rms per axis (px) | CRLB (px) | rms / CRLB |")
+    emit("|---|---|---|---|---|---|")
+    for b in detect["by_snr"]:
+        if b["stars"]:
+            emit(f"| {b['bin']} | {b['stars']} | {100 * b['completeness']:.1f} % | {b['rms_per_axis_px']:.4f} | "
+                 f"{b['crlb_per_axis_px']:.4f} | {b['rms_over_crlb']:.3f} |")
+    emit("")
+
+for name, title in (("eval_identify.json", "Identification"), ("eval_identify_false_spots.json", "Identification with clutter")):
+    e = load(name)
+    if not e:
+        continue
+    flags = f"--random {e['frames']} --seed {e['seed']}"
+    if e["false_spots_per_frame"]:
+        flags += f" --false-spots {e['false_spots_per_frame']}"
+    if e["drop_fraction"]:
+        flags += f" --drop-fraction {e['drop_fraction']:g}"
+    emit(f"## {title}: `starcal eval-identify {flags}`")
+    emit("")
+    emit(f"- solved {e['solved_correct_ge_5_matches']} of {e['frames']} frames with ≥ 5 right matches "
+         f"({100 * e['solved_rate']:.2f} %); frames with a wrong match: {e['frames_with_any_wrong_match']}")
+    emit(f"- boresight error median {e['boresight_error_arcsec_median']:.2f}″ (95 % {e['boresight_error_arcsec_p95']:.2f}″), "
+         f"roll median {e['roll_error_arcsec_median']:.2f}″")
+    emit(f"- time per frame: median {e['time_ms_median']:.2f} ms, 99 % {e['time_ms_p99']:.2f} ms; pattern database "
+         f"{e['database_megabytes']:.1f} MB, {e['database_patterns']} patterns")
+    emit("")
+
+rows = load("experiment/table.json")
+if rows:
+    emit("## The paper's Table 2 through the whole pipeline: `starcal experiment he2016`")
+    emit("")
+    emit("| variant | model | selection | seeds × frames | pairs | Δf estimated (mm) | error (µm) | spread over seeds (µm) | paper Δf (mm) |")
+    emit("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        if not r.get("determined", True):
+            emit(f"| {r['variant']} | {r['model']} | {r['selection']} | | | not determined: {r['reason']} | | | |")
+            continue
+        paper = f"{r['paper_df_mm']:.4f}" if r.get("paper_df_mm", -1) >= 0 else ""
+        emit(f"| {r['variant']} | {r['model']} | {r['selection']} | {r['seeds']} × {r['frames']} | {r['pairs']} | "
+             f"{r['estimated_df_mm']:.4f} | {1e3 * r['error_mm']:+.1f} | {1e3 * r['spread_over_seeds_mm']:.1f} | {paper} |")
+    emit("")
+    paper_md = raw / "experiment" / "paper.md"
+    if paper_md.exists():
+        emit("The paper's own computation (per-frame fits averaged), from `paper.md` beside the table:")
+        emit("")
+        for line in paper_md.read_text().splitlines():
+            emit(line.replace("# ", "### ", 1) if line.startswith("# ") else line)
+        emit("")
+
+reals = sorted(raw.glob("eval_real_*.json"))
+if reals:
+    emit("## Real frames: `starcal eval-real DIR`")
+    emit("")
+    emit("Each frame against the independent solve beside it (`<stem>.reference.json`); the folders by name.")
+    emit("")
+    for path in reals:
+        name = path.stem[len("eval_real_"):]
+        console = text(f"eval_real_{name}.txt")
+        emit(f"### {name}")
+        emit("")
+        emit("```text")
+        emit(console or "(no output)")
+        emit("```")
+        emit("")
+
+benches = [(p.stem, json.loads(p.read_text())) for p in sorted(raw.glob("bench_*.json")) if p.stat().st_size]
+if benches:
+    emit("## Benchmarks (Google Benchmark, `build/bench/*`)")
+    emit("")
+    emit("Median and range over the repetitions, one core.")
+    emit("")
+    emit("| benchmark | median | min–max |")
+    emit("|---|---|---|")
+    for name, data in benches:
+        runs = {}
+        for b in data.get("benchmarks", []):
+            if b.get("run_type") == "iteration":
+                runs.setdefault(b["run_name"], []).append((b["real_time"], b["time_unit"]))
+        for run, values in runs.items():
+            times = sorted(v for v, _ in values)
+            unit = values[0][1]
+            emit(f"| `{name}/{run}` | {times[len(times) // 2]:.3g} {unit} | {times[0]:.3g}–{times[-1]:.3g} {unit} |")
+    emit("")
+
+print("\n".join(out))
