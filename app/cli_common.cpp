@@ -117,8 +117,10 @@ CLI::Validator fieldOfViewValidator() {
         if (fieldRangeFromString(text)) return;
         char* end = nullptr;
         const double width = std::strtod(text.c_str(), &end);
-        if (text.empty() || *end != '\0' || !(width >= 0.5 && width <= 170.0)) {
-          throw InputError("--fov-deg: '" + text + "' is neither a field of view W nor a range MIN:MAX, in [0.5, 170] deg");
+        if (text.empty() || *end != '\0' || !(width >= 0.5 && width <= kWidestFieldOfViewDeg)) {
+          char limit[32];
+          std::snprintf(limit, sizeof limit, "%g", kWidestFieldOfViewDeg);
+          throw InputError("--fov-deg: '" + text + "' is neither a field of view W nor a range MIN:MAX, in [0.5, " + limit + "] deg");
         }
       },
       "--fov-deg", "W or MIN:MAX");

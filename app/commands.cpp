@@ -304,6 +304,7 @@ struct ExperimentCommand {
   std::string name, sensor = kDefaultSensor, catalog = kAutomaticCatalog, out = "experiment-he2016";
   int frames = 100, seeds = 5;
   std::uint64_t seed = 1;
+  std::optional<double> deep_magnitude;
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent) {
@@ -314,19 +315,35 @@ struct ExperimentCommand {
     app->add_option("--frames", frames, "Frames per run")->check(CLI::Range(2, 10000))->capture_default_str();
     app->add_option("--seeds", seeds, "Repetitions of Variant B with seeds seed, seed+1, ...")->check(CLI::Range(1, 100))->capture_default_str();
     app->add_option("--seed", seed, "First seed")->check(seedValidator())->capture_default_str();
-    app->add_option("--out", out, "Output folder (table.md, table.json)")->capture_default_str();
+    app->add_option("--deep-magnitude", deep_magnitude,
+                    "Faintest star of the paper's computation with the deep catalog (default: the shallowest that "
+                    "gives every case " + std::to_string(kStarsPerCaseWanted) + " stars at the paper's pointing)")
+        ->check(CLI::Range(6.0, kDeepCatalogDepth));
+    app->add_option("--out", out, "Output folder (table.md, table.json; paper.md, paper.json, bands.svg, bands-joint.svg, report.html)")
+        ->capture_default_str();
   }
 
   int run() const {
     const Sensor sensor_model = loadSensor(sensor);
     createDirectories(out);
-    const auto rows = runHe2016Experiment(sensor_model, catalogFor(catalog, sensor_model.nominal, defaultPatternCacheDir()), frames, seeds, seed, [](const std::string& line) {
-      std::fprintf(stderr, "experiment: %s\n", line.c_str());
-    });
+    const StarCatalog sky = catalogFor(catalog, sensor_model.nominal, defaultPatternCacheDir());
+    const auto progress = [](const std::string& line) { std::fprintf(stderr, "experiment: %s\n", line.c_str()); };
+    const auto rows = runHe2016Experiment(sensor_model, sky, frames, seeds, seed, progress);
     const std::string markdown = he2016TableMarkdown(rows, sensor_model);
     writeFileAtomically(joinPath(out, "table.md"), markdown);
     writeJsonFile(joinPath(out, "table.json"), toJson(rows));
     std::printf("%s", markdown.c_str());
+    const PaperComputationOptions paper_options{frames, seeds, seed, deep_magnitude};
+    const auto paper = runHe2016PaperComputation(sensor_model, sky, catalogFor(kDeepCatalog, sensor_model.nominal, defaultPatternCacheDir()),
+                                                 paper_options, progress);
+    const std::string paper_markdown = he2016PaperMarkdown(paper, sensor_model);
+    const std::string curve = he2016BandCurveSvg(paper), joint_curve = he2016JointBandCurveSvg(paper);
+    writeFileAtomically(joinPath(out, "paper.md"), paper_markdown);
+    writeJsonFile(joinPath(out, "paper.json"), toJson(paper));
+    writeFileAtomically(joinPath(out, "bands.svg"), curve);
+    writeFileAtomically(joinPath(out, "bands-joint.svg"), joint_curve);
+    writeFileAtomically(joinPath(out, "report.html"), he2016ExperimentHtml(paper_markdown, curve + joint_curve));
+    std::printf("\n%s", paper_markdown.c_str());
     return 0;
   }
 };

@@ -31,7 +31,8 @@ Sensor searchedSensor(const CameraFlags& camera, const std::vector<std::string>&
 }
 
 // Rendering needs a sensor file (default he2016); real images need the camera said, never assumed.
-Sensor runSensor(const CameraFlags& camera, const std::string& from_images, const std::string& catalog) {
+Sensor runSensor(const CameraFlags& camera, const std::string& from_images, const std::vector<std::string>& images,
+                 const std::string& catalog) {
   if (from_images.empty()) {
     if (camera.givesGeometry() || camera.searchesField()) {
       throw InputError("--fov-deg and --focal-mm describe a real camera for --from-images; rendering needs a --sensor file");
@@ -44,7 +45,6 @@ Sensor runSensor(const CameraFlags& camera, const std::string& from_images, cons
   }
   // The pixel count from the first image that reads: a bad file that sorts first is skipped
   // later like any bad frame, not the end of the run.
-  const std::vector<std::string> images = imagesIn(from_images);
   if (camera.searchesField()) return searchedSensor(camera, images, catalog);
   for (const std::string& path : images) {
     try {
@@ -164,14 +164,39 @@ int RunCommand::run() {
   if (!save_frames.empty()) options.save_frames = saveFramesFromString(save_frames);
   if (!shard.empty()) options.shard = shardFromString(shard);
   options.focal_tolerance = focal_tolerance_percent / 100.0;
-  options.sensor = runSensor(camera, options.from_images, options.catalog);
+  if (options.simulate()) return runOne(options, {});
+  for (const std::string& line : ignoredIn(options.from_images)) std::fprintf(stderr, "starcal: note: %s\n", line.c_str());
+  const std::vector<ImageGroup> groups = imagesBySize(imagesIn(options.from_images));
+  requireOneCameraUnlessSearched(options.from_images, groups, camera.searchesField());
+  if (groups.size() == 1) return runOne(options, groups.front().images);
+  // Several cameras, each field searched: one run of each into a folder of its own.
+  std::fprintf(stderr, "starcal: %s: %s; each is searched and calibrated on its own, into %s/<size>/\n", options.from_images.c_str(),
+               describeImageGroups(groups).c_str(), options.out.c_str());
+  int worst = 0;
+  for (const ImageGroup& group : groups) {
+    RunOptions one = options;
+    one.image_size = group.size;
+    one.out = cameraRunFolder(options.out, group.size);
+    std::printf("\n== camera %s (%zu frames) ==\n", sizeLabel(group.size).c_str(), group.images.size());
+    int code = 0;
+    try {
+      code = runOne(one, group.images);
+    } catch (const NoSolutionError& error) {
+      std::fprintf(stderr, "starcal: no solution for the %s frames: %s\n", sizeLabel(group.size).c_str(), error.what());
+      code = static_cast<int>(ExitCode::kNoSolution);
+    }
+    if (code == kInterruptedExitCode) return code;
+    worst = std::max(worst, code);
+  }
+  return worst;
+}
+
+int RunCommand::runOne(RunOptions& options, const std::vector<std::string>& images) {
+  options.sensor = runSensor(camera, options.from_images, images, options.catalog);
   options.sensor_label = camera.label(kRenderingSensor);
   options.cache_dir = defaultPatternCacheDir();
   options.catalog = resolvedCatalogChoice(options.catalog, options.sensor.nominal);
-  const int all_frames = options.simulate() ? options.frames : static_cast<int>(imagesIn(options.from_images).size());
-  if (!options.simulate()) {
-    for (const std::string& line : ignoredIn(options.from_images)) std::fprintf(stderr, "starcal: note: %s\n", line.c_str());
-  }
+  const int all_frames = options.simulate() ? options.frames : static_cast<int>(images.size());
   Progress progress("frames", options.shard.end(all_frames) - options.shard.begin(all_frames), quiet);
   RunResult result = runPipeline(options, batchHooks(progress));
   progress.finish();
@@ -194,11 +219,13 @@ void MergeCommand::add(CLI::App& parent) {
   app->add_flag("--combine", combine, "Combine the shards' own fits through their normal equations, without reading the frames "
                                       "(the default beyond 10 000 frames)")
       ->excludes(refit_flag);
+  app->add_flag("--allow-disagreement", allow_disagreement,
+                "Combine shards whose fits disagree beyond chance (refused otherwise); their calibrations are then weak");
 }
 
 int MergeCommand::run() const {
   const MergeCalibration calibration = refit ? MergeCalibration::kRefit : combine ? MergeCalibration::kCombine : MergeCalibration::kAutomatic;
-  RunResult result = mergeShards(shards, out, catalog, force, calibration);
+  RunResult result = mergeShards(shards, out, catalog, force, calibration, allow_disagreement);
   return reportAndExit(result, out);
 }
 

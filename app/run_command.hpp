@@ -21,13 +21,17 @@ struct RunCommand {
   void add(CLI::App& parent);
   // 0; 3 when some frames could not be processed; 4 when none was identified; 130 when interrupted.
   int run();
+
+ private:
+  // One run of one camera: rendered (no images), or of the images given (one size).
+  int runOne(RunOptions& options, const std::vector<std::string>& images);
 };
 
 // `starcal merge`: shards of one run combined as if one run had made them.
 struct MergeCommand {
   std::vector<std::string> shards;
   std::string out, catalog = kAutomaticCatalog;
-  bool force = false, refit = false, combine = false;
+  bool force = false, refit = false, combine = false, allow_disagreement = false;
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent);

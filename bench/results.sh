@@ -18,7 +18,9 @@ scale() { if [ "$quick" = 1 ]; then echo "$2"; else echo "$1"; fi; }  # full siz
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-raw=$work/raw
+# The raw outputs stay in build/results-raw (this run's only), to be read or formatted again.
+raw=build/results-raw
+rm -rf "$raw"
 mkdir -p "$raw"
 step() { printf 'bench/results.sh: %s\n' "$*" >&2; }
 
@@ -32,9 +34,16 @@ cp assets/real-frames/cedar_{crappy,orion2,orion_trees,roof}.jpg "$work/cedar-fr
 # The main job on its defaults, three times: the range of its whole-process time, and the same
 # for a fixed control workload in the same sitting (the machine's state at the time).
 step "main job timings"
+timed() {  # timed FILE COMMAND...: the command's wall time in seconds, into FILE
+  local file=$1 start
+  shift
+  start=$(date +%s.%N)
+  "$@" > /dev/null
+  awk -v start="$start" -v end="$(date +%s.%N)" 'BEGIN { printf "%.3f\n", end - start }' > "$file"
+}
 for k in 1 2 3; do
-  /usr/bin/time -f '%e' -o "$raw/main_$k.time" "$starcal" run --frames "$(scale 100 10)" --out "$work/main-$k" --quiet > /dev/null
-  /usr/bin/time -f '%e' -o "$raw/control_$k.time" "$starcal" eval-detect --random 20 --seed 1 --out "$work/control-$k.json" > /dev/null
+  timed "$raw/main_$k.time" "$starcal" run --frames "$(scale 100 10)" --out "$work/main-$k" --quiet
+  timed "$raw/control_$k.time" "$starcal" eval-detect --random 20 --seed 1 --out "$work/control-$k.json"
 done
 
 step "eval-detect"
@@ -46,10 +55,13 @@ step "eval-identify"
 step "experiment he2016"
 "$starcal" experiment he2016 --seeds "$(scale 5 2)" --frames "$(scale 100 10)" --out "$raw/experiment" > /dev/null
 step "eval-real"
-dirs=("assets/real-frames" "$@")
-for dir in "${dirs[@]}"; do
+# Named by position: the shipped frames first, then each further folder by its own name.
+"$starcal" eval-real assets/real-frames --out "$raw/eval_real_1_shipped.json" > "$raw/eval_real_1_shipped.txt" 2>&1 || true
+k=2
+for dir in "$@"; do
   name=$(basename "$dir")
-  "$starcal" eval-real "$dir" --out "$raw/eval_real_$name.json" > "$raw/eval_real_$name.txt" 2>&1 || true
+  "$starcal" eval-real "$dir" --out "$raw/eval_real_${k}_$name.json" > "$raw/eval_real_${k}_$name.txt" 2>&1 || true
+  k=$((k + 1))
 done
 
 step "benchmarks"
@@ -58,6 +70,11 @@ for bench in bench_detect bench_identify_calibrate; do
   "build/bench/$bench" --benchmark_format=json --benchmark_repetitions="$(scale 5 1)" --benchmark_min_time=0.05 \
     > "$raw/$bench.json" 2> /dev/null || true
 done
+
+# The README's set-up commands, when bench/setup_times.sh has timed them (a fresh clone and a
+# whole build: too long to repeat here every time).
+setup=${STARCAL_SETUP_TIMES:-build/setup_times.json}
+[ -f "$setup" ] && cp "$setup" "$raw/setup_times.json"
 
 step "writing docs/results.md"
 python3 bench/write_results.py "$raw" "$quick" > "$work/results.md"

@@ -44,7 +44,7 @@ def commit():
 
 def seconds_range(prefix):
     times = sorted(float((raw / f"{prefix}_{k}.time").read_text().split()[-1]) for k in (1, 2, 3) if (raw / f"{prefix}_{k}.time").exists())
-    return f"{times[0]:.1f}–{times[-1]:.1f} s" if times else "not measured"
+    return f"{times[0]:.2f}–{times[-1]:.2f} s" if times else "not measured"
 
 
 out = []
@@ -60,6 +60,24 @@ emit(f"- commit: {commit()}")
 emit(f"- machine: {machine()}")
 if quick:
     emit("- **quick run** (STARCAL_RESULTS_QUICK=1): small evaluations that check the script; not figures to quote")
+emit("")
+
+def minutes(seconds):
+    whole = int(round(seconds))
+    return f"{whole // 60} min {whole % 60} s" if whole >= 60 else f"{whole} s"
+
+
+setup = load("setup_times.json")
+emit("## Set-up (the README's two commands)")
+emit("")
+if setup:
+    emit(f"Timed by `bash bench/setup_times.sh` on a fresh clone of commit {setup['commit']} with no further real frames beside it, "
+         "the Debian packages already installed (a fresh machine adds their download):")
+    emit("")
+    emit(f"- the first (install, build `starcal`, run the main job): **{minutes(setup['first_command_s'])}**")
+    emit(f"- the second (build the rest, run every test): **{minutes(setup['second_command_s'])}** ({setup['tests']})")
+else:
+    emit("Not timed in this run: `bash bench/setup_times.sh build/setup_times.json` times them on a fresh clone.")
 emit("")
 
 emit("## The worked example (README, \"Real cameras\")")
@@ -96,8 +114,8 @@ if detect:
     c = detect["centroid_snr_ge_20"]
     emit(f"- centroid method {detect['method']}; completeness at SNR ≥ 10: {100 * detect['completeness_snr_ge_10']:.2f} % "
          f"of {detect['stars_snr_ge_10']} stars; false detections {detect['false_detections_per_frame']:.3f} per frame")
-    emit(f"- centroid error at SNR ≥ 20: {c.get('rms_per_axis_px', float('nan')):.4f} px per axis, "
-         f"{c.get('rms_over_crlb', float('nan')):.3f} × the Cramér–Rao bound")
+    emit(f"- centroid error at SNR ≥ 20: {c['rms_per_axis_px']:.4f} px per axis over {c['stars']} stars, "
+         f"{c['rms_per_axis_px'] / c['crlb_per_axis_px']:.3f} × the Cramér–Rao bound ({c['crlb_per_axis_px']:.4f} px)")
     emit(f"- detection time per frame, median: {detect['detect_ms_median']:.3f} ms")
     emit("")
     emit("| SNR | stars | completeness | rms per axis (px) | CRLB (px) | rms / CRLB |")
@@ -158,7 +176,8 @@ if reals:
     for path in reals:
         name = path.stem[len("eval_real_"):]
         console = text(f"eval_real_{name}.txt")
-        emit(f"### {name}")
+        label = name.split("_", 1)[1]
+        emit("### the frames shipped in `assets/real-frames`" if label == "shipped" else f"### a further set: {label}")
         emit("")
         emit("```text")
         emit(console or "(no output)")

@@ -40,7 +40,7 @@ add_test(NAME Report.RendersInHeadlessChromium
                  ${CMAKE_BINARY_DIR}/test-artifacts)
 set_tests_properties(Report.RendersInHeadlessChromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 
-starcal_test(cli_tests cli/test_cli.cpp)
+starcal_test(cli_tests cli/test_cli.cpp cli/test_experiment_cli.cpp)
 target_compile_definitions(cli_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>")
 add_dependencies(cli_tests starcal)
 add_test(NAME Run.InterruptedAndResumedEqualsUninterrupted
@@ -62,7 +62,7 @@ target_compile_definitions(golden_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:st
 add_dependencies(golden_tests starcal)
 
 # Frame views: sidecars, legend, label layout.
-starcal_test(report_tests report/test_inspect.cpp)
+starcal_test(report_tests report/test_inspect.cpp report/test_paper_table.cpp)
 target_link_libraries(report_tests PRIVATE starcal_report)
 add_test(NAME Run.FourShardsMergedEqualOneRun COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/shard_merge.sh $<TARGET_FILE:starcal>)
 set_tests_properties(Run.FourShardsMergedEqualOneRun PROPERTIES TIMEOUT 300)

@@ -77,6 +77,7 @@ CalibrationQuality assessCalibration(const CalibrationResult& r) {
                   r.rms_after_arcsec, r.rms_after_arcsec / r.rms_expected_arcsec, r.rms_expected_arcsec);
     q.warnings.push_back(text);
   }
+  q.warnings.insert(q.warnings.end(), r.known_problems.begin(), r.known_problems.end());
   q.weak = !q.warnings.empty();
   return q;
 }

@@ -40,6 +40,17 @@ std::vector<int> freeParameters(const CalibrationOptions& options) {
   return free;
 }
 
+// Where the fit starts, and so what a parameter it does not fit keeps: the nominal camera's value
+// (a user's nominal q1 survives --hold q1). The paper's model has no distortion (eqs. 1-6): its q
+// are 0 whatever the nominal camera says.
+Vector6 startingParameters(const CameraModel& nominal, CalibrationModel model) {
+  const bool with_distortion = model == CalibrationModel::kJoint;
+  Vector6 theta;
+  theta << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, with_distortion ? nominal.q1 : 0.0, with_distortion ? nominal.q2 : 0.0,
+      with_distortion ? nominal.q3 : 0.0;
+  return theta;
+}
+
 // Too few distinct stars or pairs determine nothing: said before any iteration.
 void requireEnoughData(const std::vector<CalibrationFrame>& frames, const CalibrationResult& result, const std::string& what) {
   std::vector<StarId> distinct;
@@ -120,8 +131,7 @@ struct Solution {
 };
 Solution solve(const PairSystem& system, const CameraModel& nominal, const std::vector<int>& free, const CalibrationOptions& options,
               CalibrationResult& result, const std::string& what) {
-  Vector6 theta;
-  theta << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, 0.0, 0.0, 0.0;
+  Vector6 theta = startingParameters(nominal, options.model);
   const int n_free = static_cast<int>(free.size());
   double robust_scale = 0.0;
   // While the median moves by more than its window (the first steps), the residuals are kept so

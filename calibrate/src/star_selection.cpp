@@ -12,11 +12,6 @@ namespace starcal {
 namespace calib {
 namespace {
 
-double incidenceAngle(const CameraModel& nominal, const CalibrationStar& star) {
-  const Eigen::Vector2d m = distortedMm(nominal, star);
-  return std::atan2(m.norm(), nominal.focal_mm);
-}
-
 bool selected(StarSelection selection, double alpha, double beta, double gamma) {
   switch (selection) {
     case StarSelection::kCase1: return alpha < beta;
@@ -38,7 +33,7 @@ std::vector<CalibrationFrame> selectStars(const std::vector<CalibrationFrame>& i
   for (const auto& frame : input_frames) {
     CalibrationFrame kept{frame.name, {}, frame.residual_rms_px};
     for (const auto& star : frame.stars) {
-      if (selected(options.selection, incidenceAngle(nominal, star), beta, gamma)) kept.stars.push_back(star);
+      if (selected(options.selection, incidenceAngleRad(nominal, star), beta, gamma)) kept.stars.push_back(star);
     }
     if (kept.stars.size() >= 2) frames.push_back(std::move(kept));
   }
@@ -46,6 +41,16 @@ std::vector<CalibrationFrame> selectStars(const std::vector<CalibrationFrame>& i
 }
 
 }  // namespace calib
+
+double incidenceAngleRad(const CameraModel& nominal, const CalibrationStar& star) {
+  const Eigen::Vector2d m = calib::distortedMm(nominal, star);
+  return std::atan2(m.norm(), nominal.focal_mm);
+}
+
+bool selectionKeeps(const CalibrationOptions& options, const CameraModel& nominal, const CalibrationStar& star) {
+  const double beta = betaMaxRad(options.q1_for_beta, nominal.focal_mm, options.epsilon_mm);
+  return calib::selected(options.selection, incidenceAngleRad(nominal, star), beta, options.gamma_deg * kDegToRad);
+}
 
 double betaMaxRad(double q1, double focal_mm, double epsilon_mm) {
   return std::atan(std::sqrt(epsilon_mm / (q1 * focal_mm * focal_mm * focal_mm)));

@@ -4,8 +4,28 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <mutex>
+#include <set>
+
+#include "starcal/error.hpp"
 
 namespace starcal {
+namespace {
+
+// The largest limit taken, a petabyte: more is a typing mistake, and beyond 2^64 bytes the
+// conversion would wrap (1e30 became 0, which emptied the cache).
+constexpr double kLargestCacheLimitMb = 1e9;
+constexpr std::uint64_t kDefaultCacheLimitBytes = 512ull * 1000 * 1000;
+
+// The cache files this process wrote or mapped (their paths, normalised).
+std::mutex kept_mutex;
+std::set<std::string>& keptFiles() {
+  static std::set<std::string> kept;
+  return kept;
+}
+std::string normalised(const std::string& path) { return std::filesystem::path(path).lexically_normal().string(); }
+
+}  // namespace
 
 bool isStarcalCacheFile(const std::string& name) {
   const bool ours = name.rfind("patterns-", 0) == 0 || name.rfind("deep-catalog-", 0) == 0 || name.rfind("bsc-motions-", 0) == 0;
@@ -38,21 +58,30 @@ int clearCache(const std::string& cache_dir) {
 }
 
 std::uint64_t cacheLimitBytes() {
-  if (const char* text = std::getenv("STARCAL_CACHE_LIMIT_MB"); text && *text) {
-    char* end = nullptr;
-    const double mb = std::strtod(text, &end);
-    if (end != text && *end == '\0' && mb >= 0.0) return static_cast<std::uint64_t>(mb * 1e6);
+  const char* text = std::getenv("STARCAL_CACHE_LIMIT_MB");
+  if (!text || !*text) return kDefaultCacheLimitBytes;
+  char* end = nullptr;
+  const double mb = std::strtod(text, &end);
+  if (end == text || *end != '\0' || !(mb >= 0.0 && mb <= kLargestCacheLimitMb)) {  // also inf and nan
+    throw UsageError(std::string("STARCAL_CACHE_LIMIT_MB: '") + text +
+                     "' is not a number of megabytes from 0 to 1e9; give one, or unset it for the default, 512");
   }
-  return 512ull * 1000 * 1000;
+  return static_cast<std::uint64_t>(mb * 1e6);
+}
+
+void keepWhileRunning(const std::string& path) {
+  const std::lock_guard<std::mutex> lock(kept_mutex);
+  keptFiles().insert(normalised(path));
 }
 
 void evictOldestBeyond(const std::string& cache_dir, std::uint64_t limit_bytes, const std::string& keep) {
   std::vector<CacheEntry> entries = cacheEntries(cache_dir);  // newest first
   std::uint64_t total = 0;
   for (const auto& entry : entries) total += entry.bytes;
-  const std::filesystem::path kept = std::filesystem::path(keep).lexically_normal();
+  keepWhileRunning(keep);
+  const std::lock_guard<std::mutex> lock(kept_mutex);
   for (auto it = entries.rbegin(); it != entries.rend() && total > limit_bytes; ++it) {
-    if (std::filesystem::path(it->path).lexically_normal() == kept) continue;
+    if (keptFiles().count(normalised(it->path)) > 0) continue;
     std::error_code error;
     // Another process may be reading it: its mapping stays valid after the unlink (POSIX).
     if (std::filesystem::remove(it->path, error)) total -= it->bytes;

@@ -209,6 +209,7 @@ constexpr char kDeepMotions[] = "Hipparcos and Tycho-2's, from stellarium-data's
 // Writes a cache file whole or not at all; a cache that cannot be written costs time on the next
 // call, nothing else.
 void storeInCache(const std::string& cache_dir, const std::string& path, const std::string& bytes) {
+  const std::uint64_t limit = cacheLimitBytes();  // a bad limit is told, not swallowed below
   try {
     std::error_code error;
     std::filesystem::create_directories(cache_dir, error);
@@ -218,7 +219,7 @@ void storeInCache(const std::string& cache_dir, const std::string& path, const s
       out.close();
       if (!out) throw std::runtime_error(path + ": cannot write the cache file");
     });
-    evictOldestBeyond(cache_dir, cacheLimitBytes(), path);
+    evictOldestBeyond(cache_dir, limit, path);
   } catch (const std::exception&) {
   }
 }

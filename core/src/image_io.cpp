@@ -172,20 +172,45 @@ std::string decode(const std::string& path, plugin::DecodedImage& decoded) {
 
 bool imagePluginLoaded() { return plugin_needed; }
 
-LoadedImage loadImage(const std::string& path) {
+namespace {
+
+// What no reader may open: opening a FIFO waits for a writer, a device may never end.
+void refuseWhatIsNoImageFile(const std::string& path) {
   std::error_code error;
   const auto status = std::filesystem::status(path, error);
   if (!std::filesystem::exists(status)) throw InputError(path + ": no such file");
   if (std::filesystem::is_directory(status)) throw InputError(path + ": is a directory, not an image");
-  // Refused before any reader opens it: opening a FIFO waits for a writer, a device may never end.
   refuseIfNotRegularFile(path, status);
   if (std::filesystem::file_size(path, error) == 0) throw InputError(path + ": file is empty");
+}
+
+}  // namespace
+
+LoadedImage loadImage(const std::string& path) {
+  refuseWhatIsNoImageFile(path);
   plugin::DecodedImage decoded;
   if (const std::string failure = decode(path, decoded); !failure.empty()) throw InputError(failure);
   if (decoded.width <= 0 || decoded.height <= 0 || decoded.channels <= 0) throw InputError(path + ": image has no pixels");
   LoadedImage loaded = fromDecoded(path, decoded);
   loaded.date = imageDate(path);
   return loaded;
+}
+
+ImageSize imageSize(const std::string& path) {
+  refuseWhatIsNoImageFile(path);
+  unsigned char start[8] = {};
+  const std::size_t size = firstBytes(path, start);
+  std::optional<std::pair<int, int>> header;
+  if (png::isPngStart(start, size)) {
+    header = png::size(path);
+  } else if (jpeg::isJpegStart(start, size)) {
+    header = jpeg::size(path);
+  } else if (tiff::isTiffStart(start, size)) {
+    header = tiff::size(path);
+  }
+  if (header) return {header->first, header->second};
+  const LoadedImage image = loadImage(path);  // other formats, and the reason a header is bad
+  return {image.image.width, image.image.height};
 }
 
 double saturationLevelOf(const LoadedImage& loaded) {

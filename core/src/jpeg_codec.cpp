@@ -123,6 +123,13 @@ bool isJpegStart(const unsigned char* start, std::size_t size) {
   return size >= 3 && start[0] == 0xFF && start[1] == 0xD8 && start[2] == 0xFF;
 }
 
+std::optional<std::pair<int, int>> size(const std::string& path) {
+  const auto decoder = std::make_unique<Decoder>();
+  decoder->file = std::fopen(path.c_str(), "rb");
+  if (!decoder->file || !readHeader(*decoder)) return std::nullopt;
+  return std::pair{static_cast<int>(decoder->info.image_width), static_cast<int>(decoder->info.image_height)};
+}
+
 std::optional<std::string> read(const std::string& path, const plugin::SizeLimits& limits, plugin::DecodedImage& out) {
   const auto decoder = std::make_unique<Decoder>();
   decoder->file = std::fopen(path.c_str(), "rb");

@@ -3,6 +3,7 @@
 // apps) deliver JPEG, and a one-shot `starcal detect x.jpg` must not wait for the image plugin
 // (image_plugin.hpp) and OpenImageIO's 250 libraries. Internal to core.
 #include <optional>
+#include <utility>
 #include <string>
 
 #include "image_plugin.hpp"
@@ -12,6 +13,8 @@ namespace starcal::jpeg {
 // True when a file's first bytes start with a JPEG start-of-image marker followed by another
 // marker (FF D8 FF), whatever its extension.
 bool isJpegStart(const unsigned char* start, std::size_t size);
+// The width and height its header gives, without decoding (nullopt: no readable header).
+std::optional<std::pair<int, int>> size(const std::string& path);
 
 // Decodes 8-bit grey and colour (YCbCr or RGB) JPEG, baseline or progressive, to the plugin's
 // DecodedImage, with the same libjpeg settings as OpenImageIO (its defaults), so the same bytes.

@@ -92,6 +92,23 @@ void toDecoded(const Codec& codec, int width, int height, int channels, int bits
 
 bool isPngStart(const unsigned char* start, std::size_t size) { return size >= 8 && png_sig_cmp(start, 0, 8) == 0; }
 
+// The IHDR chunk is the first after the signature (PNG spec 5.2-5.3): width and height are its
+// first 8 bytes, big-endian, at offset 16.
+std::optional<std::pair<int, int>> size(const std::string& path) {
+  unsigned char header[24];
+  std::FILE* file = std::fopen(path.c_str(), "rb");
+  if (!file) return std::nullopt;
+  const std::size_t got = std::fread(header, 1, sizeof header, file);
+  std::fclose(file);
+  if (got != sizeof header || !isPngStart(header, got) || std::memcmp(header + 12, "IHDR", 4) != 0) return std::nullopt;
+  const auto bigEndian = [&](int at) {
+    return (std::uint32_t{header[at]} << 24) | (std::uint32_t{header[at + 1]} << 16) | (std::uint32_t{header[at + 2]} << 8) | header[at + 3];
+  };
+  const std::uint32_t width = bigEndian(16), height = bigEndian(20);
+  if (width == 0 || height == 0 || width > 0x7fffffffu || height > 0x7fffffffu) return std::nullopt;
+  return std::pair{static_cast<int>(width), static_cast<int>(height)};
+}
+
 std::string read(const std::string& path, const plugin::SizeLimits& limits, plugin::DecodedImage& out) {
   const auto codec = std::make_unique<Codec>();
   codec->file = std::fopen(path.c_str(), "rb");

@@ -3,6 +3,8 @@
 // star-sensor tools exchange, and reading it must not wait for the image plugin (image_plugin.hpp)
 // and OpenImageIO's 250 libraries. Internal to core.
 #include <cstdint>
+#include <optional>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -13,6 +15,8 @@ namespace starcal::png {
 // True when a file's first bytes (`size` of them, up to 8) are the PNG signature, whatever its
 // extension.
 bool isPngStart(const unsigned char* start, std::size_t size);
+// The width and height its header gives, without decoding (nullopt: no readable header).
+std::optional<std::pair<int, int>> size(const std::string& path);
 
 // Decodes like the plugin does (image_plugin.hpp): palette and grey below 8 bits expanded to 8
 // bits, transparency to an alpha channel, samples left as they are (no gamma). Returns "" or

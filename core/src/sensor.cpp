@@ -1,6 +1,7 @@
 #include "starcal/sensor.hpp"
 
 #include <cmath>
+#include <cstdio>
 
 #include "starcal/attitude.hpp"
 #include "starcal/error.hpp"
@@ -51,8 +52,10 @@ Sensor sensorFromFocalLength(int width_px, int height_px, double focal_mm, doubl
 }
 
 Sensor sensorFromFieldOfView(int width_px, int height_px, double fov_width_deg, const std::string& what) {
-  if (!(fov_width_deg > 0.0 && fov_width_deg < 170.0)) {
-    throw InputError(what + ": field of view " + std::to_string(fov_width_deg) + " deg must lie in (0, 170)");
+  if (!(fov_width_deg > 0.0 && fov_width_deg <= kWidestFieldOfViewDeg)) {
+    char text[64];
+    std::snprintf(text, sizeof text, "%g", kWidestFieldOfViewDeg);
+    throw InputError(what + ": field of view " + std::to_string(fov_width_deg) + " deg must lie in (0, " + text + "]");
   }
   const double focal_mm = 0.5 * width_px * kAssumedPitchMm / std::tan(0.5 * fov_width_deg * kDegToRad);
   Sensor sensor = sensorFromFocalLength(width_px, height_px, focal_mm, kAssumedPitchMm, what);

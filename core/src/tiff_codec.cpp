@@ -216,6 +216,14 @@ bool isTiffStart(const unsigned char* start, std::size_t size) {
   return size >= 4 && (std::memcmp(start, "II*\0", 4) == 0 || std::memcmp(start, "MM\0*", 4) == 0);
 }
 
+std::optional<std::pair<int, int>> size(const std::string& path) {
+  OpenFile file;
+  if (!open(file, path, "rm")) return std::nullopt;
+  std::uint32_t width = 0, height = 0;
+  if (!TIFFGetField(file.tiff, TIFFTAG_IMAGEWIDTH, &width) || !TIFFGetField(file.tiff, TIFFTAG_IMAGELENGTH, &height)) return std::nullopt;
+  return std::pair{static_cast<int>(width), static_cast<int>(height)};
+}
+
 std::optional<std::string> read(const std::string& path, const plugin::SizeLimits& limits, plugin::DecodedImage& out) {
   OpenFile file;
   const auto corrupt = [&](const char* otherwise) {

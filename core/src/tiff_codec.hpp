@@ -4,6 +4,7 @@
 // (image_plugin.hpp) and OpenImageIO's 250 libraries. Internal to core.
 #include <cstdint>
 #include <optional>
+#include <utility>
 #include <string>
 
 #include "image_plugin.hpp"
@@ -13,6 +14,8 @@ namespace starcal::tiff {
 // True when a file's first bytes are a classic TIFF header ("II*\0" or "MM\0*"), whatever its
 // extension.
 bool isTiffStart(const unsigned char* start, std::size_t size);
+// The first image's width and height, without decoding (nullopt: no readable header).
+std::optional<std::pair<int, int>> size(const std::string& path);
 
 // Decodes the first image of the file when it holds 8- or 16-bit unsigned or 32-bit float grey
 // or RGB samples (with or without alpha), in strips or tiles, under any compression but JPEG,

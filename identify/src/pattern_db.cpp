@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -16,6 +17,7 @@
 
 #include "starcal/cache_folder.hpp"
 #include "starcal/checksum.hpp"
+#include "starcal/error.hpp"
 #include "starcal/files.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/parallel.hpp"
@@ -959,9 +961,24 @@ CameraModel atNearestDatabaseLevel(const CameraModel& camera) {
   return level;
 }
 
+void requireIdentifiableField(const CameraModel& nominal, double focal_tolerance) {
+  CameraModel widest = nominal;
+  widest.focal_mm /= 1.0 + focal_tolerance;
+  const double field_deg = fieldOfView(nominal).width_deg, widest_deg = fieldOfView(widest).width_deg;
+  // A hair below the limit is the limit written with rounding (a 2 deg sensor file).
+  if (widest_deg >= kNarrowestIdentifiedFieldDeg * (1.0 - 1e-4)) return;
+  char text[320];
+  std::snprintf(text, sizeof text,
+                "the camera's field of view, %.3f deg across the width (at most %.3f deg within the focal tolerance of %.0f %%), is "
+                "narrower than identification supports (%g deg and wider): its catalogs hold too few stars for a narrower field",
+                field_deg, widest_deg, 100.0 * focal_tolerance, kNarrowestIdentifiedFieldDeg);
+  throw InputError(text);
+}
+
 FieldDatabases::FieldDatabases(const StarCatalog& catalog, const CameraModel& nominal, double focal_tolerance,
                                std::string cache_dir)
     : catalog_(catalog), cache_dir_(std::move(cache_dir)) {
+  requireIdentifiableField(nominal, focal_tolerance);
   options_.push_back(patternOptionsFor(nominal, catalog));
   for (double factor : {1.0 + focal_tolerance, 1.0 / (1.0 + focal_tolerance)}) {
     CameraModel other = nominal;
@@ -995,7 +1012,9 @@ PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternD
   if (loaded) *loaded = false;
   if (cache_dir.empty()) return PatternDatabase::build(catalog, options);
   const std::string path = joinPath(cache_dir, PatternDatabase::cacheFileName(catalog, options));
+  const std::uint64_t limit = cacheLimitBytes();  // a bad limit is told before the work, not swallowed below
   if (auto db = PatternDatabase::load(path, catalog, options)) {
+    keepWhileRunning(path);  // mapped
     if (loaded) *loaded = true;
     return std::move(*db);
   }
@@ -1004,7 +1023,7 @@ PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternD
     std::error_code error;
     std::filesystem::create_directories(cache_dir, error);
     db.save(path, catalog);
-    evictOldestBeyond(cache_dir, cacheLimitBytes(), path);
+    evictOldestBeyond(cache_dir, limit, path);
   } catch (const std::exception&) {
     // A cache that cannot be written costs time on the next call, nothing else.
   }

@@ -1,5 +1,6 @@
 #include "starcal/field_search.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -25,8 +26,10 @@ std::optional<FieldRange> fieldRangeFromString(const std::string& text) {
   const bool min_ok = end == text.c_str() + colon;
   range.max_deg = std::strtod(text.c_str() + colon + 1, &end);
   const bool max_ok = colon + 1 < text.size() && *end == '\0';
-  if (!min_ok || !max_ok || !(range.min_deg >= 0.5) || !(range.max_deg <= 170.0) || !(range.min_deg < range.max_deg)) {
-    throw InputError("--fov-deg: '" + text + "' is neither a field of view W nor a range MIN:MAX with 0.5 <= MIN < MAX <= 170 (deg)");
+  if (!min_ok || !max_ok || !(range.min_deg >= 0.5) || !(range.max_deg <= kWidestFieldOfViewDeg) || !(range.min_deg < range.max_deg)) {
+    char limit[32];
+    std::snprintf(limit, sizeof limit, "%g", kWidestFieldOfViewDeg);
+    throw InputError("--fov-deg: '" + text + "' is neither a field of view W nor a range MIN:MAX with 0.5 <= MIN < MAX <= " + limit + " (deg)");
   }
   return range;
 }
@@ -42,8 +45,17 @@ std::vector<double> fieldLadder(const FieldRange& range, int width_px) {
   std::vector<double> fields;
   for (int level = 2 * static_cast<int>(std::lround(0.5 * databaseLevelOf(shortest)));; level += 2) {
     const double focal_widths = databaseLevelFocalWidths(level);
-    fields.push_back(fieldForFocalPx(focal_widths * width_px, width_px));
+    // No rung narrower than identification supports, even at its tolerance's widest.
+    if (fieldForFocalPx(focal_widths * width_px / (1.0 + kFieldSearchTolerance), width_px) < kNarrowestIdentifiedFieldDeg) break;
+    // The widest rung's level may lie beyond the widest camera; its tolerance still reaches MAX.
+    fields.push_back(std::min(fieldForFocalPx(focal_widths * width_px, width_px), kWidestFieldOfViewDeg));
     if (focal_widths * (1.0 + kFieldSearchTolerance) >= longest) break;
+  }
+  if (fields.empty()) {
+    char text[200];
+    std::snprintf(text, sizeof text, "--fov-deg %g:%g: the whole range is narrower than identification supports (%g deg and wider)",
+                  range.min_deg, range.max_deg, kNarrowestIdentifiedFieldDeg);
+    throw InputError(text);
   }
   return fields;
 }

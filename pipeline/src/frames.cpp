@@ -4,11 +4,14 @@
 #include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <map>
 #include <mutex>
 #include <random>
 
 #include "starcal/error.hpp"
+#include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
+#include "starcal/wcs.hpp"
 
 namespace starcal {
 namespace {
@@ -144,6 +147,41 @@ std::vector<std::string> imagesIn(const std::string& dir) {
   return images;
 }
 
+void writeIdentificationFiles(const std::string& stem, const Identification& id, bool with_wcs, Durability durability) {
+  if (id.solved && with_wcs) writeWcsFile(stem + ".wcs", id.camera_estimate, id.attitude, durability);
+  writeJsonFile(stem + ".id.json", toJson(id), durability);
+}
+
+std::vector<ImageGroup> imagesBySize(const std::vector<std::string>& images) {
+  std::map<ImageSize, std::vector<std::string>> by_size;
+  std::vector<std::string> unreadable;
+  for (const std::string& path : images) {
+    try {
+      by_size[imageSize(path)].push_back(path);
+    } catch (const InputError&) {
+      unreadable.push_back(path);
+    }
+  }
+  std::vector<ImageGroup> groups;
+  for (auto& [size, paths] : by_size) groups.push_back({size, std::move(paths)});
+  std::stable_sort(groups.begin(), groups.end(), [](const ImageGroup& a, const ImageGroup& b) { return a.images.size() > b.images.size(); });
+  if (groups.empty()) groups.push_back({});
+  auto& largest = groups.front().images;
+  largest.insert(largest.end(), unreadable.begin(), unreadable.end());
+  std::sort(largest.begin(), largest.end());
+  return groups;
+}
+
+std::string sizeLabel(const ImageSize& size) { return std::to_string(size.width_px) + "x" + std::to_string(size.height_px); }
+
+std::string describeImageGroups(const std::vector<ImageGroup>& groups) {
+  std::string text = std::to_string(groups.size()) + (groups.size() == 1 ? " camera: " : " cameras: ");
+  for (std::size_t k = 0; k < groups.size(); ++k) {
+    text += (k ? ", " : "") + sizeLabel(groups[k].size) + " (" + std::to_string(groups[k].images.size()) + (k ? ")" : " frames)");
+  }
+  return text;
+}
+
 std::vector<std::string> ignoredIn(const std::string& dir) {
   std::vector<std::string> ignored;
   std::error_code error;
@@ -163,7 +201,7 @@ std::vector<std::string> ignoredIn(const std::string& dir) {
 void checkSizeBelongsToSensor(int width_px, int height_px, const Sensor& sensor, const std::string& file,
                               const std::string& what) {
   if (width_px == sensor.nominal.width_px && height_px == sensor.nominal.height_px) return;
-  throw InputError(file + ": " + what + " is " + std::to_string(width_px) + "x" + std::to_string(height_px) + " but the sensor is " +
+  throw InputError(file + ": " + what + " is " + std::to_string(width_px) + "x" + std::to_string(height_px) + " but the camera is " +
                    std::to_string(sensor.nominal.width_px) + "x" + std::to_string(sensor.nominal.height_px));
 }
 

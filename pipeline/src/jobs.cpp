@@ -56,9 +56,7 @@ IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, co
     Identification& id = ids[i];
     id = stages.identifyStars(spots);
     id.spots_file = spot_files[i];
-    // The WCS first: a present .id.json then means the frame's outputs are complete.
-    if (id.solved) writeWcsFile(sidecarPath(job.out, spot_files[i], ".wcs"), id.camera_estimate, id.attitude);
-    writeJsonFile(sidecarPath(job.out, spot_files[i], ".id.json"), toJson(id));
+    writeIdentificationFiles(sidecarPath(job.out, spot_files[i], ""), id, true);
   }, hooks);
   for (std::size_t i = 0; i < ids.size(); ++i) {
     if (!result.batch.errors[i].empty()) continue;

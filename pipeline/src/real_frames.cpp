@@ -128,7 +128,7 @@ void writeSidecars(const std::string& dir, const std::string& image_path, FrameS
   solution.spots.image = fileName(image_path);
   writeJsonFile(stem + ".spots.json", toJson(solution.spots));
   solution.identification.spots_file = fileName(stem) + ".spots.json";
-  writeJsonFile(stem + ".id.json", toJson(solution.identification));
+  writeIdentificationFiles(stem, solution.identification, true);
 }
 
 RealFrameCheck checkFrame(const FrameInput& input, const StarCatalog& catalog, DatabaseShelf& shelf,

@@ -103,12 +103,10 @@ void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, 
   start = std::chrono::steady_clock::now();
   record.id = c.stages.identifyStars(record.spots);
   record.id.spots_file = fileName(stem) + ".spots.json";
-  // The WCS first: a present .id.json then means the frame's outputs are complete.
   // A .wcs describes an image file: a rendered frame that is not saved gets none (its fit, a
   // least-squares SIP polynomial, was half of such a frame's cost).
   const bool image_exists = !c.options.simulate() || isSaved(c.options, record.index);
-  if (record.id.solved && image_exists) writeWcsFile(stem + ".wcs", record.id.camera_estimate, record.id.attitude, Durability::kLater);
-  writeJsonFile(stem + ".id.json", toJson(record.id), Durability::kLater);
+  writeIdentificationFiles(stem, record.id, image_exists, Durability::kLater);
   record.times.identify_ms = msSince(start);
   record.processed = true;
 }
@@ -136,6 +134,7 @@ nlohmann::json runIdentity(const RunOptions& options) {
   } else {
     identity["from_images"] = options.from_images;
     identity["focal_tolerance"] = options.focal_tolerance;
+    if (options.image_size) identity["image_size"] = {options.image_size->width_px, options.image_size->height_px};
   }
   if (options.simulate()) identity["save_frames"] = toString(options.framesToSave());
   if (options.shard.count > 1) identity["shard"] = options.shard.label();
@@ -179,14 +178,16 @@ void requireUsableOut(const RunOptions& options) {
 // new folder is claimed; a folder of the same run (its run.json equal) is kept, for --resume or
 // a rerun; anything else is refused, unless --force, which first removes the files starcal
 // recorded writing there (and refuses when the folder holds anything else). Temporaries a killed
-// run left are removed. The planned outputs are recorded before run.json is written.
+// run left are removed, and a folder holding only a claim a killed run left unfinished (its
+// manifest or run.json half written) counts as empty. The planned outputs are recorded before
+// run.json is written.
 std::shared_ptr<RunFolder> claimRunFolder(const RunOptions& options, const nlohmann::json& identity,
                                           const std::vector<std::string>& planned) {
   requireUsableOut(options);
   auto folder = std::make_shared<RunFolder>(options.out);
   const std::string& dir = options.out;
   const std::string record = joinPath(dir, "run.json");
-  const bool empty = folder->contents().empty();
+  const bool empty = folder->clearUnfinishedClaim("run.json");
   if (!empty && options.force) {
     folder->removeRecordedFiles();
   } else if (!empty) {
@@ -223,7 +224,7 @@ std::vector<std::optional<Attitude>> planFrames(const RunOptions& options, std::
     }
     return attitudes;
   }
-  const auto images = imagesIn(options.from_images);
+  const auto images = runImages(options);
   const int count = static_cast<int>(images.size());
   for (int i = options.shard.begin(count); i < options.shard.end(count); ++i) {
     FrameRecord& record = records.emplace_back();
@@ -298,9 +299,14 @@ void writeCalibrationsAndSummary(const RunSummary& summary, const std::string& o
   writeJsonFile(joinPath(out, "summary.json"), toJson(summary));
 }
 
-void writeSummaryFiles(const RunResult& result, const std::string& out) {
-  writeFrameTable(joinPath(out, kFrameTableFile), result.frame_table);
-  writeCalibrationsAndSummary(result.summary, out);
+// A shard's summary records what makes it its folder's (checked by merge --combine).
+void writeSummaryFiles(RunResult& result, const RunOptions& options) {
+  const std::string table = joinPath(options.out, kFrameTableFile);
+  writeFrameTable(table, result.frame_table);
+  if (options.shard.count > 1) {
+    result.summary.shard = RunSummary::ShardRecord{options.shard.label(), fileChecksum(joinPath(options.out, "run.json")), fileChecksum(table)};
+  }
+  writeCalibrationsAndSummary(result.summary, options.out);
 }
 
 // What summary.json records of the run itself.
@@ -344,7 +350,7 @@ void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch,
   summariseFrames(result, batch, summary);
   const std::vector<IdentificationOutcome> checks = result.simulate ? evaluateAgainstTruth(result, summary) : std::vector<IdentificationOutcome>{};
   result.frame_table = frameTable(result, checks);
-  writeSummaryFiles(result, options.out);
+  writeSummaryFiles(result, options);
   result.timings = timingsOf(result, calibrate_ms);
 }
 
@@ -365,7 +371,9 @@ struct ShardFolder {
 
 ShardFolder readShardFolder(const std::string& dir) {
   const std::string record = joinPath(dir, "run.json");
-  if (!exists(record)) throw InputError(dir + ": not a run folder (it holds no run.json)");
+  if (!exists(record)) {
+    throw InputError(dir + ": not started or killed while starting (it holds no run.json): rerun it (the same line with --resume)");
+  }
   ShardFolder folder{dir, readJsonFile(record), {}, {}};
   if (!folder.identity.contains("shard") || !folder.identity["shard"].is_string()) {
     throw InputError(dir + ": not a shard (its run.json records no --shard K/N)");
@@ -438,6 +446,10 @@ RunOptions optionsOfShards(const ShardFolder& first, const std::string& out, con
   if (identity.contains("from_images")) {
     options.from_images = identity.at("from_images").get<std::string>();
     options.focal_tolerance = identity.at("focal_tolerance").get<double>();
+    if (identity.contains("image_size")) {
+      const auto& size = identity.at("image_size");
+      options.image_size = ImageSize{size.at(0).get<int>(), size.at(1).get<int>()};
+    }
   } else {
     options.frames = identity.at("frames").get<int>();
     options.seed = identity.at("seed").get<std::uint64_t>();
@@ -502,13 +514,52 @@ struct ShardResults {
   double residual_rms_true_camera_arcsec = 0.0;
 };
 
-ShardResults readShardResults(const ShardFolder& folder, bool rendered) {
+// A shard's summary.json is its folder's own: written for the shard its run.json names, beside
+// that run.json and that frames.csv (their checksums recorded when it was written).
+void requireOwnSummary(const ShardFolder& folder, const FieldReader& summary) {
+  const std::string redo = "; write its own with the shard's run line and --resume";
+  if (!summary.has("shard")) {
+    summary.fail("shard", "is missing (a shard's summary written by an older starcal); merge with --refit, which reads its frames");
+  }
+  const FieldReader record = summary.object("shard");
+  if (const std::string label = record.text("label"); label != folder.shard.label()) {
+    record.fail("label", "is " + label + ", but the folder's run.json is of shard " + folder.shard.label() +
+                             ": the summary.json is another shard's" + redo);
+  }
+  if (record.text("run_json_checksum") != fileChecksum(joinPath(folder.dir, "run.json"))) {
+    record.fail("run_json_checksum", "is not the folder's run.json's: the summary.json is of another run's shard" + redo);
+  }
+  if (record.text("frames_csv_checksum") != fileChecksum(joinPath(folder.dir, kFrameTableFile))) {
+    record.fail("frames_csv_checksum", std::string("is not the folder's ") + kFrameTableFile +
+                                           "'s: one of the two was changed, or comes from another shard" + redo);
+  }
+}
+
+// A fit read from a shard, before it is combined: counts within the shard's own, and an
+// information matrix that can be trusted (requireCombinable).
+void requireCombinableFit(const CalibrationResult& fit, int frames_identified, const std::string& where) {
+  if (fit.frames < 1 || fit.frames > frames_identified || fit.stars < 2 || fit.pairs < 1) {
+    throw InputError(where + ": frames " + std::to_string(fit.frames) + ", stars " + std::to_string(fit.stars) + ", pairs " +
+                     std::to_string(fit.pairs) + " are not counts of a fit on the shard's " + std::to_string(frames_identified) +
+                     " identified frames");
+  }
+  requireCombinable(fit, where);
+}
+
+// `identified`: how many frames the shard's frames.csv lists as identified.
+ShardResults readShardResults(const ShardFolder& folder, bool rendered, int identified) {
   const std::string file = folder.summaryPath();
   const nlohmann::json summary = readJsonFile(file);
+  const FieldReader fields(summary, file);
+  requireOwnSummary(folder, fields);
   ShardResults shard;
   shard.failures = notesFrom(summary.value("failures", nlohmann::json::array()), "error");
   shard.not_identified = notesFrom(summary.value("not_identified", nlohmann::json::array()), "reason");
-  shard.frames_identified = summary.value("frames_identified", 0);
+  shard.frames_identified = fields.integer("frames_identified");
+  if (shard.frames_identified != identified) {
+    fields.fail("frames_identified", "is " + std::to_string(shard.frames_identified) + ", but the shard's " + kFrameTableFile + " lists " +
+                                         std::to_string(identified) + " identified frames");
+  }
   const nlohmann::json& fits = summary.at("calibrations");
   // A shard that identified no frame fitted nothing (its list is empty).
   if (fits.empty()) {
@@ -517,10 +568,11 @@ ShardResults readShardResults(const ShardFolder& folder, bool rendered) {
   } else if (fits.size() != std::size(kTable2Fits)) {
     throw InputError(file + ": holds " + std::to_string(fits.size()) + " calibrations, not " + std::to_string(std::size(kTable2Fits)));
   }
-  for (const auto& fit : fits) {
-    const bool determined = fit.value("determined", true);
-    shard.fits.push_back(determined ? std::optional(calibrationResultFromJson(fit, file)) : std::nullopt);
-    shard.reasons.push_back(determined ? "" : fit.value("reason", "not determined"));
+  for (std::size_t k = 0; k < fits.size(); ++k) {
+    const bool determined = fits[k].value("determined", true);
+    shard.fits.push_back(determined ? std::optional(calibrationResultFromJson(fits[k], file)) : std::nullopt);
+    shard.reasons.push_back(determined ? "" : fits[k].value("reason", "not determined"));
+    if (determined) requireCombinableFit(*shard.fits.back(), shard.frames_identified, file + ": calibrations[" + std::to_string(k) + "]");
   }
   if (rendered) {
     shard.detection = detectionEvaluationFromJson(summary.at("detection"), file);
@@ -533,14 +585,51 @@ ShardResults readShardResults(const ShardFolder& folder, bool rendered) {
 }
 
 // One fit of kTable2Fits across the shards: their results combined, or the first shard's reason.
-CalibrationOutcome combinedOutcome(const std::vector<ShardFolder>& shards, std::vector<ShardResults>& results, std::size_t fit_index) {
+// Each shard's fit against the other shards' combined (agreementOfParts): shards that disagree
+// beyond chance are refused, naming the one furthest off, or with allow_disagreement make the
+// calibration weak. Only the recommended (joint) fit is tested: the paper's model leaves the
+// distortion out, so its shards differ by more than their statistical errors whatever the camera
+// (honest shards of one rendered run measured p = 1e-114), and its fits are the paper's table.
+void checkAgreement(const std::vector<CalibrationResult>& parts, const std::vector<const ShardFolder*>& of_part, std::size_t fit_index,
+                    bool allow_disagreement, CalibrationResult& combined) {
+  const std::vector<PartAgreement> agreements = agreementOfParts(parts);
+  std::size_t worst = parts.size(), disagreeing = 0;
+  for (std::size_t k = 0; k < parts.size(); ++k) {
+    if (!disagreesBeyondChance(agreements[k], parts.size())) continue;
+    ++disagreeing;
+    if (worst == parts.size() || agreements[k].chi_square / agreements[k].degrees_of_freedom >
+                                     agreements[worst].chi_square / agreements[worst].degrees_of_freedom) {
+      worst = k;
+    }
+  }
+  if (disagreeing == 0) return;
+  const PartAgreement& a = agreements[worst];
+  const std::string fit_name = CalibrationOutcome{kTable2Fits[fit_index], std::nullopt, ""}.name();
+  char text[640];
+  std::snprintf(text, sizeof text,
+                "%s: calibrations[%zu] (%s) disagrees with the other shards' combined fit: chi-square %.4g on %d degrees of freedom, "
+                "p = %.2g, below %.2g (%g over %zu shards); its %s is %.3g standard errors off (%zu of the %zu shards disagree)",
+                of_part[worst]->summaryPath().c_str(), fit_index, fit_name.c_str(), a.chi_square, a.degrees_of_freedom, a.p_value,
+                kDisagreementProbability / static_cast<double>(parts.size()), kDisagreementProbability, parts.size(), a.most_off.c_str(),
+                a.most_off_standard_errors, disagreeing, parts.size());
+  if (!allow_disagreement) {
+    throw InputError(std::string(text) + "; the shards are not of one camera, or one was changed: merge with --refit, or " +
+                     "--allow-disagreement to combine them anyway (the calibration is then weak)");
+  }
+  combined.known_problems.push_back(std::string("combined from shards that disagree (--allow-disagreement): ") + text);
+}
+
+CalibrationOutcome combinedOutcome(const std::vector<ShardFolder>& shards, std::vector<ShardResults>& results, std::size_t fit_index,
+                                   bool allow_disagreement) {
   CalibrationOutcome outcome{kTable2Fits[fit_index], std::nullopt, ""};
   std::vector<CalibrationResult> parts;
+  std::vector<const ShardFolder*> of_part;
   std::string first_reason;
   for (std::size_t k = 0; k < results.size(); ++k) {
     std::optional<CalibrationResult>& fit = results[k].fits[fit_index];
     if (fit) {
       parts.push_back(std::move(*fit));
+      of_part.push_back(&shards[k]);
       fit.reset();
     } else if (first_reason.empty()) {
       first_reason = shards[k].dir + ": " + results[k].reasons[fit_index];
@@ -552,6 +641,7 @@ CalibrationOutcome combinedOutcome(const std::vector<ShardFolder>& shards, std::
   }
   try {
     outcome.result = combineCalibrations(parts);
+    if (outcome.recommended()) checkAgreement(parts, of_part, fit_index, allow_disagreement, *outcome.result);
     if (parts.size() < shards.size()) {
       outcome.result->note += "; determined in " + std::to_string(parts.size()) + " of " + std::to_string(shards.size()) +
                               " shards only (" + first_reason + ")";
@@ -593,32 +683,36 @@ void combineTruthChecks(std::vector<ShardResults>& results, const std::vector<st
   summary.truth_camera = result.sensor.truth;
 }
 
-// merge without the frames: every number from the shards' summaries and frame tables. The
-// merged frame table is written first, and its truth checks then moved into the evaluation.
-void combineShards(const std::vector<ShardFolder>& shards, const RunOptions& options, int total, RunResult& result) {
+// merge without the frames: every number from the shards' summaries and frame tables. Every
+// shard is read and its fits combined before `out` is claimed: a refused merge writes nothing.
+// The merged frame table is written first, and its truth checks then moved into the evaluation.
+void combineShards(const std::vector<ShardFolder>& shards, const RunOptions& options, int total, bool allow_disagreement, RunResult& result) {
   RunSummary& summary = result.summary;
   std::vector<ShardResults> results;
   std::vector<std::size_t> table_begins;
   for (const ShardFolder& folder : shards) {
     table_begins.push_back(result.frame_table.size());
     appendShardFrameTable(folder, total, result.frame_table);
-    ShardResults& shard = results.emplace_back(readShardResults(folder, options.simulate()));
+    const auto identified = std::count_if(result.frame_table.begin() + static_cast<std::ptrdiff_t>(table_begins.back()), result.frame_table.end(),
+                                          [](const FrameTableRow& row) { return row.status == FrameStatus::kIdentified; });
+    ShardResults& shard = results.emplace_back(readShardResults(folder, options.simulate(), static_cast<int>(identified)));
     summary.failures.insert(summary.failures.end(), shard.failures.begin(), shard.failures.end());
     summary.not_identified.insert(summary.not_identified.end(), shard.not_identified.begin(), shard.not_identified.end());
     summary.frames_identified += shard.frames_identified;
   }
-  writeFrameTable(joinPath(options.out, kFrameTableFile), result.frame_table);
   summary.frames = static_cast<int>(result.frame_table.size());
   recordRunSettings(options, summary);
   const auto calibrate_start = std::chrono::steady_clock::now();
   // With no frame identified there is nothing to calibrate: said once, not per model (as a run does).
   if (summary.frames_identified > 0) {
-    for (std::size_t fit = 0; fit < std::size(kTable2Fits); ++fit) summary.calibrations.push_back(combinedOutcome(shards, results, fit));
+    for (std::size_t fit = 0; fit < std::size(kTable2Fits); ++fit) summary.calibrations.push_back(combinedOutcome(shards, results, fit, allow_disagreement));
   }
   summary.calibrations_combined_from_shards = static_cast<int>(shards.size());
+  result.timings.calibrate_s = msSince(calibrate_start) / 1000;
+  result.folder = claimRunFolder(options, shards.front().identity, plannedOutputs({}, options.simulate()));
+  writeFrameTable(joinPath(options.out, kFrameTableFile), result.frame_table);
   if (result.simulate) combineTruthChecks(results, table_begins, result);
   result.frame_table.clear();  // written; its checks are moved out
-  result.timings.calibrate_s = msSince(calibrate_start) / 1000;
   writeCalibrationsAndSummary(summary, options.out);
   result.timings.threads = 1;
   result.timings.process_cpu_s = processCpuSeconds();
@@ -644,9 +738,10 @@ RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
   result.started = std::chrono::steady_clock::now();
   const nlohmann::json identity = runIdentity(options);
   const auto attitudes = planFrames(options, result.frames);
-  result.folder = claimRunFolder(options, identity, plannedOutputs(result.frames, result.simulate));
   // Rendered frames come from a camera known to a few %; real images from a rough guess.
   const double tolerance = result.simulate ? kRenderedFocalTolerance : options.focal_tolerance;
+  requireIdentifiableField(result.sensor.nominal, tolerance);  // before the folder is claimed
+  result.folder = claimRunFolder(options, identity, plannedOutputs(result.frames, result.simulate));
   const FieldDatabases databases(result.catalog, result.sensor.nominal, tolerance, options.cache_dir);
   FrameStages stages =
       FrameStages::forSensor(result.sensor, result.catalog, databases, centroidMethodFromString(options.method), tolerance);
@@ -665,18 +760,17 @@ RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
 }
 
 RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::string& out, const std::string& catalog, bool force,
-                      MergeCalibration calibration) {
+                      MergeCalibration calibration, bool allow_disagreement) {
   if (shard_dirs.empty()) throw InputError("merge: no shard folders given");
   const std::vector<ShardFolder> shards = shardsOfOneRun(shard_dirs);
   const RunOptions options = optionsOfShards(shards.front(), out, catalog, force);
   RunResult result(options.sensor, catalogFor(options.catalog, options.sensor.nominal, options.cache_dir), options.simulate());
   result.started = std::chrono::steady_clock::now();
-  const std::vector<std::string> images = options.simulate() ? std::vector<std::string>{} : imagesIn(options.from_images);
+  const std::vector<std::string> images = options.simulate() ? std::vector<std::string>{} : runImages(options);
   const int total = options.simulate() ? options.frames : static_cast<int>(images.size());
   const bool refit = calibration == MergeCalibration::kRefit || (calibration == MergeCalibration::kAutomatic && total <= kRefitFramesAtMost);
   if (!refit) {
-    result.folder = claimRunFolder(options, shards.front().identity, plannedOutputs({}, options.simulate()));
-    combineShards(shards, options, total, result);
+    combineShards(shards, options, total, allow_disagreement, result);
     return result;
   }
   BatchOutcome batch;
@@ -694,6 +788,23 @@ void stopTheClock(RunResult& result) {
 
 void writeTimings(const RunResult& result, const std::string& out) {
   writeJsonFile(joinPath(out, "timings.json"), toJson(result.timings));
+}
+
+void requireOneCameraUnlessSearched(const std::string& folder, const std::vector<ImageGroup>& groups, bool field_searched) {
+  if (groups.size() <= 1 || field_searched) return;
+  throw UsageError(folder + ": holds frames of " + describeImageGroups(groups) +
+                   "; give one folder per camera, or --fov-deg MIN:MAX to search and calibrate each");
+}
+
+std::string cameraRunFolder(const std::string& out, const ImageSize& size) { return joinPath(out, sizeLabel(size)); }
+
+std::vector<std::string> runImages(const RunOptions& options) {
+  std::vector<std::string> images = imagesIn(options.from_images);
+  if (!options.image_size) return images;
+  for (ImageGroup& group : imagesBySize(images)) {
+    if (group.size == *options.image_size) return std::move(group.images);
+  }
+  throw InputError(options.from_images + ": holds no " + sizeLabel(*options.image_size) + " image");
 }
 
 nlohmann::json toJson(const RunSummary& summary) {
@@ -715,6 +826,11 @@ nlohmann::json toJson(const RunSummary& summary) {
     j["residual_rms_true_camera_arcsec"] = summary.residual_rms_true_camera_arcsec;
   }
   if (summary.calibrations_combined_from_shards > 0) j["calibrations_combined_from_shards"] = summary.calibrations_combined_from_shards;
+  if (summary.shard) {
+    j["shard"] = {{"label", summary.shard->label},
+                  {"run_json_checksum", summary.shard->run_json_checksum},
+                  {"frames_csv_checksum", summary.shard->frames_csv_checksum}};
+  }
   if (!summary.pointings.empty()) {
     nlohmann::json& pointings = j["pointings"] = nlohmann::json::array();
     for (const auto& [image, matched, p] : summary.pointings) {

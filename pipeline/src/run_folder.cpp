@@ -41,6 +41,16 @@ int openLockFile(const std::string& dir) {
 
 bool isBookkeeping(const std::string& name) { return name == kLockName || name == kManifestName; }
 
+// A manifest half written by a writer that was killed; never live once the lock is ours.
+bool isManifestTemporary(const std::string& name) { return targetOfTemporary(name) == std::string(kManifestName); }
+
+void removeEach(const std::string& dir, const std::vector<std::string>& names) {
+  for (const auto& name : names) {
+    std::error_code ignored;
+    std::filesystem::remove(std::filesystem::path(dir) / name, ignored);
+  }
+}
+
 }  // namespace
 
 RunFolder::RunFolder(const std::string& dir) : dir_(dir) {
@@ -97,7 +107,7 @@ void RunFolder::removeRecordedFiles() {
   const std::set<std::string> mine = recorded();
   const auto owned = [&](const std::string& name) {
     const auto target = targetOfTemporary(name);
-    return mine.count(name) > 0 || (target && mine.count(*target) > 0);
+    return mine.count(name) > 0 || (target && mine.count(*target) > 0) || isManifestTemporary(name);
   };
   const std::vector<std::string> names = contents();
   for (const auto& name : names) {
@@ -114,13 +124,23 @@ void RunFolder::removeRecordedFiles() {
 
 void RunFolder::removeStaleTemporaries() {
   const std::set<std::string> mine = recorded();
+  std::vector<std::string> stale;
   for (const auto& name : contents()) {
     const auto target = targetOfTemporary(name);
-    if (target && mine.count(*target) > 0) {
-      std::error_code ignored;
-      std::filesystem::remove(std::filesystem::path(dir_) / name, ignored);
-    }
+    if ((target && mine.count(*target) > 0) || isManifestTemporary(name)) stale.push_back(name);
   }
+  removeEach(dir_, stale);
+}
+
+bool RunFolder::clearUnfinishedClaim(const std::string& claim) {
+  const bool claim_recorded = recorded().count(claim) > 0;
+  const std::vector<std::string> names = contents();
+  for (const auto& name : names) {
+    const bool of_the_claim = isManifestTemporary(name) || (claim_recorded && targetOfTemporary(name) == claim);
+    if (!of_the_claim) return false;
+  }
+  removeEach(dir_, names);
+  return true;
 }
 
 std::string fileChecksum(const std::string& path) {

@@ -126,17 +126,19 @@ std::string identificationPlots(const RunResult& run) {
   return "<div class=\"row\">" + histogram.render() + times.render() + "</div>\n";
 }
 
+std::string notIdentifiedTable(const RunResult& run) {
+  if (run.summary.not_identified.empty()) return "";
+  std::ostringstream s;
+  s << "<p>Frames not identified:</p>\n<table><tr><th>frame</th><th>reason</th></tr>\n";
+  for (const auto& frame : run.summary.not_identified) {
+    s << "<tr><td>" << escapeHtml(frame.image) << "</td><td style=\"text-align:left\">" << escapeHtml(frame.text) << "</td></tr>\n";
+  }
+  return s.str() + "</table>\n";
+}
+
 std::string identificationSection(const RunResult& run) {
   std::ostringstream s;
-  s << "<h2>Identification</h2>\n" << identificationPlots(run);
-  if (!run.summary.not_identified.empty()) {
-    s << "<p>Frames not identified:</p>\n<table><tr><th>frame</th><th>reason</th></tr>\n";
-    for (const auto& frame : run.summary.not_identified) {
-      s << "<tr><td>" << escapeHtml(frame.image) << "</td><td style=\"text-align:left\">" << escapeHtml(frame.text)
-        << "</td></tr>\n";
-    }
-    s << "</table>\n";
-  }
+  s << "<h2>Identification</h2>\n" << identificationPlots(run) << notIdentifiedTable(run);
   if (run.summary.identification) {
     const IdentifyEvaluation& r = *run.summary.identification;
     s << "<table><tr><th>frames</th><th>solved, all matches correct</th><th>any wrong match</th><th>failed</th>"
@@ -198,7 +200,7 @@ std::string framesTable(const RunResult& run, const std::string& out_dir) {
   s << "<h2>Frames</h2>\n<p>Each solved frame's image centre (pixel ((w&minus;1)/2, (h&minus;1)/2)) on the sky, the roll, the "
        "pixel scale there, the catalog stars matched of those predicted on the frame, the probability that chance explains "
        "the matches, and the position residual of the frame's own fit; the <code>.wcs</code> is the frame's FITS WCS "
-       "header.</p>\n<table><tr><th>frame</th><th>status</th><th>centre RA</th><th>centre Dec</th><th>roll</th>"
+       "header.</p>\n<table class=\"pointings\"><tr><th>frame</th><th>status</th><th>centre RA</th><th>centre Dec</th><th>roll</th>"
        "<th>pixel scale</th><th>matched / predicted</th><th>P(chance)</th><th>residual (px)</th><th>WCS</th></tr>\n";
   for (const FrameRecord& frame : run.frames) s << frameRow(frame, out_dir);
   return s.str() + "</table>\n";
@@ -228,24 +230,28 @@ std::string recommendedCalibration(const RunResult& run) {
   }
   s << "Largest correlation " << fixed(quality.largest_correlation, 3) << " (" << escapeHtml(quality.most_correlated) << ").";
   if (!joint->note.empty()) s << " Note: " << escapeHtml(joint->note) << ".";
-  s << "</p>\n<table><tr><th>parameter</th><th>px</th><th>mm</th></tr>\n";
-  const auto row = [&](const char* label, const std::string& name, double value_mm) {
+  // Pixels first: a photographer knows the image, rarely the pitch; millimetres only when the
+  // pitch was given (otherwise they would be those of an assumed 5 um).
+  s << "</p>\n<table class=\"recommended\"><tr><th>parameter</th><th>px</th>" << (c.pitch_known ? "<th>mm</th>" : "") << "</tr>\n";
+  const CameraInPixels px = cameraInPixels(c);
+  const auto row = [&](const char* label, const std::string& name, double value_px, double value_mm) {
     const double se_mm = standardErrorOf(*joint, name);
     const bool held = std::find(joint->parameters.begin(), joint->parameters.end(), name) == joint->parameters.end();
     s << "<tr><td style=\"text-align:left\">" << label << "</td><td>"
-      << (held ? fixed(value_mm / pitch, 2) + " px (held)" : valueWithError(value_mm / pitch, se_mm / pitch, 2, "px")) << "</td><td>"
-      << (held ? fixed(value_mm, 5) + " mm (held)" : valueWithError(value_mm, se_mm, 5, "mm")) << "</td></tr>\n";
+      << (held ? fixed(value_px, 2) + " px (held)" : valueWithError(value_px, se_mm / pitch, 2, "px")) << "</td>";
+    if (c.pitch_known) s << "<td>" << (held ? fixed(value_mm, 5) + " mm (held)" : valueWithError(value_mm, se_mm, 5, "mm")) << "</td>";
+    s << "</tr>\n";
   };
-  row("focal length f", "f_mm", c.focal_mm);
-  row("principal point cx (from the detector centre)", "cx_mm", c.cx_mm);
-  row("principal point cy (from the detector centre)", "cy_mm", c.cy_mm);
-  s << "</table>\n";
-  for (const auto& [name, px] : quality.standard_errors_px) {
-    if (name == "q1_at_corner") {
-      s << "<p>Radial distortion q1 = " << scientific(c.q1) << " mm<sup>&minus;2</sup>, standard error " << fixed(px, 3)
-        << " px at the detector corner.</p>\n";
-    }
+  row("focal length f", "f_mm", px.focal_px, c.focal_mm);
+  const char* where = c.pitch_known ? " (image pixels; mm from the detector centre)" : " (image pixels, (0, 0) the top-left pixel's centre)";
+  row(("principal point x" + std::string(where)).c_str(), "cx_mm", px.principal_x_px, c.cx_mm);
+  row(("principal point y" + std::string(where)).c_str(), "cy_mm", px.principal_y_px, c.cy_mm);
+  s << "</table>\n<p>Radial distortion: OpenCV's k1 = " << fixed(px.k1, 5) << " (normalised coordinates, whatever the pitch)";
+  if (c.pitch_known) s << ", q1 = " << scientific(c.q1) << " mm<sup>&minus;2</sup>";
+  for (const auto& [name, error_px] : quality.standard_errors_px) {
+    if (name == "q1_at_corner") s << "; standard error " << fixed(error_px, 3) << " px at the detector corner";
   }
+  s << ".</p>\n";
   return s.str();
 }
 
@@ -351,7 +357,7 @@ std::string calibrationSection(const RunResult& run) {
   s << "</table>\n<p>Standard errors: a sandwich estimate (pairs that share a star are correlated; pairs the robust weights bound count by their bounded influence). The "
        "joint model is the recommended calibration: it fits what the data determine.</p>\n";
   if (run.simulate) s << focalErrorPlot(run);
-  return s.str() + recommendedCalibration(run);
+  return s.str() + (run.simulate ? recommendedCalibration(run) : "");  // photographs: shown first, unfolded
 }
 
 std::string table2Section(const RunResult& run) {
@@ -450,17 +456,22 @@ std::string renderedFrameSection(const RunResult& run) {
 std::string photographFrameSection(const RunResult& run) {
   constexpr int kViewed = 24;
   std::ostringstream s;
-  s << "<h2>Frame views</h2>\n<p>Click a frame for its full view; circles are detected spots, labels the identified catalog "
-       "stars (HR numbers).</p>\n<div class=\"row\">";
+  std::string legend;
+  std::ostringstream views;
   int shown = 0;
   for (const FrameRecord& frame : run.frames) {
     if (!imageOnDisk(frame) || shown == kViewed) continue;
     const auto [source, caption] = frameView(run, frame, 640.0);
-    s << "<div class=\"view\"><input type=\"checkbox\" id=\"view" << shown << "\"><label for=\"view" << shown << "\"><img alt=\""
-      << escapeHtml(fileName(frame.image)) << "\" src=\"" << source << "\"></label><br><small>" << escapeHtml(caption)
-      << "</small></div>";
+    if (legend.empty()) legend = caption.substr(caption.find(": ") + 2);
+    const std::string own = fileName(frame.image) + ": " +
+                            (frame.id.solved ? std::to_string(frame.id.matches.size()) + " of " + std::to_string(frame.id.predicted_stars) +
+                                                   " predicted stars matched"
+                                             : "not identified");
+    views << "<div class=\"view\"><input type=\"checkbox\" id=\"view" << shown << "\"><label for=\"view" << shown << "\"><img alt=\""
+          << escapeHtml(fileName(frame.image)) << "\" src=\"" << source << "\"></label><br><small>" << escapeHtml(own) << "</small></div>";
     ++shown;
   }
+  s << "<h2>Frame views</h2>\n<p>Click a frame for its full view. " << escapeHtml(legend) << "</p>\n<div class=\"row\">" << views.str();
   s << "</div>\n";
   const int processed = static_cast<int>(std::count_if(run.frames.begin(), run.frames.end(), imageOnDisk));
   if (processed > shown) s << "<p>The first " << shown << " of " << processed << " frames are shown.</p>\n";
@@ -473,7 +484,7 @@ std::string summaryParagraph(const RunResult& run) {
   const RunSummary& summary = run.summary;
   const RunTimings& t = run.timings;
   std::ostringstream s;
-  s << "<h1>starcal report</h1>\n<p>Sensor <code>" << escapeHtml(summary.sensor) << "</code>, " << summary.frames << " frames, "
+  s << "<h1>starcal report</h1>\n<p>" << (run.simulate ? "Sensor" : "Camera") << " <code>" << escapeHtml(summary.sensor) << "</code>, " << summary.frames << " frames, "
     << summary.frames_identified << " identified, " << summary.failures.size() << " could not be processed. Wall time "
     << fixed(t.wall_s, 2) << " s, CPU time " << fixed(t.process_cpu_s, 2) << " s.</p>\n";
   if (summary.calibrations_combined_from_shards > 0) {
@@ -483,6 +494,7 @@ std::string summaryParagraph(const RunResult& run) {
          "times are in the shard folders and their reports.</p>\n";
     return s.str();
   }
+  if (!run.simulate) return s.str();  // a photographer's report: the times are in timings.json
   s << "<table><tr><th>stage</th><th>time (s, wall clock per frame, summed over frames; frames run " << t.threads
     << " at a time)</th></tr>\n";
   const std::pair<const char*, double> stages[] = {{"render or load, and write", t.render_or_load_and_write_s},
@@ -494,6 +506,26 @@ std::string summaryParagraph(const RunResult& run) {
   return s.str();
 }
 
+// Photographs, in the order a photographer asks: where each frame points, the calibration with
+// its uncertainty in px, which frames failed and why, the frames; then, folded, the paper's fits
+// beside the recommended one and the residual plots.
+std::string photographReport(const RunResult& run) {
+  std::ostringstream s;
+  s << summaryParagraph(run) << framesTable(run, run.folder ? run.folder->dir() : std::string());
+  s << "<h2>Calibration</h2>\n";
+  if (run.summary.calibrations.empty()) {
+    s << "<p>Nothing to calibrate: no frame was identified.</p>\n";
+  } else {
+    s << recommendedCalibration(run);
+  }
+  s << notIdentifiedTable(run) << frameSection(run);
+  if (!run.summary.calibrations.empty()) {
+    s << "<details><summary>All five fits (the joint model and the paper's four) and their residuals</summary>\n"
+      << calibrationSection(run) << "</details>\n";
+  }
+  return s.str() + distortionSection(run);
+}
+
 }  // namespace
 
 std::string runReportHtml(const RunResult& run) {
@@ -502,11 +534,14 @@ std::string runReportHtml(const RunResult& run) {
        "body{font-family:sans-serif;margin:24px;max-width:1200px;color:#222}h1{font-size:22px}h2{font-size:18px;"
        "border-bottom:1px solid #ccc;padding-top:10px}table{border-collapse:collapse;margin:8px 0;font-size:13px}"
        "td,th{border:1px solid #bbb;padding:3px 7px;text-align:right}th{background:#eee}.row{display:flex;flex-wrap:wrap;"
-       "gap:12px}svg.plot{background:#fff;border:1px solid #ddd}.view{max-width:660px}.view input{display:none}"
+       "gap:12px}svg.plot{background:#fff;border:1px solid #ddd}.view{width:210px}.view:has(input:checked){width:650px}.view input{display:none}"
        ".view img{width:200px;cursor:zoom-in}.view input:checked+label img{width:640px;cursor:zoom-out}\n</style></head><body>\n";
-  s << summaryParagraph(run) << framesTable(run, run.folder ? run.folder->dir() : std::string()) << detectionSection(run)
-    << identificationSection(run) << calibrationSection(run)
-    << table2Section(run) << distortionSection(run) << frameSection(run);
+  if (run.simulate) {
+    s << summaryParagraph(run) << detectionSection(run) << identificationSection(run) << calibrationSection(run) << table2Section(run)
+      << distortionSection(run) << frameSection(run);
+  } else {
+    s << photographReport(run);
+  }
   s << "</body></html>\n";
   return s.str();
 }

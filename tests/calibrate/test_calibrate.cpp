@@ -33,6 +33,23 @@ TEST(Calibrate, PaperModelRecoversFocalAndPrincipalPointExactlyWithoutDistortion
   EXPECT_LT(r.rms_after_arcsec, 1e-4);
 }
 
+// "Held" means kept at the nominal camera's value, for a distortion term as for the principal
+// point: a user's nominal q1 survives --hold q1 (and the focal length is fitted through it).
+TEST(Calibrate, AHeldDistortionTermKeepsTheNominalValueAndTheFitUsesIt) {
+  const CameraModel truth{44.43, 0.0, 0.0, 0.015, 1024, 1024, 1e-4, 0.0, 0.0};
+  CameraModel nominal = kNominal;
+  nominal.q1 = 1e-4;
+  CalibrationOptions options;
+  options.held.add(CameraParameter::kQ1);
+  const CalibrationResult r = calibrate(syntheticFrames(truth, 20, 15, 0.0, 3), nominal, options);
+  EXPECT_EQ(r.camera.q1, 1e-4);
+  EXPECT_EQ(std::count(r.parameters.begin(), r.parameters.end(), "q1"), 0);
+  EXPECT_NEAR(r.camera.focal_mm, 44.43, 1e-7);  // exact only because the held q1 is the true one
+  // The paper's model has no distortion term: its q is 0 whatever the nominal camera says.
+  options.model = CalibrationModel::kPaper;
+  EXPECT_EQ(calibrate(syntheticFrames(truth, 20, 15, 0.0, 3), nominal, options).camera.q1, 0.0);
+}
+
 TEST(Calibrate, JointModelRecoversAllFourWithDistortion) {
   const CameraModel truth{44.43, 0.15, 0.15, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
   const CalibrationResult r = calibrate(syntheticFrames(truth, 20, 15, 0.0, 2), kNominal, {});

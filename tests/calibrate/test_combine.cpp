@@ -86,5 +86,68 @@ TEST(CombineCalibrations, TheJsonCarriesWhatCombiningNeedsAndReadsBackExactly) {
   }
 }
 
+TEST(CombineCalibrations, HonestPartsAgreeAndAPartMovedByTenStandardErrorsIsFoundAndNamed) {
+  const auto frames = noisyFrames(80, 40, 0.05, 15);
+  std::vector<CalibrationResult> parts;
+  for (std::size_t k = 0; k < 4; ++k) parts.push_back(calibrate(slice(frames, 20 * k, 20 * (k + 1)), kNominal));
+  for (const PartAgreement& agreement : agreementOfParts(parts)) {
+    EXPECT_EQ(agreement.degrees_of_freedom, 4);
+    EXPECT_FALSE(disagreesBeyondChance(agreement, parts.size())) << agreement.chi_square;
+  }
+  parts[2].values[0] += 10.0 * parts[2].standard_errors[0];
+  const std::vector<PartAgreement> agreements = agreementOfParts(parts);
+  EXPECT_TRUE(disagreesBeyondChance(agreements[2], parts.size())) << agreements[2].chi_square;
+  EXPECT_EQ(agreements[2].most_off, "f_mm");
+  EXPECT_GT(agreements[2].chi_square, agreements[0].chi_square);
+  EXPECT_EQ(agreementOfParts({parts[0]})[0].p_value, 1.0);
+}
+
+TEST(CombineCalibrations, TheChiSquareProbabilityIsTheChiSquareDistributions) {
+  // Two degrees of freedom: P(chi-square > x) = exp(-x / 2); one: erfc(sqrt(x / 2)).
+  CalibrationResult part;
+  part.parameters = {"f_mm", "q1"};
+  part.values = Eigen::Vector2d(0.0, 0.0);
+  part.standard_errors = Eigen::Vector2d(1.0, 1.0);
+  part.correlations = Eigen::Matrix2d::Identity();
+  part.information = Eigen::Matrix2d::Identity();
+  CalibrationResult other = part;
+  for (double x : {0.5, 3.0, 12.0, 40.0}) {
+    other.values = Eigen::Vector2d(std::sqrt(2.0 * x), 0.0);  // over the two covariances summed: chi-square x
+    const PartAgreement agreement = agreementOfParts({part, other})[0];
+    EXPECT_NEAR(agreement.chi_square, x, 1e-9 * x);
+    EXPECT_NEAR(agreement.p_value, std::exp(-x / 2.0), 1e-9 * std::exp(-x / 2.0)) << x;
+  }
+}
+
+TEST(CombineCalibrations, AnInformationMatrixThatIsNotTheFitsIsRefusedNamingTheField) {
+  const CalibrationResult fit = calibrate(noisyFrames(10, 30, 0.05, 16), kNominal);
+  EXPECT_NO_THROW(requireCombinable(fit, "fit.json"));
+  const auto refused = [&](CalibrationResult changed, const std::string& fragment) {
+    try {
+      requireCombinable(changed, "fit.json");
+      ADD_FAILURE() << "accepted; expected " << fragment;
+    } catch (const InputError& error) {
+      EXPECT_NE(std::string(error.what()).find("fit.json: " + fragment), std::string::npos) << error.what();
+    }
+  };
+  CalibrationResult changed = fit;
+  changed.information.setZero();
+  refused(changed, "information_matrix is not positive definite");
+  changed.information = -fit.information;
+  refused(changed, "information_matrix is not positive definite");
+  changed.information = fit.information.col(0) * fit.information.col(0).transpose() / fit.information(0, 0);
+  refused(changed, "information_matrix is not positive definite (smallest eigenvalue");
+  changed.information = fit.information;
+  changed.information(0, 1) *= 1.5;
+  refused(changed, "information_matrix is not symmetric");
+  changed.information = fit.information;
+  changed.information.row(1) *= 1e4;
+  changed.information.col(1) *= 1e4;
+  refused(changed, "information_matrix is not consistent with the standard errors");
+  changed = fit;
+  changed.standard_errors[0] = 0.0;
+  refused(changed, "parameters.f_mm.standard_error 0 is not positive");
+}
+
 }  // namespace
 }  // namespace starcal

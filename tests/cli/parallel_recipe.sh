@@ -33,7 +33,8 @@ export PARALLEL_HOME=$work/parallel-home
 # the plain one, so the frames per shard come from timing 20 (start-up included, an
 # underestimate): ~2 s worth, 10 to 100 frames (100 for the plain build here, 10 for the ASan one).
 t0=$(date +%s%N)
-"$starcal" run --frames 20 --seed 1 --save-frames none --quiet --out "$work/probe" > /dev/null || die "starcal run fails"
+"$starcal" run --frames 20 --seed 1 --save-frames none --quiet --out "$work/probe" > "$work/probe.txt" 2>&1 ||
+  { cat "$work/probe.txt"; die "starcal run fails (its output above)"; }
 t1=$(date +%s%N)
 shard_frames=$((2 * 20 * 1000000000 / (t1 - t0 + 1)))
 shard_frames=$((shard_frames < 10 ? 10 : shard_frames > 100 ? 100 : shard_frames))
@@ -63,7 +64,7 @@ compare() {  # merged folder against one run
 
 # --- One run of the same frames: the reference (the recipe's command without shard and folder) ---
 reference=$(printf '%s\n' "$run_line" | sed -e 's/^parallel //' -e 's/ :::.*//' -e 's/--shard [^ ]*//' -e 's/--out [^ ]*//')
-(cd "$work" && eval "$reference --out whole") > /dev/null || die "the reference run failed: $reference"
+(cd "$work" && eval "$reference --out whole") > "$work/log.txt" 2>&1 || { cat "$work/log.txt"; die "the reference run failed: $reference"; }
 
 # --- The recipe as written -----------------------------------------------------------------------------
 mkdir "$work/clean"
@@ -96,7 +97,10 @@ set +e
 said=$(cd "$work/interrupted" && eval "$merge_line" 2>&1)
 code=$?
 set -e
-named=$(printf '%s\n' "$said" | grep -o 'shard [0-9]*/4 is \(missing\|not complete\)' | sed -n 1p | cut -d' ' -f2 | cut -d/ -f1)
+# The shard it names: "shard K/4 is missing|not complete", or "shard-K: not started or killed
+# while starting" (killed before its run.json). "|| true": a message naming none is reported below.
+named=$(printf '%s\n' "$said" | grep -o 'shard [0-9]*/4 is \(missing\|not complete\)\|shard-[0-9]*: not started' |
+  sed -n 1p | sed 's#^shard[ -]\([0-9]*\).*#\1#' || true)
 [ "$code" -ne 0 ] && [[ " ${unfinished[*]} " == *" ${named:-x} "* ]] ||
   fail "the merge of the interrupted campaign exited $code and named no unfinished shard (${unfinished[*]}); it said: $said"
 echo "merge of the interrupted campaign (exit $code): $said"

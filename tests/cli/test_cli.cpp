@@ -127,7 +127,7 @@ TEST_F(Cli, WithoutTheImagePluginPngJpegTiffStillWorkAndOtherFormatsSayWhy) {
 TEST_F(Cli, ImageOfTheWrongSizeForTheSensorIsRefused) {
   expectError(starcal("detect " + flatImage("small.png", 512, 384, 100) + " --sensor " + assetPath("sensors/he2016.json") +
                       " --out " + path("o")),
-              3, "image is 512x384 but the sensor is 1024x1024");
+              3, "image is 512x384 but the camera is 1024x1024");
 }
 
 TEST_F(Cli, ColourEightBitAndOddSizedImagesAreAccepted) {
@@ -210,7 +210,7 @@ TEST_F(Cli, SpotsAndIdentificationsFromAnotherSensorAreRefused) {
   writeJsonFile(path("other.spots.json"), toJson(spots));
   expectError(starcal("identify " + path("other.spots.json") + " --out " + path("o") + " --sensor " +
                       assetPath("sensors/he2016.json")),
-              3, "other.spots.json: the spots' image is 2048x2048 but the sensor is 1024x1024");
+              3, "other.spots.json: the spots' image is 2048x2048 but the camera is 1024x1024");
   expectError(starcal("identify " + path("other.spots.json") + " --out " + path("o")), 2,
               "other.spots.json: the data are 2048x2048 px, not the default camera's (he2016.json, 1024x1024): give the camera");
   Identification id;
@@ -219,7 +219,7 @@ TEST_F(Cli, SpotsAndIdentificationsFromAnotherSensorAreRefused) {
   writeJsonFile(path("other.id.json"), toJson(id));
   expectError(starcal("calibrate " + path("other.id.json") + " --out " + path("cal.json") + " --sensor " +
                       assetPath("sensors/he2016.json")),
-              3, "other.id.json: the identification's image is 640x480 but the sensor is");
+              3, "other.id.json: the identification's image is 640x480 but the camera is");
   expectError(starcal("calibrate " + path("other.id.json") + " --out " + path("cal.json")), 2, "give the camera");
 }
 
@@ -447,6 +447,39 @@ TEST_F(Cli, FromImagesWithOnlyAFieldOfViewSolvesAndWritesAWcsPerFrame) {
   expectError(starcal("run --from-images " + path("photos") + " --fov-deg 12 --sensor " + sensor + " --out " + path("out3")), 2,
               "excludes");
   expectError(starcal("identify x.spots.json --focal-mm 35"), 2, "requires --pitch-mm");
+}
+
+// Below the narrowest field identification supports, a camera is refused before any work,
+// naming that limit: never a search that fails with advice to widen --focal-tolerance.
+TEST_F(Cli, AFieldNarrowerThanIdentificationSupportsIsRefusedUpFront) {
+  const std::string image = flatImage("narrow.png", 1024, 1024, 100);
+  fs::create_directories(path("photos"));
+  fs::copy(image, path("photos/narrow.png"));
+  const Outcome run = starcal("run --from-images " + path("photos") + " --fov-deg 1.4 --out " + path("out"));
+  expectError(run, 3, "is narrower than identification supports (2 deg and wider)");
+  EXPECT_EQ(run.output.find("--focal-tolerance allows"), std::string::npos) << run.output;
+  EXPECT_FALSE(fs::exists(path("out/run.json"))) << "the folder was claimed before the refusal";
+  expectError(starcal("run --from-images " + path("photos") + " --fov-deg 0.5:1.5 --out " + path("out2")), 3,
+              "--fov-deg 0.5:1.5: the whole range is narrower than identification supports");
+}
+
+// One calibration is of one camera: a folder of frames of three sizes (the shipped frames: 507,
+// 512 and 1280 x 960 px) is refused naming the sizes, never run on the first camera with the
+// others skipped; with the field searched, each size is a camera of its own, calibrated apart.
+TEST_F(Cli, AFolderOfThreeCamerasIsRefusedNamingThemOrEachIsSearchedAndCalibrated) {
+  const std::string photos = assetPath("real-frames");
+  expectError(starcal("run --from-images " + photos + " --fov-deg 10.2 --out " + path("one")), 2,
+              "holds frames of 3 cameras: 507x507 (4 frames), 1280x960 (4), 512x512 (3); give one folder per camera");
+  EXPECT_FALSE(fs::exists(path("one/summary.json")));
+  const Outcome searched = starcal("run --from-images " + photos + " --fov-deg 2:60 --quiet --out " + path("each"));
+  ASSERT_EQ(searched.exit_code, 0) << searched.output;
+  for (const char* size : {"507x507", "1280x960", "512x512"}) {
+    const Json summary = readJsonFile(path("each/" + std::string(size) + "/summary.json"));
+    EXPECT_EQ(summary["frames_identified"], summary["frames"]) << size;
+    EXPECT_TRUE(summary["failures"].empty()) << size << ": " << summary["failures"];
+    EXPECT_TRUE(fs::exists(path("each/" + std::string(size) + "/calibration_joint_all.json"))) << size;
+    EXPECT_NE(searched.output.find("== camera " + std::string(size)), std::string::npos) << searched.output;
+  }
 }
 
 // merge --combine of a photograph campaign whose first shard holds only a black frame: that

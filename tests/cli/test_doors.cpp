@@ -14,6 +14,7 @@
 #include <fstream>
 #include <map>
 
+#include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/sensor.hpp"
 #include "starcal_process.hpp"
@@ -187,6 +188,11 @@ TEST_F(Doors, EveryDoorGivesTheSameSpotsIdentificationAndCalibration) {
       continue;
     }
     ++solved_everywhere;
+    // The same WCS from every door that writes one: run, identify and eval-real --sidecars, byte for byte.
+    const std::string run_wcs = path(frame.stem + "-run-focal/" + frame.stem + ".wcs");
+    ASSERT_TRUE(fs::exists(run_wcs)) << run_wcs;
+    EXPECT_EQ(readTextFile(path("eval/" + frame.stem + ".wcs")), readTextFile(run_wcs)) << "eval-real --sidecars: " << frame.stem;
+    EXPECT_EQ(readTextFile(path(frame.stem + "-focal/" + frame.stem + ".wcs")), readTextFile(run_wcs)) << "identify: " << frame.stem;
     // calibrate FRAME.id.json: the calibration run gave for the same frame.
     const Outcome calibrate = starcalWithCache("calibrate " + reference_id + " --out " + path(frame.stem + "-calibration.json"), cache());
     const std::string run_calibration = path(frame.stem + "-run-focal/calibration_joint_all.json");

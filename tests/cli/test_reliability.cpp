@@ -113,6 +113,44 @@ TEST_F(Reliability, ResumeRemovesTheTemporariesAKilledRunLeft) {
   EXPECT_TRUE(fs::exists(path("run/.notes.tmp-1-1.txt")));
 }
 
+// What a shard killed between creating its folder and writing run.json leaves: the lock and a
+// half-written manifest, or the manifest and a half-written run.json.
+TEST_F(Reliability, AShardKilledWhileClaimingItsFolderIsNamedByMergeAndFinishedByResume) {
+  const std::string shard = "run --quiet --frames 4 --seed 5 --save-frames none --shard ";
+  ASSERT_EQ(starcal(shard + "1/2 --out " + path("s1")).exit_code, 0);
+  fs::create_directories(path("s2"));
+  write("s2/.starcal-lock", "99999\n");
+  write("s2/..starcal-manifest.tmp-99999-0", "run.json\nsumm");
+  expectError(starcal("merge " + path("s1") + " " + path("s2") + " --out " + path("m")), 3,
+              "s2: not started or killed while starting (it holds no run.json): rerun it (the same line with --resume)");
+  const Outcome resumed = starcal(shard + "2/2 --resume --out " + path("s2"));
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+  EXPECT_FALSE(fs::exists(path("s2/..starcal-manifest.tmp-99999-0")));
+  const Outcome merged = starcal("merge " + path("s1") + " " + path("s2") + " --out " + path("m"));
+  EXPECT_EQ(merged.exit_code, 0) << merged.output;
+}
+
+TEST_F(Reliability, AClaimKilledBeforeItsRunJsonWasRenamedIsClearedByResumeAndByForce) {
+  const std::string run = "run --quiet --frames 2 --seed 5 --save-frames none --out " + path("run");
+  for (const char* flag : {" --resume", " --force"}) {
+    fs::create_directories(path("run"));
+    write("run/.starcal-manifest", "run.json\nsummary.json\n");
+    write("run/.run.tmp-99999-1.json", "{\"sens");
+    const Outcome outcome = starcal(run + flag);
+    ASSERT_EQ(outcome.exit_code, 0) << flag << ": " << outcome.output;
+    EXPECT_FALSE(fs::exists(path("run/.run.tmp-99999-1.json")));
+    fs::remove_all(path("run"));
+  }
+}
+
+TEST_F(Reliability, AFolderHoldingAUsersFileBesideAnUnfinishedClaimIsStillRefused) {
+  fs::create_directories(path("run"));
+  write("run/..starcal-manifest.tmp-99999-0", "run.json\n");
+  write("run/notes.txt", "mine");
+  expectError(starcal("run --quiet --frames 2 --seed 5 --resume --out " + path("run")), 3, "the folder is not this run's");
+  EXPECT_TRUE(fs::exists(path("run/notes.txt")));
+}
+
 TEST_F(Reliability, ResumeWithAnotherCatalogOfTheSameNameIsRefused) {
   renderedRun("run");
   fs::create_directories(path("other"));
@@ -239,6 +277,142 @@ TEST_F(Reliability, SigtermEndsABatchAndEveryOtherPhaseWithExit130) {
   EXPECT_EQ(exitAfterSigterm("render --random 5000 --quiet --out " + path("frames"), 1.0), 130);
   EXPECT_EQ(exitAfterSigterm("eval-identify --random 100000", 2.0), 130);
   EXPECT_EQ(exitAfterSigterm("experiment he2016 --frames 200 --seeds 20 --out " + path("experiment"), 2.0), 130);
+}
+
+// merge --combine takes the shards' summaries on trust no more: each tampered shard is refused,
+// naming the shard's file and the field.
+class CombinedMerge : public Reliability {
+ protected:
+  void SetUp() override {
+    Reliability::SetUp();
+    for (int k = 1; k <= 4; ++k) shard(k, 21, "shard" + std::to_string(k));
+  }
+  void shard(int k, int seed, const std::string& out) const {
+    const Outcome run = starcal("run --quiet --frames 14 --seed " + std::to_string(seed) + " --shard " + std::to_string(k) + "/4 --out " + path(out));
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+  }
+  std::string merge(const std::string& flags = "") const {
+    return "merge " + path("shard1") + " " + path("shard2") + " " + path("shard3") + " " + path("shard4") + " --combine --out " +
+           path("merged") + flags;
+  }
+  Json summary(int k) const { return readJsonFile(path("shard" + std::to_string(k) + "/summary.json")); }
+  void rewrite(int k, const Json& value) const { std::ofstream(path("shard" + std::to_string(k) + "/summary.json")) << value.dump(1); }
+  // Every determined fit's information matrix of shard k replaced by change(matrix).
+  template <class Change>
+  void changeInformation(int k, Change change) const {
+    Json s = summary(k);
+    for (auto& fit : s["calibrations"]) {
+      if (fit.value("determined", true)) fit["information_matrix"] = change(fit["information_matrix"]);
+    }
+    rewrite(k, s);
+  }
+  void expectRefused(const std::string& fragment) const {
+    expectError(starcal(merge()), 3, fragment);
+    EXPECT_FALSE(fs::exists(path("merged"))) << "a refused merge wrote its folder";
+  }
+};
+
+TEST_F(CombinedMerge, UntamperedShardsAreCombined) {
+  const Outcome merged = starcal(merge());
+  ASSERT_EQ(merged.exit_code, 0) << merged.output;
+  EXPECT_EQ(readJsonFile(path("merged/summary.json"))["calibrations"][0]["quality"]["verdict"], "good");
+}
+
+TEST_F(CombinedMerge, AnInformationMatrixOfZerosIsRefused) {
+  for (int k = 1; k <= 4; ++k) changeInformation(k, [](Json m) {
+    for (auto& row : m) for (auto& value : row) value = 0.0;
+    return m;
+  });
+  expectRefused("shard1/summary.json: calibrations[0]: information_matrix is not positive definite (its diagonal entry for f_mm is 0)");
+}
+
+TEST_F(CombinedMerge, ANegatedSingularRankOneOrAsymmetricInformationMatrixIsRefused) {
+  const Json original = summary(2);
+  changeInformation(2, [](Json m) {
+    for (auto& row : m) for (auto& value : row) value = -value.get<double>();
+    return m;
+  });
+  expectRefused("shard2/summary.json: calibrations[0]: information_matrix is not positive definite");
+  rewrite(2, original);
+  changeInformation(2, [](Json m) {  // rank 1: the first row's outer product with itself over its diagonal entry
+    Json rank_one = m;
+    for (std::size_t a = 0; a < m.size(); ++a)
+      for (std::size_t b = 0; b < m.size(); ++b) rank_one[a][b] = m[0][a].get<double>() * m[0][b].get<double>() / m[0][0].get<double>();
+    return rank_one;
+  });
+  expectRefused("shard2/summary.json: calibrations[0]: information_matrix is not positive definite (smallest eigenvalue");
+  rewrite(2, original);
+  changeInformation(2, [](Json m) {  // singular: the last row and column a copy of the first
+    const std::size_t n = m.size();
+    for (std::size_t a = 0; a < n; ++a) m[a][n - 1] = m[a][0];
+    m[n - 1] = m[0];
+    m[n - 1][n - 1] = m[0][0];
+    return m;
+  });
+  expectRefused("shard2/summary.json: calibrations[0]: information_matrix is not positive definite");
+  rewrite(2, original);
+  changeInformation(2, [](Json m) {
+    m[0][1] = 2.0 * m[0][1].get<double>();
+    return m;
+  });
+  expectRefused("shard2/summary.json: calibrations[0]: information_matrix is not symmetric (row 0 column 1");
+  rewrite(2, original);
+  changeInformation(2, [](Json m) {  // scaled in one parameter only: no longer the standard errors' matrix
+    for (std::size_t a = 0; a < m.size(); ++a) {
+      m[a][0] = 1e4 * m[a][0].get<double>();
+      m[0][a] = 1e4 * m[0][a].get<double>();
+    }
+    return m;
+  });
+  expectRefused("shard2/summary.json: calibrations[0]: information_matrix is not consistent with the standard errors");
+}
+
+TEST_F(CombinedMerge, AShardWhoseFitDisagreesIsRefusedUnlessAllowedAndThenTheCalibrationIsWeak) {
+  Json s = summary(3);
+  Json& f = s["calibrations"][0]["parameters"]["f_mm"]["value"];
+  f = f.get<double>() + 1.0;
+  rewrite(3, s);
+  expectRefused("shard3/summary.json: calibrations[0] (calibration_joint_all) disagrees with the other shards' combined fit: chi-square");
+  expectError(starcal(merge()), 3, "its f_mm is");
+  const Outcome allowed = starcal(merge(" --allow-disagreement"));
+  ASSERT_EQ(allowed.exit_code, 0) << allowed.output;
+  EXPECT_NE(allowed.output.find("WARNING: combined from shards that disagree (--allow-disagreement)"), std::string::npos) << allowed.output;
+  const Json joint = readJsonFile(path("merged/summary.json"))["calibrations"][0];
+  EXPECT_EQ(joint["quality"]["verdict"], "weak");
+}
+
+TEST_F(CombinedMerge, ACountOutOfRangeOrNotTheFrameTablesIsRefused) {
+  const Json original = summary(2);
+  Json s = original;
+  s["frames_identified"] = 1e15;
+  rewrite(2, s);
+  expectRefused("shard2/summary.json: field 'frames_identified' must be an integer");
+  s["frames_identified"] = original["frames_identified"].get<int>() + 1;
+  rewrite(2, s);
+  expectRefused("shard2/summary.json: field 'frames_identified' is " + std::to_string(original["frames_identified"].get<int>() + 1) +
+                ", but the shard's frames.csv lists");
+  s = original;
+  s["calibrations"][0]["frames"] = 1000;
+  rewrite(2, s);
+  expectRefused("shard2/summary.json: calibrations[0]: frames 1000");
+}
+
+TEST_F(CombinedMerge, ASummaryOfAnotherShardOrRunOrBesideAnotherFrameTableIsRefused) {
+  fs::copy_file(path("shard1/summary.json"), path("shard2/summary.json"), fs::copy_options::overwrite_existing);
+  expectRefused("shard2/summary.json: field 'shard.label' is 1/4, but the folder's run.json is of shard 2/4");
+  shard(2, 22, "other2");  // the same shard of another run
+  fs::copy_file(path("other2/summary.json"), path("shard2/summary.json"), fs::copy_options::overwrite_existing);
+  expectRefused("shard2/summary.json: field 'shard.run_json_checksum' is not the folder's run.json's");
+  fs::remove_all(path("shard2"));
+  shard(2, 21, "shard2");
+  fs::copy_file(path("other2/frames.csv"), path("shard2/frames.csv"), fs::copy_options::overwrite_existing);
+  expectRefused("shard2/summary.json: field 'shard.frames_csv_checksum' is not the folder's frames.csv's");
+  Json s = summary(4);
+  s.erase("shard");
+  rewrite(4, s);
+  fs::remove_all(path("shard2"));
+  shard(2, 21, "shard2");
+  expectRefused("shard4/summary.json: field 'shard' is missing");
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -217,6 +218,39 @@ TEST(CacheFolder, TheOldestOfStarcalsFilesGoBeyondTheLimitAndNothingElse) {
   EXPECT_EQ(clearCache(dir.string()), 2);
   EXPECT_TRUE(cacheEntries(dir.string()).empty());
   EXPECT_TRUE(std::filesystem::exists(dir / "notes.txt"));
+}
+
+TEST(CacheFolder, ALimitFromTheEnvironmentOutsideZeroToAPetabyteIsRefusedNamingTheVariable) {
+  for (const char* text : {"1e30", "inf", "1e14", "-1", "nan", "lots", "5MB"}) {
+    ::setenv("STARCAL_CACHE_LIMIT_MB", text, 1);
+    try {
+      cacheLimitBytes();
+      ADD_FAILURE() << text << " was taken as a limit";
+    } catch (const UsageError& error) {
+      EXPECT_NE(std::string(error.what()).find(std::string("STARCAL_CACHE_LIMIT_MB: '") + text + "' is not a number of megabytes from 0 to 1e9"),
+                std::string::npos) << error.what();
+    }
+  }
+  ::setenv("STARCAL_CACHE_LIMIT_MB", "1e9", 1);
+  EXPECT_EQ(cacheLimitBytes(), 1000000000000000ull);
+  ::setenv("STARCAL_CACHE_LIMIT_MB", "0", 1);
+  EXPECT_EQ(cacheLimitBytes(), 0u);
+  ::unsetenv("STARCAL_CACHE_LIMIT_MB");
+  EXPECT_EQ(cacheLimitBytes(), 512000000u);
+}
+
+TEST(CacheFolder, AFileThisProcessWroteOrMappedIsNeverEvicted) {
+  const std::filesystem::path dir = scratch().path() / "in-use";
+  std::filesystem::create_directories(dir);
+  for (const char* name : {"patterns-v5-mapped.bin", "patterns-v5-written.bin", "patterns-v5-unused.bin"}) {
+    std::ofstream(dir / name, std::ios::binary) << std::string(1000, 'x');
+  }
+  keepWhileRunning((dir / "patterns-v5-mapped.bin").string());
+  evictOldestBeyond(dir.string(), 0, (dir / "patterns-v5-written.bin").string());
+  evictOldestBeyond(dir.string(), 0, (dir / "patterns-v5-other.bin").string());  // a later write: the earlier stays
+  EXPECT_TRUE(std::filesystem::exists(dir / "patterns-v5-mapped.bin"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "patterns-v5-written.bin"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "patterns-v5-unused.bin"));
 }
 
 }  // namespace

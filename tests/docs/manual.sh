@@ -28,7 +28,7 @@ while IFS= read -r figure; do
   grep -qF -- "$figure" "$results" || fail "README quotes '$figure', which docs/results.md does not hold"
 done < <(grep -o '\*\*[^*]*[0-9][^*]*\*\*' "$readme" | sed 's/^\*\*//; s/\*\*$//')
 while IFS= read -r output_line; do
-  [ -z "$output_line" ] && continue
+  [[ -z "$output_line" || "$output_line" =~ ^[[:space:]]*\.\.\.$ ]] && continue  # an elision
   grep -qF -- "$output_line" "$results" || fail "README shows the output line '$output_line', which docs/results.md does not hold"
 done < <(awk '/^```text/{f=1;next} /^```/{f=0} f' "$readme")
 

@@ -14,6 +14,7 @@
 #include "starcal/field_search.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/render.hpp"
+#include "starcal/sensor.hpp"
 
 namespace starcal {
 namespace {
@@ -51,6 +52,20 @@ TEST(FieldSearch, TheLadderRunsWidestFirstAndEveryFieldOfTheRangeLiesWithinARung
     for (double rung : rungs) covered = covered || std::abs(focal(field) / focal(rung) - 1.0) <= kFieldSearchTolerance;
     EXPECT_TRUE(covered) << field << " deg is in no rung's tolerance";
   }
+}
+
+TEST(FieldSearch, EveryRungOfARangeTheParserTakesIsACameraTheFieldOfViewMakes) {
+  for (const char* text : {"2:169.9", "100:170", "2:60"}) {
+    const auto range = fieldRangeFromString(text);
+    ASSERT_TRUE(range.has_value()) << text;
+    for (double rung : fieldLadder(*range, 1024)) {
+      EXPECT_LE(rung, kWidestFieldOfViewDeg) << text;
+      EXPECT_NO_THROW(sensorFromFieldOfView(1024, 768, rung, "--fov-deg")) << text << ": rung " << rung;
+    }
+  }
+  EXPECT_NO_THROW(sensorFromFieldOfView(1024, 768, kWidestFieldOfViewDeg, "--fov-deg"));
+  EXPECT_THROW(sensorFromFieldOfView(1024, 768, kWidestFieldOfViewDeg + 0.01, "--fov-deg"), InputError);
+  EXPECT_THROW(fieldRangeFromString("2:170.01"), InputError);
 }
 
 // The database a camera's field takes (its options' cache file name, which names the options).

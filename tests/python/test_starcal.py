@@ -275,8 +275,8 @@ def test_camera_to_opencv_is_the_pinhole_matrix_and_the_radial_coefficients():
 
 
 @pytest.mark.parametrize("make, message", [
-    (lambda: starcal.Camera.from_fov(507, 507, float("nan")), "field of view nan deg must lie in (0, 170)"),
-    (lambda: starcal.Camera.from_fov(507, 507, 175.0), "must lie in (0, 170)"),
+    (lambda: starcal.Camera.from_fov(507, 507, float("nan")), "field of view nan deg must lie in (0, 170]"),
+    (lambda: starcal.Camera.from_fov(507, 507, 175.0), "must lie in (0, 170]"),
     (lambda: starcal.Camera.from_focal(507, 507, float("nan"), 0.005), "field 'nominal_camera.focal_mm' must be positive"),
     (lambda: starcal.Camera.from_focal(507, 507, 14.2, 2.0), "field 'nominal_camera.pitch_mm' must be in (0, 1] mm"),
     (lambda: starcal.Camera.from_focal(0, 507, 14.2, 0.005), "field 'nominal_camera.width_px' must be in [1, 50000]"),
@@ -407,7 +407,7 @@ def test_detect_refuses_an_array_that_is_no_frame(image, message):
 
 def test_detect_refusals_name_the_image_and_the_option():
     pixels = frame_pixels(grey_frame().image)[0]
-    with pytest.raises(ValueError, match=r"^night\.jpg: image is \d+x\d+ but the sensor is 100x100$"):
+    with pytest.raises(ValueError, match=r"^night\.jpg: image is \d+x\d+ but the camera is 100x100$"):
         starcal.detect(pixels, starcal.Camera.from_fov(100, 100, 10.0), name="night.jpg")
     with pytest.raises(ValueError, match=re.escape("unknown centroid method 'best' (use cog, iwcog or gauss)")):
         starcal.detect(pixels, method="best")
@@ -558,7 +558,7 @@ def test_identify_refuses_spots_that_are_not_spots_of_the_camera():
 
 def test_solve_refuses_a_frame_of_another_size():
     frame = SOLVABLE[0]
-    with pytest.raises(ValueError, match=re.escape(f"{frame.image}: image is {frame.width}x{frame.height} but the sensor is 100x100")):
+    with pytest.raises(ValueError, match=re.escape(f"{frame.image}: image is {frame.width}x{frame.height} but the camera is 100x100")):
         starcal.solve(frame.image, starcal.Camera.from_fov(100, 100, 10.0))
 
 
@@ -742,6 +742,12 @@ def test_a_calibration_holds_the_camera_its_errors_and_its_quality():
     assert calibration.camera.focal_mm == calibration.focal_mm
     assert calibration.to_opencv()[0][0, 0] == pytest.approx(calibration.focal_px, rel=1e-15)
     assert "joint/all" in repr(calibration)
+    # Known by its field of view alone: no pitch, so pixels and OpenCV's k1 (= q1 f^2) speak for it.
+    assert calibration.pitch_known is False
+    q1 = written["camera"]["q1"]
+    assert calibration.distortion_k[0] == pytest.approx(q1 * calibration.focal_mm ** 2, rel=1e-12)
+    assert calibration.distortion_k[0] == pytest.approx(written["camera_px"]["k1"], rel=1e-15)
+    assert f"f {calibration.focal_px:.1f} px" in repr(calibration) and " mm" not in repr(calibration)
 
 
 def test_calibrate_skips_unsolved_frames_and_raises_no_solution_when_none_is_left():
@@ -762,7 +768,7 @@ def test_calibrate_skips_unsolved_frames_and_raises_no_solution_when_none_is_lef
     ({"hold": "cx,k9"}, "hold: 'k9' is not a camera parameter (f, cx, cy, q1, q2, q3)"),
     ({"hold": "cx", "free": ["cx"]}, "hold and free name the same parameter"),
     ({"distortion_terms": 4}, "distortion_terms: must be 1, 2 or 3"),
-    ({"camera": "other size"}, "solutions[0]: the identification's image is 507x507 but the sensor is 512x512"),
+    ({"camera": "other size"}, "solutions[0]: the identification's image is 507x507 but the camera is 512x512"),
 ])
 def test_calibrate_refuses_bad_options_with_the_cli_messages(arguments, message):
     arguments = dict(arguments)

@@ -51,5 +51,18 @@ grep -q 'Quality: \(good\|weak\)' "$work/real-dom.html" || { echo "FAIL: no cali
 grep -q 'true vs estimated' "$work/real-dom.html" && { echo "FAIL: a plot speaks of a truth a photograph does not have"; exit 1; }
 views=$(grep -o 'type="checkbox" id="view' "$work/real-dom.html" | wc -l)
 [ "$views" -eq 4 ] || { echo "FAIL: $views frame views in the real-camera report, 4 expected"; exit 1; }
+# The first screen (1250 x 800) holds where each frame points and the recommended calibration:
+# a copy of the report measures where the two end, as the browser lays them out.
+first_screen=800
+sed 's|</body>|<script>const end = s => Math.round(document.querySelector(s).getBoundingClientRect().bottom); document.body.insertAdjacentHTML("beforeend", `<pre id="layout">frames ${end("table.pointings")} calibration ${end("table.recommended")}</pre>`);</script></body>|' \
+  "$work/real/report.html" > "$work/real/report-measured.html"
+timeout 120 "$browser" "${flags[@]}" --window-size=1250,$first_screen --dump-dom "file://$work/real/report-measured.html" > "$work/measured.html" 2>/dev/null
+timeout 120 "$browser" "${flags[@]}" --window-size=1250,$first_screen --screenshot="$artifacts/report-real-camera-first-screen.png" \
+  "file://$work/real/report.html" >/dev/null 2>&1
+layout=$(grep -o 'frames [0-9]* calibration [0-9]*' "$work/measured.html") || { echo "FAIL: the report's layout could not be measured"; exit 1; }
+read -r _ frames_end _ calibration_end <<< "$layout"
+echo "real-camera report, first screen of $first_screen px: the pointing table ends at $frames_end px, the calibration at $calibration_end px"
+[ "$frames_end" -le "$first_screen" ] && [ "$calibration_end" -le "$first_screen" ] ||
+  { echo "FAIL: the pointing table and the recommended calibration are not both in the first screen"; exit 1; }
 echo "real-camera report: 4 frames with their centres, pixel scales and views, and the calibration verdict"
 echo "PASS"

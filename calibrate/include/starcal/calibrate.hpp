@@ -60,6 +60,13 @@ struct CalibrationOptions {
   std::size_t pair_values_kept_at_most = std::size_t{1} << 23;
 };
 
+// A star's incidence angle (radians) as the paper selects stars by it: through the nominal
+// camera, from where the star was measured.
+double incidenceAngleRad(const CameraModel& nominal, const CalibrationStar& star);
+// Whether options.selection keeps the star (beta_max by eq. 15 from options, gamma from options):
+// the rule calibrate() applies, for callers that select or count stars themselves.
+bool selectionKeeps(const CalibrationOptions& options, const CameraModel& nominal, const CalibrationStar& star);
+
 struct CalibrationResult {
   CalibrationModel model = CalibrationModel::kJoint;
   StarSelection selection = StarSelection::kAll;
@@ -86,6 +93,8 @@ struct CalibrationResult {
   };
   std::vector<Outlier> outliers;
   std::string note;  // set when fewer parameters were fitted than asked for, and why
+  // What its maker knows makes it weak (fits combined that disagree): quality warnings.
+  std::vector<std::string> known_problems;
 };
 
 // Gauss-Newton from the nominal camera. Throws NoSolutionError (with the reason) when the data
@@ -166,6 +175,27 @@ CalibrationResult calibrationResultFromJson(const nlohmann::json& json, const st
 // Counts add; residual RMS combine over the pairs. The parts must fit the same parameters
 // (NoSolutionError naming the first that does not); the result's note says it was combined.
 CalibrationResult combineCalibrations(const std::vector<CalibrationResult>& parts);
+// What combining trusts of a part read from a file, checked first: its standard errors positive,
+// its information matrix symmetric, positive definite and consistent with those standard errors.
+// InputError "<where>: information_matrix is not positive definite ..." naming the field.
+void requireCombinable(const CalibrationResult& part, const std::string& where);
+// How far each part's fit lies from the other parts' combined (as combineCalibrations combines
+// them, so that one wrong part does not move what it is compared with): the chi-square of the
+// difference over the sum of the two covariances (its degrees of freedom that sum's rank), the
+// probability of a larger one were they fits of one camera, and the parameter furthest off, in
+// the difference's standard errors. One part alone agrees (p = 1).
+struct PartAgreement {
+  double chi_square = 0.0;
+  int degrees_of_freedom = 0;
+  double p_value = 1.0;
+  std::string most_off;  // "f_mm"
+  double most_off_standard_errors = 0.0;
+};
+std::vector<PartAgreement> agreementOfParts(const std::vector<CalibrationResult>& parts);
+// Honest parts are refused as disagreeing with probability kDisagreementProbability at most
+// whatever their number: each part is tested at kDisagreementProbability / parts (Bonferroni).
+inline constexpr double kDisagreementProbability = 1e-3;
+bool disagreesBeyondChance(const PartAgreement& agreement, std::size_t parts);
 void writeOpenCvYaml(const std::string& path, const CameraModel& camera);
 
 }  // namespace starcal

@@ -22,11 +22,14 @@ std::vector<CacheEntry> cacheEntries(const std::string& cache_dir);
 // Removes starcal's files from the folder; returns how many.
 int clearCache(const std::string& cache_dir);
 
-// The limit: $STARCAL_CACHE_LIMIT_MB, else 512 MB.
+// The limit: $STARCAL_CACHE_LIMIT_MB (0 to 1e9 MB), else 512 MB. UsageError naming the variable
+// for anything else (a word, a negative number, inf, 1e30).
 std::uint64_t cacheLimitBytes();
 
+// A cache file this process uses (wrote, or mapped): never evicted while it runs.
+void keepWhileRunning(const std::string& path);
 // Removes the oldest of starcal's files until they take at most `limit_bytes`, never `keep` (the
-// file just written, which a caller is about to use).
+// file just written, which a caller is about to use) nor a file kept by keepWhileRunning.
 void evictOldestBeyond(const std::string& cache_dir, std::uint64_t limit_bytes, const std::string& keep);
 
 }  // namespace starcal

@@ -1,6 +1,7 @@
 #pragma once
 // Frames in memory and on disk: PNG, JPEG and TIFF through libpng, libjpeg and libtiff; FITS and
 // the rest through OpenImageIO in a plugin loaded on first use.
+#include <compare>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -47,6 +48,15 @@ constexpr long long kMaxImagePixels = 400LL * 1000 * 1000;
 // Integer files keep their counts as ADU (8-bit 0..255, 16-bit 0..65535); float files keep
 // their values. RGB(A) becomes Rec. 709 luminance. Throws InputError naming the file.
 LoadedImage loadImage(const std::string& path);
+
+// An image's width and height, from its header where core reads the format (PNG, JPEG, TIFF)
+// and from the whole image otherwise. Throws InputError as loadImage does.
+struct ImageSize {
+  int width_px = 0, height_px = 0;
+  bool operator==(const ImageSize&) const = default;
+  auto operator<=>(const ImageSize&) const = default;
+};
+ImageSize imageSize(const std::string& path);
 
 // The level at which this image's pixels clip, read from the data: when several pixels share
 // the top value (within 1 %, as JPEG blurs a flat top) that value; otherwise the top of the

@@ -47,6 +47,10 @@ struct Sensor {
   Eigen::Vector3d angular_rate_deg_per_s = Eigen::Vector3d::Zero();  // camera frame, for smear
 };
 
+// The widest field of view across the width a camera may have (pinhole), in degrees: the one
+// limit of --fov-deg W, of a searched range's MAX and of every camera made from a field.
+inline constexpr double kWidestFieldOfViewDeg = 170.0;
+
 // A real camera known by its size and field of view across the width (pinhole), or by its
 // focal length and pixel pitch. With only the field known the pitch is taken as 5 um: angles
 // depend on focal/pitch alone (the camera says its pitch is not known). Throws InputError

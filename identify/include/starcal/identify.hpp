@@ -121,6 +121,13 @@ double databaseLevelOf(double focal_widths);
 // `camera` with its focal length moved to the nearest level.
 CameraModel atNearestDatabaseLevel(const CameraModel& camera);
 
+// The narrowest field identification supports (degrees across the width): below it the deep
+// catalog (to V 10.5) holds too few stars for patterns and their verification. A camera whose
+// widest field within its focal tolerance is narrower is refused before any work.
+inline constexpr double kNarrowestIdentifiedFieldDeg = 2.0;
+// InputError naming the field, the tolerance and the supported range when `nominal` is too narrow.
+void requireIdentifiableField(const CameraModel& nominal, double focal_tolerance);
+
 // The databases for a camera whose field is known to +-tolerance: the nominal field's first, then
 // (built or loaded only when a frame needs them) those of the levels nearest the narrowest and the
 // widest field the tolerance allows, so that a guess 10 % off still finds a database thinned for

@@ -12,6 +12,7 @@
 
 #include "starcal/catalog.hpp"
 #include "starcal/detect.hpp"
+#include "starcal/files.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/identify_eval.hpp"
 #include "starcal/image_io.hpp"
@@ -114,6 +115,25 @@ std::vector<Attitude> randomAttitudes(int count, std::uint64_t seed);
 
 // The images of a folder (PNG, TIFF, FITS, JPEG), sorted; throws InputError when there are none.
 std::vector<std::string> imagesIn(const std::string& dir);
+
+// A frame's identification files as every door writes them (run, identify, eval-real
+// --sidecars): `stem`.wcs when solved and `with_wcs` (a rendered frame not saved as an image gets
+// none), then `stem`.id.json, last, so that a present .id.json means the frame's files are whole.
+void writeIdentificationFiles(const std::string& stem, const Identification& id, bool with_wcs,
+                              Durability durability = Durability::kSynced);
+
+// Images by size, most frames first: frames of one camera share a size, so each group is one
+// camera as far as a folder can tell. An image whose size cannot be read goes with the largest
+// group, where the run reports it as a bad frame.
+struct ImageGroup {
+  ImageSize size;
+  std::vector<std::string> images;
+};
+std::vector<ImageGroup> imagesBySize(const std::vector<std::string>& images);
+// "3 cameras: 1280x960 (8 frames), 512x512 (3), 719x507 (1)"
+std::string describeImageGroups(const std::vector<ImageGroup>& groups);
+// "1280x960"
+std::string sizeLabel(const ImageSize& size);
 // What else the folder holds, which a run does not read: "<path>: ignored: <why>", sorted.
 std::vector<std::string> ignoredIn(const std::string& dir);
 // Loads an image for `sensor`, refusing a size that does not belong to it.

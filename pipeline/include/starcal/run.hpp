@@ -53,6 +53,8 @@ struct RunOptions {
   std::string method = "gauss";
   std::string out = "starcal-out";
   std::string from_images;        // detect -> identify -> calibrate on these images instead of rendering
+  // A folder of several cameras (sizes): this run takes only the images of this size, one camera.
+  std::optional<ImageSize> image_size;
   double focal_tolerance = 0.15;  // --from-images: how far the nominal focal length may be off
   std::optional<double> epoch_year;  // --epoch: every frame's; unset: each image's own date
   std::string cache_dir;          // pattern databases ("" for none)
@@ -63,6 +65,14 @@ struct RunOptions {
   bool simulate() const { return from_images.empty(); }
   SaveFrames framesToSave() const { return save_frames.value_or(frames <= 100 ? SaveFrames::kAll : SaveFrames::kFirst); }
 };
+
+// The images a run from --from-images takes, in order: the folder's, or those of image_size.
+std::vector<std::string> runImages(const RunOptions& options);
+// A folder of frames of several sizes holds several cameras, and one calibration is of one
+// camera: refused (UsageError naming the sizes and what to do) unless each camera's field is
+// searched (--fov-deg MIN:MAX), and then each gets a run of its own, in cameraRunFolder.
+void requireOneCameraUnlessSearched(const std::string& folder, const std::vector<ImageGroup>& groups, bool field_searched);
+std::string cameraRunFolder(const std::string& out, const ImageSize& size);  // OUT/1280x960
 
 struct FrameRecord {
   int index = 0;      // in the whole run (its seed and name), whichever shard holds it
@@ -98,6 +108,13 @@ struct RunSummary {
   double residual_rms_true_camera_arcsec = 0.0;
   // A merge that combined its shards' fits instead of fitting again: how many (0: fitted).
   int calibrations_combined_from_shards = 0;
+  // A shard's (--shard K/N): what ties its summary.json to its folder for `merge --combine`,
+  // the checksums (fileChecksum) of its run.json and of its frames.csv.
+  struct ShardRecord {
+    std::string label;  // "2/4"
+    std::string run_json_checksum, frames_csv_checksum;
+  };
+  std::optional<ShardRecord> shard;
   // Runs from images: where each identified frame points, in frame order (frames.csv holds the
   // same for every run; a rendered campaign's summary would grow with its millions of frames).
   struct Pointing {
@@ -167,7 +184,10 @@ inline constexpr int kRefitFramesAtMost = 10000;
 // (the shards' identity without the shard); the frames stay in the shard folders. The caller
 // adds the report and writes the timings, as after runPipeline. Throws InputError naming a
 // folder that is not a shard of the same run, a missing or repeated shard, or an incomplete one.
+// Combining checks what it reads of each shard (its summary.json its own, its counts, its fits'
+// information matrices) and refuses shards whose fits disagree beyond chance
+// (disagreesBeyondChance), unless allow_disagreement, which makes those calibrations weak.
 RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::string& out, const std::string& catalog, bool force,
-                      MergeCalibration calibration = MergeCalibration::kAutomatic);
+                      MergeCalibration calibration = MergeCalibration::kAutomatic, bool allow_disagreement = false);
 
 }  // namespace starcal

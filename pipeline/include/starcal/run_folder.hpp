@@ -3,7 +3,7 @@
 // <dir>/.starcal-lock for as long as it writes (a second writer is refused, naming the holder's
 // PID), and keeps a manifest, <dir>/.starcal-manifest, of every file it writes there, recorded
 // before the file is written. --force and the clean-up of a killed run remove only files the
-// manifest names: never a user's file, whatever its name.
+// manifest names (and the manifest's own temporaries): never a user's file, whatever its name.
 #include <set>
 #include <string>
 #include <vector>
@@ -31,6 +31,10 @@ class RunFolder {
   // Removes the temporaries of recorded files that a killed writer left (none is live: the
   // lock is held).
   void removeStaleTemporaries();
+  // True when the folder is unclaimed: empty, or holding only what a writer killed while it
+  // claimed the folder left (temporaries of the manifest, and of `claim` when the manifest
+  // records it), which are then removed. Their writer is dead: the lock is ours.
+  bool clearUnfinishedClaim(const std::string& claim);
 
  private:
   std::string dir_;
