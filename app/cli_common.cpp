@@ -147,6 +147,17 @@ CLI::Validator seedValidator() {
       "SEED");
 }
 
+CLI::Validator positiveNumberValidator(const std::string& unit) {
+  return CLI::Validator(
+      [unit](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double value = std::strtod(text.c_str(), &end);
+        const bool positive = !text.empty() && end == text.c_str() + text.size() && std::isfinite(value) && value > 0.0;
+        return positive ? "" : "'" + text + "' must be a positive number (" + unit + ")";
+      },
+      "POSITIVE");
+}
+
 namespace {
 
 // "05h35m21.7s" (units_per_degree 1/15) or "-05d18m04.0s"; with_sign puts + or - first.

@@ -34,6 +34,9 @@ CLI::Validator fieldRangeValidator();
 CLI::Validator fieldOfViewValidator();
 // Seeds are whole numbers >= 0 (CLI11 would wrap -1 round to 18446744073709551615).
 CLI::Validator seedValidator();
+// A number that must be positive, its range said in words (CLI::PositiveNumber prints the
+// largest double, 309 digits): "'-1' must be a positive number (mm)".
+CLI::Validator positiveNumberValidator(const std::string& unit);
 // The camera: --sensor FILE, or a real camera by --fov-deg W (across the width) or by
 // --focal-mm F with --pitch-mm P, its pixel count then read from the data (first image, spots
 // or identification file).

@@ -181,8 +181,8 @@ struct CalibrateCommand {
         ->check(CLI::IsMember({"paper", "joint"}))->capture_default_str();
     app->add_option("--select", select, "Stars by incidence angle vs beta_max")
         ->check(CLI::IsMember({"case1", "case2", "case3", "all"}))->capture_default_str();
-    app->add_option("--epsilon", epsilon, "Tolerated equivalent focal error for beta_max (mm)")->check(CLI::PositiveNumber)->capture_default_str();
-    app->add_option("--gamma", gamma, "Case-2 band half-width (deg)")->check(CLI::PositiveNumber)->capture_default_str();
+    app->add_option("--epsilon", epsilon, "Tolerated equivalent focal error for beta_max (mm)")->check(positiveNumberValidator("mm"))->capture_default_str();
+    app->add_option("--gamma", gamma, "Case-2 band half-width (deg)")->check(positiveNumberValidator("deg"))->capture_default_str();
     app->add_option("--distortion-terms", distortion_terms, "Joint model: radial terms q1..qN")->check(CLI::Range(1, 3))->capture_default_str();
     app->add_option("--out", out, "Calibrated camera JSON; an OpenCV YAML is written beside it")->capture_default_str();
     app->add_flag("--allow-mixed", allow_mixed, "Calibrate identifications of different cameras or runs together");

@@ -35,7 +35,7 @@ Sensor runSensor(const CameraFlags& camera, const std::string& from_images, cons
                  const std::string& catalog) {
   if (from_images.empty()) {
     if (camera.givesGeometry() || camera.searchesField()) {
-      throw InputError("--fov-deg and --focal-mm describe a real camera for --from-images; rendering needs a --sensor file");
+      throw UsageError("--fov-deg and --focal-mm describe a real camera for --from-images; rendering needs a --sensor file");
     }
     return camera.resolve(0, 0, kRenderingSensor, "");
   }

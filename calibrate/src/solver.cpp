@@ -51,6 +51,21 @@ Vector6 startingParameters(const CameraModel& nominal, CalibrationModel model) {
   return theta;
 }
 
+// The camera before the calibration as the identifications found it: the nominal camera with the
+// focal length they measured (the median over the frames), so that the residual "before" is that
+// of the field found, not of a rough guess of it.
+Vector6 foundFieldParameters(const CameraModel& nominal, CalibrationModel model, const std::vector<CalibrationFrame>& frames) {
+  std::vector<double> scales;
+  for (const auto& frame : frames) scales.push_back(frame.identified_focal_scale);
+  Vector6 theta = startingParameters(nominal, model);
+  if (scales.empty()) return theta;
+  std::nth_element(scales.begin(), scales.begin() + scales.size() / 2, scales.end());
+  double median = scales[scales.size() / 2];
+  if (scales.size() % 2 == 0) median = 0.5 * (median + *std::max_element(scales.begin(), scales.begin() + scales.size() / 2));
+  theta[indexOf(CameraParameter::kFocal)] *= median;
+  return theta;
+}
+
 // Too few distinct stars or pairs determine nothing: said before any iteration.
 void requireEnoughData(const std::vector<CalibrationFrame>& frames, const CalibrationResult& result, const std::string& what) {
   std::vector<StarId> distinct;
@@ -143,7 +158,6 @@ Solution solve(const PairSystem& system, const CameraModel& nominal, const std::
     const PairSystem::Linearised step = system.linearise(theta, robust_scale, robust_scale / kMadToSigma, median_needed && median_moving);
     if (iteration == 0) {
       requireWellConditioned(step.normal, result, what);
-      result.rms_before_arcsec = system.angleErrorRms(step.directions);  // at the nominal camera
     }
     const Eigen::VectorXd delta = -step.normal.ldlt().solve(step.rhs);
     if (!delta.allFinite()) throw NoSolutionError(what + ": the least-squares step is not finite");
@@ -222,6 +236,7 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
 
   const PairSystem system(frames, nominal, free, options.pair_values_kept_at_most);
   const auto [theta, robust_scale] = solve(system, nominal, free, options, result, what);
+  result.rms_before_arcsec = system.angleErrorRms(foundFieldParameters(nominal, options.model, frames));
   PairSystem::AfterFit after = system.afterFit(theta, robust_scale);
   setEstimate(parameterCovariance(after.bread, after.dyadic, free), theta, free, result);
   result.information = after.bread;

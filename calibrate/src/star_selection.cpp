@@ -31,7 +31,7 @@ std::vector<CalibrationFrame> selectStars(const std::vector<CalibrationFrame>& i
   const double gamma = options.gamma_deg * kDegToRad;
   std::vector<CalibrationFrame> frames;
   for (const auto& frame : input_frames) {
-    CalibrationFrame kept{frame.name, {}, frame.residual_rms_px};
+    CalibrationFrame kept{frame.name, {}, frame.residual_rms_px, frame.identified_focal_scale};
     for (const auto& star : frame.stars) {
       if (selected(options.selection, incidenceAngleRad(nominal, star), beta, gamma)) kept.stars.push_back(star);
     }
@@ -64,6 +64,7 @@ std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification
     CalibrationFrame frame;
     frame.name = id.image.empty() ? id.spots_file : id.image;
     frame.residual_rms_px = id.residual_rms_px;
+    frame.identified_focal_scale = id.focal_scale;
     for (const auto& match : id.matches) {
       const int index = catalog.indexOf(match.catalog_id);
       if (index < 0) {

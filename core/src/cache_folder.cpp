@@ -50,9 +50,18 @@ std::vector<CacheEntry> cacheEntries(const std::string& cache_dir) {
 
 int clearCache(const std::string& cache_dir) {
   int removed = 0;
+  std::string kept;  // the first file that could not be removed, and why
   for (const auto& entry : cacheEntries(cache_dir)) {
     std::error_code error;
-    removed += std::filesystem::remove(entry.path, error) ? 1 : 0;
+    if (std::filesystem::remove(entry.path, error)) {
+      ++removed;
+    } else if (error && kept.empty()) {
+      kept = entry.path + ": cannot remove this cache file (" + error.message() + ")";
+    }
+  }
+  if (!kept.empty()) {
+    throw InputError(kept + "; " + std::to_string(removed) +
+                     " other file(s) were removed: make the folder writable, or remove the file yourself");
   }
   return removed;
 }

@@ -1,8 +1,12 @@
 #include "starcal/json_io.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string_view>
+#include <utility>
+#include <vector>
 
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
@@ -213,6 +217,26 @@ void validateCamera(const CameraModel& c, const std::string& file, const std::st
   if (!isDistortionInvertibleOnDetector(c)) {
     bad("q1", "(with q2, q3) makes the distortion non-invertible on the detector");
   }
+  // The distortion at the detector's corner, q1 r^2 + q2 r^4 + q3 r^6, must stay below 100 %:
+  // beyond it a term moves a star by more than its own distance from the centre. The term named
+  // is the first at which the sum so far reaches 100 %.
+  const double corner_r = std::hypot(0.5 * c.width_px * c.pitch_mm + std::abs(c.cx_mm),
+                                     0.5 * c.height_px * c.pitch_mm + std::abs(c.cy_mm));
+  const double corner_r2 = corner_r * corner_r;
+  const double terms[3] = {c.q1 * corner_r2, c.q2 * corner_r2 * corner_r2, c.q3 * corner_r2 * corner_r2 * corner_r2};
+  if (!(std::abs(terms[0] + terms[1] + terms[2]) < 1.0)) {
+    const char* names[3] = {"q1", "q2", "q3"};
+    double so_far = 0.0;
+    int k = 0;
+    for (; k < 2; ++k) {
+      so_far += terms[k];
+      if (!(std::abs(so_far) < 1.0)) break;
+    }
+    char radius[32];
+    std::snprintf(radius, sizeof radius, "%.4g", corner_r);
+    bad(names[k], std::string("distorts the detector's corner by 100 % or more: |q1 r^2 + q2 r^4 + q3 r^6| at its r = ") +
+                      radius + " mm must be below 1");
+  }
   // Full field: must stay below 180 degrees, i.e. the corner half-angle below 90.
   if (!(maxFieldAngleRad(c) < 0.5 * kPi * 0.999)) {
     bad("focal_mm", "gives a field of view of 180 degrees or more");
@@ -287,7 +311,81 @@ Json toJson(const Sensor& s) {
   return out;
 }
 
+namespace {
+
+// The fields of a sensor file, section by section ("" is the top level).
+const std::vector<std::pair<std::string, std::vector<std::string>>>& sensorFileFields() {
+  static const std::vector<std::string> camera = {"focal_mm", "cx_mm",     "cy_mm", "pitch_mm", "pitch_known",
+                                                  "width_px", "height_px", "q1",    "q2",       "q3"};
+  static const std::vector<std::pair<std::string, std::vector<std::string>>> fields = {
+      {"",
+       {"name", "description", "magnitude_limit", "nominal_camera", "true_camera", "photometry", "detector",
+        "angular_rate_deg_per_s"}},
+      {"nominal_camera", camera},
+      {"true_camera", camera},
+      {"photometry",
+       {"zero_point_photons_per_s_cm2", "aperture_diameter_mm", "optical_throughput", "quantum_efficiency", "exposure_s",
+        "sky_background_e_per_px_s"}},
+      {"detector",
+       {"psf_sigma_px", "dark_current_e_per_px_s", "read_noise_e", "gain_e_per_adu", "bias_adu", "full_well_e", "adc_bits",
+        "hot_pixel_fraction", "hot_pixel_dark_e_per_s", "hot_pixel_seed"}},
+  };
+  return fields;
+}
+
+std::size_t editDistance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t above = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+// An InputError for the first field of a user's sensor file that no section holds.
+void refuseUnknownSensorFields(const Json& top, const std::string& file) {
+  for (const auto& [section, known] : sensorFileFields()) {
+    const Json* object = &top;
+    if (!section.empty()) {
+      const auto it = top.find(section);
+      if (it == top.end()) continue;
+      object = &*it;
+    }
+    if (!object->is_object()) continue;  // refused by its reader, as the wrong type
+    for (const auto& item : object->items()) {
+      const std::string& key = item.key();
+      if (std::find(known.begin(), known.end(), key) != known.end()) continue;
+      const std::string name = section.empty() ? key : section + "." + key;
+      std::string nearest;
+      std::size_t distance = std::numeric_limits<std::size_t>::max();
+      for (const std::string& candidate : known) {
+        const std::size_t d = editDistance(key, candidate);
+        if (d < distance) distance = d, nearest = candidate;
+      }
+      std::string hint = "did you mean " + nearest + "?";
+      if (distance > std::max<std::size_t>(2, key.size() / 3)) {
+        hint = "the known ones here are";
+        for (const std::string& candidate : known) hint += (&candidate == &known.front() ? " " : ", ") + candidate;
+      }
+      throw InputError(file + ": field '" + name + "' is not a sensor file field (" + hint + ")");
+    }
+  }
+}
+
+}  // namespace
+
 Sensor sensorFromJson(const Json& json, const std::string& file) {
+  if (json.is_object()) refuseUnknownSensorFields(json, file);  // anything else: the reader's error
+  return sensorFromOwnJson(json, file);
+}
+
+Sensor sensorFromOwnJson(const Json& json, const std::string& file) {
   const FieldReader top(json, file);
   Sensor s;
   s.name = top.text("name", "unnamed");

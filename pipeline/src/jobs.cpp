@@ -184,6 +184,17 @@ CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& i
   }
   refuseUnfinishedOrOtherCatalog(id_files, job.catalog_path);
   if (!job.allow_mixed) refuseMixedInputs(id_files, ids);
+  // Nothing to fit: said as such, whatever the model, with the frames' own reasons.
+  if (!ids.empty() && std::none_of(ids.begin(), ids.end(), [](const Identification& id) { return id.solved; })) {
+    constexpr std::size_t kNamed = 3;
+    std::string named;
+    for (std::size_t i = 0; i < ids.size() && i < kNamed; ++i) {
+      named += (i ? "; " : "") + id_files[i] + ": " + (ids[i].reason.empty() ? "not identified" : ids[i].reason);
+    }
+    if (ids.size() > kNamed) named += "; and " + std::to_string(ids.size() - kNamed) + " more";
+    throw NoSolutionError("no frame was identified in " + std::to_string(ids.size()) +
+                          " frame(s), so there is nothing to calibrate: " + named);
+  }
   try {
     // The policy of run and eval-real: the same identifications give the same calibration.
     return calibrateWithPolicy(calibrationFrames(ids, catalog), sensor.nominal, job.options);

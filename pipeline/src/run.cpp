@@ -356,7 +356,12 @@ void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch,
 
 nlohmann::json notesJson(const std::vector<FrameNote>& notes, const char* text_key) {
   nlohmann::json out = nlohmann::json::array();
-  for (const auto& note : notes) out.push_back({{"image", note.image}, {text_key, note.text}});
+  for (const auto& note : notes) {
+    nlohmann::json entry = {{"image", note.image}, {text_key, note.text}};
+    // The kind travels with the text: a merge of shards counts the reasons as one run does.
+    if (note.kind != IdentifyFailure::kNone) entry["failure"] = toString(note.kind);
+    out.push_back(std::move(entry));
+  }
   return out;
 }
 
@@ -430,7 +435,7 @@ std::vector<ShardFolder> shardsOfOneRun(const std::vector<std::string>& dirs) {
 RunOptions optionsOfShards(const ShardFolder& first, const std::string& out, const std::string& catalog, bool force) {
   const nlohmann::json& identity = first.identity;
   RunOptions options;
-  options.sensor = sensorFromJson(identity.at("sensor_contents"), joinPath(first.dir, "run.json"));
+  options.sensor = sensorFromOwnJson(identity.at("sensor_contents"), joinPath(first.dir, "run.json"));
   options.sensor_label = identity.at("sensor").get<std::string>();
   // "auto": the catalog the shards name.
   const std::string named = identity.at("catalog").get<std::string>();
@@ -498,7 +503,9 @@ void appendShardFrameTable(const ShardFolder& folder, int total_frames, std::vec
 
 std::vector<FrameNote> notesFrom(const nlohmann::json& notes, const char* text_key) {
   std::vector<FrameNote> out;
-  for (const auto& note : notes) out.push_back({note.value("image", ""), note.value(text_key, ""), IdentifyFailure::kNone});
+  for (const auto& note : notes) {
+    out.push_back({note.value("image", ""), note.value(text_key, ""), identifyFailureFromString(note.value("failure", "none"))});
+  }
   return out;
 }
 

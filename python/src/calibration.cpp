@@ -213,7 +213,7 @@ JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q
       .def_property_readonly("iterations", [](Self c) { return c.result.iterations; }, "Gauss-Newton iterations.")
       .def_property_readonly("beta_max_deg", [](Self c) { return c.result.beta_max_deg; }, "Eq. 15's incidence angle (deg).")
       .def_property_readonly(
-          "residual_rms_before_arcsec", [](Self c) { return c.result.rms_before_arcsec; }, "Pair-angle RMS through the nominal camera.")
+          "residual_rms_before_arcsec", [](Self c) { return c.result.rms_before_arcsec; }, "Pair-angle RMS before the calibration, through the nominal camera at the focal length the identifications found.")
       .def_property_readonly(
           "residual_rms_after_arcsec", [](Self c) { return c.result.rms_after_arcsec; }, "Pair-angle RMS after the fit.")
       .def_property_readonly(

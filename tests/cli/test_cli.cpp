@@ -153,6 +153,21 @@ TEST_F(Cli, BlackSaturatedAndNoiseFramesGiveNoStarsAndAFailedIdentification) {
   }
 }
 
+// Nothing to fit is said as such, whatever the model asked for, with each frame's own reason.
+TEST_F(Cli, CalibrateOfFramesNoneOfWhichWasIdentifiedNamesThemAndTheirReasons) {
+  for (const auto& [name, value] : {std::pair{"black.png", 0}, std::pair{"saturated.png", 4095}}) {
+    ASSERT_EQ(starcal("detect " + flatImage(name, 1024, 1024, static_cast<std::uint16_t>(value)) + " --quiet --out " + path("o")).exit_code, 0);
+  }
+  ASSERT_EQ(starcal("identify " + path("o") + "/*.spots.json --quiet --out " + path("o")).exit_code, 0);
+  const Outcome outcome = starcal("calibrate " + path("o") + " --model joint --out " + path("c.json"));
+  expectError(outcome, 4, "no frame was identified in 2 frame(s), so there is nothing to calibrate: ");
+  EXPECT_NE(outcome.output.find("black.id.json: too few spots"), std::string::npos) << outcome.output;
+  EXPECT_NE(outcome.output.find("saturated.id.json: too few spots"), std::string::npos) << outcome.output;
+  EXPECT_EQ(outcome.output.find("paper model"), std::string::npos) << outcome.output;
+  EXPECT_EQ(outcome.output.find("0 star pairs"), std::string::npos) << outcome.output;
+  EXPECT_FALSE(fs::exists(path("c.json")));
+}
+
 TEST_F(Cli, OneBadFrameInABatchIsSkippedAndTheOthersComplete) {
   const std::string good = flatImage("good.png", 128, 128, 100);
   const Outcome outcome = starcal("detect " + good + " " + write("bad.png", "garbage") + " --out " + path("o"));
@@ -479,7 +494,55 @@ TEST_F(Cli, AFolderOfThreeCamerasIsRefusedNamingThemOrEachIsSearchedAndCalibrate
     EXPECT_TRUE(summary["failures"].empty()) << size << ": " << summary["failures"];
     EXPECT_TRUE(fs::exists(path("each/" + std::string(size) + "/calibration_joint_all.json"))) << size;
     EXPECT_NE(searched.output.find("== camera " + std::string(size)), std::string::npos) << searched.output;
+    // Where each frame points, in summary.json as in its .id.json.
+    for (const Json& pointing : summary["pointings"]) {
+      const std::string image = pointing["image"].get<std::string>();
+      const Json id = readJsonFile(path("each/" + std::string(size) + "/" + image.substr(0, image.rfind('.')) + ".id.json"));
+      EXPECT_NEAR(pointing["centre_ra_deg"].get<double>(), id["centre_ra_deg"].get<double>(), 1e-9) << image;
+      EXPECT_NEAR(pointing["centre_dec_deg"].get<double>(), id["centre_dec_deg"].get<double>(), 1e-9) << image;
+    }
+    EXPECT_EQ(summary["pointings"].size(), summary["frames_identified"].get<std::size_t>()) << size;
   }
+  // Pixels, not the millimetres of a pitch nobody gave.
+  EXPECT_NE(searched.output.find("joint all  : f "), std::string::npos);
+  EXPECT_NE(searched.output.find(" px  principal point ("), std::string::npos);
+  EXPECT_EQ(searched.output.find(" mm "), std::string::npos) << searched.output;
+}
+
+// The reasons frames were not identified, with their kinds, survive a merge that reads only the
+// shards' summaries: the "most common reason" and the hint are those of one run of the frames.
+TEST_F(Cli, ACombinedMergeOfFramesThatFailedSaysWhatOneRunOfThemSays) {
+  fs::create_directories(path("photos"));
+  writeImage16(path("photos/a_black.png"), 1280, 960, std::vector<std::uint16_t>(1280 * 960, 40));
+  std::vector<std::uint16_t> fake(1280 * 960, 100);  // bright blobs no catalog pattern explains
+  for (int k = 0; k < 60; ++k) {
+    const int x = 20 + (k * 397) % 1240, y = 20 + (k * 211) % 920;
+    for (int dy = -2; dy <= 2; ++dy) {
+      for (int dx = -2; dx <= 2; ++dx) fake[(y + dy) * 1280 + x + dx] = 3100;
+    }
+  }
+  writeImage16(path("photos/b_fake.png"), 1280, 960, fake);
+  const auto conclusion = [](const Outcome& outcome) {  // the "no solution" and "hint" lines
+    std::istringstream lines(outcome.output);
+    std::string said;
+    for (std::string line; std::getline(lines, line);) {
+      if (line.rfind("starcal: no solution", 0) == 0 || line.rfind("starcal: hint", 0) == 0) said += line + "\n";
+    }
+    return said;
+  };
+  const Outcome one = starcal("run --from-images " + path("photos") + " --fov-deg 12 --quiet --out " + path("one"));
+  ASSERT_EQ(one.exit_code, 4) << one.output;
+  ASSERT_NE(conclusion(one).find("(and others)"), std::string::npos) << "the frames should fail for two kinds of reason: " << one.output;
+  std::string shards;
+  for (int k = 1; k <= 2; ++k) {
+    const std::string out = path("shard" + std::to_string(k));
+    starcal("run --from-images " + path("photos") + " --fov-deg 12 --quiet --shard " + std::to_string(k) + "/2 --out " + out);
+    shards += " " + out;
+  }
+  const Outcome combined = starcal("merge" + shards + " --combine --out " + path("combined"));
+  EXPECT_EQ(combined.exit_code, 4) << combined.output;
+  EXPECT_EQ(conclusion(combined), conclusion(one));
+  EXPECT_EQ(readJsonFile(path("combined/summary.json"))["not_identified"], readJsonFile(path("one/summary.json"))["not_identified"]);
 }
 
 // merge --combine of a photograph campaign whose first shard holds only a black frame: that

@@ -189,6 +189,40 @@ TEST_F(Reliability, UserMistakesAreUsageOrBadInputNeverInternalErrors) {
   expectError(starcal("run --quiet --frames 4 --shard 3/2 --out " + path("s")), 2, "not K/N");
 }
 
+// A camera by its field of view or focal length describes photographs: without --from-images
+// the command line is wrong (exit 2), not the input.
+TEST_F(Reliability, AFieldOfViewOrFocalLengthWithoutImagesToRunIsAUsageError) {
+  expectError(starcal("run --quiet --frames 1 --fov-deg 10 --out " + path("a")), 2, "rendering needs a --sensor file");
+  expectError(starcal("run --quiet --frames 1 --focal-mm 35 --pitch-mm 0.005 --out " + path("b")), 2,
+              "rendering needs a --sensor file");
+  EXPECT_FALSE(fs::exists(path("a")));
+}
+
+// CLI::PositiveNumber printed the largest double, 309 digits, as the upper bound.
+TEST_F(Reliability, ANonPositiveEpsilonOrGammaIsRefusedWithItsRangeInWords) {
+  for (const char* value : {"-1", "0", "inf", "x"}) {
+    const Outcome epsilon = starcal("calibrate x.id.json --epsilon " + std::string(value) + " --out " + path("c.json"));
+    expectError(epsilon, 2, "--epsilon: '" + std::string(value) + "' must be a positive number (mm)");
+    EXPECT_EQ(epsilon.output.find("1797693"), std::string::npos) << epsilon.output;
+    expectError(starcal("calibrate x.id.json --gamma " + std::string(value) + " --out " + path("c.json")), 2,
+                "--gamma: '" + std::string(value) + "' must be a positive number (deg)");
+  }
+}
+
+// A cache file left behind is not "removed 0 files": clear fails naming it. (Root removes files
+// from a read-only folder, so the test needs an ordinary user.)
+TEST_F(Reliability, CacheClearOfAReadOnlyFolderFailsNamingTheFileItCannotRemove) {
+  if (::geteuid() == 0) GTEST_SKIP() << "root may remove files from a read-only folder";
+  fs::create_directories(path("cache"));
+  write("cache/patterns-v4-0123456789abcdef.bin", std::string(100, 'x'));
+  fs::permissions(path("cache"), fs::perms::owner_write | fs::perms::group_write | fs::perms::others_write,
+                  fs::perm_options::remove);
+  const Outcome clear = starcal("cache clear --cache-dir " + path("cache"));
+  fs::permissions(path("cache"), fs::perms::owner_write, fs::perm_options::add);
+  expectError(clear, 3, path("cache/patterns-v4-0123456789abcdef.bin") + ": cannot remove this cache file");
+  EXPECT_EQ(clear.output.find("removed 0 files"), std::string::npos) << clear.output;
+}
+
 TEST_F(Reliability, AnUnknownStarIsBlamedOnTheIdentificationFile) {
   renderedRun("run", 1);
   Json id = readJsonFile(path("run/frame_0000.id.json"));

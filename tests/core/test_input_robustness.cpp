@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <functional>
 #include <future>
@@ -244,6 +245,55 @@ TEST(IntegerFields, ARangeCheckNamesTheBoundThatIsBroken) {
             "sensor.json: field 'nominal_camera.focal_mm' must be at most 100000 (mm)");
   EXPECT_EQ(sensorErrorOf(he2016With("/nominal_camera/focal_mm", "0")),
             "sensor.json: field 'nominal_camera.focal_mm' must be positive (mm)");
+}
+
+// ---------------------------------------------------------------- sensor files
+
+// he2016's detector corner lies r = 10.86 mm from the centre (1024 px of 0.015 mm).
+TEST(SensorFiles, ADistortionTermThatMovesTheCornerByItsWholeRadiusOrMoreIsNamed) {
+  // q1 1e308 was blamed on focal_mm (a field of 180 degrees); q2 1e300 rendered frames of no star.
+  EXPECT_EQ(sensorErrorOf(he2016With("/nominal_camera/q1", "1e308")).rfind(
+                "sensor.json: field 'nominal_camera.q1' distorts the detector's corner by 100 % or more: "
+                "|q1 r^2 + q2 r^4 + q3 r^6| at its r = 10.86 mm must be below 1", 0),
+            0u);
+  EXPECT_NE(sensorErrorOf(he2016With("/true_camera/q2", "1e300")).find("field 'true_camera.q2' distorts the detector's corner"),
+            std::string::npos);
+  EXPECT_NE(sensorErrorOf(he2016With("/true_camera/q3", "1e-3")).find("field 'true_camera.q3' distorts the detector's corner"),
+            std::string::npos);
+  // Below 100 % at the corner the camera is taken, however strong.
+  const double r2 = std::pow(std::hypot(512 * 0.015 + 0.15, 512 * 0.015 + 0.15), 2);
+  EXPECT_EQ(sensorErrorOf(he2016With("/true_camera/q1", std::to_string(0.9 / r2))), "");
+  EXPECT_NE(sensorErrorOf(he2016With("/true_camera/q1", std::to_string(1.01 / r2))).find("'true_camera.q1' distorts"),
+            std::string::npos);
+}
+
+TEST(SensorFiles, AnUnknownFieldIsRefusedNamingTheNearestKnownOne) {
+  EXPECT_EQ(sensorErrorOf(he2016With("/true_camera/q_1", "5e-4")),
+            "sensor.json: field 'true_camera.q_1' is not a sensor file field (did you mean q1?)");
+  EXPECT_EQ(sensorErrorOf(he2016With("/magnitude_limt", "5")),
+            "sensor.json: field 'magnitude_limt' is not a sensor file field (did you mean magnitude_limit?)");
+  EXPECT_EQ(sensorErrorOf(he2016With("/detector/colour", "1")),
+            "sensor.json: field 'detector.colour' is not a sensor file field (the known ones here are psf_sigma_px, "
+            "dark_current_e_per_px_s, read_noise_e, gain_e_per_adu, bias_adu, full_well_e, adc_bits, hot_pixel_fraction, "
+            "hot_pixel_dark_e_per_s, hot_pixel_seed)");
+  // A camera written by starcal may say its pitch is assumed; a description is for people.
+  EXPECT_EQ(sensorErrorOf(he2016With("/nominal_camera/pitch_known", "true")), "");
+  EXPECT_EQ(sensorErrorOf(he2016With("/description", "\"a note\"")), "");
+}
+
+TEST(SensorFiles, StarcalsOwnCopyOfASensorIsReadAsWritten) {
+  const Sensor sensor = sensorFromOwnJson(he2016With("/true_camera/from_a_later_starcal", "1"), "run.json");
+  EXPECT_EQ(sensor.name, "he2016");
+}
+
+TEST(SensorFiles, EveryBundledSensorFileLoads) {
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(assetPath("sensors"))) {
+    if (entry.path().extension() != ".json") continue;
+    EXPECT_EQ(inputErrorOf([&] { loadSensor(entry.path().string()); }), "") << entry.path();
+    ++files;
+  }
+  EXPECT_GE(files, 6);
 }
 
 }  // namespace

@@ -25,6 +25,9 @@ struct CalibrationFrame {
   // The identification's own position residual (px per axis, 0 when unknown): the noise its
   // spots showed, against which the calibration's residual is judged.
   double residual_rms_px = 0.0;
+  // The identification's focal length over the nominal one (1 when unknown): the field it found,
+  // through which the residual before the calibration is measured.
+  double identified_focal_scale = 1.0;
 };
 
 // Builds calibration frames from identifications (unsolved ones are skipped).

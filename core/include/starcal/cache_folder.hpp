@@ -19,7 +19,8 @@ struct CacheEntry {
 // starcal's files in the folder, newest first (none when the folder does not exist).
 std::vector<CacheEntry> cacheEntries(const std::string& cache_dir);
 
-// Removes starcal's files from the folder; returns how many.
+// Removes starcal's files from the folder; returns how many. A file that cannot be removed (a
+// read-only folder) is an InputError naming it, once the others are removed.
 int clearCache(const std::string& cache_dir);
 
 // The limit: $STARCAL_CACHE_LIMIT_MB (0 to 1e9 MB), else 512 MB. UsageError naming the variable

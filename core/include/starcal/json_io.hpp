@@ -52,7 +52,12 @@ Json toJson(const Attitude& attitude);
 Attitude attitudeFromJson(const FieldReader& fields);
 
 Json toJson(const Sensor& sensor);
+// A sensor file a user writes is refused for a field it does not know, named with the nearest
+// known one (a misspelt `q_1` would otherwise be read as q1 = 0).
 Sensor sensorFromJson(const Json& json, const std::string& file);
+// starcal's own copy of a sensor (run.json's `sensor_contents`), read as written: a field it
+// does not know (from another version of starcal) is ignored.
+Sensor sensorFromOwnJson(const Json& json, const std::string& file);
 Sensor loadSensor(const std::string& path);
 // Throws InputError if any value is NaN, infinite, negative where it must not be, or absurd.
 void validateSensor(const Sensor& sensor, const std::string& file);
