@@ -13,6 +13,7 @@
 #include "starcal/field_search.hpp"
 #include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
+#include "starcal/names.hpp"
 #include "starcal/run.hpp"
 
 namespace starcal::cli {
@@ -328,41 +329,7 @@ std::optional<int> interruptedExit(const std::string& command, int done, int tot
   return kInterruptedExitCode;
 }
 
-}  // namespace starcal::cli
-
-namespace starcal::cli {
-namespace {
-
-// Edits (insert, delete, replace) between two words: how far a typo is from a name.
-std::size_t editDistance(const std::string& a, const std::string& b) {
-  std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t diagonal = row[0];
-    row[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t above = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diagonal = above;
-    }
-  }
-  return row[b.size()];
-}
-
-// The known name nearest to `typed`, when it is near enough to be what was meant (a third of
-// its letters at most, and at least one).
-std::string nearestName(const std::string& typed, const std::vector<std::string>& known) {
-  std::string best;
-  std::size_t best_distance = std::max<std::size_t>(1, typed.size() / 3) + 1;
-  for (const std::string& name : known) {
-    const std::size_t distance = editDistance(typed, name);
-    if (distance < best_distance) best = name, best_distance = distance;
-  }
-  return best;
-}
-
-}  // namespace
-
+// The first unexpected word near a known name: an option of the command given first, or a command.
 std::string suggestionFor(const CLI::App& app, int argc, char** argv) {
   const CLI::App* command = nullptr;
   std::vector<std::string> commands;

@@ -14,6 +14,7 @@ add_library(starcal_core
   src/catalog.cpp
   src/files.cpp
   src/image_io.cpp
+  src/names.cpp
   src/jpeg_codec.cpp
   src/json_io.cpp
   src/png_codec.cpp

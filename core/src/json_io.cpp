@@ -10,6 +10,7 @@
 
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
+#include "starcal/names.hpp"
 
 namespace starcal {
 
@@ -333,21 +334,6 @@ const std::vector<std::pair<std::string, std::vector<std::string>>>& sensorFileF
   return fields;
 }
 
-std::size_t editDistance(const std::string& a, const std::string& b) {
-  std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t diagonal = row[0];
-    row[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t above = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diagonal = above;
-    }
-  }
-  return row[b.size()];
-}
-
 // An InputError for the first field of a user's sensor file that no section holds.
 void refuseUnknownSensorFields(const Json& top, const std::string& file) {
   for (const auto& [section, known] : sensorFileFields()) {
@@ -362,14 +348,9 @@ void refuseUnknownSensorFields(const Json& top, const std::string& file) {
       const std::string& key = item.key();
       if (std::find(known.begin(), known.end(), key) != known.end()) continue;
       const std::string name = section.empty() ? key : section + "." + key;
-      std::string nearest;
-      std::size_t distance = std::numeric_limits<std::size_t>::max();
-      for (const std::string& candidate : known) {
-        const std::size_t d = editDistance(key, candidate);
-        if (d < distance) distance = d, nearest = candidate;
-      }
+      const std::string nearest = nearestName(key, known);
       std::string hint = "did you mean " + nearest + "?";
-      if (distance > std::max<std::size_t>(2, key.size() / 3)) {
+      if (nearest.empty()) {
         hint = "the known ones here are";
         for (const std::string& candidate : known) hint += (&candidate == &known.front() ? " " : ", ") + candidate;
       }
