@@ -132,8 +132,8 @@ py::dict byParameter(const CalibrationResult& result, const Eigen::VectorXd& val
 }
 
 py::tuple principalPointPx(const CameraModel& c) {
-  const Eigen::Vector2d pixel = pixelFromMm(c, {c.cx_mm, c.cy_mm});
-  return py::make_tuple(pixel.x(), pixel.y());
+  const CameraInPixels px = cameraInPixels(c);
+  return py::make_tuple(px.principal_x_px, px.principal_y_px);
 }
 
 py::list outliersOf(const CalibrationResult& result) {
@@ -175,7 +175,7 @@ JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q
           "camera", [](Self c) { return cameraOfModel(c.result.camera, "the calibrated camera"); }, "The calibrated camera.")
       .def_property_readonly("focal_mm", [](Self c) { return c.result.camera.focal_mm; }, "Focal length (mm).")
       .def_property_readonly(
-          "focal_px", [](Self c) { return c.result.camera.focal_mm / c.result.camera.pitch_mm; }, "Focal length in pixels.")
+          "focal_px", [](Self c) { return cameraInPixels(c.result.camera).focal_px; }, "Focal length in pixels.")
       .def_property_readonly(
           "principal_point_mm", [](Self c) { return py::make_tuple(c.result.camera.cx_mm, c.result.camera.cy_mm); },
           "(cx, cy) in mm from the detector centre.")

@@ -66,8 +66,8 @@ const CameraModel& nominalOf(const Camera& camera) { return camera.sensor().nomi
 double focalPx(const CameraModel& c) { return c.focal_mm / c.pitch_mm; }
 
 py::tuple principalPointPx(const CameraModel& c) {
-  const Eigen::Vector2d pixel = pixelFromMm(c, {c.cx_mm, c.cy_mm});
-  return py::make_tuple(pixel.x(), pixel.y());
+  const CameraInPixels px = cameraInPixels(c);
+  return py::make_tuple(px.principal_x_px, px.principal_y_px);
 }
 
 std::string describe(const Camera& camera) {
