@@ -306,19 +306,12 @@ extern "C" void onInterrupt(int) {
 
 void deferInterrupts(bool deferred) { interrupt_deferred = deferred ? 1 : 0; }
 
-InterruptGuard::InterruptGuard() : previous_(new struct sigaction[2]) {
-  interrupt_flag = 0;
+void installInterruptHandler() {
   struct sigaction action {};
   action.sa_handler = onInterrupt;
   sigemptyset(&action.sa_mask);
-  sigaction(SIGINT, &action, &previous_[0]);
-  sigaction(SIGTERM, &action, &previous_[1]);
-}
-
-InterruptGuard::~InterruptGuard() {
-  sigaction(SIGINT, &previous_[0], nullptr);
-  sigaction(SIGTERM, &previous_[1], nullptr);
-  delete[] previous_;
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
 }
 
 bool interruptRequested() { return interrupt_flag != 0; }

@@ -98,22 +98,14 @@ class Progress {
   std::mutex mutex_;
 };
 
-// SIGINT and SIGTERM for every command (main installs one guard). Outside a batch of frames they
-// end the process at once with exit 130: every file is written to a temporary and renamed, so
-// nothing is left half written (a run's leftover temporaries are removed by --resume). While a
-// batch runs (batchHooks) they only raise a flag: the frames in hand finish, no new one begins,
-// and the command reports what is complete and exits 130. (The flags are the one piece of
-// process-wide state: a signal handler can reach nothing else.)
-class InterruptGuard {
- public:
-  InterruptGuard();
-  ~InterruptGuard();
-  InterruptGuard(const InterruptGuard&) = delete;
-  InterruptGuard& operator=(const InterruptGuard&) = delete;
-
- private:
-  struct sigaction* previous_ = nullptr;
-};
+// SIGINT and SIGTERM for every command (installed once, before any library's initialisers: see
+// main.cpp). Outside a batch of frames they end the process at once with exit 130: every file is
+// written to a temporary and renamed, so nothing is left half written (a run's leftover
+// temporaries are removed by --resume). While a batch runs (batchHooks) they only raise a flag:
+// the frames in hand finish, no new one begins, and the command reports what is complete and
+// exits 130. (The flags are the one piece of process-wide state: a signal handler can reach
+// nothing else.) Async-signal-safe, so that it may run before libc's and C++'s initialisers.
+void installInterruptHandler();
 bool interruptRequested();
 // true: a signal only raises the flag (batchHooks sets it while frames run).
 void deferInterrupts(bool deferred);

@@ -96,8 +96,8 @@ struct DetectCommand {
     std::optional<Sensor> sensor;
     // A field range is no camera yet: spots are found as for a camera known by its geometry.
     if (camera.givesCamera() && !camera.searchesField()) {
-      const LoadedImage first = loadImage(images.front());
-      sensor = camera.resolve(first.image.width, first.image.height, kDefaultSensor, images.front());
+      const FirstFrame first = firstFrameOf(images);
+      sensor = camera.resolve(first.image.image.width, first.image.image.height, kDefaultSensor, first.path);
     }
     Progress progress("detect", static_cast<int>(images.size()), quiet);
     const BatchOutcome batch = detectImages(images, out, sensor, centroidMethodFromString(method), threshold, batchHooks(progress));
@@ -480,7 +480,9 @@ std::shared_ptr<Commands> registerCommands(CLI::App& app) {
   return commands;
 }
 
-int runSelected(const CLI::App& /*app*/, Commands& commands) {
+namespace {
+
+int runParsed(Commands& commands) {
   if (commands.render.app->parsed()) return commands.render.run();
   if (commands.detect.app->parsed()) return commands.detect.run();
   if (commands.eval_detect.app->parsed()) return commands.eval_detect.run();
@@ -494,6 +496,27 @@ int runSelected(const CLI::App& /*app*/, Commands& commands) {
   if (commands.eval_real.app->parsed()) return commands.eval_real.run();
   if (commands.cache.app->parsed()) return commands.cache.run();
   throw InputError("no subcommand given");
+}
+
+// What a user does about an output the system refused: the remedy, then the same line again. A
+// run keeps the frames it wrote, so with --resume (never --force, which would remove them) it
+// does only the rest.
+std::string whatToDoAbout(const OutputError& error, const Commands& commands) {
+  std::string again = "rerun the same line";
+  if (commands.run.app->parsed()) again += commands.run.options.force ? " with --resume in place of --force" : " with --resume";
+  return error.remedy() + " and " + again;
+}
+
+}  // namespace
+
+int runSelected(const CLI::App& /*app*/, Commands& commands) {
+  try {
+    return runParsed(commands);
+  } catch (const OutputError& error) {
+    // One line, however many frames were in hand: the file refused, why, and what to do.
+    std::fprintf(stderr, "starcal: error: %s: %s\n", error.what(), whatToDoAbout(error, commands).c_str());
+    return static_cast<int>(ExitCode::kOutputFailed);
+  }
 }
 
 }  // namespace starcal::cli

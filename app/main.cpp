@@ -8,6 +8,19 @@
 #include "commands.hpp"
 #include "starcal/error.hpp"
 
+namespace {
+
+// SIGINT/SIGTERM give exit 130 from the process's first moments, not only once main() has begun:
+// the dynamic loader calls .preinit_array before the initialisers of any shared library (OpenCV
+// and the libraries it brings, TBB, LAPACK, X11, libstdc++: some 5 ms of a loaded 2-core
+// machine's start-up, in which a signal killed starcal with 143, as a handler installed first
+// thing in main() still lets it). Only the loader's own mapping and relocation come before.
+void installInterruptHandlerAtLoad(int, char**, char**) { starcal::cli::installInterruptHandler(); }
+[[gnu::used, gnu::section(".preinit_array")]] void (*interrupt_handler_at_load)(int, char**, char**) =
+    installInterruptHandlerAtLoad;
+
+}  // namespace
+
 int main(int argc, char** argv) {
   using starcal::ExitCode;
   CLI::App app{"starcal: star sensor rendering, detection, identification and calibration"};
@@ -28,7 +41,6 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "starcal: %s%s (see --help)\n", error.what(), starcal::cli::suggestionFor(app, argc, argv).c_str());
     return static_cast<int>(ExitCode::kUsage);
   }
-  const starcal::cli::InterruptGuard interrupt;  // SIGINT/SIGTERM: exit 130 in every command
   try {
     return starcal::cli::runSelected(app, *commands);
   } catch (const starcal::UsageError& error) {

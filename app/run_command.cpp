@@ -20,7 +20,7 @@ Sensor searchedSensor(const CameraFlags& camera, const std::vector<std::string>&
   for (const std::string& path : images) {
     if (frames.size() >= static_cast<std::size_t>(kFieldSearchFrames)) break;
     try {
-      frames.push_back(SpotFinder::forSensor(nullptr).detect(loadImage(path)));
+      frames.push_back(SpotFinder::forSensor(nullptr).detect(loadFrame(path)));
       names.push_back(path);
     } catch (const InputError&) {
       // a bad image is skipped later like any bad frame
@@ -43,18 +43,10 @@ Sensor runSensor(const CameraFlags& camera, const std::string& from_images, cons
     throw InputError(from_images + ": --from-images needs the camera: --sensor FILE, --fov-deg W (or MIN:MAX to search it), or "
                                    "--focal-mm F with --pitch-mm P");
   }
-  // The pixel count from the first image that reads: a bad file that sorts first is skipped
-  // later like any bad frame, not the end of the run.
   if (camera.searchesField()) return searchedSensor(camera, images, catalog);
-  for (const std::string& path : images) {
-    try {
-      const LoadedImage image = loadImage(path);
-      return camera.resolve(image.image.width, image.image.height, kRenderingSensor, path);
-    } catch (const InputError&) {
-      if (&path == &images.back()) throw;
-    }
-  }
-  throw InputError(from_images + ": holds no readable image");
+  if (images.empty()) throw InputError(from_images + ": holds no readable image");
+  const FirstFrame first = firstFrameOf(images);  // not a bad file or a thumbnail that sorts first
+  return camera.resolve(first.image.image.width, first.image.image.height, kRenderingSensor, first.path);
 }
 
 void printCalibration(const CalibrationOutcome& outcome, const std::optional<CameraModel>& truth) {
@@ -198,7 +190,15 @@ int RunCommand::runOne(RunOptions& options, const std::vector<std::string>& imag
   options.catalog = resolvedCatalogChoice(options.catalog, options.sensor.nominal);
   const int all_frames = options.simulate() ? options.frames : static_cast<int>(images.size());
   Progress progress("frames", options.shard.end(all_frames) - options.shard.begin(all_frames), quiet);
-  RunResult result = runPipeline(options, batchHooks(progress));
+  // The progress line ends before any message, a full disk's too.
+  RunResult result = [&] {
+    try {
+      return runPipeline(options, batchHooks(progress));
+    } catch (...) {
+      progress.finish();
+      throw;
+    }
+  }();
   progress.finish();
   if (result.stopped) {
     std::fprintf(stderr, "starcal: interrupted; %zu of %zu frames complete in %s (run again with --resume to finish)\n",

@@ -19,7 +19,8 @@ struct RunCommand {
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent);
-  // 0; 3 when some frames could not be processed; 4 when none was identified; 130 when interrupted.
+  // 0; 3 when some frames could not be processed; 4 when none was identified; 5 (an OutputError,
+  // told by runSelected) when the disk is full or read-only; 130 when interrupted.
   int run();
 
  private:

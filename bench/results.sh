@@ -49,9 +49,12 @@ done
 step "eval-detect"
 "$starcal" eval-detect --random "$(scale 200 20)" --seed 1 --out "$raw/eval_detect.json" > /dev/null
 step "eval-identify"
-"$starcal" eval-identify --random "$(scale 1000 50)" --seed 1 --out "$raw/eval_identify.json" > /dev/null
-"$starcal" eval-identify --random "$(scale 1000 50)" --seed 8007 --false-spots 5 --drop-fraction 0.2 \
-  --out "$raw/eval_identify_false_spots.json" > /dev/null
+"$starcal" eval-identify --random "$(scale 10000 50)" --seed 1 --out "$raw/eval_identify.json" > /dev/null
+# Clutter: false spots as bright as the 4th brightest star, spots dropped, and both.
+"$starcal" eval-identify --random "$(scale 10000 50)" --seed 33 --false-spots 5 --drop-fraction 0.2 \
+  --out "$raw/eval_identify_false_and_dropped.json" > /dev/null
+"$starcal" eval-identify --random "$(scale 10000 50)" --seed 33 --false-spots 10 --out "$raw/eval_identify_false.json" > /dev/null
+"$starcal" eval-identify --random "$(scale 10000 50)" --seed 33 --drop-fraction 0.4 --out "$raw/eval_identify_dropped.json" > /dev/null
 step "experiment he2016"
 "$starcal" experiment he2016 --seeds "$(scale 5 2)" --frames "$(scale 100 10)" --out "$raw/experiment" > /dev/null
 step "eval-real"

@@ -126,7 +126,10 @@ if detect:
                  f"{b['crlb_per_axis_px']:.4f} | {b['rms_over_crlb']:.3f} |")
     emit("")
 
-for name, title in (("eval_identify.json", "Identification"), ("eval_identify_false_spots.json", "Identification with clutter")):
+for name, title in (("eval_identify.json", "Identification"),
+                    ("eval_identify_false_and_dropped.json", "Identification with false and missing spots"),
+                    ("eval_identify_false.json", "Identification with false spots"),
+                    ("eval_identify_dropped.json", "Identification with missing spots")):
     e = load(name)
     if not e:
         continue

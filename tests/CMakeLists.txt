@@ -48,7 +48,8 @@ add_test(NAME Run.InterruptedAndResumedEqualsUninterrupted
 set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIMEOUT 300)
 
 starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_frame_table.cpp pipeline/test_field_search.cpp pipeline/test_real_frames.cpp
-             pipeline/test_paper_computation.cpp identify/test_pattern_cache.cpp)
+             pipeline/test_paper_computation.cpp identify/test_pattern_cache.cpp pipeline/test_output_failures.cpp
+             pipeline/test_run_folder.cpp)
 target_link_libraries(pipeline_tests PRIVATE starcal_pipeline PkgConfig::WCSLIB)
 target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
 add_test(NAME Readme.WorkedExampleForARealCameraRunsVerbatim
@@ -71,6 +72,14 @@ set_tests_properties(Run.FourShardsMergedEqualOneRun PROPERTIES TIMEOUT 300)
 add_test(NAME Readme.ParallelRecipeMergesToOneRun
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/parallel_recipe.sh $<TARGET_FILE:starcal> ${CMAKE_SOURCE_DIR}/README.md)
 set_tests_properties(Readme.ParallelRecipeMergesToOneRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+# The parallel recipe killed at random moments (SIGKILL or SIGTERM to it all, fsync sometimes
+# slowed by strace) and recovered as the README says, 10 times: bench/interrupted_campaigns.sh
+# scaled down (25 to 45 s on a shared 2-core machine; the timeout is for a sanitizer build, ~20
+# times slower). Skipped without GNU parallel.
+add_test(NAME Readme.InterruptedParallelCampaignsRecoverToOneRunsBytes
+         COMMAND bash ${CMAKE_SOURCE_DIR}/bench/interrupted_campaigns.sh 10 $<TARGET_FILE:starcal> ${CMAKE_SOURCE_DIR}/README.md)
+set_tests_properties(Readme.InterruptedParallelCampaignsRecoverToOneRunsBytes PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900
+                     ENVIRONMENT STARCAL_FSYNC_DELAY_US=50000)
 add_test(NAME Readme.SlurmRecipeMergesToOneRun
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/slurm_recipe.sh $<TARGET_FILE:starcal> ${CMAKE_SOURCE_DIR}/README.md)
 set_tests_properties(Readme.SlurmRecipeMergesToOneRun PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
@@ -84,7 +93,23 @@ target_compile_definitions(door_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:star
                            STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
 add_dependencies(door_tests starcal)
 
+# SIGINT/SIGTERM at any moment after the dynamic loader: exit 130. The preloaded module raises
+# SIGTERM from a library initialiser, before main().
+add_library(sigterm_while_libraries_initialise MODULE cli/sigterm_while_libraries_initialise.cpp)
+starcal_test(interrupt_tests cli/test_interrupts.cpp)
+target_compile_definitions(interrupt_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>"
+                           STARCAL_SIGTERM_WHILE_LIBRARIES_INITIALISE="$<TARGET_FILE:sigterm_while_libraries_initialise>")
+add_dependencies(interrupt_tests starcal sigterm_while_libraries_initialise)
+
 # Never delete a user's file, never a wrong answer called good, never hang, never mix runs.
 starcal_test(reliability_tests cli/test_reliability.cpp)
 target_compile_definitions(reliability_tests PRIVATE STARCAL_BINARY="$<TARGET_FILE:starcal>")
 add_dependencies(reliability_tests starcal)
+# The same on file systems a test mounts (a full tmpfs, a bind mount), in a mount namespace of its
+# own: skipped, with the reason, where namespaces or mounts are not allowed.
+foreach(case IN ITEMS ADiskFullDuringARunStopsItWithOneLineAndResumeFinishesIt
+                      APatternCacheOnAFullDiskIsToldOnceAndTheRunCompletes
+                      ForceIntoABindMountOfTheImageFolderIsRefusedAndRemovesNothing)
+  add_test(NAME Reliability.${case} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/mounted_folders.sh $<TARGET_FILE:starcal> ${case})
+  set_tests_properties(Reliability.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endforeach()

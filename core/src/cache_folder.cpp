@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <mutex>
@@ -24,6 +25,14 @@ std::set<std::string>& keptFiles() {
   return kept;
 }
 std::string normalised(const std::string& path) { return std::filesystem::path(path).lexically_normal().string(); }
+
+// The cache folders this process has warned of. Process-wide, like the kept files: a field search
+// makes dozens of database sets, and each would warn of the same folder again.
+std::mutex warned_mutex;
+std::set<std::string>& warnedFolders() {
+  static std::set<std::string> warned;
+  return warned;
+}
 
 }  // namespace
 
@@ -95,6 +104,15 @@ void evictOldestBeyond(const std::string& cache_dir, std::uint64_t limit_bytes, 
     // Another process may be reading it: its mapping stays valid after the unlink (POSIX).
     if (std::filesystem::remove(it->path, error)) total -= it->bytes;
   }
+}
+
+void warnCacheNotWritten(const std::string& cache_dir, const std::string& what, const std::string& problem) {
+  {
+    const std::lock_guard<std::mutex> lock(warned_mutex);
+    if (!warnedFolders().insert(normalised(cache_dir)).second) return;
+  }
+  std::fprintf(stderr, "starcal: warning: cache %s: cannot write %s (%s); it is rebuilt each run\n", cache_dir.c_str(), what.c_str(),
+               problem.c_str());
 }
 
 }  // namespace starcal

@@ -112,8 +112,7 @@ bool moves(const CatalogStar& star) { return star.pm_ra_mas_per_year != 0.0 || s
 }  // namespace
 
 StarCatalog StarCatalog::load(const std::string& path) {
-  std::error_code error;
-  if (!std::filesystem::exists(path, error)) throw InputError(path + ": cannot open star catalog");
+  if (const auto why = whyUnreachable(path)) throw InputError(path + ": cannot open star catalog (" + *why + ")");
   // Read whole by readTextFile, which refuses a folder, a FIFO or a device without blocking.
   std::istringstream file(readTextFile(path));
   std::string line;

@@ -1,13 +1,18 @@
 #include "starcal/files.hpp"
 
 #include <fcntl.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
+#include <utility>
 
 #include "starcal/error.hpp"
 
@@ -24,6 +29,26 @@ std::string temporaryPathFor(const std::string& path) {
   return (target.parent_path() / ("." + stem + unique + extension)).string();
 }
 
+void removeQuietly(const std::string& path) {
+  std::error_code ignored;
+  std::filesystem::remove(path, ignored);
+}
+
+// How the file system holding `file` refuses every write, if it does: read-only (EROFS), or no
+// block or inode left to this user (ENOSPC). Asked of a writer that failed without saying why,
+// while its temporary still exists: the temporary may hold the last free blocks.
+std::optional<int> refusalOfFileSystemOf(const std::string& file) {
+  struct statvfs status {};
+  if (::statvfs(parentDirectory(file).c_str(), &status) != 0) return std::nullopt;
+  if ((status.f_flag & ST_RDONLY) != 0) return EROFS;
+  if (status.f_bavail == 0 || (status.f_files > 0 && status.f_favail == 0)) return ENOSPC;
+  return std::nullopt;
+}
+
+void renameInto(const std::string& temporary, const std::string& path) {
+  if (::rename(temporary.c_str(), path.c_str()) != 0) throw OutputError(path, errno);
+}
+
 }  // namespace
 
 void writeAtomicallyWith(const std::string& path,
@@ -31,22 +56,52 @@ void writeAtomicallyWith(const std::string& path,
   const std::string temporary = temporaryPathFor(path);
   try {
     write(temporary);
-    std::filesystem::rename(temporary, path);
+    renameInto(temporary, path);
+  } catch (const OutputError&) {
+    removeQuietly(temporary);
+    throw;
   } catch (...) {
-    std::error_code ignored;
-    std::filesystem::remove(temporary, ignored);
+    const std::optional<int> refusal = refusalOfFileSystemOf(temporary);
+    removeQuietly(temporary);
+    if (refusal) throw OutputError(path, *refusal);
     throw;
   }
 }
 
+FileWriter::FileWriter(const std::string& file, std::string named_as) : named_as_(std::move(named_as)) {
+  fd_ = ::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+  if (fd_ < 0) fail(errno);
+}
+
+FileWriter::~FileWriter() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void FileWriter::write(const void* bytes, std::size_t size) {
+  const char* next = static_cast<const char*>(bytes);
+  while (size > 0) {
+    const ssize_t written = ::write(fd_, next, size);
+    if (written < 0 && errno == EINTR) continue;
+    if (written <= 0) fail(written < 0 ? errno : EIO);
+    next += written;
+    size -= static_cast<std::size_t>(written);
+  }
+}
+
+void FileWriter::finish(Durability durability) {
+  if (durability == Durability::kSynced && ::fsync(fd_) != 0) fail(errno);
+  // Some file systems (NFS) report a full disk only when the file is closed. Linux closes the
+  // file even when close() says EINTR, so that is no failure.
+  if (::close(std::exchange(fd_, -1)) != 0 && errno != EINTR) fail(errno);
+}
+
+void FileWriter::fail(int error_number) { throw OutputError(named_as_, error_number); }
+
 void writeFileAtomically(const std::string& path, const std::string& content, Durability durability) {
   writeAtomicallyWith(path, [&](const std::string& temporary) {
-    std::FILE* file = std::fopen(temporary.c_str(), "wb");
-    if (!file) throw InputError(path + ": cannot create file");
-    const bool written = std::fwrite(content.data(), 1, content.size(), file) == content.size();
-    const bool flushed = std::fflush(file) == 0 && (durability == Durability::kLater || ::fsync(::fileno(file)) == 0);
-    const bool closed = std::fclose(file) == 0;
-    if (!written || !flushed || !closed) throw InputError(path + ": write failed (disk full?)");
+    FileWriter file(temporary, path);
+    file.write(content.data(), content.size());
+    file.finish(durability);
   });
 }
 
@@ -63,13 +118,29 @@ void refuseIfNotRegularFile(const std::string& path, std::filesystem::file_statu
   throw InputError(path + ": not a regular file (" + kind + ")");
 }
 
+std::string errnoInWords(int error_number) {
+  std::string text = std::error_code(error_number, std::generic_category()).message();
+  if (!text.empty() && text[0] >= 'A' && text[0] <= 'Z') text[0] = static_cast<char>(text[0] - 'A' + 'a');
+  return text;
+}
+
+std::optional<std::string> whyUnreachable(const std::string& path, const std::string& when_missing) {
+  struct stat status {};
+  if (::stat(path.c_str(), &status) == 0) return std::nullopt;
+  const int error_number = errno;
+  return error_number == ENOENT ? when_missing : errnoInWords(error_number);
+}
+
 std::string readTextFile(const std::string& path) {
+  if (const auto why = whyUnreachable(path)) throw InputError(path + ": " + *why);
   std::error_code error;
   const auto status = std::filesystem::status(path, error);
   if (std::filesystem::is_directory(status)) throw InputError(path + ": is a directory, not a file");
   refuseIfNotRegularFile(path, status);
+  errno = 0;
   std::ifstream file(path, std::ios::binary);
-  if (!file) throw InputError(path + ": cannot open file");
+  // The stat above succeeded: the opening itself was refused (no read permission, say).
+  if (!file) throw InputError(path + ": cannot open file" + (errno != 0 ? " (" + errnoInWords(errno) + ")" : ""));
   std::ostringstream content;
   content << file.rdbuf();
   if (file.bad()) throw InputError(path + ": read error");
@@ -105,7 +176,10 @@ void syncFolder(const std::string& dir) {
 void createDirectories(const std::string& path) {
   std::error_code error;
   std::filesystem::create_directories(path, error);
-  if (!std::filesystem::is_directory(path, error)) throw InputError(path + ": cannot create output folder");
+  std::error_code ignored;
+  if (std::filesystem::is_directory(path, ignored)) return;
+  if (error && OutputError(path, error.value()).refusesEveryWrite()) throw OutputError(path, error.value());
+  throw InputError(path + ": cannot create output folder");
 }
 
 std::string frameNameOf(const std::string& path) {

@@ -176,9 +176,9 @@ namespace {
 
 // What no reader may open: opening a FIFO waits for a writer, a device may never end.
 void refuseWhatIsNoImageFile(const std::string& path) {
+  if (const auto why = whyUnreachable(path)) throw InputError(path + ": " + *why);
   std::error_code error;
   const auto status = std::filesystem::status(path, error);
-  if (!std::filesystem::exists(status)) throw InputError(path + ": no such file");
   if (std::filesystem::is_directory(status)) throw InputError(path + ": is a directory, not an image");
   refuseIfNotRegularFile(path, status);
   if (std::filesystem::file_size(path, error) == 0) throw InputError(path + ": file is empty");

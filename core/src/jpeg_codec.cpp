@@ -1,11 +1,14 @@
 #include "jpeg_codec.hpp"
 
+#include <cerrno>
 #include <csetjmp>
 #include <cstdio>  // before jpeglib.h, which uses FILE and size_t without including them
 #include <memory>
 #include <vector>
 
 #include <jpeglib.h>
+
+#include "starcal/files.hpp"
 
 namespace starcal::jpeg {
 namespace {
@@ -133,7 +136,7 @@ std::optional<std::pair<int, int>> size(const std::string& path) {
 std::optional<std::string> read(const std::string& path, const plugin::SizeLimits& limits, plugin::DecodedImage& out) {
   const auto decoder = std::make_unique<Decoder>();
   decoder->file = std::fopen(path.c_str(), "rb");
-  if (!decoder->file) return path + ": cannot open file";
+  if (!decoder->file) return path + ": cannot open file (" + errnoInWords(errno) + ")";
   const auto corrupt = [&] { return path + ": truncated or corrupt image (" + decoder->message + ")"; };
   if (!readHeader(*decoder)) return corrupt();
   if (!decodedHere(decoder->info.jpeg_color_space)) return std::nullopt;

@@ -3,10 +3,13 @@
 #include <png.h>
 #include <zlib.h>
 
+#include <cerrno>
 #include <csetjmp>
 #include <cstdio>
 #include <cstring>
 #include <memory>
+
+#include "starcal/files.hpp"
 
 namespace starcal::png {
 namespace {
@@ -112,7 +115,7 @@ std::optional<std::pair<int, int>> size(const std::string& path) {
 std::string read(const std::string& path, const plugin::SizeLimits& limits, plugin::DecodedImage& out) {
   const auto codec = std::make_unique<Codec>();
   codec->file = std::fopen(path.c_str(), "rb");
-  if (!codec->file) return path + ": cannot open file";
+  if (!codec->file) return path + ": cannot open file (" + errnoInWords(errno) + ")";
   codec->png = png_create_read_struct(PNG_LIBPNG_VER_STRING, codec.get(), onError, onWarning);
   if (codec->png) codec->info = png_create_info_struct(codec->png);
   if (!codec->png || !codec->info) return path + ": cannot read image (out of memory)";

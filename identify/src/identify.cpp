@@ -332,6 +332,24 @@ bool staysInsideTheTolerance(const Verified& verified, const Eigen::Vector2d& pa
   return isPlausibleCamera(model.camera, frame);
 }
 
+// A match that a loose fit let in stands out once the fit is tight. With the principal point
+// held at its nominal place, 10 px from the truth, the residuals were near 0.5 px, and the final
+// tolerance (four times them) let in the spot of a close pair's other star, or a fragment of a
+// star whose own spot was missing, 3 to 5 px from the star (three wrong matches in 30 000
+// rendered frames with false and dropped spots). Judged against the final fit it stands out: it
+// is removed and the camera refitted without it.
+void dropStandoutsOfTheFinalFit(Verified& v, const Frame& frame, int free_parameters) {
+  Eigen::VectorXd r;
+  if (!residuals(v.model, v.pairs, frame, r)) return;
+  std::vector<Pair> kept = withoutStandouts(v.pairs, r);
+  if (kept.size() == v.pairs.size() || kept.size() < 4) return;
+  const Model refitted = refine(v.model, kept, frame, free_parameters).model;
+  if (!residuals(refitted, kept, frame, r)) return;
+  v.model = refitted;
+  v.pairs = std::move(kept);
+  v.rms_px = rmsPx(r);
+}
+
 // Grows the match from the pattern outwards, refitting the camera as more stars join, then
 // accepts the hypothesis only if the camera is plausible and chance cannot explain the matches.
 Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame& frame) {
@@ -380,6 +398,7 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
       }
     }
   }
+  dropStandoutsOfTheFinalFit(result, frame, result.principal_point_fitted ? kWithPrincipalPoint : free);
   const int matched = static_cast<int>(result.pairs.size());
   result.false_match_probability = falseMatchProbability(frame, result.predicted, matched, tolerance,
                                                          result.principal_point_fitted ? kWithPrincipalPoint : free);

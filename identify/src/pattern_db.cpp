@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -11,7 +12,6 @@
 #include <stdexcept>
 
 #include <fcntl.h>
-#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -494,9 +494,7 @@ std::optional<Layout> parseLayout(const unsigned char* payload, std::size_t size
 }  // namespace
 
 struct PatternDatabase::Storage {
-  std::vector<unsigned char> built;       // the payload of a database just built, or ...
-  const unsigned char* mapped = nullptr;  // ... a cache file's pages, read-only
-  std::size_t mapped_bytes = 0;
+  std::vector<unsigned char> built;  // the payload of a database just built, or a cache file's bytes
   std::span<const unsigned char> payload;
   Layout layout;
   BinTuples buckets;
@@ -577,9 +575,6 @@ struct PatternDatabase::Storage {
   }
   Storage(const Storage&) = delete;
   Storage& operator=(const Storage&) = delete;
-  ~Storage() {
-    if (mapped) ::munmap(const_cast<unsigned char*>(mapped), mapped_bytes);
-  }
 };
 
 namespace {
@@ -877,6 +872,22 @@ std::uint64_t checksumOf(std::span<const unsigned char> payload) {
   return checksum.value();
 }
 
+// The whole of an open regular file, read with the size it has now (a file shortened or grown
+// while it is read gives a short read or a size that no header agrees with: refused below).
+bool readWholeFile(int fd, std::vector<unsigned char>& bytes) {
+  struct stat status {};
+  if (::fstat(fd, &status) != 0 || !S_ISREG(status.st_mode) || status.st_size < 0) return false;
+  bytes.resize(static_cast<std::size_t>(status.st_size));
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t got = ::read(fd, bytes.data() + done, bytes.size() - done);
+    if (got < 0 && errno == EINTR) continue;
+    if (got <= 0) return false;
+    done += static_cast<std::size_t>(got);
+  }
+  return true;
+}
+
 }  // namespace
 
 std::size_t PatternDatabase::fileBytes() const { return kHeaderBytes + storage_->payload.size(); }
@@ -889,11 +900,10 @@ void PatternDatabase::save(const std::string& path, const StarCatalog& catalog) 
     appendScalar(header, static_cast<std::uint64_t>(count_));
     appendScalar(header, static_cast<std::int64_t>(pattern_stars_));
     appendScalar(header, checksumOf(storage_->payload));
-    std::ofstream out(temporary, std::ios::binary);
-    out.write(reinterpret_cast<const char*>(header.data()), static_cast<std::streamsize>(header.size()));
-    out.write(reinterpret_cast<const char*>(storage_->payload.data()), static_cast<std::streamsize>(storage_->payload.size()));
-    out.close();
-    if (!out) throw std::runtime_error(path + ": cannot write the pattern database cache");
+    FileWriter file(temporary, path);
+    file.write(header.data(), header.size());
+    file.write(storage_->payload.data(), storage_->payload.size());
+    file.finish(Durability::kLater);
   });
 }
 
@@ -906,16 +916,16 @@ std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, co
   if (::stat(path.c_str(), &status) != 0 || !S_ISREG(status.st_mode)) return std::nullopt;
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) return std::nullopt;
-  const bool sized = ::fstat(fd, &status) == 0 && S_ISREG(status.st_mode) && status.st_size >= static_cast<off_t>(kHeaderBytes);
-  void* mapped = sized ? ::mmap(nullptr, static_cast<std::size_t>(status.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0)
-                       : MAP_FAILED;
-  ::close(fd);
-  if (mapped == MAP_FAILED) return std::nullopt;
   const double bin_width = 2.0 * options.ratio_tolerance;
   auto storage = std::make_shared<Storage>(bin_width, options.nearest_neighbours);
-  storage->mapped = static_cast<const unsigned char*>(mapped);
-  storage->mapped_bytes = static_cast<std::size_t>(status.st_size);
-  const unsigned char* bytes = storage->mapped;
+  // Read, not mapped: a file truncated or rewritten in place while a run uses it would kill a
+  // mapping's reader with SIGBUS at its next page. A copy in memory is checked once, below, and
+  // stays whole whatever happens to the file; reading 5-15 MB from the page cache costs
+  // milliseconds.
+  const bool whole = readWholeFile(fd, storage->built) && storage->built.size() >= kHeaderBytes;
+  ::close(fd);
+  if (!whole) return std::nullopt;
+  const unsigned char* bytes = storage->built.data();
   std::size_t offset = sizeof kCacheMagic;
   const auto version = readScalar<std::uint32_t>(bytes, offset);
   const auto key = readScalar<std::uint64_t>(bytes, offset);
@@ -926,7 +936,7 @@ std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, co
       count > std::numeric_limits<std::uint32_t>::max()) {
     return std::nullopt;
   }
-  storage->payload = {bytes + kHeaderBytes, storage->mapped_bytes - kHeaderBytes};
+  storage->payload = {bytes + kHeaderBytes, storage->built.size() - kHeaderBytes};
   if (checksumOf(storage->payload) != checksum) return std::nullopt;
   const auto layout = parseLayout(storage->payload.data(), storage->payload.size(), count, storage->buckets.count());
   if (!layout || layout->nearest_neighbours != static_cast<std::uint32_t>(std::max(0, options.nearest_neighbours)) ||
@@ -1014,7 +1024,7 @@ PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternD
   const std::string path = joinPath(cache_dir, PatternDatabase::cacheFileName(catalog, options));
   const std::uint64_t limit = cacheLimitBytes();  // a bad limit is told before the work, not swallowed below
   if (auto db = PatternDatabase::load(path, catalog, options)) {
-    keepWhileRunning(path);  // mapped
+    keepWhileRunning(path);  // in use: eviction spares it
     if (loaded) *loaded = true;
     return std::move(*db);
   }
@@ -1024,8 +1034,11 @@ PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternD
     std::filesystem::create_directories(cache_dir, error);
     db.save(path, catalog);
     evictOldestBeyond(cache_dir, limit, path);
-  } catch (const std::exception&) {
-    // A cache that cannot be written costs time on the next call, nothing else.
+  } catch (const OutputError& error) {
+    // A cache that cannot be written costs a rebuild on every run, nothing else: said, not fatal.
+    warnCacheNotWritten(cache_dir, "the pattern database", error.problem());
+  } catch (const std::exception& error) {
+    warnCacheNotWritten(cache_dir, "the pattern database", error.what());
   }
   return db;
 }

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "starcal/error.hpp"
+#include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
 #include "starcal/wcs.hpp"
@@ -131,10 +132,14 @@ std::vector<Attitude> randomAttitudes(int count, std::uint64_t seed) {
 }
 
 std::vector<std::string> imagesIn(const std::string& dir) {
+  if (const auto why = whyUnreachable(dir, "no such folder")) throw InputError(dir + ": " + *why);
   std::error_code error;
   if (!std::filesystem::is_directory(dir, error)) throw InputError(dir + ": not a folder");
+  // A folder that can be looked at but not listed (no read permission) is bad input too.
+  const std::filesystem::directory_iterator entries(dir, error);
+  if (error) throw InputError(dir + ": cannot list the folder (" + errnoInWords(error.value()) + ")");
   std::vector<std::string> images;
-  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+  for (const auto& entry : entries) {
     // A folder named like an image is no frame. A FIFO, device or socket named like one is kept:
     // loadImage refuses it at once, without opening it (reading one could wait for ever), so a
     // batch skips it with a line naming it, like any bad frame.
@@ -152,12 +157,38 @@ void writeIdentificationFiles(const std::string& stem, const Identification& id,
   writeJsonFile(stem + ".id.json", toJson(id), durability);
 }
 
+void refuseImageTooSmallForStars(const std::string& file, const ImageSize& size) {
+  if (size.width_px >= kSmallestFrameSidePx && size.height_px >= kSmallestFrameSidePx) return;
+  throw InputError(file + ": image of " + std::to_string(size.width_px) + "x" + std::to_string(size.height_px) +
+                   " pixels is too small to hold stars (a thumbnail?); a frame is at least " + std::to_string(kSmallestFrameSidePx) +
+                   " px a side");
+}
+
+LoadedImage loadFrame(const std::string& path) {
+  LoadedImage loaded = loadImage(path);
+  refuseImageTooSmallForStars(path, {loaded.image.width, loaded.image.height});
+  return loaded;
+}
+
+FirstFrame firstFrameOf(const std::vector<std::string>& images) {
+  if (images.empty()) throw InputError("no image given");
+  for (std::size_t k = 0;; ++k) {
+    try {
+      return {images[k], loadFrame(images[k])};
+    } catch (const InputError&) {
+      if (k + 1 == images.size()) throw;
+    }
+  }
+}
+
 std::vector<ImageGroup> imagesBySize(const std::vector<std::string>& images) {
   std::map<ImageSize, std::vector<std::string>> by_size;
-  std::vector<std::string> unreadable;
+  std::vector<std::string> unreadable;  // or too small to hold stars: no camera of their own
   for (const std::string& path : images) {
     try {
-      by_size[imageSize(path)].push_back(path);
+      const ImageSize size = imageSize(path);
+      refuseImageTooSmallForStars(path, size);
+      by_size[size].push_back(path);
     } catch (const InputError&) {
       unreadable.push_back(path);
     }
@@ -206,7 +237,7 @@ void checkSizeBelongsToSensor(int width_px, int height_px, const Sensor& sensor,
 }
 
 LoadedImage loadFrameFor(const std::string& path, const Sensor& sensor) {
-  LoadedImage loaded = loadImage(path);
+  LoadedImage loaded = loadFrame(path);
   checkSizeBelongsToSensor(loaded.image.width, loaded.image.height, sensor, path, "image");
   return loaded;
 }
@@ -231,6 +262,13 @@ BatchOutcome runBatch(int count, int threads, const std::function<void(int)>& wo
       if (hooks.running) hooks.running(false);
     }
   } running(hooks);
+  const auto skip = [&](int i, const std::string& error) {
+    outcome.errors[i] = error;
+    if (hooks.skipped) {
+      const std::lock_guard<std::mutex> lock(report_mutex);
+      hooks.skipped(error);
+    }
+  };
   parallelFor(count, threads, [&](int i) {
     if (hooks.stop_requested && hooks.stop_requested()) {
       outcome.not_begun[i] = true;
@@ -238,12 +276,13 @@ BatchOutcome runBatch(int count, int threads, const std::function<void(int)>& wo
     }
     try {
       work(i);
+    } catch (const OutputError& error) {
+      // A full, over-quota or read-only file system would refuse every later frame too: the
+      // batch ends here, with one error, rather than one per frame.
+      if (error.refusesEveryWrite()) throw;
+      skip(i, error.what());
     } catch (const InputError& error) {
-      outcome.errors[i] = error.what();
-      if (hooks.skipped) {
-        const std::lock_guard<std::mutex> lock(report_mutex);
-        hooks.skipped(error.what());
-      }
+      skip(i, error.what());
     }
     if (hooks.frame_done) hooks.frame_done();
   });

@@ -35,7 +35,7 @@ BatchOutcome detectImages(const std::vector<std::string>& images, const std::str
   createDirectories(out);
   const SpotFinder finder = SpotFinder::forSensor(sensor ? &*sensor : nullptr, method, threshold_sigma);
   return runBatch(static_cast<int>(images.size()), defaultThreadCount(), [&](int i) {
-    const LoadedImage image = sensor ? loadFrameFor(images[i], *sensor) : loadImage(images[i]);
+    const LoadedImage image = sensor ? loadFrameFor(images[i], *sensor) : loadFrame(images[i]);
     SpotList spots = finder.detect(image);
     spots.image = images[i];
     writeJsonFile(sidecarPath(out, images[i], ".spots.json"), toJson(spots));
@@ -233,6 +233,8 @@ nlohmann::json toJson(const DetectionCampaign& campaign) {
   return report;
 }
 
+std::uint64_t perturbationSeed(std::uint64_t seed, int frame_index) { return frameSeed(seed ^ 0x5bd1e995ULL, frame_index); }
+
 IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, const StarCatalog& catalog, int frames,
                                                       std::uint64_t seed, double focal_error,
                                                       const SpotPerturbation& perturbation) {
@@ -258,7 +260,7 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
   parallelFor(frames, defaultThreadCount(), [&](int i) {
     SimulationOptions options;
     options.perturbation = perturbation;
-    options.perturbation_seed = frameSeed(seed ^ 0x5bd1e995ULL, i);
+    options.perturbation_seed = perturbationSeed(seed, i);
     SimulatedFrame frame = simulateFrame(stages, attitudes[i], frameSeed(seed, i), options);
     results[i] = {std::move(frame.truth), std::move(frame.identification)};
   });

@@ -32,10 +32,14 @@ double separationArcsec(double ra1, double dec1, double ra2, double dec2) {
 }
 
 std::vector<std::string> referencesIn(const std::string& dir) {
+  if (const auto why = whyUnreachable(dir, "no such folder")) throw InputError(dir + ": " + *why);
   std::error_code error;
   if (!std::filesystem::is_directory(dir, error)) throw InputError(dir + ": not a folder");
+  // A folder that can be looked at but not listed (no read permission) is bad input too.
+  const std::filesystem::directory_iterator entries(dir, error);
+  if (error) throw InputError(dir + ": cannot list the folder (" + errnoInWords(error.value()) + ")");
   std::vector<std::string> found;
-  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+  for (const auto& entry : entries) {
     const std::string name = entry.path().filename().string();
     if (name.size() > std::strlen(kReferenceSuffix) &&
         name.compare(name.size() - std::strlen(kReferenceSuffix), std::string::npos, kReferenceSuffix) == 0) {

@@ -13,22 +13,16 @@
 #include "starcal/image_io.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal_process.hpp"
+#include "../core/scratch_folder.hpp"
 
 namespace starcal {
 namespace {
 
 namespace fs = std::filesystem;
 
-class Cli : public ::testing::Test {
+class Cli : public testing_support::ScratchFolderTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("starcal_cli_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  Cli() : ScratchFolderTest("starcal_cli_") {}
   std::string write(const std::string& name, const std::string& content) const {
     std::ofstream(path(name), std::ios::binary) << content;
     return path(name);
@@ -47,7 +41,6 @@ class Cli : public ::testing::Test {
     EXPECT_NE(outcome.output.find(fragment), std::string::npos) << outcome.output;
     EXPECT_EQ(outcome.output.find("internal error"), std::string::npos) << outcome.output;
   }
-  fs::path dir_;
 };
 
 TEST_F(Cli, UsageErrorsExitWithTwo) {
@@ -79,6 +72,21 @@ TEST_F(Cli, MissingEmptyDirectoryAndCorruptImages) {
   expectError(starcal("detect " + dir_.string() + " --out " + path("o")), 3, "is a directory");
   expectError(starcal("detect " + write("noise.png", std::string(5000, 'x')) + " --out " + path("o")), 3,
               "noise.png: cannot read image");
+}
+
+// A path that cannot be looked at is named by its own errno, not "no such file": here a symbolic
+// link to itself (ELOOP), as an image, a folder of images, a sensor file and a catalog.
+TEST_F(Cli, ASymbolicLinkLoopIsNamedAsOneWhereverAPathIsRead) {
+  for (const char* name : {"loop.png", "loop", "loop.json", "loop.csv"}) fs::create_symlink(name, path(name));
+  const std::string loop = ": too many levels of symbolic links";
+  expectError(starcal("detect " + path("loop.png") + " --out " + path("o")), 3, path("loop.png") + loop);
+  expectError(starcal("run --quiet --from-images " + path("loop") + " --fov-deg 10 --out " + path("o")), 3, path("loop") + loop);
+  expectError(starcal("run --quiet --frames 1 --sensor " + path("loop.json") + " --out " + path("o")), 3, path("loop.json") + loop);
+  expectError(starcal("run --quiet --frames 1 --catalog " + path("loop.csv") + " --out " + path("o")), 3,
+              path("loop.csv") + ": cannot open star catalog (too many levels of symbolic links)");
+  // The errno that always read "no such file" still does, and a missing folder says so.
+  expectError(starcal("run --quiet --from-images " + path("absent") + " --fov-deg 10 --out " + path("o")), 3,
+              path("absent") + ": no such folder");
 }
 
 TEST_F(Cli, TruncatedImageIsRefused) {
@@ -511,6 +519,35 @@ TEST_F(Cli, AFolderOfThreeCamerasIsRefusedNamingThemOrEachIsSearchedAndCalibrate
 
 // The reasons frames were not identified, with their kinds, survive a merge that reads only the
 // shards' summaries: the "most common reason" and the hint are those of one run of the frames.
+// A 1x1 thumbnail that sorts before the frames was taken for the camera (its pixel count, then a
+// focal-tolerance hint and exit 4), or for a second camera. It is a frame that cannot be used:
+// skipped with a line naming it and saying why (exit 3), the frames solved, whatever the door.
+TEST_F(Cli, AThumbnailSortedFirstAmongTheFramesIsSkippedNamingItNeverTakenForTheCamera) {
+  const Outcome rendered = starcal("run --quiet --frames 3 --seed 5 --out " + path("rendered"));
+  ASSERT_EQ(rendered.exit_code, 0) << rendered.output;
+  fs::create_directories(path("photos"));
+  for (int k = 0; k < 3; ++k) {
+    const std::string name = "frame_000" + std::to_string(k) + ".png";
+    fs::copy_file(path("rendered/" + name), path("photos/" + name));
+  }
+  flatImage("photos/00-thumbnail.png", 1, 1, 100);
+  const std::string skipped = path("photos/00-thumbnail.png") + ": image of 1x1 pixels is too small to hold stars (a thumbnail?)";
+  const std::string sensor = " --sensor " + assetPath("sensors/he2016.json");
+  for (const std::string& camera : {sensor, std::string(" --fov-deg 19.6"), std::string(" --fov-deg 15:25")}) {
+    const std::string out = path("out" + std::to_string(camera.size()));
+    const Outcome run = starcal("run --quiet --from-images " + path("photos") + camera + " --out " + out);
+    expectError(run, 3, skipped);
+    EXPECT_NE(run.output.find("(frame skipped)"), std::string::npos) << run.output;
+    EXPECT_EQ(run.output.find("focal-tolerance"), std::string::npos) << run.output;
+    EXPECT_EQ(run.output.find("cameras"), std::string::npos) << run.output;
+    EXPECT_EQ(readJsonFile(out + "/summary.json")["frames_identified"], 3) << camera << ": " << run.output;
+  }
+  const Outcome detect = starcal("detect " + path("photos/00-thumbnail.png") + " " + path("photos/frame_0000.png") +
+                                 " --fov-deg 19.6 --out " + path("spots"));
+  expectError(detect, 3, skipped);
+  EXPECT_TRUE(fs::exists(path("spots/frame_0000.spots.json"))) << detect.output;
+}
+
 TEST_F(Cli, ACombinedMergeOfFramesThatFailedSaysWhatOneRunOfThemSays) {
   fs::create_directories(path("photos"));
   writeImage16(path("photos/a_black.png"), 1280, 960, std::vector<std::uint16_t>(1280 * 960, 40));

@@ -12,24 +12,19 @@
 #include <thread>
 
 #include "starcal/catalog.hpp"
+#include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal_process.hpp"
+#include "../core/scratch_folder.hpp"
 
 namespace starcal {
 namespace {
 
 namespace fs = std::filesystem;
 
-class Reliability : public ::testing::Test {
+class Reliability : public testing_support::ScratchFolderTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("starcal_reliability_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  Reliability() : ScratchFolderTest("starcal_reliability_") {}
   void write(const std::string& name, const std::string& content) const { std::ofstream(path(name)) << content; }
   static void expectError(const Outcome& outcome, int code, const std::string& fragment) {
     EXPECT_EQ(outcome.exit_code, code) << outcome.output;
@@ -62,7 +57,6 @@ class Reliability : public ::testing::Test {
     std::snprintf(name, sizeof name, "run/frame_%04d.id.json", frame);
     return {std::move(run), readJsonFile(path(name))};
   }
-  fs::path dir_;
 };
 
 TEST_F(Reliability, AnOutThatIsInsideOrHoldsTheImageFolderIsRefusedBeforeAnythingIsDone) {
@@ -177,6 +171,36 @@ TEST_F(Reliability, ASecondWriterIsRefusedNamingTheHoldersPid) {
   expectError(starcal("calibrate " + path("other") + " --out " + path("run/mine.json")), 3, "another starcal (PID 4242) is writing");
   EXPECT_FALSE(fs::exists(path("run/mine.json")));
   std::system(("kill $(cat " + path("holder.pid") + ") 2>/dev/null").c_str());
+}
+
+// The lock is the folder's own: deleting .starcal-lock while a run writes (a clean-up script, a
+// user tidying up) lets no second run in to mix its frames with the first's.
+TEST_F(Reliability, DeletingTheLockFileDuringARunLetsNoSecondRunIntoItsFolder) {
+  // A run far longer than the test, in the background; its PID kept, to end it.
+  const std::string slow = std::string(STARCAL_BINARY) + " run --quiet --frames 20000 --seed 5 --save-frames none --out " +
+                           path("run") + " >/dev/null 2>&1 & echo $! > " + path("slow.pid");
+  ASSERT_EQ(std::system(slow.c_str()), 0);
+  const auto writesFrames = [&] {
+    std::error_code error;
+    for (const auto& entry : fs::directory_iterator(path("run"), error)) {
+      if (entry.path().string().ends_with(".id.json")) return true;
+    }
+    return false;
+  };
+  for (int k = 0; k < 600 && !writesFrames(); ++k) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_TRUE(writesFrames()) << "the first run wrote no frame in 60 s";
+  ASSERT_TRUE(fs::remove(path("run/.starcal-lock")));
+  expectError(starcal("run --quiet --frames 3 --seed 9 --out " + path("run")), 3,
+              path("run") + ": another starcal is writing into this folder; wait for it to finish or choose another --out");
+  expectError(starcal("calibrate " + path("run") + " --out " + path("cal.json")), 3, path("run") + ": a starcal run is still writing into this folder");
+  std::string pid = readTextFile(path("slow.pid"));
+  while (!pid.empty() && pid.back() == '\n') pid.pop_back();
+  EXPECT_EQ(std::system(("kill -0 " + pid).c_str()), 0) << "the first run ended before the second was tried";
+  EXPECT_EQ(readJsonFile(path("run/run.json"))["seed"], 5) << "the second run wrote into the first's folder";
+  std::system(("kill -TERM " + pid).c_str());
+  for (int k = 0; k < 300 && std::system(("kill -0 " + pid + " 2>/dev/null").c_str()) == 0; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
 }
 
 TEST_F(Reliability, UserMistakesAreUsageOrBadInputNeverInternalErrors) {

@@ -1,6 +1,8 @@
 #pragma once
-// One scratch folder per test process, removed when the process ends (so that no run leaves
-// files in /tmp behind): scratchPath("x.png") names a file in it.
+// Scratch folders for tests that write files, removed afterwards (so that no run leaves files in
+// /tmp behind): one per test process (ScratchFolder), or a fresh one for each test, named after
+// the process and the test (ScratchFolderTest, a fixture to derive from).
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -24,6 +26,23 @@ class ScratchFolder {
 
  private:
   std::filesystem::path path_;
+};
+
+class ScratchFolderTest : public ::testing::Test {
+ protected:
+  explicit ScratchFolderTest(std::string prefix) : prefix_(std::move(prefix)) {}
+  void SetUp() override {
+    dir_ = std::filesystem::temp_directory_path() /
+           (prefix_ + std::to_string(::getpid()) + "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  std::filesystem::path dir_;
+
+ private:
+  std::string prefix_;
 };
 
 }  // namespace starcal::testing_support

@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "starcal/detect.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/identify_eval.hpp"
@@ -111,6 +114,51 @@ TEST(Identify, MirroredFrameIsNotSolved) {
   for (const auto& f : frames) {
     EXPECT_FALSE(identifyStars(f.spots, world().sensor.nominal, world().catalog, world().database).solved);
   }
+}
+
+// Close pairs of catalog stars, 2 to 6 px apart on the he2016 detector, the brighter within the
+// verification depth: where the brighter one's spot is missing, the fainter one's spot (its
+// companion perhaps beyond the depth) sits nearer its prediction than any chance spot could.
+std::vector<std::pair<int, int>> closePairs(const StarCatalog& catalog, double scale_rad_per_px, std::size_t wanted) {
+  std::vector<std::pair<int, int>> pairs;
+  const auto& stars = catalog.stars();
+  for (int i = 0; i < static_cast<int>(stars.size()) && pairs.size() < wanted; ++i) {
+    if (stars[i].vmag > 6.5) continue;
+    for (int j : catalog.queryCone(stars[i].unit, 6.0 * scale_rad_per_px, 7.5)) {
+      const double separation_px = std::acos(std::min(1.0, stars[i].unit.dot(stars[j].unit))) / scale_rad_per_px;
+      if (j != i && separation_px >= 2.0 && stars[j].vmag >= stars[i].vmag) {
+        pairs.push_back({i, j});
+        break;
+      }
+    }
+  }
+  return pairs;
+}
+
+TEST(Identify, OfAClosePairWhoseBrighterStarIsMissingTheFainterSpotIsNeverTakenForIt) {
+  const auto& w = world();
+  const double scale = w.sensor.truth.pitch_mm / w.sensor.truth.focal_mm;
+  const auto pairs = closePairs(w.catalog, scale, 40);
+  ASSERT_GE(pairs.size(), 20u);
+  std::mt19937_64 rng(41);
+  std::uniform_real_distribution<double> offset(-5.0, 5.0), roll(0.0, 360.0);
+  std::vector<FrameIdentification> results;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    const CatalogStar& brighter = w.catalog.stars()[pairs[k].first];
+    const Attitude attitude{brighter.ra_deg + offset(rng) / std::cos(brighter.dec_deg * kDegToRad),
+                            std::clamp(brighter.dec_deg + offset(rng), -89.0, 89.0), roll(rng)};
+    RenderedFrame frame = renderFrame(w.sensor, w.catalog, attitude, 900 + k);
+    SpotList spots = detectSpots(imageFromFrame(frame), detectOptionsFor(w.sensor));
+    const auto truth = std::find_if(frame.truth.stars.begin(), frame.truth.stars.end(),
+                                    [&](const TruthStar& s) { return s.catalog_id == brighter.id; });
+    if (truth == frame.truth.stars.end()) continue;
+    std::erase_if(spots.spots, [&](const Spot& s) { return std::hypot(s.x_px - truth->x_px, s.y_px - truth->y_px) < 1.5; });
+    results.push_back({frame.truth, identifyStars(spots, w.sensor.nominal, w.catalog, w.database)});
+  }
+  ASSERT_GE(results.size(), 15u);
+  const IdentifyEvaluation evaluation = evaluateIdentification(results);
+  EXPECT_EQ(evaluation.frames_with_wrong, 0) << (evaluation.failures.empty() ? "" : evaluation.failures.front().reason);
+  EXPECT_GE(evaluation.solved, static_cast<int>(results.size()) - 1);
 }
 
 TEST(Identify, TooFewStarsFailsCleanlyWithAReason) {

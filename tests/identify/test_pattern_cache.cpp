@@ -2,9 +2,12 @@
 // that does not belong (other options, damaged, truncated) is never trusted.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <filesystem>
 #include <cstring>
 #include <fstream>
+#include <optional>
 #include <random>
 
 #include <unistd.h>
@@ -158,6 +161,31 @@ TEST_F(CacheFixture, DamagedTruncatedOrForeignFilesAreRebuiltNotTrusted) {
   bool loaded = true;
   cachedPatternDatabase(catalog, other, dir, &loaded);
   EXPECT_FALSE(loaded);
+}
+
+// A cache file truncated in place (another process rewriting it, a disk filling) while a run
+// holds its database once killed the run with SIGBUS at its next lookup: what was loaded must
+// stay whole whatever happens to the file afterwards.
+TEST_F(CacheFixture, ALoadedDatabaseOutlivesItsFileBeingTruncatedInPlace) {
+  const PatternDatabase built = cachedPatternDatabase(catalog, options, dir);
+  std::optional<PatternDatabase> loaded = PatternDatabase::load(path(), catalog, options);
+  ASSERT_TRUE(loaded.has_value());
+  std::filesystem::resize_file(path(), 64);  // in place: the same inode, its pages gone
+  std::vector<std::uint32_t> from_file, from_build;
+  std::size_t found = 0;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> unit(0.05, 0.95);
+  for (int i = 0; i < 2000; ++i) {  // lookups all over the table, touching every part of it
+    std::array<double, 5> ratios{};
+    for (double& r : ratios) r = unit(rng);
+    std::sort(ratios.begin(), ratios.end());
+    loaded->lookup(ratios, from_file);
+    built.lookup(ratios, from_build);
+    ASSERT_EQ(from_file, from_build);
+    found += from_file.size();
+  }
+  EXPECT_GT(found, 0u);
+  for (std::uint32_t i = 0; i < loaded->size(); i += 997) EXPECT_EQ(loaded->pattern(i).stars, built.pattern(i).stars);
 }
 
 TEST_F(CacheFixture, AFileWhoseChecksumHoldsButWhosePatternsNameNoStarIsRefused) {

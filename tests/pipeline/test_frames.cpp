@@ -6,6 +6,7 @@
 
 #include "starcal/error.hpp"
 #include "starcal/frames.hpp"
+#include "starcal/jobs.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/run.hpp"
 
@@ -111,6 +112,43 @@ TEST(FrameStages, AStarPredictedJustOffTheEdgeStillOwnsTheSpotItMakesThere) {
   ASSERT_TRUE(simulated.identification.solved) << simulated.identification.reason;
   const IdentifyEvaluation evaluation = evaluateIdentification({{simulated.truth, simulated.identification}});
   EXPECT_EQ(evaluation.wrong_matches, 0);
+  EXPECT_LT(simulated.identification.residual_rms_px, 0.1);
+}
+
+// Frame `frame` of `eval-identify --random N --seed SEED` with the given clutter, alone.
+SimulatedFrame evalIdentifyFrame(std::uint64_t seed, int frame, const SpotPerturbation& perturbation) {
+  const World& w = world();
+  const FieldDatabases databases(w.catalog, w.sensor.nominal, kRenderedFocalTolerance, "");
+  const FrameStages stages =
+      FrameStages::forSensor(w.sensor, w.catalog, databases, CentroidMethod::kGaussianFit, kRenderedFocalTolerance);
+  SimulationOptions options;
+  options.perturbation = perturbation;
+  options.perturbation_seed = perturbationSeed(seed, frame);
+  return simulateFrame(stages, randomAttitudes(frame + 1, seed)[frame], frameSeed(seed, frame), options);
+}
+
+// Frame 161 of `eval-identify --random 200 --seed 8007 --false-spots 5 --drop-fraction 0.2` and
+// frame 6391 of the same at --seed 33: close pairs (HR 4242 and HR 4241, 3.5 px apart; HR 4971
+// and HR 4967, 4.8 px apart, the latter just off the edge) with one spot between them, and a fit
+// the false spots and the held principal point had loosened to 0.5 px. The other star took the
+// spot; against the final, tight fit such a match stands out and is dropped.
+TEST(FrameStages, AClosePairsOtherSpotThatALooseFitLetInIsDroppedAgainstTheFinalFit) {
+  for (const auto& [seed, frame] : {std::pair<std::uint64_t, int>{8007, 161}, {33, 6391}}) {
+    const SimulatedFrame simulated = evalIdentifyFrame(seed, frame, {0.2, 5, false});
+    ASSERT_TRUE(simulated.identification.solved) << simulated.identification.reason;
+    const IdentifyEvaluation evaluation = evaluateIdentification({{simulated.truth, simulated.identification}});
+    EXPECT_EQ(evaluation.wrong_matches, 0) << "seed " << seed << " frame " << frame << ": " << evaluation.failures.front().reason;
+  }
+}
+
+// Frame 1046 of `eval-identify --random 10000 --seed 33 --drop-fraction 0.4`: HR 2432's spot is
+// dropped, a faint fragment of its image 3.3 px away is left, and a fit with the principal point
+// still held 10 px from the truth let it in as the star. Against the final fit it stands out.
+TEST(FrameStages, AMatchThatStandsOutAgainstTheFinalFitIsDroppedAndTheCameraRefitted) {
+  const SimulatedFrame simulated = evalIdentifyFrame(33, 1046, {0.4, 0, false});
+  ASSERT_TRUE(simulated.identification.solved) << simulated.identification.reason;
+  const IdentifyEvaluation evaluation = evaluateIdentification({{simulated.truth, simulated.identification}});
+  EXPECT_EQ(evaluation.wrong_matches, 0) << evaluation.failures.front().reason;
   EXPECT_LT(simulated.identification.residual_rms_px, 0.1);
 }
 

@@ -33,4 +33,9 @@ void keepWhileRunning(const std::string& path);
 // file just written, which a caller is about to use) nor a file kept by keepWhileRunning.
 void evictOldestBeyond(const std::string& cache_dir, std::uint64_t limit_bytes, const std::string& keep);
 
+// Says on stderr, once per cache folder in this process, that `what` ("the pattern database")
+// cannot be written there and why (`problem`: "no space left on device"): "cache DIR: cannot
+// write the pattern database (no space left on device); it is rebuilt each run".
+void warnCacheNotWritten(const std::string& cache_dir, const std::string& what, const std::string& problem);
+
 }  // namespace starcal

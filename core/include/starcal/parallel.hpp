@@ -21,19 +21,23 @@ inline int defaultThreadCount() {
   return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
-// Calls work(i) for i in [0, count). The first exception thrown by any item is rethrown.
+// Calls work(i) for i in [0, count). The first exception thrown by any item is rethrown once the
+// items in hand have ended; no item begins after it (what failed one, a full disk or a bug, would
+// fail the rest as well).
 inline void parallelFor(int count, int threads, const std::function<void(int)>& work) {
   threads = std::clamp(threads, 1, std::max(1, count));
   std::atomic<int> next{0};
+  std::atomic<bool> failed{false};
   std::exception_ptr failure;
   std::mutex failure_mutex;
   auto worker = [&] {
-    for (int i = next++; i < count; i = next++) {
+    for (int i = next++; i < count && !failed; i = next++) {
       try {
         work(i);
       } catch (...) {
         std::lock_guard<std::mutex> lock(failure_mutex);
         if (!failure) failure = std::current_exception();
+        failed = true;
       }
     }
   };

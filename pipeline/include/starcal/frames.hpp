@@ -122,9 +122,29 @@ std::vector<std::string> imagesIn(const std::string& dir);
 void writeIdentificationFiles(const std::string& stem, const Identification& id, bool with_wcs,
                               Durability durability = Durability::kSynced);
 
+// An image narrower or lower than this holds no star field: a thumbnail or an icon saved beside
+// the frames. It is no camera of its own, and never the one whose size a run takes; a frame of it
+// is bad input naming it. (One spot's measuring window is up to 32 px a side, and a pattern
+// needs four stars apart.)
+inline constexpr int kSmallestFrameSidePx = 32;
+// Throws InputError "<file>: image of 1x1 pixels is too small to hold stars (a thumbnail?) ..."
+// for such an image.
+void refuseImageTooSmallForStars(const std::string& file, const ImageSize& size);
+// loadImage, refusing an image too small to hold stars: the image of every frame a command
+// detects, whatever the door.
+LoadedImage loadFrame(const std::string& path);
+// The first of `images` that loads as a frame, and its path: the frame whose size a camera given
+// by its field of view or focal length takes. A bad file or a thumbnail that sorts first is
+// passed over here (its frame reports it later); when none loads, the last one's InputError.
+struct FirstFrame {
+  std::string path;
+  LoadedImage image;
+};
+FirstFrame firstFrameOf(const std::vector<std::string>& images);
+
 // Images by size, most frames first: frames of one camera share a size, so each group is one
-// camera as far as a folder can tell. An image whose size cannot be read goes with the largest
-// group, where the run reports it as a bad frame.
+// camera as far as a folder can tell. An image whose size cannot be read, or that is too small
+// to hold stars, goes with the largest group, where the run reports it as a bad frame.
 struct ImageGroup {
   ImageSize size;
   std::vector<std::string> images;
@@ -136,15 +156,17 @@ std::string describeImageGroups(const std::vector<ImageGroup>& groups);
 std::string sizeLabel(const ImageSize& size);
 // What else the folder holds, which a run does not read: "<path>: ignored: <why>", sorted.
 std::vector<std::string> ignoredIn(const std::string& dir);
-// Loads an image for `sensor`, refusing a size that does not belong to it.
+// loadFrame for `sensor`, refusing a size that does not belong to it.
 LoadedImage loadFrameFor(const std::string& path, const Sensor& sensor);
 // Refuses an image (or spots, an identification of one: `what`) of another size than the
 // sensor's detector: "<file>: <what> is WxH but the sensor is WxH".
 void checkSizeBelongsToSensor(int width_px, int height_px, const Sensor& sensor, const std::string& file,
                               const std::string& what);
 
-// Many independent frames on a few threads. A frame that throws InputError is skipped and its
-// error kept (and reported); once stop_requested() says so, frames not yet begun are left out.
+// Many independent frames on a few threads. A frame that throws InputError (or an OutputError of
+// one file) is skipped and its error kept (and reported); once stop_requested() says so, frames
+// not yet begun are left out. An OutputError of a file system that refuses every write ends the
+// batch: no frame begins after it, and it is rethrown once the frames in hand have ended.
 struct BatchHooks {
   std::function<void()> frame_done;                        // progress
   std::function<bool()> stop_requested;                    // interruption

@@ -93,6 +93,9 @@ struct IdentificationCampaign {
   SpotPerturbation perturbation;
 };
 nlohmann::json toJson(const IdentificationCampaign& campaign);  // the evaluation with its conditions
+// The seed of frame i's false and dropped spots in a campaign of `seed` (frame i renders with
+// frameSeed(seed, i)): one frame of a campaign can be simulated again alone.
+std::uint64_t perturbationSeed(std::uint64_t seed, int frame_index);
 IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, const StarCatalog& catalog, int frames,
                                                       std::uint64_t seed, double focal_error,
                                                       const SpotPerturbation& perturbation);

@@ -1,7 +1,7 @@
 #pragma once
 // A run's output folder, owned by one writer at a time. The writer holds an exclusive lock on
-// <dir>/.starcal-lock for as long as it writes (a second writer is refused, naming the holder's
-// PID), and keeps a manifest, <dir>/.starcal-manifest, of every file it writes there, recorded
+// the folder itself and on <dir>/.starcal-lock for as long as it writes (a second writer is
+// refused, naming the holder's PID; deleting the lock file does not let it in), and keeps a manifest, <dir>/.starcal-manifest, of every file it writes there, recorded
 // before the file is written. --force and the clean-up of a killed run remove only files the
 // manifest names (and the manifest's own temporaries): never a user's file, whatever its name.
 #include <set>
@@ -38,7 +38,8 @@ class RunFolder {
 
  private:
   std::string dir_;
-  int lock_fd_ = -1;
+  int folder_fd_ = -1;  // the folder's own descriptor, locked (-1 where folders cannot be locked)
+  int lock_fd_ = -1;    // .starcal-lock, locked, the holder's PID in it
 };
 
 // A checksum of a file's bytes (64-bit FNV-1a, 16 hex digits): tells another version of an input
@@ -53,8 +54,9 @@ std::string catalogRecordChecksum(const std::string& resolved);
 // it would read a run half done, or two runs mixed.
 void requireNoWriterIn(const std::string& dir);
 
-// The path relation that must not hold between a run's --out and its --from-images folder:
-// the same folder, or one inside the other. Compared after resolving links and "..".
+// The relation that must not hold between a run's --out and its --from-images folder: the same
+// folder, or one inside the other. Compared by device and inode, folder by folder up to the
+// root: a bind mount, a symlink or ".." names the same folder by another path.
 bool foldersOverlap(const std::string& a, const std::string& b);
 
 }  // namespace starcal
