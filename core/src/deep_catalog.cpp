@@ -208,19 +208,23 @@ constexpr char kDeepMotions[] = "Hipparcos and Tycho-2's, from stellarium-data's
 
 // Writes a cache file whole or not at all; a cache that cannot be written costs time on the next
 // call, nothing else.
-void storeInCache(const std::string& cache_dir, const std::string& path, const std::string& bytes) {
+// A cache that cannot be written costs a conversion on every run, nothing else: said once, not
+// fatal. `what` names the file for that line ("the deep catalog").
+void storeInCache(const std::string& cache_dir, const std::string& path, const std::string& bytes, const std::string& what) {
   const std::uint64_t limit = cacheLimitBytes();  // a bad limit is told, not swallowed below
   try {
     std::error_code error;
     std::filesystem::create_directories(cache_dir, error);
     writeAtomicallyWith(path, [&](const std::string& temporary) {
-      std::ofstream out(temporary, std::ios::binary);
-      out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-      out.close();
-      if (!out) throw std::runtime_error(path + ": cannot write the cache file");
+      FileWriter file(temporary, path);
+      file.write(bytes.data(), bytes.size());
+      file.finish(Durability::kLater);
     });
     evictOldestBeyond(cache_dir, limit, path);
-  } catch (const std::exception&) {
+  } catch (const OutputError& error) {
+    warnCacheNotWritten(cache_dir, what, error.problem());
+  } catch (const std::exception& error) {
+    warnCacheNotWritten(cache_dir, what, error.what());
   }
 }
 
@@ -326,7 +330,7 @@ StarCatalog loadDeepCatalog(const std::string& cache_dir, const std::string& sou
   }
   std::vector<CatalogStar> stars = starsFromStellarium(source_dir);
   roundAsCached(stars);
-  if (!path.empty()) storeInCache(cache_dir, path, cacheBytes(stars, fingerprint));
+  if (!path.empty()) storeInCache(cache_dir, path, cacheBytes(stars, fingerprint), "the deep catalog");
   return StarCatalog(std::move(stars), deepDescription(), kDeepCatalogDepth, kDeepMotions);
 }
 
@@ -347,7 +351,8 @@ StarCatalog loadBundledCatalog(const std::string& cache_dir, const std::string& 
       path.empty() ? std::nullopt : recordsFromFile<HrMotion>(path, kMotionsMagic, kMotionsVersion, fingerprint);
   if (!motions) {
     motions = motionsFromStellarium(cross_id, hip_pm);
-    if (!path.empty()) storeInCache(cache_dir, path, recordFileBytes(kMotionsMagic, kMotionsVersion, fingerprint, *motions));
+    if (!path.empty()) storeInCache(cache_dir, path, recordFileBytes(kMotionsMagic, kMotionsVersion, fingerprint, *motions),
+                                    "the bundled catalog's proper motions");
   }
   std::vector<CatalogStar> stars = bundled.stars();
   int moved = 0;

@@ -9,6 +9,7 @@
 #include "bindings.hpp"
 #include "starcal/deep_catalog.hpp"
 #include "starcal/error.hpp"
+#include "starcal/frames.hpp"
 
 namespace starcal::python {
 namespace {
@@ -248,7 +249,7 @@ ImageArgument imageArgument(const py::object& image, std::optional<double> max_v
 }
 
 LoadedImage loadImageArgument(const ImageArgument& argument) {
-  if (argument.path) return loadImage(*argument.path);
+  if (argument.path) return loadFrame(*argument.path);  // as the commands load a frame: a thumbnail is refused by name
   return loadedOfPixels(argument.pixels, argument.max_value, argument.what);
 }
 

@@ -16,6 +16,8 @@ import math
 import os
 import pathlib
 import re
+import struct
+import zlib
 import subprocess
 import sys
 import threading
@@ -419,6 +421,23 @@ def test_detect_refusals_name_the_image_and_the_option():
         starcal.detect(grey_frame().image, max_value=255.0)
     with pytest.raises(TypeError):
         starcal.detect([[1, 2], [3, 4]])
+
+
+def one_pixel_png():
+    """A valid 1x1 8-bit grey PNG, written by hand (no imaging module needed)."""
+    def chunk(kind, data):
+        body = kind + data
+        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body) & 0xFFFFFFFF)
+    header = struct.pack(">IIBBBBB", 1, 1, 8, 0, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(b"\x00\x00")) + chunk(b"IEND", b"")
+
+
+def test_a_thumbnail_given_by_its_path_is_refused_by_name_as_the_commands_refuse_it(tmp_path):
+    thumbnail = tmp_path / "0_thumb.png"
+    thumbnail.write_bytes(one_pixel_png())
+    for call in (lambda: starcal.detect(thumbnail), lambda: starcal.solve(thumbnail, starcal.Camera.from_fov(1, 1, 10.0))):
+        with pytest.raises(ValueError, match=re.escape("0_thumb.png: image of 1x1 pixels is too small to hold stars")):
+            call()
 
 
 # ------------------------------------------------------------------ identify and solve
