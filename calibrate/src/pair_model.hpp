@@ -10,6 +10,7 @@
 #include "starcal/attitude.hpp"
 #include "starcal/calibrate.hpp"
 #include "starcal/camera.hpp"
+#include "starcal/robust.hpp"
 
 namespace starcal::calib {
 
@@ -117,19 +118,12 @@ inline PairTerm pairTerm(const Measured& a, const Measured& b, const Eigen::Vect
   return {cosineResidual(reference_a, reference_b, a.w, b.w), -(b.w.transpose() * a.jacobian + a.w.transpose() * b.jacobian).transpose()};
 }
 
-// A normal distribution's standard deviation per median absolute deviation (1 / Phi^-1(3/4)):
-// a robust sigma from a median |value|, for the Huber scale and for the outlier threshold.
-inline constexpr double kMadToSigma = 1.4826;
-
-// Huber weights: full weight within 3 robust sigmas.
-inline double huberWeight(double residual, double robust_scale) {
-  if (robust_scale > 0.0 && std::abs(residual) > 3.0 * robust_scale) return 3.0 * robust_scale / std::abs(residual);
-  return 1.0;
-}
+// The calibration's loss on a pair's residual (core/robust.hpp): full weight within 3 robust
+// sigmas, the robust sigma kMadToSigma times the median |residual|.
+inline constexpr HuberLoss kPairLoss{};
+inline double huberWeight(double residual, double robust_scale) { return kPairLoss.weight(residual, robust_scale); }
 // Beyond this |r| a pair is down-weighted (huberWeight); none is without a robust scale.
-inline double huberLimit(double robust_scale) {
-  return robust_scale > 0.0 ? 3.0 * robust_scale : std::numeric_limits<double>::infinity();
-}
+inline double huberLimit(double robust_scale) { return kPairLoss.limit(robust_scale); }
 
 // The fit's parameter vector theta, in CameraParameter order, and a camera set to one.
 inline Vector6 parametersOf(const CameraModel& camera) {

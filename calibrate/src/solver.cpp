@@ -18,7 +18,6 @@
 namespace starcal {
 namespace {
 
-using calib::kMadToSigma;
 using calib::Matrix6;
 using calib::PairSystem;
 using calib::selectStars;

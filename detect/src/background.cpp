@@ -5,6 +5,7 @@
 #endif
 
 #include "starcal/detect.hpp"
+#include "starcal/robust.hpp"
 
 namespace starcal {
 namespace {
@@ -64,7 +65,7 @@ LevelAndNoise medianAndMad(std::vector<float>& coarse) {
   const float centre = coarse[middle];
   for (float& v : coarse) v = std::abs(v - centre);
   std::nth_element(coarse.begin(), coarse.begin() + middle, coarse.end());
-  const float sigma = 1.4826f * coarse[middle];
+  const float sigma = static_cast<float>(kMadToSigma) * coarse[middle];
   // Integer data with most pixels equal: clip at +-1.5 ADU.
   return {centre, sigma == 0.0f ? 0.5f : sigma};
 }

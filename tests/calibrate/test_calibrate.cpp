@@ -9,6 +9,7 @@
 
 #include "starcal/calibrate.hpp"
 #include "starcal/error.hpp"
+#include "starcal/robust.hpp"
 #include "synthetic_frames.hpp"
 
 namespace starcal {
@@ -165,11 +166,11 @@ TEST(Calibrate, PerStarNormalEquationsEqualTheSumOverPairsWithHuberWeights) {
   auto frames = syntheticFrames(truth, 4, 30, 0.3, 12);
   frames[1].stars[3].x_px += 40.0;  // a bad match: its pairs are far beyond the Huber threshold
   const CameraModel camera{44.0, 0.1, -0.2, 0.015, 1024, 1024, 4e-4, 2e-6, -1e-8};
-  // The solver's own robust scale, 1.4826 median |r|: some pairs beyond 3 of it are down-weighted.
+  // The solver's own robust scale, kMadToSigma median |r|: some pairs beyond 3 of it are down-weighted.
   std::vector<double> absolute;
   for (double r : lineariseAllPairs(frames, camera).residuals) absolute.push_back(std::abs(r));
   std::nth_element(absolute.begin(), absolute.begin() + absolute.size() / 2, absolute.end());
-  const double robust_scale = 1.4826 * absolute[absolute.size() / 2];
+  const double robust_scale = kMadToSigma * absolute[absolute.size() / 2];
   const PairLinearisation at = lineariseAllPairs(frames, camera, robust_scale);
   Eigen::MatrixXd normal = Eigen::MatrixXd::Zero(6, 6);
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(6);
