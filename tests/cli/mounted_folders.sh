@@ -66,14 +66,15 @@ ADiskFullDuringARunStopsItWithOneLineAndResumeFinishesIt() {
   echo "PASS: stopped after $complete frames with one line, exit 5; --resume finished it"
 }
 
-# A pattern cache on a full disk: told once, with the reason; the run completes.
+# A cache on a full disk: told once for the folder (naming the first file it could not write,
+# the proper motions or the pattern database), with the reason; the run completes.
 APatternCacheOnAFullDiskIsToldOnceAndTheRunCompletes() {
   mountTmpfs "$work/cache" 64k
   STARCAL_CACHE_DIR="$work/cache" runStarcal run --quiet --frames 3 --seed 5 --save-frames none --out "$work/out"
   [ "$code" -eq 0 ] || fail "exit $code: a cache that cannot be written must not fail the run"
-  local told="starcal: warning: cache $work/cache: cannot write the pattern database (no space left on device); it is rebuilt each run"
-  [ "$(grep -cF "cannot write the pattern database" "$work/stderr")" -eq 1 ] || fail "not told exactly once"
-  grep -qxF "$told" "$work/stderr" || fail "not told as: $told"
+  [ "$(grep -cF "cannot write" "$work/stderr")" -eq 1 ] || fail "not told exactly once: $(cat "$work/stderr")"
+  local told="^starcal: warning: cache $work/cache: cannot write the (pattern database|bundled catalog's proper motions) \(no space left on device\); it is rebuilt each run$"
+  grep -qE "$told" "$work/stderr" || fail "not told as: $told"
   [ -z "$(find "$work/cache" -name '.*tmp-*')" ] || fail "temporaries left in the cache"
   [ -e "$work/out/summary.json" ] || fail "the run did not complete"
   echo "PASS: told once; the run completed"
