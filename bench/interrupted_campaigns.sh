@@ -33,7 +33,9 @@ die() { echo "bench/interrupted_campaigns.sh: $*" >&2; exit 2; }
 # Exit 77 (a skip, to ctest) without GNU parallel: the README's line cannot run.
 command -v parallel > /dev/null || { echo "SKIP: GNU parallel not found (Debian parallel, installed by .ci/install-deps)"; exit 77; }
 # fsync, fdatasync and syncfs held at their entry; --seccomp-bpf stops the processes at these calls only.
-slowed="strace -f --seccomp-bpf -qq -o /dev/null -e trace=fsync,fdatasync,syncfs -e inject=fsync,fdatasync,syncfs:delay_enter=$fsync_delay_us"
+# LeakSanitizer cannot run under ptrace and fails the process at its exit: a sanitizer build
+# checks leaks in every other test, not in the traced ones.
+slowed="env ASAN_OPTIONS=${ASAN_OPTIONS:+$ASAN_OPTIONS:}detect_leaks=0 strace -f --seccomp-bpf -qq -o /dev/null -e trace=fsync,fdatasync,syncfs -e inject=fsync,fdatasync,syncfs:delay_enter=$fsync_delay_us"
 slowing=0
 # A container may forbid ptrace: then every campaign runs at speed, and the tally says so.
 if [ "$fsync_delay_us" -gt 0 ] && command -v strace > /dev/null && $slowed true 2> /dev/null; then slowing=1; fi
