@@ -113,20 +113,15 @@ void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, 
   record.processed = true;
 }
 
-// The run's catalog as run.json names it: the CSV's file name, or "deep"; its checksum the CSV's,
-// or (the deep catalog being read from Stellarium's files) their folder.
-std::string catalogName(const std::string& catalog) { return catalogRecordName(catalog); }
-std::string catalogChecksum(const std::string& catalog) { return catalogRecordChecksum(catalog); }
-
 // What makes a run the run it is (not resume or force): stored as run.json in its folder, so
 // that a later --resume or rerun can tell whether the folder is its own.
 nlohmann::json runIdentity(const RunOptions& options) {
   nlohmann::json identity;
   identity["sensor"] = options.sensor_label;
   identity["sensor_contents"] = toJson(options.sensor);
-  identity["catalog"] = catalogName(options.catalog);
+  identity["catalog"] = catalogRecordName(options.catalog);  // the CSV's file name, or "deep"
   // By content too: another catalog under the same name must not share a folder.
-  identity["catalog_checksum"] = catalogChecksum(options.catalog);
+  identity["catalog_checksum"] = catalogRecordChecksum(options.catalog);
   identity["centroid_method"] = options.method;
   if (options.epoch_year) identity["epoch_year"] = *options.epoch_year;
   if (options.simulate()) {
