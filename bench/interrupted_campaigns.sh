@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Interrupted campaigns, recovered as the README says. N times: the README's GNU parallel line
 # ("Campaigns across machines", taken from its text and scaled down) is killed at a random moment
-# of its run (SIGKILL to its whole process group, as a lost machine; or SIGTERM to it, as a
+# of its run (SIGKILL to every process of its session, as a lost machine; or SIGTERM to it, as a
 # scheduler's cancel), sometimes with every fsync slowed so that kills land between a file's
 # writing and its rename; then the README's recovery, "the same parallel line with run --resume",
 # and its merge line are run as written. The merged folder must hold one uninterrupted run's
@@ -41,9 +41,11 @@ slowing=0
 if [ "$fsync_delay_us" -gt 0 ] && command -v strace > /dev/null && $slowed true 2> /dev/null; then slowing=1; fi
 
 work=$(mktemp -d)
-running=""  # the process group of the campaign being interrupted
+running=""  # the session of the campaign being interrupted
+# shellcheck source=bench/sessions.sh
+source "$repo/bench/sessions.sh"
 cleanup() {
-  [ -z "$running" ] || kill -KILL -- "-$running" 2> /dev/null || true
+  [ -z "$running" ] || kill_session "$running"
   rm -rf "$work"
 }
 trap cleanup EXIT
@@ -125,17 +127,20 @@ problems=$(
 [ -z "$problems" ] || die "the uninterrupted campaign is not one run: $problems"
 
 # --- One campaign: interrupted, recovered, compared ----------------------------------------------------
-# Its own session, so that parallel and every shard it started are killed together.
+# Its own session: SIGKILL reaches every process of it at once (a lost machine: parallel and
+# every shard it started); SIGTERM reaches parallel's process group (a scheduler's cancel), and
+# parallel passes it on to its jobs.
 interrupt() {  # interrupt DIR SIGNAL DELAY_MS WRAPPER
   local dir=$1 signal=$2 delay_ms=$3 wrapper=$4
   (cd "$dir" && exec setsid $wrapper bash -c "$run_line" > "$dir/interrupted.log" 2>&1) &
   running=$!
   sleep "$((delay_ms / 1000)).$(printf '%03d' $((delay_ms % 1000)))"
-  kill "-$signal" -- "-$running" 2> /dev/null || true
+  if [ "$signal" = KILL ]; then kill_session "$running"; else kill -TERM -- "-$running" 2> /dev/null || true; fi
   wait "$running" 2> /dev/null || true
-  # Every process of it gone before its folders are looked at (wait covers only the leader).
-  for _ in $(seq 200); do kill -0 -- "-$running" 2> /dev/null || break; sleep 0.05; done
-  kill -KILL -- "-$running" 2> /dev/null || true
+  # Every process of the session gone before its folders are looked at: a shard still writing
+  # would hold its folder's lock, and the recovery would rightly refuse it.
+  for _ in $(seq 200); do [ -n "$(session_processes "$running")" ] || break; sleep 0.05; done
+  kill_session "$running"
   running=""
 }
 unfinished_shards() { local k; for k in $(seq "$shards"); do [ -e "$1/shard-$k/summary.json" ] || printf '%s ' "$k"; done; }
@@ -160,7 +165,7 @@ for i in $(seq "$campaigns"); do
   if [ $slowing = 1 ] && [ $((RANDOM % 3)) = 0 ]; then wrapper=$slowed; length_ms=$slowed_ms; slowed_campaigns=$((slowed_campaigns + 1)); fi
   delay_ms=$(((RANDOM * 32768 + RANDOM) % (length_ms + 1)))
   how="SIG$signal after $delay_ms ms of ${length_ms}${wrapper:+, fsync slowed}"
-  interrupt "$dir" "$signal" "$delay_ms" "$wrapper"
+  interrupt "$dir" "$signal" "$delay_ms" "$wrapper" 2> /dev/null  # bash's "Killed" notices
   unfinished=$(unfinished_shards "$dir")
   temporaries=$(cd "$dir" && find . -name '.*.tmp-*' | wc -l)
   [ -z "$unfinished" ] || with_unfinished=$((with_unfinished + 1))
@@ -168,7 +173,9 @@ for i in $(seq "$campaigns"); do
   if [ "$temporaries" -gt 0 ] && [ -z "$wrapper" ]; then temporaries_at_speed=$((temporaries_at_speed + 1)); fi
   seen="campaign $i ($how): shards ${unfinished:-none }unfinished, $temporaries temporaries left"
   problems=""
-  in_folder "$dir" "$dir/resume.log" "$resume_line" || problems+="exit $? from the recovery line; it said: $(tail -5 "$dir/resume.log" | tr '\n' ' ')"$'\n'
+  # parallel prints each job's output whole as it ends: a failed shard's lines are its errors.
+  in_folder "$dir" "$dir/resume.log" "$resume_line" ||
+    problems+="exit $? from the recovery line; its errors: $(grep -i 'error\|parallel:' "$dir/resume.log" | head -5 | tr '\n' ' ')"$'\n'
   [ -n "$problems" ] || in_folder "$dir" "$dir/merge.log" "$merge_line" ||
     problems+="exit $? from the merge line; it said: $(tail -5 "$dir/merge.log" | tr '\n' ' ')"$'\n'
   [ -n "$problems" ] || problems=$(recovered_campaign "$dir")

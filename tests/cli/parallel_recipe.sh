@@ -19,8 +19,10 @@ command -v parallel > /dev/null || skip "GNU parallel not found (Debian parallel
 
 work=$(mktemp -d)
 interrupted_pid=""
+# shellcheck source=bench/sessions.sh
+source "$(dirname "$0")/../../bench/sessions.sh"
 cleanup() {
-  [ -z "$interrupted_pid" ] || kill -KILL -- "-$interrupted_pid" 2> /dev/null || true
+  [ -z "$interrupted_pid" ] || kill_session "$interrupted_pid"
   rm -rf "$work"
 }
 trap cleanup EXIT
@@ -85,9 +87,10 @@ for _ in $(seq 600); do
 done
 kill -TERM -- "-$interrupted_pid" 2> /dev/null || true
 wait "$interrupted_pid" || true
-# Every shard of it gone before its folders are looked at (wait covers only the session's leader).
-for _ in $(seq 100); do kill -0 -- "-$interrupted_pid" 2> /dev/null || break; sleep 0.1; done
-kill -0 -- "-$interrupted_pid" 2> /dev/null && die "the interrupted campaign's processes outlived SIGTERM by 10 s"
+# Every shard of it gone before its folders are looked at: wait covers only the session's leader,
+# and parallel runs each shard in a process group of its own.
+for _ in $(seq 100); do [ -n "$(session_processes "$interrupted_pid")" ] || break; sleep 0.1; done
+[ -z "$(session_processes "$interrupted_pid")" ] || die "the interrupted campaign's processes outlived SIGTERM by 10 s"
 interrupted_pid=""
 unfinished=()
 for k in 1 2 3 4; do [ -e "$work/interrupted/shard-$k/summary.json" ] || unfinished+=("$k"); done
