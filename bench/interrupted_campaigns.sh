@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Interrupted campaigns, recovered as the README says. N times: the README's GNU parallel line
 # ("Campaigns across machines", taken from its text and scaled down) is killed at a random moment
-# of its run (SIGKILL to every process of its session, as a lost machine; or SIGTERM to it, as a
+# of its run (SIGKILL to every process it started, as a lost machine; or SIGTERM to it, as a
 # scheduler's cancel), sometimes with every fsync slowed so that kills land between a file's
 # writing and its rename; then the README's recovery, "the same parallel line with run --resume",
 # and its merge line are run as written. The merged folder must hold one uninterrupted run's
@@ -41,11 +41,11 @@ slowing=0
 if [ "$fsync_delay_us" -gt 0 ] && command -v strace > /dev/null && $slowed true 2> /dev/null; then slowing=1; fi
 
 work=$(mktemp -d)
-running=""  # the session of the campaign being interrupted
-# shellcheck source=bench/sessions.sh
-source "$repo/bench/sessions.sh"
+running=""  # the setsid leader of the campaign being interrupted
+# shellcheck source=bench/lost_machine.sh
+source "$repo/bench/lost_machine.sh"
 cleanup() {
-  [ -z "$running" ] || kill_session "$running"
+  [ -z "$running" ] || kill_all_started_by "$running"
   rm -rf "$work"
 }
 trap cleanup EXIT
@@ -127,7 +127,7 @@ problems=$(
 [ -z "$problems" ] || die "the uninterrupted campaign is not one run: $problems"
 
 # --- One campaign: interrupted, recovered, compared ----------------------------------------------------
-# Its own session: SIGKILL reaches every process of it at once (a lost machine: parallel and
+# Under its own setsid: SIGKILL reaches every process of it at once (a lost machine: parallel and
 # every shard it started); SIGTERM reaches parallel's process group (a scheduler's cancel), and
 # parallel passes it on to its jobs.
 interrupt() {  # interrupt DIR SIGNAL DELAY_MS WRAPPER
@@ -135,12 +135,12 @@ interrupt() {  # interrupt DIR SIGNAL DELAY_MS WRAPPER
   (cd "$dir" && exec setsid $wrapper bash -c "$run_line" > "$dir/interrupted.log" 2>&1) &
   running=$!
   sleep "$((delay_ms / 1000)).$(printf '%03d' $((delay_ms % 1000)))"
-  if [ "$signal" = KILL ]; then kill_session "$running"; else kill -TERM -- "-$running" 2> /dev/null || true; fi
+  if [ "$signal" = KILL ]; then kill_all_started_by "$running"; else kill -TERM -- "-$running" 2> /dev/null || true; fi
   wait "$running" 2> /dev/null || true
-  # Every process of the session gone before its folders are looked at: a shard still writing
+  # Every process it started gone before its folders are looked at: a shard still writing
   # would hold its folder's lock, and the recovery would rightly refuse it.
-  for _ in $(seq 200); do [ -n "$(session_processes "$running")" ] || break; sleep 0.05; done
-  kill_session "$running"
+  for _ in $(seq 200); do [ -n "$(processes_started_by "$running")" ] || break; sleep 0.05; done
+  kill_all_started_by "$running"
   running=""
 }
 unfinished_shards() { local k; for k in $(seq "$shards"); do [ -e "$1/shard-$k/summary.json" ] || printf '%s ' "$k"; done; }

@@ -19,10 +19,10 @@ command -v parallel > /dev/null || skip "GNU parallel not found (Debian parallel
 
 work=$(mktemp -d)
 interrupted_pid=""
-# shellcheck source=bench/sessions.sh
-source "$(dirname "$0")/../../bench/sessions.sh"
+# shellcheck source=bench/lost_machine.sh
+source "$(dirname "$0")/../../bench/lost_machine.sh"
 cleanup() {
-  [ -z "$interrupted_pid" ] || kill_session "$interrupted_pid"
+  [ -z "$interrupted_pid" ] || kill_all_started_by "$interrupted_pid"
   rm -rf "$work"
 }
 trap cleanup EXIT
@@ -78,7 +78,7 @@ compare "$work/clean/campaign"
 
 # --- Interrupted, refused, resumed ----------------------------------------------------------------------
 mkdir "$work/interrupted"
-# Its own session, so that parallel and every shard it started can be killed together.
+# Under its own setsid, so that parallel and every shard it started can be killed together.
 (cd "$work/interrupted" && exec setsid bash -c "$run_line" > /dev/null 2>&1) &
 interrupted_pid=$!
 for _ in $(seq 600); do
@@ -87,10 +87,10 @@ for _ in $(seq 600); do
 done
 kill -TERM -- "-$interrupted_pid" 2> /dev/null || true
 wait "$interrupted_pid" || true
-# Every shard of it gone before its folders are looked at: wait covers only the session's leader,
+# Every shard of it gone before its folders are looked at: wait covers only the setsid leader,
 # and parallel runs each shard in a process group of its own.
-for _ in $(seq 100); do [ -n "$(session_processes "$interrupted_pid")" ] || break; sleep 0.1; done
-[ -z "$(session_processes "$interrupted_pid")" ] || die "the interrupted campaign's processes outlived SIGTERM by 10 s"
+for _ in $(seq 100); do [ -n "$(processes_started_by "$interrupted_pid")" ] || break; sleep 0.1; done
+[ -z "$(processes_started_by "$interrupted_pid")" ] || die "the interrupted campaign's processes outlived SIGTERM by 10 s"
 interrupted_pid=""
 unfinished=()
 for k in 1 2 3 4; do [ -e "$work/interrupted/shard-$k/summary.json" ] || unfinished+=("$k"); done
