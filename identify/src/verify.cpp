@@ -275,6 +275,68 @@ void dropStandoutsOfTheFinalFit(Verified& v, const Frame& frame, int free_parame
   v.rms_px = rmsPx(r);
 }
 
+// The median of the pairs' residual lengths under `model` (-1 when a star falls off the camera).
+double medianResidualPx(const Model& model, const std::vector<Pair>& pairs, const Frame& frame) {
+  Eigen::VectorXd r;
+  if (pairs.empty() || !residuals(model, pairs, frame, r)) return -1.0;
+  std::vector<double> norms;
+  for (Eigen::Index i = 0; i + 1 < r.size(); i += 2) norms.push_back(std::hypot(r[i], r[i + 1]));
+  std::nth_element(norms.begin(), norms.begin() + norms.size() / 2, norms.end());
+  return norms[norms.size() / 2];
+}
+
+// A wrong match near the edge, where the fit has few other stars, bends the fit towards itself:
+// its own residual shrinks (2.3 px for a spot 5.6 px from its star, in 10 000 frames with 40 %
+// of the spots dropped) and every right match's grows, so that it no longer stands out. Each of
+// the few largest residuals is judged against a fit of the others alone, with the principal
+// point free where they are enough to carry it (held 10 px off, it alone leaves them 0.5 px).
+// The match is wrong when that fit would not have matched it (beyond the tolerance and far out
+// of its scatter) and the others agree far better without it. A right star where the fit
+// extrapolates (a corner of a real lens left near 1 px, cedar_tree.jpg) may lie 6 px from the
+// others' fit, but leaving it out does not make the others agree: it stays.
+// True when it removed one.
+bool dropMatchesTheFitBentTowards(Verified& v, const Frame& frame, int free_parameters, double tolerance_px) {
+  constexpr std::size_t kJudged = 3;     // the largest residuals: a bending match is among them
+  constexpr double kOutOfScatter = 8.0;  // times the others' median residual in their own fit
+  constexpr double kAgreeBetter = 3.0;   // the others' median residual, with it over without it
+  if (v.pairs.size() < static_cast<std::size_t>(free_parameters) + 6) return false;  // too few to judge one by the rest
+  Eigen::VectorXd r;
+  if (!residuals(v.model, v.pairs, frame, r)) return false;
+  std::vector<std::size_t> largest(v.pairs.size());
+  std::iota(largest.begin(), largest.end(), 0);
+  const auto length = [&](std::size_t i) { return std::hypot(r[2 * i], r[2 * i + 1]); };
+  std::sort(largest.begin(), largest.end(), [&](std::size_t a, std::size_t b) { return length(a) > length(b); });
+  const bool principal_point_carried = v.pairs.size() > 12 && frame.options.max_principal_point_error_px > 0.0;
+  const int free = principal_point_carried ? kWithPrincipalPoint : free_parameters;
+  const Model with_all = refine(v.model, v.pairs, frame, free).model;
+  std::size_t worst = v.pairs.size();
+  double worst_distance = 0.0;
+  for (std::size_t k = 0; k < std::min(kJudged, largest.size()); ++k) {
+    std::vector<Pair> others = v.pairs;
+    others.erase(others.begin() + static_cast<std::ptrdiff_t>(largest[k]));
+    const Model without = refine(v.model, others, frame, free).model;
+    const double scatter_without = medianResidualPx(without, others, frame);
+    const double scatter_with = medianResidualPx(with_all, others, frame);
+    Eigen::VectorXd alone;
+    if (scatter_without < 0.0 || scatter_with < 0.0 || !residuals(without, {v.pairs[largest[k]]}, frame, alone)) continue;
+    const bool out_of_reach = alone.norm() > std::max(tolerance_px, kOutOfScatter * scatter_without);
+    const bool others_agree_without = scatter_with > kAgreeBetter * scatter_without;
+    if (out_of_reach && others_agree_without && alone.norm() > worst_distance) worst_distance = alone.norm(), worst = largest[k];
+  }
+  if (worst == v.pairs.size()) return false;
+  std::vector<Pair> kept = v.pairs;
+  kept.erase(kept.begin() + static_cast<std::ptrdiff_t>(worst));
+  const Model refitted = refine(v.model, kept, frame, free_parameters).model;
+  if (!residuals(refitted, kept, frame, r)) return false;
+  v.model = refitted;
+  v.pairs = std::move(kept);
+  v.rms_px = rmsPx(r);
+  return true;
+}
+
+// The tolerance of the last match, earned by the fit: the tighter it is, the less chance explains.
+double earnedTolerancePx(double rms_px) { return std::clamp(4.0 * rms_px, 1.0, 2.5); }
+
 }  // namespace
 
 // Grows the match from the pattern outwards, refitting the camera as more stars join, then
@@ -301,7 +363,7 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
   }
   // Last match at a tolerance the fit has earned: the tighter it is, the less chance explains.
   if (!residuals(model, result.pairs, frame, r)) return result;
-  const double tolerance = std::clamp(4.0 * rmsPx(r), 1.0, 2.5);
+  double tolerance = earnedTolerancePx(rmsPx(r));
   std::vector<Pair> final_pairs = withoutPhotometricMisfits(
       matchPredictions(model, frame, pattern_centre, 2.0 * diagonal, tolerance, &result.predicted), frame);
   if (final_pairs.size() < 4) return result;
@@ -325,10 +387,23 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
       }
     }
   }
-  dropStandoutsOfTheFinalFit(result, frame, result.principal_point_fitted ? kWithPrincipalPoint : free);
+  const int final_free = result.principal_point_fitted ? kWithPrincipalPoint : free;
+  dropStandoutsOfTheFinalFit(result, frame, final_free);
+  if (dropMatchesTheFitBentTowards(result, frame, final_free, tolerance)) {
+    // Without it the fit is tighter: matched again at the tolerance it earns now, which the
+    // chance of the match is then judged by (cedar_tree.jpg: 0.94 px -> 0.06 px, 2.5 -> 1 px).
+    tolerance = earnedTolerancePx(result.rms_px);
+    std::vector<Pair> again = withoutPhotometricMisfits(
+        matchPredictions(result.model, frame, pattern_centre, 2.0 * diagonal, tolerance, &result.predicted), frame);
+    const Model refitted = again.size() >= 4 ? refine(result.model, again, frame, final_free).model : result.model;
+    if (again.size() >= 4 && residuals(refitted, again, frame, r)) {
+      result.model = refitted;
+      result.pairs = std::move(again);
+      result.rms_px = rmsPx(r);
+    }
+  }
   const int matched = static_cast<int>(result.pairs.size());
-  result.false_match_probability = falseMatchProbability(frame, result.predicted, matched, tolerance,
-                                                         result.principal_point_fitted ? kWithPrincipalPoint : free);
+  result.false_match_probability = falseMatchProbability(frame, result.predicted, matched, tolerance, final_free);
   const IdentifyOptions& options = frame.options;
   result.ok = matched >= options.min_matches && matched >= options.min_match_fraction * result.predicted &&
               result.rms_px < 1.5 && result.false_match_probability <= options.max_false_match_probability &&

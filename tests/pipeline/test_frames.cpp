@@ -152,6 +152,18 @@ TEST(FrameStages, AMatchThatStandsOutAgainstTheFinalFitIsDroppedAndTheCameraRefi
   EXPECT_LT(simulated.identification.residual_rms_px, 0.1);
 }
 
+// Frame 5822 of `eval-identify --random 10000 --seed 33 --drop-fraction 0.4`: HR 8600's spot is
+// dropped and HR 8602's, 5.6 px away on the left edge, is left. The fit bent towards it (2.3 px
+// its residual, 0.5 px the median); left out, it is 5.6 px from the others' fit, which fits them
+// to 0.05 px: it is dropped, and the frame matched again at the tolerance the fit then earns.
+TEST(FrameStages, AWrongMatchTheFitBentTowardsIsFoundByLeavingItOut) {
+  const SimulatedFrame simulated = evalIdentifyFrame(33, 5822, {0.4, 0, false});
+  ASSERT_TRUE(simulated.identification.solved) << simulated.identification.reason;
+  const IdentifyEvaluation evaluation = evaluateIdentification({{simulated.truth, simulated.identification}});
+  EXPECT_EQ(evaluation.wrong_matches, 0) << evaluation.failures.front().reason;
+  EXPECT_LT(simulated.identification.residual_rms_px, 0.1);
+}
+
 TEST(BatchRunner, ABadFrameIsSkippedWithItsErrorAndTheOthersComplete) {
   std::atomic<int> done{0};
   std::vector<std::string> reported;
