@@ -111,7 +111,7 @@ struct DetectCommand {
 
 struct IdentifyCommand {
   std::vector<std::string> spot_files;
-  double focal_tolerance_percent = 15.0;
+  double focal_tolerance_percent = 100.0 * IdentifyJob{}.focal_tolerance;
   CameraFlags camera;
   std::string catalog = kAutomaticCatalog, out = ".";
   std::optional<double> epoch;
@@ -167,8 +167,8 @@ struct CalibrateCommand {
   std::vector<std::string> id_files;
   CameraFlags camera;
   std::string catalog = kAutomaticCatalog, model = "joint", select = "all", out = "calibration.json", hold, free;
-  double epsilon = 0.05, gamma = 1.0;
-  int distortion_terms = 1;
+  double epsilon = CalibrationOptions{}.epsilon_mm, gamma = CalibrationOptions{}.gamma_deg;
+  int distortion_terms = CalibrationOptions{}.distortion_terms;
   bool allow_mixed = false;
   CLI::App* app = nullptr;
 
@@ -380,7 +380,8 @@ struct InspectCommand {
 
 struct EvalRealCommand {
   std::string dir, catalog = kAutomaticCatalog, cache_dir = defaultPatternCacheDir(), out, sidecars, field_range;
-  double focal_error_percent = 3.0, focal_tolerance_percent = 15.0;
+  double focal_error_percent = RealEvalOptions{}.focal_error_percent;
+  double focal_tolerance_percent = 100.0 * RealEvalOptions{}.focal_tolerance;
   std::vector<std::string> groups;
   CLI::App* app = nullptr;
 

@@ -242,8 +242,8 @@ int reportAndExit(RunResult& result, const std::string& out) {
                                                     [](const FrameNote& note) { return note.kind == IdentifyFailure::kFocalBeyondTolerance; });
     if (!result.simulate && !reason_names_the_focal) {
       std::fprintf(stderr, "starcal: hint: if the camera's focal length (field of view) may be further off than "
-                           "--focal-tolerance allows (default 15 %%), widen it (up to %.0f) or give the field of view more closely\n",
-                   100.0 * kWidestFocalTolerance);
+                           "--focal-tolerance allows (default %.0f %%), widen it (up to %.0f) or give the field of view more closely\n",
+                   100.0 * kDefaultFocalTolerance, 100.0 * kWidestFocalTolerance);
     }
     return static_cast<int>(ExitCode::kNoSolution);
   }

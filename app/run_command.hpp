@@ -13,7 +13,7 @@ namespace starcal::cli {
 struct RunCommand {
   RunOptions options;
   CameraFlags camera;
-  double focal_tolerance_percent = 15.0;
+  double focal_tolerance_percent = 100.0 * kDefaultFocalTolerance;
   std::string pointing, save_frames, shard;
   bool quiet = false;
   CLI::App* app = nullptr;

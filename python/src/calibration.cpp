@@ -235,7 +235,8 @@ JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q
         return calibrate(solutions, model, hold, free, selection, distortion_terms, epsilon_mm, gamma_deg, camera, allow_mixed);
       },
       py::arg("solutions"), py::arg("model") = "joint", py::arg("hold") = py::none(), py::kw_only(), py::arg("free") = py::none(),
-      py::arg("selection") = "all", py::arg("distortion_terms") = 1, py::arg("epsilon_mm") = 0.05, py::arg("gamma_deg") = 1.0,
+      py::arg("selection") = toString(CalibrationOptions{}.selection), py::arg("distortion_terms") = CalibrationOptions{}.distortion_terms,
+      py::arg("epsilon_mm") = CalibrationOptions{}.epsilon_mm, py::arg("gamma_deg") = CalibrationOptions{}.gamma_deg,
       py::arg("camera") = py::none(), py::arg("allow_mixed") = false, R"doc(
 Calibrates the focal length, principal point and distortion from identified frames of one camera,
 as ``starcal calibrate`` does with their .id.json files (the same options, defaults and policy: the

@@ -290,16 +290,16 @@ pixel), flux and peak (background-subtracted, ADU), snr, npix, flags (SPOT_SATUR
 SPOT_BLENDED, SPOT_CLUTTERED). Raises ValueError for an empty, 3-D or wrongly typed array.
 The GIL is released while the pixels are read and detected.
 )doc");
-  module.def("identify", &identify, py::arg("spots"), py::arg("camera"), py::kw_only(), py::arg("tolerance") = 0.15,
+  module.def("identify", &identify, py::arg("spots"), py::arg("camera"), py::kw_only(), py::arg("tolerance") = kDefaultFocalTolerance,
              py::arg("name") = py::none(), py::arg("catalog") = py::none(), R"doc(
 Identifies spots (as detect returns them, brightest first) with catalog stars, lost in space,
 knowing only the nominal camera, as ``starcal identify`` does. ``tolerance``: how far the focal
-length may be off, a fraction (0.15: the CLI's --focal-tolerance 15 %, its default). ``catalog``:
+length may be off, a fraction (by default the CLI's --focal-tolerance default, 15 %). ``catalog``:
 a star catalog CSV (default the bundled Bright Star Catalogue). The camera keeps the catalog and
 pattern database for later calls. Returns a Solution (not solved, with the reason, when the data
 do not identify it). The GIL is released while identifying.
 )doc");
-  module.def("solve", &solve, py::arg("image"), py::arg("camera"), py::kw_only(), py::arg("tolerance") = 0.15,
+  module.def("solve", &solve, py::arg("image"), py::arg("camera"), py::kw_only(), py::arg("tolerance") = kDefaultFocalTolerance,
              py::arg("method") = "gauss", py::arg("threshold_sigma") = DetectOptions{}.threshold_sigma,
              py::arg("max_value") = py::none(), py::arg("name") = py::none(), py::arg("catalog") = py::none(), R"doc(
 detect then identify, one frame from its pixels to its stars: the per-frame path of

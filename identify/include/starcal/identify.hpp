@@ -174,6 +174,11 @@ struct IdentifyOptions {
   bool explain_beyond_tolerance = true;
 };
 
+// The focal tolerance (fraction) a real camera's nominal focal length is taken to, unless the user
+// says otherwise (--focal-tolerance 15, Python's tolerance=0.15): a lens's focal length and pitch
+// from its data sheet, or a field of view measured roughly. Rendered frames take kRenderedFocalTolerance.
+inline constexpr double kDefaultFocalTolerance = 0.15;
+
 // The widest focal tolerance (fraction) a user may give: beyond it the pattern database for one
 // field no longer covers the field the tolerance allows.
 inline constexpr double kWidestFocalTolerance = 0.40;

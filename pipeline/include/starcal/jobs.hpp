@@ -35,7 +35,7 @@ BatchOutcome detectImages(const std::vector<std::string>& images, const std::str
 // `starcal identify`: <out>/<frame>.id.json (and .wcs when solved) for each spot file.
 struct IdentifyJob {
   std::string out;
-  double focal_tolerance = 0.15;
+  double focal_tolerance = kDefaultFocalTolerance;
   std::string cache_dir;
   std::optional<double> epoch_year;  // --epoch: every frame's; unset: each frame's own date
 };

@@ -38,7 +38,7 @@ ReferenceSolve loadReferenceSolve(const std::string& path);
 
 struct RealEvalOptions {
   double focal_error_percent = 3.0;  // the guess handed to starcal: reference focal * (1 + this)
-  double focal_tolerance = 0.15;     // what starcal is told about its guess
+  double focal_tolerance = kDefaultFocalTolerance;  // what starcal is told about its guess
   // Set: no guess at all; each frame's field is searched in this range (--fov-deg MIN:MAX), and
   // the frame then identified and calibrated with the field found.
   std::optional<FieldRange> field_range;

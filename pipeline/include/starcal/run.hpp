@@ -55,7 +55,7 @@ struct RunOptions {
   std::string from_images;        // detect -> identify -> calibrate on these images instead of rendering
   // A folder of several cameras (sizes): this run takes only the images of this size, one camera.
   std::optional<ImageSize> image_size;
-  double focal_tolerance = 0.15;  // --from-images: how far the nominal focal length may be off
+  double focal_tolerance = kDefaultFocalTolerance;  // --from-images: how far the nominal focal length may be off
   std::optional<double> epoch_year;  // --epoch: every frame's; unset: each image's own date
   std::string cache_dir;          // pattern databases ("" for none)
   bool resume = false;
