@@ -1,6 +1,7 @@
 // The databases a camera uses: the shared levels of field (every 2 % of focal length, from 2 deg
 // to the widest field), the nominal camera's own and its tolerance's ends, each built once or
-// read from the cache folder. pattern_db.cpp makes, packs, stores and reads one database.
+// read from the cache folder. pattern_db.cpp makes one database, pattern_storage.cpp packs,
+// stores and reads it.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>

@@ -1,0 +1,275 @@
+#pragma once
+// The packed layout of a pattern database (docs/formats.md) and the storage a database reads
+// its patterns from, shared by the making of databases (pattern_db.cpp) and their files
+// (pattern_storage.cpp). Internal to the identify library.
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <cstring>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "starcal/identify.hpp"
+
+namespace starcal {
+namespace patterns {
+
+constexpr int kRatioBins = 64;  // per ratio; 5 ratios x 6 bits fit a 32-bit key
+constexpr int kQuartersPerBin = 4;  // each pattern keeps which quarter of its bin each ratio lies in
+
+struct BuiltPattern {
+  std::uint32_t key;
+  PatternDatabase::Pattern pattern;
+  std::uint32_t anchor;  // nearest-neighbour patterns: its making star's position and which three neighbours
+  std::uint16_t quarters;  // bits 2r, 2r+1: the quarter of its bin ratio r lies in
+};
+
+inline std::uint32_t keyOfBins(const std::array<int, 5>& bins) {
+  std::uint32_t key = 0;
+  for (int b : bins) key = key * kRatioBins + static_cast<std::uint32_t>(std::clamp(b, 0, kRatioBins - 1));
+  return key;
+}
+
+inline std::array<int, 5> binsOfKey(std::uint32_t key) {
+  std::array<int, 5> bins;
+  for (int r = 4; r >= 0; --r, key /= kRatioBins) bins[r] = static_cast<int>(key % kRatioBins);
+  return bins;
+}
+
+// The three-of-n choices of a star's nearest neighbours, numbered in the order they are made.
+struct NeighbourTriples {
+  explicit NeighbourTriples(int n) : per_star(n) {
+    for (int i = 0; i < n; ++i) {
+      for (int j = i + 1; j < n; ++j) {
+        for (int k = j + 1; k < n; ++k) triples.push_back({i, j, k});
+      }
+    }
+  }
+  int indexOf(int i, int j, int k) const {
+    return static_cast<int>(std::find(triples.begin(), triples.end(), std::array<int, 3>{i, j, k}) - triples.begin());
+  }
+  int per_star;
+  std::vector<std::array<int, 3>> triples;
+};
+
+// Each pattern star's `nearest_neighbours` nearest pattern stars within max_edge, nearest first
+// (ties by catalog index), by position in `stars`.
+struct NearestPatternStars {
+  std::vector<int> neighbours;  // nearest_neighbours a star, -1 where it has fewer
+  std::vector<int> position;    // a catalog star's position in `stars`, -1 for other stars
+  int per_star = 0;
+  const int* of(int position_in_stars) const { return neighbours.data() + static_cast<std::size_t>(position_in_stars) * per_star; }
+  bool hasNeighbour(int position_in_stars, int catalog_index) const {
+    const int* list = of(position_in_stars);
+    return std::find(list, list + per_star, catalog_index) != list + per_star;
+  }
+};
+
+// ---- The packed layout (docs/formats.md) -------------------------------------------------------
+
+// Unsigned values of `bits` bits (1..57) back to back, least significant bit first, followed by 8
+// zero bytes, so that any value is read with one unaligned 8-byte load.
+constexpr int kMostPackedBits = 57;
+inline std::size_t packedBytes(std::uint64_t count, int bits) { return static_cast<std::size_t>((count * static_cast<std::uint64_t>(bits) + 7) / 8 + 8); }
+
+inline int bitsToHold(std::uint64_t largest) {
+  int bits = 1;
+  while (bits < 64 && (largest >> bits) != 0) ++bits;
+  return bits;
+}
+
+struct PackedValues {
+  const unsigned char* bytes = nullptr;
+  int bits = 1;
+  std::uint64_t count = 0;
+  std::uint64_t operator[](std::uint64_t index) const {
+    const std::uint64_t bit = index * static_cast<std::uint64_t>(bits);
+    std::uint64_t word;
+    std::memcpy(&word, bytes + bit / 8, sizeof word);
+    return (word >> (bit % 8)) & ((std::uint64_t{1} << bits) - 1);
+  }
+};
+
+template <class ValueAt>
+void appendPacked(std::vector<unsigned char>& out, int bits, std::uint64_t count, ValueAt value_at) {
+  const std::size_t start = out.size();
+  out.resize(start + packedBytes(count, bits), 0);
+  for (std::uint64_t i = 0; i < count; ++i) {
+    const std::uint64_t bit = i * static_cast<std::uint64_t>(bits);
+    unsigned char* at = out.data() + start + bit / 8;
+    std::uint64_t word;
+    std::memcpy(&word, at, sizeof word);
+    word |= static_cast<std::uint64_t>(value_at(i)) << (bit % 8);
+    std::memcpy(at, &word, sizeof word);
+  }
+}
+
+template <class T>
+T readScalar(const unsigned char* bytes, std::size_t& offset) {
+  T value;
+  std::memcpy(&value, bytes + offset, sizeof value);
+  offset += sizeof value;
+  return value;
+}
+
+template <class T>
+void appendScalar(std::vector<unsigned char>& out, T value) {
+  const std::size_t at = out.size();
+  out.resize(at + sizeof value);
+  std::memcpy(out.data() + at, &value, sizeof value);
+}
+
+// Sorted edge ratios give bins that never decrease (b0 <= ... <= b4, each at most 1 / bin width):
+// a pattern's bucket is its tuple of bins, numbered in the order of the patterns' keys (b0 the
+// most significant). There are about 170 000 such tuples (of 2^30 keys), so a table of where each
+// bucket begins replaces a key per pattern.
+class BinTuples {
+ public:
+  explicit BinTuples(double bin_width) : values_(std::min(kRatioBins, static_cast<int>(1.0 / bin_width) + 2)) {
+    // completions_[m][v]: non-decreasing m-tuples of bins in [v, values_).
+    completions_[0].assign(static_cast<std::size_t>(values_) + 1, 1);
+    for (int m = 1; m <= 5; ++m) {
+      completions_[m].assign(static_cast<std::size_t>(values_) + 1, 0);
+      for (int v = values_ - 1; v >= 0; --v) completions_[m][v] = completions_[m][v + 1] + completions_[m - 1][v];
+    }
+  }
+  std::uint64_t count() const { return completions_[5][0]; }
+  // The bucket of `bins`, or -1 for a tuple no pattern has (decreasing, or beyond the last bin).
+  std::int64_t bucketOf(const std::array<int, 5>& bins) const {
+    std::uint64_t rank = 0;
+    int previous = 0;
+    for (int i = 0; i < 5; ++i) {
+      if (bins[i] < previous || bins[i] >= values_) return -1;
+      rank += completions_[5 - i][previous] - completions_[5 - i][bins[i]];
+      previous = bins[i];
+    }
+    return static_cast<std::int64_t>(rank);
+  }
+
+ private:
+  int values_;
+  std::array<std::vector<std::uint64_t>, 6> completions_;
+};
+
+constexpr int kBucketsPerBase = 16;  // a full-width start every 16 buckets, a short offset for each
+constexpr std::size_t kLayoutHeaderBytes = 6 * 4 + 2 * 8;
+
+// The payload's arrays, in the order the file holds them.
+struct Layout {
+  std::uint32_t nearest_neighbours = 0;  // 0: patterns of any four stars (their four stored)
+  PackedValues bucket_bases;    // where every kBucketsPerBase-th bucket begins
+  PackedValues bucket_offsets;  // each bucket's beginning, past its base's (one more: the end)
+  PackedValues pattern_stars;   // the stars patterns are made of: catalog indices
+  // Nearest-neighbour patterns: each pattern star's nearest pattern stars (positions in
+  // pattern_stars; their count where there is none) ...
+  PackedValues neighbours;
+  PackedValues anchors;         // ... and each pattern's making star and three neighbours
+  PackedValues stars;           // other patterns: four positions in pattern_stars each
+  PackedValues quarters;        // 10 bits a pattern: the quarter of its bin each ratio lies in
+  std::uint64_t bucketBegin(std::uint64_t bucket) const { return bucket_bases[bucket / kBucketsPerBase] + bucket_offsets[bucket]; }
+};
+
+// The layout of a payload of `size` bytes holding `count` patterns, if it is consistent (every
+// array inside the payload, and the payload exactly as long as they are).
+std::optional<Layout> parseLayout(const unsigned char* payload, std::size_t size, std::uint64_t count,
+                                  std::uint64_t bucket_count);
+
+// The payload of built patterns (sorted by key): the layout's header, then its arrays.
+std::vector<unsigned char> packedPayload(const std::vector<BuiltPattern>& all, const BinTuples& buckets,
+                                         const std::vector<int>& stars, const NearestPatternStars& nearest,
+                                         const NeighbourTriples& triples, std::size_t catalog_size);
+
+// Every pattern of a parsed layout names catalog stars, and every bucket lies inside the patterns:
+// nothing a lookup reads from a file that passed its checksum can point outside it.
+bool patternsInside(const Layout& layout, const NeighbourTriples& triples, std::uint64_t count, std::uint64_t bucket_count,
+                    std::size_t catalog_size);
+
+}  // namespace patterns
+
+struct PatternDatabase::Storage {
+  std::vector<unsigned char> built;  // the payload of a database just built, or a cache file's bytes
+  std::span<const unsigned char> payload;
+  patterns::Layout layout;
+  patterns::BinTuples buckets;
+  patterns::NeighbourTriples triples;
+  // The pattern stars' directions, copied from the catalog so that a lookup measures candidates'
+  // ratios without reaching into the catalog's much larger records: by position for patterns of
+  // any four stars; for nearest-neighbour patterns a block for each pattern star of its own
+  // direction and its neighbours' (a candidate's four directions in one place, not four).
+  std::vector<Eigen::Vector3d> units;
+  Storage(double bin_width, int nearest_neighbours) : buckets(bin_width), triples(nearest_neighbours) {}
+  std::uint64_t blockSize() const { return 1 + layout.nearest_neighbours; }
+  void copyUnits(const StarCatalog& catalog) {
+    const auto& stars = catalog.stars();
+    const std::uint64_t pattern_stars = layout.pattern_stars.count;
+    std::vector<Eigen::Vector3d> own;  // in catalog order: one sweep through the catalog
+    own.reserve(pattern_stars);
+    for (std::uint64_t p = 0; p < pattern_stars; ++p) own.push_back(stars[layout.pattern_stars[p]].unit);
+    if (layout.nearest_neighbours == 0) {
+      units = std::move(own);
+      return;
+    }
+    units.assign(pattern_stars * blockSize(), Eigen::Vector3d::Zero());
+    for (std::uint64_t p = 0; p < pattern_stars; ++p) {
+      units[p * blockSize()] = own[p];
+      for (std::uint64_t k = 0; k < layout.nearest_neighbours; ++k) {
+        const std::uint64_t neighbour = layout.neighbours[p * layout.nearest_neighbours + k];
+        if (neighbour < pattern_stars) units[p * blockSize() + 1 + k] = own[neighbour];
+      }
+    }
+  }
+  // Pattern `index`'s four directions, in no particular order.
+  std::array<Eigen::Vector3d, 4> directionsOf(std::uint64_t index) const {
+    if (layout.nearest_neighbours == 0) {
+      return {units[layout.stars[4 * index]], units[layout.stars[4 * index + 1]], units[layout.stars[4 * index + 2]],
+              units[layout.stars[4 * index + 3]]};
+    }
+    const std::uint64_t anchor = layout.anchors[index], choices = triples.triples.size();
+    const std::uint64_t block = anchor / choices * blockSize();
+    const std::array<int, 3>& triple = triples.triples[anchor % choices];
+    return {units[block], units[block + 1 + triple[0]], units[block + 1 + triple[1]], units[block + 1 + triple[2]]};
+  }
+  // ... and in the order of its stars' catalog indices, the order its ratios were measured in.
+  std::array<Eigen::Vector3d, 4> directionsInCatalogOrder(std::uint64_t index) const {
+    const Stars stars = starsOf(index);
+    const std::uint64_t step = layout.nearest_neighbours == 0 ? 1 : blockSize();
+    return {units[stars.position[0] * step], units[stars.position[1] * step], units[stars.position[2] * step], units[stars.position[3] * step]};
+  }
+  // Whether pattern `index`'s ratios lie within `tolerance` of `wanted` (defined below).
+  bool ratiosMatch(std::uint64_t index, const std::array<double, 5>& wanted, double tolerance) const;
+  // Pattern `index`'s stars, ascending by catalog index, and their positions among the pattern stars.
+  struct Stars {
+    std::array<std::uint32_t, 4> catalog;
+    std::array<std::uint32_t, 4> position;
+  };
+  Stars starsOf(std::uint64_t index) const {
+    Stars s;
+    if (layout.nearest_neighbours == 0) {  // stored ascending by catalog index
+      for (int k = 0; k < 4; ++k) {
+        s.position[k] = static_cast<std::uint32_t>(layout.stars[4 * index + k]);
+        s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[s.position[k]]);
+      }
+      return s;
+    }
+    const std::uint64_t anchor = layout.anchors[index], choices = triples.triples.size();
+    const std::uint64_t position = anchor / choices, list = position * layout.nearest_neighbours;
+    const std::array<int, 3>& triple = triples.triples[anchor % choices];
+    s.position = {static_cast<std::uint32_t>(position), static_cast<std::uint32_t>(layout.neighbours[list + triple[0]]),
+              static_cast<std::uint32_t>(layout.neighbours[list + triple[1]]), static_cast<std::uint32_t>(layout.neighbours[list + triple[2]])};
+    for (int k = 0; k < 4; ++k) s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[s.position[k]]);
+    // Ascending by catalog index, as the pattern was made (its ratios measured in that order).
+    for (int i = 1; i < 4; ++i) {
+      for (int j = i; j > 0 && s.catalog[j - 1] > s.catalog[j]; --j) {
+        std::swap(s.catalog[j - 1], s.catalog[j]);
+        std::swap(s.position[j - 1], s.position[j]);
+      }
+    }
+    return s;
+  }
+  Storage(const Storage&) = delete;
+  Storage& operator=(const Storage&) = delete;
+};
+
+}  // namespace starcal
