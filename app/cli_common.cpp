@@ -246,26 +246,7 @@ CLI::Validator parameterListValidator(bool focal_allowed) {
       "PARAMS");
 }
 
-Attitude parsePointing(const std::string& text) {
-  std::vector<double> values;
-  std::stringstream stream(text);
-  std::string item;
-  while (std::getline(stream, item, ',')) {
-    try {
-      std::size_t used = 0;
-      values.push_back(std::stod(item, &used));
-      if (used != item.size()) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
-      throw InputError("--pointing: '" + text + "' is not RA,DEC,ROLL in degrees");
-    }
-  }
-  if (values.size() != 3) throw InputError("--pointing: '" + text + "' is not RA,DEC,ROLL in degrees");
-  for (double v : values) {
-    if (!std::isfinite(v)) throw InputError("--pointing: values must be finite");
-  }
-  if (std::abs(values[1]) > 90.0) throw InputError("--pointing: DEC must lie in [-90, 90]");
-  return {values[0], values[1], values[2]};
-}
+Attitude parsePointing(const std::string& text) { return pointingFromText(text, "--pointing"); }
 
 Progress::Progress(std::string label, int total, bool quiet)
     : label_(std::move(label)), total_(total), quiet_(quiet), terminal_(::isatty(STDERR_FILENO) != 0) {}

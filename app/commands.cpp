@@ -86,7 +86,7 @@ struct DetectCommand {
     app->add_option("--out", out, "Output folder for <image>.spots.json")->capture_default_str();
     camera.add(*app, "Sensor JSON (its detector section, if any, gives gain, saturation, PSF width; checks the image size)");
     addMethod(app, method);
-    app->add_option("--threshold", threshold, "Detection threshold in noise sigmas")->check(CLI::Range(2.0, 100.0))->capture_default_str();
+    app->add_option("--threshold", threshold, "Detection threshold in noise sigmas")->check(CLI::Range(kLowestDetectionThresholdSigma, kHighestDetectionThresholdSigma))->capture_default_str();
     app->add_flag("--quiet", quiet, "No progress output");
   }
 
@@ -125,7 +125,7 @@ struct IdentifyCommand {
     app->add_option("--catalog", catalog, kCatalogHelp)->capture_default_str();
     app->add_option("--out", out, "Output folder for <frame>.id.json")->capture_default_str();
     app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) the nominal focal length may be off")
-        ->check(CLI::Range(1.0, 100.0 * kWidestFocalTolerance))->capture_default_str();
+        ->check(CLI::Range(100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance))->capture_default_str();
     app->add_option("--epoch", epoch, kEpochHelp)->check(CLI::Range(1900.0, 2200.0));
     app->add_flag("--quiet", quiet, "No progress output");
   }
@@ -183,7 +183,7 @@ struct CalibrateCommand {
         ->check(CLI::IsMember({"case1", "case2", "case3", "all"}))->capture_default_str();
     app->add_option("--epsilon", epsilon, "Tolerated equivalent focal error for beta_max (mm)")->check(positiveNumberValidator("mm"))->capture_default_str();
     app->add_option("--gamma", gamma, "Case-2 band half-width (deg)")->check(positiveNumberValidator("deg"))->capture_default_str();
-    app->add_option("--distortion-terms", distortion_terms, "Joint model: radial terms q1..qN")->check(CLI::Range(1, 3))->capture_default_str();
+    app->add_option("--distortion-terms", distortion_terms, "Joint model: radial terms q1..qN")->check(CLI::Range(1, kMostDistortionTerms))->capture_default_str();
     app->add_option("--out", out, "Calibrated camera JSON; an OpenCV YAML is written beside it")->capture_default_str();
     app->add_flag("--allow-mixed", allow_mixed, "Calibrate identifications of different cameras or runs together");
     app->add_option("--hold", hold, "Parameters kept at their nominal values, comma-separated (cx, cy, q1, q2, q3)")
@@ -396,7 +396,7 @@ struct EvalRealCommand {
         ->check(fieldRangeValidator())
         ->excludes(error);
     app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) starcal is told the guess may be off")
-        ->check(CLI::Range(1.0, 100.0 * kWidestFocalTolerance))->capture_default_str();
+        ->check(CLI::Range(100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance))->capture_default_str();
     app->add_option("--group", groups, "Image stems of one camera to calibrate together, comma-separated (repeatable)");
     app->add_option("--cache-dir", cache_dir, "Pattern-database cache folder ('' for none)")->capture_default_str();
     app->add_option("--out", out, "Write the evaluation as JSON to this file");

@@ -140,7 +140,7 @@ void RunCommand::add(CLI::App& parent) {
   app->add_option("--from-images", options.from_images, "Run detect -> identify -> calibrate on the images in this folder")
       ->excludes(frames)->excludes(seed)->excludes(fixed);
   app->add_option("--focal-tolerance", focal_tolerance_percent, "--from-images: how far (%) the nominal focal length may be off")
-      ->check(CLI::Range(1.0, 100.0 * kWidestFocalTolerance))->capture_default_str();
+      ->check(CLI::Range(100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance))->capture_default_str();
   app->add_option("--epoch", options.epoch_year, kEpochHelp)->check(CLI::Range(1900.0, 2200.0));
   app->add_option("--save-frames", save_frames, "Rendered frames written as images: all, first or none (default all up to 100 frames, else first)")
       ->check(CLI::IsMember({"all", "first", "none"}))->excludes(app->get_option("--from-images"));

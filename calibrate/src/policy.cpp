@@ -111,8 +111,23 @@ CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFra
   }
 }
 
+void validate(const CalibrationOptions& options) {
+  if (options.distortion_terms < 1 || options.distortion_terms > kMostDistortionTerms) {
+    std::string choices = "1";
+    for (int n = 2; n <= kMostDistortionTerms; ++n) choices += (n == kMostDistortionTerms ? " or " : ", ") + std::to_string(n);
+    throw InputError("distortion_terms: must be " + choices);
+  }
+  if (!(options.epsilon_mm > 0.0 && std::isfinite(options.epsilon_mm))) throw InputError("epsilon_mm: must be a positive number (mm)");
+  if (!(options.gamma_deg > 0.0 && std::isfinite(options.gamma_deg))) throw InputError("gamma_deg: must be a positive number (deg)");
+  for (const auto& [set, option] : {std::pair{options.held, "hold"}, std::pair{options.kept_free, "free"}}) {
+    if (set.has(CameraParameter::kFocal)) throw UsageError(std::string(option) + ": f cannot be held or freed: it is always fitted");
+  }
+  if (options.held.bits & options.kept_free.bits) throw UsageError("hold and free name the same parameter");
+}
+
 CalibrationResult calibrateWithPolicy(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
                                       const CalibrationOptions& options) {
+  validate(options);
   CalibrationResult result = options.model == CalibrationModel::kJoint ? calibrateWhatTheDataDetermine(frames, nominal, options)
                                                                         : calibrate(frames, nominal, options);
   std::string requested;

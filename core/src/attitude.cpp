@@ -1,6 +1,11 @@
 #include "starcal/attitude.hpp"
 
 #include <cmath>
+#include <sstream>
+#include <vector>
+#include <stdexcept>
+
+#include "starcal/error.hpp"
 
 namespace starcal {
 
@@ -57,6 +62,32 @@ Eigen::Quaterniond quaternionFromAttitude(const Attitude& attitude) {
 
 Attitude attitudeFromQuaternion(const Eigen::Quaterniond& camera_from_inertial) {
   return attitudeFromCameraFromInertial(camera_from_inertial.normalized().toRotationMatrix());
+}
+
+Attitude checkedPointing(double ra_deg, double dec_deg, double roll_deg, const std::string& option) {
+  if (!std::isfinite(ra_deg) || !std::isfinite(dec_deg) || !std::isfinite(roll_deg)) {
+    throw InputError(option + ": values must be finite");
+  }
+  if (std::abs(dec_deg) > 90.0) throw InputError(option + ": DEC must lie in [-90, 90]");
+  return {ra_deg, dec_deg, roll_deg};
+}
+
+Attitude pointingFromText(const std::string& text, const std::string& option) {
+  const InputError not_a_pointing(option + ": '" + text + "' is not RA,DEC,ROLL in degrees");
+  std::vector<double> values;
+  std::stringstream stream(text);
+  std::string item;
+  while (std::getline(stream, item, ',')) {
+    try {
+      std::size_t used = 0;
+      values.push_back(std::stod(item, &used));
+      if (used != item.size()) throw not_a_pointing;
+    } catch (const std::exception&) {
+      throw not_a_pointing;
+    }
+  }
+  if (values.size() != 3) throw not_a_pointing;
+  return checkedPointing(values[0], values[1], values[2], option);
 }
 
 Attitude randomAttitude(std::mt19937_64& rng) {

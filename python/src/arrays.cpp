@@ -386,15 +386,17 @@ std::string jsonFileText(const nlohmann::json& json) { return json.dump(2) + "\n
 // ---------------------------------------------------------------- argument checks
 
 void checkFocalTolerance(double tolerance) {
-  if (!(tolerance >= 0.01 && tolerance <= 0.40)) {
-    throw InputError("tolerance: " + numberText(tolerance) +
-                     " must lie in [0.01, 0.4], a fraction of the focal length (the CLI's --focal-tolerance 1..40 %)");
+  if (!(tolerance >= kNarrowestFocalTolerance && tolerance <= kWidestFocalTolerance)) {
+    throw InputError("tolerance: " + numberText(tolerance) + " must lie in [" + numberText(kNarrowestFocalTolerance) + ", " +
+                     numberText(kWidestFocalTolerance) + "], a fraction of the focal length (the CLI's --focal-tolerance " +
+                     numberText(100.0 * kNarrowestFocalTolerance) + ".." + numberText(100.0 * kWidestFocalTolerance) + " %)");
   }
 }
 
 void checkThreshold(double threshold_sigma) {
-  if (!(threshold_sigma >= 2.0 && threshold_sigma <= 100.0)) {
-    throw InputError("threshold_sigma: " + numberText(threshold_sigma) + " must lie in [2, 100] (the CLI's --threshold)");
+  if (!(threshold_sigma >= kLowestDetectionThresholdSigma && threshold_sigma <= kHighestDetectionThresholdSigma)) {
+    throw InputError("threshold_sigma: " + numberText(threshold_sigma) + " must lie in [" + numberText(kLowestDetectionThresholdSigma) +
+                     ", " + numberText(kHighestDetectionThresholdSigma) + "] (the CLI's --threshold)");
   }
 }
 

@@ -22,12 +22,10 @@ std::vector<std::string> parameterNames(const py::object& names, const char* opt
   }
 }
 
-// The --hold/--free check: named camera parameters, never f (it is what a calibration is for).
+// The --hold/--free names (validate() refuses f among them).
 CameraParameterSet parameterSet(const py::object& names, const char* option) {
   try {
-    const CameraParameterSet set = parameterSetFromNames(parameterNames(names, option));
-    if (set.has(CameraParameter::kFocal)) throw UsageError("f cannot be held or freed: it is always fitted");
-    return set;
+    return parameterSetFromNames(parameterNames(names, option));
   } catch (const UsageError& error) {
     throw UsageError(std::string(option) + ": " + error.what());
   }
@@ -36,8 +34,8 @@ CameraParameterSet parameterSet(const py::object& names, const char* option) {
 struct CalibrateArguments {
   std::string model = "joint", selection = "all";
   py::object hold, free;
-  int distortion_terms = 1;
-  double epsilon_mm = 0.05, gamma_deg = 1.0;
+  int distortion_terms = CalibrationOptions{}.distortion_terms;
+  double epsilon_mm = CalibrationOptions{}.epsilon_mm, gamma_deg = CalibrationOptions{}.gamma_deg;
 };
 
 // `starcal calibrate`'s options (CalibrateCommand), with its ranges.
@@ -45,15 +43,12 @@ CalibrationOptions calibrationOptions(const CalibrateArguments& given) {
   CalibrationOptions options;
   options.model = calibrationModelFromString(given.model);
   options.selection = starSelectionFromString(given.selection);
-  if (given.distortion_terms < 1 || given.distortion_terms > 3) throw InputError("distortion_terms: must be 1, 2 or 3");
-  if (!(given.epsilon_mm > 0.0)) throw InputError("epsilon_mm: must be a positive number (mm)");
-  if (!(given.gamma_deg > 0.0)) throw InputError("gamma_deg: must be a positive number (deg)");
   options.distortion_terms = given.distortion_terms;
   options.epsilon_mm = given.epsilon_mm;
   options.gamma_deg = given.gamma_deg;
   options.held = parameterSet(given.hold, "hold");
   options.kept_free = parameterSet(given.free, "free");
-  if (options.held.bits & options.kept_free.bits) throw UsageError("hold and free name the same parameter");
+  validate(options);  // the library's rules, before any work
   return options;
 }
 

@@ -123,18 +123,9 @@ py::array loadImageArray(const py::object& path) {
   return arrayOfLoadedImage(std::move(loaded));
 }
 
-// The pointing checks of --pointing (parsePointing).
-Attitude checkedPointing(double ra_deg, double dec_deg, double roll_deg) {
-  if (!std::isfinite(ra_deg) || !std::isfinite(dec_deg) || !std::isfinite(roll_deg)) {
-    throw InputError("pointing: values must be finite");
-  }
-  if (std::abs(dec_deg) > 90.0) throw InputError("pointing: DEC must lie in [-90, 90]");
-  return {ra_deg, dec_deg, roll_deg};
-}
-
 py::tuple render(const Camera& camera, double ra_deg, double dec_deg, double roll_deg, std::uint64_t seed, bool hot_pixels,
                  const py::object& catalog) {
-  const Attitude attitude = checkedPointing(ra_deg, dec_deg, roll_deg);
+  const Attitude attitude = checkedPointing(ra_deg, dec_deg, roll_deg, "pointing");
   const std::string catalog_path = catalogPathOr(catalog);
   RenderOptions options;
   options.hot_pixels = hot_pixels;

@@ -19,6 +19,33 @@ using testing_support::syntheticFrames;
 
 const CameraModel kNominal{43.56, 0.0, 0.0, 0.015, 1024, 1024, 0.0, 0.0, 0.0};
 
+// The calibration options' rules, in the library, in the words of the options' names: every
+// door (calibrate, run, merge, Python) is refused so before a fit.
+TEST(Calibrate, OptionsOutsideTheirRulesAreRefusedNamingTheOption) {
+  const auto refusal = [](void (*change)(CalibrationOptions&)) {
+    CalibrationOptions options;
+    change(options);
+    try {
+      validate(options);
+    } catch (const std::exception& error) {
+      return std::string(error.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(refusal([](CalibrationOptions&) {}), "accepted");
+  EXPECT_EQ(refusal([](CalibrationOptions& o) { o.distortion_terms = kMostDistortionTerms + 1; }), "distortion_terms: must be 1, 2 or 3");
+  EXPECT_EQ(refusal([](CalibrationOptions& o) { o.distortion_terms = 0; }), "distortion_terms: must be 1, 2 or 3");
+  EXPECT_EQ(refusal([](CalibrationOptions& o) { o.epsilon_mm = -1.0; }), "epsilon_mm: must be a positive number (mm)");
+  EXPECT_EQ(refusal([](CalibrationOptions& o) { o.gamma_deg = NAN; }), "gamma_deg: must be a positive number (deg)");
+  EXPECT_EQ(refusal([](CalibrationOptions& o) { o.held.add(CameraParameter::kFocal); }),
+            "hold: f cannot be held or freed: it is always fitted");
+  EXPECT_EQ(refusal([](CalibrationOptions& o) {
+              o.held.add(CameraParameter::kCx);
+              o.kept_free.add(CameraParameter::kCx);
+            }),
+            "hold and free name the same parameter");
+}
+
 TEST(Calibrate, BetaMaxOfThePaperIsTwoDegrees) {
   EXPECT_NEAR(betaMaxRad(5e-4, 43.56, 0.05) * 180.0 / kPi, 1.99, 0.01);
 }

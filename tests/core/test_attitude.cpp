@@ -1,6 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <string>
+
 #include "starcal/attitude.hpp"
+#include "starcal/error.hpp"
 
 namespace starcal {
 namespace {
@@ -50,6 +54,29 @@ TEST(Attitude, RandomAttitudesAreUniformOnTheSphere) {
   EXPECT_LT(mean.norm(), 0.02);
   EXPECT_NEAR(north / double(n), 0.5, 0.01);
   EXPECT_NEAR(polar_cap / double(n), 0.05, 0.005);
+}
+
+// A pointing the user gives is RA,DEC,ROLL in degrees, finite, with DEC in [-90, 90]; every door
+// (the CLI's --pointing, Python's render) refuses the rest in these words, naming its option.
+TEST(Attitude, APointingIsThreeFiniteDegreesWithDecWithinTheSphere) {
+  const Attitude pointing = pointingFromText("83.8,-5.4,12", "--pointing");
+  EXPECT_DOUBLE_EQ(pointing.ra_deg, 83.8);
+  EXPECT_DOUBLE_EQ(pointing.dec_deg, -5.4);
+  EXPECT_DOUBLE_EQ(pointing.roll_deg, 12.0);
+  const auto refusal = [](const std::string& text) {
+    try {
+      pointingFromText(text, "--pointing");
+    } catch (const InputError& error) {
+      return std::string(error.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(refusal("10,95,0"), "--pointing: DEC must lie in [-90, 90]");
+  EXPECT_EQ(refusal("10,abc"), "--pointing: '10,abc' is not RA,DEC,ROLL in degrees");
+  EXPECT_EQ(refusal("1,2,3,4"), "--pointing: '1,2,3,4' is not RA,DEC,ROLL in degrees");
+  EXPECT_EQ(refusal("1,2x,3"), "--pointing: '1,2x,3' is not RA,DEC,ROLL in degrees");
+  EXPECT_EQ(refusal("nan,0,0"), "--pointing: values must be finite");
+  EXPECT_THROW(checkedPointing(0.0, 0.0, INFINITY, "pointing"), InputError);
 }
 
 }  // namespace

@@ -44,6 +44,9 @@ StarSelection starSelectionFromString(const std::string& name);        // throws
 // Eq. 15: beta_max = atan(sqrt(epsilon / (q1 f^3))), radians.
 double betaMaxRad(double q1_per_mm2, double focal_mm, double epsilon_mm);
 
+// The joint model's radial terms: q1, up to q1..q3.
+inline constexpr int kMostDistortionTerms = 3;
+
 struct CalibrationOptions {
   CalibrationModel model = CalibrationModel::kJoint;
   StarSelection selection = StarSelection::kAll;
@@ -62,6 +65,10 @@ struct CalibrationOptions {
   // Either way the result is the same, to the bit.
   std::size_t pair_values_kept_at_most = std::size_t{1} << 23;
 };
+// The options' rules, in the words of their names (distortion_terms, epsilon_mm, gamma_deg,
+// hold/free): InputError for a value out of range, UsageError for held and free both naming one
+// parameter. Every door checks its options so before a fit.
+void validate(const CalibrationOptions& options);
 
 // A star's incidence angle (radians) as the paper selects stars by it: through the nominal
 // camera, from where the star was measured.

@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 #include <numbers>
 #include <random>
+#include <string>
 
 namespace starcal {
 
@@ -26,6 +27,11 @@ Eigen::Matrix3d cameraFromInertial(const Attitude& attitude);
 Attitude attitudeFromCameraFromInertial(const Eigen::Matrix3d& camera_from_inertial);
 Eigen::Quaterniond quaternionFromAttitude(const Attitude& attitude);
 Attitude attitudeFromQuaternion(const Eigen::Quaterniond& camera_from_inertial);
+
+// A pointing a user gives: finite, DEC within [-90, 90]; else InputError "<option>: ...".
+Attitude checkedPointing(double ra_deg, double dec_deg, double roll_deg, const std::string& option);
+// "RA,DEC,ROLL" in degrees, checked as checkedPointing; InputError "<option>: ..." otherwise.
+Attitude pointingFromText(const std::string& text, const std::string& option);
 
 // Uniform over all rotations: boresight uniform on the sphere, roll uniform.
 Attitude randomAttitude(std::mt19937_64& rng);

@@ -17,6 +17,10 @@ std::string toString(CentroidMethod method);
 // Throws InputError for an unknown name.
 CentroidMethod centroidMethodFromString(const std::string& name);
 
+// The detection thresholds a user may ask for (noise sigmas): below 2 noise is detected as stars,
+// above 100 only the brightest stars of a frame remain.
+inline constexpr double kLowestDetectionThresholdSigma = 2.0, kHighestDetectionThresholdSigma = 100.0;
+
 struct DetectOptions {
   CentroidMethod method = CentroidMethod::kGaussianFit;
   double threshold_sigma = 5.0;  // a spot needs a pixel this many noise sigmas above background

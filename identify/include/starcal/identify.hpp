@@ -179,6 +179,10 @@ struct IdentifyOptions {
 // from its data sheet, or a field of view measured roughly. Rendered frames take kRenderedFocalTolerance.
 inline constexpr double kDefaultFocalTolerance = 0.15;
 
+// The narrowest focal tolerance (fraction) a user may give: a focal length known better than 1 %
+// is a calibrated camera, which still needs that much room for the lens's distortion.
+inline constexpr double kNarrowestFocalTolerance = 0.01;
+
 // The widest focal tolerance (fraction) a user may give: beyond it the pattern database for one
 // field no longer covers the field the tolerance allows.
 inline constexpr double kWidestFocalTolerance = 0.40;
