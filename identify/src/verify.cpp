@@ -306,6 +306,10 @@ bool dropMatchesTheFitBentTowards(Verified& v, const Frame& frame, int free_para
   std::iota(largest.begin(), largest.end(), 0);
   const auto length = [&](std::size_t i) { return std::hypot(r[2 * i], r[2 * i + 1]); };
   std::sort(largest.begin(), largest.end(), [&](std::size_t a, std::size_t b) { return length(a) > length(b); });
+  // A match's residual in the fit is its left-out residual shrunk by its leverage (1 - h, h below
+  // a half but where a star alone holds a parameter): a match that the others' fit would put
+  // beyond the tolerance shows at least half of it here. Most fits have none, and cost nothing.
+  if (length(largest.front()) < 0.5 * tolerance_px) return false;
   const bool principal_point_carried = v.pairs.size() > 12 && frame.options.max_principal_point_error_px > 0.0;
   const int free = principal_point_carried ? kWithPrincipalPoint : free_parameters;
   const Model with_all = refine(v.model, v.pairs, frame, free).model;
