@@ -141,15 +141,19 @@ TEST(FrameStages, AClosePairsOtherSpotThatALooseFitLetInIsDroppedAgainstTheFinal
   }
 }
 
-// Frame 1046 of `eval-identify --random 10000 --seed 33 --drop-fraction 0.4`: HR 2432's spot is
-// dropped, a faint fragment of its image 3.3 px away is left, and a fit with the principal point
-// still held 10 px from the truth let it in as the star. Against the final fit it stands out.
-TEST(FrameStages, AMatchThatStandsOutAgainstTheFinalFitIsDroppedAndTheCameraRefitted) {
-  const SimulatedFrame simulated = evalIdentifyFrame(33, 1046, {0.4, 0, false});
+// Solved, every match right, and the fit as tight as the centroids (0.1 px).
+void expectSolvedTightlyWithoutAWrongMatch(const SimulatedFrame& simulated) {
   ASSERT_TRUE(simulated.identification.solved) << simulated.identification.reason;
   const IdentifyEvaluation evaluation = evaluateIdentification({{simulated.truth, simulated.identification}});
   EXPECT_EQ(evaluation.wrong_matches, 0) << evaluation.failures.front().reason;
   EXPECT_LT(simulated.identification.residual_rms_px, 0.1);
+}
+
+// Frame 1046 of `eval-identify --random 10000 --seed 33 --drop-fraction 0.4`: HR 2432's spot is
+// dropped, a faint fragment of its image 3.3 px away is left, and a fit with the principal point
+// still held 10 px from the truth let it in as the star. Against the final fit it stands out.
+TEST(FrameStages, AMatchThatStandsOutAgainstTheFinalFitIsDroppedAndTheCameraRefitted) {
+  expectSolvedTightlyWithoutAWrongMatch(evalIdentifyFrame(33, 1046, {0.4, 0, false}));
 }
 
 // Frame 5822 of `eval-identify --random 10000 --seed 33 --drop-fraction 0.4`: HR 8600's spot is
@@ -157,11 +161,7 @@ TEST(FrameStages, AMatchThatStandsOutAgainstTheFinalFitIsDroppedAndTheCameraRefi
 // its residual, 0.5 px the median); left out, it is 5.6 px from the others' fit, which fits them
 // to 0.05 px: it is dropped, and the frame matched again at the tolerance the fit then earns.
 TEST(FrameStages, AWrongMatchTheFitBentTowardsIsFoundByLeavingItOut) {
-  const SimulatedFrame simulated = evalIdentifyFrame(33, 5822, {0.4, 0, false});
-  ASSERT_TRUE(simulated.identification.solved) << simulated.identification.reason;
-  const IdentifyEvaluation evaluation = evaluateIdentification({{simulated.truth, simulated.identification}});
-  EXPECT_EQ(evaluation.wrong_matches, 0) << evaluation.failures.front().reason;
-  EXPECT_LT(simulated.identification.residual_rms_px, 0.1);
+  expectSolvedTightlyWithoutAWrongMatch(evalIdentifyFrame(33, 5822, {0.4, 0, false}));
 }
 
 TEST(BatchRunner, ABadFrameIsSkippedWithItsErrorAndTheOthersComplete) {
