@@ -124,14 +124,23 @@ std::vector<Pair> matchPredictions(const Model& model, const Frame& frame, const
 
 double rmsPx(const Eigen::VectorXd& r) { return std::sqrt(r.squaredNorm() / std::max<Eigen::Index>(1, r.size() / 2)); }
 
+// Each pair's residual length (px) from the residual vector (x, y per pair).
+std::vector<double> residualLengths(const Eigen::VectorXd& r) {
+  std::vector<double> lengths;
+  for (Eigen::Index i = 0; i + 1 < r.size(); i += 2) lengths.push_back(std::hypot(r[i], r[i + 1]));
+  return lengths;
+}
+
+double median(std::vector<double> values) {
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
 // A spot that sits within the tolerance of a prediction by chance (a neighbour, a false spot)
 // stands out against the fit of all the others.
 std::vector<Pair> withoutStandouts(const std::vector<Pair>& pairs, const Eigen::VectorXd& r) {
-  std::vector<double> norms;
-  for (Eigen::Index i = 0; i + 1 < r.size(); i += 2) norms.push_back(std::hypot(r[i], r[i + 1]));
-  std::vector<double> sorted = norms;
-  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-  const double limit = std::max(1.0, 5.0 * sorted[sorted.size() / 2]);
+  const std::vector<double> norms = residualLengths(r);
+  const double limit = std::max(1.0, 5.0 * median(norms));
   std::vector<Pair> kept;
   for (std::size_t i = 0; i < norms.size(); ++i) {
     if (norms[i] <= limit) kept.push_back(pairs[i]);
@@ -257,6 +266,18 @@ bool staysInsideTheTolerance(const Verified& verified, const Eigen::Vector2d& pa
   return isPlausibleCamera(model.camera, frame);
 }
 
+// The camera refitted to `pairs` from v's, taken with them when every star still images: true
+// when v holds the refit.
+bool adoptRefit(Verified& v, std::vector<Pair> pairs, const Frame& frame, int free_parameters) {
+  const Model refitted = refine(v.model, pairs, frame, free_parameters).model;
+  Eigen::VectorXd r;
+  if (!residuals(refitted, pairs, frame, r)) return false;
+  v.model = refitted;
+  v.pairs = std::move(pairs);
+  v.rms_px = rmsPx(r);
+  return true;
+}
+
 // A match that a loose fit let in stands out once the fit is tight. With the principal point
 // held at its nominal place, 10 px from the truth, the residuals were near 0.5 px, and the final
 // tolerance (four times them) let in the spot of a close pair's other star, or a fragment of a
@@ -268,21 +289,14 @@ void dropStandoutsOfTheFinalFit(Verified& v, const Frame& frame, int free_parame
   if (!residuals(v.model, v.pairs, frame, r)) return;
   std::vector<Pair> kept = withoutStandouts(v.pairs, r);
   if (kept.size() == v.pairs.size() || kept.size() < 4) return;
-  const Model refitted = refine(v.model, kept, frame, free_parameters).model;
-  if (!residuals(refitted, kept, frame, r)) return;
-  v.model = refitted;
-  v.pairs = std::move(kept);
-  v.rms_px = rmsPx(r);
+  adoptRefit(v, std::move(kept), frame, free_parameters);
 }
 
 // The median of the pairs' residual lengths under `model` (-1 when a star falls off the camera).
 double medianResidualPx(const Model& model, const std::vector<Pair>& pairs, const Frame& frame) {
   Eigen::VectorXd r;
   if (pairs.empty() || !residuals(model, pairs, frame, r)) return -1.0;
-  std::vector<double> norms;
-  for (Eigen::Index i = 0; i + 1 < r.size(); i += 2) norms.push_back(std::hypot(r[i], r[i + 1]));
-  std::nth_element(norms.begin(), norms.begin() + norms.size() / 2, norms.end());
-  return norms[norms.size() / 2];
+  return median(residualLengths(r));
 }
 
 // A wrong match near the edge, where the fit has few other stars, bends the fit towards itself:
@@ -302,14 +316,14 @@ bool dropMatchesTheFitBentTowards(Verified& v, const Frame& frame, int free_para
   if (v.pairs.size() < static_cast<std::size_t>(free_parameters) + 6) return false;  // too few to judge one by the rest
   Eigen::VectorXd r;
   if (!residuals(v.model, v.pairs, frame, r)) return false;
+  const std::vector<double> lengths = residualLengths(r);
   std::vector<std::size_t> largest(v.pairs.size());
   std::iota(largest.begin(), largest.end(), 0);
-  const auto length = [&](std::size_t i) { return std::hypot(r[2 * i], r[2 * i + 1]); };
-  std::sort(largest.begin(), largest.end(), [&](std::size_t a, std::size_t b) { return length(a) > length(b); });
+  std::sort(largest.begin(), largest.end(), [&](std::size_t a, std::size_t b) { return lengths[a] > lengths[b]; });
   // A match's residual in the fit is its left-out residual shrunk by its leverage (1 - h, h below
   // a half but where a star alone holds a parameter): a match that the others' fit would put
   // beyond the tolerance shows at least half of it here. Most fits have none, and cost nothing.
-  if (length(largest.front()) < 0.5 * tolerance_px) return false;
+  if (lengths[largest.front()] < 0.5 * tolerance_px) return false;
   const bool principal_point_carried = v.pairs.size() > 12 && frame.options.max_principal_point_error_px > 0.0;
   const int free = principal_point_carried ? kWithPrincipalPoint : free_parameters;
   const Model with_all = refine(v.model, v.pairs, frame, free).model;
@@ -330,12 +344,7 @@ bool dropMatchesTheFitBentTowards(Verified& v, const Frame& frame, int free_para
   if (worst == v.pairs.size()) return false;
   std::vector<Pair> kept = v.pairs;
   kept.erase(kept.begin() + static_cast<std::ptrdiff_t>(worst));
-  const Model refitted = refine(v.model, kept, frame, free_parameters).model;
-  if (!residuals(refitted, kept, frame, r)) return false;
-  v.model = refitted;
-  v.pairs = std::move(kept);
-  v.rms_px = rmsPx(r);
-  return true;
+  return adoptRefit(v, std::move(kept), frame, free_parameters);
 }
 
 // The tolerance of the last match, earned by the fit: the tighter it is, the less chance explains.
