@@ -12,7 +12,7 @@ namespace starcal::cli {
 
 struct RunCommand {
   RunOptions options;
-  CameraFlags camera;
+  CameraChoice camera;
   double focal_tolerance_percent = 100.0 * kDefaultFocalTolerance;
   std::string pointing, save_frames, shard;
   bool quiet = false;

@@ -7,6 +7,8 @@ set_target_properties(starcal_image_io PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CM
 
 add_library(starcal_core
   src/attitude.cpp
+  src/typed_values.cpp
+  src/sensor_json.cpp
   src/cache_folder.cpp
   src/camera.cpp
   src/deep_catalog.cpp

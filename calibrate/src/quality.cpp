@@ -93,4 +93,28 @@ nlohmann::json toJson(const CalibrationQuality& q) {
           {"warnings", q.warnings}};
 }
 
+std::string describeQuality(const CalibrationQuality& quality, const CameraModel& camera, const std::string& indent) {
+  std::string errors;
+  for (const auto& [name, px] : quality.standard_errors_px) {
+    char text[96];
+    if (name == "q1_at_corner") {
+      std::snprintf(text, sizeof text, "%sq1 %.2g px at the corner", errors.empty() ? "" : ", ", px);
+    } else if (camera.pitch_known) {
+      std::snprintf(text, sizeof text, "%s%s %.2g px (%.2g um)", errors.empty() ? "" : ", ", name.c_str(), px, px * camera.pitch_mm * 1e3);
+    } else {
+      std::snprintf(text, sizeof text, "%s%s %.2g px", errors.empty() ? "" : ", ", name.c_str(), px);
+    }
+    errors += text;
+  }
+  std::string held;
+  for (const auto& name : quality.held) held += (held.empty() ? "" : ", ") + name;
+  char correlation[64];
+  std::snprintf(correlation, sizeof correlation, "%.3f", quality.largest_correlation);
+  std::string lines = indent + "quality: " + (quality.weak ? "weak" : "good") + "; standard errors " + errors +
+                      "; largest correlation " + correlation + " (" + quality.most_correlated + ")" +
+                      (held.empty() ? "" : "; held: ") + held + "\n";
+  for (const auto& warning : quality.warnings) lines += indent + "WARNING: " + warning + "\n";
+  return lines;
+}
+
 }  // namespace starcal

@@ -57,6 +57,26 @@ std::vector<CacheEntry> cacheEntries(const std::string& cache_dir) {
   return entries;
 }
 
+void requireCacheFolder(const std::string& cache_dir) {
+  if (cache_dir.empty()) throw InputError("no cache folder: set STARCAL_CACHE_DIR or HOME, or give --cache-dir");
+}
+
+std::string cacheListing(const std::string& cache_dir) {
+  requireCacheFolder(cache_dir);
+  std::string listing;
+  std::uint64_t total = 0;
+  char line[64];
+  for (const auto& entry : cacheEntries(cache_dir)) {
+    std::snprintf(line, sizeof line, "%8.1f MB  %6.1f days old  ", entry.bytes / 1e6, entry.age_days);
+    listing += line + entry.path + "\n";
+    total += entry.bytes;
+  }
+  std::snprintf(line, sizeof line, "%.1f MB in ", total / 1e6);
+  listing += line + cache_dir;
+  std::snprintf(line, sizeof line, " (limit %.0f MB: ", cacheLimitBytes() / 1e6);
+  return listing + line + "the oldest files go beyond it; STARCAL_CACHE_LIMIT_MB sets it)\n";
+}
+
 int clearCache(const std::string& cache_dir) {
   int removed = 0;
   std::string kept;  // the first file that could not be removed, and why

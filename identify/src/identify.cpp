@@ -402,4 +402,34 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
   return attempt.id;
 }
 
+namespace {
+
+// "05h35m21.7s" (units_per_degree 1/15) or "-05d18m04.0s"; with_sign puts + or - first.
+std::string sexagesimal(double value, double units_per_degree, const char* marks, bool with_sign) {
+  double rest = std::abs(value) * units_per_degree;
+  const int whole = static_cast<int>(rest);
+  rest = (rest - whole) * 60.0;
+  const int minutes = static_cast<int>(rest);
+  const double seconds = (rest - minutes) * 60.0;
+  char text[48];
+  std::snprintf(text, sizeof text, "%s%02d%c%02d%c%04.1f%c", with_sign ? (value < 0.0 ? "-" : "+") : "", whole, marks[0], minutes,
+                marks[1], seconds, marks[2]);
+  return text;
+}
+
+}  // namespace
+
+std::string describeSolvedFrame(const Identification& id) {
+  const std::string ra = sexagesimal(id.centre_ra_deg, 1.0 / 15.0, "hms", false);
+  const std::string dec = sexagesimal(id.centre_dec_deg, 1.0, "dms", true);
+  char text[256];
+  std::snprintf(text, sizeof text,
+                "centre RA %.4f deg (%s), Dec %+.4f deg (%s), roll %.2f deg, %.3f\"/px, %zu of %d predicted stars matched, "
+                "P(chance) %.1e, residual %.2f px",
+                id.centre_ra_deg, ra.c_str(), id.centre_dec_deg, dec.c_str(), id.attitude.roll_deg, id.pixel_scale_arcsec,
+                id.matches.size(), id.predicted_stars, id.false_match_probability, id.residual_rms_px);
+  return text;
+}
+
 }  // namespace starcal
+

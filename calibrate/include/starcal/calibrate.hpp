@@ -172,6 +172,9 @@ CalibrationQuality assessCalibration(const CalibrationResult& result);
 // The standard error of a free parameter by name ("f_mm", "cx_mm", "cy_mm", "q1"); 0 when held.
 double standardErrorOf(const CalibrationResult& result, const std::string& name);
 nlohmann::json toJson(const CalibrationQuality& quality);
+// "quality: good; standard errors f_mm 0.15 px (0.8 um), ...; largest correlation 0.41 (f_mm/q1);
+// held: cx_mm", then one "WARNING: ..." line per warning, each line starting with `indent`.
+std::string describeQuality(const CalibrationQuality& quality, const CameraModel& camera, const std::string& indent = "");
 
 // Exports: the project's JSON and OpenCV's YAML (readable by cv::FileStorage).
 nlohmann::json toJson(const CalibrationResult& result);

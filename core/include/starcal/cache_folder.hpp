@@ -23,6 +23,12 @@ std::vector<CacheEntry> cacheEntries(const std::string& cache_dir);
 // read-only folder) is an InputError naming it, once the others are removed.
 int clearCache(const std::string& cache_dir);
 
+// `starcal cache list`: one line per file (size, age, path), then the total and the limit.
+// InputError when there is no cache folder (`cache_dir` empty).
+std::string cacheListing(const std::string& cache_dir);
+// InputError when there is no cache folder to list or clear.
+void requireCacheFolder(const std::string& cache_dir);
+
 // The limit: $STARCAL_CACHE_LIMIT_MB (0 to 1e9 MB), else 512 MB. UsageError naming the variable
 // for anything else (a word, a negative number, inf, 1e30).
 std::uint64_t cacheLimitBytes();

@@ -205,4 +205,8 @@ Eigen::Matrix3d solveWahba(const std::vector<Eigen::Vector3d>& camera_vectors,
                            const std::vector<Eigen::Vector3d>& inertial_vectors,
                            const std::vector<double>& weights = {});
 
+// Where a solved frame looks: "centre RA 83.8403 deg (05h35m21.7s), Dec -5.3011 deg (-05d18m04.0s),
+// roll 12.31 deg, 20.610"/px, 24 of 30 predicted stars matched, P(chance) 3.6e-60, residual 0.18 px".
+std::string describeSolvedFrame(const Identification& id);
+
 }  // namespace starcal

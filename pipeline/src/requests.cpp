@@ -1,0 +1,191 @@
+#include "starcal/requests.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <iterator>
+
+#include "starcal/error.hpp"
+#include "starcal/files.hpp"
+#include "starcal/frames.hpp"
+#include "starcal/json_io.hpp"
+#include "starcal/run_folder.hpp"
+
+namespace starcal {
+namespace {
+
+std::string numberText(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", value);
+  return text;
+}
+
+void requireWithin(double value, double lowest, double highest, const std::string& option) {
+  if (!(value >= lowest && value <= highest)) {
+    throw UsageError(option + ": " + numberText(value) + " is not in [" + numberText(lowest) + ", " + numberText(highest) + "]");
+  }
+}
+
+template <std::size_t N>
+void requireOneOf(const std::string& value, const char* const (&names)[N], const std::string& option) {
+  if (std::none_of(std::begin(names), std::end(names), [&](const char* name) { return value == name; })) {
+    std::string known;
+    for (const char* name : names) known += (known.empty() ? "" : ", ") + std::string(name);
+    throw UsageError(option + ": '" + value + "' is not one of " + known);
+  }
+}
+
+void requireCentroidMethod(const std::string& method) {
+  static constexpr const char* kMethods[] = {"cog", "iwcog", "gauss"};
+  requireOneOf(method, kMethods, "--method");
+}
+
+void requireEpoch(const std::optional<double>& epoch_year) {
+  if (epoch_year) requireWithin(*epoch_year, kEarliestEpochYear, kLatestEpochYear, "--epoch");
+}
+
+}  // namespace
+
+void requireFileOut(const std::string& path, const std::string& option) {
+  std::error_code error;
+  if (!path.empty() && std::filesystem::is_directory(path, error)) {
+    throw InputError(path + ": " + option + " is a folder; it names the file to write");
+  }
+}
+
+void RenderRequest::validate() const {
+  if (pointing.has_value() == (random > 0)) throw InputError("render: give exactly one of --pointing or --random");
+  if (pointing) checkedPointing(pointing->ra_deg, pointing->dec_deg, pointing->roll_deg, "--pointing");
+  requireWithin(frames, 1, kMostFramesPerCommand, "--frames");
+  if (random > 0) requireWithin(random, 1, kMostFramesPerCommand, "--random");
+  requireOneOf(format, kRenderFormats, "--format");
+}
+
+int framesRequested(const RenderRequest& request) { return request.random > 0 ? request.random : request.frames; }
+
+BatchOutcome renderRequested(const RenderRequest& request, const BatchHooks& hooks) {
+  request.validate();
+  RenderJob job;
+  job.attitudes = request.random > 0 ? randomAttitudes(request.random, request.seed)
+                                     : std::vector<Attitude>(request.frames, *request.pointing);
+  job.seed = request.seed;
+  job.out = request.out;
+  job.extension = "." + request.format;
+  job.options.hot_pixels = request.hot_pixels;
+  job.sensor_label = fileName(request.sensor);
+  const Sensor rendered = loadSensor(request.sensor);
+  return renderFrames(rendered, catalogFor(request.catalog, rendered.nominal, defaultPatternCacheDir()), job, hooks);
+}
+
+void DetectRequest::validate() const {
+  if (images.empty()) throw UsageError("detect: give the images");
+  camera.validate();
+  requireCentroidMethod(method);
+  requireWithin(threshold_sigma, kLowestDetectionThresholdSigma, kHighestDetectionThresholdSigma, "--threshold");
+}
+
+BatchOutcome detectRequested(const DetectRequest& request, const BatchHooks& hooks) {
+  request.validate();
+  std::optional<Sensor> sensor;
+  // A field range is no camera yet: spots are found as for a camera known by its geometry.
+  if (request.camera.givesCamera() && !request.camera.searchesField()) {
+    const FirstFrame first = firstFrameOf(request.images);
+    sensor = request.camera.resolve(first.image.image.width, first.image.image.height, defaultSensorPath(), first.path);
+  }
+  return detectImages(request.images, request.out, sensor, centroidMethodFromString(request.method), request.threshold_sigma, hooks);
+}
+
+void IdentifyRequest::validate() const {
+  if (spot_files.empty()) throw UsageError("identify: give the spot files");
+  camera.validate();
+  requireWithin(100.0 * focal_tolerance, 100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance, "--focal-tolerance");
+  requireEpoch(epoch_year);
+}
+
+IdentifiedFiles identifyRequested(const IdentifyRequest& request, const Sensor& sensor, const BatchHooks& hooks) {
+  request.validate();
+  const std::string cache_dir = defaultPatternCacheDir();
+  return identifySpotFiles(request.spot_files, sensor, catalogFor(request.catalog, sensor.nominal, cache_dir),
+                           {request.out, request.focal_tolerance, cache_dir, request.epoch_year}, hooks);
+}
+
+void CalibrateRequest::validate() const {
+  if (id_files.empty()) throw UsageError("calibrate: give the identification files");
+  camera.validate();
+  // The CLI's words for the one rule whose CalibrationOptions wording names no flag.
+  if (options.held.bits & options.kept_free.bits) throw UsageError("--hold and --free name the same parameter");
+  starcal::validate(options);
+}
+
+CalibrationResult calibrateRequested(const CalibrateRequest& request) {
+  request.validate();
+  requireFileOut(request.out);
+  const std::vector<std::string> files = identificationFiles(request.id_files);
+  const Identification first = loadIdentification(files.front());
+  const std::optional<Sensor> identified_with = sensorOfIdentification(first);
+  const CameraChoice& camera = request.camera;
+  const Sensor sensor = camera.givesCamera() || camera.searchesField() || !identified_with
+                            ? camera.resolve(first.width_px, first.height_px, defaultSensorPath(), files.front())
+                            : *identified_with;
+  CalibrateJob job;
+  job.allow_mixed = request.allow_mixed;
+  job.catalog_path = resolvedCatalogChoice(request.catalog, std::vector<Identification>{first});
+  job.options = request.options;
+  const CalibrationResult result =
+      calibrateIdentificationFiles(files, sensor, catalogFor(job.catalog_path, sensor.nominal, defaultPatternCacheDir()), job);
+  // Taken after the reading, which refuses a folder some writer holds, this one included, so
+  // that the JSON and the YAML are of one calibration.
+  const RunFolder writing(parentDirectory(request.out));
+  writeJsonFile(request.out, toJson(result));
+  writeOpenCvYaml(stripExtension(request.out) + ".yaml", result.camera);
+  return result;
+}
+
+std::string calibrationText(const CalibrationResult& result) {
+  char head[512];
+  std::snprintf(head, sizeof head, "%s model, %s stars: %d frames, %d stars, %d pairs; %s; residual rms %.2f\" -> %.2f\"\n",
+                toString(result.model).c_str(), toString(result.selection).c_str(), result.frames, result.stars, result.pairs,
+                describeInPixels(result.camera).c_str(), result.rms_before_arcsec, result.rms_after_arcsec);
+  std::string text = head;
+  if (!result.note.empty()) text += "note: " + result.note + "\n";
+  return text + describeQuality(assessCalibration(result), result.camera);
+}
+
+void EvalDetectRequest::validate() const {
+  requireWithin(frames, 1, kMostFramesPerCommand, "--random");
+  requireCentroidMethod(method);
+  requireFileOut(out);
+}
+
+DetectionCampaign evalDetectRequested(const EvalDetectRequest& request) {
+  request.validate();
+  RenderOptions render;
+  render.hot_pixels = request.hot_pixels;
+  const Sensor rendered = loadSensor(request.sensor);
+  return evaluateDetectionCampaign(rendered, catalogFor(request.catalog, rendered.nominal, defaultPatternCacheDir()), request.frames,
+                                   request.seed, centroidMethodFromString(request.method), render);
+}
+
+void EvalIdentifyRequest::validate() const {
+  requireWithin(frames, 1, kMostFramesPerCommand, "--random");
+  requireWithin(100.0 * focal_error, -100.0 * kLargestSimulatedFocalError, 100.0 * kLargestSimulatedFocalError, "--focal-error");
+  requireWithin(perturbation.false_spots, 0, kMostFalseSpots, "--false-spots");
+  requireWithin(perturbation.drop_fraction, 0.0, kLargestDropFraction, "--drop-fraction");
+  requireFileOut(out);
+}
+
+IdentificationCampaign evalIdentifyRequested(const EvalIdentifyRequest& request) {
+  request.validate();
+  const Sensor rendered = loadSensor(request.sensor);
+  return evaluateIdentificationCampaign(rendered, catalogFor(request.catalog, rendered.nominal, defaultPatternCacheDir()),
+                                        request.frames, request.seed, request.focal_error, request.perturbation);
+}
+
+void ExperimentRequest::validate() const {
+  requireOneOf(name, kExperiments, "experiment");
+  requireWithin(frames, 2, kMostExperimentFrames, "--frames");
+  requireWithin(seeds, 1, kMostExperimentSeeds, "--seeds");
+  if (deep_magnitude) requireWithin(*deep_magnitude, kShallowestDeepMagnitude, kDeepCatalogDepth, "--deep-magnitude");
+}
+
+}  // namespace starcal
