@@ -102,23 +102,23 @@ int RunCommand::runOne(RunOptions& options, const std::vector<std::string>& imag
 
 void MergeCommand::add(CLI::App& parent) {
   app = parent.add_subcommand("merge", "Combine the shards of one run (run --shard K/N) into one summary, calibration and report");
-  app->add_option("shards", shards, "The shard folders, 1/N to N/N")->required();
-  app->add_option("--out", out, "Output folder for the merged summary, calibrations and report")->required();
-  app->add_option("--catalog", catalog, "Star catalog (default: the one the shards name)")->capture_default_str();
-  app->add_flag("--force", force, "Empty --out first when it holds another run's outputs");
+  app->add_option("shards", request.shards, "The shard folders, 1/N to N/N")->required();
+  app->add_option("--out", request.out, "Output folder for the merged summary, calibrations and report")->required();
+  app->add_option("--catalog", request.catalog, "Star catalog (default: the one the shards name)")->capture_default_str();
+  app->add_flag("--force", request.force, "Empty --out first when it holds another run's outputs");
   auto* refit_flag = app->add_flag("--refit", refit, "Fit the calibrations again from every frame (byte-identical to one run; "
                                                      "the default up to 10 000 frames)");
   app->add_flag("--combine", combine, "Combine the shards' own fits through their normal equations, without reading the frames "
                                       "(the default beyond 10 000 frames)")
       ->excludes(refit_flag);
-  app->add_flag("--allow-disagreement", allow_disagreement,
+  app->add_flag("--allow-disagreement", request.allow_disagreement,
                 "Combine shards whose fits disagree beyond chance (refused otherwise); their calibrations are then weak");
 }
 
-int MergeCommand::run() const {
-  const MergeCalibration calibration = refit ? MergeCalibration::kRefit : combine ? MergeCalibration::kCombine : MergeCalibration::kAutomatic;
-  RunResult result = mergeShards(shards, out, catalog, force, calibration, allow_disagreement);
-  return reportAndExit(result, out);
+int MergeCommand::run() {
+  request.calibration = refit ? MergeCalibration::kRefit : combine ? MergeCalibration::kCombine : MergeCalibration::kAutomatic;
+  RunResult result = mergeRequested(request);
+  return reportAndExit(result, request.out);
 }
 
 int reportAndExit(RunResult& result, const std::string& out) {

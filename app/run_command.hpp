@@ -30,13 +30,12 @@ struct RunCommand {
 
 // `starcal merge`: shards of one run combined as if one run had made them.
 struct MergeCommand {
-  std::vector<std::string> shards;
-  std::string out, catalog = kAutomaticCatalog;
-  bool force = false, refit = false, combine = false, allow_disagreement = false;
+  MergeRequest request;
+  bool refit = false, combine = false;
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent);
-  int run() const;
+  int run();
 };
 
 }  // namespace starcal::cli

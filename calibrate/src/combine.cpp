@@ -14,9 +14,12 @@
 namespace starcal {
 namespace {
 
-std::string parameterList(const std::vector<std::string>& names) {
+std::string parameterList(const std::vector<CameraParameter>& parameters) {
   std::string list;
-  for (const auto& name : names) list += (list.empty() ? "" : ", ") + name;
+  for (CameraParameter p : parameters) {
+    if (!list.empty()) list += ", ";
+    list += parameterName(p);
+  }
   return list;
 }
 
@@ -127,8 +130,8 @@ void requireConsistentWithStandardErrors(const CalibrationResult& part, const st
     scale.minCoeff(&low);
     scale.maxCoeff(&high);
     throw InputError(where + ": information_matrix is not consistent with the standard errors (squared standard error over the " +
-                     "inverse's diagonal " + number(scale[low]) + " for " + part.parameters[static_cast<std::size_t>(low)] + ", " +
-                     number(scale[high]) + " for " + part.parameters[static_cast<std::size_t>(high)] + "; one scale expected)");
+                     "inverse's diagonal " + number(scale[low]) + " for " + parameterName(part.parameters[static_cast<std::size_t>(low)]) + ", " +
+                     number(scale[high]) + " for " + parameterName(part.parameters[static_cast<std::size_t>(high)]) + "; one scale expected)");
   }
 }
 
@@ -138,7 +141,7 @@ void requireCombinable(const CalibrationResult& part, const std::string& where) 
   const Eigen::Index n = static_cast<Eigen::Index>(part.parameters.size());
   const Eigen::MatrixXd& a = part.information;
   for (Eigen::Index k = 0; k < n; ++k) {
-    const std::string& name = part.parameters[static_cast<std::size_t>(k)];
+    const std::string name = parameterName(part.parameters[static_cast<std::size_t>(k)]);
     if (!(part.standard_errors[k] > 0.0)) {
       throw InputError(where + ": parameters." + name + ".standard_error " + number(part.standard_errors[k]) + " is not positive");
     }
@@ -171,7 +174,7 @@ namespace {
 
 // The chi-square of `difference` over `covariance`; directions it does not bound (eigenvalues
 // set to zero by the covariance repair) carry no test.
-PartAgreement chiSquareOf(const Eigen::VectorXd& difference, const Eigen::MatrixXd& covariance, const std::vector<std::string>& names) {
+PartAgreement chiSquareOf(const Eigen::VectorXd& difference, const Eigen::MatrixXd& covariance, const std::vector<CameraParameter>& parameters) {
   PartAgreement agreement;
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (covariance + covariance.transpose()));
   const Eigen::VectorXd& variances = eigen.eigenvalues();
@@ -186,7 +189,7 @@ PartAgreement chiSquareOf(const Eigen::VectorXd& difference, const Eigen::Matrix
     const double off = std::abs(difference[k]) / std::sqrt(covariance(k, k));
     if (off >= agreement.most_off_standard_errors) {
       agreement.most_off_standard_errors = off;
-      agreement.most_off = names[static_cast<std::size_t>(k)];
+      agreement.most_off = parameterName(parameters[static_cast<std::size_t>(k)]);
     }
   }
   if (agreement.degrees_of_freedom > 0) {
@@ -258,7 +261,7 @@ CalibrationResult combineCalibrations(const std::vector<CalibrationResult>& part
   setCovariance(inverse * meat * inverse, result);
   result.information = information;
   result.camera = first.camera;  // the parameters not fitted are the same in every part
-  for (Eigen::Index a = 0; a < n; ++a) setParameter(result.camera, *parameterFromName(result.parameters[a]), result.values[a]);
+  for (Eigen::Index a = 0; a < n; ++a) setParameter(result.camera, result.parameters[a], result.values[a]);
   result.rms_before_arcsec = pooledRms(parts, &CalibrationResult::rms_before_arcsec, &CalibrationResult::pairs);
   result.rms_after_arcsec = pooledRms(parts, &CalibrationResult::rms_after_arcsec, &CalibrationResult::pairs);
   // Unknown (0) in any part is unknown for the whole, as for frames that do not say.

@@ -40,7 +40,7 @@ StarSelection starSelectionFromString(const std::string& name) {
 nlohmann::json toJson(const CalibrationResult& r) {
   nlohmann::json parameters = nlohmann::json::object();
   for (std::size_t a = 0; a < r.parameters.size(); ++a) {
-    parameters[r.parameters[a]] = {{"value", r.values[a]}, {"standard_error", r.standard_errors[a]}};
+    parameters[parameterName(r.parameters[a])] = {{"value", r.values[a]}, {"standard_error", r.standard_errors[a]}};
   }
   nlohmann::json correlations = nlohmann::json::array();
   for (Eigen::Index a = 0; a < r.correlations.rows(); ++a) {
@@ -73,7 +73,7 @@ nlohmann::json toJson(const CalibrationResult& r) {
             {"k2", px.k2},
             {"k3", px.k3}}},
           {"parameters", parameters},
-          {"parameter_order", r.parameters},
+          {"parameter_order", parameterNames(r.parameters)},
           {"correlations", correlations},
           {"information_matrix", information},
           {"frames", r.frames},
@@ -120,9 +120,10 @@ CalibrationResult calibrationResultFromJson(const nlohmann::json& json, const st
   r.values.resize(static_cast<Eigen::Index>(order.size()));
   r.standard_errors.resize(static_cast<Eigen::Index>(order.size()));
   for (std::size_t a = 0; a < order.size(); ++a) {
-    if (!order[a].is_string() || !parameterFromName(order[a].get<std::string>())) fields.fail("parameter_order", "names an unknown parameter");
-    r.parameters.push_back(order[a].get<std::string>());
-    const FieldReader parameter = parameters.object(r.parameters.back().c_str());
+    const auto known = order[a].is_string() ? parameterFromName(order[a].get<std::string>()) : std::nullopt;
+    if (!known) fields.fail("parameter_order", "names an unknown parameter");
+    r.parameters.push_back(*known);
+    const FieldReader parameter = parameters.object(order[a].get<std::string>().c_str());
     r.values[static_cast<Eigen::Index>(a)] = parameter.number("value");
     r.standard_errors[static_cast<Eigen::Index>(a)] = parameter.number("standard_error");
   }

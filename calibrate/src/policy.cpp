@@ -17,7 +17,7 @@ namespace {
 // A principal point known no better than 1 % of the detector diagonal (a lens centred by hand
 // does as well) adds only its correlation with f and q1: the data do not determine it.
 std::optional<std::string> principalPointUndetermined(const CalibrationResult& result, const CameraModel& nominal) {
-  const double se_px = std::max(standardErrorOf(result, "cx_mm"), standardErrorOf(result, "cy_mm")) / nominal.pitch_mm;
+  const double se_px = std::max(standardErrorOf(result, CameraParameter::kCx), standardErrorOf(result, CameraParameter::kCy)) / nominal.pitch_mm;
   const double limit_px = 0.01 * std::hypot(nominal.width_px, nominal.height_px);
   if (!(se_px > limit_px)) return std::nullopt;
   char text[160];
@@ -29,7 +29,7 @@ std::optional<std::string> principalPointUndetermined(const CalibrationResult& r
 // A distortion term smaller than twice its standard error is noise the fit would hand to f.
 std::optional<std::string> distortionUndetermined(const CalibrationResult& result, const CalibrationOptions& options) {
   if (options.model != CalibrationModel::kJoint || options.distortion_terms != 1) return std::nullopt;
-  const double q1 = result.camera.q1, se = standardErrorOf(result, "q1");
+  const double q1 = result.camera.q1, se = standardErrorOf(result, CameraParameter::kQ1);
   if (!(std::abs(q1) < 2.0 * se)) return std::nullopt;
   char text[128];
   std::snprintf(text, sizeof text, "q1 = %.3g is within twice its standard error (%.3g)", q1, se);
@@ -39,15 +39,14 @@ std::optional<std::string> distortionUndetermined(const CalibrationResult& resul
 // The principal-point parameters the policy may hold: those free and not kept free by request.
 CameraParameterSet droppablePrincipalPoint(const CalibrationOptions& options) {
   CameraParameterSet droppable;
-  for (CameraParameter p : {CameraParameter::kCx, CameraParameter::kCy}) {
-    if (!options.held.has(p) && !options.kept_free.has(p)) droppable.add(p);
+  for (CameraParameter p : kAllCameraParameters) {
+    if (groupOf(p) == ParameterGroup::kPrincipalPoint && !options.held.has(p) && !options.kept_free.has(p)) droppable.add(p);
   }
   return droppable;
 }
 
 bool distortionDroppable(const CalibrationOptions& options) {
-  return options.model == CalibrationModel::kJoint && !options.kept_free.has(CameraParameter::kQ1) &&
-         !options.kept_free.has(CameraParameter::kQ2) && !options.kept_free.has(CameraParameter::kQ3);
+  return options.model == CalibrationModel::kJoint && (options.kept_free.bits & parametersIn(ParameterGroup::kDistortion).bits) == 0;
 }
 
 CalibrationOptions holding(CalibrationOptions options, CameraParameterSet more) {

@@ -17,33 +17,35 @@ constexpr double kResidualBeyondNoise = 3.0;
 
 }  // namespace
 
-double standardErrorOf(const CalibrationResult& result, const std::string& name) {
+double standardErrorOf(const CalibrationResult& result, CameraParameter parameter) {
   for (std::size_t a = 0; a < result.parameters.size(); ++a) {
-    if (result.parameters[a] == name) return result.standard_errors[static_cast<Eigen::Index>(a)];
+    if (result.parameters[a] == parameter) return result.standard_errors[static_cast<Eigen::Index>(a)];
   }
   return 0.0;
 }
 
 CalibrationQuality assessCalibration(const CalibrationResult& r) {
   CalibrationQuality q;
-  for (const char* name : {"f_mm", "cx_mm", "cy_mm", "q1"}) {
-    if (std::find(r.parameters.begin(), r.parameters.end(), name) == r.parameters.end()) q.held.push_back(name);
+  // Held: the focal length, principal point and first distortion term that were not fitted (q2
+  // and q3 are extra terms, never expected).
+  for (CameraParameter p : {CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy, CameraParameter::kQ1}) {
+    if (std::find(r.parameters.begin(), r.parameters.end(), p) == r.parameters.end()) q.held.push_back(parameterName(p));
   }
   const CameraModel& c = r.camera;
   const double corner_mm = 0.5 * std::hypot(c.width_px, c.height_px) * c.pitch_mm;
   for (std::size_t a = 0; a < r.parameters.size(); ++a) {
     const double se = r.standard_errors[static_cast<Eigen::Index>(a)];
-    const std::string& name = r.parameters[a];
-    if (name == "q1") {
+    const CameraParameter p = r.parameters[a];
+    if (p == CameraParameter::kQ1) {
       q.standard_errors_px.push_back({"q1_at_corner", se * corner_mm * corner_mm * corner_mm / c.pitch_mm});
-    } else if (name == "f_mm" || name == "cx_mm" || name == "cy_mm") {
-      q.standard_errors_px.push_back({name.substr(0, name.size() - 3), se / c.pitch_mm});  // "f", "cx", "cy": in px
+    } else if (groupOf(p) != ParameterGroup::kDistortion) {
+      q.standard_errors_px.push_back({kCameraParameters[indexOf(p)].short_name, se / c.pitch_mm});  // "f", "cx", "cy": in px
     }
     for (std::size_t b = a + 1; b < r.parameters.size(); ++b) {
       const double rho = std::abs(r.correlations(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)));
       if (rho > q.largest_correlation) {
         q.largest_correlation = rho;
-        q.most_correlated = r.parameters[a] + "/" + r.parameters[b];
+        q.most_correlated = std::string(parameterName(r.parameters[a])) + "/" + parameterName(r.parameters[b]);
       }
     }
   }

@@ -224,7 +224,7 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   result.beta_max_deg = beta * kRadToDeg;
   const std::vector<CalibrationFrame> frames = selectStars(input_frames, nominal, options, beta);
   const std::vector<int> free = freeParameters(options);
-  for (int p : free) result.parameters.push_back(parameterName(static_cast<CameraParameter>(p)));
+  for (int p : free) result.parameters.push_back(static_cast<CameraParameter>(p));
   result.frames = static_cast<int>(frames.size());
   for (const auto& f : frames) {
     result.stars += static_cast<int>(f.stars.size());

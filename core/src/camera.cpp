@@ -10,22 +10,17 @@
 
 namespace starcal {
 
-const char* parameterName(CameraParameter p) {
-  switch (p) {
-    case CameraParameter::kFocal: return "f_mm";
-    case CameraParameter::kCx: return "cx_mm";
-    case CameraParameter::kCy: return "cy_mm";
-    case CameraParameter::kQ1: return "q1";
-    case CameraParameter::kQ2: return "q2";
-    case CameraParameter::kQ3: return "q3";
-  }
-  return "?";
+const char* parameterName(CameraParameter p) { return kCameraParameters[indexOf(p)].name; }
+
+std::vector<std::string> parameterNames(const std::vector<CameraParameter>& parameters) {
+  std::vector<std::string> names;
+  for (CameraParameter p : parameters) names.emplace_back(parameterName(p));
+  return names;
 }
 
 std::optional<CameraParameter> parameterFromName(const std::string& name) {
-  static constexpr const char* kShortNames[kCameraParameterCount] = {"f", "cx", "cy", "q1", "q2", "q3"};
-  for (CameraParameter p : kAllCameraParameters) {
-    if (name == kShortNames[indexOf(p)] || name == parameterName(p)) return p;
+  for (const CameraParameterInfo& info : kCameraParameters) {
+    if (name == info.short_name || name == info.name) return info.parameter;
   }
   return std::nullopt;
 }
@@ -34,7 +29,11 @@ CameraParameterSet parameterSetFromNames(const std::vector<std::string>& names) 
   CameraParameterSet set;
   for (const std::string& name : names) {
     const auto parameter = parameterFromName(name);
-    if (!parameter) throw UsageError("'" + name + "' is not a camera parameter (f, cx, cy, q1, q2, q3)");
+    if (!parameter) {
+      std::string known;
+      for (const CameraParameterInfo& info : kCameraParameters) known += (known.empty() ? "" : ", ") + std::string(info.short_name);
+      throw UsageError("'" + name + "' is not a camera parameter (" + known + ")");
+    }
     set.add(*parameter);
   }
   return set;

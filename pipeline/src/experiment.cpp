@@ -61,7 +61,7 @@ std::vector<TableRow::ParameterCheck> parameterChecks(const std::vector<Calibrat
   std::vector<TableRow::ParameterCheck> checks;
   if (fits.size() < 2) return checks;
   for (std::size_t a = 0; a < fits.front().parameters.size(); ++a) {
-    TableRow::ParameterCheck check{fits.front().parameters[a], 0.0, 0.0};
+    TableRow::ParameterCheck check{parameterName(fits.front().parameters[a]), 0.0, 0.0};
     std::vector<double> values;
     for (const auto& fit : fits) {
       const auto index = static_cast<Eigen::Index>(a);

@@ -15,11 +15,11 @@
 #include "starcal/wcs.hpp"
 
 namespace starcal {
-namespace {
-
 double msSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
+
+namespace {
 
 bool isImageExtension(std::string ext) {
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
@@ -108,19 +108,18 @@ LoadedImage loadedFromCounts(Image16 counts) {
 SimulatedFrame simulateFrame(const FrameStages& stages, const Attitude& attitude, std::uint64_t seed,
                              const SimulationOptions& options) {
   SimulatedFrame frame;
-  auto start = std::chrono::steady_clock::now();
+  StageClock clock;
   RenderedFrame rendered = renderFrame(stages.sensor, stages.catalog, attitude, seed, options.render);
   const LoadedImage counts = loadedFromCounts(countsFromFrame(rendered));
   frame.truth = std::move(rendered.truth);
-  frame.times.render_or_load_ms = msSince(start);
-  start = std::chrono::steady_clock::now();
+  frame.times.render_or_load_ms = clock.lap();
   frame.spots = stages.detect(counts);
-  frame.times.detect_ms = msSince(start);
+  frame.times.detect_ms = clock.lap();
   if (!options.identify) return frame;
   if (options.perturbation) perturbSpots(frame.spots, *options.perturbation, options.perturbation_seed);
-  start = std::chrono::steady_clock::now();
+  clock.lap();  // the clutter is the evaluation's, not the identifier's time
   frame.identification = stages.identifyStars(frame.spots);
-  frame.times.identify_ms = msSince(start);
+  frame.times.identify_ms = clock.lap();
   return frame;
 }
 

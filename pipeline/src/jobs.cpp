@@ -251,8 +251,7 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
   campaign.perturbation = perturbation;
   const auto build_start = std::chrono::steady_clock::now();
   const PatternDatabase& database = databases.at(0);
-  campaign.database_build_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - build_start).count();
+  campaign.database_build_ms = msSince(build_start);
   campaign.database_patterns = database.size();
   campaign.database_megabytes = database.memoryBytes() / 1e6;
   const auto attitudes = randomAttitudes(frames, seed);

@@ -114,7 +114,10 @@ void checkMatches(const Identification& id, const ReferenceSolve& reference, con
 
 std::string describeCalibration(const CalibrationResult& result) {
   std::string text;
-  for (const auto& name : result.parameters) text += (text.empty() ? "" : ",") + name;
+  for (CameraParameter p : result.parameters) {
+    if (!text.empty()) text += ",";
+    text += parameterName(p);
+  }
   if (!result.note.empty()) text += " (" + result.note + ")";
   return text;
 }
@@ -150,7 +153,7 @@ RealFrameCheck checkFrame(const FrameInput& input, const StarCatalog& catalog, D
                                                     CentroidMethod::kGaussianFit, options.focal_tolerance);
   const auto start = std::chrono::steady_clock::now();
   const FrameStages::Solution result = stages.solve(image);
-  check.detect_identify_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  check.detect_identify_ms = msSince(start);
   const Identification& id = result.identification;
   *identification = id;
   if (!options.sidecar_dir.empty()) writeSidecars(options.sidecar_dir, input.image_path, result);

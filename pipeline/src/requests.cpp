@@ -9,6 +9,7 @@
 #include "starcal/files.hpp"
 #include "starcal/frames.hpp"
 #include "starcal/json_io.hpp"
+#include "starcal/run.hpp"
 #include "starcal/run_folder.hpp"
 
 namespace starcal {
@@ -51,6 +52,27 @@ void requireFileOut(const std::string& path, const std::string& option) {
   if (!path.empty() && std::filesystem::is_directory(path, error)) {
     throw InputError(path + ": " + option + " is a folder; it names the file to write");
   }
+}
+
+void RunOptions::validate() const {
+  if (simulate()) requireWithin(frames, 1, kMostFramesInCampaign, "--frames");
+  requireCentroidMethod(method);
+  if (!simulate()) {
+    requireWithin(100.0 * focal_tolerance, 100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance, "--focal-tolerance");
+  }
+  requireEpoch(epoch_year);
+  if (!(shard.index >= 1 && shard.index <= shard.count)) throw UsageError("--shard: " + shard.label() + " is not K/N with 1 <= K <= N");
+  if (resume && force) throw UsageError("--resume keeps a run's frames and --force removes them: give one");
+}
+
+void MergeRequest::validate() const {
+  if (shards.empty()) throw UsageError("merge: give the shard folders");
+  if (out.empty()) throw UsageError("merge: give --out");
+}
+
+RunResult mergeRequested(const MergeRequest& request) {
+  request.validate();
+  return mergeShards(request.shards, request.out, request.catalog, request.force, request.calibration, request.allow_disagreement);
 }
 
 void RenderRequest::validate() const {

@@ -21,10 +21,6 @@
 namespace starcal {
 namespace run_steps {
 
-double msSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-}
-
 double processCpuSeconds() { return static_cast<double>(std::clock()) / CLOCKS_PER_SEC; }
 
 bool exists(const std::string& path) {
@@ -93,23 +89,21 @@ LoadedImage renderAndWrite(const RunContext& c, const Attitude& attitude, FrameR
 void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, FrameRecord& record) {
   if (c.options.resume && resumeFrame(c, record)) return;
   const std::string stem = stemIn(c, record);
-  auto start = std::chrono::steady_clock::now();
+  StageClock clock;
   const LoadedImage image =
       c.options.simulate() ? renderAndWrite(c, *attitude, record) : loadFrameFor(record.image, c.sensor);
-  record.times.render_or_load_ms = msSince(start);
-  start = std::chrono::steady_clock::now();
+  record.times.render_or_load_ms = clock.lap();
   record.spots = c.stages.detect(image);
   record.spots.image = fileName(record.image);
   writeJsonFile(stem + ".spots.json", toJson(record.spots), Durability::kLater);
-  record.times.detect_ms = msSince(start);
-  start = std::chrono::steady_clock::now();
+  record.times.detect_ms = clock.lap();
   record.id = c.stages.identifyStars(record.spots);
   record.id.spots_file = fileName(stem) + ".spots.json";
   // A .wcs describes an image file: a rendered frame that is not saved gets none (its fit, a
   // least-squares SIP polynomial, was half of such a frame's cost).
   const bool image_exists = !c.options.simulate() || isSaved(c.options, record.index);
   writeIdentificationFiles(stem, record.id, image_exists, Durability::kLater);
-  record.times.identify_ms = msSince(start);
+  record.times.identify_ms = clock.lap();
   record.processed = true;
 }
 
@@ -374,6 +368,7 @@ const CalibrationResult* RunResult::joint() const {
 }
 
 RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
+  options.validate();
   if (options.simulate() && options.shard.end(options.frames) - options.shard.begin(options.frames) > kMostFramesInOneRun) {
     throw InputError("--frames " + std::to_string(options.frames) + " in " + std::to_string(options.shard.count) +
                      " shard(s) is more than " + std::to_string(kMostFramesInOneRun) + " frames in one; split it with --shard K/N, N >= " +

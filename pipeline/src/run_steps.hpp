@@ -14,7 +14,6 @@
 
 namespace starcal::run_steps {
 
-double msSince(std::chrono::steady_clock::time_point start);
 double processCpuSeconds();  // this process's CPU time so far
 bool exists(const std::string& path);
 // Reads a complete frame's sidecars from `dir`: false when one is missing or unreadable.

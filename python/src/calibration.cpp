@@ -122,7 +122,7 @@ std::shared_ptr<Calibration> calibrate(const std::vector<SolutionPtr>& solutions
 
 py::dict byParameter(const CalibrationResult& result, const Eigen::VectorXd& values) {
   py::dict out;
-  for (std::size_t a = 0; a < result.parameters.size(); ++a) out[py::str(result.parameters[a])] = values[static_cast<Eigen::Index>(a)];
+  for (std::size_t a = 0; a < result.parameters.size(); ++a) out[py::str(parameterName(result.parameters[a]))] = values[static_cast<Eigen::Index>(a)];
   return out;
 }
 
@@ -190,7 +190,7 @@ JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q
       .def_property_readonly(
           "pitch_known", [](Self c) { return c.result.camera.pitch_known; },
           "False when the camera was known by its field of view alone: the mm values then rest on an assumed 0.005 mm pitch.")
-      .def_property_readonly("parameters", [](Self c) { return c.result.parameters; }, "The fitted parameters' names, in order.")
+      .def_property_readonly("parameters", [](Self c) { return parameterNames(c.result.parameters); }, "The fitted parameters' names, in order.")
       .def_property_readonly("values", [](Self c) { return byParameter(c.result, c.result.values); }, "Fitted value of each parameter.")
       .def_property_readonly(
           "standard_errors", [](Self c) { return byParameter(c.result, c.result.standard_errors); },

@@ -234,18 +234,18 @@ std::string recommendedCalibration(const RunResult& run) {
   // pitch was given (otherwise they would be those of an assumed 5 um).
   s << "</p>\n<table class=\"recommended\"><tr><th>parameter</th><th>px</th>" << (c.pitch_known ? "<th>mm</th>" : "") << "</tr>\n";
   const CameraInPixels px = cameraInPixels(c);
-  const auto row = [&](const char* label, const std::string& name, double value_px, double value_mm) {
-    const double se_mm = standardErrorOf(*joint, name);
-    const bool held = std::find(joint->parameters.begin(), joint->parameters.end(), name) == joint->parameters.end();
+  const auto row = [&](const char* label, CameraParameter parameter, double value_px, double value_mm) {
+    const double se_mm = standardErrorOf(*joint, parameter);
+    const bool held = std::find(joint->parameters.begin(), joint->parameters.end(), parameter) == joint->parameters.end();
     s << "<tr><td style=\"text-align:left\">" << label << "</td><td>"
       << (held ? fixed(value_px, 2) + " px (held)" : valueWithError(value_px, se_mm / pitch, 2, "px")) << "</td>";
     if (c.pitch_known) s << "<td>" << (held ? fixed(value_mm, 5) + " mm (held)" : valueWithError(value_mm, se_mm, 5, "mm")) << "</td>";
     s << "</tr>\n";
   };
-  row("focal length f", "f_mm", px.focal_px, c.focal_mm);
+  row("focal length f", CameraParameter::kFocal, px.focal_px, c.focal_mm);
   const char* where = c.pitch_known ? " (image pixels; mm from the detector centre)" : " (image pixels, (0, 0) the top-left pixel's centre)";
-  row(("principal point x" + std::string(where)).c_str(), "cx_mm", px.principal_x_px, c.cx_mm);
-  row(("principal point y" + std::string(where)).c_str(), "cy_mm", px.principal_y_px, c.cy_mm);
+  row(("principal point x" + std::string(where)).c_str(), CameraParameter::kCx, px.principal_x_px, c.cx_mm);
+  row(("principal point y" + std::string(where)).c_str(), CameraParameter::kCy, px.principal_y_px, c.cy_mm);
   s << "</table>\n<p>Radial distortion: OpenCV's k1 = " << fixed(px.k1, 5) << " (normalised coordinates, whatever the pitch)";
   if (c.pitch_known) s << ", q1 = " << scientific(c.q1) << " mm<sup>&minus;2</sup>";
   for (const auto& [name, error_px] : quality.standard_errors_px) {
@@ -284,9 +284,9 @@ std::string residualPlots(const RunResult& run) {
 }
 
 // "value +- standard error" of a free parameter, or `held` when it was not fitted.
-std::string parameterText(const CalibrationResult& r, const std::string& name, bool scientific_value, const char* held) {
+std::string parameterText(const CalibrationResult& r, CameraParameter parameter, bool scientific_value, const char* held) {
   for (std::size_t a = 0; a < r.parameters.size(); ++a) {
-    if (r.parameters[a] != name) continue;
+    if (r.parameters[a] != parameter) continue;
     const auto index = static_cast<Eigen::Index>(a);
     return (scientific_value ? scientific(r.values[index]) : fixed(r.values[index], 5)) + " &plusmn; " +
            scientific(r.standard_errors[index]);
@@ -302,8 +302,8 @@ std::string calibrationRow(const CalibrationOutcome& outcome, bool with_truth, c
   const CalibrationResult& r = *outcome.result;
   std::ostringstream s;
   s << "<tr><td>" << escapeHtml(name) << "</td><td>" << r.stars << "</td><td>" << r.frames << "</td><td>" << r.pairs << "</td><td>"
-    << parameterText(r, "f_mm", false, "fixed") << "</td><td>" << parameterText(r, "cx_mm", false, "fixed") << "</td><td>"
-    << parameterText(r, "cy_mm", false, "fixed") << "</td><td>" << parameterText(r, "q1", true, "0 (fixed)") << "</td><td>"
+    << parameterText(r, CameraParameter::kFocal, false, "fixed") << "</td><td>" << parameterText(r, CameraParameter::kCx, false, "fixed") << "</td><td>"
+    << parameterText(r, CameraParameter::kCy, false, "fixed") << "</td><td>" << parameterText(r, CameraParameter::kQ1, true, "0 (fixed)") << "</td><td>"
     << fixed(r.rms_before_arcsec, 2) << " / " << fixed(r.rms_after_arcsec, 2) << "</td>";
   if (with_truth) {
     s << "<td>" << fixed((r.camera.focal_mm - truth.focal_mm) * 1e3, 3) << "</td><td>" << fixed((r.camera.cx_mm - truth.cx_mm) * 1e3, 2)
@@ -322,7 +322,7 @@ std::string focalErrorPlot(const RunResult& run) {
     if (!calibrations[k].result) continue;
     const CalibrationResult& r = *calibrations[k].result;
     errors.push_back({double(k), std::abs(r.camera.focal_mm - run.sensor.truth.focal_mm) * 1e3});
-    bars.push_back(standardErrorOf(r, "f_mm") * 1e3);
+    bars.push_back(standardErrorOf(r, CameraParameter::kFocal) * 1e3);
   }
   if (errors.empty()) return "";
   SvgPlot plot("|Focal length error| vs truth, and the standard error", "fit (model / selection, as in the table)",
@@ -386,7 +386,7 @@ std::string table2Section(const RunResult& run) {
     }
     const double f = outcome.result->camera.focal_mm;
     s << "<td>" << outcome.result->pairs << "</td><td>" << fixed(f - sensor.nominal.focal_mm, 4) << "</td><td>"
-      << fixed(f - sensor.truth.focal_mm, 5) << "</td><td>" << fixed(standardErrorOf(*outcome.result, "f_mm"), 5) << "</td><td>"
+      << fixed(f - sensor.truth.focal_mm, 5) << "</td><td>" << fixed(standardErrorOf(*outcome.result, CameraParameter::kFocal), 5) << "</td><td>"
       << paper_df << "</td><td>" << paper_accuracy << "</td></tr>\n";
   }
   s << "</table>\n";

@@ -71,7 +71,7 @@ TEST(Calibrate, AHeldDistortionTermKeepsTheNominalValueAndTheFitUsesIt) {
   options.held.add(CameraParameter::kQ1);
   const CalibrationResult r = calibrate(syntheticFrames(truth, 20, 15, 0.0, 3), nominal, options);
   EXPECT_EQ(r.camera.q1, 1e-4);
-  EXPECT_EQ(std::count(r.parameters.begin(), r.parameters.end(), "q1"), 0);
+  EXPECT_EQ(std::count(r.parameters.begin(), r.parameters.end(), CameraParameter::kQ1), 0);
   EXPECT_NEAR(r.camera.focal_mm, 44.43, 1e-7);  // exact only because the held q1 is the true one
   // The paper's model has no distortion term: its q is 0 whatever the nominal camera says.
   options.model = CalibrationModel::kPaper;
@@ -235,8 +235,8 @@ TEST(Calibrate, KeepingPairValuesOrNotGivesTheSameResultToTheBit) {
   const CalibrationResult passes = calibrate(frames, kNominal, none_kept);
   EXPECT_EQ(kept.iterations, passes.iterations);
   for (Eigen::Index a = 0; a < kept.values.size(); ++a) {
-    EXPECT_EQ(kept.values[a], passes.values[a]) << kept.parameters[a];
-    EXPECT_EQ(kept.standard_errors[a], passes.standard_errors[a]) << kept.parameters[a];
+    EXPECT_EQ(kept.values[a], passes.values[a]) << parameterName(kept.parameters[a]);
+    EXPECT_EQ(kept.standard_errors[a], passes.standard_errors[a]) << parameterName(kept.parameters[a]);
   }
   EXPECT_EQ(kept.rms_after_arcsec, passes.rms_after_arcsec);
   ASSERT_EQ(kept.outliers.size(), passes.outliers.size());

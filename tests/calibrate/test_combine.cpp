@@ -36,8 +36,8 @@ TEST(CombineCalibrations, FourPartsAgreeWithOneFitOverAllFramesToAHundredthOfThe
   const CalibrationResult combined = combineCalibrations(parts);
   ASSERT_EQ(combined.parameters, whole.parameters);
   for (Eigen::Index a = 0; a < whole.values.size(); ++a) {
-    EXPECT_LT(std::abs(combined.values[a] - whole.values[a]), 0.01 * whole.standard_errors[a]) << whole.parameters[a];
-    EXPECT_NEAR(combined.standard_errors[a] / whole.standard_errors[a], 1.0, 0.1) << whole.parameters[a];
+    EXPECT_LT(std::abs(combined.values[a] - whole.values[a]), 0.01 * whole.standard_errors[a]) << parameterName(whole.parameters[a]);
+    EXPECT_NEAR(combined.standard_errors[a] / whole.standard_errors[a], 1.0, 0.1) << parameterName(whole.parameters[a]);
   }
   EXPECT_EQ(combined.frames, whole.frames);
   EXPECT_EQ(combined.stars, whole.stars);
@@ -105,7 +105,7 @@ TEST(CombineCalibrations, HonestPartsAgreeAndAPartMovedByTenStandardErrorsIsFoun
 TEST(CombineCalibrations, TheChiSquareProbabilityIsTheChiSquareDistributions) {
   // Two degrees of freedom: P(chi-square > x) = exp(-x / 2); one: erfc(sqrt(x / 2)).
   CalibrationResult part;
-  part.parameters = {"f_mm", "q1"};
+  part.parameters = {CameraParameter::kFocal, CameraParameter::kQ1};
   part.values = Eigen::Vector2d(0.0, 0.0);
   part.standard_errors = Eigen::Vector2d(1.0, 1.0);
   part.correlations = Eigen::Matrix2d::Identity();

@@ -271,55 +271,14 @@ TEST_F(Reliability, AFifoAmongTheImagesNeverBlocks) {
   EXPECT_TRUE(fs::exists(path("out/frame_0001.id.json"))) << run.output;
 }
 
-// A frame of a camera whose focal length lies outside the tolerance the identifier was given is
-// refused, never solved with a camera outside the tolerance (the nominal focal length 15 % long:
-// the truth 13 % short of it, beyond the 10 % rendered runs allow).
-TEST_F(Reliability, ACameraOutsideTheToleranceIsNeverReportedAsSolved) {
-  writeLongSensor("long.json", 1.15);
-  const Outcome run = starcal("run --quiet --frames 50 --seed 1007 --save-frames none --sensor " + path("long.json") + " --out " + path("run"));
-  ASSERT_TRUE(run.exit_code == 0 || run.exit_code == 4) << run.output;
-  const Json summary = readJsonFile(path("run/summary.json"));
-  EXPECT_EQ(summary["identification"]["frames_with_any_wrong_match"], 0) << summary["identification"].dump();
-  for (int i = 0; i < 50; ++i) {
-    char name[32];
-    std::snprintf(name, sizeof name, "run/frame_%04d.id.json", i);
-    const Json id = readJsonFile(path(name));
-    if (id["status"] != "solved") continue;
-    EXPECT_LE(std::abs(id["focal_scale"].get<double>() - 1.0), 0.10) << name;
-  }
-}
-
-// Frame 878 of a 1000-frame run whose nominal focal length is 14 % long (the truth 10.5 % short
-// of it, the tolerance 10 %): its fit stopped at a focal scale of 0.906, inside the tolerance,
-// held there by matches that only a camera inside it makes (residual 1.05 px, wrong matches).
-TEST_F(Reliability, AFitHeldInsideTheToleranceByItsOwnMatchesIsRefused) {
-  const auto [run, id] = oneFrameWithLongSensor(1.14, 1000, 878);
-  EXPECT_EQ(id["status"], "failed") << run.output;
-}
-
-// Frame 837 of the same run: its fit stopped at a focal scale of 0.906 with a distortion bent the
-// wrong way (q1 -7.7e-4 against the true +5e-4), 54 of 142 predicted stars matched, 3 of them
-// wrong. Grown outwards with wide windows, more stars fit the true camera, beyond the tolerance:
-// the frame is refused, and the reason names the focal length it fits.
-TEST_F(Reliability, AFitThatMoreStarsPullBeyondTheToleranceIsRefusedAndTheReasonNamesTheFocalLength) {
+// Through the binary, what the identification regressions (tests/identify/test_regressions.cpp)
+// check in process: frame 837 of a run whose nominal focal length is 14 % long is refused, and
+// the frame's file says which focal length it fits.
+TEST_F(Reliability, ARunsFrameBeyondTheToleranceIsRefusedNamingTheFocalLengthItFits) {
   const auto [run, id] = oneFrameWithLongSensor(1.14, 1000, 837);
   EXPECT_EQ(id["status"], "failed") << run.output;
   EXPECT_EQ(id.value("failure", ""), "focal_beyond_tolerance") << id.dump();
-  EXPECT_NE(id.value("reason", "").find("one fits 44.4"), std::string::npos) << id.dump();  // the true 44.43 mm
-}
-
-// Frame 2163 of 10 000 with the nominal focal length 11 % long (the truth 8 % short of it, inside
-// the tolerance): the first fit matched the inner 27 of 60 predicted stars with the focal length
-// and the distortion traded against each other (q1 2.3e-5 against the true 5e-4, residual 0.77 px,
-// the attitude 0.2 deg off, 2 wrong matches). Grown outwards it is the true camera, every star right.
-TEST_F(Reliability, AFitThatStopsShortOfTheFrameIsGrownOutwardsToTheTrueCamera) {
-  const auto [run, id] = oneFrameWithLongSensor(1.11, 10000, 2163);
-  const Json summary = readJsonFile(path("run/summary.json"));
-  EXPECT_EQ(summary["identification"]["frames_with_any_wrong_match"], 0) << run.output;
-  ASSERT_EQ(id["status"], "solved") << run.output;
-  EXPECT_GE(id["matches"].size(), 50u);
-  EXPECT_LT(id["residual_rms_px"].get<double>(), 0.1);
-  EXPECT_NEAR(id["camera_estimate"]["focal_mm"].get<double>(), 44.43, 0.05);
+  EXPECT_NE(id.value("reason", "").find("one fits 44.4"), std::string::npos) << id.dump();
 }
 
 // SIGTERM (as SIGINT) ends every command with exit 130: a batch finishes its frames in hand and

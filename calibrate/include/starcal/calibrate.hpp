@@ -82,7 +82,7 @@ struct CalibrationResult {
   StarSelection selection = StarSelection::kAll;
   double beta_max_deg = 0.0;
   CameraModel camera;                    // the estimate (starts from the nominal camera)
-  std::vector<std::string> parameters;   // names of the free parameters, in order
+  std::vector<CameraParameter> parameters;  // the free parameters, in the order of values
   Eigen::VectorXd values, standard_errors;
   std::string standard_errors_method;  // how the standard errors account for pairs sharing stars
   int covariance_negative_eigenvalues = 0;  // set to zero in the sandwich covariance (0: none)
@@ -169,8 +169,8 @@ struct CalibrationQuality {
   std::vector<std::string> warnings;
 };
 CalibrationQuality assessCalibration(const CalibrationResult& result);
-// The standard error of a free parameter by name ("f_mm", "cx_mm", "cy_mm", "q1"); 0 when held.
-double standardErrorOf(const CalibrationResult& result, const std::string& name);
+// The standard error of a parameter; 0 when it was held.
+double standardErrorOf(const CalibrationResult& result, CameraParameter parameter);
 nlohmann::json toJson(const CalibrationQuality& quality);
 // "quality: good; standard errors f_mm 0.15 px (0.8 um), ...; largest correlation 0.41 (f_mm/q1);
 // held: cx_mm", then one "WARNING: ..." line per warning, each line starting with `indent`.

@@ -51,16 +51,37 @@ std::string describeInPixels(const CameraModel& camera);
 
 // The camera's calibratable parameters, named: one layout for every fit of them (the calibration's
 // parameter vector is in this order; the identifier's fit puts the same parameters after its
-// three rotation angles). A new distortion term is added here, in parameterValue/setParameter and
-// in the model's functions below.
+// three rotation angles). A new distortion term is added here, in kCameraParameters, in
+// parameterValue/setParameter and in the model's functions below.
 enum class CameraParameter : int { kFocal = 0, kCx, kCy, kQ1, kQ2, kQ3 };
 inline constexpr int kCameraParameterCount = 6;
 inline constexpr CameraParameter kAllCameraParameters[kCameraParameterCount] = {
     CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy,
     CameraParameter::kQ1,    CameraParameter::kQ2, CameraParameter::kQ3};
 inline constexpr int indexOf(CameraParameter p) { return static_cast<int>(p); }
+
+// What a calibration frees or holds together, as COLMAP declares each camera model's focal,
+// principal-point and extra (distortion) parameters: the policy drops the principal point as a
+// group, then distortion terms from the highest, and the quality judges each group in its units.
+enum class ParameterGroup : int { kFocal, kPrincipalPoint, kDistortion };
+struct CameraParameterInfo {
+  CameraParameter parameter;
+  const char* name;        // in the JSON outputs: "f_mm"
+  const char* short_name;  // on the command line and in Python: "f"
+  ParameterGroup group;
+};
+inline constexpr CameraParameterInfo kCameraParameters[kCameraParameterCount] = {
+    {CameraParameter::kFocal, "f_mm", "f", ParameterGroup::kFocal},
+    {CameraParameter::kCx, "cx_mm", "cx", ParameterGroup::kPrincipalPoint},
+    {CameraParameter::kCy, "cy_mm", "cy", ParameterGroup::kPrincipalPoint},
+    {CameraParameter::kQ1, "q1", "q1", ParameterGroup::kDistortion},
+    {CameraParameter::kQ2, "q2", "q2", ParameterGroup::kDistortion},
+    {CameraParameter::kQ3, "q3", "q3", ParameterGroup::kDistortion}};
+inline constexpr ParameterGroup groupOf(CameraParameter p) { return kCameraParameters[indexOf(p)].group; }
 // "f_mm", "cx_mm", "cy_mm", "q1", "q2", "q3": the names of the JSON outputs.
 const char* parameterName(CameraParameter p);
+// The names of `parameters`, in order (a calibration's parameter_order).
+std::vector<std::string> parameterNames(const std::vector<CameraParameter>& parameters);
 // "f", "cx", "cy", "q1", "q2", "q3" (and the JSON names): empty for anything else.
 std::optional<CameraParameter> parameterFromName(const std::string& name);
 double parameterValue(const CameraModel& camera, CameraParameter p);
@@ -80,7 +101,15 @@ struct CameraParameterSet {
   }
   bool empty() const { return bits == 0; }
 };
-inline constexpr CameraParameterSet kPrincipalPoint{(1u << 1) | (1u << 2)};
+// The parameters of one group.
+inline constexpr CameraParameterSet parametersIn(ParameterGroup group) {
+  CameraParameterSet set;
+  for (const CameraParameterInfo& info : kCameraParameters) {
+    if (info.group == group) set.bits |= 1u << indexOf(info.parameter);
+  }
+  return set;
+}
+inline constexpr CameraParameterSet kPrincipalPoint = parametersIn(ParameterGroup::kPrincipalPoint);
 // {"cx", "cy"} -> the camera parameters named; throws UsageError for an unknown name.
 CameraParameterSet parameterSetFromNames(const std::vector<std::string>& names);
 // "a,b,c" -> {"a", "b", "c"} (empty items dropped): how the CLI and Python give parameter lists.

@@ -1,6 +1,7 @@
 #pragma once
 // The per-frame path, written once: render (or load) -> detect -> identify, and the batch runner
 // that takes many frames through it (threads, skip a bad frame and report it, stop on request).
+#include <chrono>
 #include <cmath>
 #include <functional>
 #include <map>
@@ -21,6 +22,25 @@
 #include "starcal/types.hpp"
 
 namespace starcal {
+
+// Milliseconds of wall clock since `start`.
+double msSince(std::chrono::steady_clock::time_point start);
+
+// The one clock of a frame's stages: each lap() ends the stage in hand and begins the next, so
+// that the stages' times add up to the frame's.
+class StageClock {
+ public:
+  StageClock() : last_(std::chrono::steady_clock::now()) {}
+  double lap() {
+    const auto now = std::chrono::steady_clock::now();
+    const double ms = std::chrono::duration<double, std::milli>(now - last_).count();
+    last_ = now;
+    return ms;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point last_;
+};
 
 // Wall-clock milliseconds of each stage of one frame.
 struct StageTimes {

@@ -14,6 +14,7 @@
 
 #include "starcal/calibrations.hpp"
 #include "starcal/catalog.hpp"
+#include "starcal/deep_catalog.hpp"
 #include "starcal/detect_eval.hpp"
 #include "starcal/frame_table.hpp"
 #include "starcal/frames.hpp"
@@ -63,6 +64,9 @@ struct RunOptions {
   std::optional<SaveFrames> save_frames;  // default: every frame up to 100 frames, else the first
   Shard shard;
   bool simulate() const { return from_images.empty(); }
+  // The run's rules, naming the option (UsageError): frames, method, focal tolerance, epoch and
+  // shard in their ranges, --resume and --force apart. runPipeline checks them first.
+  void validate() const;
   SaveFrames framesToSave() const { return save_frames.value_or(frames <= 100 ? SaveFrames::kAll : SaveFrames::kFirst); }
 };
 
@@ -189,5 +193,16 @@ inline constexpr int kRefitFramesAtMost = 10000;
 // (disagreesBeyondChance), unless allow_disagreement, which makes those calibrations weak.
 RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::string& out, const std::string& catalog, bool force,
                       MergeCalibration calibration = MergeCalibration::kAutomatic, bool allow_disagreement = false);
+// The same as one request, as `starcal merge` is given it.
+struct MergeRequest {
+  std::vector<std::string> shards;
+  std::string out;
+  std::string catalog = kAutomaticCatalog;  // the one the shards name
+  bool force = false;
+  MergeCalibration calibration = MergeCalibration::kAutomatic;
+  bool allow_disagreement = false;
+  void validate() const;  // shards and out given (UsageError)
+};
+RunResult mergeRequested(const MergeRequest& request);
 
 }  // namespace starcal
