@@ -14,6 +14,7 @@
 #include "starcal/parallel.hpp"
 #include "starcal/run.hpp"
 #include "starcal/run_folder.hpp"
+#include "starcal/run_record.hpp"
 #include "starcal/wcs.hpp"
 
 namespace starcal {
@@ -101,12 +102,12 @@ void refuseMixedInputs(const std::vector<std::string>& files, const std::vector<
   refuseMixedCameras(files, ids, hint);
   std::map<std::string, std::size_t> folders;  // folder -> first file in it
   for (std::size_t k = 0; k < files.size(); ++k) folders.try_emplace(parentDirectory(files[k]), k);
-  std::optional<std::pair<std::size_t, nlohmann::json>> first_run;
+  std::optional<std::pair<std::size_t, nlohmann::json>> first_run;  // its run.json, as a record
   for (const auto& [folder, k] : folders) {
     const std::string record = joinPath(folder, "run.json");
     std::error_code error;
     if (!std::filesystem::exists(record, error)) continue;
-    const nlohmann::json run = readJsonFile(record);
+    const nlohmann::json run = toJson(loadRunRecord(record));
     if (!first_run) {
       first_run.emplace(k, run);
       continue;
@@ -128,11 +129,10 @@ void refuseUnfinishedOrOtherCatalog(const std::vector<std::string>& files, const
     const std::string record = joinPath(folder, "run.json");
     std::error_code error;
     if (checksum.empty() || !std::filesystem::is_regular_file(record, error)) continue;
-    const nlohmann::json run = readJsonFile(record);
-    if (run.contains("catalog_checksum") && run["catalog_checksum"] != checksum) {
-      throw InputError(folder + ": identified with another catalog (" + run.value("catalog", "?") + ", checksum " +
-                       run["catalog_checksum"].get<std::string>() + ") than " + catalog_path + " (checksum " + checksum +
-                       "); give that catalog with --catalog");
+    const RunRecord run = loadRunRecord(record);
+    if (run.catalog_checksum && *run.catalog_checksum != checksum) {
+      throw InputError(folder + ": identified with another catalog (" + run.catalog + ", checksum " + *run.catalog_checksum +
+                       ") than " + catalog_path + " (checksum " + checksum + "); give that catalog with --catalog");
     }
   }
 }
@@ -184,12 +184,17 @@ CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& i
   }
   refuseUnfinishedOrOtherCatalog(id_files, job.catalog_path);
   if (!job.allow_mixed) refuseMixedInputs(id_files, ids);
+  return calibrateIdentifications(ids, id_files, sensor.nominal, catalog, job.options);
+}
+
+CalibrationResult calibrateIdentifications(const std::vector<Identification>& ids, const std::vector<std::string>& labels,
+                                           const CameraModel& nominal, const StarCatalog& catalog, const CalibrationOptions& options) {
   // Nothing to fit: said as such, whatever the model, with the frames' own reasons.
   if (!ids.empty() && std::none_of(ids.begin(), ids.end(), [](const Identification& id) { return id.solved; })) {
     constexpr std::size_t kNamed = 3;
     std::string named;
     for (std::size_t i = 0; i < ids.size() && i < kNamed; ++i) {
-      named += (i ? "; " : "") + id_files[i] + ": " + (ids[i].reason.empty() ? "not identified" : ids[i].reason);
+      named += (i ? "; " : "") + labels[i] + ": " + (ids[i].reason.empty() ? "not identified" : ids[i].reason);
     }
     if (ids.size() > kNamed) named += "; and " + std::to_string(ids.size() - kNamed) + " more";
     throw NoSolutionError("no frame was identified in " + std::to_string(ids.size()) +
@@ -197,10 +202,9 @@ CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& i
   }
   try {
     // The policy of run and eval-real: the same identifications give the same calibration.
-    return calibrateWithPolicy(calibrationFrames(ids, catalog), sensor.nominal, job.options);
+    return calibrateWithPolicy(calibrationFrames(ids, catalog), nominal, options);
   } catch (const NoSolutionError& error) {
-    const std::string inputs =
-        id_files.size() == 1 ? id_files[0] : id_files[0] + " and " + std::to_string(id_files.size() - 1) + " more";
+    const std::string inputs = labels.size() == 1 ? labels[0] : labels[0] + " and " + std::to_string(labels.size() - 1) + " more";
     throw NoSolutionError(inputs + ": " + error.what());
   }
 }

@@ -16,6 +16,7 @@
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
 #include "starcal/run_folder.hpp"
+#include "starcal/run_record.hpp"
 #include "starcal/wcs.hpp"
 
 #include "run_steps.hpp"
@@ -29,7 +30,7 @@ using namespace run_steps;
 // One folder of `starcal merge`: a complete shard of a run.
 struct ShardFolder {
   std::string dir;
-  nlohmann::json identity;  // its run.json without "shard"
+  RunRecord record;  // its run.json without the shard
   Shard shard;
   bool complete = false;  // its summary.json is written (the last file a run writes)
   std::string summaryPath() const { return joinPath(dir, "summary.json"); }
@@ -40,12 +41,10 @@ ShardFolder readShardFolder(const std::string& dir) {
   if (!exists(record)) {
     throw InputError(dir + ": not started or killed while starting (it holds no run.json): rerun it (the same line with --resume)");
   }
-  ShardFolder folder{dir, readJsonFile(record), {}, {}};
-  if (!folder.identity.contains("shard") || !folder.identity["shard"].is_string()) {
-    throw InputError(dir + ": not a shard (its run.json records no --shard K/N)");
-  }
-  folder.shard = shardFromString(folder.identity["shard"].get<std::string>());
-  folder.identity.erase("shard");
+  ShardFolder folder{dir, loadRunRecord(record), {}, {}};
+  if (!folder.record.shard) throw InputError(dir + ": not a shard (its run.json records no --shard K/N)");
+  folder.shard = *folder.record.shard;
+  folder.record.shard.reset();
   folder.complete = exists(folder.summaryPath());
   return folder;
 }
@@ -79,7 +78,7 @@ std::vector<ShardFolder> shardsOfOneRun(const std::vector<std::string>& dirs) {
       throw InputError(folder.dir + ": shard " + folder.shard.label() + " is of a run in " + std::to_string(count) +
                        " shards, not " + std::to_string(folder.shard.count));
     }
-    if (const std::string difference = firstDifference(shards.front().identity, folder.identity); !difference.empty()) {
+    if (const std::string difference = firstDifference(toJson(shards.front().record), toJson(folder.record)); !difference.empty()) {
       throw InputError(folder.dir + ": not a shard of the same run as " + shards.front().dir + " (" + difference + ")");
     }
     const ShardFolder*& slot = by_index[folder.shard.index - 1];
@@ -94,32 +93,29 @@ std::vector<ShardFolder> shardsOfOneRun(const std::vector<std::string>& dirs) {
 
 // The options of the run the shards belong to, from their run.json.
 RunOptions optionsOfShards(const ShardFolder& first, const std::string& out, const std::string& catalog, bool force) {
-  const nlohmann::json& identity = first.identity;
+  const RunRecord& record = first.record;
   RunOptions options;
-  options.sensor = sensorFromOwnJson(identity.at("sensor_contents"), joinPath(first.dir, "run.json"));
-  options.sensor_label = identity.at("sensor").get<std::string>();
+  options.sensor = sensorFromOwnJson(record.sensor_contents, joinPath(first.dir, "run.json"));
+  options.sensor_label = record.sensor_label;
   // "auto": the catalog the shards name.
-  const std::string named = identity.at("catalog").get<std::string>();
+  const std::string& named = record.catalog;
   options.catalog = catalog != kAutomaticCatalog ? resolvedCatalogChoice(catalog, options.sensor.nominal)
                     : named == kDeepCatalog       ? std::string(kDeepCatalog)
                                                   : defaultCatalogPath();
   if (catalogRecordName(options.catalog) != named ||
-      (identity.contains("catalog_checksum") && identity.at("catalog_checksum") != catalogRecordChecksum(options.catalog))) {
-    throw InputError(catalog + ": the shards were made with another catalog (" + identity.at("catalog").get<std::string>() +
-                     ", checksum " + identity.value("catalog_checksum", "not recorded") + ")");
+      (record.catalog_checksum && *record.catalog_checksum != catalogRecordChecksum(options.catalog))) {
+    throw InputError(catalog + ": the shards were made with another catalog (" + named + ", checksum " +
+                     record.catalog_checksum.value_or("not recorded") + ")");
   }
-  options.method = identity.at("centroid_method").get<std::string>();
-  if (identity.contains("from_images")) {
-    options.from_images = identity.at("from_images").get<std::string>();
-    options.focal_tolerance = identity.at("focal_tolerance").get<double>();
-    if (identity.contains("image_size")) {
-      const auto& size = identity.at("image_size");
-      options.image_size = ImageSize{size.at(0).get<int>(), size.at(1).get<int>()};
-    }
+  options.method = record.centroid_method;
+  if (!record.rendered()) {
+    options.from_images = record.from_images;
+    options.focal_tolerance = record.focal_tolerance;
+    options.image_size = record.image_size;
   } else {
-    options.frames = identity.at("frames").get<int>();
-    options.seed = identity.at("seed").get<std::uint64_t>();
-    options.save_frames = saveFramesFromString(identity.at("save_frames").get<std::string>());
+    options.frames = record.frames;
+    options.seed = record.seed;
+    options.save_frames = record.save_frames;
   }
   options.out = out;
   options.force = force;
@@ -377,7 +373,7 @@ void combineShards(const std::vector<ShardFolder>& shards, const RunOptions& opt
   }
   summary.calibrations_combined_from_shards = static_cast<int>(shards.size());
   result.timings.calibrate_s = msSince(calibrate_start) / 1000;
-  result.folder = claimRunFolder(options, shards.front().identity, plannedOutputs({}, options.simulate()));
+  result.folder = claimRunFolder(options, toJson(shards.front().record), plannedOutputs({}, options.simulate()));
   writeFrameTable(joinPath(options.out, kFrameTableFile), result.frame_table);
   if (result.simulate) combineTruthChecks(results, table_begins, result);
   result.frame_table.clear();  // written; its checks are moved out
@@ -406,7 +402,7 @@ RunResult mergeShards(const std::vector<std::string>& shard_dirs, const std::str
   BatchOutcome batch;
   for (const auto& folder : shards) readShardFrames(folder, options, images, result.frames, batch.errors);
   batch.not_begun.assign(result.frames.size(), 0);
-  result.folder = claimRunFolder(options, shards.front().identity, plannedOutputs({}, options.simulate()));
+  result.folder = claimRunFolder(options, toJson(shards.front().record), plannedOutputs({}, options.simulate()));
   calibrateAndSummarise(options, batch, result);
   return result;
 }

@@ -14,6 +14,7 @@
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
 #include "starcal/run_folder.hpp"
+#include "starcal/run_record.hpp"
 #include "starcal/wcs.hpp"
 
 #include "run_steps.hpp"
@@ -109,28 +110,7 @@ void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, 
 
 // What makes a run the run it is (not resume or force): stored as run.json in its folder, so
 // that a later --resume or rerun can tell whether the folder is its own.
-nlohmann::json runIdentity(const RunOptions& options) {
-  nlohmann::json identity;
-  identity["sensor"] = options.sensor_label;
-  identity["sensor_contents"] = toJson(options.sensor);
-  identity["catalog"] = catalogRecordName(options.catalog);  // the CSV's file name, or "deep"
-  // By content too: another catalog under the same name must not share a folder.
-  identity["catalog_checksum"] = catalogRecordChecksum(options.catalog);
-  identity["centroid_method"] = options.method;
-  if (options.epoch_year) identity["epoch_year"] = *options.epoch_year;
-  if (options.simulate()) {
-    identity["frames"] = options.frames;
-    identity["seed"] = options.seed;
-    identity["pointing"] = options.pointing ? toJson(*options.pointing) : nlohmann::json();
-  } else {
-    identity["from_images"] = options.from_images;
-    identity["focal_tolerance"] = options.focal_tolerance;
-    if (options.image_size) identity["image_size"] = {options.image_size->width_px, options.image_size->height_px};
-  }
-  if (options.simulate()) identity["save_frames"] = toString(options.framesToSave());
-  if (options.shard.count > 1) identity["shard"] = options.shard.label();
-  return identity;
-}
+nlohmann::json runIdentity(const RunOptions& options) { return toJson(runRecordOf(options)); }
 
 // Every file a run (or a merge, without frames) may write in its folder: its manifest, recorded
 // before any is written.

@@ -107,13 +107,16 @@ std::shared_ptr<Calibration> calibrate(const std::vector<SolutionPtr>& solutions
   if (!allow_mixed) refuseMixedCameras(solutions);
   const auto catalog = commonCatalog(solutions);
   std::vector<Identification> identifications;
-  for (const SolutionPtr& solution : solutions) identifications.push_back(solution->identification);
+  std::vector<std::string> labels;
+  for (std::size_t k = 0; k < solutions.size(); ++k) {
+    identifications.push_back(solutions[k]->identification);
+    labels.push_back(label(k));
+  }
   auto calibration = std::make_shared<Calibration>();
   {
     const py::gil_scoped_release released;
-    // The policy of every command (calibrateIdentificationFiles): the same identifications give
-    // the same calibration.
-    calibration->result = calibrateWithPolicy(calibrationFrames(identifications, catalog->stars), nominal, options);
+    // What `starcal calibrate` does with the same identifications read from files.
+    calibration->result = calibrateIdentifications(identifications, labels, nominal, catalog->stars, options);
   }
   return calibration;
 }

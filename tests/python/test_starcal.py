@@ -774,7 +774,8 @@ def test_calibrate_skips_unsolved_frames_and_raises_no_solution_when_none_is_lef
     unsolved = starcal.identify(np.zeros(0, dtype=[("x_px", "f8"), ("y_px", "f8")]), camera)
     with pytest.raises(starcal.NoSolutionError) as error:
         starcal.calibrate([unsolved])
-    assert isinstance(error.value, RuntimeError) and "pairs" in str(error.value)
+    assert isinstance(error.value, RuntimeError)
+    assert "no frame was identified in 1 frame(s), so there is nothing to calibrate: solutions[0]: " in str(error.value)
     solutions = solve_group("cedar_507px")
     assert starcal.calibrate(solutions + [unsolved]).to_json() == starcal.calibrate(solutions).to_json()
 

@@ -65,6 +65,12 @@ struct CalibrateJob {
 // The identification files named, a folder standing for every <frame>.id.json in it (sorted): a
 // whole run's folder can be calibrated without listing 100 000 files on a command line.
 std::vector<std::string> identificationFiles(const std::vector<std::string>& files_or_folders);
+// The calibration of identifications in memory, each named by labels[k] (its file, or Python's
+// "solutions[k]"), with the policy of every command (calibrateWithPolicy): refused
+// (NoSolutionError) when none was identified, naming the first three and their reasons; a fit
+// the data do not determine names the inputs. Every door calibrates through it.
+CalibrationResult calibrateIdentifications(const std::vector<Identification>& ids, const std::vector<std::string>& labels,
+                                           const CameraModel& nominal, const StarCatalog& catalog, const CalibrationOptions& options);
 CalibrationResult calibrateIdentificationFiles(const std::vector<std::string>& id_files, const Sensor& sensor,
                                                const StarCatalog& catalog, const CalibrateJob& job);
 // The camera the identifications were made with, as a sensor of geometry alone; empty when the
