@@ -1,6 +1,7 @@
 #include "cli_common.hpp"
 
 #include <algorithm>
+#include <iterator>
 #include <cmath>
 #include <cstdlib>
 #include <cstdio>
@@ -55,7 +56,7 @@ void addCameraOptions(CLI::App& app, CameraChoice& camera, const std::string& se
 }
 
 CLI::Option* addMethodOption(CLI::App& app, std::string& method) {
-  return app.add_option("--method", method, "Centroid method")->check(CLI::IsMember({"cog", "iwcog", "gauss"}))->capture_default_str();
+  return app.add_option("--method", method, "Centroid method")->check(CLI::IsMember(std::vector<std::string>(std::begin(kCentroidMethodNames), std::end(kCentroidMethodNames))))->capture_default_str();
 }
 
 CLI::Validator fieldOfViewValidator() {

@@ -24,14 +24,14 @@ void RunCommand::add(CLI::App& parent) {
   auto* seed = app->add_option("--seed", options.seed, "Random seed")->check(seedValidator())->capture_default_str();
   auto* fixed = app->add_option("--pointing", pointing, "Fixed pointing RA,DEC,ROLL (deg) instead of random attitudes")
                     ->check(pointingValidator());
-  app->add_option("--method", options.method, "Centroid method")->check(CLI::IsMember({"cog", "iwcog", "gauss"}))->capture_default_str();
+  addMethodOption(*app, options.method);
   app->add_option("--out", options.out, "Output folder")->capture_default_str();
   // Rendering options mean nothing for photographs: refused rather than silently ignored.
   app->add_option("--from-images", options.from_images, "Run detect -> identify -> calibrate on the images in this folder")
       ->excludes(frames)->excludes(seed)->excludes(fixed);
   app->add_option("--focal-tolerance", focal_tolerance_percent, "--from-images: how far (%) the nominal focal length may be off")
       ->check(CLI::Range(100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance))->capture_default_str();
-  app->add_option("--epoch", options.epoch_year, kEpochHelp)->check(CLI::Range(1900.0, 2200.0));
+  app->add_option("--epoch", options.epoch_year, kEpochHelp)->check(CLI::Range(kEarliestEpochYear, kLatestEpochYear));
   app->add_option("--save-frames", save_frames, "Rendered frames written as images: all, first or none (default all up to 100 frames, else first)")
       ->check(CLI::IsMember({"all", "first", "none"}))->excludes(app->get_option("--from-images"));
   app->add_option("--shard", shard, "Do only the K-th of N disjoint ranges of the frames (K/N, K from 1); combine with 'starcal merge'")

@@ -35,7 +35,7 @@ starcal_test(identify_tests identify/test_identify.cpp identify/test_narrow_fiel
              identify/test_regressions.cpp)
 # The regressions are frames of campaigns, simulated again through the per-frame path.
 target_link_libraries(identify_tests PRIVATE starcal_pipeline)
-starcal_test(calibrate_tests calibrate/test_calibrate.cpp calibrate/test_selection.cpp calibrate/test_combine.cpp)
+starcal_test(calibrate_tests calibrate/test_calibrate.cpp calibrate/test_frame_passes.cpp calibrate/test_combine.cpp)
 
 # The report in a real browser (needs Debian's chromium; skipped with a message without it).
 add_test(NAME Report.RendersInHeadlessChromium

@@ -6,12 +6,12 @@
 
 #include <Eigen/Core>
 
-#include "selection.hpp"
+#include "frame_passes.hpp"
 #include "starcal/calibrate.hpp"
 
 namespace starcal::calib {
 
-using selection::OctaveHistogram;
+using frame_passes::OctaveHistogram;
 
 // Every pair's angle error (arcsec) of one frame, in pair order, from its star directions: row
 // by row over coordinate arrays, so that the compiler vectorises the pairs, with the few pairs

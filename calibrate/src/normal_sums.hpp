@@ -6,13 +6,13 @@
 #include <vector>
 
 #include "pair_model.hpp"
-#include "selection.hpp"
+#include "frame_passes.hpp"
 #include "starcal/calibrate.hpp"
 
 namespace starcal::calib {
 
-using selection::FrameRange;
-using selection::MedianWindow;
+using frame_passes::FrameRange;
+using frame_passes::MedianWindow;
 
 // The normal equations of the pairs of some frames, J^T W J and J^T W r, and where their median
 // |residual| is (when it is where it was expected).

@@ -11,9 +11,9 @@
 
 namespace starcal::calib {
 
-using selection::kthSmallest;
-using selection::kthSmallestKept;
-using selection::overChunks;
+using frame_passes::kthSmallest;
+using frame_passes::kthSmallestKept;
+using frame_passes::overChunks;
 
 namespace {
 
@@ -189,9 +189,9 @@ PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_sc
   const double outlier_threshold = std::max(5.0 * typical, 1.0);
   for (std::size_t c = 0; c < parts.size(); ++c) {
     out.rms_arcsec += parts[c].errors.sum_of_squares;
-    std::size_t f = c * selection::kFramesPerChunk, offset = 0;
+    std::size_t f = c * frame_passes::kFramesPerChunk, offset = 0;
     if (keep) {
-      for (; f < std::min(frames_.size(), (c + 1) * selection::kFramesPerChunk); ++f) {
+      for (; f < std::min(frames_.size(), (c + 1) * frame_passes::kFramesPerChunk); ++f) {
         addFrameOutliers(frames_[f], kept[c].data() + offset, outlier_threshold, out.outliers);
         offset += frames_[f].stars.size() * (frames_[f].stars.size() - 1) / 2;
       }

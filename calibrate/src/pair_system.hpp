@@ -8,12 +8,12 @@
 #include <vector>
 
 #include "pair_model.hpp"
-#include "selection.hpp"
+#include "frame_passes.hpp"
 #include "starcal/calibrate.hpp"
 
 namespace starcal::calib {
 
-using selection::FrameRange;
+using frame_passes::FrameRange;
 
 // The pair equations of one calibration: every in-frame pair of the selected stars.
 class PairSystem {

@@ -37,8 +37,7 @@ void requireOneOf(const std::string& value, const char* const (&names)[N], const
 }
 
 void requireCentroidMethod(const std::string& method) {
-  static constexpr const char* kMethods[] = {"cog", "iwcog", "gauss"};
-  requireOneOf(method, kMethods, "--method");
+  requireOneOf(method, kCentroidMethodNames, "--method");
 }
 
 void requireEpoch(const std::optional<double>& epoch_year) {

@@ -263,7 +263,7 @@ detect/solve of the array give the CLI's spots, except for a colour file, whose 
 says it came from 8-bit data: pass ``max_value=255`` (``2**bits - 1``) with it, or pass the path.
 Raises ValueError for a missing, unreadable or corrupt file.
 )doc");
-  module.def("detect", &detect, py::arg("image"), py::arg("camera") = py::none(), py::kw_only(), py::arg("method") = "gauss",
+  module.def("detect", &detect, py::arg("image"), py::arg("camera") = py::none(), py::kw_only(), py::arg("method") = toString(DetectOptions{}.method),
              py::arg("threshold_sigma") = DetectOptions{}.threshold_sigma, py::arg("max_value") = py::none(),
              py::arg("name") = py::none(), R"doc(
 Finds the star spots of a frame, as ``starcal detect`` does.
@@ -291,7 +291,7 @@ pattern database for later calls. Returns a Solution (not solved, with the reaso
 do not identify it). The GIL is released while identifying.
 )doc");
   module.def("solve", &solve, py::arg("image"), py::arg("camera"), py::kw_only(), py::arg("tolerance") = kDefaultFocalTolerance,
-             py::arg("method") = "gauss", py::arg("threshold_sigma") = DetectOptions{}.threshold_sigma,
+             py::arg("method") = toString(DetectOptions{}.method), py::arg("threshold_sigma") = DetectOptions{}.threshold_sigma,
              py::arg("max_value") = py::none(), py::arg("name") = py::none(), py::arg("catalog") = py::none(), R"doc(
 detect then identify, one frame from its pixels to its stars: the per-frame path of
 ``starcal run --from-images`` and of ``detect`` + ``identify``, with the same results. Arguments as

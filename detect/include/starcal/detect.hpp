@@ -14,6 +14,8 @@ enum class CentroidMethod {
   kGaussianFit,       // "gauss": pixel-integrated 2-D Gaussian least squares (default)
 };
 std::string toString(CentroidMethod method);
+// The methods' names, as the CLI's --method and Python's method= take them.
+inline constexpr const char* kCentroidMethodNames[] = {"cog", "iwcog", "gauss"};
 // Throws InputError for an unknown name.
 CentroidMethod centroidMethodFromString(const std::string& name);
 

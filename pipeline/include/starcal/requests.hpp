@@ -55,7 +55,7 @@ struct DetectRequest {
   // Detection needs no camera; one given checks the images' size, and a sensor's detector section
   // (rendered frames) gives its gain, saturation and PSF width.
   CameraChoice camera;
-  std::string method = "gauss";
+  std::string method = toString(DetectOptions{}.method);
   double threshold_sigma = DetectOptions{}.threshold_sigma;
   void validate() const;
 };
@@ -91,7 +91,7 @@ std::string calibrationText(const CalibrationResult& result);
 struct EvalDetectRequest {
   std::string sensor = defaultSensorPath();
   std::string catalog = kAutomaticCatalog;
-  std::string method = "gauss";
+  std::string method = toString(DetectOptions{}.method);
   std::string out;  // the report as JSON, when given
   int frames = 200;
   std::uint64_t seed = 1;

@@ -51,7 +51,7 @@ struct RunOptions {
   int frames = 100;
   std::uint64_t seed = 1;
   std::optional<Attitude> pointing;  // fixed pointing; random attitudes otherwise
-  std::string method = "gauss";
+  std::string method = toString(DetectOptions{}.method);
   std::string out = "starcal-out";
   std::string from_images;        // detect -> identify -> calibrate on these images instead of rendering
   // A folder of several cameras (sizes): this run takes only the images of this size, one camera.

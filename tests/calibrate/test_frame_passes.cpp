@@ -5,9 +5,9 @@
 #include <algorithm>
 #include <random>
 
-#include "../../calibrate/src/selection.hpp"
+#include "../../calibrate/src/frame_passes.hpp"
 
-namespace starcal::selection {
+namespace starcal::frame_passes {
 namespace {
 
 double kthByNthElement(const std::vector<std::vector<double>>& parts, std::size_t k) {
@@ -67,4 +67,4 @@ TEST(Selection, PassesOverValuesGiveTheSameKthAsKeepingThem) {
 }
 
 }  // namespace
-}  // namespace starcal::selection
+}  // namespace starcal::frame_passes

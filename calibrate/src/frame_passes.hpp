@@ -9,7 +9,7 @@
 
 #include "starcal/parallel.hpp"
 
-namespace starcal::selection {
+namespace starcal::frame_passes {
 
 // The frames are worked through in fixed chunks of consecutive frames, the unit of work the
 // threads share. Chunks are fixed by frame index, not by thread, and combined in order, so no
@@ -188,4 +188,4 @@ inline double kthSmallestKept(const std::vector<std::vector<double>>& parts, std
   }, octaves, kCollectAtMost);
 }
 
-}  // namespace starcal::selection
+}  // namespace starcal::frame_passes
