@@ -1,6 +1,7 @@
 #include "starcal/typed_values.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 
 #include "starcal/error.hpp"
@@ -19,6 +20,17 @@ double positiveNumberFromText(const std::string& text, const std::string& option
   const bool positive = !text.empty() && end == text.c_str() + text.size() && std::isfinite(value) && value > 0.0;
   if (!positive) throw InputError(option + ": '" + text + "' must be a positive number (" + unit + ")");
   return value;
+}
+
+void requireWithin(double value, double lowest, double highest, const std::string& option, const std::string& unit) {
+  if (value >= lowest && value <= highest) return;
+  const auto text = [](double number) {
+    char formatted[32];
+    std::snprintf(formatted, sizeof formatted, "%g", number);
+    return std::string(formatted);
+  };
+  throw UsageError(option + ": " + text(value) + " is not in [" + text(lowest) + ", " + text(highest) + "]" +
+                   (unit.empty() ? "" : " " + unit));
 }
 
 }  // namespace starcal

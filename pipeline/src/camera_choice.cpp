@@ -11,6 +11,7 @@
 #include "starcal/identify.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/run.hpp"
+#include "starcal/typed_values.hpp"
 
 namespace starcal {
 
@@ -31,12 +32,6 @@ std::string formatted(const char* format, double a, double b = 0.0) {
   return text;
 }
 
-void requireWithin(double value, double lowest, double highest, const char* option, const char* unit) {
-  if (!(value >= lowest && value <= highest)) {
-    throw UsageError(std::string(option) + ": " + formatted("%g", value) + " is not in [" + formatted("%g", lowest) + ", " +
-                     formatted("%g", highest) + "] " + unit);
-  }
-}
 
 }  // namespace
 

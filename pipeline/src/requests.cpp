@@ -11,21 +11,10 @@
 #include "starcal/json_io.hpp"
 #include "starcal/run.hpp"
 #include "starcal/run_folder.hpp"
+#include "starcal/typed_values.hpp"
 
 namespace starcal {
 namespace {
-
-std::string numberText(double value) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%g", value);
-  return text;
-}
-
-void requireWithin(double value, double lowest, double highest, const std::string& option) {
-  if (!(value >= lowest && value <= highest)) {
-    throw UsageError(option + ": " + numberText(value) + " is not in [" + numberText(lowest) + ", " + numberText(highest) + "]");
-  }
-}
 
 template <std::size_t N>
 void requireOneOf(const std::string& value, const char* const (&names)[N], const std::string& option) {

@@ -10,5 +10,8 @@ namespace starcal {
 std::uint64_t seedFromText(const std::string& text, const std::string& option);
 // A finite number > 0, its unit said in the message: "'-1' must be a positive number (mm)".
 double positiveNumberFromText(const std::string& text, const std::string& option, const std::string& unit);
+// A value in [lowest, highest], else UsageError "<option>: 0.1 is not in [0.5, 170] deg" (the
+// unit left out when empty).
+void requireWithin(double value, double lowest, double highest, const std::string& option, const std::string& unit = "");
 
 }  // namespace starcal
