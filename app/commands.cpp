@@ -34,7 +34,7 @@ std::optional<int> interruptedBatch(const char* command, const BatchOutcome& bat
 
 struct RenderCommand {
   RenderRequest request;
-  std::string pointing, format = request.format;
+  std::string pointing;
   bool no_hot_pixels = false, quiet = false;
   CLI::App* app = nullptr;
 
