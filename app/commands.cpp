@@ -141,8 +141,8 @@ struct CalibrateCommand {
     app->add_option("ids", request.id_files, "Identification files from 'starcal identify', or folders of them")->required();
     addCameraOptions(*app, request.camera, "Sensor JSON (its nominal camera is the starting point; default: the camera the files were identified with)");
     app->add_option("--catalog", request.catalog, kCatalogHelp)->capture_default_str();
-    app->add_option("--model", model, "paper: f, cx, cy (eqs. 1-6); joint: also q1 (q2, q3)")
-        ->check(CLI::IsMember({"paper", "joint"}))->capture_default_str();
+    app->add_option("--model", model, "paper: f, cx, cy (eqs. 1-6); joint: also distortion, in the camera's model; radial: q1 (q2, q3); brown_conrady: k1, p1, p2")
+        ->check(CLI::IsMember(std::vector<std::string>(std::begin(kCalibrationModelNames), std::end(kCalibrationModelNames))))->capture_default_str();
     app->add_option("--select", select, "Stars by incidence angle vs beta_max")
         ->check(CLI::IsMember({"case1", "case2", "case3", "all"}))->capture_default_str();
     app->add_option("--epsilon", options.epsilon_mm, "Tolerated equivalent focal error for beta_max (mm)")->check(positiveNumberValidator("--epsilon", "mm"))->capture_default_str();
@@ -150,15 +150,15 @@ struct CalibrateCommand {
     app->add_option("--distortion-terms", options.distortion_terms, "Joint model: radial terms q1..qN")->check(CLI::Range(1, kMostDistortionTerms))->capture_default_str();
     app->add_option("--out", request.out, "Calibrated camera JSON; an OpenCV YAML is written beside it")->capture_default_str();
     app->add_flag("--allow-mixed", request.allow_mixed, "Calibrate identifications of different cameras or runs together");
-    app->add_option("--hold", hold, "Parameters kept at their nominal values, comma-separated (cx, cy, q1, q2, q3)")
+    app->add_option("--hold", hold, "Parameters kept at their nominal values, comma-separated (cx, cy, q1..q3; k1..k6, p1, p2, s1..s4)")
         ->check(adjustableParametersValidator());
-    app->add_option("--free", free, "Parameters fitted whatever the data determine, comma-separated (cx, cy, q1, q2, q3)")
+    app->add_option("--free", free, "Parameters fitted whatever the data determine, comma-separated (as --hold)")
         ->check(adjustableParametersValidator());
   }
 
   int run() {
     CalibrationOptions& options = request.options;
-    options.model = calibrationModelFromString(model);
+    chooseModelByName(options, model);
     options.selection = starSelectionFromString(select);
     options.held = parameterSetFromNames(splitCommaList(hold));
     options.kept_free = parameterSetFromNames(splitCommaList(free));

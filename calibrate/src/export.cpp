@@ -29,6 +29,16 @@ CalibrationModel calibrationModelFromString(const std::string& name) {
   throw InputError("unknown calibration model '" + name + "' (use paper or joint)");
 }
 
+void chooseModelByName(CalibrationOptions& options, const std::string& name) {
+  if (const auto lens = distortionModelFromName(name)) {
+    options.model = CalibrationModel::kJoint;
+    options.distortion_model = lens;
+    return;
+  }
+  if (name != "paper" && name != "joint") throw InputError("unknown calibration model '" + name + "' (use paper, joint, radial or brown_conrady)");
+  options.model = calibrationModelFromString(name);
+}
+
 StarSelection starSelectionFromString(const std::string& name) {
   if (name == "case1") return StarSelection::kCase1;
   if (name == "case2") return StarSelection::kCase2;

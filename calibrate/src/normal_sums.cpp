@@ -11,7 +11,8 @@ namespace {
 // q_i = sum_j weight r_ij w_j of its pairs.
 class StarArrays {
  public:
-  StarArrays(const CalibrationFrame& frame, const std::vector<Measured>& m) : n_(m.size()), data_(12 * m.size(), 0.0) {
+  template <int N>
+  StarArrays(const CalibrationFrame& frame, const std::vector<Measured<N>>& m) : n_(m.size()), data_(12 * m.size(), 0.0) {
     for (std::size_t i = 0; i < n_; ++i) {
       for (int c = 0; c < 3; ++c) {
         data_[c * n_ + i] = m[i].w[c];
@@ -70,25 +71,26 @@ class StarArrays {
 // t_ab = sum_i w_i[b] J_i[a,:]; and sum weight r g = -sum_i J_i^T q_i, q_i = sum_j weight r_ij w_j.
 // Per pair only its residual is computed; the few pairs that the Huber weights down-weight are
 // taken out of the unit-weight normal matrix one by one.
-void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured>& m, double robust_scale, const MedianWindow& window,
-                     bool keep_values, NormalSums& sums) {
+template <int N>
+void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured<N>>& m, double robust_scale, const MedianWindow& window,
+                     bool keep_values, NormalSums<N>& sums) {
   const std::size_t n = m.size();
   Eigen::Matrix3d w_outer = Eigen::Matrix3d::Zero();
-  Eigen::Matrix<double, 6, 9> t = Eigen::Matrix<double, 6, 9>::Zero();  // column 3a+b: t_ab
-  Matrix6 self = Matrix6::Zero();                                      // sum e e^T
-  for (const Measured& star : m) {
+  Eigen::Matrix<double, N, 9> t = Eigen::Matrix<double, N, 9>::Zero();  // column 3a+b: t_ab
+  Matrix<N> self = Matrix<N>::Zero();                                  // sum e e^T
+  for (const Measured<N>& star : m) {
     w_outer.noalias() += star.w * star.w.transpose();
     for (int a = 0; a < 3; ++a) {
       for (int b = 0; b < 3; ++b) t.col(3 * a + b).noalias() += star.w[b] * star.jacobian.row(a).transpose();
     }
-    const Vector6 e = star.jacobian.transpose() * star.w;
+    const Vector<N> e = star.jacobian.transpose() * star.w;
     self.noalias() += e * e.transpose();
   }
   // The pair loops run over coordinate arrays, so that the compiler can vectorise them.
   StarArrays stars(frame, m);
   std::vector<double> residual(n), size(n), weighted(n), scratch(n);
   std::vector<std::size_t> beyond(n);       // the pairs of a row that the Huber weights bound
-  Matrix6 down_weighted = Matrix6::Zero();  // sum (1 - weight) g g^T
+  Matrix<N> down_weighted = Matrix<N>::Zero();  // sum (1 - weight) g g^T
   std::size_t below = 0;                    // a local: a counter in `sums` is a store per pair
   const double huber_limit = huberLimit(robust_scale);
   for (std::size_t i = 0; i < n; ++i) {
@@ -117,22 +119,28 @@ void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured>&
       const std::size_t j = beyond[d];
       const double weight = huberWeight(residual[j], robust_scale);
       weighted[j] = weight * residual[j];
-      const Vector6 g = -(m[i].jacobian.transpose() * m[j].w + m[j].jacobian.transpose() * m[i].w);
+      const Vector<N> g = -(m[i].jacobian.transpose() * m[j].w + m[j].jacobian.transpose() * m[i].w);
       down_weighted.noalias() += (1.0 - weight) * g * g.transpose();
     }
     stars.spreadWeighted(i, weighted);
   }
   sums.below_window += below;
-  Matrix6 cross = Matrix6::Zero();
+  Matrix<N> cross = Matrix<N>::Zero();
   for (int a = 0; a < 3; ++a) {
     for (int b = 0; b < 3; ++b) cross.noalias() += t.col(3 * a + b) * t.col(3 * b + a).transpose();
   }
-  Matrix6 normal = 0.5 * (cross + cross.transpose()) - 2.0 * self - down_weighted;
+  Matrix<N> normal = 0.5 * (cross + cross.transpose()) - 2.0 * self - down_weighted;
   for (std::size_t i = 0; i < n; ++i) {
     normal.noalias() += m[i].jacobian.transpose() * w_outer * m[i].jacobian;
     sums.rhs.noalias() -= m[i].jacobian.transpose() * stars.q(i);
   }
   sums.normal += normal;
 }
+
+// The models' layouts: the radial model's six slots, Brown-Conrady's fifteen.
+template void addFrameNormals<6>(const CalibrationFrame&, const std::vector<Measured<6>>&, double, const MedianWindow&, bool,
+                                 NormalSums<6>&);
+template void addFrameNormals<15>(const CalibrationFrame&, const std::vector<Measured<15>>&, double, const MedianWindow&, bool,
+                                  NormalSums<15>&);
 
 }  // namespace starcal::calib

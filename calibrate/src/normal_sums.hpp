@@ -16,9 +16,10 @@ using frame_passes::MedianWindow;
 
 // The normal equations of the pairs of some frames, J^T W J and J^T W r, and where their median
 // |residual| is (when it is where it was expected).
+template <int N>
 struct NormalSums {
-  Matrix6 normal = Matrix6::Zero();
-  Vector6 rhs = Vector6::Zero();
+  Matrix<N> normal = Matrix<N>::Zero();
+  Vector<N> rhs = Vector<N>::Zero();
   std::vector<double> in_window;  // the |residuals| inside the window where the median is expected
   std::size_t below_window = 0;
   std::vector<double> kept;  // every |residual|, when the pairs are few enough to keep
@@ -26,8 +27,9 @@ struct NormalSums {
 
 // One frame's pairs added to `sums`, Huber-weighted at robust_scale, with their |residuals| in
 // and below `window` (and all of them with keep_values); m holds its stars measured.
-void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured>& m, double robust_scale, const MedianWindow& window,
-                     bool keep_values, NormalSums& sums);
+template <int N>
+void addFrameNormals(const CalibrationFrame& frame, const std::vector<Measured<N>>& m, double robust_scale, const MedianWindow& window,
+                     bool keep_values, NormalSums<N>& sums);
 
 // Every in-frame pair's residual of frames [first, last), in order, from the star directions of
 // a linearisation (one per star, frame by frame).

@@ -1,5 +1,6 @@
 // The pair equations seen from outside: one pair's residual, a whole linearisation and the
 // angle errors, for tests and plots; each from the same code as the fit.
+#include <type_traits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -14,29 +15,48 @@ namespace starcal {
 using calib::forEachResidual;
 using calib::measure;
 using calib::PairSystem;
-using calib::PairTerm;
 using calib::pairAngleErrorArcsec;
 using calib::pairTerm;
 using calib::parametersOf;
-using calib::Vector6;
+
+namespace {
+
+// f(std::integral_constant<DistortionModel, M>{}) for the camera's model M.
+template <class F>
+auto forModelOf(const CameraModel& camera, const F& f) {
+  if (camera.distortion_model == DistortionModel::kBrownConrady) return f(std::integral_constant<DistortionModel, DistortionModel::kBrownConrady>{});
+  return f(std::integral_constant<DistortionModel, DistortionModel::kRadial>{});
+}
+
+}  // namespace
 
 PairResidual pairResidual(const CameraModel& camera, const CalibrationStar& a, const CalibrationStar& b) {
-  const PairTerm term = pairTerm(measure(camera, a), measure(camera, b), a.reference, b.reference);
-  return {term.residual, term.gradient};
+  return forModelOf(camera, [&](auto model) {
+    constexpr DistortionModel M = decltype(model)::value;
+    const auto term = pairTerm(measure<M>(camera, a), measure<M>(camera, b), a.reference, b.reference);
+    return PairResidual{term.residual, term.gradient};
+  });
 }
 
 PairLinearisation lineariseAllPairs(const std::vector<CalibrationFrame>& frames, const CameraModel& camera, double robust_scale) {
-  const PairSystem system(frames, camera, {0, 1, 2, 3, 4, 5});
-  const Vector6 theta = parametersOf(camera);
-  const PairSystem::Linearised linearised = system.linearise(theta, robust_scale);
-  PairLinearisation out{{}, linearised.rhs, linearised.normal};
-  forEachResidual(frames, linearised.directions, {0, frames.size()}, [&](double r) { out.residuals.push_back(r); });
-  return out;
+  return forModelOf(camera, [&](auto model) {
+    constexpr DistortionModel M = decltype(model)::value;
+    std::vector<int> every_slot(calib::kSlots<M>);
+    for (int k = 0; k < calib::kSlots<M>; ++k) every_slot[k] = k;
+    const PairSystem<M> system(frames, camera, every_slot);
+    const auto linearised = system.linearise(parametersOf<M>(camera), robust_scale);
+    PairLinearisation out{{}, linearised.rhs, linearised.normal};
+    forEachResidual(frames, linearised.directions, {0, frames.size()}, [&](double r) { out.residuals.push_back(r); });
+    return out;
+  });
 }
 
 double pairAngleRmsArcsec(const std::vector<CalibrationFrame>& frames, const CameraModel& camera) {
-  const PairSystem system(frames, camera, {});
-  return system.angleErrorRms(parametersOf(camera));
+  return forModelOf(camera, [&](auto model) {
+    constexpr DistortionModel M = decltype(model)::value;
+    const PairSystem<M> system(frames, camera, {});
+    return system.angleErrorRms(parametersOf<M>(camera));
+  });
 }
 
 std::vector<PairAngleError> pairAngleErrors(const std::vector<CalibrationFrame>& frames, const CameraModel& camera) {
@@ -46,7 +66,7 @@ std::vector<PairAngleError> pairAngleErrors(const std::vector<CalibrationFrame>&
     std::vector<Eigen::Vector3d> w;
     std::vector<double> radius;
     for (const auto& star : frame.stars) {
-      w.push_back(measure(camera, star).w);
+      w.push_back(forModelOf(camera, [&](auto model) { return measure<decltype(model)::value>(camera, star).w; }));
       radius.push_back((Eigen::Vector2d(star.x_px, star.y_px) - centre).norm());
     }
     for (std::size_t i = 0; i < w.size(); ++i) {

@@ -14,39 +14,54 @@
 
 namespace starcal::calib {
 
-using Vector6 = Eigen::Matrix<double, 6, 1>;
-using Matrix6 = Eigen::Matrix<double, 6, 6>;
-using Jacobian = Eigen::Matrix<double, 3, 6>;  // d w / d (f, cx, cy, q1, q2, q3)
+// A fit's parameters are its camera model's layout (parametersOfModel): N slots, six for the
+// radial model (f, cx, cy, q1, q2, q3), fifteen for Brown-Conrady. Everything below that sums
+// over pairs is written once for any N; only the measurement of a star depends on the model.
+template <DistortionModel M>
+inline constexpr int kSlots = static_cast<int>(parametersOfModel(M).size());
+template <int N>
+using Vector = Eigen::Matrix<double, N, 1>;
+template <int N>
+using Matrix = Eigen::Matrix<double, N, N>;
+using Vector6 = Vector<6>;
+using Matrix6 = Matrix<6>;
 
 // Measurement vector of one star (eq. 1, after removing the current distortion estimate) and
-// its exact derivatives, by implicit differentiation of distorted = ideal * factor(|ideal|^2).
+// its exact derivatives d w / d (the model's slots), by implicit differentiation of the model.
+template <int N>
 struct Measured {
   Eigen::Vector3d w;
-  Jacobian jacobian;
+  Eigen::Matrix<double, 3, N> jacobian;
 };
 
 inline Eigen::Vector2d distortedMm(const CameraModel& camera, const CalibrationStar& star) {
   return principalMmFromPixel(camera, {star.x_px, star.y_px});
 }
 
-// A star at ideal image-plane position p (mm from the principal point).
-inline Measured measureAt(const CameraModel& camera, const Eigen::Vector2d& p) {
+template <DistortionModel M>
+Measured<kSlots<M>> measureAt(const CameraModel& camera, const Eigen::Vector2d& p);
+
+// The radial model: a star at ideal image-plane position p (mm from the principal point),
+// distorted = ideal * factor(|ideal|^2).
+template <>
+inline Measured<6> measureAt<DistortionModel::kRadial>(const CameraModel& camera, const Eigen::Vector2d& p) {
   const double r2 = p.squaredNorm();
   const double factor = radialDistortionFactor(camera, r2);
   const double slope = camera.q1 + r2 * (2.0 * camera.q2 + 3.0 * r2 * camera.q3);
   const Eigen::Matrix2d a = factor * Eigen::Matrix2d::Identity() + 2.0 * slope * p * p.transpose();
   const Eigen::Matrix2d a_inv = a.inverse();
-  // dp/dc = -A^-1, dp/dq_k = -A^-1 p r^(2k).
+  // dp/dc = -A^-1 (its x column negated in a mirror image, whose x runs the other way), dp/dq_k = -A^-1 p r^(2k).
   Eigen::Matrix<double, 2, 6> dp = Eigen::Matrix<double, 2, 6>::Zero();
   dp.block<2, 2>(0, 1) = -a_inv;
+  if (camera.parity < 0) dp.col(1) = -dp.col(1);
   dp.col(3) = -a_inv * p * r2;
   dp.col(4) = -a_inv * p * r2 * r2;
   dp.col(5) = -a_inv * p * r2 * r2 * r2;
   const Eigen::Vector3d u(-p.x(), -p.y(), camera.focal_mm);
   const double norm = u.norm();
-  Measured m;
+  Measured<6> m;
   m.w = u / norm;
-  Jacobian du = Jacobian::Zero();
+  Eigen::Matrix<double, 3, 6> du = Eigen::Matrix<double, 3, 6>::Zero();
   du(2, 0) = 1.0;
   du.row(0) = -dp.row(0);
   du.row(1) = -dp.row(1);
@@ -55,8 +70,50 @@ inline Measured measureAt(const CameraModel& camera, const Eigen::Vector2d& p) {
   return m;
 }
 
-inline Measured measure(const CameraModel& camera, const CalibrationStar& star) {
-  return measureAt(camera, idealFromDistorted(camera, distortedMm(camera, star)));
+// Brown-Conrady: in normalised coordinates n = p / f the model g(n) equals the measured
+// distorted point d / f; so dn = G^-1 (d(d/f) - dg/dk dk), G = dg/dn, and w = (-n, 1) / |(-n, 1)|.
+template <>
+inline Measured<15> measureAt<DistortionModel::kBrownConrady>(const CameraModel& camera, const Eigen::Vector2d& p) {
+  const double f = camera.focal_mm;
+  const Eigen::Vector2d n = p / f;
+  const BrownConradyPoint at = brownConradyAt(camera.brown, n);
+  const Eigen::Matrix2d g_inv = at.jacobian.inverse();
+  const BrownConrady& d = camera.brown;
+  const double x = n.x(), y = n.y(), r2 = x * x + y * y, r4 = r2 * r2, r6 = r4 * r2;
+  const double denominator = 1.0 + r2 * (d.k4 + r2 * (d.k5 + r2 * d.k6));
+  const double ratio = (1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3))) / denominator;
+  // d(d/f)/dtheta minus dg/dtheta, slot by slot (kBrownConradyParameters' order).
+  Eigen::Matrix<double, 2, 15> rhs = Eigen::Matrix<double, 2, 15>::Zero();
+  rhs.col(0) = -at.distorted / f;
+  rhs(0, 1) = -camera.parity / f;
+  rhs(1, 2) = -1.0 / f;
+  rhs.col(3) = -n * r2 / denominator;                      // k1
+  rhs.col(4) = -n * r4 / denominator;                      // k2
+  rhs.col(5) = -Eigen::Vector2d(2.0 * x * y, r2 + 2.0 * y * y);  // p1
+  rhs.col(6) = -Eigen::Vector2d(r2 + 2.0 * x * x, 2.0 * x * y);  // p2
+  rhs.col(7) = -n * r6 / denominator;                      // k3
+  rhs.col(8) = n * ratio * r2 / denominator;               // k4
+  rhs.col(9) = n * ratio * r4 / denominator;               // k5
+  rhs.col(10) = n * ratio * r6 / denominator;              // k6
+  rhs.col(11) = -Eigen::Vector2d(r2, 0.0);                 // s1
+  rhs.col(12) = -Eigen::Vector2d(r4, 0.0);                 // s2
+  rhs.col(13) = -Eigen::Vector2d(0.0, r2);                 // s3
+  rhs.col(14) = -Eigen::Vector2d(0.0, r4);                 // s4
+  const Eigen::Matrix<double, 2, 15> dn = g_inv * rhs;
+  const Eigen::Vector3d u(-x, -y, 1.0);
+  const double norm = u.norm();
+  Measured<15> m;
+  m.w = u / norm;
+  Eigen::Matrix<double, 3, 15> du = Eigen::Matrix<double, 3, 15>::Zero();
+  du.row(0) = -dn.row(0);
+  du.row(1) = -dn.row(1);
+  m.jacobian = (Eigen::Matrix3d::Identity() - m.w * m.w.transpose()) / norm * du;
+  return m;
+}
+
+template <DistortionModel M>
+Measured<kSlots<M>> measure(const CameraModel& camera, const CalibrationStar& star) {
+  return measureAt<M>(camera, idealFromDistorted(camera, distortedMm(camera, star)));
 }
 
 // A pair's measured minus catalog angle (arcsec), from the sine and cosine of the difference:
@@ -110,11 +167,13 @@ inline double cosineResidual(const Eigen::Vector3d& vi, const Eigen::Vector3d& v
 
 // One pair's residual R_ij = v_i.v_j - w_i.w_j (eq. 4) and its gradient (eq. 5): what the solver
 // linearises, and what pairResidual() hands to tests.
+template <int N>
 struct PairTerm {
   double residual;
-  Vector6 gradient;
+  Vector<N> gradient;
 };
-inline PairTerm pairTerm(const Measured& a, const Measured& b, const Eigen::Vector3d& reference_a, const Eigen::Vector3d& reference_b) {
+template <int N>
+PairTerm<N> pairTerm(const Measured<N>& a, const Measured<N>& b, const Eigen::Vector3d& reference_a, const Eigen::Vector3d& reference_b) {
   return {cosineResidual(reference_a, reference_b, a.w, b.w), -(b.w.transpose() * a.jacobian + a.w.transpose() * b.jacobian).transpose()};
 }
 
@@ -125,16 +184,20 @@ inline double huberWeight(double residual, double robust_scale) { return kPairLo
 // Beyond this |r| a pair is down-weighted (huberWeight); none is without a robust scale.
 inline double huberLimit(double robust_scale) { return kPairLoss.limit(robust_scale); }
 
-// The fit's parameter vector theta, in CameraParameter order, and a camera set to one.
-inline Vector6 parametersOf(const CameraModel& camera) {
-  Vector6 theta;
-  for (CameraParameter p : kAllCameraParameters) theta[indexOf(p)] = parameterValue(camera, p);
+// The fit's parameter vector theta, in its model's layout, and a camera set to one.
+template <DistortionModel M>
+Vector<kSlots<M>> parametersOf(const CameraModel& camera) {
+  Vector<kSlots<M>> theta;
+  const auto layout = parametersOfModel(M);
+  for (int k = 0; k < kSlots<M>; ++k) theta[k] = parameterValue(camera, layout[k]);
   return theta;
 }
 
-inline CameraModel withParameters(const CameraModel& base, const Vector6& theta) {
+template <DistortionModel M>
+CameraModel withParameters(const CameraModel& base, const Vector<kSlots<M>>& theta) {
   CameraModel c = base;
-  for (CameraParameter p : kAllCameraParameters) setParameter(c, p, theta[indexOf(p)]);
+  const auto layout = parametersOfModel(M);
+  for (int k = 0; k < kSlots<M>; ++k) setParameter(c, layout[k], theta[k]);
   return c;
 }
 

@@ -18,37 +18,40 @@ using frame_passes::overChunks;
 namespace {
 
 // Every star of a frame measured, their distortion inverted together (several times faster).
-std::vector<Measured> measuredStars(const CameraModel& camera, const CalibrationFrame& frame) {
+template <DistortionModel M>
+std::vector<Measured<kSlots<M>>> measuredStars(const CameraModel& camera, const CalibrationFrame& frame) {
   const std::size_t n = frame.stars.size();
   std::vector<Eigen::Vector2d> distorted(n), ideal(n);
   for (std::size_t i = 0; i < n; ++i) distorted[i] = distortedMm(camera, frame.stars[i]);
   idealFromDistorted(camera, distorted.data(), ideal.data(), n);
-  std::vector<Measured> measured;
+  std::vector<Measured<kSlots<M>>> measured;
   measured.reserve(n);
-  for (std::size_t i = 0; i < n; ++i) measured.push_back(measureAt(camera, ideal[i]));
+  for (std::size_t i = 0; i < n; ++i) measured.push_back(measureAt<M>(camera, ideal[i]));
   return measured;
 }
 
 }  // namespace
 
-PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust_scale, double expected_median, bool keep_values) const {
-  const CameraModel camera = withParameters(nominal_, theta);
+template <DistortionModel M>
+typename PairSystem<M>::Linearised PairSystem<M>::linearise(const Theta& theta, double robust_scale, double expected_median,
+                                                             bool keep_values) const {
+  const CameraModel camera = withParameters<M>(nominal_, theta);
   const MedianWindow window = MedianWindow::around(expected_median, pairs_);
   const bool keep = keep_values && pairs_ <= keep_values_at_most_;
   Linearised out;
   out.directions.resize(frames_.size());
-  auto parts = overChunks<NormalSums>(frames_.size(), [&](FrameRange range) {
-    NormalSums sums;
+  auto parts = overChunks<NormalSums<N>>(frames_.size(), [&](FrameRange range) {
+    NormalSums<N> sums;
     if (keep) sums.kept.reserve(pairsIn(range));
     for (std::size_t f = range.first; f < range.last; ++f) {
-      const std::vector<Measured> measured = measuredStars(camera, frames_[f]);
+      const auto measured = measuredStars<M>(camera, frames_[f]);
       addFrameNormals(frames_[f], measured, robust_scale, window, keep, sums);
-      for (const Measured& star : measured) out.directions[f].push_back(star.w);
+      for (const auto& star : measured) out.directions[f].push_back(star.w);
     }
     return sums;
   });
-  Matrix6 normal = Matrix6::Zero();
-  Vector6 rhs = Vector6::Zero();
+  Matrix<N> normal = Matrix<N>::Zero();
+  Theta rhs = Theta::Zero();
   std::size_t below = 0;
   std::vector<double> in_window;
   for (auto& part : parts) {
@@ -70,7 +73,8 @@ PairSystem::Linearised PairSystem::linearise(const Vector6& theta, double robust
   return out;
 }
 
-double PairSystem::medianAbsoluteResidual(const Linearised& step) const {
+template <DistortionModel M>
+double PairSystem<M>::medianAbsoluteResidual(const Linearised& step) const {
   if (step.median_abs_residual) return *step.median_abs_residual;
   if (pairs_ == 0) return 0.0;
   if (!step.kept_abs_residuals.empty()) return kthSmallestKept(step.kept_abs_residuals, pairs_ / 2);
@@ -79,8 +83,9 @@ double PairSystem::medianAbsoluteResidual(const Linearised& step) const {
   });
 }
 
-Eigen::MatrixXd PairSystem::freeBlock(const Matrix6& lower) const {
-  const Matrix6 symmetric = lower.selfadjointView<Eigen::Lower>();
+template <DistortionModel M>
+Eigen::MatrixXd PairSystem<M>::freeBlock(const Matrix<N>& lower) const {
+  const Matrix<N> symmetric = lower.template selfadjointView<Eigen::Lower>();
   const int n_free = static_cast<int>(free_.size());
   Eigen::MatrixXd block(n_free, n_free);
   for (int a = 0; a < n_free; ++a) {
@@ -89,32 +94,35 @@ Eigen::MatrixXd PairSystem::freeBlock(const Matrix6& lower) const {
   return block;
 }
 
+template <DistortionModel M>
 template <class Visit>
-void PairSystem::forEachFrameAngleErrors(const CameraModel& camera, FrameRange range, const Visit& visit) const {
+void PairSystem<M>::forEachFrameAngleErrors(const CameraModel& camera, FrameRange range, const Visit& visit) const {
   std::vector<Eigen::Vector3d> w;
   std::vector<double> errors;
   for (std::size_t f = range.first; f < range.last; ++f) {
     const CalibrationFrame& frame = frames_[f];
     w.clear();
-    for (const auto& star : frame.stars) w.push_back(measure(camera, star).w);
+    for (const auto& star : frame.stars) w.push_back(measure<M>(camera, star).w);
     frameAngleErrors(frame, w, errors);
     visit(f, errors);
   }
 }
 
-double PairSystem::angleErrorRms(const Vector6& theta) const {
-  const CameraModel camera = withParameters(nominal_, theta);
+template <DistortionModel M>
+double PairSystem<M>::angleErrorRms(const Theta& theta) const {
+  const CameraModel camera = withParameters<M>(nominal_, theta);
   std::vector<std::vector<Eigen::Vector3d>> directions(frames_.size());
   overChunks<int>(frames_.size(), [&](FrameRange range) {
     for (std::size_t f = range.first; f < range.last; ++f) {
-      for (const auto& star : frames_[f].stars) directions[f].push_back(measure(camera, star).w);
+      for (const auto& star : frames_[f].stars) directions[f].push_back(measure<M>(camera, star).w);
     }
     return 0;
   });
   return angleErrorRms(directions);
 }
 
-double PairSystem::angleErrorRms(const std::vector<std::vector<Eigen::Vector3d>>& directions) const {
+template <DistortionModel M>
+double PairSystem<M>::angleErrorRms(const std::vector<std::vector<Eigen::Vector3d>>& directions) const {
   const auto parts = overChunks<double>(frames_.size(), [&](FrameRange range) {
     double sum = 0.0;
     std::vector<double> errors;
@@ -133,11 +141,12 @@ double PairSystem::angleErrorRms(const std::vector<std::vector<Eigen::Vector3d>>
 // robust sigmas of all pairs and 1 arcsec. When the |errors| are few enough to keep, the robust
 // sigma and the outliers come from them; otherwise each star's median is kept (a number per
 // star) and the robust sigma is selected exactly in further passes over the pairs.
-PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_scale) const {
-  const CameraModel camera = withParameters(nominal_, theta);
+template <DistortionModel M>
+typename PairSystem<M>::AfterFit PairSystem<M>::afterFit(const Theta& theta, double robust_scale) const {
+  const CameraModel camera = withParameters<M>(nominal_, theta);
   const bool keep = pairs_ <= keep_values_at_most_;
   struct Part {
-    SandwichSums sandwich;
+    SandwichSums<N> sandwich;
     AngleErrorSums errors;
   };
   auto parts = overChunks<Part>(frames_.size(), [&](FrameRange range) {
@@ -147,32 +156,32 @@ PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_sc
     std::vector<Eigen::Vector3d> w;
     std::vector<double> errors;
     for (std::size_t f = range.first; f < range.last; ++f) {
-      const std::vector<Measured> measured = measuredStars(camera, frames_[f]);
+      const auto measured = measuredStars<M>(camera, frames_[f]);
       addFrameSandwich(frames_[f], measured, robust_scale, part.sandwich);
       w.clear();
-      for (const Measured& star : measured) w.push_back(star.w);
+      for (const auto& star : measured) w.push_back(star.w);
       frameAngleErrors(frames_[f], w, errors);
       addFrameAngleErrors(errors, w.size(), keep, part.errors, per_star);
     }
     return part;
   });
   AfterFit out;
-  Matrix6 bread = Matrix6::Zero();
-  std::unordered_map<StarId, Vector6, StarIdHash> catalog_star_scores;  // the same catalog star across frames
+  Matrix<N> bread = Matrix<N>::Zero();
+  std::unordered_map<StarId, Theta, StarIdHash> catalog_star_scores;  // the same catalog star across frames
   OctaveHistogram octaves;
   std::vector<std::vector<double>> kept;
   for (auto& part : parts) {
     bread += part.sandwich.bread;
     out.dyadic += part.sandwich.pair_dyadic;
     for (const auto& [id, score] : part.sandwich.catalog_star_scores) {
-      auto [it, added] = catalog_star_scores.try_emplace(id, Vector6::Zero());
+      auto [it, added] = catalog_star_scores.try_emplace(id, Theta::Zero());
       it->second += score;
     }
     octaves.add(part.errors.octaves);
     if (keep) kept.push_back(std::move(part.errors.kept));
   }
   // In catalog order, so that the sum does not depend on how the map is laid out.
-  std::vector<std::pair<StarId, const Vector6*>> by_star;
+  std::vector<std::pair<StarId, const Theta*>> by_star;
   by_star.reserve(catalog_star_scores.size());
   for (const auto& [id, score] : catalog_star_scores) by_star.emplace_back(id, &score);
   std::sort(by_star.begin(), by_star.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
@@ -207,5 +216,8 @@ PairSystem::AfterFit PairSystem::afterFit(const Vector6& theta, double robust_sc
   out.rms_arcsec = std::sqrt(out.rms_arcsec / static_cast<double>(pairs_));
   return out;
 }
+
+template class PairSystem<DistortionModel::kRadial>;
+template class PairSystem<DistortionModel::kBrownConrady>;
 
 }  // namespace starcal::calib

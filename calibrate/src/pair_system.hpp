@@ -15,9 +15,13 @@ namespace starcal::calib {
 
 using frame_passes::FrameRange;
 
-// The pair equations of one calibration: every in-frame pair of the selected stars.
+// The pair equations of one calibration: every in-frame pair of the selected stars, in the
+// layout of camera model M.
+template <DistortionModel M>
 class PairSystem {
  public:
+  static constexpr int N = kSlots<M>;
+  using Theta = Vector<N>;
   PairSystem(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal, std::vector<int> free,
              std::size_t keep_values_at_most = CalibrationOptions{}.pair_values_kept_at_most)
       : frames_(frames), nominal_(nominal), free_(std::move(free)), keep_values_at_most_(keep_values_at_most) {
@@ -34,11 +38,11 @@ class PairSystem {
   // One pass over all pairs at parameters theta, Huber-weighted at robust_scale, looking for the
   // median |residual| near expected_median (0: nowhere in particular). With keep_values, every
   // |residual| is kept as well when there are few enough, for a median that missed the window.
-  Linearised linearise(const Vector6& theta, double robust_scale, double expected_median = 0.0, bool keep_values = false) const;
+  Linearised linearise(const Theta& theta, double robust_scale, double expected_median = 0.0, bool keep_values = false) const;
   // The median |residual| of the pairs where `step` was linearised (exact).
   double medianAbsoluteResidual(const Linearised& step) const;
   // RMS of the pairs' angle errors (arcsec) at theta.
-  double angleErrorRms(const Vector6& theta) const;
+  double angleErrorRms(const Theta& theta) const;
   // The same from the star directions of a linearisation (at its parameters).
   double angleErrorRms(const std::vector<std::vector<Eigen::Vector3d>>& directions) const;
   // What is known once the fit is at theta, from one measurement of every star: the covariance's
@@ -46,14 +50,14 @@ class PairSystem {
   // disagree with the fit far more than the rest.
   struct AfterFit {
     Eigen::MatrixXd bread;  // sum of psi'(r) g g^T of the free parameters
-    Matrix6 dyadic = Matrix6::Zero();
+    Matrix<N> dyadic = Matrix<N>::Zero();
     double rms_arcsec = 0.0;
     std::vector<CalibrationResult::Outlier> outliers;
   };
-  AfterFit afterFit(const Vector6& theta, double robust_scale) const;
+  AfterFit afterFit(const Theta& theta, double robust_scale) const;
 
  private:
-  Eigen::MatrixXd freeBlock(const Matrix6& lower) const;  // the free parameters' rows and columns
+  Eigen::MatrixXd freeBlock(const Matrix<N>& lower) const;  // the free parameters' rows and columns
   std::size_t pairsIn(FrameRange range) const {
     std::size_t pairs = 0;
     for (std::size_t f = range.first; f < range.last; ++f) pairs += frames_[f].stars.size() * (frames_[f].stars.size() - 1) / 2;

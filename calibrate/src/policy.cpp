@@ -29,17 +29,19 @@ std::optional<std::string> principalPointUndetermined(const CalibrationResult& r
 // A distortion term smaller than twice its standard error is noise the fit would hand to f.
 std::optional<std::string> distortionUndetermined(const CalibrationResult& result, const CalibrationOptions& options) {
   if (options.model != CalibrationModel::kJoint || options.distortion_terms != 1) return std::nullopt;
-  const double q1 = result.camera.q1, se = standardErrorOf(result, CameraParameter::kQ1);
-  if (!(std::abs(q1) < 2.0 * se)) return std::nullopt;
+  // The model's first radial term (q1, or Brown-Conrady's k1): when it is noise, so is the rest.
+  const CameraParameter first = result.camera.distortion_model == DistortionModel::kBrownConrady ? CameraParameter::kK1 : CameraParameter::kQ1;
+  const double value = parameterValue(result.camera, first), se = standardErrorOf(result, first);
+  if (!(std::abs(value) < 2.0 * se)) return std::nullopt;
   char text[128];
-  std::snprintf(text, sizeof text, "q1 = %.3g is within twice its standard error (%.3g)", q1, se);
+  std::snprintf(text, sizeof text, "%s = %.3g is within twice its standard error (%.3g)", parameterName(first), value, se);
   return std::string(text);
 }
 
 // The principal-point parameters the policy may hold: those free and not kept free by request.
 CameraParameterSet droppablePrincipalPoint(const CalibrationOptions& options) {
   CameraParameterSet droppable;
-  for (CameraParameter p : kAllCameraParameters) {
+  for (CameraParameter p : parametersOfModel(DistortionModel::kRadial)) {
     if (groupOf(p) == ParameterGroup::kPrincipalPoint && !options.held.has(p) && !options.kept_free.has(p)) droppable.add(p);
   }
   return droppable;
@@ -130,7 +132,8 @@ CalibrationResult calibrateWithPolicy(const std::vector<CalibrationFrame>& frame
   CalibrationResult result = options.model == CalibrationModel::kJoint ? calibrateWhatTheDataDetermine(frames, nominal, options)
                                                                         : calibrate(frames, nominal, options);
   std::string requested;
-  for (CameraParameter p : kAllCameraParameters) {
+  for (const CameraParameterInfo& info : kCameraParameters) {
+    const CameraParameter p = info.parameter;
     if (options.held.has(p)) requested += std::string(requested.empty() ? "" : ", ") + parameterName(p);
   }
   if (!requested.empty()) {

@@ -18,45 +18,60 @@
 namespace starcal {
 namespace {
 
-using calib::Matrix6;
+using calib::kSlots;
+using calib::Matrix;
 using calib::PairSystem;
 using calib::selectStars;
-using calib::Vector6;
+using calib::Vector;
 using calib::withParameters;
 
-// Indices (CameraParameter order) of the parameters the options free: f always; the principal
-// point unless held; the joint model's distortion terms unless held.
-std::vector<int> freeParameters(const CalibrationOptions& options) {
+// Slots (in the model's layout) of the parameters the options free: f always; the principal point
+// unless held; the joint model's radial terms (q1, or k1, up to the third) and, for
+// Brown-Conrady, its decentering p1, p2, unless held; any other term of the model freed by name.
+std::vector<int> freeParameters(const CalibrationOptions& options, DistortionModel model) {
   std::vector<CameraParameter> candidates = {CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy};
   if (options.model == CalibrationModel::kJoint) {
-    const CameraParameter terms[] = {CameraParameter::kQ1, CameraParameter::kQ2, CameraParameter::kQ3};
+    const bool brown = model == DistortionModel::kBrownConrady;
+    const CameraParameter radial[] = {CameraParameter::kQ1, CameraParameter::kQ2, CameraParameter::kQ3};
+    const CameraParameter brown_radial[] = {CameraParameter::kK1, CameraParameter::kK2, CameraParameter::kK3};
+    const CameraParameter* terms = brown ? brown_radial : radial;
     candidates.insert(candidates.end(), terms, terms + std::clamp(options.distortion_terms, 1, 3));
+    if (brown) candidates.insert(candidates.end(), {CameraParameter::kP1, CameraParameter::kP2});
+    for (CameraParameter p : parametersOfModel(model)) {
+      const bool listed = std::find(candidates.begin(), candidates.end(), p) != candidates.end();
+      if (!listed && options.kept_free.has(p)) candidates.push_back(p);
+    }
   }
   std::vector<int> free;
-  for (CameraParameter p : candidates) {
-    if (p == CameraParameter::kFocal || !options.held.has(p)) free.push_back(indexOf(p));
+  for (CameraParameter p : parametersOfModel(model)) {  // in the layout's order
+    const bool candidate = std::find(candidates.begin(), candidates.end(), p) != candidates.end();
+    if (candidate && (p == CameraParameter::kFocal || !options.held.has(p))) free.push_back(slotOf(model, p));
   }
   return free;
 }
 
 // Where the fit starts, and so what a parameter it does not fit keeps: the nominal camera's value
-// (a user's nominal q1 survives --hold q1). The paper's model has no distortion (eqs. 1-6): its q
-// are 0 whatever the nominal camera says.
-Vector6 startingParameters(const CameraModel& nominal, CalibrationModel model) {
+// (a user's nominal q1 survives --hold q1). The paper's model has no distortion (eqs. 1-6): its
+// distortion terms are 0 whatever the nominal camera says.
+template <DistortionModel M>
+Vector<kSlots<M>> startingParameters(const CameraModel& nominal, CalibrationModel model) {
   const bool with_distortion = model == CalibrationModel::kJoint;
-  Vector6 theta;
-  theta << nominal.focal_mm, nominal.cx_mm, nominal.cy_mm, with_distortion ? nominal.q1 : 0.0, with_distortion ? nominal.q2 : 0.0,
-      with_distortion ? nominal.q3 : 0.0;
+  Vector<kSlots<M>> theta = calib::parametersOf<M>(nominal);
+  const auto layout = parametersOfModel(M);
+  for (int k = 0; k < kSlots<M>; ++k) {
+    if (!with_distortion && groupOf(layout[k]) == ParameterGroup::kDistortion) theta[k] = 0.0;
+  }
   return theta;
 }
 
 // The camera before the calibration as the identifications found it: the nominal camera with the
 // focal length they measured (the median over the frames), so that the residual "before" is that
 // of the field found, not of a rough guess of it.
-Vector6 foundFieldParameters(const CameraModel& nominal, CalibrationModel model, const std::vector<CalibrationFrame>& frames) {
+template <DistortionModel M>
+Vector<kSlots<M>> foundFieldParameters(const CameraModel& nominal, CalibrationModel model, const std::vector<CalibrationFrame>& frames) {
   std::vector<double> scales;
   for (const auto& frame : frames) scales.push_back(frame.identified_focal_scale);
-  Vector6 theta = startingParameters(nominal, model);
+  Vector<kSlots<M>> theta = startingParameters<M>(nominal, model);
   if (scales.empty()) return theta;
   std::nth_element(scales.begin(), scales.begin() + scales.size() / 2, scales.end());
   double median = scales[scales.size() / 2];
@@ -116,7 +131,8 @@ struct Covariance {
   Eigen::MatrixXd matrix;
   int negative_eigenvalues = 0;
 };
-Covariance parameterCovariance(const Eigen::MatrixXd& normal, const Matrix6& dyadic, const std::vector<int>& free) {
+template <int N>
+Covariance parameterCovariance(const Eigen::MatrixXd& normal, const Matrix<N>& dyadic, const std::vector<int>& free) {
   const int n_free = static_cast<int>(free.size());
   Eigen::MatrixXd meat(n_free, n_free);
   for (int a = 0; a < n_free; ++a) {
@@ -139,13 +155,15 @@ Covariance parameterCovariance(const Eigen::MatrixXd& normal, const Matrix6& dya
 // Gauss-Newton from the nominal camera, with Huber weights from the second iteration on. The
 // robust scale returned is the one the last step ended with: the final weights. The first step's
 // star directions, at the nominal camera, also give the RMS angle error before the fit.
+template <int N>
 struct Solution {
-  Vector6 theta;
+  Vector<N> theta;
   double robust_scale = 0.0;
 };
-Solution solve(const PairSystem& system, const CameraModel& nominal, const std::vector<int>& free, const CalibrationOptions& options,
-              CalibrationResult& result, const std::string& what) {
-  Vector6 theta = startingParameters(nominal, options.model);
+template <DistortionModel M>
+Solution<kSlots<M>> solve(const PairSystem<M>& system, const CameraModel& nominal, const std::vector<int>& free,
+                          const CalibrationOptions& options, CalibrationResult& result, const std::string& what) {
+  Vector<kSlots<M>> theta = startingParameters<M>(nominal, options.model);
   const int n_free = static_cast<int>(free.size());
   double robust_scale = 0.0;
   // While the median moves by more than its window (the first steps), the residuals are kept so
@@ -154,7 +172,7 @@ Solution solve(const PairSystem& system, const CameraModel& nominal, const std::
   bool median_moving = true;
   for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
     const bool median_needed = options.robust && iteration >= 1;
-    const PairSystem::Linearised step = system.linearise(theta, robust_scale, robust_scale / kMadToSigma, median_needed && median_moving);
+    const typename PairSystem<M>::Linearised step = system.linearise(theta, robust_scale, robust_scale / kMadToSigma, median_needed && median_moving);
     if (iteration == 0) {
       requireWellConditioned(step.normal, result, what);
     }
@@ -177,7 +195,8 @@ Solution solve(const PairSystem& system, const CameraModel& nominal, const std::
   return {theta, robust_scale};
 }
 
-void setEstimate(const Covariance& estimated, const Vector6& theta, const std::vector<int>& free, CalibrationResult& result) {
+template <int N>
+void setEstimate(const Covariance& estimated, const Vector<N>& theta, const std::vector<int>& free, CalibrationResult& result) {
   const Eigen::MatrixXd& covariance = estimated.matrix;
   result.covariance_negative_eigenvalues = estimated.negative_eigenvalues;
   const int n_free = static_cast<int>(free.size());
@@ -215,34 +234,54 @@ double expectedPairRmsArcsec(const std::vector<CalibrationFrame>& frames, const 
 
 }  // namespace
 
-CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& nominal,
+namespace {
+
+// The fit itself, in camera model M's layout, once the stars are selected.
+template <DistortionModel M>
+void fitModel(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal, const CalibrationOptions& options,
+              const std::vector<int>& free, const std::string& what, CalibrationResult& result) {
+  const PairSystem<M> system(frames, nominal, free, options.pair_values_kept_at_most);
+  const auto [theta, robust_scale] = solve<M>(system, nominal, free, options, result, what);
+  result.rms_before_arcsec = system.angleErrorRms(foundFieldParameters<M>(nominal, options.model, frames));
+  typename PairSystem<M>::AfterFit after = system.afterFit(theta, robust_scale);
+  setEstimate(parameterCovariance(after.bread, after.dyadic, free), theta, free, result);
+  result.information = after.bread;
+  result.camera = withParameters<M>(nominal, theta);
+  result.rms_after_arcsec = after.rms_arcsec;
+  result.outliers = std::move(after.outliers);
+}
+
+}  // namespace
+
+CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& given_nominal,
                             const CalibrationOptions& options) {
+  const CameraModel nominal = options.distortion_model ? withDistortionModel(given_nominal, *options.distortion_model) : given_nominal;
+  const DistortionModel fitted_model = nominal.distortion_model;
   CalibrationResult result;
   result.model = options.model;
   result.selection = options.selection;
   const double beta = betaMaxRad(options.q1_for_beta, nominal.focal_mm, options.epsilon_mm);
   result.beta_max_deg = beta * kRadToDeg;
   const std::vector<CalibrationFrame> frames = selectStars(input_frames, nominal, options, beta);
-  const std::vector<int> free = freeParameters(options);
-  for (int p : free) result.parameters.push_back(static_cast<CameraParameter>(p));
+  const std::vector<int> free = freeParameters(options, fitted_model);
+  for (int slot : free) result.parameters.push_back(parametersOfModel(fitted_model)[slot]);
   result.frames = static_cast<int>(frames.size());
   for (const auto& f : frames) {
     result.stars += static_cast<int>(f.stars.size());
     result.pairs += static_cast<int>(f.stars.size() * (f.stars.size() - 1) / 2);
   }
-  const std::string what = toString(options.model) + " model, " + toString(options.selection) + " stars";
+  const std::string lens = fitted_model == DistortionModel::kRadial || options.model == CalibrationModel::kPaper
+                               ? ""
+                               : std::string(" (") + distortionModelName(fitted_model) + ")";
+  const std::string what = toString(options.model) + " model" + lens + ", " + toString(options.selection) + " stars";
   requireEnoughData(frames, result, what);
 
-  const PairSystem system(frames, nominal, free, options.pair_values_kept_at_most);
-  const auto [theta, robust_scale] = solve(system, nominal, free, options, result, what);
-  result.rms_before_arcsec = system.angleErrorRms(foundFieldParameters(nominal, options.model, frames));
-  PairSystem::AfterFit after = system.afterFit(theta, robust_scale);
-  setEstimate(parameterCovariance(after.bread, after.dyadic, free), theta, free, result);
-  result.information = after.bread;
-  result.camera = withParameters(nominal, theta);
-  result.rms_after_arcsec = after.rms_arcsec;
+  if (fitted_model == DistortionModel::kBrownConrady) {
+    fitModel<DistortionModel::kBrownConrady>(frames, nominal, options, free, what, result);
+  } else {
+    fitModel<DistortionModel::kRadial>(frames, nominal, options, free, what, result);
+  }
   result.rms_expected_arcsec = expectedPairRmsArcsec(frames, nominal);
-  result.outliers = std::move(after.outliers);
   return result;
 }
 

@@ -165,7 +165,34 @@ Json toJson(const CameraModel& c) {
             {"pitch_mm", c.pitch_mm}, {"width_px", c.width_px}, {"height_px", c.height_px},
             {"q1", c.q1},             {"q2", c.q2},             {"q3", c.q3}};
   if (!c.pitch_known) j["pitch_known"] = false;  // the pitch is kAssumedPitchMm, nobody's measurement
+  if (c.distortion_model == DistortionModel::kBrownConrady) {
+    // OpenCV's five always, the rational and thin-prism terms when the lens has them.
+    j.erase("q1");
+    j.erase("q2");
+    j.erase("q3");
+    Json d = {{"model", distortionModelName(c.distortion_model)}};
+    for (CameraParameter p : parametersOfModel(c.distortion_model)) {
+      if (groupOf(p) != ParameterGroup::kDistortion) continue;
+      const bool basic = p == CameraParameter::kK1 || p == CameraParameter::kK2 || p == CameraParameter::kK3 ||
+                         p == CameraParameter::kP1 || p == CameraParameter::kP2;
+      if (basic || parameterValue(c, p) != 0.0) d[parameterName(p)] = parameterValue(c, p);
+    }
+    j["distortion"] = d;
+  }
+  if (c.parity < 0) j["parity"] = -1;
   return j;
+}
+
+void distortionFromJson(const FieldReader& f, CameraModel& c) {
+  const std::string name = f.text("model");
+  const auto model = distortionModelFromName(name);
+  if (!model) f.fail("model", "'" + name + "' is not a distortion model (radial, brown_conrady)");
+  c.distortion_model = *model;
+  for (const CameraParameterInfo& info : kCameraParameters) {
+    if (info.group != ParameterGroup::kDistortion || !f.has(info.name)) continue;
+    if (slotOf(*model, info.parameter) < 0) f.fail(info.name, std::string("is not a term of the ") + name + " model");
+    setParameter(c, info.parameter, f.number(info.name));
+  }
 }
 
 CameraModel cameraFromJson(const FieldReader& f) {
@@ -181,6 +208,14 @@ CameraModel cameraFromJson(const FieldReader& f) {
   c.q1 = f.number("q1", 0.0);
   c.q2 = f.number("q2", 0.0);
   c.q3 = f.number("q3", 0.0);
+  if (f.has("distortion")) {
+    for (const char* key : {"q1", "q2", "q3"}) {
+      if (f.has(key)) f.fail(key, "is given twice: here and in 'distortion' (give the distortion once)");
+    }
+    distortionFromJson(f.object("distortion"), c);
+  }
+  c.parity = f.integer("parity", 1);
+  if (c.parity != 1 && c.parity != -1) f.fail("parity", "must be 1 or -1 (-1: a mirror image)");
   return c;
 }
 

@@ -27,8 +27,14 @@ void validateCamera(const CameraModel& c, const std::string& file, const std::st
   const double half_diagonal = 0.5 * std::hypot(c.width_px, c.height_px) * c.pitch_mm;
   if (std::abs(c.cx_mm) > half_diagonal) bad("cx_mm", "puts the principal point off the detector");
   if (std::abs(c.cy_mm) > half_diagonal) bad("cy_mm", "puts the principal point off the detector");
+  const bool radial = c.distortion_model == DistortionModel::kRadial;
   if (!isDistortionInvertibleOnDetector(c)) {
-    bad("q1", "(with q2, q3) makes the distortion non-invertible on the detector");
+    if (radial) bad("q1", "(with q2, q3) makes the distortion non-invertible on the detector");
+    bad("distortion", "folds the image on the detector (two directions would share a pixel)");
+  }
+  if (!radial) {
+    const double corner_mm = std::hypot(0.5 * c.width_px * c.pitch_mm + std::abs(c.cx_mm), 0.5 * c.height_px * c.pitch_mm + std::abs(c.cy_mm));
+    if (!(distortionFractionAt(c, corner_mm) < 0.5)) bad("distortion", "moves the detector's corner by 50 % of its distance from the centre or more");
   }
   // The distortion at the detector's corner, q1 r^2 + q2 r^4 + q3 r^6, must stay below 100 %:
   // beyond it a term moves a star by more than its own distance from the centre. The term named
@@ -126,16 +132,36 @@ Json toJson(const Sensor& s) {
 
 namespace {
 
+std::vector<std::string> splitOn(const std::string& text, char separator) {
+  std::vector<std::string> parts;
+  std::size_t start = 0;
+  while (start < text.size()) {
+    const std::size_t end = std::min(text.find(separator, start), text.size());
+    parts.push_back(text.substr(start, end - start));
+    start = end + 1;
+  }
+  return parts;
+}
+
 // The fields of a sensor file, section by section ("" is the top level).
 const std::vector<std::pair<std::string, std::vector<std::string>>>& sensorFileFields() {
-  static const std::vector<std::string> camera = {"focal_mm", "cx_mm",     "cy_mm", "pitch_mm", "pitch_known",
-                                                  "width_px", "height_px", "q1",    "q2",       "q3"};
+  static const std::vector<std::string> camera = {"focal_mm",  "cx_mm", "cy_mm", "pitch_mm", "pitch_known", "width_px",
+                                                  "height_px", "q1",    "q2",    "q3",       "distortion",  "parity"};
+  static const std::vector<std::string> distortion = [] {
+    std::vector<std::string> names = {"model"};
+    for (const CameraParameterInfo& info : kCameraParameters) {
+      if (info.group == ParameterGroup::kDistortion) names.emplace_back(info.name);
+    }
+    return names;
+  }();
   static const std::vector<std::pair<std::string, std::vector<std::string>>> fields = {
       {"",
        {"name", "description", "magnitude_limit", "nominal_camera", "true_camera", "photometry", "detector",
         "angular_rate_deg_per_s"}},
       {"nominal_camera", camera},
       {"true_camera", camera},
+      {"nominal_camera.distortion", distortion},
+      {"true_camera.distortion", distortion},
       {"photometry",
        {"zero_point_photons_per_s_cm2", "aperture_diameter_mm", "optical_throughput", "quantum_efficiency", "exposure_s",
         "sky_background_e_per_px_s"}},
@@ -150,12 +176,12 @@ const std::vector<std::pair<std::string, std::vector<std::string>>>& sensorFileF
 void refuseUnknownSensorFields(const Json& top, const std::string& file) {
   for (const auto& [section, known] : sensorFileFields()) {
     const Json* object = &top;
-    if (!section.empty()) {
-      const auto it = top.find(section);
-      if (it == top.end()) continue;
-      object = &*it;
+    for (const std::string& step : splitOn(section, '.')) {  // "nominal_camera.distortion": two steps down
+      const auto it = object->is_object() ? object->find(step) : object->end();
+      object = it == object->end() ? nullptr : &*it;
+      if (!object) break;
     }
-    if (!object->is_object()) continue;  // refused by its reader, as the wrong type
+    if (!object || !object->is_object()) continue;  // absent, or refused by its reader as the wrong type
     for (const auto& item : object->items()) {
       const std::string& key = item.key();
       if (std::find(known.begin(), known.end(), key) != known.end()) continue;

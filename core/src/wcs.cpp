@@ -42,23 +42,11 @@ struct Term {
   double coefficient;
 };
 
-// Undistorted minus distorted pixel offsets, as polynomials of the distorted offsets (u, v)
-// from the principal point: least squares over a grid covering the detector, the order raised
-// until the worst point is within 0.002 px.
-void fitForwardSip(const CameraModel& camera, std::vector<Term>& a, std::vector<Term>& b, int& order) {
-  const Eigen::Vector2d centre_px = pixelFromMm(camera, {camera.cx_mm, camera.cy_mm});
-  const double scale = 0.5 * std::hypot(camera.width_px, camera.height_px);  // conditioning
-  constexpr int kGrid = 41;
-  std::vector<Eigen::Vector2d> offsets, corrections;
-  for (int j = 0; j < kGrid; ++j) {
-    for (int i = 0; i < kGrid; ++i) {
-      const Eigen::Vector2d pixel(-0.5 + camera.width_px * i / (kGrid - 1.0), -0.5 + camera.height_px * j / (kGrid - 1.0));
-      const Eigen::Vector2d distorted_mm = principalMmFromPixel(camera, pixel);
-      const Eigen::Vector2d ideal_mm = idealFromDistorted(camera, distorted_mm);
-      offsets.push_back(pixel - centre_px);
-      corrections.push_back((ideal_mm - distorted_mm) / camera.pitch_mm);
-    }
-  }
+// Corrections as polynomials of the offsets they apply to (pixels from the principal point):
+// least squares over the given points, the order raised until the worst point is within
+// 0.002 px.
+void fitSipPolynomials(const std::vector<Eigen::Vector2d>& offsets, const std::vector<Eigen::Vector2d>& corrections, double scale,
+                       std::vector<Term>& a, std::vector<Term>& b, int& order) {
   // Each grid point's powers, computed once for all the orders tried: std::pow in the design
   // matrix was a fifth of a whole run's CPU.
   std::vector<std::array<double, 10>> x_powers(offsets.size()), y_powers(offsets.size());
@@ -98,6 +86,37 @@ void fitForwardSip(const CameraModel& camera, std::vector<Term>& a, std::vector<
   order = 9;
 }
 
+// The detector's grid of distorted pixels and, for each, its ideal (undistorted) pixel: both as
+// offsets from the principal point in pixel axes (a mirror image's x runs as its pixels do).
+struct SipGrid {
+  std::vector<Eigen::Vector2d> distorted, ideal;
+  std::vector<Eigen::Vector2d> to_ideal;  // ideal minus distorted
+  double scale = 1.0;                      // conditioning: half the diagonal
+};
+SipGrid sipGrid(const CameraModel& camera) {
+  const Eigen::Vector2d centre_px = pixelFromMm(camera, {camera.cx_mm, camera.cy_mm});
+  SipGrid grid;
+  grid.scale = 0.5 * std::hypot(camera.width_px, camera.height_px);
+  constexpr int kGrid = 41;
+  for (int j = 0; j < kGrid; ++j) {
+    for (int i = 0; i < kGrid; ++i) {
+      const Eigen::Vector2d pixel(-0.5 + camera.width_px * i / (kGrid - 1.0), -0.5 + camera.height_px * j / (kGrid - 1.0));
+      const Eigen::Vector2d distorted_mm = principalMmFromPixel(camera, pixel);
+      Eigen::Vector2d to_ideal = (idealFromDistorted(camera, distorted_mm) - distorted_mm) / camera.pitch_mm;
+      to_ideal.x() *= camera.parity;
+      grid.distorted.push_back(pixel - centre_px);
+      grid.to_ideal.push_back(to_ideal);
+      grid.ideal.push_back(grid.distorted.back() + to_ideal);
+    }
+  }
+  return grid;
+}
+
+// Undistorted minus distorted pixel offsets, as polynomials of the distorted offsets (u, v).
+void fitForwardSip(const SipGrid& grid, std::vector<Term>& a, std::vector<Term>& b, int& order) {
+  fitSipPolynomials(grid.distorted, grid.to_ideal, grid.scale, a, b, order);
+}
+
 // Distorted minus undistorted offsets as polynomials of the undistorted ones (U, V): exactly
 // U * (k1 R^2 + k2 R^4 + k3 R^6), with k in pixel units; binomial expansion of R^2k.
 void reverseSip(const CameraModel& camera, std::vector<Term>& ap, std::vector<Term>& bp, int& order) {
@@ -135,9 +154,14 @@ std::string tanSipHeader(const CameraModel& camera, const Attitude& attitude) {
   // Camera x, y in the tangent plane's east/north: ideal pixel offsets = -(f/pitch) A (xi, eta).
   Eigen::Matrix2d a;
   a << r.row(0).dot(east), r.row(0).dot(north), r.row(1).dot(east), r.row(1).dot(north);
-  const Eigen::Matrix2d cd = -(camera.pitch_mm / camera.focal_mm) * kRadToDeg * a.inverse();
+  Eigen::Matrix2d cd = -(camera.pitch_mm / camera.focal_mm) * kRadToDeg * a.inverse();
+  cd.col(0) *= camera.parity;  // a mirror image's pixel x runs against the camera's
   const Eigen::Vector2d crpix = pixelFromMm(camera, {camera.cx_mm, camera.cy_mm}) + Eigen::Vector2d(1.0, 1.0);
-  const bool distorted = camera.q1 != 0.0 || camera.q2 != 0.0 || camera.q3 != 0.0;
+  const bool radial = camera.distortion_model == DistortionModel::kRadial;
+  bool distorted = camera.q1 != 0.0 || camera.q2 != 0.0 || camera.q3 != 0.0;
+  for (CameraParameter p : parametersOfModel(camera.distortion_model)) {
+    distorted = distorted || (groupOf(p) == ParameterGroup::kDistortion && parameterValue(camera, p) != 0.0);
+  }
 
   std::string out;
   out += card("SIMPLE", "T");
@@ -164,8 +188,15 @@ std::string tanSipHeader(const CameraModel& camera, const Attitude& attitude) {
   if (distorted) {
     std::vector<Term> terms_a, terms_b, terms_ap, terms_bp;
     int order = 0, reverse_order = 0;
-    fitForwardSip(camera, terms_a, terms_b, order);
-    reverseSip(camera, terms_ap, terms_bp, reverse_order);
+    const SipGrid grid = sipGrid(camera);
+    fitForwardSip(grid, terms_a, terms_b, order);
+    if (radial && camera.parity > 0) {
+      reverseSip(camera, terms_ap, terms_bp, reverse_order);
+    } else {  // no closed form: distorted minus undistorted fitted as polynomials of the undistorted
+      std::vector<Eigen::Vector2d> corrections;
+      for (const Eigen::Vector2d& to_ideal : grid.to_ideal) corrections.push_back(-to_ideal);
+      fitSipPolynomials(grid.ideal, corrections, grid.scale, terms_ap, terms_bp, reverse_order);
+    }
     appendPolynomial(out, "A", order, terms_a);
     appendPolynomial(out, "B", order, terms_b);
     appendPolynomial(out, "AP", reverse_order, terms_ap);

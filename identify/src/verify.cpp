@@ -22,13 +22,24 @@ Eigen::Matrix3d smallRotation(const Eigen::Vector3d& angles) {
 }
 
 // The fit's parameter vector: three small rotation angles, then camera parameters (core's
-// CameraParameter names) in the order the data can carry them: f, q1, then the principal point.
+// CameraParameter names) in the order the data can carry them: f, the model's first radial term
+// (q1, or Brown-Conrady's k1 = q1 f^2), then the principal point.
 constexpr int kRotationAngles = 3;
 constexpr CameraParameter kFittedCameraParameters[] = {CameraParameter::kFocal, CameraParameter::kQ1, CameraParameter::kCx,
                                                        CameraParameter::kCy};
 // Finite-difference steps of each entry (rad, then the camera parameters' units).
 constexpr double kJacobianSteps[kRotationAngles + std::size(kFittedCameraParameters)] = {1e-6, 1e-6, 1e-6, 1e-4,
                                                                                           1e-7, 1e-4, 1e-4};
+
+CameraParameter fittedParameter(const CameraModel& camera, Eigen::Index k) {
+  const CameraParameter p = kFittedCameraParameters[k - kRotationAngles];
+  const bool brown = camera.distortion_model == DistortionModel::kBrownConrady;
+  return brown && p == CameraParameter::kQ1 ? CameraParameter::kK1 : p;
+}
+double jacobianStep(const CameraModel& camera, int k) {
+  const bool normalised_term = k >= kRotationAngles && fittedParameter(camera, k) == CameraParameter::kK1;
+  return normalised_term ? kJacobianSteps[k] * camera.focal_mm * camera.focal_mm : kJacobianSteps[k];
+}
 
 // Which camera parameters the data can carry: few stars fit attitude and focal length only.
 enum FreeParameters { kAttitudeFocal = 4, kWithDistortion = 5, kWithPrincipalPoint = 7 };
@@ -41,7 +52,7 @@ Model applyStep(const Model& model, const Eigen::VectorXd& step) {
   Model out = model;
   out.rotation = smallRotation(step.head<kRotationAngles>()) * model.rotation;
   for (Eigen::Index k = kRotationAngles; k < step.size(); ++k) {
-    const CameraParameter p = kFittedCameraParameters[k - kRotationAngles];
+    const CameraParameter p = fittedParameter(model.camera, k);
     setParameter(out.camera, p, parameterValue(out.camera, p) + step[k]);
   }
   return out;
@@ -67,16 +78,15 @@ struct Refined {
 // Gauss-Newton on pixel residuals with a numerical Jacobian (a handful of parameters).
 Refined refine(const Model& start, const std::vector<Pair>& pairs, const Frame& frame, int free_parameters) {
   Refined out{start, Eigen::MatrixXd::Zero(free_parameters, free_parameters)};
-  const double* steps = kJacobianSteps;
   Eigen::VectorXd r0, r1;
   for (int iteration = 0; iteration < 6; ++iteration) {
     if (!residuals(out.model, pairs, frame, r0)) return out;
     Eigen::MatrixXd jacobian(r0.size(), free_parameters);
     for (int p = 0; p < free_parameters; ++p) {
       Eigen::VectorXd step = Eigen::VectorXd::Zero(free_parameters);
-      step[p] = steps[p];
+      step[p] = jacobianStep(out.model.camera, p);
       if (!residuals(applyStep(out.model, step), pairs, frame, r1)) return out;
-      jacobian.col(p) = (r1 - r0) / steps[p];
+      jacobian.col(p) = (r1 - r0) / step[p];
     }
     out.normal = jacobian.transpose() * jacobian;
     const Eigen::VectorXd delta = -out.normal.ldlt().solve(jacobian.transpose() * r0);
@@ -242,8 +252,7 @@ bool isPlausibleCamera(const CameraModel& camera, const Frame& frame) {
   const double half_diagonal_mm = 0.5 * std::hypot(nominal.width_px, nominal.height_px) * nominal.pitch_mm;
   if (std::hypot(camera.cx_mm - nominal.cx_mm, camera.cy_mm - nominal.cy_mm) > 0.1 * half_diagonal_mm) return false;
   if (!isDistortionInvertibleOnDetector(camera)) return false;
-  const double r2 = half_diagonal_mm * half_diagonal_mm;
-  return std::abs(radialDistortionFactor(camera, r2) - 1.0) <= frame.options.max_corner_distortion;
+  return distortionFractionAt(camera, half_diagonal_mm) <= frame.options.max_corner_distortion;
 }
 
 // A fit near the edge of the focal tolerance may be held there by its own matches: with the true

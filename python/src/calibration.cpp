@@ -41,7 +41,7 @@ struct CalibrateArguments {
 // `starcal calibrate`'s options (CalibrateCommand), with its ranges.
 CalibrationOptions calibrationOptions(const CalibrateArguments& given) {
   CalibrationOptions options;
-  options.model = calibrationModelFromString(given.model);
+  chooseModelByName(options, given.model);
   options.selection = starSelectionFromString(given.selection);
   options.distortion_terms = given.distortion_terms;
   options.epsilon_mm = given.epsilon_mm;
@@ -168,6 +168,9 @@ its standard error, their correlations and the quality verdict. Parameter names 
 JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q3.
 )doc")
       .def_property_readonly("model", [](Self c) { return toString(c.result.model); }, "\"joint\" or \"paper\".")
+      .def_property_readonly(
+          "distortion_model", [](Self c) { return std::string(distortionModelName(c.result.camera.distortion_model)); },
+          "The camera model fitted: \"radial\" (q1-q3) or \"brown_conrady\" (k1.., p1, p2; see to_opencv).")
       .def_property_readonly("selection", [](Self c) { return toString(c.result.selection); }, "Stars used: \"all\", \"case1\".. \"case3\".")
       .def_property_readonly(
           "camera", [](Self c) { return cameraOfModel(c.result.camera, "the calibrated camera"); }, "The calibrated camera.")

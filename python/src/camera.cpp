@@ -6,6 +6,7 @@
 
 #include "bindings.hpp"
 #include "starcal/deep_catalog.hpp"
+#include "starcal/error.hpp"
 #include "starcal/json_io.hpp"
 
 namespace starcal::python {
@@ -63,6 +64,23 @@ namespace {
 
 const CameraModel& nominalOf(const Camera& camera) { return camera.sensor().nominal; }
 
+// The lens a caller describes (distortion= as the camera JSON's "distortion" object, parity=)
+// put on the camera, nominal and true alike, with the sensor file's checks.
+Sensor withLens(Sensor sensor, const py::object& distortion, int parity) {
+  Json lens = Json::object();
+  if (!distortion.is_none()) {
+    const std::string text = py::module_::import("json").attr("dumps")(distortion).cast<std::string>();
+    lens = Json::parse(text);
+    if (!lens.is_object()) throw InputError("distortion: expected a dict such as {\"model\": \"brown_conrady\", \"k1\": 0.1, \"p1\": 1e-4}");
+    distortionFromJson(FieldReader(lens, "distortion"), sensor.nominal);
+  }
+  if (parity != 1 && parity != -1) throw InputError("parity: must be 1 or -1 (-1: a mirror image)");
+  sensor.nominal.parity = parity;
+  validateCamera(sensor.nominal, "Camera", "distortion");
+  sensor.truth = sensor.nominal;
+  return sensor;
+}
+
 double focalPx(const CameraModel& c) { return c.focal_mm / c.pitch_mm; }
 
 py::tuple principalPointPx(const CameraModel& c) {
@@ -101,21 +119,29 @@ It is immutable otherwise, and may be shared between threads.
 )doc")
       .def_static(
           "from_fov",
-          [](int width_px, int height_px, double fov_deg) {
-            return std::make_shared<Camera>(sensorFromFieldOfView(width_px, height_px, fov_deg, "Camera.from_fov"));
+          [](int width_px, int height_px, double fov_deg, const py::object& distortion, int parity) {
+            return std::make_shared<Camera>(withLens(sensorFromFieldOfView(width_px, height_px, fov_deg, "Camera.from_fov"), distortion, parity));
           },
-          py::arg("width_px"), py::arg("height_px"), py::arg("fov_deg"),
+          py::arg("width_px"), py::arg("height_px"), py::arg("fov_deg"), py::kw_only(), py::arg("distortion") = py::none(),
+          py::arg("parity") = 1,
           R"doc(A camera of this pixel count and field of view across the width (degrees, pinhole), as ``--fov-deg``:
 the pitch is taken as 0.005 mm (angles depend on focal/pitch alone). Raises ValueError for an
-impossible field (NaN, <= 0, >= 170 deg) or size.)doc")
+impossible field (NaN, <= 0, >= 170 deg) or size.
+
+``distortion``: the lens as the camera JSON's ``distortion`` object, e.g. ``{"model": "brown_conrady",
+"k1": 0.98, "p1": 5e-4, "p2": -3e-4}`` (OpenCV's coefficients; those not given are 0).
+``parity``: -1 for a mirror image.)doc")
       .def_static(
           "from_focal",
-          [](int width_px, int height_px, double focal_mm, double pitch_mm) {
-            return std::make_shared<Camera>(sensorFromFocalLength(width_px, height_px, focal_mm, pitch_mm, "Camera.from_focal"));
+          [](int width_px, int height_px, double focal_mm, double pitch_mm, const py::object& distortion, int parity) {
+            return std::make_shared<Camera>(
+                withLens(sensorFromFocalLength(width_px, height_px, focal_mm, pitch_mm, "Camera.from_focal"), distortion, parity));
           },
-          py::arg("width_px"), py::arg("height_px"), py::arg("focal_mm"), py::arg("pitch_mm"),
+          py::arg("width_px"), py::arg("height_px"), py::arg("focal_mm"), py::arg("pitch_mm"), py::kw_only(),
+          py::arg("distortion") = py::none(), py::arg("parity") = 1,
           R"doc(A camera of this pixel count, focal length and pixel pitch (mm), as ``--focal-mm F --pitch-mm P``.
-Raises ValueError (the sensor-file message, naming the field) for a NaN or out-of-range value.)doc")
+Raises ValueError (the sensor-file message, naming the field) for a NaN or out-of-range value.
+``distortion`` and ``parity`` as in ``from_fov``.)doc")
       .def_static(
           "load", [](const py::object& path) { return std::make_shared<Camera>(loadSensor(pathOf(path))); }, py::arg("path"),
           R"doc(The camera of a sensor JSON file (``--sensor FILE``; format in docs/formats.md). A file with a
@@ -136,6 +162,10 @@ Raises ValueError (the sensor-file message, naming the field) for a NaN or out-o
           "distortion", [](const Camera& c) { return py::make_tuple(nominalOf(c).q1, nominalOf(c).q2, nominalOf(c).q3); },
           "(q1, q2, q3): radial distortion, distorted = ideal (1 + q1 r^2 + q2 r^4 + q3 r^6), r in mm (mm^-2, mm^-4, mm^-6).")
       .def_property_readonly(
+          "distortion_model", [](const Camera& c) { return std::string(distortionModelName(nominalOf(c).distortion_model)); },
+          "\"radial\" (the paper's q1-q3) or \"brown_conrady\" (OpenCV's coefficients: see to_opencv).")
+      .def_property_readonly("parity", [](const Camera& c) { return nominalOf(c).parity; }, "1, or -1 for a mirror image.")
+      .def_property_readonly(
           "fov_deg",
           [](const Camera& c) {
             const FieldOfView fov = fieldOfView(nominalOf(c));
@@ -146,10 +176,11 @@ Raises ValueError (the sensor-file message, naming the field) for a NaN or out-o
           "has_detector", [](const Camera& c) { return c.sensor().has_detector; },
           "True when the sensor describes its detector (gain, saturation, PSF): detection then uses it.")
       .def("to_opencv", [](const Camera& c) { return openCvArrays(nominalOf(c)); },
-           R"doc(``(K, distortion)``: OpenCV's 3x3 camera matrix and its coefficients (k1, k2, p1, p2, k3) as numpy
-arrays, k1 = q1 f^2, k2 = q2 f^4, k3 = q3 f^6 (f in mm). OpenCV's camera frame is starcal's
-rotated 180 degrees about the boresight: rotate object points by diag(-1, -1, 1) before
-cv2.projectPoints to get starcal's pixels.)doc")
+           R"doc(``(K, distortion)``: OpenCV's 3x3 camera matrix and its coefficients as numpy arrays, in OpenCV's
+order: (k1, k2, p1, p2, k3) for the radial model (k1 = q1 f^2, k2 = q2 f^4, k3 = q3 f^6, f in mm)
+and for Brown-Conrady, 8 with the rational k4-k6, 12 with the thin prism s1-s4. A mirror image
+has fx < 0. OpenCV's camera frame is starcal's rotated 180 degrees about the boresight: rotate
+object points by diag(-1, -1, 1) before cv2.projectPoints to get starcal's pixels.)doc")
       .def("to_json", [](const Camera& c) { return jsonFileText(toJson(c.sensor())); },
            "The camera as a sensor JSON file's text (``--sensor`` reads it).")
       .def("__repr__", &describe);

@@ -45,6 +45,33 @@ double worstDisagreementPx(const CameraModel& camera, const Attitude& attitude) 
   return worst;
 }
 
+// Worst distance (px) between where WCSLIB's sky-to-pixel (the reverse SIP, AP and BP) puts
+// each grid pixel's direction and the pixel itself.
+double worstReverseDisagreementPx(const CameraModel& camera, const Attitude& attitude) {
+  std::string header = tanSipHeader(camera, attitude);
+  int rejected = 0, count = 0;
+  wcsprm* wcs = nullptr;
+  EXPECT_EQ(wcspih(header.data(), static_cast<int>(header.size() / 80), WCSHDR_all, 0, &rejected, &count, &wcs), 0);
+  if (count < 1) return 1e9;
+  EXPECT_EQ(wcsset(wcs), 0);
+  const Eigen::Matrix3d inertial_from_camera = cameraFromInertial(attitude).transpose();
+  double worst = 0.0;
+  constexpr int kGrid = 33;
+  for (int j = 0; j < kGrid; ++j) {
+    for (int i = 0; i < kGrid; ++i) {
+      const Eigen::Vector2d pixel(camera.width_px * (i + 0.5) / kGrid - 0.5, camera.height_px * (j + 0.5) / kGrid - 0.5);
+      double ra = 0.0, dec = 0.0;
+      raDecFromUnitVector(inertial_from_camera * bearingFromPixel(camera, pixel), ra, dec);
+      double world[2] = {ra, dec}, phi, theta, imgcrd[2], pixcrd[2];
+      int status = 0;
+      EXPECT_EQ(wcss2p(wcs, 1, 2, world, &phi, &theta, imgcrd, pixcrd, &status), 0);
+      worst = std::max(worst, std::hypot(pixcrd[0] - 1.0 - pixel.x(), pixcrd[1] - 1.0 - pixel.y()));
+    }
+  }
+  wcsvfree(&count, &wcs);
+  return worst;
+}
+
 CameraModel wideCamera() {
   CameraModel c;
   c.focal_mm = 44.43;
@@ -80,6 +107,26 @@ TEST(Wcs, UndistortedCameraIsPlainTan) {
   EXPECT_EQ(header.find("A_ORDER"), std::string::npos);
   EXPECT_EQ(header.size() % 80, 0u);
   EXPECT_LT(worstDisagreementPx(c, {45.0, 10.0, 0.0}), 1e-6);
+}
+
+// A decentred Brown-Conrady lens, and a mirror image: the SIP terms are fitted to the model in
+// both directions (no closed form), and a mirror's CD matrix turns the other way.
+TEST(Wcs, ABrownConradyLensAndAMirrorImageAgreeBothWays) {
+  CameraModel brown = wideCamera();
+  brown.q1 = 0.0;
+  brown.distortion_model = DistortionModel::kBrownConrady;
+  brown.brown.k1 = 5e-4 * 44.43 * 44.43;
+  brown.brown.p1 = 5e-4;
+  brown.brown.p2 = -3e-4;
+  CameraModel mirrored = wideCamera();
+  mirrored.parity = -1;
+  CameraModel mirrored_brown = brown;
+  mirrored_brown.parity = -1;
+  for (const CameraModel& camera : {brown, mirrored, mirrored_brown}) {
+    EXPECT_LT(worstDisagreementPx(camera, {83.8, -5.4, 30.0}), 0.01) << describeInPixels(camera);
+    EXPECT_LT(worstReverseDisagreementPx(camera, {83.8, -5.4, 30.0}), 0.01) << describeInPixels(camera);
+  }
+  EXPECT_LT(worstReverseDisagreementPx(wideCamera(), {83.8, -5.4, 30.0}), 0.01);  // the closed form, too
 }
 
 }  // namespace

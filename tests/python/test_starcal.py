@@ -785,7 +785,7 @@ def test_calibrate_skips_unsolved_frames_and_raises_no_solution_when_none_is_lef
     ({"model": "best"}, "unknown calibration model 'best' (use paper or joint)"),
     ({"selection": "case4"}, "unknown star selection 'case4'"),
     ({"hold": ["f"]}, "hold: f cannot be held or freed: it is always fitted"),
-    ({"hold": "cx,k9"}, "hold: 'k9' is not a camera parameter (f, cx, cy, q1, q2, q3)"),
+    ({"hold": "cx,k9"}, "hold: 'k9' is not a camera parameter (f, cx, cy, q1, q2, q3, k1, k2, k3, k4, k5, k6, p1, p2, s1, s2, s3, s4)"),
     ({"hold": "cx", "free": ["cx"]}, "hold and free name the same parameter"),
     ({"distortion_terms": 4}, "distortion_terms: must be 1, 2 or 3"),
     ({"camera": "other size"}, "solutions[0]: the identification's image is 507x507 but the camera is 512x512"),

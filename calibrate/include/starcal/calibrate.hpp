@@ -4,6 +4,7 @@
 // (eq. 15) and a joint model that estimates the distortion instead of avoiding it.
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -53,7 +54,9 @@ struct CalibrationOptions {
   double epsilon_mm = 0.05;     // tolerated equivalent focal error for beta_max
   double gamma_deg = 1.0;       // half-width of the case-2 band
   double q1_for_beta = 5e-4;    // q1 used in eq. 15 (the paper's assumed distortion)
-  int distortion_terms = 1;     // joint model: q1, or q1..q2, or q1..q3
+  int distortion_terms = 1;     // joint model: q1, or q1..q2, or q1..q3 (Brown-Conrady: k1.., with p1, p2)
+  // The camera model fitted: empty for the nominal camera's own (radial unless it says otherwise).
+  std::optional<DistortionModel> distortion_model;
   // Parameters kept at their nominal values (f cannot be held: it is what is calibrated).
   CameraParameterSet held;
   // Parameters calibrateWhatTheDataDetermine leaves free whatever the data say (--free).
@@ -69,6 +72,13 @@ struct CalibrationOptions {
 // hold/free): InputError for a value out of range, UsageError for held and free both naming one
 // parameter. Every door checks its options so before a fit.
 void validate(const CalibrationOptions& options);
+
+// The names a user chooses the fit by (--model, Python's model=): "paper" (f, cx, cy), "joint"
+// (with distortion, in the nominal camera's model), and "radial" or "brown_conrady" (joint, in
+// that model).
+inline constexpr const char* kCalibrationModelNames[] = {"paper", "joint", "radial", "brown_conrady"};
+// Sets options.model and options.distortion_model from one of those names; InputError otherwise.
+void chooseModelByName(CalibrationOptions& options, const std::string& name);
 
 // A star's incidence angle (radians) as the paper selects stars by it: through the nominal
 // camera, from where the star was measured.

@@ -5,17 +5,39 @@
 //  - pixel (0,0) is the centre of the top-left pixel, x right along a row, y down;
 //  - detector millimetres are relative to the detector centre, same axis directions as pixels;
 //  - "ideal" and "distorted" image points are in mm relative to the principal point (cx, cy);
-//  - distortion is the paper's eqs. 7-8: distorted = ideal * (1 + q1 r^2 + q2 r^4 + q3 r^6),
-//    r = |ideal| in mm;
+//  - distortion is one of two models (DistortionModel): the paper's eqs. 7-8, distorted = ideal *
+//    (1 + q1 r^2 + q2 r^4 + q3 r^6), r = |ideal| in mm (the default); or Brown-Conrady exactly as
+//    OpenCV defines it, in normalised coordinates ideal / f (BrownConrady below);
+//  - a mirror image (parity -1) is the image of parity +1 mirrored left-right about the principal
+//    point: the millimetres from the principal point have their x negated, before any distortion;
 //  - the measurement vector of an ideal image point (x, y) is the paper's eq. 1,
 //    w = (-x, -y, f) / |(-x, -y, f)|, boresight is camera +z.
 #include <Eigen/Core>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 #include <opencv2/core.hpp>
 
 namespace starcal {
+
+// How an ideal image point becomes the distorted one the detector sees.
+enum class DistortionModel : int { kRadial, kBrownConrady };
+// "radial", "brown_conrady" (the camera JSON's distortion.model); empty for anything else.
+const char* distortionModelName(DistortionModel model);
+std::optional<DistortionModel> distortionModelFromName(const std::string& name);
+
+// OpenCV's distortion (calib3d, "Detailed description") in normalised coordinates (x, y) = ideal / f,
+// r^2 = x^2 + y^2:
+//   x'' = x (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2) + s1 r^2 + s2 r^4
+//   y'' = y (same ratio) + p1 (r^2 + 2 y^2) + 2 p2 x y + s3 r^2 + s4 r^4
+// and the distorted mm from the principal point are f (x'', y''). Decentering is p1, p2; the
+// rational terms k4-k6 and the thin prism s1-s4 are 0 unless given.
+struct BrownConrady {
+  double k1 = 0.0, k2 = 0.0, k3 = 0.0, k4 = 0.0, k5 = 0.0, k6 = 0.0;
+  double p1 = 0.0, p2 = 0.0;
+  double s1 = 0.0, s2 = 0.0, s3 = 0.0, s4 = 0.0;
+};
 
 struct CameraModel {
   double focal_mm = 0.0;
@@ -27,6 +49,10 @@ struct CameraModel {
   double q1 = 0.0;  // mm^-2
   double q2 = 0.0;  // mm^-4
   double q3 = 0.0;  // mm^-6
+  // The Brown-Conrady model's coefficients are used instead of q1-q3 when it is the model.
+  DistortionModel distortion_model = DistortionModel::kRadial;
+  BrownConrady brown = {};
+  int parity = 1;  // -1: a mirror image (a periscope, a diagonal, a frame flipped left-right)
   // False when nobody gave the pitch (a camera known by its field of view, or a sensor file
   // without pitch_mm): pitch_mm is then kAssumedPitchMm, millimetres mean nothing to the user,
   // and results are given in pixels and dimensionless distortion only.
@@ -35,12 +61,18 @@ struct CameraModel {
 // The pitch taken when none is given: angles depend on focal/pitch alone.
 inline constexpr double kAssumedPitchMm = 0.005;
 
+// The same camera in another distortion model: radial -> Brown-Conrady exactly (k1 = q1 f^2,
+// k2 = q2 f^4, k3 = q3 f^6); Brown-Conrady -> radial keeps the radial k1-k3 only (decentering,
+// rational and thin-prism terms have no radial form).
+CameraModel withDistortionModel(const CameraModel& camera, DistortionModel model);
+
 // What a user without a pixel pitch reads: the camera in pixels, and its distortion as OpenCV's
 // k1-k3 in normalised coordinates (k1 = q1 f^2, k2 = q2 f^4, k3 = q3 f^6), which no pitch changes.
 struct CameraInPixels {
   double focal_px = 0.0;
   double principal_x_px = 0.0, principal_y_px = 0.0;  // image pixel coordinates, (0,0) the top-left pixel's centre
   double k1 = 0.0, k2 = 0.0, k3 = 0.0;
+  double p1 = 0.0, p2 = 0.0;  // decentering (Brown-Conrady only)
 };
 CameraInPixels cameraInPixels(const CameraModel& camera);
 // The camera as every door prints it, pixels first:
@@ -52,12 +84,10 @@ std::string describeInPixels(const CameraModel& camera);
 // The camera's calibratable parameters, named: one layout for every fit of them (the calibration's
 // parameter vector is in this order; the identifier's fit puts the same parameters after its
 // three rotation angles). A new distortion term is added here, in kCameraParameters, in
-// parameterValue/setParameter and in the model's functions below.
-enum class CameraParameter : int { kFocal = 0, kCx, kCy, kQ1, kQ2, kQ3 };
-inline constexpr int kCameraParameterCount = 6;
-inline constexpr CameraParameter kAllCameraParameters[kCameraParameterCount] = {
-    CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy,
-    CameraParameter::kQ1,    CameraParameter::kQ2, CameraParameter::kQ3};
+// parameterValue/setParameter, in its model's layout (parametersOfModel) and in the model's
+// functions below.
+enum class CameraParameter : int { kFocal = 0, kCx, kCy, kQ1, kQ2, kQ3, kK1, kK2, kK3, kK4, kK5, kK6, kP1, kP2, kS1, kS2, kS3, kS4 };
+inline constexpr int kCameraParameterCount = 18;
 inline constexpr int indexOf(CameraParameter p) { return static_cast<int>(p); }
 
 // What a calibration frees or holds together, as COLMAP declares each camera model's focal,
@@ -76,7 +106,40 @@ inline constexpr CameraParameterInfo kCameraParameters[kCameraParameterCount] = 
     {CameraParameter::kCy, "cy_mm", "cy", ParameterGroup::kPrincipalPoint},
     {CameraParameter::kQ1, "q1", "q1", ParameterGroup::kDistortion},
     {CameraParameter::kQ2, "q2", "q2", ParameterGroup::kDistortion},
-    {CameraParameter::kQ3, "q3", "q3", ParameterGroup::kDistortion}};
+    {CameraParameter::kQ3, "q3", "q3", ParameterGroup::kDistortion},
+    {CameraParameter::kK1, "k1", "k1", ParameterGroup::kDistortion},
+    {CameraParameter::kK2, "k2", "k2", ParameterGroup::kDistortion},
+    {CameraParameter::kK3, "k3", "k3", ParameterGroup::kDistortion},
+    {CameraParameter::kK4, "k4", "k4", ParameterGroup::kDistortion},
+    {CameraParameter::kK5, "k5", "k5", ParameterGroup::kDistortion},
+    {CameraParameter::kK6, "k6", "k6", ParameterGroup::kDistortion},
+    {CameraParameter::kP1, "p1", "p1", ParameterGroup::kDistortion},
+    {CameraParameter::kP2, "p2", "p2", ParameterGroup::kDistortion},
+    {CameraParameter::kS1, "s1", "s1", ParameterGroup::kDistortion},
+    {CameraParameter::kS2, "s2", "s2", ParameterGroup::kDistortion},
+    {CameraParameter::kS3, "s3", "s3", ParameterGroup::kDistortion},
+    {CameraParameter::kS4, "s4", "s4", ParameterGroup::kDistortion}};
+// The parameters of each model, in the order its fit lays them out: focal length, principal
+// point, then its distortion terms in the order they are freed (the radial q1-q3; Brown-Conrady's
+// k1, k2, p1, p2, k3 as OpenCV lists them, then the rational k4-k6 and the thin prism s1-s4).
+inline constexpr CameraParameter kRadialParameters[] = {CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy,
+                                                        CameraParameter::kQ1,    CameraParameter::kQ2, CameraParameter::kQ3};
+inline constexpr CameraParameter kBrownConradyParameters[] = {
+    CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy, CameraParameter::kK1, CameraParameter::kK2,
+    CameraParameter::kP1,    CameraParameter::kP2, CameraParameter::kK3, CameraParameter::kK4, CameraParameter::kK5,
+    CameraParameter::kK6,    CameraParameter::kS1, CameraParameter::kS2, CameraParameter::kS3, CameraParameter::kS4};
+inline constexpr std::span<const CameraParameter> parametersOfModel(DistortionModel model) {
+  return model == DistortionModel::kBrownConrady ? std::span<const CameraParameter>(kBrownConradyParameters)
+                                                 : std::span<const CameraParameter>(kRadialParameters);
+}
+// Where p sits in its model's layout; -1 when the model has no such parameter.
+inline constexpr int slotOf(DistortionModel model, CameraParameter p) {
+  const auto layout = parametersOfModel(model);
+  for (std::size_t k = 0; k < layout.size(); ++k) {
+    if (layout[k] == p) return static_cast<int>(k);
+  }
+  return -1;
+}
 inline constexpr ParameterGroup groupOf(CameraParameter p) { return kCameraParameters[indexOf(p)].group; }
 // "f_mm", "cx_mm", "cy_mm", "q1", "q2", "q3": the names of the JSON outputs.
 const char* parameterName(CameraParameter p);
@@ -126,8 +189,20 @@ Eigen::Vector2d pixelFromPrincipalMm(const CameraModel& camera, const Eigen::Vec
 
 // Radial distortion factor 1 + q1 r^2 + q2 r^4 + q3 r^6 at squared ideal radius r2 (mm^2).
 double radialDistortionFactor(const CameraModel& camera, double r2);
+// The camera's model, whichever it is: ideal -> distorted mm from the principal point.
 Eigen::Vector2d distortedFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal);
-// Newton iteration on the radius; exact to ~1e-12 mm wherever the distortion is invertible.
+// Brown-Conrady in normalised coordinates n = ideal / f: the distorted point and its 2x2
+// derivative d(distorted)/d(n).
+struct BrownConradyPoint {
+  Eigen::Vector2d distorted;
+  Eigen::Matrix2d jacobian;
+};
+BrownConradyPoint brownConradyAt(const BrownConrady& d, const Eigen::Vector2d& n);
+// How far distortion moves a point at ideal radius r_mm, relative to r: |factor - 1| for the
+// radial model, the largest over eight directions for Brown-Conrady.
+double distortionFractionAt(const CameraModel& camera, double r_mm);
+// Newton iteration (on the radius for the radial model, in 2-D for Brown-Conrady); exact to
+// ~1e-12 mm wherever the distortion is invertible.
 Eigen::Vector2d idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d& distorted);
 // The same for many points at once: ideal[k] = idealFromDistorted(camera, distorted[k]), to the
 // bit, but with the Newton iterations of several points interleaved (each is a chain of
@@ -161,9 +236,12 @@ bool isDistortionInvertibleOnDetector(const CameraModel& camera);
 // OpenCV's camera frame is ours rotated 180 degrees about the boresight (OpenCV's image
 // coordinates grow with +X/Z, ours with -X/Z); with that rotation applied to object points,
 // cv::projectPoints(K, dist) gives the same pixels as pixelFromBearing.
+// A mirror image (parity -1) has fx = -f in the camera matrix.
 struct OpenCvCamera {
   cv::Matx33d camera_matrix;
-  cv::Mat distortion;  // 1x5: k1 k2 p1 p2 k3, with k1 = q1 f^2, k2 = q2 f^4, k3 = q3 f^6
+  // OpenCV's order, as long as the model needs: 1x5 k1 k2 p1 p2 k3 (the radial model's k1 = q1 f^2,
+  // k2 = q2 f^4, k3 = q3 f^6), 1x8 with the rational k4 k5 k6, 1x12 with the thin prism s1-s4.
+  cv::Mat distortion;
 };
 OpenCvCamera toOpenCv(const CameraModel& camera);
 // Rotation from starcal's camera frame to OpenCV's.

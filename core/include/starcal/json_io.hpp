@@ -48,6 +48,10 @@ void writeJsonFile(const std::string& path, const Json& value, Durability durabi
 
 Json toJson(const CameraModel& camera);
 CameraModel cameraFromJson(const FieldReader& fields);
+// A camera's "distortion" object ({"model": "brown_conrady", "k1": ..., "p1": ...}; coefficients
+// not given are 0) read into `camera`: InputError naming the field for an unknown model or a
+// term the model does not have.
+void distortionFromJson(const FieldReader& fields, CameraModel& camera);
 Json toJson(const Attitude& attitude);
 Attitude attitudeFromJson(const FieldReader& fields);
 
