@@ -209,7 +209,7 @@ struct EvalIdentifyCommand {
         ->check(CLI::Range(-100.0 * kLargestSimulatedFocalError, 100.0 * kLargestSimulatedFocalError));
     app->add_option("--false-spots", perturbation.false_spots, "Add this many false spots per frame")->check(CLI::Range(0, kMostFalseSpots));
     app->add_option("--drop-fraction", perturbation.drop_fraction, "Remove this fraction of the spots per frame")->check(CLI::Range(0.0, kLargestDropFraction));
-    app->add_flag("--mirror", perturbation.mirror, "Mirror every frame left-right (nothing should be solved)");
+    app->add_flag("--mirror", perturbation.mirror, "Mirror every frame left-right (each is identified as a mirror image, parity -1)");
     app->add_option("--out", request.out, "Write the report as JSON to this file");
   }
 
@@ -229,7 +229,7 @@ struct ExperimentCommand {
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent) {
-    app = parent.add_subcommand("experiment", "Reproduce a paper's experiment end to end (he2016: Table 2)");
+    app = parent.add_subcommand("experiment", "Reproduce a paper's experiment end to end (he2016: Table 2; decentering: the same camera with a decentred lens)");
     app->add_option("name", request.name, "Experiment name")->check(CLI::IsMember(std::vector<std::string>(std::begin(kExperiments), std::end(kExperiments))))->required();
     app->add_option("--sensor", request.sensor, "Sensor JSON file")->capture_default_str();
     app->add_option("--catalog", request.catalog, kCatalogHelp)->capture_default_str();
@@ -240,8 +240,7 @@ struct ExperimentCommand {
                     "Faintest star of the paper's computation with the deep catalog (default: the shallowest that "
                     "gives every case " + std::to_string(kStarsPerCaseWanted) + " stars at the paper's pointing)")
         ->check(CLI::Range(kShallowestDeepMagnitude, kDeepCatalogDepth));
-    app->add_option("--out", request.out, "Output folder (table.md, table.json; paper.md, paper.json, bands.svg, bands-joint.svg, report.html)")
-        ->capture_default_str();
+    app->add_option("--out", request.out, "Output folder, default experiment-NAME (table.md, table.json; he2016 also paper.md, paper.json, bands.svg, bands-joint.svg, report.html)");
   }
 
   int run() const {

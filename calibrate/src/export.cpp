@@ -71,7 +71,7 @@ nlohmann::json toJson(const CalibrationResult& r) {
     outliers.push_back(std::move(outlier));
   }
   const CameraInPixels px = cameraInPixels(r.camera);
-  return {{"model", toString(r.model)},
+  nlohmann::json out = {{"model", toString(r.model)},
           {"selection", toString(r.selection)},
           {"beta_max_deg", r.beta_max_deg},
           {"camera", toJson(r.camera)},
@@ -98,6 +98,33 @@ nlohmann::json toJson(const CalibrationResult& r) {
           {"quality", toJson(assessCalibration(r))},
           {"outliers", outliers},
           {"note", r.note}};
+  if (r.camera.distortion_model == DistortionModel::kBrownConrady) {
+    out["camera_px"]["p1"] = px.p1;
+    out["camera_px"]["p2"] = px.p2;
+  }
+  if (r.model_choice) out["model_choice"] = toJson(*r.model_choice);
+  return out;
+}
+
+nlohmann::json toJson(const CalibrationResult::ModelChoice& choice) {
+  nlohmann::json candidates = nlohmann::json::array();
+  for (const auto& c : choice.candidates) {
+    nlohmann::json candidate = {{"model", c.model}};
+    if (c.refused.empty()) {
+      candidate["parameters"] = c.parameters;
+      candidate["robust_sigma_arcsec"] = c.robust_sigma_arcsec;
+      candidate["bic"] = c.bic;
+    } else {
+      candidate["not_determined"] = c.refused;
+    }
+    candidates.push_back(candidate);
+  }
+  return {{"chosen", choice.chosen}, {"reason", choice.reason}, {"candidates", candidates}};
+}
+
+std::string describeModelChoice(const CalibrationResult& result) {
+  if (!result.model_choice) return "";
+  return "model: " + result.model_choice->chosen + ", chosen by the data: " + result.model_choice->reason;
 }
 
 namespace {
@@ -154,6 +181,17 @@ CalibrationResult calibrationResultFromJson(const nlohmann::json& json, const st
     r.outliers.push_back({outlier.text("frame"), starIdFrom(outlier), outlier.number("median_residual_arcsec")});
   }
   r.note = fields.text("note", "");
+  if (fields.has("model_choice")) {
+    const FieldReader choice = fields.object("model_choice");
+    CalibrationResult::ModelChoice read{choice.text("chosen"), choice.text("reason"), {}};
+    const Json& candidates = choice.array("candidates");
+    for (std::size_t k = 0; k < candidates.size(); ++k) {
+      const FieldReader c = choice.element(candidates[k], "candidates", k);
+      read.candidates.push_back({c.text("model"), c.integer("parameters", 0), c.number("robust_sigma_arcsec", 0.0), c.number("bic", 0.0),
+                                 c.text("not_determined", "")});
+    }
+    r.model_choice = std::move(read);
+  }
   return r;
 }
 

@@ -195,6 +195,7 @@ typename PairSystem<M>::AfterFit PairSystem<M>::afterFit(const Theta& theta, dou
   };
   const double median = keep ? kthSmallestKept(kept, pairs_ / 2, &octaves) : kthSmallest(frames_.size(), pairs_ / 2, each_error, &octaves);
   const double typical = kMadToSigma * median;
+  out.robust_sigma_arcsec = typical;
   const double outlier_threshold = std::max(5.0 * typical, 1.0);
   for (std::size_t c = 0; c < parts.size(); ++c) {
     out.rms_arcsec += parts[c].errors.sum_of_squares;

@@ -52,6 +52,7 @@ class PairSystem {
     Eigen::MatrixXd bread;  // sum of psi'(r) g g^T of the free parameters
     Matrix<N> dyadic = Matrix<N>::Zero();
     double rms_arcsec = 0.0;
+    double robust_sigma_arcsec = 0.0;  // kMadToSigma x the median |angle error|
     std::vector<CalibrationResult::Outlier> outliers;
   };
   AfterFit afterFit(const Theta& theta, double robust_scale) const;

@@ -82,10 +82,85 @@ CalibrationResult calibrateWithFewer(const std::vector<CalibrationFrame>& frames
   return result;
 }
 
+// The fit with the data's own choice of what to free (principal point, distortion), in the model
+// the options name or the nominal camera's.
+CalibrationResult fitWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                                          const CalibrationOptions& options);
+
+}  // namespace
+
+namespace {
+
+// The data choose the lens model when nobody named one: the radial model unless Brown-Conrady's
+// decentering lowers the residual by more than its two further terms are worth. Scored by the
+// Bayesian information criterion over the measured star coordinates (n = 2 per star image),
+// n ln(sigma^2) + k ln(n), sigma the robust sigma of the pairs' angle errors (a likelihood of the
+// stars' position errors, which the pair errors scale; the odd bad match does not move it).
+bool modelChoiceAsked(const CameraModel& nominal, const CalibrationOptions& options) {
+  if (options.model != CalibrationModel::kJoint || options.distortion_model || nominal.distortion_model != DistortionModel::kRadial) {
+    return false;
+  }
+  // Terms named on request belong to one model: that model is the choice.
+  const unsigned named = options.held.bits | options.kept_free.bits;
+  for (CameraParameter p : parametersOfModel(DistortionModel::kBrownConrady)) {
+    if (groupOf(p) == ParameterGroup::kDistortion && (named >> indexOf(p) & 1u)) return false;
+  }
+  return true;
+}
+
+CalibrationResult::ModelCandidate candidateOf(const CalibrationResult& r, double n) {
+  CalibrationResult::ModelCandidate c;
+  c.model = distortionModelName(r.camera.distortion_model);
+  c.parameters = static_cast<int>(r.parameters.size());
+  c.robust_sigma_arcsec = r.robust_sigma_after_arcsec;
+  c.bic = n * std::log(r.robust_sigma_after_arcsec * r.robust_sigma_after_arcsec) + c.parameters * std::log(n);
+  return c;
+}
+
+CalibrationResult chooseTheModel(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal, const CalibrationOptions& options,
+                                 CalibrationResult radial) {
+  const double n = 2.0 * radial.stars;
+  CalibrationResult::ModelChoice choice;
+  choice.candidates.push_back(candidateOf(radial, n));
+  CalibrationOptions brown_options = options;
+  brown_options.distortion_model = DistortionModel::kBrownConrady;
+  std::optional<CalibrationResult> brown;
+  try {
+    brown = fitWhatTheDataDetermine(frames, nominal, brown_options);
+    choice.candidates.push_back(candidateOf(*brown, n));
+  } catch (const NoSolutionError& error) {
+    choice.candidates.push_back({"brown_conrady", 0, 0.0, 0.0, error.what()});
+  }
+  char text[256];
+  const bool brown_wins = brown && choice.candidates[1].bic < choice.candidates[0].bic;
+  if (!brown) {
+    choice.reason = "brown_conrady not determined (" + choice.candidates[1].refused + ")";
+  } else {
+    const double lowered = 100.0 * (1.0 - brown->robust_sigma_after_arcsec / radial.robust_sigma_after_arcsec);
+    std::snprintf(text, sizeof text, "brown_conrady's robust residual is %.2f %% %s than radial's, BIC %+.1f (%s)", std::abs(lowered),
+                  lowered >= 0.0 ? "lower" : "higher", choice.candidates[1].bic - choice.candidates[0].bic,
+                  brown_wins ? "below 0: the decentering is there" : "not below 0: not worth its further terms");
+    choice.reason = text;
+  }
+  CalibrationResult chosen = brown_wins ? std::move(*brown) : std::move(radial);
+  choice.chosen = distortionModelName(chosen.camera.distortion_model);
+  chosen.model_choice = std::move(choice);
+  return chosen;
+}
+
 }  // namespace
 
 CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
                                                 const CalibrationOptions& options) {
+  CalibrationResult result = fitWhatTheDataDetermine(frames, nominal, options);
+  if (!modelChoiceAsked(nominal, options) || result.model != CalibrationModel::kJoint) return result;
+  return chooseTheModel(frames, nominal, options, std::move(result));
+}
+
+namespace {
+
+CalibrationResult fitWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                                          const CalibrationOptions& options) {
   try {
     CalibrationResult result = calibrate(frames, nominal, options);
     CalibrationOptions fewer = options;
@@ -111,6 +186,8 @@ CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFra
     return calibrateWithFewer(frames, nominal, options, first);
   }
 }
+
+}  // namespace
 
 void validate(const CalibrationOptions& options) {
   if (options.distortion_terms < 1 || options.distortion_terms > kMostDistortionTerms) {

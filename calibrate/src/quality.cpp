@@ -26,9 +26,10 @@ double standardErrorOf(const CalibrationResult& result, CameraParameter paramete
 
 CalibrationQuality assessCalibration(const CalibrationResult& r) {
   CalibrationQuality q;
-  // Held: the focal length, principal point and first distortion term that were not fitted (q2
-  // and q3 are extra terms, never expected).
-  for (CameraParameter p : {CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy, CameraParameter::kQ1}) {
+  // Held: the focal length, principal point and first distortion term (q1, or Brown-Conrady's k1)
+  // that were not fitted (further terms are extras, never expected).
+  const CameraParameter first_term = r.camera.distortion_model == DistortionModel::kBrownConrady ? CameraParameter::kK1 : CameraParameter::kQ1;
+  for (CameraParameter p : {CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy, first_term}) {
     if (std::find(r.parameters.begin(), r.parameters.end(), p) == r.parameters.end()) q.held.push_back(parameterName(p));
   }
   const CameraModel& c = r.camera;
@@ -38,6 +39,9 @@ CalibrationQuality assessCalibration(const CalibrationResult& r) {
     const CameraParameter p = r.parameters[a];
     if (p == CameraParameter::kQ1) {
       q.standard_errors_px.push_back({"q1_at_corner", se * corner_mm * corner_mm * corner_mm / c.pitch_mm});
+    } else if (p == CameraParameter::kK1) {  // k1 r^3 in normalised units, at the corner, in px
+      const double corner = corner_mm / c.focal_mm;
+      q.standard_errors_px.push_back({"k1_at_corner", se * corner * corner * corner * c.focal_mm / c.pitch_mm});
     } else if (groupOf(p) != ParameterGroup::kDistortion) {
       q.standard_errors_px.push_back({kCameraParameters[indexOf(p)].short_name, se / c.pitch_mm});  // "f", "cx", "cy": in px
     }
@@ -99,8 +103,8 @@ std::string describeQuality(const CalibrationQuality& quality, const CameraModel
   std::string errors;
   for (const auto& [name, px] : quality.standard_errors_px) {
     char text[96];
-    if (name == "q1_at_corner") {
-      std::snprintf(text, sizeof text, "%sq1 %.2g px at the corner", errors.empty() ? "" : ", ", px);
+    if (name == "q1_at_corner" || name == "k1_at_corner") {
+      std::snprintf(text, sizeof text, "%s%s %.2g px at the corner", errors.empty() ? "" : ", ", name.substr(0, 2).c_str(), px);
     } else if (camera.pitch_known) {
       std::snprintf(text, sizeof text, "%s%s %.2g px (%.2g um)", errors.empty() ? "" : ", ", name.c_str(), px, px * camera.pitch_mm * 1e3);
     } else {

@@ -248,14 +248,33 @@ void fitModel(const std::vector<CalibrationFrame>& frames, const CameraModel& no
   result.information = after.bread;
   result.camera = withParameters<M>(nominal, theta);
   result.rms_after_arcsec = after.rms_arcsec;
+  result.robust_sigma_after_arcsec = after.robust_sigma_arcsec;
   result.outliers = std::move(after.outliers);
+}
+
+}  // namespace
+
+namespace {
+
+// The camera the fit starts from: the nominal one, in the model asked for, with the frames'
+// parity (frames of both parities are of two different optical paths, and refused).
+CameraModel startingCamera(const std::vector<CalibrationFrame>& frames, const CameraModel& given, const CalibrationOptions& options) {
+  CameraModel nominal = options.distortion_model ? withDistortionModel(given, *options.distortion_model) : given;
+  for (const CalibrationFrame& frame : frames) {
+    if (frame.parity != frames.front().parity) {
+      throw InputError(frames.front().name + " and " + frame.name +
+                       " are of opposite parities (one a mirror image of the other's camera): calibrate them separately");
+    }
+  }
+  if (!frames.empty()) nominal.parity = frames.front().parity;
+  return nominal;
 }
 
 }  // namespace
 
 CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, const CameraModel& given_nominal,
                             const CalibrationOptions& options) {
-  const CameraModel nominal = options.distortion_model ? withDistortionModel(given_nominal, *options.distortion_model) : given_nominal;
+  const CameraModel nominal = startingCamera(input_frames, given_nominal, options);
   const DistortionModel fitted_model = nominal.distortion_model;
   CalibrationResult result;
   result.model = options.model;

@@ -65,6 +65,7 @@ std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification
     frame.name = id.image.empty() ? id.spots_file : id.image;
     frame.residual_rms_px = id.residual_rms_px;
     frame.identified_focal_scale = id.focal_scale;
+    frame.parity = id.camera_estimate.parity;
     for (const auto& match : id.matches) {
       const int index = catalog.indexOf(match.catalog_id);
       if (index < 0) {

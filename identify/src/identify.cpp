@@ -33,12 +33,46 @@ struct ImagePattern {
   Eigen::Vector2d centre;
 };
 
+// The sign of the volume the four directions span: a rotation keeps it, a mirror turns it over.
+bool handedness(const std::array<Eigen::Vector3d, 4>& v) {
+  return (v[0] - v[3]).dot((v[1] - v[3]).cross(v[2] - v[3])) > 0.0;
+}
+bool handedness(const CameraModel& camera, const ImagePattern& image, const Frame& frame) {
+  std::array<Eigen::Vector3d, 4> v;
+  for (int i = 0; i < 4; ++i) {
+    const Spot& spot = frame.spots.spots[image.spots[i]];
+    v[i] = bearingFromPixel(camera, {spot.x_px, spot.y_px});
+  }
+  return handedness(v);
+}
+
+// The attitude that rotates the pattern's stars onto the spots' directions through model.camera
+// (Wahba), into model.rotation: true when every star lands within the allowance.
+bool rotatesOntoTheSky(const ImagePattern& image, const std::array<Eigen::Vector3d, 4>& inertial, double largest_edge,
+                       const Frame& frame, Model& model) {
+  std::vector<Eigen::Vector3d> camera_vectors, inertial_vectors(inertial.begin(), inertial.end());
+  for (int i = 0; i < 4; ++i) {
+    const Spot& spot = frame.spots.spots[image.spots[i]];
+    camera_vectors.push_back(bearingFromPixel(model.camera, {spot.x_px, spot.y_px}));
+  }
+  model.rotation = solveWahba(camera_vectors, inertial_vectors);
+  // Small patterns get a proportionally small allowance, so a mirror image cannot slip through.
+  const double allowance = std::min(0.5 * kDegToRad, 0.04 * largest_edge);
+  for (int i = 0; i < 4; ++i) {
+    if (angleBetween(model.rotation * inertial_vectors[i], camera_vectors[i]) > allowance) return false;
+  }
+  return true;
+}
+
 // A hypothesis from an image pattern and a catalog pattern: the focal length from the ratio of
 // their sizes, the star correspondence from the best permutation, the attitude from Wahba.
 // Empty when the scale is outside the tolerance or the pattern cannot be rotated onto the sky
-// (a mirror image, a different shape).
-std::optional<Model> hypothesisFrom(const ImagePattern& image, const PatternDatabase::Pattern& pattern,
-                                    const Frame& frame) {
+// in either parity (a different shape).
+// Which camera a search tries: the one it was told, or (once that found nothing) its mirror image.
+enum class Parity { kTold, kMirrored };
+
+std::optional<Model> hypothesisFrom(const ImagePattern& image, const PatternDatabase::Pattern& pattern, const Frame& frame,
+                                    Parity parity) {
   const auto& stars = frame.catalog.stars();
   const std::array<Eigen::Vector3d, 4> w = {stars[pattern.stars[0]].unit, stars[pattern.stars[1]].unit,
                                             stars[pattern.stars[2]].unit, stars[pattern.stars[3]].unit};
@@ -68,19 +102,18 @@ std::optional<Model> hypothesisFrom(const ImagePattern& image, const PatternData
   Model model;
   model.camera = frame.nominal;
   model.camera.focal_mm = frame.nominal.focal_mm / scale;
-  std::vector<Eigen::Vector3d> camera_vectors, inertial_vectors;
-  for (int i = 0; i < 4; ++i) {
-    const Spot& spot = frame.spots.spots[image.spots[i]];
-    camera_vectors.push_back(bearingFromPixel(model.camera, {spot.x_px, spot.y_px}));
-    inertial_vectors.push_back(w[best_perm[i]]);
+  std::array<Eigen::Vector3d, 4> inertial_vectors;
+  for (int i = 0; i < 4; ++i) inertial_vectors[i] = w[best_perm[i]];
+  if (parity == Parity::kTold) {
+    if (rotatesOntoTheSky(image, inertial_vectors, sky_edges[5], frame, model)) return model;
+    return std::nullopt;
   }
-  model.rotation = solveWahba(camera_vectors, inertial_vectors);
-  // Small patterns get a proportionally small allowance, so a mirror image cannot slip through.
-  const double allowance = std::min(0.5 * kDegToRad, 0.04 * sky_edges[5]);
-  for (int i = 0; i < 4; ++i) {
-    if (angleBetween(model.rotation * inertial_vectors[i], camera_vectors[i]) > allowance) return std::nullopt;
-  }
-  return model;
+  // Edge ratios are the same in a mirror image: a pattern whose handedness is the sky's opposite
+  // is tried through the camera of the other parity, and verified as any other hypothesis.
+  if (handedness(model.camera, image, frame) == handedness(inertial_vectors)) return std::nullopt;
+  model.camera.parity = -model.camera.parity;
+  if (rotatesOntoTheSky(image, inertial_vectors, sky_edges[5], frame, model)) return model;
+  return std::nullopt;
 }
 
 // "(assumed field 10.2 x 10.2 deg, focal length within +-10 % of nominal; ...)", for failures.
@@ -222,7 +255,7 @@ struct SearchOutcome {
 // Patterns of the brightest spots against the database, each catalog candidate a hypothesis
 // verified in full, until one holds or the budget is spent.
 SearchOutcome firstVerifiedHypothesis(const std::vector<int>& pattern_spots, const Frame& frame,
-                                      const PatternDatabase& database, const SearchBudget& budget) {
+                                      const PatternDatabase& database, const SearchBudget& budget, Parity parity = Parity::kTold) {
   std::vector<Eigen::Vector3d> bearings;
   for (int index : pattern_spots) {
     const Spot& spot = frame.spots.spots[index];
@@ -239,7 +272,7 @@ SearchOutcome firstVerifiedHypothesis(const std::vector<int>& pattern_spots, con
     database.lookup(ratios, candidates);
     for (std::uint32_t candidate : candidates) {
       if (hypotheses >= budget.max_hypotheses || ++lookups > 50L * budget.max_hypotheses) return {std::nullopt, true};
-      const auto model = hypothesisFrom(*image, database.pattern(candidate), frame);
+      const auto model = hypothesisFrom(*image, database.pattern(candidate), frame, parity);
       if (!model) continue;
       if (std::abs(frame.nominal.focal_mm / model->camera.focal_mm - 1.0) <= budget.skip_scales_within) continue;
       ++hypotheses;
@@ -295,10 +328,24 @@ std::string beyondTheToleranceHint(const CameraModel& found, const Frame& frame)
 Attempt searchPatterns(const std::vector<int>& pattern_spots, const Frame& frame, const PatternDatabase& database) {
   const IdentifyOptions& options = frame.options;
   Attempt attempt;
-  const SearchOutcome outcome = firstVerifiedHypothesis(pattern_spots, frame, database, {options.max_hypotheses});
-  if (outcome.verified) {
-    recordSolution(attempt.id, *outcome.verified, frame);
-    return attempt;
+  SearchOutcome outcome;
+  if (options.parity_search != ParitySearch::kMirroredOnly) {
+    outcome = firstVerifiedHypothesis(pattern_spots, frame, database, {options.max_hypotheses});
+    if (outcome.verified) {
+      recordSolution(attempt.id, *outcome.verified, frame);
+      return attempt;
+    }
+  }
+  // A frame of the other parity (a periscope, a star diagonal, a file flipped left-right) fails
+  // the search above: searched again as a mirror image, with a budget of its own, so that it
+  // costs nothing to the frames that are what they were said to be.
+  if (options.parity_search != ParitySearch::kToldOnly) {
+    const SearchOutcome mirrored = firstVerifiedHypothesis(pattern_spots, frame, database, {options.max_hypotheses}, Parity::kMirrored);
+    if (mirrored.verified) {
+      recordSolution(attempt.id, *mirrored.verified, frame);
+      return attempt;
+    }
+    if (options.parity_search == ParitySearch::kMirroredOnly) outcome = mirrored;
   }
   if (outcome.budget_spent) {
     attempt.id.reason = "no pattern hypothesis verified within " + std::to_string(options.max_hypotheses) + " tries (" +
@@ -428,7 +475,8 @@ std::string describeSolvedFrame(const Identification& id) {
                 "P(chance) %.1e, residual %.2f px",
                 id.centre_ra_deg, ra.c_str(), id.centre_dec_deg, dec.c_str(), id.attitude.roll_deg, id.pixel_scale_arcsec,
                 id.matches.size(), id.predicted_stars, id.false_match_probability, id.residual_rms_px);
-  return text;
+  const bool mirrored = id.camera_estimate.parity < 0;
+  return std::string(text) + (mirrored ? ", a mirror image (parity -1)" : "");
 }
 
 }  // namespace starcal

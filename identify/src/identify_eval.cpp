@@ -42,17 +42,23 @@ namespace {
 
 // Wrong matches of a solved frame: catalog stars not within radius_px of the spot in the truth,
 // each said as "HR 1234 at (x, y) px, true (x, y) px" (or "not on the frame").
+// A frame identified in the parity opposite to its truth's is the truth mirrored left-right
+// (SpotPerturbation::mirror): its spots are compared with the truth mirrored so.
 std::vector<std::string> wrongMatches(const FrameIdentification& frame, double radius_px) {
   std::vector<std::string> wrong;
-  for (const auto& m : frame.identification.matches) {
+  const auto& id = frame.identification;
+  const bool mirrored = id.camera_estimate.parity != frame.truth.true_camera.parity;
+  const double width = frame.truth.true_camera.width_px;
+  for (const auto& m : id.matches) {
     const auto& stars = frame.truth.stars;
     const auto it = std::find_if(stars.begin(), stars.end(), [&](const TruthStar& s) { return s.catalog_id == m.catalog_id; });
-    if (it != stars.end() && std::hypot(it->x_px - m.x_px, it->y_px - m.y_px) <= radius_px) continue;
+    const double truth_x = it == stars.end() ? 0.0 : mirrored ? width - 1.0 - it->x_px : it->x_px;
+    if (it != stars.end() && std::hypot(truth_x - m.x_px, it->y_px - m.y_px) <= radius_px) continue;
     char text[160];
     if (it == stars.end()) {
       std::snprintf(text, sizeof text, "%s at (%.1f, %.1f) px, not on the frame", toString(m.catalog_id).c_str(), m.x_px, m.y_px);
     } else {
-      std::snprintf(text, sizeof text, "%s at (%.1f, %.1f) px, true (%.1f, %.1f) px", toString(m.catalog_id).c_str(), m.x_px, m.y_px, it->x_px,
+      std::snprintf(text, sizeof text, "%s at (%.1f, %.1f) px, true (%.1f, %.1f) px", toString(m.catalog_id).c_str(), m.x_px, m.y_px, truth_x,
                     it->y_px);
     }
     wrong.push_back(text);

@@ -11,14 +11,6 @@
 #include "starcal/parallel.hpp"
 
 namespace starcal {
-namespace {
-
-// The fits of every seed of one variant, per fit of kTable2Fits.
-struct VariantFits {
-  std::vector<std::vector<CalibrationResult>> results = std::vector<std::vector<CalibrationResult>>(std::size(kTable2Fits));
-  std::vector<std::string> reasons = std::vector<std::string>(std::size(kTable2Fits));
-  std::vector<double> floor_arcsec = std::vector<double>(std::size(kTable2Fits), 0.0);
-};
 
 std::vector<CalibrationFrame> simulateCalibrationFrames(const FrameStages& stages, const std::vector<Attitude>& attitudes,
                                                         std::uint64_t seed) {
@@ -29,6 +21,35 @@ std::vector<CalibrationFrame> simulateCalibrationFrames(const FrameStages& stage
   });
   return calibrationFrames(ids, stages.catalog);
 }
+
+// The spread over seeds, everywhere: the sample standard deviation (n - 1; with 20 seeds the
+// plain one reads 2.5 % low). 0 for fewer than two values.
+double sampleStandardDeviation(const std::vector<double>& values) {
+  if (values.size() < 2) return 0.0;
+  double mean = 0.0, mean_square = 0.0;
+  for (double v : values) {
+    mean += v / values.size();
+    mean_square += v * v / values.size();
+  }
+  return std::sqrt(std::max(0.0, mean_square - mean * mean) * values.size() / (values.size() - 1.0));
+}
+
+OverSeeds overSeeds(const std::vector<double>& values) {
+  OverSeeds summary;
+  summary.seeds = static_cast<int>(values.size());
+  for (double v : values) summary.mean += v / values.size();
+  summary.spread = sampleStandardDeviation(values);
+  return summary;
+}
+
+namespace {
+
+// The fits of every seed of one variant, per fit of kTable2Fits.
+struct VariantFits {
+  std::vector<std::vector<CalibrationResult>> results = std::vector<std::vector<CalibrationResult>>(std::size(kTable2Fits));
+  std::vector<std::string> reasons = std::vector<std::string>(std::size(kTable2Fits));
+  std::vector<double> floor_arcsec = std::vector<double>(std::size(kTable2Fits), 0.0);
+};
 
 void addSeed(const std::vector<CalibrationFrame>& frames, const Sensor& sensor, int repetitions, VariantFits& fits) {
   const auto outcomes = calibrateTable2Fits(frames, sensor.nominal);
@@ -42,18 +63,6 @@ void addSeed(const std::vector<CalibrationFrame>& frames, const Sensor& sensor, 
       fits.floor_arcsec[k] += pairAngleRmsArcsec(frames, sensor.truth) / repetitions;
     }
   }
-}
-
-// The spread over seeds, everywhere: the sample standard deviation (n - 1; with 20 seeds the
-// plain one reads 2.5 % low). 0 for fewer than two values.
-double sampleStandardDeviation(const std::vector<double>& values) {
-  if (values.size() < 2) return 0.0;
-  double mean = 0.0, mean_square = 0.0;
-  for (double v : values) {
-    mean += v / values.size();
-    mean_square += v * v / values.size();
-  }
-  return std::sqrt(std::max(0.0, mean_square - mean * mean) * values.size() / (values.size() - 1.0));
 }
 
 // Standard deviation over the fits of each parameter, beside its mean standard error.
@@ -187,14 +196,6 @@ namespace {
 
 // The paper's model, as Table 2 names it (f) and as eqs. 4-6 fit it (f, cx, cy).
 constexpr PerFrameFit kPaperFits[] = {PerFrameFit::kPaperFocal, PerFrameFit::kPaperFocalAndPrincipalPoint};
-
-OverSeeds overSeeds(const std::vector<double>& values) {
-  OverSeeds summary;
-  summary.seeds = static_cast<int>(values.size());
-  for (double v : values) summary.mean += v / values.size();
-  summary.spread = sampleStandardDeviation(values);
-  return summary;
-}
 
 // One frame's fit on the stars `keep` accepts: the focal length, or the reason there is none.
 struct FrameFit {

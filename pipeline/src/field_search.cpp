@@ -72,7 +72,18 @@ const FieldDatabases& FieldSearch::databasesFor(const StarCatalog& catalog, cons
   return *slot;
 }
 
+// Every rung in the told parity first, and only then every rung as a mirror image: a frame that
+// is what it was said to be costs no mirrored search on the rungs it fails.
 std::optional<FoundField> FieldSearch::search(const SpotList& spots, std::string* reason) const {
+  std::string told_reason;
+  if (auto found = searchRungs(spots, ParitySearch::kToldOnly, &told_reason)) return found;
+  if (reason) *reason = told_reason;  // the reason a user can act on, not the mirror image's
+  auto found = searchRungs(spots, ParitySearch::kMirroredOnly, nullptr);
+  if (found) found->rungs_tried += static_cast<int>(fieldLadder(range_, spots.width_px).size());
+  return found;
+}
+
+std::optional<FoundField> FieldSearch::searchRungs(const SpotList& spots, ParitySearch parity, std::string* reason) const {
   FoundField found;
   for (double rung : fieldLadder(range_, spots.width_px)) {
     ++found.rungs_tried;
@@ -81,6 +92,7 @@ std::optional<FoundField> FieldSearch::search(const SpotList& spots, std::string
     FrameStages stages = FrameStages::forSensor(sensor, catalog, databasesFor(catalog, sensor.nominal),
                                                 CentroidMethod::kGaussianFit, kFieldSearchTolerance);
     stages.identify_options.explain_beyond_tolerance = false;  // the next rung tries that focal length
+    stages.identify_options.parity_search = parity;
     const Identification id = stages.identifyStars(spots);
     if (reason) *reason = id.reason;
     if (!id.solved) continue;

@@ -158,6 +158,7 @@ std::string calibrationText(const CalibrationResult& result) {
                 describeInPixels(result.camera).c_str(), result.rms_before_arcsec, result.rms_after_arcsec);
   std::string text = head;
   if (!result.note.empty()) text += "note: " + result.note + "\n";
+  if (result.model_choice) text += describeModelChoice(result) + "\n";
   return text + describeQuality(assessCalibration(result), result.camera);
 }
 

@@ -169,6 +169,11 @@ JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q
 )doc")
       .def_property_readonly("model", [](Self c) { return toString(c.result.model); }, "\"joint\" or \"paper\".")
       .def_property_readonly(
+          "model_choice",
+          [](Self c) { return c.result.model_choice ? pythonOfJson(toJson(*c.result.model_choice)) : py::object(py::none()); },
+          "How the data chose the camera model (a dict: chosen, reason, candidates with their robust residual and BIC), or None "
+          "when a model was named.")
+      .def_property_readonly(
           "distortion_model", [](Self c) { return std::string(distortionModelName(c.result.camera.distortion_model)); },
           "The camera model fitted: \"radial\" (q1-q3) or \"brown_conrady\" (k1.., p1, p2; see to_opencv).")
       .def_property_readonly("selection", [](Self c) { return toString(c.result.selection); }, "Stars used: \"all\", \"case1\".. \"case3\".")

@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "starcal/calibrate.hpp"
+#include "starcal/decentering.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 #include "starcal/identify.hpp"
@@ -46,6 +47,7 @@ void appendCalibration(std::string& text, const CalibrationOutcome& outcome, con
   if (truth) appendf(text, "  (f error %+.2f um)", (cam.focal_mm - truth->focal_mm) * 1e3);
   text += outcome.recommended() ? "  <- recommended\n" : "\n";
   if (!r.note.empty()) text += "    note: " + r.note + "\n";
+  if (r.model_choice) text += "    " + describeModelChoice(r) + "\n";
   if (outcome.recommended()) text += describeQuality(assessCalibration(r), cam, "    ");
 }
 
@@ -143,11 +145,18 @@ RunVerdict verdictOf(const RunResult& result) {
 std::string runExperimentRequested(const ExperimentRequest& request, const std::function<void(const std::string&)>& progress) {
   request.validate();
   const Sensor sensor = loadSensor(request.sensor);
-  createDirectories(request.out);
+  const std::string out = request.outFolder();
+  createDirectories(out);
   const StarCatalog sky = catalogFor(request.catalog, sensor.nominal, defaultPatternCacheDir());
+  if (request.name == "decentering") {
+    const auto rows = runDecenteringExperiment(sensor, sky, request.frames, request.seeds, request.seed, progress);
+    const std::string markdown = decenteringTableMarkdown(rows, decentredSensor(sensor), request.frames);
+    writeFileAtomically(joinPath(out, "table.md"), markdown);
+    writeJsonFile(joinPath(out, "table.json"), toJson(rows, decentredSensor(sensor)));
+    return markdown;
+  }
   const auto rows = runHe2016Experiment(sensor, sky, request.frames, request.seeds, request.seed, progress);
   const std::string markdown = he2016TableMarkdown(rows, sensor);
-  const std::string& out = request.out;
   writeFileAtomically(joinPath(out, "table.md"), markdown);
   writeJsonFile(joinPath(out, "table.json"), toJson(rows));
   const PaperComputationOptions paper_options{request.frames, request.seeds, request.seed, request.deep_magnitude};

@@ -247,11 +247,18 @@ std::string recommendedCalibration(const RunResult& run) {
   row(("principal point x" + std::string(where)).c_str(), CameraParameter::kCx, px.principal_x_px, c.cx_mm);
   row(("principal point y" + std::string(where)).c_str(), CameraParameter::kCy, px.principal_y_px, c.cy_mm);
   s << "</table>\n<p>Radial distortion: OpenCV's k1 = " << fixed(px.k1, 5) << " (normalised coordinates, whatever the pitch)";
-  if (c.pitch_known) s << ", q1 = " << scientific(c.q1) << " mm<sup>&minus;2</sup>";
+  if (c.pitch_known && c.distortion_model == DistortionModel::kRadial) s << ", q1 = " << scientific(c.q1) << " mm<sup>&minus;2</sup>";
   for (const auto& [name, error_px] : quality.standard_errors_px) {
     if (name == "q1_at_corner") s << "; standard error " << fixed(error_px, 3) << " px at the detector corner";
   }
-  s << ".</p>\n";
+  s << ".";
+  if (c.distortion_model == DistortionModel::kBrownConrady) {
+    s << " Decentering (Brown&ndash;Conrady): p1 = " << valueWithError(px.p1, standardErrorOf(*joint, CameraParameter::kP1), 6, "")
+      << ", p2 = " << valueWithError(px.p2, standardErrorOf(*joint, CameraParameter::kP2), 6, "") << ".";
+  }
+  if (c.parity < 0) s << " The frames are mirror images (parity &minus;1: fx &lt; 0 in OpenCV's camera matrix).";
+  if (joint->model_choice) s << " " << escapeHtml(describeModelChoice(*joint)) << ".";
+  s << "</p>\n";
   return s.str();
 }
 

@@ -108,11 +108,22 @@ TEST(Identify, ToleratesFalseAndMissingSpots) {
   EXPECT_EQ(evaluation.frames_with_wrong, 0);
 }
 
-TEST(Identify, MirroredFrameIsNotSolved) {
+// Edge ratios cannot tell a mirror image: a frame flipped left-right is identified as one
+// (parity -1, its matches where the flipped truth has them), never as a wrong match of the told
+// parity; told to search that parity only, it is not identified at all.
+TEST(Identify, AMirroredFrameIsIdentifiedAsAMirrorImageAndOnlyAsOne) {
   auto frames = renderAndDetect(10, 8);
   for (auto& f : frames) perturbSpots(f.spots, {0.0, 0, true}, 0);
+  IdentifyOptions told_only;
+  told_only.parity_search = ParitySearch::kToldOnly;
   for (const auto& f : frames) {
-    EXPECT_FALSE(identifyStars(f.spots, world().sensor.nominal, world().catalog, world().database).solved);
+    const Identification id = identifyStars(f.spots, world().sensor.nominal, world().catalog, world().database);
+    ASSERT_TRUE(id.solved) << id.reason;
+    EXPECT_EQ(id.camera_estimate.parity, -1);
+    const IdentificationOutcome outcome = identificationOutcome({f.truth, id});
+    EXPECT_EQ(outcome.wrong_matches, 0) << outcome.failure;
+    EXPECT_LT(outcome.boresight_error_arcsec, 60.0);
+    EXPECT_FALSE(identifyStars(f.spots, world().sensor.nominal, world().catalog, world().database, told_only).solved);
   }
 }
 

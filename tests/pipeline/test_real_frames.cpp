@@ -83,9 +83,10 @@ TEST(RealFrames, SolvedFramesAreRightOrRefusedAndTheNegativeFrameIsRefused) {
   std::filesystem::remove_all(options.cache_dir);
 }
 
-// Three negatives made from a real frame: its spots mirrored, the same spots told to belong to a
-// camera of half the focal length, and as many spots at random places.
-TEST(RealFrames, MirroredForeignAndRandomSpotsAreRefused) {
+// A real frame flipped left-right is identified as a mirror image, centred where the frame is;
+// told to try its own parity only, it is refused. Two negatives: the same spots told to belong
+// to a camera of half the focal length, and as many spots at random places.
+TEST(RealFrames, AMirroredFrameIsIdentifiedAsOneAndForeignAndRandomSpotsAreRefused) {
   SKIP_WITHOUT_REAL_FRAMES();
   const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
   const std::string image_path = realFramesDir() + "/cedar_orion_belt.jpg";
@@ -101,7 +102,16 @@ TEST(RealFrames, MirroredForeignAndRandomSpotsAreRefused) {
 
   SpotList mirrored = real.spots;
   perturbSpots(mirrored, {0.0, 0, true}, 1);
-  EXPECT_FALSE(identifyStars(mirrored, nominal, catalog, database, options).solved);
+  const Identification flipped = identifyStars(mirrored, nominal, catalog, database, options);
+  ASSERT_TRUE(flipped.solved) << flipped.reason;
+  EXPECT_EQ(flipped.camera_estimate.parity, -1);
+  const Eigen::Vector3d a = unitVectorFromRaDec(flipped.centre_ra_deg, flipped.centre_dec_deg);
+  const Eigen::Vector3d b = unitVectorFromRaDec(real.identification.centre_ra_deg, real.identification.centre_dec_deg);
+  const double centre_separation_deg = std::atan2(a.cross(b).norm(), a.dot(b)) * kRadToDeg;
+  EXPECT_LT(centre_separation_deg * 3600.0, 3.0 * real.identification.pixel_scale_arcsec);
+  IdentifyOptions told_parity_only = options;
+  told_parity_only.parity_search = ParitySearch::kToldOnly;
+  EXPECT_FALSE(identifyStars(mirrored, nominal, catalog, database, told_parity_only).solved);
 
   CameraModel other = nominal;
   other.focal_mm *= 0.5;

@@ -276,6 +276,56 @@ def test_camera_to_opencv_is_the_pinhole_matrix_and_the_radial_coefficients():
     assert distortion.shape == (5,) and distortion.tolist() == [0.0] * 5  # the nominal camera has none
 
 
+LENSES = {
+    "radial": ({"q1": 5e-4}, 1),
+    "brown_conrady": ({"distortion": {"model": "brown_conrady", "k1": 0.987, "p1": 5e-4, "p2": -3e-4}}, 1),
+    "rational_thin_prism": ({"distortion": {"model": "brown_conrady", "k1": 0.9, "k2": 0.2, "k4": 0.05, "p1": 5e-4,
+                                            "s1": 2e-4, "s4": -1e-4}}, 1),
+    "mirror_image": ({"distortion": {"model": "brown_conrady", "k1": 0.987, "p1": 5e-4, "p2": -3e-4}}, -1),
+}
+
+
+@pytest.mark.parametrize("lens", sorted(LENSES))
+def test_opencv_projects_the_rendered_stars_where_starcal_put_them(lens, tmp_path):
+    cv2 = pytest.importorskip("cv2", reason="python3-opencv is not installed")
+    sensor = json.loads(HE2016.read_text())
+    fields, parity = LENSES[lens]
+    # The true camera as the nominal one too, so that the Camera's export is the camera rendered through.
+    camera = {k: v for k, v in sensor["true_camera"].items() if k not in ("q1", "q2", "q3")}
+    camera.update(fields, parity=parity)
+    sensor["nominal_camera"] = sensor["true_camera"] = camera
+    path = tmp_path / "lens.json"
+    path.write_text(json.dumps(sensor))
+    camera = starcal.Camera.load(path)
+    assert camera.parity == parity
+    assert camera.distortion_model == ("radial" if lens == "radial" else "brown_conrady")
+    matrix, distortion = camera.to_opencv()
+    _, truth = starcal.render(camera, 83.8, -5.4, 30.0, seed=3)
+    stars = [s for s in truth["stars"] if s["on_detector"]]
+    assert len(stars) > 20
+    ideal = np.array([[s["x_ideal_px"], s["y_ideal_px"]] for s in stars])
+    # OpenCV's normalised coordinates of each star's undistorted pinhole image (fx < 0 for a mirror).
+    normalised = np.column_stack([(ideal[:, 0] - matrix[0, 2]) / matrix[0, 0], (ideal[:, 1] - matrix[1, 2]) / matrix[1, 1],
+                                  np.ones(len(stars))])
+    projected, _ = cv2.projectPoints(normalised, np.zeros(3), np.zeros(3), matrix, distortion)
+    truth_px = np.array([[s["x_px"], s["y_px"]] for s in stars])
+    assert np.abs(projected.reshape(-1, 2) - truth_px).max() <= 1e-3
+
+
+def test_a_camera_is_given_a_lens_and_a_parity_as_the_camera_json_gives_them():
+    lens = {"model": "brown_conrady", "k1": 0.2, "p1": 1e-4, "p2": -2e-4}
+    camera = starcal.Camera.from_focal(1024, 1024, 20.0, 0.01, distortion=lens, parity=-1)
+    matrix, distortion = camera.to_opencv()
+    assert matrix[0, 0] == pytest.approx(-2000.0) and matrix[1, 1] == pytest.approx(2000.0)
+    assert distortion.tolist() == [0.2, 0.0, 1e-4, -2e-4, 0.0]
+    with pytest.raises(ValueError) as error:
+        starcal.Camera.from_fov(1024, 1024, 20.0, distortion={"model": "brown_conrady", "q1": 1e-4})
+    assert "is not a term of the brown_conrady model" in str(error.value)
+    with pytest.raises(ValueError) as error:
+        starcal.Camera.from_fov(1024, 1024, 20.0, parity=0)
+    assert "parity: must be 1 or -1" in str(error.value)
+
+
 @pytest.mark.parametrize("make, message", [
     (lambda: starcal.Camera.from_fov(507, 507, float("nan")), "field of view nan deg must lie in (0, 170]"),
     (lambda: starcal.Camera.from_fov(507, 507, 175.0), "must lie in (0, 170]"),

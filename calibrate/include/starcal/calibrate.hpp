@@ -29,6 +29,9 @@ struct CalibrationFrame {
   // The identification's focal length over the nominal one (1 when unknown): the field it found,
   // through which the residual before the calibration is measured.
   double identified_focal_scale = 1.0;
+  // 1, or -1 when the frame is a mirror image (its identification's camera): the calibration
+  // fits the camera of the frames' parity, whatever the nominal camera says.
+  int parity = 1;
 };
 
 // Builds calibration frames from identifications (unsolved ones are skipped).
@@ -113,6 +116,24 @@ struct CalibrationResult {
   };
   std::vector<Outlier> outliers;
   std::string note;  // set when fewer parameters were fitted than asked for, and why
+  // The robust sigma of the pairs' angle errors after the fit (kMadToSigma x their median |error|,
+  // arcsec): the residual a model choice compares, untouched by the odd bad match.
+  double robust_sigma_after_arcsec = 0.0;
+  // How the data chose the camera model, when they were asked to (calibrateWhatTheDataDetermine
+  // with no model named): each candidate fitted, its score, the one chosen and why.
+  struct ModelCandidate {
+    std::string model;     // "radial", "brown_conrady"
+    int parameters = 0;    // free camera parameters
+    double robust_sigma_arcsec = 0.0;
+    double bic = 0.0;      // n ln(sigma^2) + k ln(n), n the measured star coordinates
+    std::string refused;   // not determined: why (then no sigma or bic)
+  };
+  struct ModelChoice {
+    std::string chosen;
+    std::string reason;
+    std::vector<ModelCandidate> candidates;
+  };
+  std::optional<ModelChoice> model_choice;
   // What its maker knows makes it weak (fits combined that disagree): quality warnings.
   std::vector<std::string> known_problems;
 };
@@ -188,6 +209,10 @@ std::string describeQuality(const CalibrationQuality& quality, const CameraModel
 
 // Exports: the project's JSON and OpenCV's YAML (readable by cv::FileStorage).
 nlohmann::json toJson(const CalibrationResult& result);
+nlohmann::json toJson(const CalibrationResult::ModelChoice& choice);
+// "model: brown_conrady, chosen by the data: brown_conrady's robust residual is 1.20 % lower than
+// radial's, BIC -35.2 (below 0: the decentering is there)"; empty when no choice was made.
+std::string describeModelChoice(const CalibrationResult& result);
 // Reads what toJson writes; InputError naming the file and field otherwise.
 CalibrationResult calibrationResultFromJson(const nlohmann::json& json, const std::string& file);
 

@@ -151,6 +151,9 @@ class FieldDatabases {
 // Sorted six inter-star angles of four unit vectors and the five ratios to the largest.
 std::array<double, 6> sortedEdges(const std::array<Eigen::Vector3d, 4>& vectors);
 
+// Which parities a search tries (see IdentifyOptions::parity_search).
+enum class ParitySearch { kToldThenMirrored, kToldOnly, kMirroredOnly };
+
 struct IdentifyOptions {
   int brightest_spots = 13;             // patterns are formed from these
   double max_pattern_edge_deg = 15.0;   // in the nominal camera's angles
@@ -172,6 +175,10 @@ struct IdentifyOptions {
   // that the reason can name the focal length it fits (a search over fields turns this off: its
   // next field tries that focal length anyway).
   bool explain_beyond_tolerance = true;
+  // A frame whose patterns are the sky's mirror image (a periscope, a star diagonal, a file
+  // flipped left-right) is identified as one, through the camera of the other parity, as
+  // astrometry.net solves either parity: by default after the told parity found nothing.
+  ParitySearch parity_search = ParitySearch::kToldThenMirrored;
 };
 
 // The focal tolerance (fraction) a real camera's nominal focal length is taken to, unless the user

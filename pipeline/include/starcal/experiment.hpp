@@ -13,6 +13,7 @@
 #include "starcal/attitude.hpp"
 #include "starcal/calibrations.hpp"
 #include "starcal/catalog.hpp"
+#include "starcal/frames.hpp"
 #include "starcal/sensor.hpp"
 
 namespace starcal {
@@ -98,6 +99,14 @@ struct OverSeeds {
   int seeds = 0;  // values it is made of
   double mean = 0.0, spread = 0.0;
 };
+OverSeeds overSeeds(const std::vector<double>& values);
+// The spread over seeds, everywhere: the sample standard deviation (n - 1). 0 for fewer than two.
+double sampleStandardDeviation(const std::vector<double>& values);
+
+// Frames rendered, detected and identified at `attitudes` (frame k seeded frameSeed(seed, k)),
+// as calibration frames: what every experiment fits.
+std::vector<CalibrationFrame> simulateCalibrationFrames(const FrameStages& stages, const std::vector<Attitude>& attitudes,
+                                                        std::uint64_t seed);
 
 // Catalog stars no fainter than `magnitude` that land on the detector at `pointing`, per case
 // (1, 2, 3 of the paper; selected as calibrate() selects them, from where the true camera puts them).

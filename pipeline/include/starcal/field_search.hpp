@@ -52,6 +52,7 @@ class FieldSearch {
 
  private:
   const FieldDatabases& databasesFor(const StarCatalog& catalog, const CameraModel& nominal) const;
+  std::optional<FoundField> searchRungs(const SpotList& spots, ParitySearch parity, std::string* reason) const;
   FieldRange range_;
   std::string cache_dir_;
   CatalogShelf catalogs_;
