@@ -57,6 +57,10 @@ step "eval-identify"
 "$starcal" eval-identify --random "$(scale 10000 50)" --seed 33 --drop-fraction 0.4 --out "$raw/eval_identify_dropped.json" > /dev/null
 step "experiment he2016"
 "$starcal" experiment he2016 --seeds "$(scale 5 2)" --frames "$(scale 100 10)" --out "$raw/experiment" > /dev/null
+step "experiment decentering"
+"$starcal" experiment decentering --seeds "$(scale 5 2)" --frames "$(scale 100 10)" --out "$raw/experiment_decentering" > /dev/null
+# Mirror images: every rendered frame flipped left-right, to be identified as one.
+"$starcal" eval-identify --random "$(scale 1000 50)" --seed 7 --mirror --out "$raw/eval_identify_mirror.json" > /dev/null
 step "eval-real"
 # Named by position: the shipped frames first, then each further folder by its own name.
 "$starcal" eval-real assets/real-frames --out "$raw/eval_real_1_shipped.json" > "$raw/eval_real_1_shipped.txt" 2>&1 || true
@@ -64,6 +68,15 @@ k=2
 for dir in "$@"; do
   name=$(basename "$dir")
   "$starcal" eval-real "$dir" --out "$raw/eval_real_${k}_$name.json" > "$raw/eval_real_${k}_$name.txt" 2>&1 || true
+  k=$((k + 1))
+done
+step "camera models of the real cameras"
+# Each folder as a user runs it with no field known: each image size is a camera, searched,
+# calibrated, and its model chosen by the data (OUT/<w>x<h>/calibration_joint_all.json).
+k=1
+for dir in assets/real-frames "$@"; do
+  name=$(basename "$dir")
+  "$starcal" run --from-images "$dir" --fov-deg 2:60 --quiet --out "$raw/models_${k}_$name" > "$raw/models_${k}_$name.txt" 2>&1 || true
   k=$((k + 1))
 done
 

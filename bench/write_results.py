@@ -170,6 +170,64 @@ if rows:
             emit(line.replace("# ", "### ", 1) if line.startswith("# ") else line)
         emit("")
 
+decentering = load("experiment_decentering/table.json")
+if decentering:
+    emit("## An unmodelled decentering: `starcal experiment decentering`")
+    emit("")
+    t = decentering["true_camera"]["distortion"]
+    emit(f"The he2016 camera with its radial term as k1 = {t['k1']:.4f} and decentering p1 = {t['p1']:.1e}, "
+         f"p2 = {t['p2']:.1e} (OpenCV's units), fitted four ways; errors against the truth, mean ± spread over the seeds.")
+    emit("")
+    emit("| fit | seeds | f error (µm) | σ(f) (µm) | cx error (µm) | cy error (µm) | p1 | p2 | rms after (″) | Brown–Conrady chosen |")
+    emit("|---|---|---|---|---|---|---|---|---|---|")
+    for r in decentering["rows"]:
+        if not r["determined_seeds"]:
+            emit(f"| {r['fit']} | 0 | not determined: {r['reason']} | | | | | | | |")
+            continue
+        brown = r["fit"] not in ("paper (f, cx, cy)", "radial")
+        p1 = f"{r['p1']['mean']:.2e} ± {r['p1']['spread']:.1e}" if brown else "(0)"
+        p2 = f"{r['p2']['mean']:.2e} ± {r['p2']['spread']:.1e}" if brown else "(0)"
+        emit(f"| {r['fit']} | {r['determined_seeds']} | {r['f_error_um']['mean']:+.3f} ± {r['f_error_um']['spread']:.3f} | "
+             f"{r['f_standard_error_um']:.3f} | {r['cx_error_um']['mean']:+.2f} ± {r['cx_error_um']['spread']:.2f} | "
+             f"{r['cy_error_um']['mean']:+.2f} ± {r['cy_error_um']['spread']:.2f} | {p1} | {p2} | "
+             f"{r['rms_after_arcsec']['mean']:.3f} | {r['brown_conrady_chosen']} of {r['determined_seeds']} |")
+    emit("")
+
+mirror = load("eval_identify_mirror.json")
+if mirror:
+    emit("## Mirror images: `starcal eval-identify --mirror`")
+    emit("")
+    emit(f"- every frame flipped left-right: {mirror['solved_correct_ge_5_matches']} of {mirror['frames']} identified as mirror "
+         f"images with every match right ({100 * mirror['solved_rate']:.2f} %); frames with a wrong match: "
+         f"{mirror['frames_with_any_wrong_match']}; time per frame median {mirror['time_ms_median']:.2f} ms")
+    emit("")
+
+model_runs = sorted(p for p in raw.glob("models_*") if p.is_dir())
+if model_runs:
+    emit("## The camera model each real camera's data choose: `starcal run --from-images DIR --fov-deg 2:60`")
+    emit("")
+    emit("Each camera (image size) of each folder; the robust residual (1.4826 × median pair angle error) after each model's "
+         "fit, Wald's statistic of p1, p2 and its threshold 2 ln n, as `model_choice` in each calibration JSON "
+         "(cameras with fewer than 3 identified frames marked).")
+    emit("")
+    emit("| folder | camera | frames | stars | radial σ (″) | Brown–Conrady σ (″) | Wald (threshold) | chosen |")
+    emit("|---|---|---|---|---|---|---|---|")
+    for run in model_runs:
+        folder = run.name.split("_", 2)[2]
+        for calibration in sorted(run.glob("*/calibration_joint_all.json")) + sorted(run.glob("calibration_joint_all.json")):
+            c = json.loads(calibration.read_text())
+            choice = c.get("model_choice")
+            if not choice:
+                continue
+            by_model = {m["model"]: m for m in choice["candidates"]}
+            radial, brown = by_model.get("radial", {}), by_model.get("brown_conrady", {})
+            sigma = lambda m: f"{m['robust_sigma_arcsec']:.3f}" if "robust_sigma_arcsec" in m else m.get("not_fitted", "")
+            wald = f"{choice['wald_statistic']:.1f} ({choice['threshold']:.1f})" if choice.get("threshold") else ""
+            camera = calibration.parent.name if calibration.parent != run else "one size"
+            frames = c["frames"] if c["frames"] >= 3 else f"{c['frames']} (fewer than 3)"
+            emit(f"| {folder} | {camera} | {frames} | {c['stars']} | {sigma(radial)} | {sigma(brown)} | {wald} | {choice['chosen']} |")
+    emit("")
+
 reals = sorted(raw.glob("eval_real_*.json"))
 if reals:
     emit("## Real frames: `starcal eval-real DIR`")

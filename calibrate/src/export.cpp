@@ -113,13 +113,17 @@ nlohmann::json toJson(const CalibrationResult::ModelChoice& choice) {
     if (c.refused.empty()) {
       candidate["parameters"] = c.parameters;
       candidate["robust_sigma_arcsec"] = c.robust_sigma_arcsec;
-      candidate["bic"] = c.bic;
+      candidate["residual_rms_after_arcsec"] = c.rms_after_arcsec;
     } else {
-      candidate["not_determined"] = c.refused;
+      candidate["not_fitted"] = c.refused;
     }
     candidates.push_back(candidate);
   }
-  return {{"chosen", choice.chosen}, {"reason", choice.reason}, {"candidates", candidates}};
+  return {{"chosen", choice.chosen},
+          {"reason", choice.reason},
+          {"wald_statistic", choice.statistic},
+          {"threshold", choice.threshold},
+          {"candidates", candidates}};
 }
 
 std::string describeModelChoice(const CalibrationResult& result) {
@@ -183,12 +187,13 @@ CalibrationResult calibrationResultFromJson(const nlohmann::json& json, const st
   r.note = fields.text("note", "");
   if (fields.has("model_choice")) {
     const FieldReader choice = fields.object("model_choice");
-    CalibrationResult::ModelChoice read{choice.text("chosen"), choice.text("reason"), {}};
+    CalibrationResult::ModelChoice read{choice.text("chosen"), choice.text("reason"), {}, choice.number("wald_statistic", 0.0),
+                                        choice.number("threshold", 0.0)};
     const Json& candidates = choice.array("candidates");
     for (std::size_t k = 0; k < candidates.size(); ++k) {
       const FieldReader c = choice.element(candidates[k], "candidates", k);
-      read.candidates.push_back({c.text("model"), c.integer("parameters", 0), c.number("robust_sigma_arcsec", 0.0), c.number("bic", 0.0),
-                                 c.text("not_determined", "")});
+      read.candidates.push_back({c.text("model"), c.integer("parameters", 0), c.number("robust_sigma_arcsec", 0.0),
+                                 c.number("residual_rms_after_arcsec", 0.0), c.text("not_fitted", "")});
     }
     r.model_choice = std::move(read);
   }

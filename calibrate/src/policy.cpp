@@ -92,10 +92,11 @@ CalibrationResult fitWhatTheDataDetermine(const std::vector<CalibrationFrame>& f
 namespace {
 
 // The data choose the lens model when nobody named one: the radial model unless Brown-Conrady's
-// decentering lowers the residual by more than its two further terms are worth. Scored by the
-// Bayesian information criterion over the measured star coordinates (n = 2 per star image),
-// n ln(sigma^2) + k ln(n), sigma the robust sigma of the pairs' angle errors (a likelihood of the
-// stars' position errors, which the pair errors scale; the odd bad match does not move it).
+// decentering is there. The test is Wald's on the terms it adds, p1 and p2, with the fit's own
+// sandwich covariance (which counts pairs that share a star as correlated, and is robust to the
+// odd bad match through the Huber weights), against Schwarz's penalty of ln n per term, n the
+// measured star coordinates: the information criterion's threshold, without the pair residuals'
+// correlation that a likelihood over pairs would ignore.
 bool modelChoiceAsked(const CameraModel& nominal, const CalibrationOptions& options) {
   if (options.model != CalibrationModel::kJoint || options.distortion_model || nominal.distortion_model != DistortionModel::kRadial) {
     return false;
@@ -108,38 +109,77 @@ bool modelChoiceAsked(const CameraModel& nominal, const CalibrationOptions& opti
   return true;
 }
 
-CalibrationResult::ModelCandidate candidateOf(const CalibrationResult& r, double n) {
+CalibrationResult::ModelCandidate candidateOf(const CalibrationResult& r) {
   CalibrationResult::ModelCandidate c;
   c.model = distortionModelName(r.camera.distortion_model);
   c.parameters = static_cast<int>(r.parameters.size());
   c.robust_sigma_arcsec = r.robust_sigma_after_arcsec;
-  c.bic = n * std::log(r.robust_sigma_after_arcsec * r.robust_sigma_after_arcsec) + c.parameters * std::log(n);
+  c.rms_after_arcsec = r.rms_after_arcsec;
   return c;
 }
+
+// Wald's statistic of the decentering: p^T C^-1 p over (p1, p2), C their covariance.
+double decenteringWald(const CalibrationResult& r) {
+  int slot[2] = {-1, -1};
+  for (std::size_t a = 0; a < r.parameters.size(); ++a) {
+    if (r.parameters[a] == CameraParameter::kP1) slot[0] = static_cast<int>(a);
+    if (r.parameters[a] == CameraParameter::kP2) slot[1] = static_cast<int>(a);
+  }
+  if (slot[0] < 0 || slot[1] < 0) return 0.0;
+  Eigen::Vector2d value;
+  Eigen::Matrix2d covariance;
+  for (int i = 0; i < 2; ++i) {
+    value[i] = r.values[slot[i]];
+    for (int j = 0; j < 2; ++j) covariance(i, j) = r.correlations(slot[i], slot[j]) * r.standard_errors[slot[i]] * r.standard_errors[slot[j]];
+  }
+  const double statistic = value.dot(covariance.ldlt().solve(value));
+  return std::isfinite(statistic) ? statistic : 0.0;
+}
+
+bool principalPointFree(const CalibrationResult& r) {
+  return std::find(r.parameters.begin(), r.parameters.end(), CameraParameter::kCx) != r.parameters.end() &&
+         std::find(r.parameters.begin(), r.parameters.end(), CameraParameter::kCy) != r.parameters.end();
+}
+
+// To first order a principal point shift is a rotation plus part of p1's and p2's fields: with the
+// principal point held, decentering terms would soak up its error and pass for a lens's.
+constexpr const char* kHeldPrincipalPoint = "not tried: with the principal point held, p1 and p2 would take up its error";
 
 CalibrationResult chooseTheModel(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal, const CalibrationOptions& options,
                                  CalibrationResult radial) {
   const double n = 2.0 * radial.stars;
   CalibrationResult::ModelChoice choice;
-  choice.candidates.push_back(candidateOf(radial, n));
+  choice.candidates.push_back(candidateOf(radial));
   CalibrationOptions brown_options = options;
   brown_options.distortion_model = DistortionModel::kBrownConrady;
   std::optional<CalibrationResult> brown;
-  try {
-    brown = fitWhatTheDataDetermine(frames, nominal, brown_options);
-    choice.candidates.push_back(candidateOf(*brown, n));
-  } catch (const NoSolutionError& error) {
-    choice.candidates.push_back({"brown_conrady", 0, 0.0, 0.0, error.what()});
-  }
-  char text[256];
-  const bool brown_wins = brown && choice.candidates[1].bic < choice.candidates[0].bic;
-  if (!brown) {
-    choice.reason = "brown_conrady not determined (" + choice.candidates[1].refused + ")";
+  if (!principalPointFree(radial)) {
+    choice.candidates.push_back({"brown_conrady", 0, 0.0, 0.0, kHeldPrincipalPoint});
   } else {
-    const double lowered = 100.0 * (1.0 - brown->robust_sigma_after_arcsec / radial.robust_sigma_after_arcsec);
-    std::snprintf(text, sizeof text, "brown_conrady's robust residual is %.2f %% %s than radial's, BIC %+.1f (%s)", std::abs(lowered),
-                  lowered >= 0.0 ? "lower" : "higher", choice.candidates[1].bic - choice.candidates[0].bic,
-                  brown_wins ? "below 0: the decentering is there" : "not below 0: not worth its further terms");
+    try {
+      brown = fitWhatTheDataDetermine(frames, nominal, brown_options);
+      if (principalPointFree(*brown)) {
+        choice.candidates.push_back(candidateOf(*brown));
+      } else {
+        choice.candidates.push_back({"brown_conrady", 0, 0.0, 0.0, std::string(kHeldPrincipalPoint) + " (" + brown->note + ")"});
+        brown.reset();
+      }
+    } catch (const NoSolutionError& error) {
+      choice.candidates.push_back({"brown_conrady", 0, 0.0, 0.0, std::string("not determined: ") + error.what()});
+    }
+  }
+  char text[320];
+  if (brown) {
+    choice.statistic = decenteringWald(*brown);
+    choice.threshold = 2.0 * std::log(n);
+  }
+  const bool brown_wins = brown && choice.statistic > choice.threshold;
+  if (!brown) {
+    choice.reason = "brown_conrady " + choice.candidates[1].refused;
+  } else {
+    std::snprintf(text, sizeof text, "p1, p2 differ from 0 by a Wald statistic of %.1f, %s 2 ln n = %.1f (robust residual %.3f\" against radial's %.3f\")",
+                  choice.statistic, brown_wins ? "above" : "not above", choice.threshold, brown->robust_sigma_after_arcsec,
+                  radial.robust_sigma_after_arcsec);
     choice.reason = text;
   }
   CalibrationResult chosen = brown_wins ? std::move(*brown) : std::move(radial);

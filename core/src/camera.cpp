@@ -175,7 +175,11 @@ CameraInPixels cameraInPixels(const CameraModel& camera) {
 std::string describeInPixels(const CameraModel& camera) {
   const CameraInPixels px = cameraInPixels(camera);
   char text[256];
-  if (camera.pitch_known) {
+  const bool radial = camera.distortion_model == DistortionModel::kRadial;
+  if (camera.pitch_known && !radial) {  // Brown-Conrady's terms are dimensionless: no mm form
+    std::snprintf(text, sizeof text, "f %.1f px (%.5f mm)  principal point (%.1f, %.1f) px (%+.5f, %+.5f mm)  k1 %+.4g", px.focal_px,
+                  camera.focal_mm, px.principal_x_px, px.principal_y_px, camera.cx_mm, camera.cy_mm, px.k1);
+  } else if (camera.pitch_known) {
     std::snprintf(text, sizeof text, "f %.1f px (%.5f mm)  principal point (%.1f, %.1f) px (%+.5f, %+.5f mm)  k1 %+.4g (q1 %.4e mm^-2)",
                   px.focal_px, camera.focal_mm, px.principal_x_px, px.principal_y_px, camera.cx_mm, camera.cy_mm, px.k1, camera.q1);
   } else {
@@ -183,7 +187,7 @@ std::string describeInPixels(const CameraModel& camera) {
                   px.principal_y_px, px.k1);
   }
   std::string out = text;
-  if (camera.distortion_model == DistortionModel::kBrownConrady) {
+  if (!radial) {
     std::snprintf(text, sizeof text, "  p1 %+.3g  p2 %+.3g (Brown-Conrady)", px.p1, px.p2);
     out += text;
   }

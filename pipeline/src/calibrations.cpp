@@ -8,13 +8,15 @@ std::string CalibrationOutcome::name() const {
   return "calibration_" + toString(fit.model) + "_" + toString(fit.selection);
 }
 
-std::vector<CalibrationOutcome> calibrateTable2Fits(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal) {
+std::vector<CalibrationOutcome> calibrateTable2Fits(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                                                    std::optional<DistortionModel> lens) {
   std::vector<CalibrationOutcome> outcomes;
   for (const CalibrationFit& fit : kTable2Fits) {
     CalibrationOutcome& outcome = outcomes.emplace_back(CalibrationOutcome{fit, std::nullopt, ""});
     CalibrationOptions options;
     options.model = fit.model;
     options.selection = fit.selection;
+    if (fit.model == CalibrationModel::kJoint) options.distortion_model = lens;
     try {
       // The joint model fits what the data determine (a narrow field may hold the principal point).
       outcome.result = calibrateWithPolicy(frames, nominal, options);
@@ -40,6 +42,12 @@ nlohmann::json toJson(const CalibrationOutcome& outcome, const CameraModel* trut
                            {"cx_mm", camera.cx_mm - truth->cx_mm},
                            {"cy_mm", camera.cy_mm - truth->cy_mm},
                            {"q1", camera.q1 - truth->q1}};
+    if (camera.distortion_model == DistortionModel::kBrownConrady || truth->distortion_model == DistortionModel::kBrownConrady) {
+      // Either in Brown-Conrady's terms (a radial camera's k1 = q1 f^2).
+      const CameraModel a = withDistortionModel(camera, DistortionModel::kBrownConrady);
+      const CameraModel b = withDistortionModel(*truth, DistortionModel::kBrownConrady);
+      j["error_vs_truth"].update({{"k1", a.brown.k1 - b.brown.k1}, {"p1", a.brown.p1 - b.brown.p1}, {"p2", a.brown.p2 - b.brown.p2}});
+    }
   }
   return j;
 }

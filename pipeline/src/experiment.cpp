@@ -52,7 +52,7 @@ struct VariantFits {
 };
 
 void addSeed(const std::vector<CalibrationFrame>& frames, const Sensor& sensor, int repetitions, VariantFits& fits) {
-  const auto outcomes = calibrateTable2Fits(frames, sensor.nominal);
+  const auto outcomes = calibrateTable2Fits(frames, sensor.nominal, DistortionModel::kRadial);
   for (std::size_t k = 0; k < outcomes.size(); ++k) {
     if (!outcomes[k].result) {
       fits.reasons[k] = outcomes[k].reason;
@@ -465,6 +465,7 @@ std::string toString(PerFrameFit fit) {
 CalibrationOptions perFrameOptions(PerFrameFit fit) {
   CalibrationOptions options;
   options.model = fit == PerFrameFit::kJoint ? CalibrationModel::kJoint : CalibrationModel::kPaper;
+  options.distortion_model = DistortionModel::kRadial;  // the paper's camera: its joint model is radial
   options.robust = false;
   if (fit == PerFrameFit::kPaperFocal) options.held = kPrincipalPoint;
   return options;

@@ -314,7 +314,12 @@ void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch,
   RunSummary& summary = result.summary;
   // With no frame identified there is nothing to calibrate: said once, not per model.
   if (!result.calibration_frames.empty()) {
-    summary.calibrations = calibrateTable2Fits(result.calibration_frames, result.sensor.nominal);
+    // A shard fits the nominal camera's model: shards that chose differently on their few frames
+    // could not be combined (merge --combine adds their normal equations); the campaign's choice
+    // is made on all its frames, by merge --refit.
+    const std::optional<DistortionModel> lens =
+        options.shard.count > 1 ? std::optional(result.sensor.nominal.distortion_model) : std::nullopt;
+    summary.calibrations = calibrateTable2Fits(result.calibration_frames, result.sensor.nominal, lens);
   }
   const double calibrate_ms = msSince(calibrate_start);
   recordRunSettings(options, summary);

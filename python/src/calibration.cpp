@@ -171,7 +171,7 @@ JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q
       .def_property_readonly(
           "model_choice",
           [](Self c) { return c.result.model_choice ? pythonOfJson(toJson(*c.result.model_choice)) : py::object(py::none()); },
-          "How the data chose the camera model (a dict: chosen, reason, candidates with their robust residual and BIC), or None "
+          "How the data chose the camera model (a dict: chosen, reason, wald_statistic, threshold, candidates with their residuals), or None "
           "when a model was named.")
       .def_property_readonly(
           "distortion_model", [](Self c) { return std::string(distortionModelName(c.result.camera.distortion_model)); },

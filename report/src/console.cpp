@@ -113,8 +113,14 @@ std::string runSummaryText(const RunResult& run, const std::string& out) {
   for (const auto& outcome : summary.calibrations) appendCalibration(text, outcome, summary.truth_camera);
   if (run.simulate) {
     const CameraModel& t = run.sensor.truth;
-    appendf(text, "  truth: f %.5f  cx %+.5f  cy %+.5f mm  q1 %.4e; centroid-noise floor %.2f\"\n", t.focal_mm, t.cx_mm, t.cy_mm,
-            t.q1, summary.residual_rms_true_camera_arcsec);
+    char lens[96];
+    if (t.distortion_model == DistortionModel::kRadial) {
+      std::snprintf(lens, sizeof lens, "q1 %.4e", t.q1);
+    } else {
+      std::snprintf(lens, sizeof lens, "Brown-Conrady k1 %.4g p1 %.3g p2 %.3g", t.brown.k1, t.brown.p1, t.brown.p2);
+    }
+    appendf(text, "  truth: f %.5f  cx %+.5f  cy %+.5f mm  %s; centroid-noise floor %.2f\"\n", t.focal_mm, t.cx_mm, t.cy_mm, lens,
+            summary.residual_rms_true_camera_arcsec);
   }
   text += "report: " + joinPath(out, "report.html") + "\n";
   appendTimes(text, run);

@@ -144,3 +144,54 @@ TEST(BrownConrady, AThinPrismTermIsFittedWithThePrincipalPointHeldAndRefusedAsDe
 
 }  // namespace
 }  // namespace starcal
+
+namespace starcal {
+namespace {
+
+// What the data choose, over 20 seeds of 100 frames of 40 stars (0.05 px noise): no distortion,
+// the radial model or Brown-Conrady, as the truth has it, in at least 19 of 20.
+std::string chosenModel(const CameraModel& truth, std::uint64_t seed) {
+  const CalibrationResult r = calibrateWithPolicy(testing_support::syntheticFrames(truth, 100, 40, 0.05, seed), kNominal, {});
+  if (r.model == CalibrationModel::kPaper) return "none";
+  return r.model_choice ? r.model_choice->chosen : "no choice made";
+}
+
+TEST(ModelChoice, TheDataChooseTheTrueModelInNineteenOfTwentySeeds) {
+  CameraModel none{44.43, 0.15, 0.15, 0.015, 1024, 1024, 0.0, 0.0, 0.0};
+  CameraModel radial = none;
+  radial.q1 = 5e-4;
+  const std::pair<const char*, CameraModel> truths[] = {{"none", none}, {"radial", radial}, {"brown_conrady", decenteredTruth()}};
+  for (const auto& [model, truth] : truths) {
+    int right = 0;
+    for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+      const std::string chosen = chosenModel(truth, 500 + seed);
+      right += chosen == model;
+      if (chosen != model) std::printf("%s truth, seed %d: %s chosen\n", model, static_cast<int>(500 + seed), chosen.c_str());
+    }
+    EXPECT_GE(right, 19) << model;
+  }
+}
+
+TEST(ModelChoice, TheChoiceIsSaidWithBothCandidatesAndAHeldPrincipalPointRulesDecenteringOut) {
+  const auto frames = testing_support::syntheticFrames(decenteredTruth(), 100, 40, 0.05, 77);
+  const CalibrationResult free = calibrateWithPolicy(frames, kNominal, {});
+  ASSERT_TRUE(free.model_choice);
+  ASSERT_EQ(free.model_choice->candidates.size(), 2u);
+  EXPECT_EQ(free.model_choice->candidates[0].model, "radial");
+  EXPECT_GT(free.model_choice->statistic, free.model_choice->threshold);
+  EXPECT_LE(free.model_choice->candidates[1].robust_sigma_arcsec, free.model_choice->candidates[0].robust_sigma_arcsec * 1.01);
+  EXPECT_NE(describeModelChoice(free).find("model: brown_conrady, chosen by the data"), std::string::npos);
+  CalibrationOptions held;
+  held.held = kPrincipalPoint;
+  const CalibrationResult r = calibrateWithPolicy(frames, kNominal, held);
+  ASSERT_TRUE(r.model_choice);
+  EXPECT_EQ(r.model_choice->chosen, "radial");
+  EXPECT_NE(r.model_choice->reason.find("not tried: with the principal point held"), std::string::npos);
+  // A model named is fitted as named: no choice.
+  CalibrationOptions named;
+  named.distortion_model = DistortionModel::kRadial;
+  EXPECT_FALSE(calibrateWithPolicy(frames, kNominal, named).model_choice);
+}
+
+}  // namespace
+}  // namespace starcal

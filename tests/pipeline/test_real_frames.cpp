@@ -166,3 +166,46 @@ TEST(RealFrames, WcsOfASolvedFramePutsTheReferenceStarsWhereTheyWereMeasured) {
 
 }  // namespace
 }  // namespace starcal
+
+namespace starcal {
+namespace {
+
+// Every real frame that the reference solved, flipped left-right: identified as a mirror image
+// (parity -1), centred where the reference has the frame, never with a wrong attitude.
+TEST(RealFrames, EveryRealFrameFlippedLeftRightIsIdentifiedAsAMirrorImageAtTheSameCentre) {
+  SKIP_WITHOUT_REAL_FRAMES();
+  const std::string cache = freshCacheDir();
+  int frames = 0, mirrored = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(realFramesDir())) {
+    const std::string name = entry.path().string();
+    if (name.size() < 15 || name.substr(name.size() - 15) != ".reference.json") continue;
+    const ReferenceSolve reference = loadReferenceSolve(name);
+    if (!reference.solved) continue;
+    const Sensor camera = sensorFromFocalLength(reference.width_px, reference.height_px, reference.focal_px * kAssumedPitchMm,
+                                                kAssumedPitchMm, "test");
+    const StarCatalog catalog = catalogFor(kAutomaticCatalog, camera.nominal, cache);
+    const FieldDatabases database(catalog, camera.nominal, 0.15, cache);
+    const FrameStages stages = FrameStages::forSensor(camera, catalog, database, CentroidMethod::kGaussianFit, 0.15);
+    const std::string image = entry.path().parent_path().string() + "/" + reference.image;
+    const FrameStages::Solution upright = stages.solve(loadImage(image));
+    if (!upright.identification.solved) continue;  // eval-real counts these
+    ++frames;
+    SpotList flipped = upright.spots;
+    perturbSpots(flipped, {0.0, 0, true}, 1);
+    const Identification id = stages.identifyStars(flipped);
+    if (!id.solved) {
+      ADD_FAILURE() << reference.image << ": not identified flipped: " << id.reason;
+      continue;
+    }
+    mirrored += id.camera_estimate.parity == -1;
+    const Eigen::Vector3d a = unitVectorFromRaDec(id.centre_ra_deg, id.centre_dec_deg);
+    const Eigen::Vector3d b = unitVectorFromRaDec(reference.centre_ra_deg, reference.centre_dec_deg);
+    EXPECT_LT(std::atan2(a.cross(b).norm(), a.dot(b)) * kRadToArcsec, 3.0 * id.pixel_scale_arcsec) << reference.image;
+  }
+  EXPECT_GT(frames, 5);
+  EXPECT_EQ(mirrored, frames);
+  std::filesystem::remove_all(cache);
+}
+
+}  // namespace
+}  // namespace starcal

@@ -832,7 +832,7 @@ def test_calibrate_skips_unsolved_frames_and_raises_no_solution_when_none_is_lef
 
 @pytest.mark.parametrize("arguments, message", [
     ({"solutions": []}, "calibrate: no solutions given"),
-    ({"model": "best"}, "unknown calibration model 'best' (use paper or joint)"),
+    ({"model": "best"}, "unknown calibration model 'best' (use paper, joint, radial or brown_conrady)"),
     ({"selection": "case4"}, "unknown star selection 'case4'"),
     ({"hold": ["f"]}, "hold: f cannot be held or freed: it is always fitted"),
     ({"hold": "cx,k9"}, "hold: 'k9' is not a camera parameter (f, cx, cy, q1, q2, q3, k1, k2, k3, k4, k5, k6, p1, p2, s1, s2, s3, s4)"),

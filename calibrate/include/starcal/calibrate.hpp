@@ -120,18 +120,21 @@ struct CalibrationResult {
   // arcsec): the residual a model choice compares, untouched by the odd bad match.
   double robust_sigma_after_arcsec = 0.0;
   // How the data chose the camera model, when they were asked to (calibrateWhatTheDataDetermine
-  // with no model named): each candidate fitted, its score, the one chosen and why.
+  // with no model named): each candidate fitted, the test between them, the one chosen and why.
   struct ModelCandidate {
     std::string model;     // "radial", "brown_conrady"
     int parameters = 0;    // free camera parameters
-    double robust_sigma_arcsec = 0.0;
-    double bic = 0.0;      // n ln(sigma^2) + k ln(n), n the measured star coordinates
-    std::string refused;   // not determined: why (then no sigma or bic)
+    double robust_sigma_arcsec = 0.0, rms_after_arcsec = 0.0;
+    std::string refused;   // "not determined: ..." or "not tried: ..." (then no residuals)
   };
   struct ModelChoice {
     std::string chosen;
     std::string reason;
     std::vector<ModelCandidate> candidates;
+    // The Wald statistic of the terms the larger model adds (p1, p2), with the sandwich
+    // covariance, and the threshold it must pass: Schwarz's penalty, (terms) x ln(n), n the
+    // measured star coordinates. 0 when the larger model was not fitted.
+    double statistic = 0.0, threshold = 0.0;
   };
   std::optional<ModelChoice> model_choice;
   // What its maker knows makes it weak (fits combined that disagree): quality warnings.
@@ -210,8 +213,8 @@ std::string describeQuality(const CalibrationQuality& quality, const CameraModel
 // Exports: the project's JSON and OpenCV's YAML (readable by cv::FileStorage).
 nlohmann::json toJson(const CalibrationResult& result);
 nlohmann::json toJson(const CalibrationResult::ModelChoice& choice);
-// "model: brown_conrady, chosen by the data: brown_conrady's robust residual is 1.20 % lower than
-// radial's, BIC -35.2 (below 0: the decentering is there)"; empty when no choice was made.
+// "model: brown_conrady, chosen by the data: p1, p2 differ from 0 by a Wald statistic of 41.3, above
+// 2 ln n = 17.9 (robust residual 3.392" against radial's 3.400")"; empty when no choice was made.
 std::string describeModelChoice(const CalibrationResult& result);
 // Reads what toJson writes; InputError naming the file and field otherwise.
 CalibrationResult calibrationResultFromJson(const nlohmann::json& json, const std::string& file);

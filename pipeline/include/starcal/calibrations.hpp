@@ -30,8 +30,9 @@ struct CalibrationOutcome {
 };
 
 // Every fit of kTable2Fits on the same frames; the joint one through
-// calibrateWhatTheDataDetermine.
-std::vector<CalibrationOutcome> calibrateTable2Fits(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal);
+// calibrateWhatTheDataDetermine, in the model `lens` names (empty: the data's choice).
+std::vector<CalibrationOutcome> calibrateTable2Fits(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
+                                                    std::optional<DistortionModel> lens = std::nullopt);
 
 // The outcome's JSON (its result's, with "recommended"; "determined": false and the reason when
 // not determined), with "error_vs_truth" when the true camera is known.
