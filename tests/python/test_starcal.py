@@ -819,6 +819,28 @@ def test_a_calibration_holds_the_camera_its_errors_and_its_quality():
     assert f"f {calibration.focal_px:.1f} px" in repr(calibration) and " mm" not in repr(calibration)
 
 
+def test_a_decentred_lens_is_calibrated_as_brown_conrady_and_the_data_say_so(tmp_path):
+    sensor = json.loads(HE2016.read_text())
+    true = {k: v for k, v in sensor["true_camera"].items() if k not in ("q1", "q2", "q3")}
+    true["distortion"] = {"model": "brown_conrady", "k1": 0.987, "p1": 5e-4, "p2": -3e-4}
+    sensor["true_camera"] = true
+    path = tmp_path / "decentred.json"
+    path.write_text(json.dumps(sensor))
+    camera = starcal.Camera.load(path)
+    solutions = [starcal.solve(starcal.render(camera, 13.0 * k, 80.0 - 4.0 * k, 11.0 * k, seed=k)[0], camera) for k in range(40)]
+    named = starcal.calibrate(solutions, model="brown_conrady")
+    assert named.distortion_model == "brown_conrady" and named.model_choice is None
+    values, errors = named.values, named.standard_errors
+    for term, truth in (("p1", 5e-4), ("p2", -3e-4)):
+        assert abs(values[term] - truth) < 3.0 * errors[term], term
+    assert abs(named.focal_mm - 44.43) < 3.0 * errors["f_mm"]
+    chosen = starcal.calibrate(solutions)
+    assert chosen.model_choice["chosen"] == "brown_conrady"
+    assert chosen.model_choice["wald_statistic"] > chosen.model_choice["threshold"] > 0
+    assert [c["model"] for c in chosen.model_choice["candidates"]] == ["radial", "brown_conrady"]
+    assert chosen.focal_mm == named.focal_mm  # the data's choice is the fit of that model
+
+
 def test_calibrate_skips_unsolved_frames_and_raises_no_solution_when_none_is_left():
     camera = starcal.Camera.from_fov(507, 507, 10.2)
     unsolved = starcal.identify(np.zeros(0, dtype=[("x_px", "f8"), ("y_px", "f8")]), camera)
