@@ -73,8 +73,9 @@ done
 step "camera models of the real cameras"
 # Each folder as a user runs it with no field known: each image size is a camera, searched,
 # calibrated, and its model chosen by the data (OUT/<w>x<h>/calibration_joint_all.json).
-k=1
-for dir in assets/real-frames "$@"; do
+"$starcal" run --from-images assets/real-frames --fov-deg 2:60 --quiet --out "$raw/models_1_shipped" > "$raw/models_1_shipped.txt" 2>&1 || true
+k=2
+for dir in "$@"; do
   name=$(basename "$dir")
   "$starcal" run --from-images "$dir" --fov-deg 2:60 --quiet --out "$raw/models_${k}_$name" > "$raw/models_${k}_$name.txt" 2>&1 || true
   k=$((k + 1))

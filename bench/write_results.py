@@ -217,7 +217,9 @@ if model_runs:
         for calibration in sorted(run.glob("*/calibration_joint_all.json")) + sorted(run.glob("calibration_joint_all.json")):
             c = json.loads(calibration.read_text())
             choice = c.get("model_choice")
-            if not choice:
+            if not choice:  # the distortion itself undetermined, or a model named: no choice made
+                camera = calibration.parent.name if calibration.parent != run else "one size"
+                emit(f"| {folder} | {camera} | {c['frames']} | {c['stars']} | | | | no choice: {c['note'] or c['model']} |")
                 continue
             by_model = {m["model"]: m for m in choice["candidates"]}
             radial, brown = by_model.get("radial", {}), by_model.get("brown_conrady", {})

@@ -101,12 +101,9 @@ bool modelChoiceAsked(const CameraModel& nominal, const CalibrationOptions& opti
   if (options.model != CalibrationModel::kJoint || options.distortion_model || nominal.distortion_model != DistortionModel::kRadial) {
     return false;
   }
-  // Terms named on request belong to one model: that model is the choice.
-  const unsigned named = options.held.bits | options.kept_free.bits;
-  for (CameraParameter p : parametersOfModel(DistortionModel::kBrownConrady)) {
-    if (groupOf(p) == ParameterGroup::kDistortion && (named >> indexOf(p) & 1u)) return false;
-  }
-  return true;
+  // Distortion terms named on request (--free q1, --hold p1) belong to one model: that model is
+  // the choice.
+  return ((options.held.bits | options.kept_free.bits) & parametersIn(ParameterGroup::kDistortion).bits) == 0;
 }
 
 CalibrationResult::ModelCandidate candidateOf(const CalibrationResult& r) {

@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <optional>
 #include <cmath>
 #include <string>
 #include <utility>
@@ -258,8 +259,34 @@ namespace {
 
 // The camera the fit starts from: the nominal one, in the model asked for, with the frames'
 // parity (frames of both parities are of two different optical paths, and refused).
+// The model a fit is in: the one the options name; else Brown-Conrady when they hold or free a
+// term only it has (--free p1); else the nominal camera's. A term named that the model lacks is
+// refused, never silently left out.
+DistortionModel fittedModelOf(const CameraModel& nominal, const CalibrationOptions& options) {
+  const unsigned named = options.held.bits | options.kept_free.bits;
+  auto names_a_term_missing_from = [&](DistortionModel model) -> std::optional<CameraParameter> {
+    for (const CameraParameterInfo& info : kCameraParameters) {
+      if ((named >> indexOf(info.parameter) & 1u) && slotOf(model, info.parameter) < 0) return info.parameter;
+    }
+    return std::nullopt;
+  };
+  DistortionModel model = nominal.distortion_model;
+  if (options.distortion_model) {
+    model = *options.distortion_model;
+  } else if (names_a_term_missing_from(model) && !names_a_term_missing_from(DistortionModel::kBrownConrady)) {
+    model = DistortionModel::kBrownConrady;
+  }
+  if (const auto missing = names_a_term_missing_from(model)) {
+    std::string terms;
+    for (CameraParameter p : parametersOfModel(model)) terms += (terms.empty() ? "" : ", ") + std::string(kCameraParameters[indexOf(p)].short_name);
+    throw InputError(std::string("hold/free: ") + parameterName(*missing) + " is not a term of the " + distortionModelName(model) +
+                     " model (its terms: " + terms + ")");
+  }
+  return model;
+}
+
 CameraModel startingCamera(const std::vector<CalibrationFrame>& frames, const CameraModel& given, const CalibrationOptions& options) {
-  CameraModel nominal = options.distortion_model ? withDistortionModel(given, *options.distortion_model) : given;
+  CameraModel nominal = withDistortionModel(given, fittedModelOf(given, options));
   for (const CalibrationFrame& frame : frames) {
     if (frame.parity != frames.front().parity) {
       throw InputError(frames.front().name + " and " + frame.name +

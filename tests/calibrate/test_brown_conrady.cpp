@@ -195,3 +195,24 @@ TEST(ModelChoice, TheChoiceIsSaidWithBothCandidatesAndAHeldPrincipalPointRulesDe
 
 }  // namespace
 }  // namespace starcal
+
+namespace starcal {
+namespace {
+
+TEST(ModelChoice, ATermOnlyBrownConradyHasPicksThatModelAndATermTheModelLacksIsRefused) {
+  const auto frames = testing_support::syntheticFrames(decenteredTruth(), 30, 30, 0.05, 9);
+  CalibrationOptions free_p1;
+  free_p1.kept_free.add(CameraParameter::kP1);
+  EXPECT_EQ(calibrate(frames, kNominal, free_p1).camera.distortion_model, DistortionModel::kBrownConrady);
+  CalibrationOptions radial_with_p1 = free_p1;
+  radial_with_p1.distortion_model = DistortionModel::kRadial;
+  try {
+    calibrate(frames, kNominal, radial_with_p1);
+    ADD_FAILURE() << "a radial fit freeing p1 was accepted";
+  } catch (const InputError& error) {
+    EXPECT_EQ(std::string(error.what()), "hold/free: p1 is not a term of the radial model (its terms: f, cx, cy, q1, q2, q3)");
+  }
+}
+
+}  // namespace
+}  // namespace starcal
