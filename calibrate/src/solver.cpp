@@ -253,12 +253,6 @@ void fitModel(const std::vector<CalibrationFrame>& frames, const CameraModel& no
   result.outliers = std::move(after.outliers);
 }
 
-}  // namespace
-
-namespace {
-
-// The camera the fit starts from: the nominal one, in the model asked for, with the frames'
-// parity (frames of both parities are of two different optical paths, and refused).
 // The model a fit is in: the one the options name; else Brown-Conrady when they hold or free a
 // term only it has (--free p1); else the nominal camera's. A term named that the model lacks is
 // refused, never silently left out.
@@ -285,6 +279,8 @@ DistortionModel fittedModelOf(const CameraModel& nominal, const CalibrationOptio
   return model;
 }
 
+// The camera the fit starts from: the nominal one, in the model fitted, with the frames' parity
+// (frames of both parities are of two different optical paths, and refused).
 CameraModel startingCamera(const std::vector<CalibrationFrame>& frames, const CameraModel& given, const CalibrationOptions& options) {
   CameraModel nominal = withDistortionModel(given, fittedModelOf(given, options));
   for (const CalibrationFrame& frame : frames) {
