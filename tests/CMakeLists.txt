@@ -19,7 +19,7 @@ function(starcal_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-starcal_test(core_tests core/test_camera.cpp core/test_camera_models.cpp core/test_attitude.cpp core/test_catalog.cpp core/test_image_io.cpp
+starcal_test(core_tests core/test_camera.cpp core/test_camera_models.cpp core/test_fisheye.cpp core/test_attitude.cpp core/test_catalog.cpp core/test_image_io.cpp
              core/test_json_roundtrip.cpp core/test_input_robustness.cpp core/test_deep_catalog.cpp
              core/test_image_date.cpp)
 # The image tests write an 8-bit grey file directly.
@@ -31,11 +31,11 @@ starcal_test(wcs_tests core/test_wcs.cpp)
 target_link_libraries(wcs_tests PRIVATE PkgConfig::WCSLIB)
 starcal_test(render_tests render/test_render.cpp)
 starcal_test(detect_tests detect/test_detect.cpp)
-starcal_test(identify_tests identify/test_identify.cpp identify/test_narrow_fields.cpp identify/test_pattern_cache.cpp
+starcal_test(identify_tests identify/test_identify.cpp identify/test_narrow_fields.cpp identify/test_fisheye_fields.cpp identify/test_pattern_cache.cpp
              identify/test_regressions.cpp)
 # The regressions are frames of campaigns, simulated again through the per-frame path.
 target_link_libraries(identify_tests PRIVATE starcal_pipeline)
-starcal_test(calibrate_tests calibrate/test_calibrate.cpp calibrate/test_brown_conrady.cpp calibrate/test_frame_passes.cpp calibrate/test_combine.cpp)
+starcal_test(calibrate_tests calibrate/test_calibrate.cpp calibrate/test_brown_conrady.cpp calibrate/test_fisheye.cpp calibrate/test_frame_passes.cpp calibrate/test_combine.cpp)
 
 # The report in a real browser (needs Debian's chromium; skipped with a message without it).
 add_test(NAME Report.RendersInHeadlessChromium

@@ -209,6 +209,8 @@ void writeOpenCvYaml(const std::string& path, const CameraModel& camera) {
     storage << "image_height" << camera.height_px;
     storage << "camera_matrix" << cv::Mat(cv_camera.camera_matrix);
     storage << "distortion_coefficients" << cv_camera.distortion;
+    // A fisheye's four coefficients are cv::fisheye's, not cv::projectPoints' (which a file without the line means).
+    if (cv_camera.fisheye) storage << "distortion_model" << "fisheye";
     storage << "pixel_pitch_mm" << camera.pitch_mm;
     storage << "note" << "OpenCV frame = starcal camera frame rotated 180 deg about the boresight";
     storage.release();

@@ -142,5 +142,7 @@ template void addFrameNormals<6>(const CalibrationFrame&, const std::vector<Meas
                                  NormalSums<6>&);
 template void addFrameNormals<15>(const CalibrationFrame&, const std::vector<Measured<15>>&, double, const MedianWindow&, bool,
                                   NormalSums<15>&);
+template void addFrameNormals<7>(const CalibrationFrame&, const std::vector<Measured<7>>&, double, const MedianWindow&, bool,
+                                 NormalSums<7>&);
 
 }  // namespace starcal::calib

@@ -25,6 +25,7 @@ namespace {
 template <class F>
 auto forModelOf(const CameraModel& camera, const F& f) {
   if (camera.distortion_model == DistortionModel::kBrownConrady) return f(std::integral_constant<DistortionModel, DistortionModel::kBrownConrady>{});
+  if (camera.distortion_model == DistortionModel::kFisheye) return f(std::integral_constant<DistortionModel, DistortionModel::kFisheye>{});
   return f(std::integral_constant<DistortionModel, DistortionModel::kRadial>{});
 }
 

@@ -15,7 +15,7 @@
 namespace starcal::calib {
 
 // A fit's parameters are its camera model's layout (parametersOfModel): N slots, six for the
-// radial model (f, cx, cy, q1, q2, q3), fifteen for Brown-Conrady. Everything below that sums
+// radial model (f, cx, cy, q1, q2, q3), fifteen for Brown-Conrady, seven for the fisheye. Everything below that sums
 // over pairs is written once for any N; only the measurement of a star depends on the model.
 template <DistortionModel M>
 inline constexpr int kSlots = static_cast<int>(parametersOfModel(M).size());
@@ -108,6 +108,36 @@ inline Measured<15> measureAt<DistortionModel::kBrownConrady>(const CameraModel&
   du.row(0) = -dn.row(0);
   du.row(1) = -dn.row(1);
   m.jacobian = (Eigen::Matrix3d::Identity() - m.w * m.w.transpose()) / norm * du;
+  return m;
+}
+
+// The fisheye: in normalised coordinates n = p / f, |n| = theta, the model g(n) = n F(theta^2)
+// (F = theta_d / theta) equals d / f; so dn = G^-1 (d(d/f) - dg/dk dk) as for Brown-Conrady, and
+// w = (-sin(theta) n / theta, cos(theta)).
+template <>
+inline Measured<7> measureAt<DistortionModel::kFisheye>(const CameraModel& camera, const Eigen::Vector2d& p) {
+  const double f = camera.focal_mm;
+  const Eigen::Vector2d n = p / f;
+  const Fisheye& k = camera.fisheye;
+  const double t = n.squaredNorm(), theta = std::sqrt(t);
+  const double factor = 1.0 + t * (k.k1 + t * (k.k2 + t * (k.k3 + t * k.k4)));
+  const double slope = k.k1 + t * (2.0 * k.k2 + t * (3.0 * k.k3 + t * 4.0 * k.k4));  // dF/d(theta^2)
+  const Eigen::Matrix2d g = factor * Eigen::Matrix2d::Identity() + 2.0 * slope * n * n.transpose();
+  Eigen::Matrix<double, 2, 7> rhs = Eigen::Matrix<double, 2, 7>::Zero();
+  rhs.col(0) = -n * factor / f;  // d(d/f)/df = -(d/f) / f, and d/f = g(n)
+  rhs(0, 1) = -camera.parity / f;
+  rhs(1, 2) = -1.0 / f;
+  for (int term = 0; term < 4; ++term) rhs.col(3 + term) = -n * std::pow(t, term + 1);  // k1..k4
+  const Eigen::Matrix<double, 2, 7> dn = g.inverse() * rhs;
+  // sinc(theta) = sin(theta) / theta and (d sinc / d theta) / theta, by their series near 0.
+  const double sinc = theta < 1e-4 ? 1.0 - t / 6.0 : std::sin(theta) / theta;
+  const double sinc_slope = theta < 1e-4 ? -1.0 / 3.0 + t / 30.0 : (theta * std::cos(theta) - std::sin(theta)) / (t * theta);
+  Measured<7> m;
+  m.w = Eigen::Vector3d(-sinc * n.x(), -sinc * n.y(), std::cos(theta));
+  Eigen::Matrix<double, 3, 2> dw;
+  dw.topRows<2>() = -(sinc * Eigen::Matrix2d::Identity() + sinc_slope * n * n.transpose());
+  dw.row(2) = -sinc * n.transpose();  // d cos(theta) / dn = -sin(theta) n / theta
+  m.jacobian = dw * dn;
   return m;
 }
 

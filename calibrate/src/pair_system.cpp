@@ -220,5 +220,6 @@ typename PairSystem<M>::AfterFit PairSystem<M>::afterFit(const Theta& theta, dou
 
 template class PairSystem<DistortionModel::kRadial>;
 template class PairSystem<DistortionModel::kBrownConrady>;
+template class PairSystem<DistortionModel::kFisheye>;
 
 }  // namespace starcal::calib

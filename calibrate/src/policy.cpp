@@ -30,7 +30,7 @@ std::optional<std::string> principalPointUndetermined(const CalibrationResult& r
 std::optional<std::string> distortionUndetermined(const CalibrationResult& result, const CalibrationOptions& options) {
   if (options.model != CalibrationModel::kJoint || options.distortion_terms != 1) return std::nullopt;
   // The model's first radial term (q1, or Brown-Conrady's k1): when it is noise, so is the rest.
-  const CameraParameter first = result.camera.distortion_model == DistortionModel::kBrownConrady ? CameraParameter::kK1 : CameraParameter::kQ1;
+  const CameraParameter first = result.camera.distortion_model == DistortionModel::kRadial ? CameraParameter::kQ1 : CameraParameter::kK1;
   const double value = parameterValue(result.camera, first), se = standardErrorOf(result, first);
   if (!(std::abs(value) < 2.0 * se)) return std::nullopt;
   char text[128];

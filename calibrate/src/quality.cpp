@@ -28,7 +28,7 @@ CalibrationQuality assessCalibration(const CalibrationResult& r) {
   CalibrationQuality q;
   // Held: the focal length, principal point and first distortion term (q1, or Brown-Conrady's k1)
   // that were not fitted (further terms are extras, never expected).
-  const CameraParameter first_term = r.camera.distortion_model == DistortionModel::kBrownConrady ? CameraParameter::kK1 : CameraParameter::kQ1;
+  const CameraParameter first_term = r.camera.distortion_model == DistortionModel::kRadial ? CameraParameter::kQ1 : CameraParameter::kK1;
   for (CameraParameter p : {CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy, first_term}) {
     if (std::find(r.parameters.begin(), r.parameters.end(), p) == r.parameters.end()) q.held.push_back(parameterName(p));
   }

@@ -118,5 +118,6 @@ void addFrameSandwich(const CalibrationFrame& frame, const std::vector<Measured<
 // The models' layouts: the radial model's six slots, Brown-Conrady's fifteen.
 template void addFrameSandwich<6>(const CalibrationFrame&, const std::vector<Measured<6>>&, double, SandwichSums<6>&);
 template void addFrameSandwich<15>(const CalibrationFrame&, const std::vector<Measured<15>>&, double, SandwichSums<15>&);
+template void addFrameSandwich<7>(const CalibrationFrame&, const std::vector<Measured<7>>&, double, SandwichSums<7>&);
 
 }  // namespace starcal::calib

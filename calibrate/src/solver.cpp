@@ -34,8 +34,8 @@ std::vector<int> freeParameters(const CalibrationOptions& options, DistortionMod
   if (options.model == CalibrationModel::kJoint) {
     const bool brown = model == DistortionModel::kBrownConrady;
     const CameraParameter radial[] = {CameraParameter::kQ1, CameraParameter::kQ2, CameraParameter::kQ3};
-    const CameraParameter brown_radial[] = {CameraParameter::kK1, CameraParameter::kK2, CameraParameter::kK3};
-    const CameraParameter* terms = brown ? brown_radial : radial;
+    const CameraParameter k_terms[] = {CameraParameter::kK1, CameraParameter::kK2, CameraParameter::kK3};
+    const CameraParameter* terms = model == DistortionModel::kRadial ? radial : k_terms;
     candidates.insert(candidates.end(), terms, terms + std::clamp(options.distortion_terms, 1, 3));
     if (brown) candidates.insert(candidates.end(), {CameraParameter::kP1, CameraParameter::kP2});
     for (CameraParameter p : parametersOfModel(model)) {
@@ -320,6 +320,8 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
 
   if (fitted_model == DistortionModel::kBrownConrady) {
     fitModel<DistortionModel::kBrownConrady>(frames, nominal, options, free, what, result);
+  } else if (fitted_model == DistortionModel::kFisheye) {
+    fitModel<DistortionModel::kFisheye>(frames, nominal, options, free, what, result);
   } else {
     fitModel<DistortionModel::kRadial>(frames, nominal, options, free, what, result);
   }

@@ -11,12 +11,18 @@
 namespace starcal {
 
 const char* distortionModelName(DistortionModel model) {
-  return model == DistortionModel::kBrownConrady ? "brown_conrady" : "radial";
+  switch (model) {
+    case DistortionModel::kBrownConrady: return "brown_conrady";
+    case DistortionModel::kFisheye: return "fisheye";
+    case DistortionModel::kRadial: break;
+  }
+  return "radial";
 }
 
 std::optional<DistortionModel> distortionModelFromName(const std::string& name) {
   if (name == "radial") return DistortionModel::kRadial;
   if (name == "brown_conrady") return DistortionModel::kBrownConrady;
+  if (name == "fisheye") return DistortionModel::kFisheye;
   return std::nullopt;
 }
 
@@ -60,7 +66,26 @@ std::vector<std::string> splitCommaList(const std::string& text) {
   return items;
 }
 
+namespace {
+
+// The fisheye's k1-k4, which share their names (and parameters) with Brown-Conrady's; a const or
+// a mutable pointer as the camera is.
+template <class Camera>
+auto fisheyeTerm(Camera& camera, CameraParameter p) -> decltype(&camera.fisheye.k1) {
+  if (camera.distortion_model != DistortionModel::kFisheye) return nullptr;
+  switch (p) {
+    case CameraParameter::kK1: return &camera.fisheye.k1;
+    case CameraParameter::kK2: return &camera.fisheye.k2;
+    case CameraParameter::kK3: return &camera.fisheye.k3;
+    case CameraParameter::kK4: return &camera.fisheye.k4;
+    default: return nullptr;
+  }
+}
+
+}  // namespace
+
 double parameterValue(const CameraModel& camera, CameraParameter p) {
+  if (const double* term = fisheyeTerm(camera, p)) return *term;
   switch (p) {
     case CameraParameter::kFocal: return camera.focal_mm;
     case CameraParameter::kCx: return camera.cx_mm;
@@ -85,6 +110,10 @@ double parameterValue(const CameraModel& camera, CameraParameter p) {
 }
 
 void setParameter(CameraModel& camera, CameraParameter p, double value) {
+  if (double* term = fisheyeTerm(camera, p)) {
+    *term = value;
+    return;
+  }
   switch (p) {
     case CameraParameter::kFocal: camera.focal_mm = value; break;
     case CameraParameter::kCx: camera.cx_mm = value; break;
@@ -113,9 +142,23 @@ Eigen::Vector2d detectorCentrePx(const CameraModel& camera) {
   return {0.5 * (camera.width_px - 1), 0.5 * (camera.height_px - 1)};
 }
 
+// The fisheye's factor theta_d / theta and slope as polynomials in r (mm): the radial model's with
+// q_i = k_i / f^(2i) and a fourth term.
+struct RadialPolynomial {
+  double c1, c2, c3, c4;
+};
+RadialPolynomial fisheyePolynomial(const CameraModel& c) {
+  const double f2 = 1.0 / (c.focal_mm * c.focal_mm);
+  return {c.fisheye.k1 * f2, c.fisheye.k2 * f2 * f2, c.fisheye.k3 * f2 * f2 * f2, c.fisheye.k4 * f2 * f2 * f2 * f2};
+}
+
 // d/dr of r * factor(r^2).
 double radialMappingSlope(const CameraModel& c, double r) {
   const double r2 = r * r;
+  if (c.distortion_model == DistortionModel::kFisheye) {
+    const RadialPolynomial k = fisheyePolynomial(c);
+    return 1.0 + r2 * (3.0 * k.c1 + r2 * (5.0 * k.c2 + r2 * (7.0 * k.c3 + r2 * 9.0 * k.c4)));
+  }
   return 1.0 + r2 * (3.0 * c.q1 + r2 * (5.0 * c.q2 + r2 * 7.0 * c.q3));
 }
 
@@ -138,11 +181,19 @@ Eigen::Vector2d pixelFromMm(const CameraModel& camera, const Eigen::Vector2d& mm
 }
 
 double radialDistortionFactor(const CameraModel& c, double r2) {
+  if (c.distortion_model == DistortionModel::kFisheye) {
+    const RadialPolynomial k = fisheyePolynomial(c);
+    return 1.0 + r2 * (k.c1 + r2 * (k.c2 + r2 * (k.c3 + r2 * k.c4)));
+  }
   return 1.0 + r2 * (c.q1 + r2 * (c.q2 + r2 * c.q3));
 }
 
 CameraModel withDistortionModel(const CameraModel& camera, DistortionModel model) {
   if (camera.distortion_model == model) return camera;
+  if (!isPinhole(model) || !isPinhole(camera.distortion_model)) {
+    throw InputError(std::string("a ") + distortionModelName(camera.distortion_model) + " camera has no " + distortionModelName(model) +
+                     " form: a pinhole lens (f tan(theta)) and a fisheye (f theta) image the sky differently");
+  }
   CameraModel out = camera;
   out.distortion_model = model;
   const double f2 = camera.focal_mm * camera.focal_mm;
@@ -164,6 +215,12 @@ CameraModel withDistortionModel(const CameraModel& camera, DistortionModel model
 CameraInPixels cameraInPixels(const CameraModel& camera) {
   const Eigen::Vector2d principal = pixelFromMm(camera, Eigen::Vector2d(camera.cx_mm, camera.cy_mm));
   const double focal_px = camera.focal_mm / camera.pitch_mm;
+  if (camera.distortion_model == DistortionModel::kFisheye) {
+    const Fisheye& d = camera.fisheye;
+    CameraInPixels out{focal_px, principal.x(), principal.y(), d.k1, d.k2, d.k3};
+    out.k4 = d.k4;
+    return out;
+  }
   if (camera.distortion_model == DistortionModel::kBrownConrady) {
     const BrownConrady& d = camera.brown;
     return {focal_px, principal.x(), principal.y(), d.k1, d.k2, d.k3, d.p1, d.p2};
@@ -187,7 +244,10 @@ std::string describeInPixels(const CameraModel& camera) {
                   px.principal_y_px, px.k1);
   }
   std::string out = text;
-  if (!radial) {
+  if (camera.distortion_model == DistortionModel::kFisheye) {
+    std::snprintf(text, sizeof text, "  k2 %+.3g (fisheye)", px.k2);
+    out += text;
+  } else if (!radial) {
     std::snprintf(text, sizeof text, "  p1 %+.3g  p2 %+.3g (Brown-Conrady)", px.p1, px.p2);
     out += text;
   }
@@ -224,7 +284,7 @@ Eigen::Vector2d distortedFromIdeal(const CameraModel& camera, const Eigen::Vecto
 }
 
 double distortionFractionAt(const CameraModel& camera, double r_mm) {
-  if (camera.distortion_model == DistortionModel::kRadial) return std::abs(radialDistortionFactor(camera, r_mm * r_mm) - 1.0);
+  if (camera.distortion_model != DistortionModel::kBrownConrady) return std::abs(radialDistortionFactor(camera, r_mm * r_mm) - 1.0);
   double largest = 0.0;
   for (int k = 0; k < 8; ++k) {
     const Eigen::Vector2d ideal = r_mm * Eigen::Vector2d(std::cos(k * kPi / 4), std::sin(k * kPi / 4));
@@ -301,11 +361,25 @@ void idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d* distor
 }
 
 Eigen::Vector3d bearingFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal) {
+  if (camera.distortion_model == DistortionModel::kFisheye) {
+    const double r = ideal.norm(), theta = r / camera.focal_mm;
+    if (r == 0.0) return Eigen::Vector3d::UnitZ();
+    const double transverse = std::sin(theta) / r;
+    return Eigen::Vector3d(-ideal.x() * transverse, -ideal.y() * transverse, std::cos(theta));
+  }
   return Eigen::Vector3d(-ideal.x(), -ideal.y(), camera.focal_mm).normalized();
 }
 
 std::optional<Eigen::Vector2d> idealFromBearing(const CameraModel& camera,
                                                 const Eigen::Vector3d& bearing) {
+  if (camera.distortion_model == DistortionModel::kFisheye) {
+    const double transverse = std::hypot(bearing.x(), bearing.y());
+    const double theta = std::atan2(transverse, bearing.z());
+    if (!(theta <= kFisheyeWidestAngleRad)) return std::nullopt;
+    if (transverse == 0.0) return Eigen::Vector2d::Zero();
+    const double scale = -camera.focal_mm * theta / transverse;
+    return Eigen::Vector2d(bearing.x() * scale, bearing.y() * scale);
+  }
   if (bearing.z() <= 1e-12) return std::nullopt;
   return Eigen::Vector2d(-camera.focal_mm * bearing.x() / bearing.z(),
                          -camera.focal_mm * bearing.y() / bearing.z());
@@ -343,7 +417,15 @@ bool isOnDetector(const CameraModel& camera, const Eigen::Vector2d& pixel) {
          pixel.y() <= camera.height_px - 0.5;
 }
 
+double angleFromBoresightRad(const CameraModel& camera, const Eigen::Vector2d& ideal) {
+  if (camera.distortion_model == DistortionModel::kFisheye) return ideal.norm() / camera.focal_mm;
+  return std::atan2(ideal.norm(), camera.focal_mm);
+}
+
 FieldOfView fieldOfView(const CameraModel& camera) {
+  if (camera.distortion_model == DistortionModel::kFisheye) {
+    return {camera.width_px * camera.pitch_mm / camera.focal_mm * kRadToDeg, camera.height_px * camera.pitch_mm / camera.focal_mm * kRadToDeg};
+  }
   return {2.0 * std::atan(0.5 * camera.width_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg,
           2.0 * std::atan(0.5 * camera.height_px * camera.pitch_mm / camera.focal_mm) * kRadToDeg};
 }
@@ -361,7 +443,7 @@ double maxFieldAngleRad(const CameraModel& camera) {
     return largest;
   }
   const double ideal_r = idealFromDistorted(camera, {detectorCornerRadiusMm(camera), 0.0}).x();
-  return std::atan2(ideal_r, camera.focal_mm);
+  return angleFromBoresightRad(camera, {ideal_r, 0.0});
 }
 
 namespace {
@@ -403,6 +485,12 @@ OpenCvCamera toOpenCv(const CameraModel& camera) {
   const Eigen::Vector2d principal_px = pixelFromMm(camera, {camera.cx_mm, camera.cy_mm});
   OpenCvCamera out;
   out.camera_matrix = cv::Matx33d(camera.parity * f_px, 0, principal_px.x(), 0, f_px, principal_px.y(), 0, 0, 1);
+  if (camera.distortion_model == DistortionModel::kFisheye) {
+    const Fisheye& d = camera.fisheye;
+    out.distortion = (cv::Mat_<double>(1, 4) << d.k1, d.k2, d.k3, d.k4);
+    out.fisheye = true;
+    return out;
+  }
   if (camera.distortion_model == DistortionModel::kRadial) {
     const double f2 = camera.focal_mm * camera.focal_mm;
     out.distortion = (cv::Mat_<double>(1, 5) << camera.q1 * f2, camera.q2 * f2 * f2, 0.0, 0.0, camera.q3 * f2 * f2 * f2);

@@ -427,7 +427,11 @@ const StarCatalog& CatalogShelf::forCamera(const CameraModel& camera) const {
 double catalogDepthFor(const StarCatalog& catalog, const CameraModel& camera) {
   constexpr double kStarsPerFieldWanted = 30.0;
   const double deepest = catalog.completeToMagnitude();
-  if (deepest <= kBundledCatalogDepth) return kBundledCatalogDepth;
+  if (deepest <= kBundledCatalogDepth) {
+    double depth = kBundledCatalogDepth;
+    while (depth > 2.0 && catalogStarsPerField(catalog, camera, depth) > kMostStarsPerField) depth -= 0.25;
+    return depth;
+  }
   for (double depth = kBundledCatalogDepth; depth < deepest; depth += 0.25) {
     if (catalogStarsPerField(catalog, camera, depth) >= kStarsPerFieldWanted) return depth;
   }

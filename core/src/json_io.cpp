@@ -165,15 +165,15 @@ Json toJson(const CameraModel& c) {
             {"pitch_mm", c.pitch_mm}, {"width_px", c.width_px}, {"height_px", c.height_px},
             {"q1", c.q1},             {"q2", c.q2},             {"q3", c.q3}};
   if (!c.pitch_known) j["pitch_known"] = false;  // the pitch is kAssumedPitchMm, nobody's measurement
-  if (c.distortion_model == DistortionModel::kBrownConrady) {
-    // OpenCV's five always, the rational and thin-prism terms when the lens has them.
+  if (c.distortion_model != DistortionModel::kRadial) {
+    // OpenCV's five always (the fisheye's four), the rational and thin-prism terms when the lens has them.
     j.erase("q1");
     j.erase("q2");
     j.erase("q3");
     Json d = {{"model", distortionModelName(c.distortion_model)}};
     for (CameraParameter p : parametersOfModel(c.distortion_model)) {
       if (groupOf(p) != ParameterGroup::kDistortion) continue;
-      const bool basic = p == CameraParameter::kK1 || p == CameraParameter::kK2 || p == CameraParameter::kK3 ||
+      const bool basic = c.distortion_model == DistortionModel::kFisheye || p == CameraParameter::kK1 || p == CameraParameter::kK2 || p == CameraParameter::kK3 ||
                          p == CameraParameter::kP1 || p == CameraParameter::kP2;
       if (basic || parameterValue(c, p) != 0.0) d[parameterName(p)] = parameterValue(c, p);
     }
@@ -186,7 +186,7 @@ Json toJson(const CameraModel& c) {
 void distortionFromJson(const FieldReader& f, CameraModel& c) {
   const std::string name = f.text("model");
   const auto model = distortionModelFromName(name);
-  if (!model) f.fail("model", "'" + name + "' is not a distortion model (radial, brown_conrady)");
+  if (!model) f.fail("model", "'" + name + "' is not a distortion model (radial, brown_conrady, fisheye)");
   c.distortion_model = *model;
   for (const CameraParameterInfo& info : kCameraParameters) {
     if (info.group != ParameterGroup::kDistortion || !f.has(info.name)) continue;

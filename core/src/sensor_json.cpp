@@ -56,9 +56,14 @@ void validateCamera(const CameraModel& c, const std::string& file, const std::st
     bad(names[k], std::string("distorts the detector's corner by 100 % or more: |q1 r^2 + q2 r^4 + q3 r^6| at its r = ") +
                       radius + " mm must be below 1");
   }
-  // Full field: must stay below 180 degrees, i.e. the corner half-angle below 90.
-  if (!(maxFieldAngleRad(c) < 0.5 * kPi * 0.999)) {
-    bad("focal_mm", "gives a field of view of 180 degrees or more");
+  // A pinhole's field must stay below 180 degrees, i.e. the corner half-angle below 90; a
+  // fisheye's corners below kFisheyeWidestAngleRad.
+  if (c.distortion_model == DistortionModel::kFisheye) {
+    if (!(maxFieldAngleRad(c) <= kFisheyeWidestAngleRad)) {
+      bad("focal_mm", "gives the fisheye's corners 178.2 degrees from the boresight or more (a field of 356 degrees across the diagonal)");
+    }
+  } else if (!(maxFieldAngleRad(c) < 0.5 * kPi * 0.999)) {
+    bad("focal_mm", "gives a field of view of 180 degrees or more (a wider lens is a fisheye: distortion.model \"fisheye\")");
   }
 }
 

@@ -168,8 +168,11 @@ std::string tanSipHeader(const CameraModel& camera, const Attitude& attitude) {
   out += card("BITPIX", "8");
   out += card("NAXIS", "0", "header only: the world coordinates of an image");
   out += card("WCSAXES", "2");
-  out += card("CTYPE1", quoted(distorted ? "RA---TAN-SIP" : "RA---TAN"));
-  out += card("CTYPE2", quoted(distorted ? "DEC--TAN-SIP" : "DEC--TAN"));
+  // A fisheye's ideal point is the zenithal equidistant projection's (ARC, f theta), as a pinhole's
+  // is the gnomonic's (TAN, f tan(theta)): the same CD matrix and SIP grid serve both.
+  const std::string projection = isPinhole(camera.distortion_model) ? "TAN" : "ARC";
+  out += card("CTYPE1", quoted("RA---" + projection + (distorted ? "-SIP" : "")));
+  out += card("CTYPE2", quoted("DEC--" + projection + (distorted ? "-SIP" : "")));
   out += card("CUNIT1", quoted("deg"));
   out += card("CUNIT2", quoted("deg"));
   out += card("RADESYS", quoted("FK5"));

@@ -128,13 +128,16 @@ std::string assumptions(const CameraModel& nominal, const IdentifyOptions& optio
   return text;
 }
 
-// The spots patterns are formed from: the brightest point-like ones. Spots on a textured
+// The spots patterns are formed from: the brightest point-like ones (a fisheye's near its principal
+// point, max_pattern_spot_angle_deg). Spots on a textured
 // background (trees, roofs, lit cloud) and spots spread far wider than the frame's compact
 // population (flux over peak more than 3x its 20th percentile among the 100 brightest clean
 // spots with SNR >= 20: stars are the most compact things in a sky frame, glints, foliage and
 // nebulosity are not; the SNR floor keeps noise-sharpened faint spots out of the statistic) are
 // left to verification.
-std::vector<int> patternSpots(const SpotList& spots, int count) {
+std::vector<int> patternSpots(const SpotList& spots, const CameraModel& nominal, const IdentifyOptions& options) {
+  const double min_cosine = std::cos(options.max_pattern_spot_angle_deg * kDegToRad);
+  const bool everywhere = options.max_pattern_spot_angle_deg >= 180.0;
   std::vector<double> spread;
   for (std::size_t i = 0; i < spots.spots.size() && spread.size() < 100; ++i) {
     const Spot& s = spots.spots[i];
@@ -146,10 +149,11 @@ std::vector<int> patternSpots(const SpotList& spots, int count) {
     typical = spread[spread.size() / 5];
   }
   std::vector<int> chosen;
-  for (int i = 0; i < static_cast<int>(spots.spots.size()) && static_cast<int>(chosen.size()) < count; ++i) {
+  for (int i = 0; i < static_cast<int>(spots.spots.size()) && static_cast<int>(chosen.size()) < options.brightest_spots; ++i) {
     const Spot& s = spots.spots[i];
     const bool extended = typical > 0.0 && !s.saturated && s.peak > 0.0 && s.flux / s.peak > 3.0 * typical;
-    if (!s.cluttered && !extended) chosen.push_back(i);
+    const bool near_enough = everywhere || bearingFromPixel(nominal, {s.x_px, s.y_px}).z() >= min_cosine;
+    if (!s.cluttered && !extended && near_enough) chosen.push_back(i);
   }
   return chosen;
 }
@@ -362,7 +366,7 @@ Attempt searchPatterns(const std::vector<int>& pattern_spots, const Frame& frame
 Attempt identifyWith(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
                      const PatternDatabase& database, const IdentifyOptions& options) {
   const auto start_time = std::chrono::steady_clock::now();
-  const std::vector<int> pattern_spots = patternSpots(spots, options.brightest_spots);
+  const std::vector<int> pattern_spots = patternSpots(spots, nominal, options);
   const SpotGrid grid(spots, 32);
   const Frame frame{spots, grid, catalog, nominal, options};
   Attempt attempt = refusedUpFront(spots, static_cast<int>(pattern_spots.size()), frame, database)
@@ -388,7 +392,7 @@ void explainIfBeyondTheTolerance(Attempt& attempt, const SpotList& spots, const 
   if (!options.explain_beyond_tolerance) return;
   if (attempt.failure != Failure::kNoPatternMatched && attempt.failure != Failure::kBudgetSpent) return;
   const auto start_time = std::chrono::steady_clock::now();
-  const std::vector<int> pattern_spots = patternSpots(spots, options.brightest_spots);
+  const std::vector<int> pattern_spots = patternSpots(spots, nominal, options);
   const SpotGrid grid(spots, 32);
   const Frame frame{spots, grid, catalog, nominal, options};
   if (const auto beyond = cameraBeyondTheTolerance(pattern_spots, frame, database)) {
@@ -403,11 +407,12 @@ void explainIfBeyondTheTolerance(Attempt& attempt, const SpotList& spots, const 
 IdentifyOptions identifyOptionsFor(const CameraModel& nominal, const StarCatalog& catalog, double focal_tolerance) {
   IdentifyOptions options;
   options.verify_magnitude = catalogDepthFor(catalog, nominal);
-  const double width_deg = fieldOfView(nominal).width_deg;
+  const double width_deg = patternFieldDeg(nominal);
   options.max_pattern_edge_deg = std::round(kImagePatternEdgeOfField * width_deg * 1000.0) / 1000.0;
   if (patternNeighboursFor(catalog) > 0) {
     options.min_pattern_edge_deg = std::round(kDeepImageMinEdgeOfField * width_deg * 1000.0) / 1000.0;
   }
+  if (!isPinhole(nominal.distortion_model)) options.max_pattern_spot_angle_deg = options.max_pattern_edge_deg;
   options.max_focal_scale_error = focal_tolerance;
   return options;
 }

@@ -270,11 +270,16 @@ int patternNeighboursFor(const StarCatalog& catalog) {
   return catalog.completeToMagnitude() > kBundledCatalogDepth ? kDeepCatalogPatternNeighbours : 0;
 }
 
+double patternFieldDeg(const CameraModel& nominal) {
+  const double width_deg = fieldOfView(nominal).width_deg;
+  return isPinhole(nominal.distortion_model) ? width_deg : std::min(width_deg, kFisheyePatternFieldDeg);
+}
+
 PatternDatabaseOptions patternOptionsFor(const CameraModel& nominal, const StarCatalog& catalog) {
   // The field width on a grid of 2 % steps through 20 deg: cameras whose fields differ by less
   // (one camera described with slightly different focal guesses) share one database and one
   // cache file, and a 20 deg field gets the defaults exactly.
-  const double steps = std::round(std::log(fieldOfView(nominal).width_deg / 20.0) / std::log(1.02));
+  const double steps = std::round(std::log(patternFieldDeg(nominal) / 20.0) / std::log(1.02));
   const double width_deg = 20.0 * std::pow(1.02, steps);
   PatternDatabaseOptions options;
   options.max_edge_deg = std::round(kDatabasePatternEdgeOfField * width_deg * 1000.0) / 1000.0;

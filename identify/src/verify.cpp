@@ -23,7 +23,7 @@ Eigen::Matrix3d smallRotation(const Eigen::Vector3d& angles) {
 
 // The fit's parameter vector: three small rotation angles, then camera parameters (core's
 // CameraParameter names) in the order the data can carry them: f, the model's first radial term
-// (q1, or Brown-Conrady's k1 = q1 f^2), then the principal point.
+// (q1, or the normalised k1 of Brown-Conrady, = q1 f^2, and of the fisheye), then the principal point.
 constexpr int kRotationAngles = 3;
 constexpr CameraParameter kFittedCameraParameters[] = {CameraParameter::kFocal, CameraParameter::kQ1, CameraParameter::kCx,
                                                        CameraParameter::kCy};
@@ -33,8 +33,8 @@ constexpr double kJacobianSteps[kRotationAngles + std::size(kFittedCameraParamet
 
 CameraParameter fittedParameter(const CameraModel& camera, Eigen::Index k) {
   const CameraParameter p = kFittedCameraParameters[k - kRotationAngles];
-  const bool brown = camera.distortion_model == DistortionModel::kBrownConrady;
-  return brown && p == CameraParameter::kQ1 ? CameraParameter::kK1 : p;
+  const bool radial = camera.distortion_model == DistortionModel::kRadial;
+  return !radial && p == CameraParameter::kQ1 ? CameraParameter::kK1 : p;  // Brown-Conrady's or the fisheye's k1
 }
 double jacobianStep(const CameraModel& camera, int k) {
   const bool normalised_term = k >= kRotationAngles && fittedParameter(camera, k) == CameraParameter::kK1;

@@ -116,6 +116,8 @@ std::string runSummaryText(const RunResult& run, const std::string& out) {
     char lens[96];
     if (t.distortion_model == DistortionModel::kRadial) {
       std::snprintf(lens, sizeof lens, "q1 %.4e", t.q1);
+    } else if (t.distortion_model == DistortionModel::kFisheye) {
+      std::snprintf(lens, sizeof lens, "fisheye k1 %.4g k2 %.4g k3 %.3g k4 %.3g", t.fisheye.k1, t.fisheye.k2, t.fisheye.k3, t.fisheye.k4);
     } else {
       std::snprintf(lens, sizeof lens, "Brown-Conrady k1 %.4g p1 %.3g p2 %.3g", t.brown.k1, t.brown.p1, t.brown.p2);
     }

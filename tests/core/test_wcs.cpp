@@ -129,5 +129,31 @@ TEST(Wcs, ABrownConradyLensAndAMirrorImageAgreeBothWays) {
   EXPECT_LT(worstReverseDisagreementPx(wideCamera(), {83.8, -5.4, 30.0}), 0.01);  // the closed form, too
 }
 
+// A fisheye's header is ARC (the zenithal equidistant projection, its ideal f theta) with SIP
+// terms fitted to its k1-k4: WCSLIB maps every pixel of a 120 deg field, out to its corners 85
+// deg from the principal point, where starcal does, both ways.
+CameraModel fisheyeCamera(double field_deg) {
+  CameraModel c = wideCamera();
+  c.q1 = 0.0;
+  c.distortion_model = DistortionModel::kFisheye;
+  c.focal_mm = c.width_px * c.pitch_mm / (field_deg * kDegToRad);
+  c.fisheye.k1 = 0.02;
+  c.fisheye.k2 = -0.002;
+  return c;
+}
+
+TEST(Wcs, AFisheyeIsArcSipAndAgreesBothWays) {
+  const CameraModel camera = fisheyeCamera(120.0);
+  const std::string header = tanSipHeader(camera, {83.8, -5.4, 30.0});
+  EXPECT_NE(header.find("'RA---ARC-SIP'"), std::string::npos);
+  EXPECT_NE(header.find("'DEC--ARC-SIP'"), std::string::npos);
+  EXPECT_LT(worstDisagreementPx(camera, {83.8, -5.4, 30.0}), 0.01);
+  EXPECT_LT(worstReverseDisagreementPx(camera, {83.8, -5.4, 30.0}), 0.01);
+  CameraModel undistorted = camera;
+  undistorted.fisheye = {};
+  EXPECT_NE(tanSipHeader(undistorted, {83.8, -5.4, 30.0}).find("'RA---ARC'"), std::string::npos);
+  EXPECT_LT(worstDisagreementPx(undistorted, {10.0, 60.0, 0.0}), 1e-6);
+}
+
 }  // namespace
 }  // namespace starcal

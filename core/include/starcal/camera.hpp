@@ -5,13 +5,18 @@
 //  - pixel (0,0) is the centre of the top-left pixel, x right along a row, y down;
 //  - detector millimetres are relative to the detector centre, same axis directions as pixels;
 //  - "ideal" and "distorted" image points are in mm relative to the principal point (cx, cy);
-//  - distortion is one of two models (DistortionModel): the paper's eqs. 7-8, distorted = ideal *
-//    (1 + q1 r^2 + q2 r^4 + q3 r^6), r = |ideal| in mm (the default); or Brown-Conrady exactly as
-//    OpenCV defines it, in normalised coordinates ideal / f (BrownConrady below);
+//  - distortion is one of three models (DistortionModel): the paper's eqs. 7-8, distorted = ideal *
+//    (1 + q1 r^2 + q2 r^4 + q3 r^6), r = |ideal| in mm (the default); Brown-Conrady exactly as
+//    OpenCV defines it, in normalised coordinates ideal / f (BrownConrady below); or the
+//    equidistant fisheye exactly as cv::fisheye defines it (Fisheye below);
+//  - the two pinhole models' ideal point is the gnomonic one, f tan(theta) from the principal point
+//    at angle theta from the boresight; the fisheye's is the equidistant one, f theta, which reaches
+//    beyond 90 degrees;
 //  - a mirror image (parity -1) is the image of parity +1 mirrored left-right about the principal
 //    point: the millimetres from the principal point have their x negated, before any distortion;
 //  - the measurement vector of an ideal image point (x, y) is the paper's eq. 1,
-//    w = (-x, -y, f) / |(-x, -y, f)|, boresight is camera +z.
+//    w = (-x, -y, f) / |(-x, -y, f)|, boresight is camera +z (for the fisheye, the direction at
+//    theta = |ideal| / f on the same azimuth: w = (-sin(theta) (x, y) / |(x, y)|, cos(theta))).
 #include <Eigen/Core>
 #include <optional>
 #include <span>
@@ -22,8 +27,8 @@
 namespace starcal {
 
 // How an ideal image point becomes the distorted one the detector sees.
-enum class DistortionModel : int { kRadial, kBrownConrady };
-// "radial", "brown_conrady" (the camera JSON's distortion.model); empty for anything else.
+enum class DistortionModel : int { kRadial, kBrownConrady, kFisheye };
+// "radial", "brown_conrady", "fisheye" (the camera JSON's distortion.model).
 const char* distortionModelName(DistortionModel model);
 std::optional<DistortionModel> distortionModelFromName(const std::string& name);
 
@@ -39,6 +44,19 @@ struct BrownConrady {
   double s1 = 0.0, s2 = 0.0, s3 = 0.0, s4 = 0.0;
 };
 
+// cv::fisheye's model (calib3d, "Fisheye camera model"): a direction at angle theta from the
+// boresight is imaged at f theta_d from the principal point, on its own azimuth, with
+//   theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8).
+// In starcal's terms the ideal point is the equidistant f theta, and the distortion the radial
+// factor theta_d / theta of it. cv::fisheye itself stops at 90 degrees (it takes theta from X/Z);
+// starcal's fisheye goes on to kFisheyeWidestAngleRad.
+struct Fisheye {
+  double k1 = 0.0, k2 = 0.0, k3 = 0.0, k4 = 0.0;
+};
+// How far from the boresight a fisheye may see at its detector's corners: a field up to 356 deg
+// across the diagonal. At 180 deg every azimuth meets in one point.
+inline constexpr double kFisheyeWidestAngleRad = 0.99 * 3.14159265358979323846;
+
 struct CameraModel {
   double focal_mm = 0.0;
   double cx_mm = 0.0;  // principal point, relative to the detector centre
@@ -52,6 +70,7 @@ struct CameraModel {
   // The Brown-Conrady model's coefficients are used instead of q1-q3 when it is the model.
   DistortionModel distortion_model = DistortionModel::kRadial;
   BrownConrady brown = {};
+  Fisheye fisheye = {};  // the fisheye's k1-k4, when it is the model
   int parity = 1;  // -1: a mirror image (a periscope, a diagonal, a frame flipped left-right)
   // False when nobody gave the pitch (a camera known by its field of view, or a sensor file
   // without pitch_mm): pitch_mm is then kAssumedPitchMm, millimetres mean nothing to the user,
@@ -63,7 +82,8 @@ inline constexpr double kAssumedPitchMm = 0.005;
 
 // The same camera in another distortion model: radial -> Brown-Conrady exactly (k1 = q1 f^2,
 // k2 = q2 f^4, k3 = q3 f^6); Brown-Conrady -> radial keeps the radial k1-k3 only (decentering,
-// rational and thin-prism terms have no radial form).
+// rational and thin-prism terms have no radial form). A pinhole camera and a fisheye image the
+// sky differently (f tan(theta) against f theta): neither becomes the other, an InputError.
 CameraModel withDistortionModel(const CameraModel& camera, DistortionModel model);
 
 // What a user without a pixel pitch reads: the camera in pixels, and its distortion as OpenCV's
@@ -73,6 +93,7 @@ struct CameraInPixels {
   double principal_x_px = 0.0, principal_y_px = 0.0;  // image pixel coordinates, (0,0) the top-left pixel's centre
   double k1 = 0.0, k2 = 0.0, k3 = 0.0;
   double p1 = 0.0, p2 = 0.0;  // decentering (Brown-Conrady only)
+  double k4 = 0.0;            // the fisheye's fourth term (cv::fisheye's k1-k4 are k1-k4 here)
 };
 CameraInPixels cameraInPixels(const CameraModel& camera);
 // The camera as every door prints it, pixels first:
@@ -128,10 +149,21 @@ inline constexpr CameraParameter kBrownConradyParameters[] = {
     CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy, CameraParameter::kK1, CameraParameter::kK2,
     CameraParameter::kP1,    CameraParameter::kP2, CameraParameter::kK3, CameraParameter::kK4, CameraParameter::kK5,
     CameraParameter::kK6,    CameraParameter::kS1, CameraParameter::kS2, CameraParameter::kS3, CameraParameter::kS4};
+// The fisheye's k1-k4 are cv::fisheye's terms of theta (the same names as Brown-Conrady's, which
+// OpenCV gives them too; a camera has one model, so a name means one term).
+inline constexpr CameraParameter kFisheyeParameters[] = {CameraParameter::kFocal, CameraParameter::kCx, CameraParameter::kCy,
+                                                         CameraParameter::kK1,    CameraParameter::kK2, CameraParameter::kK3,
+                                                         CameraParameter::kK4};
 inline constexpr std::span<const CameraParameter> parametersOfModel(DistortionModel model) {
-  return model == DistortionModel::kBrownConrady ? std::span<const CameraParameter>(kBrownConradyParameters)
-                                                 : std::span<const CameraParameter>(kRadialParameters);
+  switch (model) {
+    case DistortionModel::kBrownConrady: return kBrownConradyParameters;
+    case DistortionModel::kFisheye: return kFisheyeParameters;
+    case DistortionModel::kRadial: break;
+  }
+  return kRadialParameters;
 }
+// True for the models whose ideal point is the gnomonic f tan(theta) (radial, Brown-Conrady).
+inline constexpr bool isPinhole(DistortionModel model) { return model != DistortionModel::kFisheye; }
 // Where p sits in its model's layout; -1 when the model has no such parameter.
 inline constexpr int slotOf(DistortionModel model, CameraParameter p) {
   const auto layout = parametersOfModel(model);
@@ -187,7 +219,8 @@ Eigen::Vector2d pixelFromMm(const CameraModel& camera, const Eigen::Vector2d& mm
 Eigen::Vector2d principalMmFromPixel(const CameraModel& camera, const Eigen::Vector2d& pixel);
 Eigen::Vector2d pixelFromPrincipalMm(const CameraModel& camera, const Eigen::Vector2d& mm);
 
-// Radial distortion factor 1 + q1 r^2 + q2 r^4 + q3 r^6 at squared ideal radius r2 (mm^2).
+// Radial distortion factor 1 + q1 r^2 + q2 r^4 + q3 r^6 at squared ideal radius r2 (mm^2); for
+// the fisheye theta_d / theta = 1 + k1 t + k2 t^2 + k3 t^3 + k4 t^4, t = r2 / f^2 = theta^2.
 double radialDistortionFactor(const CameraModel& camera, double r2);
 // The camera's model, whichever it is: ideal -> distorted mm from the principal point.
 Eigen::Vector2d distortedFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal);
@@ -201,7 +234,7 @@ BrownConradyPoint brownConradyAt(const BrownConrady& d, const Eigen::Vector2d& n
 // How far distortion moves a point at ideal radius r_mm, relative to r: |factor - 1| for the
 // radial model, the largest over eight directions for Brown-Conrady.
 double distortionFractionAt(const CameraModel& camera, double r_mm);
-// Newton iteration (on the radius for the radial model, in 2-D for Brown-Conrady); exact to
+// Newton iteration (on the radius for the radial model and the fisheye, in 2-D for Brown-Conrady); exact to
 // ~1e-12 mm wherever the distortion is invertible.
 Eigen::Vector2d idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d& distorted);
 // The same for many points at once: ideal[k] = idealFromDistorted(camera, distorted[k]), to the
@@ -209,7 +242,8 @@ Eigen::Vector2d idealFromDistorted(const CameraModel& camera, const Eigen::Vecto
 // dependent divisions), which is several times faster for a frame of stars.
 void idealFromDistorted(const CameraModel& camera, const Eigen::Vector2d* distorted, Eigen::Vector2d* ideal, std::size_t count);
 
-// Eq. 1 and its inverse. idealFromBearing is empty for directions at or behind the image plane.
+// Eq. 1 and its inverse (or the fisheye's). idealFromBearing is empty for directions at or behind
+// the image plane, and for the fisheye beyond kFisheyeWidestAngleRad.
 Eigen::Vector3d bearingFromIdeal(const CameraModel& camera, const Eigen::Vector2d& ideal);
 std::optional<Eigen::Vector2d> idealFromBearing(const CameraModel& camera,
                                                 const Eigen::Vector3d& bearing);
@@ -224,7 +258,10 @@ Eigen::Vector2d idealPixelFromPixel(const CameraModel& camera, const Eigen::Vect
 bool isOnDetector(const CameraModel& camera, const Eigen::Vector2d& pixel);
 // Largest angle between the boresight and any direction that images onto the detector.
 double maxFieldAngleRad(const CameraModel& camera);
-// Field of view of a camera (pinhole, degrees) across its width and height.
+// The angle from the boresight (radians) of an ideal point p (mm from the principal point).
+double angleFromBoresightRad(const CameraModel& camera, const Eigen::Vector2d& ideal);
+// Field of view of a camera (degrees) across its width and height through the principal point,
+// distortion left out: 2 atan(w / 2f) for a pinhole model, w / f for the fisheye.
 struct FieldOfView {
   double width_deg = 0.0, height_deg = 0.0;
 };
@@ -236,12 +273,15 @@ bool isDistortionInvertibleOnDetector(const CameraModel& camera);
 // OpenCV's camera frame is ours rotated 180 degrees about the boresight (OpenCV's image
 // coordinates grow with +X/Z, ours with -X/Z); with that rotation applied to object points,
 // cv::projectPoints(K, dist) gives the same pixels as pixelFromBearing.
-// A mirror image (parity -1) has fx = -f in the camera matrix.
+// A mirror image (parity -1) has fx = -f in the camera matrix. A fisheye is cv::fisheye's, whose
+// projectPoints gives the same pixels for directions less than 90 degrees from the boresight.
 struct OpenCvCamera {
   cv::Matx33d camera_matrix;
   // OpenCV's order, as long as the model needs: 1x5 k1 k2 p1 p2 k3 (the radial model's k1 = q1 f^2,
-  // k2 = q2 f^4, k3 = q3 f^6), 1x8 with the rational k4 k5 k6, 1x12 with the thin prism s1-s4.
+  // k2 = q2 f^4, k3 = q3 f^6), 1x8 with the rational k4 k5 k6, 1x12 with the thin prism s1-s4;
+  // the fisheye's 1x4 k1 k2 k3 k4.
   cv::Mat distortion;
+  bool fisheye = false;  // for cv::fisheye, not cv::projectPoints
 };
 OpenCvCamera toOpenCv(const CameraModel& camera);
 // Rotation from starcal's camera frame to OpenCV's.

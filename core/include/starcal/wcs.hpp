@@ -11,9 +11,10 @@
 namespace starcal {
 
 // The header cards (80 characters each, ending in END). CRPIX is 1-based (FITS pixel = starcal
-// pixel + 1). A camera without distortion gives plain TAN; otherwise A/B map distorted pixel
+// pixel + 1). A pinhole camera's projection is TAN, a fisheye's ARC (zenithal equidistant). A
+// camera without distortion gives plain TAN (or ARC); otherwise A/B map distorted pixel
 // offsets to undistorted ones (fitted, order 3-9, to 0.002 px over the detector) and AP/BP the
-// reverse (exact: the radial model is a polynomial in that direction).
+// reverse (exact for the radial model, a polynomial in that direction; fitted for the others).
 std::string tanSipHeader(const CameraModel& camera, const Attitude& attitude);
 // The header as a FITS file with no data (padded to 2880-byte blocks), written atomically.
 void writeWcsFile(const std::string& path, const CameraModel& camera, const Attitude& attitude,

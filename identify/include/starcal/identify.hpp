@@ -31,6 +31,13 @@ inline constexpr double kDatabasePatternEdgeOfField = 0.8;
 inline constexpr double kImagePatternEdgeOfField = 0.75;
 static_assert(kDatabasePatternEdgeOfField > kImagePatternEdgeOfField * 1.05,
               "the database must hold every pattern the identifier can form, with margin");
+// The field the patterns are sized to: a pinhole camera's own; a fisheye's up to 60 deg, and its
+// pattern spots within 45 deg of the principal point. Far from it a fisheye's angles are the
+// least certain before the calibration: a principal point 10 px off moves a 180 deg fisheye's
+// angles across the azimuth by 2 % at 90 deg from it, 0.8 % at 45 deg (as much as its unknown
+// distortion), and any 60 deg part of the sky holds enough pattern stars.
+inline constexpr double kFisheyePatternFieldDeg = 60.0;
+double patternFieldDeg(const CameraModel& nominal);
 // The deep catalog's databases (narrow fields) make each pattern star's patterns with its nearest
 // pattern neighbours only: all of the 25 within reach give a 2 deg field's database of the whole
 // sky gigabytes, the nearest few tens of MB. The bundled catalog's make them with all.
@@ -156,6 +163,7 @@ enum class ParitySearch { kToldThenMirrored, kToldOnly, kMirroredOnly };
 
 struct IdentifyOptions {
   int brightest_spots = 13;             // patterns are formed from these
+  double max_pattern_spot_angle_deg = 180.0;  // ... among the spots this close to the principal point
   double max_pattern_edge_deg = 15.0;   // in the nominal camera's angles
   double min_pattern_edge_deg = 0.5;    // closer pairs make ratios unstable
   double max_focal_scale_error = 0.10;  // accept focal lengths within +-10 % of nominal
