@@ -141,7 +141,7 @@ struct CalibrateCommand {
     app->add_option("ids", request.id_files, "Identification files from 'starcal identify', or folders of them")->required();
     addCameraOptions(*app, request.camera, "Sensor JSON (its nominal camera is the starting point; default: the camera the files were identified with)");
     app->add_option("--catalog", request.catalog, kCatalogHelp)->capture_default_str();
-    app->add_option("--model", model, "paper: f, cx, cy (eqs. 1-6); joint: also distortion, in the camera's model; radial: q1 (q2, q3); brown_conrady: k1, p1, p2")
+    app->add_option("--model", model, "paper: f, cx, cy (eqs. 1-6); joint: also distortion, in the camera's model; radial: q1 (q2, q3); brown_conrady: k1, p1, p2; fisheye: k1 on theta (a fisheye camera)")
         ->check(CLI::IsMember(std::vector<std::string>(std::begin(kCalibrationModelNames), std::end(kCalibrationModelNames))))->capture_default_str();
     app->add_option("--select", select, "Stars by incidence angle vs beta_max")
         ->check(CLI::IsMember({"case1", "case2", "case3", "all"}))->capture_default_str();

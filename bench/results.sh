@@ -61,6 +61,14 @@ step "experiment decentering"
 "$starcal" experiment decentering --seeds "$(scale 5 2)" --frames "$(scale 100 10)" --out "$raw/experiment_decentering" > /dev/null
 # Mirror images: every rendered frame flipped left-right, to be identified as one.
 "$starcal" eval-identify --random "$(scale 1000 50)" --seed 7 --mirror --out "$raw/eval_identify_mirror.json" > /dev/null
+# Fisheyes of 120 and 180 deg (all-sky cameras): identified from the data sheet's camera, and
+# calibrated from 20 rendered frames each.
+for field in 120 180; do
+  "$starcal" eval-identify --sensor assets/sensors/fisheye$field.json --random "$(scale 1000 50)" --seed 9 \
+    --out "$raw/eval_identify_fisheye$field.json" > /dev/null
+  "$starcal" run --sensor assets/sensors/fisheye$field.json --frames 20 --seed 9 --save-frames none --quiet \
+    --out "$raw/fisheye_run_$field" > /dev/null
+done
 step "eval-real"
 # Named by position: the shipped frames first, then each further folder by its own name.
 "$starcal" eval-real assets/real-frames --out "$raw/eval_real_1_shipped.json" > "$raw/eval_real_1_shipped.txt" 2>&1 || true

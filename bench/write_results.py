@@ -3,6 +3,7 @@
 quick run. Every figure printed here is read from those files: none is typed in."""
 import datetime
 import json
+import math
 import os
 import platform
 import subprocess
@@ -200,6 +201,32 @@ if mirror:
     emit(f"- every frame flipped left-right: {mirror['solved_correct_ge_5_matches']} of {mirror['frames']} identified as mirror "
          f"images with every match right ({100 * mirror['solved_rate']:.2f} %); frames with a wrong match: "
          f"{mirror['frames_with_any_wrong_match']}; time per frame median {mirror['time_ms_median']:.2f} ms")
+    emit("")
+
+fisheyes = [(field, load(f"eval_identify_fisheye{field}.json")) for field in (120, 180)]
+if any(e for _, e in fisheyes):
+    emit("## Fisheyes: `starcal eval-identify --sensor assets/sensors/fisheyeN.json`, `starcal run --sensor … --frames 20`")
+    emit("")
+    emit("Rendered all-sky cameras (cv::fisheye's model, k1 = 0.02, principal point 10 px off), identified from a nominal "
+         "camera 2 % short without distortion; the recommended calibration of 20 frames against the truth.")
+    emit("")
+    emit("| field | frames | identified, every match right | frames with a wrong match | time per frame median (ms) | "
+         "f error (µm) | f error (%) | principal point error (px) | k1 error |")
+    emit("|---|---|---|---|---|---|---|---|---|")
+    for field, e in fisheyes:
+        if not e:
+            continue
+        run = raw / f"fisheye_run_{field}" / "calibration_joint_all.json"
+        cells = ["", "", "", ""]
+        if run.exists():
+            c = json.loads(run.read_text())
+            err = c["error_vs_truth"]
+            f_mm = c["parameters"]["f_mm"]["value"]
+            pitch = c["camera"]["pitch_mm"]
+            cells = [f"{err['f_mm'] * 1e3:+.3f}", f"{100 * err['f_mm'] / (f_mm - err['f_mm']):+.4f}",
+                     f"{math.hypot(err['cx_mm'], err['cy_mm']) / pitch:.3f}", f"{err.get('k1', float('nan')):+.2e}"]
+        emit(f"| {field}° | {e['frames']} | {e['solved_correct_ge_5_matches']} ({100 * e['solved_rate']:.2f} %) | "
+             f"{e['frames_with_any_wrong_match']} | {e['time_ms_median']:.1f} | " + " | ".join(cells) + " |")
     emit("")
 
 model_runs = sorted(p for p in raw.glob("models_*") if p.is_dir())

@@ -35,7 +35,7 @@ void chooseModelByName(CalibrationOptions& options, const std::string& name) {
     options.distortion_model = lens;
     return;
   }
-  if (name != "paper" && name != "joint") throw InputError("unknown calibration model '" + name + "' (use paper, joint, radial or brown_conrady)");
+  if (name != "paper" && name != "joint") throw InputError("unknown calibration model '" + name + "' (use paper, joint, radial, brown_conrady or fisheye)");
   options.model = calibrationModelFromString(name);
 }
 

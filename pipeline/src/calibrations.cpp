@@ -42,7 +42,15 @@ nlohmann::json toJson(const CalibrationOutcome& outcome, const CameraModel* trut
                            {"cx_mm", camera.cx_mm - truth->cx_mm},
                            {"cy_mm", camera.cy_mm - truth->cy_mm},
                            {"q1", camera.q1 - truth->q1}};
-    if (camera.distortion_model == DistortionModel::kBrownConrady || truth->distortion_model == DistortionModel::kBrownConrady) {
+    const bool fisheye = camera.distortion_model == DistortionModel::kFisheye, true_fisheye = truth->distortion_model == DistortionModel::kFisheye;
+    if (fisheye || true_fisheye) {
+      // A fisheye's terms compare with a fisheye's only (a pinhole lens has no fisheye form).
+      j["error_vs_truth"].erase("q1");
+      if (fisheye && true_fisheye) {
+        const Fisheye &a = camera.fisheye, &b = truth->fisheye;
+        j["error_vs_truth"].update({{"k1", a.k1 - b.k1}, {"k2", a.k2 - b.k2}, {"k3", a.k3 - b.k3}, {"k4", a.k4 - b.k4}});
+      }
+    } else if (camera.distortion_model == DistortionModel::kBrownConrady || truth->distortion_model == DistortionModel::kBrownConrady) {
       // Either in Brown-Conrady's terms (a radial camera's k1 = q1 f^2).
       const CameraModel a = withDistortionModel(camera, DistortionModel::kBrownConrady);
       const CameraModel b = withDistortionModel(*truth, DistortionModel::kBrownConrady);

@@ -175,7 +175,7 @@ JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q
           "when a model was named.")
       .def_property_readonly(
           "distortion_model", [](Self c) { return std::string(distortionModelName(c.result.camera.distortion_model)); },
-          "The camera model fitted: \"radial\" (q1-q3) or \"brown_conrady\" (k1.., p1, p2; see to_opencv).")
+          "The camera model fitted: \"radial\" (q1-q3), \"brown_conrady\" (k1.., p1, p2) or \"fisheye\" (k1..k4; see to_opencv).")
       .def_property_readonly("selection", [](Self c) { return toString(c.result.selection); }, "Stars used: \"all\", \"case1\".. \"case3\".")
       .def_property_readonly(
           "camera", [](Self c) { return cameraOfModel(c.result.camera, "the calibrated camera"); }, "The calibrated camera.")

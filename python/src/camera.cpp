@@ -66,13 +66,18 @@ const CameraModel& nominalOf(const Camera& camera) { return camera.sensor().nomi
 
 // The lens a caller describes (distortion= as the camera JSON's "distortion" object, parity=)
 // put on the camera, nominal and true alike, with the sensor file's checks.
-Sensor withLens(Sensor sensor, const py::object& distortion, int parity) {
+// A field of view given is a pinhole's (2 atan(w / 2f)): a fisheye is given by its focal length.
+Sensor withLens(Sensor sensor, const py::object& distortion, int parity, bool field_given = false) {
   Json lens = Json::object();
   if (!distortion.is_none()) {
     const std::string text = py::module_::import("json").attr("dumps")(distortion).cast<std::string>();
     lens = Json::parse(text);
     if (!lens.is_object()) throw InputError("distortion: expected a dict such as {\"model\": \"brown_conrady\", \"k1\": 0.1, \"p1\": 1e-4}");
     distortionFromJson(FieldReader(lens, "distortion"), sensor.nominal);
+    if (field_given && !isPinhole(sensor.nominal.distortion_model)) {
+      throw InputError("Camera.from_fov: a fisheye is given by its focal length (its field is width / f, not 2 atan(width / 2f)): "
+                       "Camera.from_focal(width_px, height_px, focal_mm, pitch_mm, distortion={\"model\": \"fisheye\", ...})");
+    }
   }
   if (parity != 1 && parity != -1) throw InputError("parity: must be 1 or -1 (-1: a mirror image)");
   sensor.nominal.parity = parity;
@@ -120,7 +125,7 @@ It is immutable otherwise, and may be shared between threads.
       .def_static(
           "from_fov",
           [](int width_px, int height_px, double fov_deg, const py::object& distortion, int parity) {
-            return std::make_shared<Camera>(withLens(sensorFromFieldOfView(width_px, height_px, fov_deg, "Camera.from_fov"), distortion, parity));
+            return std::make_shared<Camera>(withLens(sensorFromFieldOfView(width_px, height_px, fov_deg, "Camera.from_fov"), distortion, parity, true));
           },
           py::arg("width_px"), py::arg("height_px"), py::arg("fov_deg"), py::kw_only(), py::arg("distortion") = py::none(),
           py::arg("parity") = 1,
@@ -163,7 +168,7 @@ Raises ValueError (the sensor-file message, naming the field) for a NaN or out-o
           "(q1, q2, q3): radial distortion, distorted = ideal (1 + q1 r^2 + q2 r^4 + q3 r^6), r in mm (mm^-2, mm^-4, mm^-6).")
       .def_property_readonly(
           "distortion_model", [](const Camera& c) { return std::string(distortionModelName(nominalOf(c).distortion_model)); },
-          "\"radial\" (the paper's q1-q3) or \"brown_conrady\" (OpenCV's coefficients: see to_opencv).")
+          "\"radial\" (the paper's q1-q3), \"brown_conrady\" or \"fisheye\" (OpenCV's coefficients: see to_opencv).")
       .def_property_readonly("parity", [](const Camera& c) { return nominalOf(c).parity; }, "1, or -1 for a mirror image.")
       .def_property_readonly(
           "fov_deg",
@@ -171,15 +176,16 @@ Raises ValueError (the sensor-file message, naming the field) for a NaN or out-o
             const FieldOfView fov = fieldOfView(nominalOf(c));
             return py::make_tuple(fov.width_deg, fov.height_deg);
           },
-          "(across, down): the pinhole field of view in degrees.")
+          "(across, down): the field of view in degrees through the principal point, distortion left out (a fisheye's: width / f).")
       .def_property_readonly(
           "has_detector", [](const Camera& c) { return c.sensor().has_detector; },
           "True when the sensor describes its detector (gain, saturation, PSF): detection then uses it.")
       .def("to_opencv", [](const Camera& c) { return openCvArrays(nominalOf(c)); },
            R"doc(``(K, distortion)``: OpenCV's 3x3 camera matrix and its coefficients as numpy arrays, in OpenCV's
 order: (k1, k2, p1, p2, k3) for the radial model (k1 = q1 f^2, k2 = q2 f^4, k3 = q3 f^6, f in mm)
-and for Brown-Conrady, 8 with the rational k4-k6, 12 with the thin prism s1-s4. A mirror image
-has fx < 0. OpenCV's camera frame is starcal's rotated 180 degrees about the boresight: rotate
+and for Brown-Conrady, 8 with the rational k4-k6, 12 with the thin prism s1-s4; a fisheye's
+(k1, k2, k3, k4), for cv2.fisheye.projectPoints (which stops at 90 deg from the boresight). A
+mirror image has fx < 0. OpenCV's camera frame is starcal's rotated 180 degrees about the boresight: rotate
 object points by diag(-1, -1, 1) before cv2.projectPoints to get starcal's pixels.)doc")
       .def("to_json", [](const Camera& c) { return jsonFileText(toJson(c.sensor())); },
            "The camera as a sensor JSON file's text (``--sensor`` reads it).")

@@ -312,6 +312,31 @@ def test_opencv_projects_the_rendered_stars_where_starcal_put_them(lens, tmp_pat
     assert np.abs(projected.reshape(-1, 2) - truth_px).max() <= 1e-3
 
 
+def test_opencv_fisheye_projects_the_rendered_stars_of_an_all_sky_camera_where_starcal_put_them():
+    cv2 = pytest.importorskip("cv2", reason="python3-opencv is not installed")
+    lens = {"model": "fisheye", "k1": 0.02, "k2": -0.003, "k3": 4e-4, "k4": -2e-5}
+    camera = starcal.Camera.from_focal(1024, 1024, 1024 * 0.015 / math.pi, 0.015, distortion=lens)  # 180 deg across
+    assert camera.distortion_model == "fisheye"
+    assert camera.fov_deg[0] == pytest.approx(180.0)
+    matrix, distortion = camera.to_opencv()
+    assert distortion.tolist() == [0.02, -0.003, 4e-4, -2e-5]
+    _, truth = starcal.render(camera, 83.8, -5.4, 30.0, seed=3)
+    f_px = matrix[1, 1]
+    ideal = np.array([[s["x_ideal_px"] - matrix[0, 2], s["y_ideal_px"] - matrix[1, 2]] for s in truth["stars"] if s["on_detector"]])
+    theta = np.hypot(ideal[:, 0], ideal[:, 1]) / f_px  # the equidistant ideal image: f theta from the principal point
+    inside = theta < math.radians(88.0)  # cv2.fisheye takes theta from X/Z: up to 90 deg only
+    assert inside.sum() > 500 and (~inside).sum() > 100  # stars beyond 90 deg are rendered too
+    azimuth = np.arctan2(ideal[inside, 1], ideal[inside, 0])
+    directions = np.column_stack([np.tan(theta[inside]) * np.cos(azimuth), np.tan(theta[inside]) * np.sin(azimuth),
+                                  np.ones(inside.sum())]).reshape(-1, 1, 3)
+    projected, _ = cv2.fisheye.projectPoints(directions, np.zeros(3), np.zeros(3), matrix, distortion)
+    truth_px = np.array([[s["x_px"], s["y_px"]] for s in truth["stars"] if s["on_detector"]])[inside]
+    assert np.abs(projected.reshape(-1, 2) - truth_px).max() <= 1e-3
+    with pytest.raises(ValueError) as error:
+        starcal.Camera.from_fov(1024, 1024, 120.0, distortion={"model": "fisheye"})
+    assert "a fisheye is given by its focal length" in str(error.value)
+
+
 def test_a_camera_is_given_a_lens_and_a_parity_as_the_camera_json_gives_them():
     lens = {"model": "brown_conrady", "k1": 0.2, "p1": 1e-4, "p2": -2e-4}
     camera = starcal.Camera.from_focal(1024, 1024, 20.0, 0.01, distortion=lens, parity=-1)
@@ -854,7 +879,7 @@ def test_calibrate_skips_unsolved_frames_and_raises_no_solution_when_none_is_lef
 
 @pytest.mark.parametrize("arguments, message", [
     ({"solutions": []}, "calibrate: no solutions given"),
-    ({"model": "best"}, "unknown calibration model 'best' (use paper, joint, radial or brown_conrady)"),
+    ({"model": "best"}, "unknown calibration model 'best' (use paper, joint, radial, brown_conrady or fisheye)"),
     ({"selection": "case4"}, "unknown star selection 'case4'"),
     ({"hold": ["f"]}, "hold: f cannot be held or freed: it is always fitted"),
     ({"hold": "cx,k9"}, "hold: 'k9' is not a camera parameter (f, cx, cy, q1, q2, q3, k1, k2, k3, k4, k5, k6, p1, p2, s1, s2, s3, s4)"),

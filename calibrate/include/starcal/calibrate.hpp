@@ -79,7 +79,7 @@ void validate(const CalibrationOptions& options);
 // The names a user chooses the fit by (--model, Python's model=): "paper" (f, cx, cy), "joint"
 // (with distortion, in the nominal camera's model), and "radial" or "brown_conrady" (joint, in
 // that model).
-inline constexpr const char* kCalibrationModelNames[] = {"paper", "joint", "radial", "brown_conrady"};
+inline constexpr const char* kCalibrationModelNames[] = {"paper", "joint", "radial", "brown_conrady", "fisheye"};
 // Sets options.model and options.distortion_model from one of those names; InputError otherwise.
 void chooseModelByName(CalibrationOptions& options, const std::string& name);
 
