@@ -1,6 +1,10 @@
 #pragma once
 // Calibration frames made without rendering: star directions imaged through a known camera.
+#include <gtest/gtest.h>
+
 #include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
 #include <random>
 #include <string>
 #include <vector>
@@ -29,6 +33,24 @@ inline std::vector<CalibrationFrame> syntheticFrames(const CameraModel& truth, i
     out.push_back(frame);
   }
   return out;
+}
+
+// Each slot of pairResidual's analytic gradient against central differences of the residual,
+// in `camera`'s model; `step(k)` the difference step of slot k.
+template <class Step>
+void expectGradientMatchesFiniteDifferences(const CameraModel& camera, const CalibrationStar& a, const CalibrationStar& b, Step step) {
+  const PairResidual analytic = pairResidual(camera, a, b);
+  const auto layout = parametersOfModel(camera.distortion_model);
+  ASSERT_EQ(analytic.gradient.size(), static_cast<Eigen::Index>(layout.size()));
+  for (std::size_t k = 0; k < layout.size(); ++k) {
+    const double h = step(k);
+    CameraModel plus = camera, minus = camera;
+    setParameter(plus, layout[k], parameterValue(camera, layout[k]) + h);
+    setParameter(minus, layout[k], parameterValue(camera, layout[k]) - h);
+    const double numeric = (pairResidual(plus, a, b).residual - pairResidual(minus, a, b).residual) / (2 * h);
+    EXPECT_NEAR(analytic.gradient[static_cast<Eigen::Index>(k)], numeric, 1e-6 * std::max(1.0, std::abs(numeric)))
+        << parameterName(layout[k]) << " parity " << camera.parity;
+  }
 }
 
 }  // namespace starcal::testing_support

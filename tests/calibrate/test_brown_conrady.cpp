@@ -54,18 +54,7 @@ TEST(BrownConrady, AnalyticJacobianOfEveryTermMatchesFiniteDifferencesInEitherPa
   const CalibrationStar b{hrStar(2), 800.0, 300.0, unitVectorFromRaDec(14, 28)};
   for (int parity : {1, -1}) {
     camera.parity = parity;
-    const PairResidual analytic = pairResidual(camera, a, b);
-    const auto layout = parametersOfModel(DistortionModel::kBrownConrady);
-    ASSERT_EQ(analytic.gradient.size(), static_cast<Eigen::Index>(layout.size()));
-    for (std::size_t k = 0; k < layout.size(); ++k) {
-      const double step = k == 0 ? 1e-5 : k < 3 ? 1e-6 : 1e-7;
-      CameraModel plus = camera, minus = camera;
-      setParameter(plus, layout[k], parameterValue(camera, layout[k]) + step);
-      setParameter(minus, layout[k], parameterValue(camera, layout[k]) - step);
-      const double numeric = (pairResidual(plus, a, b).residual - pairResidual(minus, a, b).residual) / (2 * step);
-      EXPECT_NEAR(analytic.gradient[static_cast<Eigen::Index>(k)], numeric, 1e-6 * std::max(1.0, std::abs(numeric)))
-          << parameterName(layout[k]) << " parity " << parity;
-    }
+    testing_support::expectGradientMatchesFiniteDifferences(camera, a, b, [](std::size_t k) { return k == 0 ? 1e-5 : k < 3 ? 1e-6 : 1e-7; });
   }
 }
 

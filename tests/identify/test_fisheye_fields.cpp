@@ -3,9 +3,8 @@
 // distortion and with its principal point 10 px off, as a lens's data sheet gives it.
 #include <gtest/gtest.h>
 
-#include <random>
-
 #include "../core/scratch_folder.hpp"
+#include "rendered_fields.hpp"
 #include "starcal/deep_catalog.hpp"
 #include "starcal/detect.hpp"
 #include "starcal/identify.hpp"
@@ -23,18 +22,8 @@ std::string scratchCache() {
 
 IdentifyEvaluation renderAndIdentify(const std::string& sensor_file, int frames, std::uint64_t seed) {
   const Sensor sensor = loadSensor(assetPath(sensor_file));
-  const StarCatalog catalog = catalogFor(kAutomaticCatalog, sensor.nominal, scratchCache());
-  const FieldDatabases databases(catalog, sensor.nominal, 0.10, scratchCache());
-  const IdentifyOptions options = identifyOptionsFor(sensor.nominal, catalog, 0.10);
-  const DetectOptions detect = detectOptionsFor(sensor);
-  std::mt19937_64 rng(seed);
-  std::vector<FrameIdentification> results;
-  for (int i = 0; i < frames; ++i) {
-    const RenderedFrame frame = renderFrame(sensor, catalog, randomAttitude(rng), seed * 1000 + i);
-    const SpotList spots = detectSpots(imageFromFrame(frame), detect);
-    results.push_back({frame.truth, identifyStars(spots, sensor.nominal, catalog, databases, options)});
-  }
-  return evaluateIdentification(results);
+  return testing_support::renderAndIdentify(sensor, catalogFor(kAutomaticCatalog, sensor.nominal, scratchCache()), scratchCache(), frames,
+                                            seed);
 }
 
 TEST(FisheyeFields, OneHundredTwentyDegreeFramesAreIdentifiedWithoutAWrongMatch) {

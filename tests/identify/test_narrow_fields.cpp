@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include "../core/scratch_folder.hpp"
+#include "rendered_fields.hpp"
 #include "starcal/deep_catalog.hpp"
 #include "starcal/detect.hpp"
 #include "starcal/identify.hpp"
@@ -28,19 +29,7 @@ IdentifyEvaluation renderAndIdentify(const std::string& sensor_file, int frames,
   const Sensor sensor = loadSensor(assetPath(sensor_file));
   const StarCatalog catalog = catalogFor(kAutomaticCatalog, sensor.nominal, scratchCache());
   EXPECT_NE(catalog.description().find("deep"), std::string::npos) << "a narrow field gets the deep catalog";
-  CameraModel believed = sensor.nominal;
-  believed.focal_mm *= focal_factor;
-  const FieldDatabases databases(catalog, believed, 0.10, scratchCache());
-  const IdentifyOptions options = identifyOptionsFor(believed, catalog, 0.10);
-  const DetectOptions detect = detectOptionsFor(sensor);
-  std::mt19937_64 rng(seed);
-  std::vector<FrameIdentification> results;
-  for (int i = 0; i < frames; ++i) {
-    const RenderedFrame frame = renderFrame(sensor, catalog, randomAttitude(rng), seed * 1000 + i);
-    const SpotList spots = detectSpots(imageFromFrame(frame), detect);
-    results.push_back({frame.truth, identifyStars(spots, believed, catalog, databases, options)});
-  }
-  return evaluateIdentification(results);
+  return testing_support::renderAndIdentify(sensor, catalog, scratchCache(), frames, seed, focal_factor);
 }
 
 TEST(NarrowFields, FourDegreeFramesAreIdentifiedWithoutAWrongMatch) {
