@@ -207,7 +207,7 @@ fisheyes = [(field, load(f"eval_identify_fisheye{field}.json")) for field in (12
 if any(e for _, e in fisheyes):
     emit("## Fisheyes: `starcal eval-identify --sensor assets/sensors/fisheyeN.json`, `starcal run --sensor … --frames 20`")
     emit("")
-    emit("Rendered all-sky cameras (cv::fisheye's model, k1 = 0.02, principal point 10 px off), identified from a nominal "
+    emit("Rendered all-sky cameras (cv::fisheye's model, k1 = 0.02, k2 = −0.005, principal point 10 px off), identified from a nominal "
          "camera 2 % short without distortion; the recommended calibration of 20 frames against the truth.")
     emit("")
     emit("| field | frames | identified, every match right | frames with a wrong match | time per frame median (ms) | "

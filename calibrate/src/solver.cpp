@@ -36,7 +36,10 @@ std::vector<int> freeParameters(const CalibrationOptions& options, DistortionMod
     const CameraParameter radial[] = {CameraParameter::kQ1, CameraParameter::kQ2, CameraParameter::kQ3};
     const CameraParameter k_terms[] = {CameraParameter::kK1, CameraParameter::kK2, CameraParameter::kK3};
     const CameraParameter* terms = model == DistortionModel::kRadial ? radial : k_terms;
-    candidates.insert(candidates.end(), terms, terms + std::clamp(options.distortion_terms, 1, 3));
+    // A fisheye frees k1 and k2 at least: over a wide fisheye's field k1 alone can all but cancel
+    // a lens's k2 and be dropped as noise, leaving the fit of f to both.
+    const int least = model == DistortionModel::kFisheye ? 2 : 1;
+    candidates.insert(candidates.end(), terms, terms + std::clamp(options.distortion_terms, least, 3));
     if (brown) candidates.insert(candidates.end(), {CameraParameter::kP1, CameraParameter::kP2});
     for (CameraParameter p : parametersOfModel(model)) {
       const bool listed = std::find(candidates.begin(), candidates.end(), p) != candidates.end();

@@ -23,13 +23,15 @@ Eigen::Matrix3d smallRotation(const Eigen::Vector3d& angles) {
 
 // The fit's parameter vector: three small rotation angles, then camera parameters (core's
 // CameraParameter names) in the order the data can carry them: f, the model's first radial term
-// (q1, or the normalised k1 of Brown-Conrady, = q1 f^2, and of the fisheye), then the principal point.
+// (q1, or the normalised k1 of Brown-Conrady, = q1 f^2, and of the fisheye), then the principal
+// point, and for a fisheye its second term k2 (a wide fisheye's corners lie where k1 alone
+// cannot follow a real lens).
 constexpr int kRotationAngles = 3;
 constexpr CameraParameter kFittedCameraParameters[] = {CameraParameter::kFocal, CameraParameter::kQ1, CameraParameter::kCx,
-                                                       CameraParameter::kCy};
+                                                       CameraParameter::kCy, CameraParameter::kK2};
 // Finite-difference steps of each entry (rad, then the camera parameters' units).
 constexpr double kJacobianSteps[kRotationAngles + std::size(kFittedCameraParameters)] = {1e-6, 1e-6, 1e-6, 1e-4,
-                                                                                          1e-7, 1e-4, 1e-4};
+                                                                                          1e-7, 1e-4, 1e-4, 1e-5};
 
 CameraParameter fittedParameter(const CameraModel& camera, Eigen::Index k) {
   const CameraParameter p = kFittedCameraParameters[k - kRotationAngles];
@@ -42,9 +44,12 @@ double jacobianStep(const CameraModel& camera, int k) {
 }
 
 // Which camera parameters the data can carry: few stars fit attitude and focal length only.
-enum FreeParameters { kAttitudeFocal = 4, kWithDistortion = 5, kWithPrincipalPoint = 7 };
+enum FreeParameters { kAttitudeFocal = 4, kWithDistortion = 5, kWithPrincipalPoint = 7, kWithFisheyeK2 = 8 };
 
-static_assert(kWithPrincipalPoint == kRotationAngles + std::size(kFittedCameraParameters));
+static_assert(kWithFisheyeK2 == kRotationAngles + std::size(kFittedCameraParameters));
+
+// The parameters of a fit with the principal point free: for a fisheye with its k2 too.
+int withPrincipalPoint(const Frame& frame) { return isPinhole(frame.nominal.distortion_model) ? kWithPrincipalPoint : kWithFisheyeK2; }
 
 int freeParametersFor(std::size_t pairs) { return pairs >= 8 ? kWithDistortion : kAttitudeFocal; }
 
@@ -228,10 +233,10 @@ std::vector<Pair> withoutPhotometricMisfits(std::vector<Pair> pairs, const Frame
 // The principal point is freed only when the matches pin it down (formal standard error in px).
 void tryPrincipalPoint(Verified& v, const Frame& frame) {
   if (frame.options.max_principal_point_error_px <= 0.0 || v.pairs.size() < 12) return;
-  const Refined free = refine(v.model, v.pairs, frame, kWithPrincipalPoint);
+  const Refined free = refine(v.model, v.pairs, frame, withPrincipalPoint(frame));
   Eigen::VectorXd r;
   if (!residuals(free.model, v.pairs, frame, r)) return;
-  const double dof = std::max<double>(1.0, static_cast<double>(r.size() - kWithPrincipalPoint));
+  const double dof = std::max<double>(1.0, static_cast<double>(r.size() - withPrincipalPoint(frame)));
   const double variance = r.squaredNorm() / dof;
   const Eigen::MatrixXd covariance = variance * free.normal.inverse();
   const double pitch = frame.nominal.pitch_mm;
@@ -334,7 +339,7 @@ bool dropMatchesTheFitBentTowards(Verified& v, const Frame& frame, int free_para
   // beyond the tolerance shows at least half of it here. Most fits have none, and cost nothing.
   if (lengths[largest.front()] < 0.5 * tolerance_px) return false;
   const bool principal_point_carried = v.pairs.size() > 12 && frame.options.max_principal_point_error_px > 0.0;
-  const int free = principal_point_carried ? kWithPrincipalPoint : free_parameters;
+  const int free = principal_point_carried ? withPrincipalPoint(frame) : free_parameters;
   const Model with_all = refine(v.model, v.pairs, frame, free).model;
   std::size_t worst = v.pairs.size();
   double worst_distance = 0.0;
@@ -401,7 +406,7 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
     std::vector<Pair> again = withoutPhotometricMisfits(
         matchPredictions(result.model, frame, pattern_centre, 2.0 * diagonal, tolerance, &result.predicted), frame);
     if (again.size() >= result.pairs.size()) {
-      const Model refitted = refine(result.model, again, frame, kWithPrincipalPoint).model;
+      const Model refitted = refine(result.model, again, frame, withPrincipalPoint(frame)).model;
       if (residuals(refitted, again, frame, r)) {
         result.model = refitted;
         result.pairs = std::move(again);
@@ -409,7 +414,7 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
       }
     }
   }
-  const int final_free = result.principal_point_fitted ? kWithPrincipalPoint : free;
+  const int final_free = result.principal_point_fitted ? withPrincipalPoint(frame) : free;
   dropStandoutsOfTheFinalFit(result, frame, final_free);
   if (dropMatchesTheFitBentTowards(result, frame, final_free, tolerance)) {
     // Without it the fit is tighter: matched again at the tolerance it earns now, which the

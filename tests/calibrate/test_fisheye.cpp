@@ -1,5 +1,5 @@
 // Calibrating a fisheye (cv::fisheye's equidistant model, k1-k4 on theta): the derivatives of its
-// measurement vector, and the fit of an all-sky camera's focal length, principal point and k1.
+// measurement vector, and the fit of an all-sky camera's focal length, principal point, k1 and k2.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -42,26 +42,30 @@ TEST(FisheyeCalibration, AnalyticJacobianOfEveryTermMatchesFiniteDifferencesInEi
   }
 }
 
-TEST(FisheyeCalibration, TheFitRecoversFocalLengthPrincipalPointAndK1WithinTwoStandardErrors) {
-  const CameraModel truth = allSkyTruth();
+// A fisheye frees k1 and k2 at least: with k1 alone a lens's k2 would go to f.
+TEST(FisheyeCalibration, TheFitRecoversFocalLengthPrincipalPointK1AndK2WithinTwoStandardErrors) {
+  CameraModel truth = allSkyTruth();
+  truth.fisheye.k2 = -0.005;
   const CalibrationResult r = calibrate(syntheticFrames(truth, 20, 60, 0.05, 7), nominalOf(truth), {});
-  ASSERT_EQ(parameterNames(r.parameters), (std::vector<std::string>{"f_mm", "cx_mm", "cy_mm", "k1"}));
+  ASSERT_EQ(parameterNames(r.parameters), (std::vector<std::string>{"f_mm", "cx_mm", "cy_mm", "k1", "k2"}));
   EXPECT_EQ(r.camera.distortion_model, DistortionModel::kFisheye);
   const double se_f = standardErrorOf(r, CameraParameter::kFocal);
   EXPECT_LT(std::abs(r.camera.focal_mm - truth.focal_mm), 2.5 * se_f) << "error " << (r.camera.focal_mm - truth.focal_mm) * 1e3 << " um";
   EXPECT_LT(std::abs(r.camera.focal_mm / truth.focal_mm - 1.0), 1e-3);
   EXPECT_LT(std::abs(r.camera.cx_mm - truth.cx_mm), 2.5 * standardErrorOf(r, CameraParameter::kCx));
   EXPECT_LT(std::abs(r.camera.fisheye.k1 - truth.fisheye.k1), 2.5 * standardErrorOf(r, CameraParameter::kK1));
+  EXPECT_LT(std::abs(r.camera.fisheye.k2 - truth.fisheye.k2), 2.5 * standardErrorOf(r, CameraParameter::kK2));
 }
 
 TEST(FisheyeCalibration, ItsFourTermsAreFreedByNameAndAPinholeTermIsRefused) {
   CameraModel truth = allSkyTruth();
   truth.fisheye.k2 = -0.003;
+  truth.fisheye.k4 = 2e-5;
   CalibrationOptions options;
-  options.kept_free = parameterSetFromNames({"k2"});
+  options.kept_free = parameterSetFromNames({"k4"});
   const CalibrationResult r = calibrate(syntheticFrames(truth, 20, 60, 0.05, 8), nominalOf(truth), options);
-  ASSERT_EQ(parameterNames(r.parameters), (std::vector<std::string>{"f_mm", "cx_mm", "cy_mm", "k1", "k2"}));
-  EXPECT_LT(std::abs(r.camera.fisheye.k2 - truth.fisheye.k2), 2.5 * standardErrorOf(r, CameraParameter::kK2));
+  ASSERT_EQ(parameterNames(r.parameters), (std::vector<std::string>{"f_mm", "cx_mm", "cy_mm", "k1", "k2", "k4"}));
+  EXPECT_LT(std::abs(r.camera.fisheye.k4 - truth.fisheye.k4), 2.5 * standardErrorOf(r, CameraParameter::kK4));
   EXPECT_LT(std::abs(r.camera.focal_mm / truth.focal_mm - 1.0), 1e-3);
   CalibrationOptions pinhole_term;
   pinhole_term.kept_free = parameterSetFromNames({"p1"});

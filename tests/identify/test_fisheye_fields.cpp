@@ -1,5 +1,5 @@
 // All-sky fields: rendered frames of 120 and 180 deg fisheyes (cv::fisheye's model, corners up to
-// 127 deg from the boresight), identified from a nominal camera 2 % short, without its
+// 127 deg from the boresight; k1 = 0.02, k2 = -0.005), identified from a nominal camera 2 % short, without its
 // distortion and with its principal point 10 px off, as a lens's data sheet gives it.
 #include <gtest/gtest.h>
 
