@@ -127,7 +127,7 @@ std::vector<std::string> plannedOutputs(const std::vector<FrameRecord>& frames, 
       names.push_back(fileName(record.image));
       names.push_back(frame + ".truth.json");
     }
-    for (const char* suffix : {".spots.json", ".id.json", ".wcs"}) names.push_back(frame + suffix);
+    for (const char* suffix : {".spots.json", ".id.json", ".wcs", ".calibrated.wcs"}) names.push_back(frame + suffix);
   }
   return names;
 }
@@ -302,6 +302,27 @@ RunTimings timingsOf(const RunResult& result, double calibrate_ms) {
   return timings;
 }
 
+// Each solved frame's WCS again, through the run's recommended calibration rather than the
+// frame's own fit: its SIP terms fitted to the camera model the calibration chose, and the
+// attitude refitted to the frame's matches through that camera. Beside the frame's .wcs, for
+// the frames that have one.
+void writeCalibratedWcs(const RunResult& result, const RunOptions& options) {
+  const CalibrationResult* calibration = result.joint();
+  if (!calibration) return;
+  for (const FrameRecord& record : result.frames) {
+    if (!record.processed || !record.id.solved || (result.simulate && !isSaved(options, record.index))) continue;
+    const std::vector<CalibrationFrame> frame = calibrationFrames({record.id}, result.catalog);
+    if (frame.empty() || frame.front().stars.size() < 3) continue;
+    std::vector<Eigen::Vector3d> camera_vectors, inertial_vectors;
+    for (const CalibrationStar& star : frame.front().stars) {
+      camera_vectors.push_back(bearingFromPixel(calibration->camera, {star.x_px, star.y_px}));
+      inertial_vectors.push_back(star.reference);
+    }
+    const Attitude attitude = attitudeFromCameraFromInertial(solveWahba(camera_vectors, inertial_vectors));
+    writeWcsFile(joinPath(options.out, frameNameOf(record.image)) + ".calibrated.wcs", calibration->camera, attitude, Durability::kLater);
+  }
+}
+
 void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch, RunResult& result) {
   // The frames' files reach the disk before anything that says the frames are done.
   syncFolder(options.out);
@@ -321,6 +342,7 @@ void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch,
         options.shard.count > 1 ? std::optional(result.sensor.nominal.distortion_model) : std::nullopt;
     summary.calibrations = calibrateTable2Fits(result.calibration_frames, result.sensor.nominal, lens);
   }
+  writeCalibratedWcs(result, options);
   const double calibrate_ms = msSince(calibrate_start);
   recordRunSettings(options, summary);
   summariseFrames(result, batch, summary);

@@ -433,9 +433,15 @@ TEST_F(Cli, FromImagesWithOnlyAFieldOfViewSolvesAndWritesAWcsPerFrame) {
   const Json summary = readJsonFile(path("out/summary.json"));
   EXPECT_GE(summary["frames_identified"].get<int>(), 3) << outcome.output;
   EXPECT_EQ(summary["sensor"].get<std::string>(), "--fov-deg 12");
-  int wcs_files = 0;
-  for (const auto& entry : fs::directory_iterator(path("out"))) wcs_files += entry.path().extension() == ".wcs";
+  int wcs_files = 0, calibrated_wcs_files = 0;
+  for (const auto& entry : fs::directory_iterator(path("out"))) {
+    const std::string name = entry.path().filename().string();
+    const bool calibrated = name.ends_with(".calibrated.wcs");
+    calibrated_wcs_files += calibrated;
+    wcs_files += !calibrated && entry.path().extension() == ".wcs";
+  }
   EXPECT_EQ(wcs_files, summary["frames_identified"].get<int>());
+  EXPECT_EQ(calibrated_wcs_files, summary["frames_identified"].get<int>());  // through the recommended calibration
   // No pitch was given: the calibration is printed in pixels and OpenCV's k1, never in the
   // millimetres of a pitch nobody measured; the JSON says the pitch is assumed and gives pixels.
   EXPECT_NE(outcome.output.find("joint all  : f "), std::string::npos) << outcome.output;
