@@ -285,7 +285,13 @@ DistortionModel fittedModelOf(const CameraModel& nominal, const CalibrationOptio
 // The camera the fit starts from: the nominal one, in the model fitted, with the frames' parity
 // (frames of both parities are of two different optical paths, and refused).
 CameraModel startingCamera(const std::vector<CalibrationFrame>& frames, const CameraModel& given, const CalibrationOptions& options) {
-  CameraModel nominal = withDistortionModel(given, fittedModelOf(given, options));
+  const DistortionModel fitted = fittedModelOf(given, options);
+  if (isPinhole(fitted) != isPinhole(given.distortion_model)) {
+    throw InputError(std::string("the ") + distortionModelName(fitted) + " model cannot be fitted from a " + distortionModelName(given.distortion_model) +
+                     " nominal camera: a pinhole lens (f tan(theta)) and a fisheye (f theta) image the sky differently; give the camera "
+                     "as the lens it is (a sensor file's distortion.model)");
+  }
+  CameraModel nominal = withDistortionModel(given, fitted);
   for (const CalibrationFrame& frame : frames) {
     if (frame.parity != frames.front().parity) {
       throw InputError(frames.front().name + " and " + frame.name +

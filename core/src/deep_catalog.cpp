@@ -197,10 +197,23 @@ void roundAsCached(std::vector<CatalogStar>& stars) {
   }
 }
 
-// The pinhole field (width x height, square degrees) as a share of the whole sky.
+// The pinhole field (width x height, square degrees) as a share of the whole sky. A fisheye's
+// by its solid angle, its distortion left out: the detector in the equidistant plane, each
+// element of it dA / f^2 seeing sin(theta) / theta as much sky (a 180 deg square field sees 0.64
+// of the sky, not its 180 x 180 square degrees' 0.79).
 double fieldShareOfSky(const CameraModel& camera) {
   const FieldOfView fov = fieldOfView(camera);
-  return fov.width_deg * fov.height_deg / kSkySquareDegrees;
+  if (isPinhole(camera.distortion_model)) return fov.width_deg * fov.height_deg / kSkySquareDegrees;
+  constexpr int kSteps = 128;
+  const double half_w = 0.5 * fov.width_deg * kDegToRad, half_h = 0.5 * fov.height_deg * kDegToRad;
+  double steradians = 0.0;
+  for (int j = 0; j < kSteps; ++j) {
+    for (int i = 0; i < kSteps; ++i) {
+      const double theta = std::hypot(half_w * (2.0 * (i + 0.5) / kSteps - 1.0), half_h * (2.0 * (j + 0.5) / kSteps - 1.0));
+      steradians += (theta > 0.0 ? std::sin(theta) / theta : 1.0) * (4.0 * half_w * half_h) / (kSteps * kSteps);
+    }
+  }
+  return steradians / (4.0 * kPi);
 }
 
 std::string deepDescription() { return "deep (Hipparcos + Tycho-2 to V 10.5, Stellarium)"; }

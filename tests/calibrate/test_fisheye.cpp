@@ -72,5 +72,22 @@ TEST(FisheyeCalibration, ItsFourTermsAreFreedByNameAndAPinholeTermIsRefused) {
   EXPECT_THROW(calibrate(syntheticFrames(truth, 3, 30, 0.05, 9), nominalOf(truth), pinhole_term), InputError);
 }
 
+TEST(FisheyeCalibration, APinholeCameraIsNotFittedAsAFisheyeNorAFisheyeAsAPinhole) {
+  const CameraModel pinhole{44.43, 0.0, 0.0, 0.015, 1024, 1024, 5e-4, 0.0, 0.0};
+  CalibrationOptions fisheye;
+  chooseModelByName(fisheye, "fisheye");
+  try {
+    calibrate(syntheticFrames(pinhole, 3, 30, 0.05, 10), pinhole, fisheye);
+    ADD_FAILURE() << "a pinhole camera was fitted as a fisheye";
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("the fisheye model cannot be fitted from a radial nominal camera"), std::string::npos)
+        << error.what();
+  }
+  CalibrationOptions radial;
+  chooseModelByName(radial, "brown_conrady");
+  const CameraModel truth = allSkyTruth();
+  EXPECT_THROW(calibrate(syntheticFrames(truth, 3, 30, 0.05, 11), nominalOf(truth), radial), InputError);
+}
+
 }  // namespace
 }  // namespace starcal

@@ -40,7 +40,7 @@ TEST(FisheyeFields, AllSkyFramesOfOneHundredEightyDegreesAreIdentifiedWithoutAWr
   EXPECT_GE(evaluation.matches_per_solved_frame_median, 100.0);
 }
 
-// The stars verified are those a frame's spot list can hold: an all-sky field holds 7 000 stars
+// The stars verified are those a frame's spot list can hold: an all-sky field holds 5 000 stars
 // to V 6.5, the depth every pinhole field of the bundled catalog is verified to.
 TEST(FisheyeFields, AnAllSkyFieldIsVerifiedToTheDepthAtWhichItHoldsAThousandStars) {
   const Sensor sensor = loadSensor(assetPath("sensors/fisheye180.json"));

@@ -87,9 +87,9 @@ class CatalogShelf {
 // magnitude at which the field holds about 30 of its stars on average (in steps of 0.25 mag),
 // never shallower than V 6.5 nor deeper than the catalog is complete. The bundled catalog is
 // used to V 6.5, except in a field so wide that it holds more than kMostStarsPerField stars to
-// that depth (a fisheye: 7 000 in 180 deg): there to where it holds that many, in steps of 0.25
-// mag, so that the stars verified are about those a frame's spot list (detect's 2000 at most)
-// can hold.
+// that depth (a fisheye: 5 000 in 180 deg, by its solid angle): there to where it holds that
+// many, in steps of 0.25 mag, so that the stars verified are about those a frame's spot list
+// (detect's 2000 at most) can hold.
 inline constexpr double kMostStarsPerField = 1000.0;
 double catalogDepthFor(const StarCatalog& catalog, const CameraModel& camera);
 
