@@ -16,6 +16,7 @@ add_library(starcal_core
   src/catalog.cpp
   src/files.cpp
   src/image_io.cpp
+  src/fits_header.cpp
   src/names.cpp
   src/jpeg_codec.cpp
   src/json_io.cpp

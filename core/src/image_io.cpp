@@ -10,6 +10,7 @@
 #include <mutex>
 #include <optional>
 
+#include "fits_header.hpp"
 #include "image_plugin.hpp"
 #include "jpeg_codec.hpp"
 #include "png_codec.hpp"
@@ -164,6 +165,9 @@ std::string decode(const std::string& path, plugin::DecodedImage& decoded) {
     failure = tiff::read(path, kSizeLimits, decoded);
   }
   if (failure) return *failure;
+  if (fits::looksLikeFits(path, start, size)) {
+    if (const auto problem = fits::headerProblem(path)) return path + ": " + *problem;
+  }
   decoded = {};
   return imagePlugin(path).read(path, kSizeLimits, decoded);
 }

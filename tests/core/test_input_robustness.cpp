@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <future>
 #include <limits>
@@ -101,6 +102,38 @@ TEST(TruncatedImages, ATiffCutShortIsRefusedWithTheFileNamedAndTheWholeFileStill
   const std::uintmax_t size = fs::file_size(whole);
   expectRefusedAsTruncated(truncatedCopy(whole, size / 2, "half.tif"));
   expectRefusedAsTruncated(truncatedCopy(whole, size * 9 / 10, "most.tif"));
+}
+
+// A FITS file's header is checked before its reader is given it: the reader trusts the header's
+// numbers (a header shifted by one byte made it ask for 8 GB, found by fuzzing).
+std::string copyWithBytes(const std::string& whole, const std::string& name, const std::function<void(std::string&)>& change) {
+  std::ifstream in(whole, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  change(bytes);
+  const std::string path = scratchPath(name);
+  std::ofstream(path, std::ios::binary) << bytes;
+  return path;
+}
+
+TEST(DamagedFits, AHeaderThatIsShiftedNotAsciiOrPromisesMorePixelsThanTheFileHoldsIsRefusedNamingTheFile) {
+  constexpr int kWidth = 64, kHeight = 48;
+  std::vector<std::uint16_t> counts(static_cast<std::size_t>(kWidth) * kHeight, 1000);
+  const std::string whole = scratchPath("frame.fits");
+  writeImage16(whole, kWidth, kHeight, counts);
+  EXPECT_EQ(loadImage(whole).image.width, kWidth);
+  const auto error_of = [](const std::string& path) { return inputErrorOf([&] { loadImage(path); }); };
+  const std::string shifted = copyWithBytes(whole, "shifted.fits", [](std::string& b) { b.insert(b.begin(), '\x02'); });
+  EXPECT_EQ(error_of(shifted), shifted + ": not a FITS file: it does not begin with the card 'SIMPLE  ='");
+  const std::string binary = copyWithBytes(whole, "binary.fits", [](std::string& b) { b[170] = '\x01'; });
+  EXPECT_EQ(error_of(binary), binary + ": damaged FITS header: card 3 holds bytes that are not printable ASCII");
+  const std::string cut = truncatedCopy(whole, 2880 + 100, "cut.fits");
+  EXPECT_EQ(error_of(cut).rfind(cut + ": truncated FITS file: its header gives", 0), 0u) << error_of(cut);
+  const std::string no_end = copyWithBytes(whole, "no-end.fits", [](std::string& b) {
+    for (std::size_t at = 0; at + 80 <= 2880; at += 80) {
+      if (b.compare(at, 4, "END ") == 0) b[at] = 'X';
+    }
+  });
+  EXPECT_NE(error_of(no_end).find("damaged FITS header"), std::string::npos) << error_of(no_end);
 }
 
 // ---------------------------------------------------------------- files that are not regular
