@@ -43,8 +43,7 @@ std::vector<CalibrationFrame> selectStars(const std::vector<CalibrationFrame>& i
 }  // namespace calib
 
 double incidenceAngleRad(const CameraModel& nominal, const CalibrationStar& star) {
-  const Eigen::Vector2d m = calib::distortedMm(nominal, star);
-  return std::atan2(m.norm(), nominal.focal_mm);
+  return angleFromBoresightRad(nominal, calib::distortedMm(nominal, star));  // the measured (distorted) point, as the paper selects
 }
 
 bool selectionKeeps(const CalibrationOptions& options, const CameraModel& nominal, const CalibrationStar& star) {
