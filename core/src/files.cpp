@@ -5,7 +5,9 @@
 #include <sys/statvfs.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <cstdio>
 #include <filesystem>
@@ -150,6 +152,12 @@ std::string readTextFile(const std::string& path) {
 std::string stripExtension(const std::string& path) {
   const std::filesystem::path p(path);
   return (p.parent_path() / p.stem()).string();
+}
+
+std::string lowerExtension(const std::string& path) {
+  std::string extension = std::filesystem::path(path).extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return extension;
 }
 
 std::string joinPath(const std::string& directory, const std::string& name) {

@@ -8,17 +8,13 @@
 #include <fstream>
 #include <vector>
 
+#include "starcal/files.hpp"
+
 namespace starcal::fits {
 namespace {
 
 constexpr std::size_t kCard = 80, kBlock = 2880;
 constexpr std::size_t kMostHeaderBlocks = 64;  // 2 304 cards: no camera writes more
-
-std::string lowerExtension(const std::string& path) {
-  std::string extension = std::filesystem::path(path).extension().string();
-  std::transform(extension.begin(), extension.end(), extension.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return extension;
-}
 
 // The integer value of a card "KEYWORD = value", or nothing when it holds none.
 std::optional<long long> integerValue(const std::string& card) {

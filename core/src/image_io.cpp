@@ -21,13 +21,6 @@
 namespace starcal {
 namespace {
 
-std::string lowerExtension(const std::string& path) {
-  std::string extension = std::filesystem::path(path).extension().string();
-  std::transform(extension.begin(), extension.end(), extension.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return extension;
-}
-
 std::string directoryOfExecutable() {
   std::error_code error;
   const auto executable = std::filesystem::read_symlink("/proc/self/exe", error);

@@ -21,8 +21,8 @@ double msSince(std::chrono::steady_clock::time_point start) {
 
 namespace {
 
-bool isImageExtension(std::string ext) {
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+bool isImageFileName(const std::string& path) {
+  const std::string ext = lowerExtension(path);
   for (const char* known : {".png", ".tif", ".tiff", ".fits", ".fit", ".jpg", ".jpeg"}) {
     if (ext == known) return true;
   }
@@ -144,7 +144,7 @@ std::vector<std::string> imagesIn(const std::string& dir) {
     // batch skips it with a line naming it, like any bad frame.
     std::error_code type_error;
     if (entry.is_directory(type_error)) continue;
-    if (isImageExtension(entry.path().extension().string())) images.push_back(entry.path().string());
+    if (isImageFileName(entry.path().string())) images.push_back(entry.path().string());
   }
   std::sort(images.begin(), images.end());
   if (images.empty()) throw InputError(dir + ": holds no PNG, TIFF, FITS or JPEG images");
@@ -220,7 +220,7 @@ std::vector<std::string> ignoredIn(const std::string& dir) {
     std::error_code type_error;
     if (entry.is_directory(type_error)) {
       ignored.push_back(entry.path().string() + ": ignored: a folder");
-    } else if (!isImageExtension(entry.path().extension().string())) {
+    } else if (!isImageFileName(entry.path().string())) {
       ignored.push_back(entry.path().string() + ": ignored: not an image (PNG, TIFF, FITS or JPEG by its name)");
     }
   }

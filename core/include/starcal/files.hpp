@@ -74,6 +74,8 @@ inline std::optional<std::string> targetOfTemporary(const std::string& name) {
 void createDirectories(const std::string& path);
 // "dir/frame_0001.png" -> "dir/frame_0001"
 std::string stripExtension(const std::string& path);
+// "dir/Frame.FITS" -> ".fits": the extension, lower case, as the readers and folder listings compare it.
+std::string lowerExtension(const std::string& path);
 std::string joinPath(const std::string& directory, const std::string& name);
 std::string fileName(const std::string& path);
 std::string parentDirectory(const std::string& path);
