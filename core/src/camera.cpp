@@ -142,12 +142,14 @@ Eigen::Vector2d detectorCentrePx(const CameraModel& camera) {
   return {0.5 * (camera.width_px - 1), 0.5 * (camera.height_px - 1)};
 }
 
-// The fisheye's factor theta_d / theta and slope as polynomials in r (mm): the radial model's with
-// q_i = k_i / f^(2i) and a fourth term.
+// The radial factor's coefficients in r (mm): the radial model's q1-q3; the fisheye's theta_d /
+// theta with q_i = k_i / f^(2i), and a fourth term (0 for the radial model, which leaves its sums
+// bit for bit what they were: x + r2 * 0 is x).
 struct RadialPolynomial {
   double c1, c2, c3, c4;
 };
-RadialPolynomial fisheyePolynomial(const CameraModel& c) {
+RadialPolynomial radialPolynomial(const CameraModel& c) {
+  if (c.distortion_model != DistortionModel::kFisheye) return {c.q1, c.q2, c.q3, 0.0};
   const double f2 = 1.0 / (c.focal_mm * c.focal_mm);
   return {c.fisheye.k1 * f2, c.fisheye.k2 * f2 * f2, c.fisheye.k3 * f2 * f2 * f2, c.fisheye.k4 * f2 * f2 * f2 * f2};
 }
@@ -155,11 +157,8 @@ RadialPolynomial fisheyePolynomial(const CameraModel& c) {
 // d/dr of r * factor(r^2).
 double radialMappingSlope(const CameraModel& c, double r) {
   const double r2 = r * r;
-  if (c.distortion_model == DistortionModel::kFisheye) {
-    const RadialPolynomial k = fisheyePolynomial(c);
-    return 1.0 + r2 * (3.0 * k.c1 + r2 * (5.0 * k.c2 + r2 * (7.0 * k.c3 + r2 * 9.0 * k.c4)));
-  }
-  return 1.0 + r2 * (3.0 * c.q1 + r2 * (5.0 * c.q2 + r2 * 7.0 * c.q3));
+  const RadialPolynomial k = radialPolynomial(c);
+  return 1.0 + r2 * (3.0 * k.c1 + r2 * (5.0 * k.c2 + r2 * (7.0 * k.c3 + r2 * 9.0 * k.c4)));
 }
 
 double detectorCornerRadiusMm(const CameraModel& camera) {
@@ -181,11 +180,8 @@ Eigen::Vector2d pixelFromMm(const CameraModel& camera, const Eigen::Vector2d& mm
 }
 
 double radialDistortionFactor(const CameraModel& c, double r2) {
-  if (c.distortion_model == DistortionModel::kFisheye) {
-    const RadialPolynomial k = fisheyePolynomial(c);
-    return 1.0 + r2 * (k.c1 + r2 * (k.c2 + r2 * (k.c3 + r2 * k.c4)));
-  }
-  return 1.0 + r2 * (c.q1 + r2 * (c.q2 + r2 * c.q3));
+  const RadialPolynomial k = radialPolynomial(c);
+  return 1.0 + r2 * (k.c1 + r2 * (k.c2 + r2 * (k.c3 + r2 * k.c4)));
 }
 
 CameraModel withDistortionModel(const CameraModel& camera, DistortionModel model) {
