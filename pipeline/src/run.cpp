@@ -309,12 +309,14 @@ RunTimings timingsOf(const RunResult& result, double calibrate_ms) {
 void writeCalibratedWcs(const RunResult& result, const RunOptions& options) {
   const CalibrationResult* calibration = result.joint();
   if (!calibration) return;
+  // result.calibration_frames holds the solved frames' stars, in the frames' order.
+  auto frame = result.calibration_frames.begin();
   for (const FrameRecord& record : result.frames) {
-    if (!record.processed || !record.id.solved || (result.simulate && !isSaved(options, record.index))) continue;
-    const std::vector<CalibrationFrame> frame = calibrationFrames({record.id}, result.catalog);
-    if (frame.empty() || frame.front().stars.size() < 3) continue;
+    if (!record.processed || !record.id.solved || frame == result.calibration_frames.end()) continue;
+    const CalibrationFrame& stars = *frame++;
+    if ((result.simulate && !isSaved(options, record.index)) || stars.stars.size() < 3) continue;
     std::vector<Eigen::Vector3d> camera_vectors, inertial_vectors;
-    for (const CalibrationStar& star : frame.front().stars) {
+    for (const CalibrationStar& star : stars.stars) {
       camera_vectors.push_back(bearingFromPixel(calibration->camera, {star.x_px, star.y_px}));
       inertial_vectors.push_back(star.reference);
     }
