@@ -22,6 +22,7 @@ add_library(starcal_core
   src/json_io.cpp
   src/png_codec.cpp
   src/sensor.cpp
+  src/sky.cpp
   src/stellarium_stars.cpp
   src/star_id.cpp
   src/tiff_codec.cpp
@@ -33,7 +34,9 @@ target_compile_definitions(starcal_core PRIVATE STARCAL_ASSET_DIR="${STARCAL_ASS
 # PNG, JPEG and TIFF are read in core, by the libraries OpenImageIO itself decodes them with.
 find_package(JPEG REQUIRED)
 find_package(TIFF REQUIRED)
+# Apparent and observed places (sky.cpp): ERFA, Debian's liberfa-dev.
+pkg_check_modules(ERFA REQUIRED IMPORTED_TARGET erfa)
 target_link_libraries(starcal_core PUBLIC Eigen3::Eigen opencv_core nlohmann_json::nlohmann_json
-                      PRIVATE PNG::PNG JPEG::JPEG TIFF::TIFF ${CMAKE_DL_LIBS})
+                      PRIVATE PNG::PNG JPEG::JPEG TIFF::TIFF PkgConfig::ERFA ${CMAKE_DL_LIBS})
 # Whatever links core can read every format: the plugin is built with it.
 add_dependencies(starcal_core starcal_image_io)

@@ -21,7 +21,7 @@ endfunction()
 
 starcal_test(core_tests core/test_camera.cpp core/test_camera_models.cpp core/test_fisheye.cpp core/test_attitude.cpp core/test_catalog.cpp core/test_image_io.cpp
              core/test_json_roundtrip.cpp core/test_input_robustness.cpp core/test_deep_catalog.cpp
-             core/test_image_date.cpp)
+             core/test_image_date.cpp core/test_sky.cpp)
 # The image tests write an 8-bit grey file directly.
 target_link_libraries(core_tests PRIVATE PkgConfig::OIIO)
 target_compile_definitions(core_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")

@@ -186,6 +186,12 @@ StarCatalog StarCatalog::atEpoch(double year) const {
   return moved;
 }
 
+StarCatalog StarCatalog::withUnitsMoved(const std::function<Eigen::Vector3d(const Eigen::Vector3d&)>& move) const {
+  StarCatalog moved = *this;
+  for (auto& star : moved.stars_) star.unit = move(star.unit);
+  return moved;
+}
+
 Eigen::Vector3d StarCatalog::unitAtEpoch(int index, double year) const {
   const CatalogStar& star = stars_.at(static_cast<std::size_t>(index));
   if (year == epoch_year_ || !moves(star)) return star.unit;

@@ -5,6 +5,7 @@
 #include "starcal/image_date.hpp"
 
 #include <cstddef>
+#include <cstdio>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -128,8 +129,10 @@ CalendarTime calendarFields(std::string_view text) {
 
 std::optional<ImageDate> dated(const CalendarTime& t, std::string source) {
   if (!isValid(t)) return std::nullopt;
-  return ImageDate{julianYear(t.year, t.month, t.day, t.hour, t.minute, t.second),
-                   std::move(source)};
+  char iso[64];
+  std::snprintf(iso, sizeof iso, "%04d-%02d-%02dT%02d:%02d:%02d", t.year, t.month, t.day, t.hour, t.minute,
+                static_cast<int>(t.second));
+  return ImageDate{julianYear(t.year, t.month, t.day, t.hour, t.minute, t.second), std::move(source), iso};
 }
 
 // ---- EXIF and TIFF -----------------------------------------------------------------------------

@@ -3,6 +3,7 @@
 // with HIP numbers) and a field-of-view query.
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -59,6 +60,9 @@ class StarCatalog {
   // that pattern databases built from them are shared by every epoch).
   StarCatalog atEpoch(double year) const;
   double epochYear() const { return epoch_year_; }
+  // The same catalog with every star's unit vector taken through `move` (observedCatalog in
+  // sky.hpp): positions, magnitudes and the checksum stay, so pattern databases are shared.
+  StarCatalog withUnitsMoved(const std::function<Eigen::Vector3d(const Eigen::Vector3d&)>& move) const;
   // One star's unit vector at the epoch `year` (its J2000.0 one when it has no proper motion).
   Eigen::Vector3d unitAtEpoch(int index, double year) const;
   bool hasProperMotions() const { return has_proper_motions_; }

@@ -10,6 +10,9 @@ struct ImageDate {
   double julian_year = 2000.0;
   // e.g. "EXIF DateTimeOriginal 2023:01:01 21:03:44", "FITS DATE-OBS 2019-05-08T03:12:45.5".
   std::string source;
+  // The same time as "YYYY-MM-DDThh:mm:ss", the time scale taken as UTC: what the frame's sky
+  // (sky.hpp) is computed for. EXIF gives no time zone: a camera set to local time is off by it.
+  std::string utc_iso;
 };
 
 // Reads only the file's header bytes (first 256 kB at most). Nothing (nullopt) when the file has no
