@@ -20,7 +20,12 @@ namespace starcal::cli {
 
 namespace {
 
-// A parser's InputError as a CLI11 validator, so that a malformed value is a usage error
+std::string withoutOption(const std::string& message, const std::string& option) {
+  const std::string prefix = option + ": ";
+  return message.rfind(prefix, 0) == 0 ? message.substr(prefix.size()) : message;
+}
+
+// A parser's InputError (or UsageError) as a CLI11 validator, so that a malformed value is a usage error
 // (exit 2); the option's name is dropped from the message because CLI11 names it itself.
 template <typename Parse>
 CLI::Validator validatorFrom(Parse parse, std::string option, std::string description) {
@@ -30,8 +35,9 @@ CLI::Validator validatorFrom(Parse parse, std::string option, std::string descri
           parse(text);
           return "";
         } catch (const InputError& error) {
-          const std::string message = error.what(), prefix = option + ": ";
-          return message.rfind(prefix, 0) == 0 ? message.substr(prefix.size()) : message;
+          return withoutOption(error.what(), option);
+        } catch (const UsageError& error) {
+          return withoutOption(error.what(), option);
         }
       },
       std::move(description));
@@ -57,6 +63,43 @@ void addCameraOptions(CLI::App& app, CameraChoice& camera, const std::string& se
 
 CLI::Option* addMethodOption(CLI::App& app, std::string& method) {
   return app.add_option("--method", method, "Centroid method")->check(CLI::IsMember(std::vector<std::string>(std::begin(kCentroidMethodNames), std::end(kCentroidMethodNames))))->capture_default_str();
+}
+
+void SkyFlags::add(CLI::App& app, SkyOptions& sky, bool rendering) {
+  SkyConditions& where = sky.where;
+  app.add_option("--time", sky.time_utc, "When the frames were taken, UTC (YYYY-MM-DDThh:mm:ss; default: each image's EXIF or FITS date)")
+      ->check(validatorFrom([](const std::string& text) { julianYearOfUtc(text, "--time"); }, "--time", "YYYY-MM-DDThh:mm:ss"));
+  auto* on_ground = app.add_option("--site", site, "Where a ground camera stood: LAT,LON,HEIGHT_M (deg north, deg east, m): "
+                                                  "the frames' observed sky (refraction, aberration) is fitted")
+                        ->check(validatorFrom([](const std::string& text) { siteFromString(text); }, "--site", "LAT,LON,HEIGHT_M"));
+  app.add_option("--velocity-kms", velocity, "A camera in space: its velocity VX,VY,VZ (km/s, GCRS), for aberration")->excludes(on_ground);
+  app.add_option("--pressure-hpa", where.pressure_hpa, "Air pressure at the site (default: the standard atmosphere at its height)");
+  app.add_option("--temperature-c", where.temperature_c, "Air temperature at the site (default: the standard atmosphere's)");
+  app.add_option("--humidity", where.relative_humidity, "Relative humidity at the site, 0 to 1")->capture_default_str();
+  app.add_option("--wavelength-um", where.wavelength_um, "Effective wavelength for refraction (um)")->capture_default_str();
+  app.add_option("--dut1-s", where.ut1_minus_utc_s, "UT1-UTC (s, IERS Bulletin A)")->capture_default_str();
+  if (rendering) {
+    app.add_option("--altitude-deg", sky.altitude_deg, "Rendered ground test: the boresight's altitude (random azimuth and roll; "
+                                                       "default random attitudes above 20 deg)");
+  }
+}
+
+void SkyFlags::apply(SkyOptions& sky) const {
+  if (!site.empty()) sky.where.site = siteFromString(site);
+  if (!velocity.empty()) {
+    Eigen::Vector3d v;
+    char extra = 0;
+    if (std::sscanf(velocity.c_str(), "%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &extra) != 3) {
+      throw UsageError("--velocity-kms: \"" + velocity + "\" is not VX,VY,VZ (km/s)");
+    }
+    sky.where.velocity_kms = v;
+  }
+}
+
+void addSkyModelOption(CLI::App& app, std::string& model) {
+  app.add_option("--sky-model", model, "What the stars' directions are: observed (each frame's observed sky, given its time and "
+                                       "--site) or catalog (the catalog places, to compare)")
+      ->check(CLI::IsMember({"observed", "catalog"}))->capture_default_str();
 }
 
 CLI::Validator fieldOfViewValidator() {

@@ -12,6 +12,7 @@
 #include "starcal/console.hpp"
 #include "starcal/field_search.hpp"
 #include "starcal/frames.hpp"
+#include "starcal/ground_test.hpp"
 #include "starcal/sensor.hpp"
 
 namespace starcal::cli {
@@ -41,6 +42,17 @@ CLI::Validator positiveNumberValidator(const std::string& option, const std::str
 void addCameraOptions(CLI::App& app, CameraChoice& camera, const std::string& sensor_help);
 // --method, one of the centroid methods.
 CLI::Option* addMethodOption(CLI::App& app, std::string& method);
+
+// --time, --site, the air (--pressure-hpa, --temperature-c, --humidity, --wavelength-um), --dut1-s
+// and --velocity-kms onto `sky`, with --altitude-deg where frames are rendered: the time and
+// place of a command's frames. apply() translates the texts once the command line is parsed.
+struct SkyFlags {
+  std::string site, velocity;
+  void add(CLI::App& app, SkyOptions& sky, bool rendering);
+  void apply(SkyOptions& sky) const;
+};
+// --sky-model observed|catalog onto `model` (a command that calibrates).
+void addSkyModelOption(CLI::App& app, std::string& model);
 
 // After "The following arguments were not expected": "; did you mean --from-images?" for the
 // first unexpected word that is near a name the command knows (an option of the command given

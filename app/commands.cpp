@@ -34,6 +34,7 @@ std::optional<int> interruptedBatch(const char* command, const BatchOutcome& bat
 
 struct RenderCommand {
   RenderRequest request;
+  SkyFlags sky;
   std::string pointing;
   bool no_hot_pixels = false, quiet = false;
   CLI::App* app = nullptr;
@@ -49,11 +50,13 @@ struct RenderCommand {
     app->add_option("--out", request.out, "Output folder")->capture_default_str();
     app->add_option("--format", request.format, "Image format")->check(CLI::IsMember(std::vector<std::string>(std::begin(kRenderFormats), std::end(kRenderFormats))))->capture_default_str();
     app->add_flag("--no-hot-pixels", no_hot_pixels, "Leave out the sensor's hot pixels");
+    sky.add(*app, request.sky, true);
     app->add_flag("--quiet", quiet, "No progress output");
   }
 
   int run() {
     if (!pointing.empty()) request.pointing = pointingFromText(pointing, "--pointing");
+    sky.apply(request.sky);
     request.hot_pixels = !no_hot_pixels;
     request.validate();
     const int total = framesRequested(request);
@@ -95,6 +98,7 @@ struct DetectCommand {
 
 struct IdentifyCommand {
   IdentifyRequest request;
+  SkyFlags sky;
   double focal_tolerance_percent = 100.0 * request.focal_tolerance;
   bool quiet = false;
   CLI::App* app = nullptr;
@@ -108,11 +112,13 @@ struct IdentifyCommand {
     app->add_option("--focal-tolerance", focal_tolerance_percent, "How far (%) the nominal focal length may be off")
         ->check(CLI::Range(100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance))->capture_default_str();
     app->add_option("--epoch", request.epoch_year, kEpochHelp)->check(CLI::Range(kEarliestEpochYear, kLatestEpochYear));
+    sky.add(*app, request.sky, false);
     app->add_flag("--quiet", quiet, "No progress output");
   }
 
   int run() {
     request.focal_tolerance = focal_tolerance_percent / 100.0;
+    sky.apply(request.sky);
     request.validate();
     const SearchedField camera = cameraOfSpotFiles(request.camera, request.spot_files, request.catalog);
     if (request.camera.searchesField()) std::fprintf(stderr, "starcal: %s\n", describeSearch(camera, *request.camera.fov_range).c_str());
@@ -133,6 +139,7 @@ struct IdentifyCommand {
 struct CalibrateCommand {
   CalibrateRequest request;
   std::string model = toString(request.options.model), select = toString(request.options.selection), hold, free;
+  std::string sky_model = toString(request.options.sky_model);
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent) {
@@ -154,11 +161,13 @@ struct CalibrateCommand {
         ->check(adjustableParametersValidator());
     app->add_option("--free", free, "Parameters fitted whatever the data determine, comma-separated (as --hold)")
         ->check(adjustableParametersValidator());
+    addSkyModelOption(*app, sky_model);
   }
 
   int run() {
     CalibrationOptions& options = request.options;
     chooseModelByName(options, model);
+    options.sky_model = skyModelFromString(sky_model);
     options.selection = starSelectionFromString(select);
     options.held = parameterSetFromNames(splitCommaList(hold));
     options.kept_free = parameterSetFromNames(splitCommaList(free));

@@ -32,6 +32,8 @@ void RunCommand::add(CLI::App& parent) {
   app->add_option("--focal-tolerance", focal_tolerance_percent, "--from-images: how far (%) the nominal focal length may be off")
       ->check(CLI::Range(100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance))->capture_default_str();
   app->add_option("--epoch", options.epoch_year, kEpochHelp)->check(CLI::Range(kEarliestEpochYear, kLatestEpochYear));
+  sky.add(*app, options.sky, true);
+  addSkyModelOption(*app, sky_model);
   app->add_option("--save-frames", save_frames, "Rendered frames written as images: all, first or none (default all up to 100 frames, else first)")
       ->check(CLI::IsMember({"all", "first", "none"}))->excludes(app->get_option("--from-images"));
   app->add_option("--shard", shard, "Do only the K-th of N disjoint ranges of the frames (K/N, K from 1); combine with 'starcal merge'")
@@ -45,6 +47,8 @@ int RunCommand::run() {
   if (!pointing.empty()) options.pointing = pointingFromText(pointing, "--pointing");
   if (!save_frames.empty()) options.save_frames = saveFramesFromString(save_frames);
   if (!shard.empty()) options.shard = shardFromString(shard);
+  sky.apply(options.sky);
+  options.sky.sky_model = skyModelFromString(sky_model);
   options.focal_tolerance = focal_tolerance_percent / 100.0;
   if (options.simulate()) return runOne(options, {});
   for (const std::string& line : ignoredIn(options.from_images)) std::fprintf(stderr, "starcal: note: %s\n", line.c_str());

@@ -14,7 +14,8 @@ struct RunCommand {
   RunOptions options;
   CameraChoice camera;
   double focal_tolerance_percent = 100.0 * kDefaultFocalTolerance;
-  std::string pointing, save_frames, shard;
+  std::string pointing, save_frames, shard, sky_model = toString(options.sky.sky_model);
+  SkyFlags sky;
   bool quiet = false;
   CLI::App* app = nullptr;
 

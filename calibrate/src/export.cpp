@@ -5,6 +5,7 @@
 #include <string>
 
 #include "starcal/calibrate.hpp"
+#include "starcal/sky.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
@@ -103,6 +104,9 @@ nlohmann::json toJson(const CalibrationResult& r) {
     out["camera_px"]["p2"] = px.p2;
   }
   if (r.model_choice) out["model_choice"] = toJson(*r.model_choice);
+  // Only a calibration of the observed sky, or of catalog places on request, says which: the
+  // files of every other are as they were before frames had a sky.
+  if (r.sky != kUncorrectedSkyNote) out["sky"] = r.sky;
   return out;
 }
 
@@ -185,6 +189,7 @@ CalibrationResult calibrationResultFromJson(const nlohmann::json& json, const st
     r.outliers.push_back({outlier.text("frame"), starIdFrom(outlier), outlier.number("median_residual_arcsec")});
   }
   r.note = fields.text("note", "");
+  r.sky = fields.text("sky", kUncorrectedSkyNote);
   if (fields.has("model_choice")) {
     const FieldReader choice = fields.object("model_choice");
     CalibrationResult::ModelChoice read{choice.text("chosen"), choice.text("reason"), {}, choice.number("wald_statistic", 0.0),

@@ -317,6 +317,7 @@ CalibrationResult calibrate(const std::vector<CalibrationFrame>& input_frames, c
   const std::vector<int> free = freeParameters(options, fitted_model);
   for (int slot : free) result.parameters.push_back(parametersOfModel(fitted_model)[slot]);
   result.frames = static_cast<int>(frames.size());
+  result.sky = skyOfFrames(input_frames, options.sky_model);
   for (const auto& f : frames) {
     result.stars += static_cast<int>(f.stars.size());
     result.pairs += static_cast<int>(f.stars.size() * (f.stars.size() - 1) / 2);

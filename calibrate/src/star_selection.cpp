@@ -7,6 +7,7 @@
 #include "pair_model.hpp"
 #include "starcal/attitude.hpp"
 #include "starcal/error.hpp"
+#include "starcal/sky.hpp"
 
 namespace starcal {
 namespace calib {
@@ -31,7 +32,7 @@ std::vector<CalibrationFrame> selectStars(const std::vector<CalibrationFrame>& i
   const double gamma = options.gamma_deg * kDegToRad;
   std::vector<CalibrationFrame> frames;
   for (const auto& frame : input_frames) {
-    CalibrationFrame kept{frame.name, {}, frame.residual_rms_px, frame.identified_focal_scale};
+    CalibrationFrame kept{frame.name, {}, frame.residual_rms_px, frame.identified_focal_scale, frame.parity, frame.sky};
     for (const auto& star : frame.stars) {
       if (selected(options.selection, incidenceAngleRad(nominal, star), beta, gamma)) kept.stars.push_back(star);
     }
@@ -41,6 +42,27 @@ std::vector<CalibrationFrame> selectStars(const std::vector<CalibrationFrame>& i
 }
 
 }  // namespace calib
+
+std::string skyOfFrames(const std::vector<CalibrationFrame>& frames, SkyModel sky_model) {
+  int observed = 0;
+  const CalibrationFrame* first = nullptr;
+  for (const auto& frame : frames) {
+    if (!frame.sky) continue;
+    ++observed;
+    if (!first) first = &frame;
+  }
+  if (sky_model == SkyModel::kCatalog) {
+    return std::string("catalog places, as asked (sky model catalog): refraction and aberration are in the angles, "
+                       "and the focal length includes the atmosphere's scale");
+  }
+  if (observed == 0) return kUncorrectedSkyNote;
+  const std::string count = std::to_string(observed) + (observed == static_cast<int>(frames.size()) ? "" : " of " + std::to_string(frames.size()));
+  std::string text = "observed sky (" + count + " frames): " + skyCorrectionsText(first->sky);
+  if (observed < static_cast<int>(frames.size())) {
+    text += "; the other frames have no time or place: their angles include the atmosphere's";
+  }
+  return text;
+}
 
 double incidenceAngleRad(const CameraModel& nominal, const CalibrationStar& star) {
   return angleFromBoresightRad(nominal, calib::distortedMm(nominal, star));  // the measured (distorted) point, as the paper selects
@@ -56,11 +78,13 @@ double betaMaxRad(double q1, double focal_mm, double epsilon_mm) {
 }
 
 std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification>& identifications,
-                                                const StarCatalog& catalog) {
+                                                const StarCatalog& catalog, SkyModel sky_model) {
   std::vector<CalibrationFrame> frames;
   for (const auto& id : identifications) {
     if (!id.solved) continue;
     CalibrationFrame frame;
+    if (sky_model == SkyModel::kObserved) frame.sky = id.sky;
+    const std::optional<ObservedSky> sky = frame.sky ? std::optional<ObservedSky>(*frame.sky) : std::nullopt;
     frame.name = id.image.empty() ? id.spots_file : id.image;
     frame.residual_rms_px = id.residual_rms_px;
     frame.identified_focal_scale = id.focal_scale;
@@ -71,7 +95,8 @@ std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification
         throw InputError(frame.name + ": " + toString(match.catalog_id) + " is not in the catalog (" + catalog.description() + ")");
       }
       // Where the star was when the frame was taken: the epoch its identification used.
-      frame.stars.push_back({match.catalog_id, match.x_px, match.y_px, catalog.unitAtEpoch(index, id.epoch_year)});
+      const Eigen::Vector3d place = catalog.unitAtEpoch(index, id.epoch_year);
+      frame.stars.push_back({match.catalog_id, match.x_px, match.y_px, sky ? sky->observedDirection(place) : place});
     }
     frames.push_back(std::move(frame));
   }

@@ -1,5 +1,7 @@
 #include "starcal/json_io.hpp"
 
+#include "starcal/sky.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -271,10 +273,14 @@ Json toJson(const FrameTruth& t) {
                      {"y_ideal_px", s.y_ideal_px},
                      {"electrons", s.electrons},
                      {"on_detector", s.on_detector}};
+    if (s.catalog_x_px) {
+      star["catalog_x_px"] = *s.catalog_x_px;
+      star["catalog_y_px"] = *s.catalog_y_px;
+    }
     addStarId(star, s.catalog_id);
     stars.push_back(std::move(star));
   }
-  return {{"image", t.image},
+  Json truth = {{"image", t.image},
           {"sensor", t.sensor},
           {"seed", t.seed},
           {"true_camera", toJson(t.true_camera)},
@@ -286,6 +292,8 @@ Json toJson(const FrameTruth& t) {
           {"gain_e_per_adu", t.gain_e_per_adu},
           {"bias_adu", t.bias_adu},
           {"stars", stars}};
+  if (t.sky) truth["sky"] = toJson(*t.sky);
+  return truth;
 }
 
 FrameTruth truthFromJson(const Json& json, const std::string& file) {
@@ -304,6 +312,7 @@ FrameTruth truthFromJson(const Json& json, const std::string& file) {
   t.read_noise_e = top.number("read_noise_e");
   t.gain_e_per_adu = top.number("gain_e_per_adu");
   t.bias_adu = top.number("bias_adu", 0.0);
+  if (top.has("sky")) t.sky = observationFromJson(top.object("sky"));
   const Json& stars = top.array("stars");
   for (std::size_t i = 0; i < stars.size(); ++i) {
     const FieldReader f = top.element(stars[i], "stars", i);
@@ -316,6 +325,10 @@ FrameTruth truthFromJson(const Json& json, const std::string& file) {
     s.y_ideal_px = f.number("y_ideal_px");
     s.electrons = f.number("electrons");
     s.on_detector = f.boolean("on_detector", true);
+    if (f.has("catalog_x_px")) {
+      s.catalog_x_px = f.number("catalog_x_px");
+      s.catalog_y_px = f.number("catalog_y_px");
+    }
     t.stars.push_back(s);
   }
   return t;
@@ -346,6 +359,7 @@ Json toJson(const SpotList& list) {
     out["epoch_year"] = *list.epoch_year;
     out["epoch_source"] = list.epoch_source;
   }
+  if (!list.time_utc.empty()) out["time_utc"] = list.time_utc;
   if (!list.note.empty()) out["note"] = list.note;
   return out;
 }
@@ -367,6 +381,14 @@ SpotList spotListFromJson(const Json& json, const std::string& file) {
     list.epoch_year = top.number("epoch_year");
     if (*list.epoch_year < 1000.0 || *list.epoch_year > 3000.0) top.fail("epoch_year", "must be a year from 1000 to 3000");
     list.epoch_source = top.text("epoch_source", "");
+  }
+  list.time_utc = top.text("time_utc", "");
+  if (!list.time_utc.empty()) {
+    try {
+      julianYearOfUtc(list.time_utc, "time_utc");
+    } catch (const UsageError& error) {
+      top.fail("time_utc", error.what());
+    }
   }
   const Json& spots = top.array("spots");
   for (std::size_t i = 0; i < spots.size(); ++i) {
@@ -410,6 +432,7 @@ Json toJson(const Identification& id) {
               {"epoch", {{"year", id.epoch_year}, {"source", id.epoch_source}}},
               {"matches", matches}};
   if (id.nominal_camera) out["nominal_camera"] = toJson(*id.nominal_camera);
+  if (id.sky) out["sky"] = toJson(*id.sky);
   if (id.solved) {
     out["attitude"] = toJson(id.attitude);
     out["focal_scale"] = id.focal_scale;
@@ -468,6 +491,7 @@ Identification identificationFromJson(const Json& json, const std::string& file)
     id.epoch_year = epoch.number("year");
     id.epoch_source = epoch.text("source");
   }
+  if (top.has("sky")) id.sky = observationFromJson(top.object("sky"));
   if (id.solved) {
     id.attitude = attitudeFromJson(top.object("attitude"));
     id.focal_scale = top.number("focal_scale", 1.0);

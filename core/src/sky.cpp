@@ -112,6 +112,14 @@ void SkyConditions::validate() const {
   }
 }
 
+std::string toString(SkyModel model) { return model == SkyModel::kCatalog ? "catalog" : "observed"; }
+
+SkyModel skyModelFromString(const std::string& name) {
+  if (name == "observed") return SkyModel::kObserved;
+  if (name == "catalog") return SkyModel::kCatalog;
+  throw UsageError("--sky-model: \"" + name + "\" is not a sky model (observed, catalog)");
+}
+
 double julianYearOfUtc(const std::string& iso, const std::string& option) {
   const UtcFields t = parseIso(iso, option);
   double jd1 = 0.0, jd2 = 0.0;

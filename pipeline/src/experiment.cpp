@@ -205,7 +205,7 @@ struct FrameFit {
 };
 FrameFit fitOneFrame(const CalibrationFrame& frame, const CameraModel& nominal, const CalibrationOptions& options,
                      const StarFilter& keep) {
-  CalibrationFrame kept{frame.name, {}, frame.residual_rms_px, frame.identified_focal_scale};
+  CalibrationFrame kept{frame.name, {}, frame.residual_rms_px, frame.identified_focal_scale, frame.parity, frame.sky};
   for (const auto& star : frame.stars) {
     if (keep(star)) kept.stars.push_back(star);
   }

@@ -12,6 +12,7 @@
 #include "starcal/files.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/parallel.hpp"
+#include "starcal/sky.hpp"
 #include "starcal/wcs.hpp"
 
 namespace starcal {
@@ -50,6 +51,7 @@ SpotList SpotFinder::detect(const LoadedImage& image) const {
   if (image.date) {
     spots.epoch_year = image.date->julian_year;
     spots.epoch_source = image.date->source;
+    spots.time_utc = image.date->utc_iso;
   }
   return spots;
 }
@@ -63,7 +65,9 @@ FrameStages FrameStages::forSensor(const Sensor& sensor, const StarCatalog& cata
                      identifyOptionsFor(sensor.nominal, catalog, focal_tolerance),
                      sensor.nominal,
                      std::nullopt,
-                     std::make_shared<const CatalogAtEpochs>(catalog)};
+                     std::make_shared<const CatalogAtEpochs>(catalog),
+                     SkyConditions{},
+                     std::nullopt};
 }
 
 SpotList FrameStages::detect(const LoadedImage& image) const { return spot_finder.detect(image); }
@@ -77,13 +81,63 @@ const StarCatalog& CatalogAtEpochs::at(double year) const {
   return *slot;
 }
 
+std::shared_ptr<const StarCatalog> ObservedCatalogs::at(const StarCatalog& at_epoch, const Observation& observation) const {
+  const std::string key = toJson(observation).dump() + "@" + std::to_string(at_epoch.epochYear());
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& [kept_key, kept] : kept_) {
+      if (kept_key == key) return kept;
+    }
+  }
+  // Made outside the lock: other frames' catalogs are not held up by this one.
+  auto made = std::make_shared<const StarCatalog>(observedCatalog(at_epoch, ObservedSky(observation)));
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (kept_.size() == kKept) kept_.erase(kept_.begin());
+  kept_.emplace_back(key, made);
+  return made;
+}
+
+std::optional<Observation> FrameStages::observationOf(const SpotList& spots) const {
+  if (!sky.located()) return std::nullopt;
+  Observation observation;
+  observation.where = sky;
+  if (time_utc) {
+    observation.time_utc = *time_utc;
+    observation.time_source = "given (--time)";
+  } else if (!spots.time_utc.empty()) {
+    observation.time_utc = spots.time_utc;
+    observation.time_source = "image (" + spots.epoch_source + ", taken as UTC)";
+  } else {
+    return std::nullopt;
+  }
+  return observation;
+}
+
+std::optional<double> FrameStages::epochOf(const SpotList& spots) const {
+  if (epoch_year) return epoch_year;
+  if (time_utc) return julianYearOfUtc(*time_utc);
+  return spots.epoch_year;
+}
+
+RenderedFrame FrameStages::render(const Attitude& attitude, std::uint64_t seed, RenderOptions options) const {
+  if (!options.sky) options.sky = observationOf(SpotList{});
+  if (!options.sky) return renderFrame(sensor, catalog, attitude, seed, options);
+  const std::optional<double> year = epochOf(SpotList{});
+  return renderFrame(sensor, year && epochs ? epochs->at(*year) : catalog, attitude, seed, options);
+}
+
 Identification FrameStages::identifyStars(const SpotList& spots) const {
-  const std::optional<double> year = epoch_year ? epoch_year : spots.epoch_year;
+  const std::optional<double> year = epochOf(spots);
   const StarCatalog& moved = year && epochs ? epochs->at(*year) : catalog;
-  Identification id = starcal::identifyStars(spots, identify_camera, moved, databases, identify_options);
+  const std::optional<Observation> observation = observationOf(spots);
+  // Held while the frame is identified: the shared cache may let it go meanwhile.
+  const std::shared_ptr<const StarCatalog> observed = observation ? this->observed->at(moved, *observation) : nullptr;
+  Identification id =
+      starcal::identifyStars(spots, identify_camera, observed ? *observed : moved, databases, identify_options);
+  id.sky = observation;
   if (year) {
     id.epoch_year = CatalogAtEpochs::rounded(*year);
-    id.epoch_source = (epoch_year ? "given (--epoch)" : "image (" + spots.epoch_source + ")") +
+    id.epoch_source = (epoch_year ? "given (--epoch)" : time_utc ? "given (--time)" : "image (" + spots.epoch_source + ")") +
                       "; proper motions: " + catalog.properMotionSource();
   } else {
     id.epoch_year = 2000.0;
@@ -109,7 +163,7 @@ SimulatedFrame simulateFrame(const FrameStages& stages, const Attitude& attitude
                              const SimulationOptions& options) {
   SimulatedFrame frame;
   StageClock clock;
-  RenderedFrame rendered = renderFrame(stages.sensor, stages.catalog, attitude, seed, options.render);
+  RenderedFrame rendered = stages.render(attitude, seed, options.render);
   const LoadedImage counts = loadedFromCounts(countsFromFrame(rendered));
   frame.truth = std::move(rendered.truth);
   frame.times.render_or_load_ms = clock.lap();

@@ -49,6 +49,8 @@ IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, co
   const FieldDatabases databases(catalog, sensor.nominal, job.focal_tolerance, job.cache_dir);
   FrameStages stages = FrameStages::forSensor(sensor, catalog, databases, CentroidMethod::kGaussianFit, job.focal_tolerance);
   stages.epoch_year = job.epoch_year;
+  stages.sky = job.sky.where;
+  stages.time_utc = job.sky.time_utc;
   std::vector<Identification> ids(spot_files.size());
   IdentifiedFiles result;
   result.batch = runBatch(static_cast<int>(spot_files.size()), defaultThreadCount(), [&](int i) {
@@ -202,7 +204,7 @@ CalibrationResult calibrateIdentifications(const std::vector<Identification>& id
   }
   try {
     // The policy of run and eval-real: the same identifications give the same calibration.
-    return calibrateWithPolicy(calibrationFrames(ids, catalog), nominal, options);
+    return calibrateWithPolicy(calibrationFrames(ids, catalog, options.sky_model), nominal, options);
   } catch (const NoSolutionError& error) {
     const std::string inputs = labels.size() == 1 ? labels[0] : labels[0] + " and " + std::to_string(labels.size() - 1) + " more";
     throw NoSolutionError(inputs + ": " + error.what());

@@ -49,6 +49,11 @@ void RunOptions::validate() const {
     requireWithin(100.0 * focal_tolerance, 100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance, "--focal-tolerance");
   }
   requireEpoch(epoch_year);
+  if (simulate()) {
+    sky.validateForRendering();
+  } else {
+    sky.validate();
+  }
   if (!(shard.index >= 1 && shard.index <= shard.count)) throw UsageError("--shard: " + shard.label() + " is not K/N with 1 <= K <= N");
   if (resume && force) throw UsageError("--resume keeps a run's frames and --force removes them: give one");
 }
@@ -69,6 +74,8 @@ void RenderRequest::validate() const {
   requireWithin(frames, 1, kMostFramesPerCommand, "--frames");
   if (random > 0) requireWithin(random, 1, kMostFramesPerCommand, "--random");
   requireOneOf(format, kRenderFormats, "--format");
+  sky.validateForRendering();
+  if (pointing && sky.altitude_deg) throw UsageError("--altitude-deg and --pointing: give one");
 }
 
 int framesRequested(const RenderRequest& request) { return request.random > 0 ? request.random : request.frames; }
@@ -76,15 +83,24 @@ int framesRequested(const RenderRequest& request) { return request.random > 0 ? 
 BatchOutcome renderRequested(const RenderRequest& request, const BatchHooks& hooks) {
   request.validate();
   RenderJob job;
-  job.attitudes = request.random > 0 ? randomAttitudes(request.random, request.seed)
-                                     : std::vector<Attitude>(request.frames, *request.pointing);
+  const std::optional<Observation> ground = request.sky.where.site ? request.sky.everyFrame() : std::nullopt;
+  if (request.random > 0) {
+    job.attitudes = ground ? groundTestAttitudes(request.random, request.seed, ObservedSky(*ground), request.sky.altitude_deg)
+                           : randomAttitudes(request.random, request.seed);
+  } else {
+    job.attitudes = std::vector<Attitude>(request.frames, *request.pointing);
+  }
+  job.options.sky = request.sky.everyFrame();
   job.seed = request.seed;
   job.out = request.out;
   job.extension = "." + request.format;
   job.options.hot_pixels = request.hot_pixels;
   job.sensor_label = fileName(request.sensor);
   const Sensor rendered = loadSensor(request.sensor);
-  return renderFrames(rendered, catalogFor(request.catalog, rendered.nominal, defaultPatternCacheDir()), job, hooks);
+  const StarCatalog catalog = catalogFor(request.catalog, rendered.nominal, defaultPatternCacheDir());
+  // The observed sky of a time is that of the stars moved to its epoch.
+  if (job.options.sky) return renderFrames(rendered, catalog.atEpoch(julianYearOfUtc(*request.sky.time_utc)), job, hooks);
+  return renderFrames(rendered, catalog, job, hooks);
 }
 
 void DetectRequest::validate() const {
@@ -110,13 +126,15 @@ void IdentifyRequest::validate() const {
   camera.validate();
   requireWithin(100.0 * focal_tolerance, 100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance, "--focal-tolerance");
   requireEpoch(epoch_year);
+  sky.validate();
+  if (sky.altitude_deg) throw UsageError("--altitude-deg points rendered frames: identify takes the frames as they are");
 }
 
 IdentifiedFiles identifyRequested(const IdentifyRequest& request, const Sensor& sensor, const BatchHooks& hooks) {
   request.validate();
   const std::string cache_dir = defaultPatternCacheDir();
   return identifySpotFiles(request.spot_files, sensor, catalogFor(request.catalog, sensor.nominal, cache_dir),
-                           {request.out, request.focal_tolerance, cache_dir, request.epoch_year}, hooks);
+                           {request.out, request.focal_tolerance, cache_dir, request.epoch_year, request.sky}, hooks);
 }
 
 void CalibrateRequest::validate() const {
@@ -159,6 +177,7 @@ std::string calibrationText(const CalibrationResult& result) {
   std::string text = head;
   if (!result.note.empty()) text += "note: " + result.note + "\n";
   if (result.model_choice) text += describeModelChoice(result) + "\n";
+  text += "sky: " + result.sky + "\n";
   return text + describeQuality(assessCalibration(result), result.camera);
 }
 

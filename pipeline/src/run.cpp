@@ -78,7 +78,7 @@ bool resumeFrame(const RunContext& c, FrameRecord& record) {
 
 // Renders frame `index` and writes it with its truth; returns its counts for detection.
 LoadedImage renderAndWrite(const RunContext& c, const Attitude& attitude, FrameRecord& record) {
-  RenderedFrame frame = renderFrame(c.sensor, c.catalog, attitude, frameSeed(c.options.seed, record.index));
+  RenderedFrame frame = c.stages.render(attitude, frameSeed(c.options.seed, record.index));
   frame.truth.image = fileName(record.image);
   frame.truth.sensor = c.options.sensor_label;
   if (isSaved(c.options, record.index)) writeImage16(record.image, frame.width, frame.height, frame.adu);
@@ -186,7 +186,10 @@ std::shared_ptr<RunFolder> claimRunFolder(const RunOptions& options, const nlohm
 std::vector<std::optional<Attitude>> planFrames(const RunOptions& options, std::vector<FrameRecord>& records) {
   std::vector<std::optional<Attitude>> attitudes;
   if (options.simulate()) {
-    const auto random = randomAttitudes(options.pointing ? 0 : options.frames, options.seed);
+    const std::optional<Observation> ground = options.sky.where.site ? options.sky.everyFrame() : std::nullopt;
+    const int random_count = options.pointing ? 0 : options.frames;
+    const auto random = ground ? groundTestAttitudes(random_count, options.seed, ObservedSky(*ground), options.sky.altitude_deg)
+                               : randomAttitudes(random_count, options.seed);
     for (int i = options.shard.begin(options.frames); i < options.shard.end(options.frames); ++i) {
       attitudes.push_back(options.pointing ? *options.pointing : random[i]);
       FrameRecord& record = records.emplace_back();
@@ -333,7 +336,7 @@ void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch,
   for (const auto& r : result.frames) {
     if (r.processed) ids.push_back(r.id);
   }
-  result.calibration_frames = calibrationFrames(ids, result.catalog);
+  result.calibration_frames = calibrationFrames(ids, result.catalog, options.sky.sky_model);
   RunSummary& summary = result.summary;
   // With no frame identified there is nothing to calibrate: said once, not per model.
   if (!result.calibration_frames.empty()) {
@@ -343,6 +346,9 @@ void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch,
     const std::optional<DistortionModel> lens =
         options.shard.count > 1 ? std::optional(result.sensor.nominal.distortion_model) : std::nullopt;
     summary.calibrations = calibrateTable2Fits(result.calibration_frames, result.sensor.nominal, lens);
+    for (auto& outcome : summary.calibrations) {
+      if (outcome.result) outcome.result->sky = skyOfFrames(result.calibration_frames, options.sky.sky_model);
+    }
   }
   writeCalibratedWcs(result, options);
   const double calibrate_ms = msSince(calibrate_start);
@@ -395,6 +401,8 @@ RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
   FrameStages stages =
       FrameStages::forSensor(result.sensor, result.catalog, databases, centroidMethodFromString(options.method), tolerance);
   stages.epoch_year = options.epoch_year;
+  stages.sky = options.sky.where;
+  stages.time_utc = options.sky.time_utc;
   const RunContext context{options, result.sensor, result.catalog, stages};
   const BatchOutcome batch = runBatch(
       static_cast<int>(result.frames.size()), defaultThreadCount(),

@@ -15,6 +15,7 @@ RunRecord runRecordOf(const RunOptions& options) {
   record.catalog_checksum = catalogRecordChecksum(options.catalog);
   record.centroid_method = options.method;
   record.epoch_year = options.epoch_year;
+  if (options.sky.given()) record.sky = toJson(options.sky);
   if (options.simulate()) {
     record.frames = options.frames;
     record.seed = options.seed;
@@ -37,6 +38,7 @@ nlohmann::json toJson(const RunRecord& record) {
   if (record.catalog_checksum) json["catalog_checksum"] = *record.catalog_checksum;
   json["centroid_method"] = record.centroid_method;
   if (record.epoch_year) json["epoch_year"] = *record.epoch_year;
+  if (record.sky) json["sky"] = *record.sky;
   if (record.rendered()) {
     json["frames"] = record.frames;
     json["seed"] = record.seed;
@@ -76,6 +78,10 @@ RunRecord runRecordFromJson(const nlohmann::json& json, const std::string& file)
   if (fields.has("catalog_checksum")) record.catalog_checksum = fields.text("catalog_checksum");
   record.centroid_method = fields.text("centroid_method");
   if (fields.has("epoch_year")) record.epoch_year = fields.number("epoch_year");
+  if (fields.has("sky")) {
+    fields.object("sky");  // present, and an object
+    record.sky = json.at("sky");
+  }
   if (fields.has("from_images")) {
     record.from_images = fields.text("from_images");
     record.focal_tolerance = fields.number("focal_tolerance");

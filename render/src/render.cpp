@@ -5,6 +5,7 @@
 #include <random>
 
 #include "starcal/random.hpp"
+#include "starcal/sky.hpp"
 
 namespace starcal {
 namespace {
@@ -152,6 +153,46 @@ std::vector<std::size_t> hotPixelIndices(const Detector& detector, int width, in
   return indices;
 }
 
+namespace {
+
+// Aberration and refraction move a star by at most 0.6 deg (refraction at the horizon, 35'):
+// the catalog's stars are looked for this much beyond the detector, then placed where the
+// observed sky puts them.
+constexpr double kLargestSkyShiftRad = 0.6 * M_PI / 180.0;
+
+// The stars of the frame, where `sky` (if any) shows them; a star's catalog place kept aside.
+struct PlacedStar {
+  VisibleStar star;
+  std::optional<Eigen::Vector2d> catalog_pixel;
+};
+std::vector<PlacedStar> placedStars(const StarCatalog& catalog, const CameraModel& camera, const Attitude& attitude,
+                                    double faintest_mag, double margin_px, const std::optional<Observation>& sky) {
+  std::vector<PlacedStar> placed;
+  if (!sky) {
+    for (const auto& star : catalog.starsOnDetector(camera, attitude, faintest_mag, margin_px)) placed.push_back({star, {}});
+    return placed;
+  }
+  const ObservedSky observed(*sky);
+  const Eigen::Matrix3d rotation = cameraFromInertial(attitude);
+  const double widened_px = margin_px + kLargestSkyShiftRad * camera.focal_mm / camera.pitch_mm;
+  for (const auto& star : catalog.starsOnDetector(camera, attitude, faintest_mag, widened_px)) {
+    const Eigen::Vector3d direction = observed.observedDirection(catalog.stars()[star.catalog_index].unit);
+    if (observed.onGround() && direction.dot(observed.zenith()) <= 0.0) continue;  // below the horizon
+    const Eigen::Vector3d bearing = rotation * direction;
+    const auto ideal = idealFromBearing(camera, bearing);
+    if (!ideal) continue;
+    const Eigen::Vector2d pixel = pixelFromPrincipalMm(camera, distortedFromIdeal(camera, *ideal));
+    if (pixel.x() < -0.5 - margin_px || pixel.y() < -0.5 - margin_px || pixel.x() > camera.width_px - 0.5 + margin_px ||
+        pixel.y() > camera.height_px - 0.5 + margin_px) {
+      continue;
+    }
+    placed.push_back({{star.catalog_index, pixel, pixelFromPrincipalMm(camera, *ideal), bearing}, star.pixel});
+  }
+  return placed;
+}
+
+}  // namespace
+
 RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, const Attitude& attitude,
                           std::uint64_t seed, const RenderOptions& options) {
   const CameraModel& camera = sensor.truth;
@@ -178,6 +219,7 @@ RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, cons
   truth.read_noise_e = detector.read_noise_e;
   truth.gain_e_per_adu = detector.gain_e_per_adu;
   truth.bias_adu = detector.bias_adu;
+  truth.sky = options.sky;
 
   // Expected star electrons, only where stars are (a few thousand pixels).
   std::vector<float> signal(pixel_count, 0.0f);
@@ -185,14 +227,21 @@ RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, cons
   std::vector<std::size_t> touched_list;
   const double margin_px = 5.0 * detector.psf_sigma_px + 2.0;
   const Eigen::Vector3d rate = sensor.angular_rate_deg_per_s * kDegToRad;
-  for (const auto& star : catalog.starsOnDetector(camera, attitude, options.faintest_mag, margin_px)) {
+  for (const auto& [star, catalog_pixel] :
+       placedStars(catalog, camera, attitude, options.faintest_mag, margin_px, options.sky)) {
     const CatalogStar& entry = catalog.stars()[star.catalog_index];
     const double electrons = electronsFromMagnitude(sensor.photometry, entry.vmag);
     const auto track = smearTrack(camera, star.bearing, rate, exposure, detector.psf_sigma_px, options.motion_smear);
     if (track.empty()) continue;
     depositStar(track, electrons, detector.psf_sigma_px, width, height, signal, touched, touched_list);
-    truth.stars.push_back({entry.id, entry.vmag, star.pixel.x(), star.pixel.y(), star.ideal_pixel.x(),
-                           star.ideal_pixel.y(), electrons, isOnDetector(camera, star.pixel)});
+    TruthStar& placed = truth.stars.emplace_back(TruthStar{entry.id, entry.vmag, star.pixel.x(), star.pixel.y(),
+                                                           star.ideal_pixel.x(), star.ideal_pixel.y(), electrons,
+                                                           isOnDetector(camera, star.pixel), std::nullopt,
+                                                           std::nullopt});
+    if (catalog_pixel) {
+      placed.catalog_x_px = catalog_pixel->x();
+      placed.catalog_y_px = catalog_pixel->y();
+    }
   }
   std::sort(truth.stars.begin(), truth.stars.end(),
             [](const TruthStar& a, const TruthStar& b) { return a.mag < b.mag; });

@@ -1,5 +1,7 @@
 #include "starcal/console.hpp"
 
+#include "starcal/sky.hpp"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -8,6 +10,7 @@
 
 #include "starcal/calibrate.hpp"
 #include "starcal/decentering.hpp"
+#include "starcal/sky.hpp"
 #include "starcal/error.hpp"
 #include "starcal/files.hpp"
 #include "starcal/identify.hpp"
@@ -48,6 +51,9 @@ void appendCalibration(std::string& text, const CalibrationOutcome& outcome, con
   text += outcome.recommended() ? "  <- recommended\n" : "\n";
   if (!r.note.empty()) text += "    note: " + r.note + "\n";
   if (r.model_choice) text += "    " + describeModelChoice(r) + "\n";
+  // A rendered sky without a time and place has no atmosphere: only photographs, and frames of
+  // an observed sky, say which places they were fitted against.
+  if (outcome.recommended() && (!truth || r.sky != kUncorrectedSkyNote)) text += "    sky: " + r.sky + "\n";
   if (outcome.recommended()) text += describeQuality(assessCalibration(r), cam, "    ");
 }
 

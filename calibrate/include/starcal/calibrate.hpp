@@ -32,11 +32,15 @@ struct CalibrationFrame {
   // 1, or -1 when the frame is a mirror image (its identification's camera): the calibration
   // fits the camera of the frames' parity, whatever the nominal camera says.
   int parity = 1;
+  // The time and place whose observed sky the stars' directions are of; unset: catalog places.
+  std::optional<Observation> sky = std::nullopt;
 };
 
-// Builds calibration frames from identifications (unsolved ones are skipped).
+// Builds calibration frames from identifications (unsolved ones are skipped). A star's direction
+// is its catalog place at the identification's epoch, or, for an identification with a time
+// and a place (Identification::sky) and the observed sky model, its observed place.
 std::vector<CalibrationFrame> calibrationFrames(const std::vector<Identification>& identifications,
-                                                const StarCatalog& catalog);
+                                                const StarCatalog& catalog, SkyModel sky_model = SkyModel::kObserved);
 
 enum class CalibrationModel { kPaper, kJoint };
 enum class StarSelection { kCase1, kCase2, kCase3, kAll };
@@ -66,6 +70,8 @@ struct CalibrationOptions {
   CameraParameterSet kept_free;
   bool robust = true;           // Huber weights against the odd bad match
   int max_iterations = 50;
+  // The places the frames' stars are taken at (calibrationFrames), said in the result's `sky`.
+  SkyModel sky_model = SkyModel::kObserved;
   // Up to this many star pairs, a pass keeps every pair's value (8 bytes each) so that exact
   // medians need no further passes; beyond it they are selected in passes over the pairs.
   // Either way the result is the same, to the bit.
@@ -137,6 +143,9 @@ struct CalibrationResult {
     double statistic = 0.0, threshold = 0.0;
   };
   std::optional<ModelChoice> model_choice;
+  // The sky the frames' star directions are of: "observed sky (12 frames): <corrections>", or
+  // kUncorrectedSkyNote and why.
+  std::string sky;
   // What its maker knows makes it weak (fits combined that disagree): quality warnings.
   std::vector<std::string> known_problems;
 };
@@ -164,6 +173,9 @@ std::vector<PairAngleError> pairAngleErrors(const std::vector<CalibrationFrame>&
 // says what was left out and why. Throws when even f is not determined.
 CalibrationResult calibrateWhatTheDataDetermine(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
                                                 const CalibrationOptions& options = {});
+
+// What `frames` say of their sky (CalibrationResult::sky) under `sky_model`.
+std::string skyOfFrames(const std::vector<CalibrationFrame>& frames, SkyModel sky_model);
 
 // The calibration policy of every command (run, calibrate, eval-real, experiment): the joint
 // model fits what the data determine; the paper's model fits f, cx, cy as the paper does

@@ -16,15 +16,10 @@
 
 #include "starcal/catalog.hpp"
 #include "starcal/json_io.hpp"
+#include "starcal/observation.hpp"
 
 namespace starcal {
 
-// A place on the Earth (WGS84): latitude north, longitude east, height above the ellipsoid.
-struct Site {
-  double latitude_deg = 0.0;
-  double longitude_deg = 0.0;
-  double height_m = 0.0;
-};
 // "LAT,LON,HEIGHT_M" (degrees, metres); throws UsageError naming `option` when malformed or out
 // of range (latitude within +-90, longitude within +-180, height -500 m to 10 km).
 Site siteFromString(const std::string& text, const std::string& option = "--site");
@@ -34,31 +29,6 @@ Site siteFromString(const std::string& text, const std::string& option = "--site
 double standardPressureHpa(double height_m);
 double standardTemperatureC(double height_m);
 
-// Where the camera is and the air it looks through, without the time: what a run is told once
-// for all its frames (each frame's time comes from its image or --time).
-struct SkyConditions {
-  std::optional<Site> site;                     // a camera on the ground
-  std::optional<Eigen::Vector3d> velocity_kms;  // a camera in space: its velocity in GCRS, km/s
-  std::optional<double> pressure_hpa;           // unset: the standard atmosphere at the site's height
-  std::optional<double> temperature_c;          // unset: likewise
-  double relative_humidity = 0.0;               // 0..1 (the standard atmosphere is dry)
-  double wavelength_um = 0.55;                  // the effective wavelength refraction is computed for (V)
-  double ut1_minus_utc_s = 0.0;                 // IERS Bulletin A's DUT1; 0 turns the sky by up to 13"
-  double polar_x_arcsec = 0.0, polar_y_arcsec = 0.0;  // IERS polar motion
-  // A site or a velocity: the frames' places can be computed (given their times).
-  bool located() const { return site.has_value() || velocity_kms.has_value(); }
-  double pressureHpa() const;     // given, or the standard atmosphere's
-  double temperatureC() const;
-  // Throws UsageError naming the option: both a site and a velocity, or a value out of range.
-  void validate() const;
-};
-
-// One frame's time and place.
-struct Observation {
-  std::string time_utc;     // ISO 8601, "YYYY-MM-DDThh:mm:ss[.sss][Z]", UTC
-  std::string time_source;  // "given (--time)", "EXIF DateTimeOriginal 2023:01:01 21:03:44", ...
-  SkyConditions where;
-};
 // The Julian year of an ISO 8601 UTC time (for the catalog's epoch); throws UsageError naming
 // `option` for a malformed time or one outside 1900..2200.
 double julianYearOfUtc(const std::string& iso, const std::string& option = "--time");
@@ -67,7 +37,8 @@ double julianYearOfUtc(const std::string& iso, const std::string& option = "--ti
 // why its angles include the atmosphere's.
 std::string skyCorrectionsText(const std::optional<Observation>& observation);
 inline constexpr const char* kUncorrectedSkyNote =
-    "angles include refraction and aberration: the focal length includes the atmosphere's scale";
+    "catalog places: no frame has a time and a site, so a photographed sky's refraction and aberration are in the "
+    "angles: the focal length includes the atmosphere's scale";
 
 nlohmann::json toJson(const Observation& observation);
 // Throws InputError naming the file and the field.

@@ -6,6 +6,7 @@
 
 #include "starcal/attitude.hpp"
 #include "starcal/camera.hpp"
+#include "starcal/observation.hpp"
 #include "starcal/star_id.hpp"
 
 namespace starcal {
@@ -20,6 +21,9 @@ struct TruthStar {
   double y_ideal_px = 0.0;
   double electrons = 0.0;  // expected total signal
   bool on_detector = true;  // false: just off the edge, but some of its light falls on it
+  // A frame of the observed sky (FrameTruth::sky): where the star's catalog place would have
+  // fallen (distorted), without the atmosphere and aberration.
+  std::optional<double> catalog_x_px = std::nullopt, catalog_y_px = std::nullopt;
 };
 
 struct FrameTruth {
@@ -34,6 +38,8 @@ struct FrameTruth {
   double read_noise_e = 0.0;
   double gain_e_per_adu = 1.0;
   double bias_adu = 0.0;
+  // The time and place whose observed sky was rendered; unset: the catalog places (no atmosphere).
+  std::optional<Observation> sky;
   std::vector<TruthStar> stars;
 };
 
@@ -62,6 +68,7 @@ struct SpotList {
   // When the image was taken (Julian year), from its FITS DATE-OBS or EXIF DateTimeOriginal.
   std::optional<double> epoch_year;
   std::string epoch_source;  // the date it came from ("EXIF DateTimeOriginal 2023:01:01 21:03:44")
+  std::string time_utc;      // the same date as ISO 8601 ("2023-01-01T21:03:44"), taken as UTC
   std::vector<Spot> spots;      // brightest first
 };
 
@@ -109,6 +116,9 @@ struct Identification {
   std::string star_catalog = "BSC";
   double epoch_year = 2000.0;
   std::string epoch_source = "none";
+  // The time and place whose observed sky the frame was identified against (sky.hpp); unset: the
+  // catalog places, and the frame's angles include the atmosphere's.
+  std::optional<Observation> sky;
   std::vector<StarMatch> matches;
 };
 

@@ -78,6 +78,19 @@ class CatalogAtEpochs {
   mutable std::map<double, std::unique_ptr<const StarCatalog>> moved_;
 };
 
+// The observed sky (sky.hpp) of the catalog at an epoch for the times frames ask for, shared
+// between threads. Frames of one time (a rendered ground test) share one; frames each of its own
+// time (real frames) make their own, and only the last few are kept (a catalog a time).
+class ObservedCatalogs {
+ public:
+  std::shared_ptr<const StarCatalog> at(const StarCatalog& at_epoch, const Observation& observation) const;
+
+ private:
+  static constexpr std::size_t kKept = 4;
+  mutable std::mutex mutex_;
+  mutable std::vector<std::pair<std::string, std::shared_ptr<const StarCatalog>>> kept_;  // newest last
+};
+
 // Everything a frame goes through, set up once for a camera. `identify_camera` is the camera the
 // identifier believes (the nominal one, or a deliberately wrong one in evaluations).
 struct FrameStages {
@@ -91,6 +104,19 @@ struct FrameStages {
   // date (its spots' epoch_year), else J2000.0, said so in the identification.
   std::optional<double> epoch_year;
   std::shared_ptr<const CatalogAtEpochs> epochs;  // made by forSensor; null: never moved
+  // Where the camera is (--site, or --velocity-kms in space) and its air: located, each frame
+  // with a time is identified against its observed sky. `time_utc` (--time) is every frame's
+  // time; unset, each frame's own date (its spots' time_utc), else the frame has no sky.
+  SkyConditions sky;
+  std::optional<std::string> time_utc;
+  std::shared_ptr<const ObservedCatalogs> observed = std::make_shared<const ObservedCatalogs>();
+  // The frame's time and place, when its sky can be computed.
+  std::optional<Observation> observationOf(const SpotList& spots) const;
+  // The epoch (Julian year) the frame's catalog is moved to: --epoch, --time, the frame's date.
+  std::optional<double> epochOf(const SpotList& spots) const;
+  // A rendered frame: the catalog as before, or, given a time (--time) and a place, the observed
+  // sky of that time at its epoch.
+  RenderedFrame render(const Attitude& attitude, std::uint64_t seed, RenderOptions options = {}) const;
 
   // The usual set-up: the sensor's detection (SpotFinder::forSensor), identification for its
   // nominal camera known to `focal_tolerance`.

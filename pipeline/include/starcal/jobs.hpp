@@ -10,6 +10,7 @@
 #include "starcal/catalog.hpp"
 #include "starcal/detect_eval.hpp"
 #include "starcal/frames.hpp"
+#include "starcal/ground_test.hpp"
 #include "starcal/identify_eval.hpp"
 #include "starcal/sensor.hpp"
 
@@ -38,6 +39,7 @@ struct IdentifyJob {
   double focal_tolerance = kDefaultFocalTolerance;
   std::string cache_dir;
   std::optional<double> epoch_year;  // --epoch: every frame's; unset: each frame's own date
+  SkyOptions sky;                    // the frames' place (and --time): their observed sky
 };
 struct IdentifiedFiles {
   BatchOutcome batch;

@@ -15,6 +15,7 @@
 #include "starcal/camera_choice.hpp"
 #include "starcal/deep_catalog.hpp"
 #include "starcal/detect.hpp"
+#include "starcal/ground_test.hpp"
 #include "starcal/identify.hpp"
 #include "starcal/identify_eval.hpp"
 #include "starcal/jobs.hpp"
@@ -43,6 +44,8 @@ struct RenderRequest {
   std::string out = "frames";
   std::string format = "png";
   bool hot_pixels = true;
+  // A time and place: the observed sky (with a site and no pointing: a ground test's attitudes).
+  SkyOptions sky;
   void validate() const;
 };
 // The frames rendered into `out`, each with its truth sidecar (renderFrames).
@@ -68,6 +71,7 @@ struct IdentifyRequest {
   std::string out = ".";
   double focal_tolerance = kDefaultFocalTolerance;  // relative
   std::optional<double> epoch_year;
+  SkyOptions sky;  // each frame with a time is identified against its observed sky
   void validate() const;
 };
 IdentifiedFiles identifyRequested(const IdentifyRequest& request, const Sensor& sensor, const BatchHooks& hooks = {});

@@ -18,6 +18,7 @@
 #include "starcal/detect_eval.hpp"
 #include "starcal/frame_table.hpp"
 #include "starcal/frames.hpp"
+#include "starcal/ground_test.hpp"
 #include "starcal/identify_eval.hpp"
 #include "starcal/run_folder.hpp"
 #include "starcal/sensor.hpp"
@@ -58,6 +59,9 @@ struct RunOptions {
   std::optional<ImageSize> image_size;
   double focal_tolerance = kDefaultFocalTolerance;  // --from-images: how far the nominal focal length may be off
   std::optional<double> epoch_year;  // --epoch: every frame's; unset: each image's own date
+  // The frames' time and place (--time, --site, ...): rendered, a ground test of the observed
+  // sky; either way identified and calibrated against it.
+  SkyOptions sky;
   std::string cache_dir;          // pattern databases ("" for none)
   bool resume = false;
   bool force = false;  // empty a non-empty `out` that holds another run's (or no run's) outputs first

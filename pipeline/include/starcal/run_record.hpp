@@ -20,6 +20,8 @@ struct RunRecord {
   std::optional<std::string> catalog_checksum;  // by content too (absent in early folders)
   std::string centroid_method;
   std::optional<double> epoch_year;
+  // The frames' time and place as given (toJson(SkyOptions)); absent when none was.
+  std::optional<nlohmann::json> sky;
   // A rendered run: its frames, seed, fixed pointing (none: random attitudes) and saved images.
   int frames = 0;
   std::uint64_t seed = 0;

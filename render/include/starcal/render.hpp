@@ -1,6 +1,7 @@
 #pragma once
 // The frame renderer: catalog stars through the true camera onto a noisy detector.
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "starcal/attitude.hpp"
@@ -16,6 +17,9 @@ struct RenderOptions {
   bool noise = true;           // shot, read and quantisation noise (off: expected values, rounded)
   bool hot_pixels = true;
   bool motion_smear = true;    // uses the sensor's angular rate
+  // A time and place: the observed sky is rendered (sky.hpp), without the stars below the
+  // horizon, and the truth keeps each star's catalog place too. Unset: the catalog places.
+  std::optional<Observation> sky;
 };
 
 struct RenderedFrame {
@@ -25,6 +29,7 @@ struct RenderedFrame {
   FrameTruth truth;
 };
 
+// `catalog` at the frame's epoch (StarCatalog::atEpoch): its unit vectors are where stars are.
 RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, const Attitude& attitude,
                           std::uint64_t seed, const RenderOptions& options = {});
 
