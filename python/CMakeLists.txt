@@ -40,6 +40,7 @@ pybind11_add_module(starcal_python NO_EXTRAS
   src/module.cpp
   src/arrays.cpp
   src/camera.cpp
+  src/sky.cpp
   src/calibration.cpp
   src/frames.cpp)
 target_link_libraries(starcal_python PRIVATE starcal_pipeline)

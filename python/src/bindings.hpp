@@ -18,6 +18,7 @@
 
 #include "starcal/calibrate.hpp"
 #include "starcal/frames.hpp"
+#include "starcal/ground_test.hpp"
 
 namespace starcal::python {
 
@@ -166,5 +167,6 @@ void bindErrors(py::module_& module);
 void bindCamera(py::module_& module);
 void bindFrames(py::module_& module);  // load_image, detect, identify, solve, render, Solution
 void bindCalibration(py::module_& module);
+void bindSky(py::module_& module);  // Sky: --time, --site and the air
 
 }  // namespace starcal::python

@@ -33,6 +33,7 @@ CameraParameterSet parameterSet(const py::object& names, const char* option) {
 
 struct CalibrateArguments {
   std::string model = "joint", selection = "all";
+  std::string sky_model = toString(CalibrationOptions{}.sky_model);
   py::object hold, free;
   int distortion_terms = CalibrationOptions{}.distortion_terms;
   double epsilon_mm = CalibrationOptions{}.epsilon_mm, gamma_deg = CalibrationOptions{}.gamma_deg;
@@ -48,6 +49,7 @@ CalibrationOptions calibrationOptions(const CalibrateArguments& given) {
   options.gamma_deg = given.gamma_deg;
   options.held = parameterSet(given.hold, "hold");
   options.kept_free = parameterSet(given.free, "free");
+  options.sky_model = skyModelFromString(given.sky_model);
   validate(options);  // the library's rules, before any work
   return options;
 }
@@ -97,12 +99,13 @@ CameraModel nominalCamera(const std::vector<SolutionPtr>& solutions, const Camer
 
 std::shared_ptr<Calibration> calibrate(const std::vector<SolutionPtr>& solutions, const std::string& model, const py::object& hold,
                                        const py::object& free, const std::string& selection, int distortion_terms,
-                                       double epsilon_mm, double gamma_deg, const Camera* camera, bool allow_mixed) {
+                                       double epsilon_mm, double gamma_deg, const Camera* camera, bool allow_mixed,
+                                       const std::string& sky_model) {
   if (solutions.empty()) throw InputError("calibrate: no solutions given");
   for (std::size_t k = 0; k < solutions.size(); ++k) {
     if (!solutions[k]) throw py::type_error(label(k) + ": is None, not a starcal.Solution");
   }
-  const CalibrationOptions options = calibrationOptions({model, selection, hold, free, distortion_terms, epsilon_mm, gamma_deg});
+  const CalibrationOptions options = calibrationOptions({model, selection, sky_model, hold, free, distortion_terms, epsilon_mm, gamma_deg});
   const CameraModel nominal = nominalCamera(solutions, camera);
   if (!allow_mixed) refuseMixedCameras(solutions);
   const auto catalog = commonCatalog(solutions);
@@ -227,6 +230,9 @@ JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q
           "The RMS the spots' own noise predicts (0 when unknown).")
       .def_property_readonly("outliers", [](Self c) { return outliersOf(c.result); }, "Stars whose pairs fit badly: frame, hr, median residual.")
       .def_property_readonly("note", [](Self c) { return c.result.note; }, "Set when fewer parameters were fitted than asked, and why.")
+      .def_property_readonly("sky", [](Self c) { return c.result.sky; },
+                             "The sky the stars' directions were of: the observed sky's corrections, or why the angles "
+                             "include the atmosphere's.")
       .def("to_opencv", [](Self c) { return openCvArrays(c.result.camera); },
            "(K, distortion) as numpy arrays, as Camera.to_opencv (what the CLI's YAML beside the JSON holds).")
       .def("to_json", [](Self c) { return jsonFileText(toJson(c.result)); },
@@ -237,13 +243,15 @@ JSON's: f_mm (mm), cx_mm, cy_mm (mm from the detector centre), q1 (mm^-2), q2, q
       "calibrate",
       [](const std::vector<SolutionPtr>& solutions, const std::string& model, const py::object& hold, const py::object& free,
          const std::string& selection, int distortion_terms, double epsilon_mm, double gamma_deg, const Camera* camera,
-         bool allow_mixed) {
-        return calibrate(solutions, model, hold, free, selection, distortion_terms, epsilon_mm, gamma_deg, camera, allow_mixed);
+         bool allow_mixed, const std::string& sky_model) {
+        return calibrate(solutions, model, hold, free, selection, distortion_terms, epsilon_mm, gamma_deg, camera, allow_mixed,
+                         sky_model);
       },
       py::arg("solutions"), py::arg("model") = "joint", py::arg("hold") = py::none(), py::kw_only(), py::arg("free") = py::none(),
       py::arg("selection") = toString(CalibrationOptions{}.selection), py::arg("distortion_terms") = CalibrationOptions{}.distortion_terms,
       py::arg("epsilon_mm") = CalibrationOptions{}.epsilon_mm, py::arg("gamma_deg") = CalibrationOptions{}.gamma_deg,
-      py::arg("camera") = py::none(), py::arg("allow_mixed") = false, R"doc(
+      py::arg("camera") = py::none(), py::arg("allow_mixed") = false, py::arg("sky_model") = toString(CalibrationOptions{}.sky_model),
+      R"doc(
 Calibrates the focal length, principal point and distortion from identified frames of one camera,
 as ``starcal calibrate`` does with their .id.json files (the same options, defaults and policy: the
 joint model holds the principal point when its standard error would exceed 1 % of the diagonal and
@@ -254,7 +262,8 @@ the distortion when q1 is within twice its standard error; ``hold``/``free`` ove
 "case1", "case2", "case3". ``distortion_terms``: 1..3 (joint model). ``epsilon_mm``, ``gamma_deg``:
 the beta_max tolerance and the case-2 band. ``camera``: the starting camera (default: the one the
 solutions were identified with). Solutions identified with different cameras are refused unless
-``allow_mixed``. Raises ValueError for bad options or inputs, NoSolutionError when the data do not
+``allow_mixed``. ``sky_model``: "observed" (each Solution identified under a Sky is fitted against
+its observed sky) or "catalog" (the catalog places, to compare), as ``--sky-model``. Raises ValueError for bad options or inputs, NoSolutionError when the data do not
 determine the focal length. The GIL is released while fitting.
 )doc");
 }

@@ -8,6 +8,7 @@
 #include "starcal/field_search.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/render.hpp"
+#include "starcal/sky.hpp"
 #include "starcal/wcs.hpp"
 
 namespace starcal::python {
@@ -27,12 +28,22 @@ SpotList detectFrame(const ImageArgument& argument, const Sensor* sensor, Centro
 
 // As `run --from-images` (processFrame): an image of another size than the camera's is refused
 // (loadFrameFor), then the frame goes through FrameStages::solve.
+// The stages of `identifier` under `sky` (its place and time, as run's --site and --time).
+FrameStages stagesUnder(const Identifier& identifier, CentroidMethod method, double threshold_sigma, const SkyOptions* sky) {
+  FrameStages stages = identifier.stages(method, threshold_sigma);
+  if (sky) {
+    stages.sky = sky->where;
+    stages.time_utc = sky->time_utc;
+  }
+  return stages;
+}
+
 void solveFrame(const ImageArgument& argument, const Camera& camera, const std::string& catalog_path, double tolerance,
-                CentroidMethod method, double threshold_sigma, Solution& solution) {
+                CentroidMethod method, double threshold_sigma, const SkyOptions* sky, Solution& solution) {
   const LoadedImage loaded = loadImageArgument(argument);
   checkSizeBelongsToSensor(loaded.image.width, loaded.image.height, camera.sensor(), argument.what, "image");
   const auto identifier = camera.identifier(catalog_path, tolerance);
-  FrameStages::Solution solved = identifier->stages(method, threshold_sigma).solve(loaded);
+  FrameStages::Solution solved = stagesUnder(*identifier, method, threshold_sigma, sky).solve(loaded);
   // The image's name, recorded as the CLI records it in both (identification copies it from the
   // spots and reads it for nothing else).
   solved.spots.image = argument.name;
@@ -56,7 +67,7 @@ py::array detect(const py::object& image, const Camera* camera, const std::strin
 }
 
 SolutionPtr identify(const py::object& spots, const Camera& camera, double tolerance, std::optional<std::string> name,
-                     const py::object& catalog) {
+                     const py::object& catalog, const SkyOptions* sky) {
   checkFocalTolerance(tolerance);
   const std::string catalog_path = catalogPathOr(catalog);
   auto solution = std::make_shared<Solution>();
@@ -66,7 +77,7 @@ SolutionPtr identify(const py::object& spots, const Camera& camera, double toler
     const auto identifier = camera.identifier(catalog_path, tolerance);
     // As `starcal identify` (identifySpotFiles): the camera's stages; the centroid method is
     // detection's alone.
-    solution->identification = identifier->stages(CentroidMethod::kGaussianFit, DetectOptions{}.threshold_sigma)
+    solution->identification = stagesUnder(*identifier, CentroidMethod::kGaussianFit, DetectOptions{}.threshold_sigma, sky)
                                    .identifyStars(solution->spots);
     solution->catalog = identifier->catalog;
   }
@@ -75,7 +86,7 @@ SolutionPtr identify(const py::object& spots, const Camera& camera, double toler
 
 SolutionPtr solve(const py::object& image, const Camera& camera, double tolerance, const std::string& method,
                   double threshold_sigma, std::optional<double> max_value, std::optional<std::string> name,
-                  const py::object& catalog) {
+                  const py::object& catalog, const SkyOptions* sky) {
   checkFocalTolerance(tolerance);
   checkThreshold(threshold_sigma);
   const CentroidMethod centroid = centroidMethodFromString(method);
@@ -84,7 +95,7 @@ SolutionPtr solve(const py::object& image, const Camera& camera, double toleranc
   auto solution = std::make_shared<Solution>();
   {
     const py::gil_scoped_release released;
-    solveFrame(argument, camera, catalog_path, tolerance, centroid, threshold_sigma, *solution);
+    solveFrame(argument, camera, catalog_path, tolerance, centroid, threshold_sigma, sky, *solution);
   }
   return solution;
 }
@@ -124,16 +135,23 @@ py::array loadImageArray(const py::object& path) {
 }
 
 py::tuple render(const Camera& camera, double ra_deg, double dec_deg, double roll_deg, std::uint64_t seed, bool hot_pixels,
-                 const py::object& catalog) {
+                 const py::object& catalog, const SkyOptions* sky) {
   const Attitude attitude = checkedPointing(ra_deg, dec_deg, roll_deg, "pointing");
   const std::string catalog_path = catalogPathOr(catalog);
   RenderOptions options;
   options.hot_pixels = hot_pixels;
+  if (sky) {
+    sky->validateForRendering();
+    options.sky = sky->everyFrame();
+  }
   RenderedFrame frame;
   {
     const py::gil_scoped_release released;
-    // Frame 0 of `starcal render --pointing RA,DEC,ROLL --seed SEED` (renderFrames): its seed.
-    frame = renderFrame(camera.sensor(), camera.catalog(catalog_path)->stars, attitude, frameSeed(seed, 0), options);
+    // Frame 0 of `starcal render --pointing RA,DEC,ROLL --seed SEED` (renderFrames): its seed,
+    // and, under a sky, the catalog at its time's epoch.
+    const StarCatalog& stars = camera.catalog(catalog_path)->stars;
+    frame = options.sky ? renderFrame(camera.sensor(), stars.atEpoch(julianYearOfUtc(*sky->time_utc)), attitude, frameSeed(seed, 0), options)
+                        : renderFrame(camera.sensor(), stars, attitude, frameSeed(seed, 0), options);
   }
   frame.truth.sensor = camera.sensor().name;
   const py::object truth = pythonOfJson(toJson(frame.truth));
@@ -217,6 +235,14 @@ identified are None and ``reason`` says why.
           ".id.json), x_px, y_px (the spot), ra_deg, dec_deg (the catalog's "
           "J2000 position), residual_px (spot to where camera_estimate and the attitude put the star).")
       .def_property_readonly(
+          "sky",
+          [](Self s) -> py::object {
+            if (!s.identification.sky) return py::none();
+            return pythonOfJson(toJson(*s.identification.sky));
+          },
+          "The time and place whose observed sky the frame was identified against (a dict, as the .id.json's "
+          "\"sky\"), or None: catalog places.")
+      .def_property_readonly(
           "spots", [](Self s) { return spotArray(s.spots); },
           "The spots identified from (structured array, as starcal.detect returns), brightest first.")
       .def_property_readonly(
@@ -282,21 +308,24 @@ SPOT_BLENDED, SPOT_CLUTTERED). Raises ValueError for an empty, 3-D or wrongly ty
 The GIL is released while the pixels are read and detected.
 )doc");
   module.def("identify", &identify, py::arg("spots"), py::arg("camera"), py::kw_only(), py::arg("tolerance") = kDefaultFocalTolerance,
-             py::arg("name") = py::none(), py::arg("catalog") = py::none(), R"doc(
+             py::arg("name") = py::none(), py::arg("catalog") = py::none(), py::arg("sky") = py::none(), R"doc(
 Identifies spots (as detect returns them, brightest first) with catalog stars, lost in space,
 knowing only the nominal camera, as ``starcal identify`` does. ``tolerance``: how far the focal
 length may be off, a fraction (by default the CLI's --focal-tolerance default, 15 %). ``catalog``:
 a star catalog CSV (default the bundled Bright Star Catalogue). The camera keeps the catalog and
 pattern database for later calls. Returns a Solution (not solved, with the reason, when the data
-do not identify it). The GIL is released while identifying.
+do not identify it). ``sky``: a Sky with a time and site, to identify against the frame's observed
+sky (as ``--time``/``--site``). The GIL is released while identifying.
 )doc");
   module.def("solve", &solve, py::arg("image"), py::arg("camera"), py::kw_only(), py::arg("tolerance") = kDefaultFocalTolerance,
              py::arg("method") = toString(DetectOptions{}.method), py::arg("threshold_sigma") = DetectOptions{}.threshold_sigma,
-             py::arg("max_value") = py::none(), py::arg("name") = py::none(), py::arg("catalog") = py::none(), R"doc(
+             py::arg("max_value") = py::none(), py::arg("name") = py::none(), py::arg("catalog") = py::none(),
+             py::arg("sky") = py::none(), R"doc(
 detect then identify, one frame from its pixels to its stars: the per-frame path of
 ``starcal run --from-images`` and of ``detect`` + ``identify``, with the same results. Arguments as
 for detect and identify; an image of another size than the camera's is refused (ValueError).
-Returns a Solution. The GIL is released from reading the pixels to the end.
+``sky``: a Sky (as for identify; with no time, the image's own date). Returns a Solution. The GIL
+is released from reading the pixels to the end.
 )doc");
   module.def("search_fov", &searchFov, py::arg("image"), py::arg("fov_range") = std::pair<double, double>{2.0, 60.0},
              py::kw_only(), py::arg("max_value") = py::none(), py::arg("name") = py::none(), py::arg("catalog") = py::none(), R"doc(
@@ -310,12 +339,14 @@ they are cached. Raises ValueError for a range outside 0.5..170 deg, NoSolutionE
 reason) when no field in the range identifies the frame.
 )doc");
   module.def("render", &render, py::arg("camera"), py::arg("ra_deg"), py::arg("dec_deg"), py::arg("roll_deg"),
-             py::arg("seed") = 1, py::kw_only(), py::arg("hot_pixels") = true, py::arg("catalog") = py::none(), R"doc(
+             py::arg("seed") = 1, py::kw_only(), py::arg("hot_pixels") = true, py::arg("catalog") = py::none(),
+             py::arg("sky") = py::none(), R"doc(
 Renders a frame through the sensor's true camera onto its noisy detector: the frame
 ``starcal render --sensor FILE --pointing RA,DEC,ROLL --seed SEED`` writes as frame_0000 (use a
 sensor file with photometry and a detector, e.g. Camera.load("assets/sensors/he2016.json")).
 Returns (image, truth): a uint16 array of ADC counts (height, width) and the truth sidecar as a
-dict (true and nominal camera, attitude, every star on the frame).
+dict (true and nominal camera, attitude, every star on the frame). ``sky``: a Sky with a time and a
+place renders its observed sky (the truth keeps each star's catalog place too).
 )doc");
 }
 

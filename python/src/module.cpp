@@ -57,6 +57,7 @@ frame and camera give the same spots, identification and calibration, to the bit
 - identify(spots, camera), solve(image, camera): a Solution (attitude, matches, WCS header, JSON)
 - calibrate(solutions): a Calibration (focal length, principal point, distortion, quality)
 - render(camera, ra_deg, dec_deg, roll_deg, seed): a rendered frame and its truth
+- Sky(site=..., time=...): frames' time and place (sky= to solve, identify, render): the observed sky
 
 Conventions: degrees at every interface; pixel (0, 0) is the centre of the top-left pixel, x
 right, y down; star ids are Bright Star Catalogue HR numbers. Bad input raises ValueError with the
@@ -68,6 +69,7 @@ See docs/python.md.
   module.attr("SPOT_BLENDED") = python::kSpotBlended;
   module.attr("SPOT_CLUTTERED") = python::kSpotCluttered;
   python::bindErrors(module);
+  python::bindSky(module);
   python::bindCamera(module);
   python::bindFrames(module);
   python::bindCalibration(module);
