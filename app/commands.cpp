@@ -235,10 +235,12 @@ struct EvalIdentifyCommand {
 
 struct ExperimentCommand {
   ExperimentRequest request;
+  SkyFlags sky;
   CLI::App* app = nullptr;
 
   void add(CLI::App& parent) {
-    app = parent.add_subcommand("experiment", "Reproduce a paper's experiment end to end (he2016: Table 2; decentering: the same camera with a decentred lens)");
+    app = parent.add_subcommand("experiment", "Reproduce a paper's experiment end to end (he2016: Table 2; decentering: the same camera with a decentred lens; "
+                                "ground: the same camera through the atmosphere, corrected and not)");
     app->add_option("name", request.name, "Experiment name")->check(CLI::IsMember(std::vector<std::string>(std::begin(kExperiments), std::end(kExperiments))))->required();
     app->add_option("--sensor", request.sensor, "Sensor JSON file")->capture_default_str();
     app->add_option("--catalog", request.catalog, kCatalogHelp)->capture_default_str();
@@ -250,9 +252,11 @@ struct ExperimentCommand {
                     "gives every case " + std::to_string(kStarsPerCaseWanted) + " stars at the paper's pointing)")
         ->check(CLI::Range(kShallowestDeepMagnitude, kDeepCatalogDepth));
     app->add_option("--out", request.out, "Output folder, default experiment-NAME (table.md, table.json; he2016 also paper.md, paper.json, bands.svg, bands-joint.svg, report.html)");
+    sky.add(*app, request.sky, false);
   }
 
-  int run() const {
+  int run() {
+    sky.apply(request.sky);
     const auto progress = [](const std::string& line) { std::fprintf(stderr, "experiment: %s\n", line.c_str()); };
     std::printf("%s", runExperimentRequested(request, progress).c_str());
     return 0;

@@ -53,7 +53,7 @@ set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIM
 starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_frame_table.cpp pipeline/test_field_search.cpp pipeline/test_real_frames.cpp
              pipeline/test_paper_computation.cpp pipeline/test_output_failures.cpp
              pipeline/test_run_folder.cpp pipeline/test_requests.cpp pipeline/test_run_record.cpp
-             pipeline/test_run_in_process.cpp)
+             pipeline/test_run_in_process.cpp pipeline/test_ground_test.cpp)
 target_link_libraries(pipeline_tests PRIVATE starcal_pipeline PkgConfig::WCSLIB)
 target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
 add_test(NAME Readme.WorkedExampleForARealCameraRunsVerbatim

@@ -216,6 +216,22 @@ void ExperimentRequest::validate() const {
   requireWithin(frames, 2, kMostExperimentFrames, "--frames");
   requireWithin(seeds, 1, kMostExperimentSeeds, "--seeds");
   if (deep_magnitude) requireWithin(*deep_magnitude, kShallowestDeepMagnitude, kDeepCatalogDepth, "--deep-magnitude");
+  if (sky.given() && name != "ground") throw UsageError("experiment " + name + ": its sky has no atmosphere (--time and --site are for 'ground')");
+  if (sky.altitude_deg) throw UsageError("experiment ground: it takes every altitude of its table (no --altitude-deg)");
+  if (sky.where.velocity_kms) throw UsageError("experiment ground: a ground test has a --site, not a --velocity-kms");
+  if (name == "ground") groundTestSky().validateForRendering();
+}
+
+SkyOptions ExperimentRequest::groundTestSky() const {
+  if (sky.where.site || sky.time_utc) return sky;
+  SkyOptions night = defaultGroundTestSky();
+  const SkyConditions& air = sky.where;  // the air, when given, is kept for the default night
+  night.where.pressure_hpa = air.pressure_hpa;
+  night.where.temperature_c = air.temperature_c;
+  night.where.relative_humidity = air.relative_humidity;
+  night.where.wavelength_um = air.wavelength_um;
+  night.where.ut1_minus_utc_s = air.ut1_minus_utc_s;
+  return night;
 }
 
 }  // namespace starcal

@@ -162,6 +162,14 @@ std::string runExperimentRequested(const ExperimentRequest& request, const std::
   const std::string out = request.outFolder();
   createDirectories(out);
   const StarCatalog sky = catalogFor(request.catalog, sensor.nominal, defaultPatternCacheDir());
+  if (request.name == "ground") {
+    const SkyOptions night = request.groundTestSky();
+    const auto rows = runGroundTestExperiment(sensor, sky, night, request.frames, request.seeds, request.seed, progress);
+    const std::string markdown = groundTestTableMarkdown(rows, night, sensor, request.frames);
+    writeFileAtomically(joinPath(out, "table.md"), markdown);
+    writeJsonFile(joinPath(out, "table.json"), toJson(rows, night, sensor));
+    return markdown;
+  }
   if (request.name == "decentering") {
     const auto rows = runDecenteringExperiment(sensor, sky, request.frames, request.seeds, request.seed, progress);
     const std::string markdown = decenteringTableMarkdown(rows, decentredSensor(sensor), request.frames);

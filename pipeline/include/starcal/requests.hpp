@@ -124,14 +124,17 @@ struct ExperimentRequest {
   int frames = 100, seeds = 5;
   std::uint64_t seed = 1;
   std::optional<double> deep_magnitude;
+  // `ground`: the night's time, site and air (neither time nor site: defaultGroundTestSky's).
+  SkyOptions sky;
   void validate() const;
+  SkyOptions groundTestSky() const;
   std::string outFolder() const { return out.empty() ? "experiment-" + name : out; }
 };
 // Frames per run and seeds of Variant B at most; the shallowest deep catalog of the paper's computation.
 inline constexpr int kMostExperimentFrames = 10000, kMostExperimentSeeds = 100;
 inline constexpr double kShallowestDeepMagnitude = 6.0;
 // The experiments there are.
-inline constexpr const char* kExperiments[] = {"he2016", "decentering"};
+inline constexpr const char* kExperiments[] = {"he2016", "decentering", "ground"};
 
 // An --out that names a file must not be a folder: refused (InputError naming the option) before
 // any work.
