@@ -16,6 +16,8 @@
 #include "starcal/identify.hpp"
 #include "starcal/identify_eval.hpp"
 #include "starcal/real_frames.hpp"
+#include "starcal/ground_test.hpp"
+#include "starcal/sky.hpp"
 #include "starcal/wcs.hpp"
 
 extern "C" {
@@ -126,42 +128,101 @@ TEST(RealFrames, AMirroredFrameIsIdentifiedAsOneAndForeignAndRandomSpotsAreRefus
   std::filesystem::remove_all(cache);
 }
 
-// The .wcs header of a solved real frame, read by WCSLIB, puts the reference solver's stars
-// where the reference solver measured them: astrometry.net's stars through starcal's WCS.
-TEST(RealFrames, WcsOfASolvedFramePutsTheReferenceStarsWhereTheyWereMeasured) {
-  SKIP_WITHOUT_REAL_FRAMES();
-  const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
-  // The 25.7 deg OreSat frame with visible distortion when the full set is there, else a
-  // 1280x960 frame of the shipped camera.
-  const std::string stem = std::filesystem::exists(realFramesDir() + "/oresat_img_7660.png") ? "oresat_img_7660" : "cedar_jan1_g90_e100ms";
-  const ReferenceSolve reference = loadReferenceSolve(realFramesDir() + "/" + stem + ".reference.json");
+// The reference solver's stars through the .wcs header of a solved real frame, read by WCSLIB:
+// the distance (px) from where the header puts each star's pixel to the star. Under a sky the
+// header is of the observed sky, so each star is taken there by the same correction.
+struct WcsCheck {
+  Identification identification;
+  std::vector<double> errors_px;  // sorted
+};
+WcsCheck referenceStarsThroughWcs(const StarCatalog& catalog, const ReferenceSolve& reference, const SkyOptions& sky) {
   const Sensor camera = sensorFromFocalLength(reference.width_px, reference.height_px,
                                               1.03 * reference.focal_px * kAssumedPitchMm, kAssumedPitchMm, "test");
   const FieldDatabases database(catalog, camera.nominal, 0.15, "");
-  const FrameStages stages = FrameStages::forSensor(camera, catalog, database, CentroidMethod::kGaussianFit, 0.15);
-  const FrameStages::Solution result = stages.solve(loadImage(realFramesDir() + "/" + reference.image));
-  ASSERT_TRUE(result.identification.solved) << result.identification.reason;
-  std::string header = tanSipHeader(result.identification.camera_estimate, result.identification.attitude);
+  FrameStages stages = FrameStages::forSensor(camera, catalog, database, CentroidMethod::kGaussianFit, 0.15);
+  stages.sky = sky.where;
+  stages.time_utc = sky.time_utc;
+  WcsCheck check;
+  check.identification = stages.solve(loadImage(realFramesDir() + "/" + reference.image)).identification;
+  const Identification& id = check.identification;
+  if (!id.solved) return check;
+  const std::optional<ObservedSky> observed = id.sky ? std::optional<ObservedSky>(*id.sky) : std::nullopt;
+  std::string header = tanSipHeader(id.camera_estimate, id.attitude);
   int rejected = 0, count = 0;
   wcsprm* wcs = nullptr;
-  ASSERT_EQ(wcspih(header.data(), static_cast<int>(header.size() / 80), WCSHDR_all, 0, &rejected, &count, &wcs), 0);
-  ASSERT_EQ(count, 1);
-  ASSERT_EQ(wcsset(wcs), 0);
-  std::vector<double> errors_px;
+  EXPECT_EQ(wcspih(header.data(), static_cast<int>(header.size() / 80), WCSHDR_all, 0, &rejected, &count, &wcs), 0);
+  EXPECT_EQ(count, 1);
+  EXPECT_EQ(wcsset(wcs), 0);
   for (const ReferenceStar& star : reference.stars) {
     double pixcrd[2] = {star.x_px + 1.0, star.y_px + 1.0}, imgcrd[2], phi, theta, world[2];
     int status = 0;
-    ASSERT_EQ(wcsp2s(wcs, 1, 2, pixcrd, imgcrd, &phi, &theta, world, &status), 0);
-    const Eigen::Vector3d a = unitVectorFromRaDec(world[0], world[1]), b = unitVectorFromRaDec(star.ra_deg, star.dec_deg);
-    errors_px.push_back(std::atan2(a.cross(b).norm(), a.dot(b)) * reference.focal_px);
+    EXPECT_EQ(wcsp2s(wcs, 1, 2, pixcrd, imgcrd, &phi, &theta, world, &status), 0);
+    const Eigen::Vector3d place = unitVectorFromRaDec(star.ra_deg, star.dec_deg);
+    const Eigen::Vector3d a = unitVectorFromRaDec(world[0], world[1]), b = observed ? observed->observedDirection(place) : place;
+    check.errors_px.push_back(std::atan2(a.cross(b).norm(), a.dot(b)) * reference.focal_px);
   }
   wcsvfree(&count, &wcs);
-  std::sort(errors_px.begin(), errors_px.end());
+  std::sort(check.errors_px.begin(), check.errors_px.end());
+  return check;
+}
+
+// The 25.7 deg OreSat frame with visible distortion when the full set is there, else a 1280x960
+// frame of the shipped camera.
+std::string wcsCheckStem() {
+  return std::filesystem::exists(realFramesDir() + "/oresat_img_7660.png") ? "oresat_img_7660" : "cedar_jan1_g90_e100ms";
+}
+
+TEST(RealFrames, WcsOfASolvedFramePutsTheReferenceStarsWhereTheyWereMeasured) {
+  SKIP_WITHOUT_REAL_FRAMES();
+  const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
+  const std::string stem = wcsCheckStem();
+  const ReferenceSolve reference = loadReferenceSolve(realFramesDir() + "/" + stem + ".reference.json");
+  const WcsCheck check = referenceStarsThroughWcs(catalog, reference, SkyOptions{});
+  ASSERT_TRUE(check.identification.solved) << check.identification.reason;
+  const auto& errors_px = check.errors_px;
   std::printf("%s: %zu reference stars through starcal's WCS: median %.2f px, worst %.2f px\n", stem.c_str(), errors_px.size(),
               errors_px[errors_px.size() / 2], errors_px.back());
   // The references' own residuals: 0.37 px (OreSat), 0.14 px (cedar_jan1_g90_e100ms).
   EXPECT_LT(errors_px[errors_px.size() / 2], 0.6);
   EXPECT_LT(errors_px.back(), 2.0);
+}
+
+// The same frame told a time and a site (none of these frames has a date or a known site: one is
+// made up at which the field stood 40-odd degrees up): identified against its observed sky, its
+// WCS still puts astrometry.net's stars, taken through the same correction, where astrometry.net
+// measured them; and it calibrates against the observed sky.
+TEST(RealFrames, AFrameToldItsTimeAndSiteIsIdentifiedAndCalibratedAgainstItsObservedSky) {
+  SKIP_WITHOUT_REAL_FRAMES();
+  const StarCatalog catalog = StarCatalog::load(defaultCatalogPath());
+  const std::string stem = wcsCheckStem();
+  const ReferenceSolve reference = loadReferenceSolve(realFramesDir() + "/" + stem + ".reference.json");
+  SkyOptions sky;
+  sky.where.site = Site{30.0, 0.0, 500.0};
+  // The hour of 2019-01-15 at which the frame's centre stands closest to 45 degrees up.
+  const Eigen::Vector3d centre = unitVectorFromRaDec(reference.centre_ra_deg, reference.centre_dec_deg);
+  double best = 1e9;
+  for (int hour = 0; hour < 24; ++hour) {
+    char time[32];
+    std::snprintf(time, sizeof time, "2019-01-15T%02d:00:00", hour);
+    const ObservedSky at(Observation{time, "", sky.where});
+    const double altitude = std::asin(centre.dot(at.zenith())) * kRadToDeg;
+    if (std::abs(altitude - 45.0) < best) {
+      best = std::abs(altitude - 45.0);
+      sky.time_utc = time;
+    }
+  }
+  ASSERT_LT(best, 10.0);
+  const WcsCheck plain = referenceStarsThroughWcs(catalog, reference, SkyOptions{});
+  const WcsCheck check = referenceStarsThroughWcs(catalog, reference, sky);
+  ASSERT_TRUE(check.identification.solved) << check.identification.reason;
+  ASSERT_TRUE(check.identification.sky.has_value());
+  const double median = check.errors_px[check.errors_px.size() / 2], plain_median = plain.errors_px[plain.errors_px.size() / 2];
+  std::printf("%s at %s: reference stars through the observed sky's WCS: median %.3f px (without a sky %.3f px)\n", stem.c_str(),
+              sky.time_utc->c_str(), median, plain_median);
+  EXPECT_LE(median, std::max(0.3, 1.1 * plain_median));
+  const CalibrationResult calibrated = calibrateWithPolicy(calibrationFrames({check.identification}, catalog), check.identification.nominal_camera.value());
+  EXPECT_EQ(calibrated.sky.rfind("observed sky (1 frames): observed places at 30,0,500 m", 0), 0u) << calibrated.sky;
+  EXPECT_NEAR(calibrated.camera.focal_mm / calibrated.camera.pitch_mm / reference.focal_px, 1.0, 0.005);
 }
 
 }  // namespace
