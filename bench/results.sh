@@ -59,6 +59,9 @@ step "experiment he2016"
 "$starcal" experiment he2016 --seeds "$(scale 5 2)" --frames "$(scale 100 10)" --out "$raw/experiment" > /dev/null
 step "experiment decentering"
 "$starcal" experiment decentering --seeds "$(scale 5 2)" --frames "$(scale 100 10)" --out "$raw/experiment_decentering" > /dev/null
+step "experiment ground"
+"$starcal" experiment ground --seeds "$(scale 5 2)" --frames "$(scale 100 10)" --out "$raw/experiment_ground" > /dev/null
+PYTHONPATH=build/python /usr/bin/python3 bench/observed_sky_vs_astropy.py "$raw/observed_sky_vs_astropy.json" 2> /dev/null || true
 # Mirror images: every rendered frame flipped left-right, to be identified as one.
 "$starcal" eval-identify --random "$(scale 1000 50)" --seed 7 --mirror --out "$raw/eval_identify_mirror.json" > /dev/null
 # Fisheyes of 120 and 180 deg (all-sky cameras): identified from the data sheet's camera, and

@@ -194,6 +194,40 @@ if decentering:
              f"{r['rms_after_arcsec']['mean']:.3f} | {r['brown_conrady_chosen']} of {r['determined_seeds']} |")
     emit("")
 
+ground = load("experiment_ground/table.json")
+if ground:
+    emit("## The sky a ground test sees: `starcal experiment ground`")
+    emit("")
+    emit(f"The he2016 camera rendered through the atmosphere ({ground['corrections']}), boresights at each altitude, "
+         "azimuths and rolls random, calibrated with the joint radial model against each frame's observed sky (with the "
+         "corrections) and against the catalog places (without); errors against the truth, mean ± spread over the seeds. "
+         "For scale: the paper's Table 2 gives 11.6 µm as its best focal error (case 1).")
+    emit("")
+    emit("| altitude | identified | f error with (µm) | σ(f) with (µm) | cx, cy error with (µm) | f error without (µm) | "
+         "σ(f) without (µm) | cx, cy error without (µm) | rms after with / without (″) |")
+    emit("|---|---|---|---|---|---|---|---|---|")
+    for r in ground["rows"]:
+        w, wo = r["observed_sky"], r["catalog_places"]
+        emit(f"| {r['altitude_deg']:.0f}° | {r['frames_identified']} of {r['frames']} | "
+             f"{w['f_error_um']['mean']:+.3f} ± {w['f_error_um']['spread']:.3f} | {w['f_standard_error_um']:.3f} | "
+             f"{w['cx_error_um']['mean']:+.2f}, {w['cy_error_um']['mean']:+.2f} | "
+             f"{wo['f_error_um']['mean']:+.2f} ± {wo['f_error_um']['spread']:.2f} | {wo['f_standard_error_um']:.3f} | "
+             f"{wo['cx_error_um']['mean']:+.2f}, {wo['cy_error_um']['mean']:+.2f} | "
+             f"{w['rms_after_arcsec']['mean']:.2f} / {wo['rms_after_arcsec']['mean']:.2f} |")
+    emit("")
+
+against_astropy = load("observed_sky_vs_astropy.json")
+if against_astropy:
+    cases = against_astropy["cases"]
+    emit("## Observed places against astropy: `bench/observed_sky_vs_astropy.py`")
+    emit("")
+    emit(f"{against_astropy['stars']} catalog stars at {len(cases)} sites and times, starcal.Sky against astropy's AltAz "
+         "frame with the same air and Earth orientation (stars above 10°): largest difference "
+         f"{max(c['largest_mas'] for c in cases):.2e} mas, median of the cases' medians "
+         f"{sorted(c['median_mas'] for c in cases)[len(cases) // 2]:.2e} mas "
+         f"({min(c['stars_above_10_deg'] for c in cases)}–{max(c['stars_above_10_deg'] for c in cases)} stars a case).")
+    emit("")
+
 mirror = load("eval_identify_mirror.json")
 if mirror:
     emit("## Mirror images: `starcal eval-identify --mirror`")

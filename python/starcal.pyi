@@ -115,6 +115,31 @@ class Solution:
     def identify_ms(self) -> float: ...
     @property
     def wcs_header(self) -> Optional[str]: ...
+    @property
+    def sky(self) -> Optional[dict[str, Any]]: ...
+    def to_json(self) -> str: ...
+
+class Sky:
+    """A frame's time and place (--time, --site, the air, --velocity-kms)."""
+
+    def __init__(
+        self,
+        *,
+        site: Optional[Tuple[float, float, float]] = None,
+        velocity_kms: Optional[Tuple[float, float, float]] = None,
+        time: Optional[str] = None,
+        pressure_hpa: Optional[float] = None,
+        temperature_c: Optional[float] = None,
+        humidity: float = 0.0,
+        wavelength_um: float = 0.55,
+        dut1_s: float = 0.0,
+        polar_motion_arcsec: Tuple[float, float] = (0.0, 0.0),
+    ) -> None: ...
+    def observed_places(
+        self, ra_deg: npt.ArrayLike, dec_deg: npt.ArrayLike
+    ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+    @property
+    def corrections(self) -> str: ...
     def to_json(self) -> str: ...
 
 class Calibration:
@@ -174,6 +199,8 @@ class Calibration:
     def outliers(self) -> list[dict[str, Any]]: ...
     @property
     def note(self) -> str: ...
+    @property
+    def sky(self) -> str: ...
     def to_opencv(self) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
     def to_json(self) -> str: ...
 
@@ -194,6 +221,7 @@ def identify(
     tolerance: float = 0.15,
     name: Optional[str] = None,
     catalog: Optional[PathLike] = None,
+    sky: Optional[Sky] = None,
 ) -> Solution: ...
 def solve(
     image: ImageLike,
@@ -205,6 +233,7 @@ def solve(
     max_value: Optional[float] = None,
     name: Optional[str] = None,
     catalog: Optional[PathLike] = None,
+    sky: Optional[Sky] = None,
 ) -> Solution: ...
 def search_fov(
     image: ImageLike,
@@ -226,6 +255,7 @@ def calibrate(
     gamma_deg: float = 1.0,
     camera: Optional[Camera] = None,
     allow_mixed: bool = False,
+    sky_model: str = "observed",
 ) -> Calibration: ...
 def render(
     camera: Camera,
@@ -236,4 +266,5 @@ def render(
     *,
     hot_pixels: bool = True,
     catalog: Optional[PathLike] = None,
+    sky: Optional[Sky] = None,
 ) -> Tuple[npt.NDArray[np.uint16], dict[str, Any]]: ...

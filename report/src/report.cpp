@@ -8,6 +8,7 @@
 
 #include "starcal/files.hpp"
 #include "starcal/inspect.hpp"
+#include "starcal/sky.hpp"
 #include "svg.hpp"
 
 namespace starcal {
@@ -258,6 +259,8 @@ std::string recommendedCalibration(const RunResult& run) {
   }
   if (c.parity < 0) s << " The frames are mirror images (parity &minus;1: fx &lt; 0 in OpenCV's camera matrix).";
   if (joint->model_choice) s << " " << escapeHtml(describeModelChoice(*joint)) << ".";
+  // As the console: a rendered sky without a time and place has no atmosphere to speak of.
+  if (!run.simulate || joint->sky != kUncorrectedSkyNote) s << " Sky: " << escapeHtml(joint->sky) << ".";
   s << "</p>\n";
   return s.str();
 }

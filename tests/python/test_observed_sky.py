@@ -49,29 +49,33 @@ def separation_mas(az1, alt1, az2, alt2):
     return np.degrees(2 * np.arcsin(np.sqrt(hav))) * 3.6e6
 
 
-@pytest.mark.parametrize("site,time,pressure,temperature,humidity", SITES_AND_TIMES)
-def test_observed_places_agree_with_astropy_altaz_to_10_mas(site, time, pressure, temperature, humidity):
+def differences_from_astropy(site, time, pressure, temperature, humidity, ra, dec):
+    """starcal's observed places of the stars against astropy's AltAz frame for the same air and the
+    Earth orientation astropy uses (given to starcal too): the stars above 10 degrees (lower down,
+    refraction models are not meant to agree) and their differences, mas."""
     iers.conf.auto_download = False  # the bundled IERS-B table: no network
-    ra, dec = catalog_stars(1000)
-    assert len(ra) == 1000
     obstime = Time(time, scale="utc")
-    # The Earth orientation astropy uses, given to starcal too: both then compute the same sky.
     dut1 = float(obstime.delta_ut1_utc)
     xp, yp = (float(v.to_value(u.arcsec)) for v in iers.earth_orientation_table.get().pm_xy(obstime))
     location = EarthLocation.from_geodetic(lon=site[1] * u.deg, lat=site[0] * u.deg, height=site[2] * u.m)
     frame = AltAz(obstime=obstime, location=location, pressure=pressure * u.hPa, temperature=temperature * u.deg_C,
                   relative_humidity=humidity, obswl=0.55 * u.micron)
     theirs = SkyCoord(ra=ra * u.deg, dec=dec * u.deg, frame="icrs").transform_to(frame)
-
     sky = starcal.Sky(site=site, time=time, pressure_hpa=pressure, temperature_c=temperature, humidity=humidity,
                       wavelength_um=0.55, dut1_s=dut1, polar_motion_arcsec=(xp, yp))
     az, alt = sky.observed_places(ra, dec)
-    # Above 10 degrees: lower down, refraction models (ERFA's A tan z + B tan^3 z) are not meant to agree.
     up = theirs.alt.deg > 10.0
-    assert up.sum() > 200
-    difference = separation_mas(az[up], alt[up], theirs.az.deg[up], theirs.alt.deg[up])
+    return int(up.sum()), separation_mas(az[up], alt[up], theirs.az.deg[up], theirs.alt.deg[up])
+
+
+@pytest.mark.parametrize("site,time,pressure,temperature,humidity", SITES_AND_TIMES)
+def test_observed_places_agree_with_astropy_altaz_to_10_mas(site, time, pressure, temperature, humidity):
+    ra, dec = catalog_stars(1000)
+    assert len(ra) == 1000
+    up, difference = differences_from_astropy(site, time, pressure, temperature, humidity, ra, dec)
+    assert up > 200
     assert difference.max() <= 10.0, f"{site} {time}: largest difference {difference.max():.2f} mas"
-    print(f"{site} {time}: {up.sum()} stars above 10 deg, largest difference {difference.max():.2e} mas, "
+    print(f"{site} {time}: {up} stars above 10 deg, largest difference {difference.max():.2e} mas, "
           f"median {np.median(difference):.2e} mas")
 
 
