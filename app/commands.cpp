@@ -99,6 +99,8 @@ struct DetectCommand {
 struct IdentifyCommand {
   IdentifyRequest request;
   SkyFlags sky;
+  std::string hint;
+  double hint_deg = kSequenceHintDeg;
   double focal_tolerance_percent = 100.0 * request.focal_tolerance;
   bool quiet = false;
   CLI::App* app = nullptr;
@@ -113,12 +115,16 @@ struct IdentifyCommand {
         ->check(CLI::Range(100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance))->capture_default_str();
     app->add_option("--epoch", request.epoch_year, kEpochHelp)->check(CLI::Range(kEarliestEpochYear, kLatestEpochYear));
     sky.add(*app, request.sky, false);
+    auto* hinted = app->add_option("--attitude-hint", hint, "Tracking: where the frames look, RA,DEC,ROLL (deg); lost in space when it is stale")
+                       ->check(pointingValidator());
+    app->add_option("--hint-deg", hint_deg, "How far off the hint may be (deg)")->needs(hinted)->capture_default_str();
     app->add_flag("--quiet", quiet, "No progress output");
   }
 
   int run() {
     request.focal_tolerance = focal_tolerance_percent / 100.0;
     sky.apply(request.sky);
+    if (!hint.empty()) request.hint = AttitudeHint{pointingFromText(hint, "--attitude-hint"), hint_deg};
     request.validate();
     const SearchedField camera = cameraOfSpotFiles(request.camera, request.spot_files, request.catalog);
     if (request.camera.searchesField()) std::fprintf(stderr, "starcal: %s\n", describeSearch(camera, *request.camera.fov_range).c_str());

@@ -34,6 +34,9 @@ void RunCommand::add(CLI::App& parent) {
   app->add_option("--epoch", options.epoch_year, kEpochHelp)->check(CLI::Range(kEarliestEpochYear, kLatestEpochYear));
   sky.add(*app, options.sky, true);
   addSkyModelOption(*app, sky_model);
+  auto* track = app->add_flag("--track", options.track, "The frames are a sequence: each is identified near the solution before it "
+                                                        "(tracking), lost in space when that fails; one thread, in name order");
+  app->add_option("--hint-deg", options.hint_deg, "--track: how far a frame may be from the hint (deg)")->needs(track)->capture_default_str();
   app->add_option("--save-frames", save_frames, "Rendered frames written as images: all, first or none (default all up to 100 frames, else first)")
       ->check(CLI::IsMember({"all", "first", "none"}))->excludes(app->get_option("--from-images"));
   app->add_option("--shard", shard, "Do only the K-th of N disjoint ranges of the frames (K/N, K from 1); combine with 'starcal merge'")

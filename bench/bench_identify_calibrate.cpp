@@ -52,6 +52,26 @@ void BM_IdentifyFrame(benchmark::State& state) {
 }
 BENCHMARK(BM_IdentifyFrame)->Unit(benchmark::kMillisecond);
 
+// Tracking on the same frames as BM_IdentifyFrame, each hinted by its own lost-in-space attitude
+// within 1 deg (a sequence's previous frame at a slow rate), and with its camera estimate (Arg 1,
+// as a sequence hints) or without (Arg 0): in one run with BM_IdentifyFrame, for their ratio.
+void BM_IdentifyFrameTracking(benchmark::State& state) {
+  const auto& w = world();
+  const IdentifyOptions options;  // BM_IdentifyFrame's
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const std::size_t k = i++ % w.spots.size();
+    if (!w.ids[k].solved) continue;
+    benchmark::DoNotOptimize(
+        identifyTracking(w.spots[k], w.sensor.nominal, w.catalog,
+                         AttitudeHint{w.ids[k].attitude, 1.0,
+                                      state.range(0) ? std::optional<CameraModel>(w.ids[k].camera_estimate) : std::nullopt},
+                         options)
+            .solved);
+  }
+}
+BENCHMARK(BM_IdentifyFrameTracking)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
 void BM_Calibrate100Frames(benchmark::State& state) {
   const auto& w = world();
   const auto frames = calibrationFrames(w.ids, w.catalog);

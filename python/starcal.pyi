@@ -117,6 +117,10 @@ class Solution:
     def wcs_header(self) -> Optional[str]: ...
     @property
     def sky(self) -> Optional[dict[str, Any]]: ...
+    @property
+    def mode(self) -> Optional[str]: ...
+    @property
+    def mode_note(self) -> str: ...
     def to_json(self) -> str: ...
 
 class Sky:
@@ -222,6 +226,8 @@ def identify(
     name: Optional[str] = None,
     catalog: Optional[PathLike] = None,
     sky: Optional[Sky] = None,
+    attitude_hint: Union[None, Solution, Tuple[float, float, float]] = None,
+    hint_uncertainty_deg: float = 2.0,
 ) -> Solution: ...
 def solve(
     image: ImageLike,
@@ -234,6 +240,8 @@ def solve(
     name: Optional[str] = None,
     catalog: Optional[PathLike] = None,
     sky: Optional[Sky] = None,
+    attitude_hint: Union[None, Solution, Tuple[float, float, float]] = None,
+    hint_uncertainty_deg: float = 2.0,
 ) -> Solution: ...
 def search_fov(
     image: ImageLike,

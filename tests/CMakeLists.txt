@@ -31,7 +31,7 @@ starcal_test(wcs_tests core/test_wcs.cpp)
 target_link_libraries(wcs_tests PRIVATE PkgConfig::WCSLIB)
 starcal_test(render_tests render/test_render.cpp)
 starcal_test(detect_tests detect/test_detect.cpp)
-starcal_test(identify_tests identify/test_identify.cpp identify/test_narrow_fields.cpp identify/test_fisheye_fields.cpp identify/test_pattern_cache.cpp
+starcal_test(identify_tests identify/test_identify.cpp identify/test_narrow_fields.cpp identify/test_fisheye_fields.cpp identify/test_pattern_cache.cpp identify/test_tracking.cpp
              identify/test_regressions.cpp)
 # The regressions are frames of campaigns, simulated again through the per-frame path.
 target_link_libraries(identify_tests PRIVATE starcal_pipeline)
@@ -53,7 +53,7 @@ set_tests_properties(Run.InterruptedAndResumedEqualsUninterrupted PROPERTIES TIM
 starcal_test(pipeline_tests pipeline/test_frames.cpp pipeline/test_frame_table.cpp pipeline/test_field_search.cpp pipeline/test_real_frames.cpp
              pipeline/test_paper_computation.cpp pipeline/test_output_failures.cpp
              pipeline/test_run_folder.cpp pipeline/test_requests.cpp pipeline/test_run_record.cpp
-             pipeline/test_run_in_process.cpp pipeline/test_ground_test.cpp)
+             pipeline/test_run_in_process.cpp pipeline/test_ground_test.cpp pipeline/test_tracked_runs.cpp)
 target_link_libraries(pipeline_tests PRIVATE starcal_pipeline PkgConfig::WCSLIB)
 target_compile_definitions(pipeline_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STARCAL_REAL_FRAMES_DIR}")
 add_test(NAME Readme.WorkedExampleForARealCameraRunsVerbatim

@@ -433,6 +433,10 @@ Json toJson(const Identification& id) {
               {"matches", matches}};
   if (id.nominal_camera) out["nominal_camera"] = toJson(*id.nominal_camera);
   if (id.sky) out["sky"] = toJson(*id.sky);
+  if (!id.mode.empty()) {
+    out["mode"] = id.mode;
+    out["mode_note"] = id.mode_note;
+  }
   if (id.solved) {
     out["attitude"] = toJson(id.attitude);
     out["focal_scale"] = id.focal_scale;
@@ -492,6 +496,9 @@ Identification identificationFromJson(const Json& json, const std::string& file)
     id.epoch_source = epoch.text("source");
   }
   if (top.has("sky")) id.sky = observationFromJson(top.object("sky"));
+  id.mode = top.text("mode", "");
+  id.mode_note = top.text("mode_note", "");
+  if (!id.mode.empty() && id.mode != "tracking" && id.mode != "lost_in_space") top.fail("mode", "must be \"tracking\" or \"lost_in_space\"");
   if (id.solved) {
     id.attitude = attitudeFromJson(top.object("attitude"));
     id.focal_scale = top.number("focal_scale", 1.0);

@@ -128,6 +128,10 @@ std::string assumptions(const CameraModel& nominal, const IdentifyOptions& optio
   return text;
 }
 
+}  // namespace
+
+namespace verification {
+
 // The spots patterns are formed from: the brightest point-like ones (a fisheye's near its principal
 // point, max_pattern_spot_angle_deg). Spots on a textured
 // background (trees, roofs, lit cloud) and spots spread far wider than the frame's compact
@@ -180,6 +184,13 @@ void recordSolution(Identification& id, const Verified& verified, const Frame& f
   }
   std::sort(id.matches.begin(), id.matches.end(), [](auto& x, auto& y) { return x.spot < y.spot; });
 }
+
+}  // namespace verification
+
+namespace {
+
+using verification::patternSpots;
+using verification::recordSolution;
 
 // Why a frame was not identified, as a kind: some reasons hold for every pattern database.
 using Failure = IdentifyFailure;

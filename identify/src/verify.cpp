@@ -438,6 +438,37 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
   return result;
 }
 
+Verified verifyTracked(Model model, const Frame& frame) {
+  const double reach_px = 2.0 * std::hypot(frame.spots.width_px, frame.spots.height_px);
+  const Eigen::Vector2d centre(0.5 * (frame.spots.width_px - 1), 0.5 * (frame.spots.height_px - 1));
+  Verified result;
+  // The camera is the frame before's, so the whole frame is matched at once, in a window for
+  // the pair's attitude, and the attitude refitted to every star.
+  constexpr double kPairAttitudeWindowPx = 5.0;
+  result.pairs = matchPredictions(model, frame, centre, reach_px, kPairAttitudeWindowPx, &result.predicted);
+  if (static_cast<int>(result.pairs.size()) < kFewestTrackedMatches) return result;
+  model = refine(model, result.pairs, frame, kRotationAngles).model;
+  Eigen::VectorXd r;
+  if (!residuals(model, result.pairs, frame, r)) return result;
+  const double tolerance = earnedTolerancePx(rmsPx(r));
+  std::vector<Pair> pairs =
+      withoutPhotometricMisfits(matchPredictions(model, frame, centre, reach_px, tolerance, &result.predicted), frame);
+  if (static_cast<int>(pairs.size()) < kFewestTrackedMatches) return result;
+  model = refine(model, pairs, frame, kRotationAngles).model;
+  if (!residuals(model, pairs, frame, r)) return result;
+  result.pairs = std::move(pairs);
+  result.model = model;
+  result.rms_px = rmsPx(r);
+  const int matched = static_cast<int>(result.pairs.size());
+  result.false_match_probability = falseMatchProbability(frame, result.predicted, matched, tolerance, kRotationAngles);
+  const IdentifyOptions& options = frame.options;
+  // Only the attitude was fitted: the camera is the one the frame before was accepted with, whose
+  // plausibility its own verification established.
+  result.ok = matched >= options.min_matches && matched >= options.min_match_fraction * result.predicted && result.rms_px < 1.5 &&
+              result.false_match_probability <= options.max_false_match_probability;
+  return result;
+}
+
 // A fit that matched this share of the stars it predicts has no outer stars left to find: growing
 // it would cost a second verification for nothing (the usual frame matches 90 % and more).
 constexpr double kNothingLeftToGrowInto = 0.8;

@@ -101,4 +101,14 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
 // then verified again from there. The grown fit replaces it when it matches more stars.
 Verified grownOutwards(const Verified& accepted, const Eigen::Vector2d& pattern_centre, const Frame& frame);
 
+// A tracking hypothesis whose camera is known (the frame before's estimate): only the attitude
+// is refitted, over the whole frame at once, then judged by the same chance probability and
+// checks as verify(): the cost of one match and three fits instead of a grown verification.
+Verified verifyTracked(Model model, const Frame& frame);
+
+// The spots patterns are formed from (and tracking pairs): the brightest point-like ones.
+std::vector<int> patternSpots(const SpotList& spots, const CameraModel& nominal, const IdentifyOptions& options);
+// An accepted hypothesis into the identification: attitude, camera, matches and their statistics.
+void recordSolution(Identification& id, const Verified& verified, const Frame& frame);
+
 }  // namespace starcal::verification

@@ -67,6 +67,8 @@ FrameStages FrameStages::forSensor(const Sensor& sensor, const StarCatalog& cata
                      std::nullopt,
                      std::make_shared<const CatalogAtEpochs>(catalog),
                      SkyConditions{},
+                     std::nullopt,
+                     std::make_shared<const ObservedCatalogs>(),
                      std::nullopt};
 }
 
@@ -113,6 +115,35 @@ std::optional<Observation> FrameStages::observationOf(const SpotList& spots) con
   return observation;
 }
 
+Identification FrameStages::identifyWithHint(const SpotList& spots, const StarCatalog& sky_catalog) const {
+  if (!hint) return starcal::identifyStars(spots, identify_camera, sky_catalog, databases, identify_options);
+  Identification tracked = identifyTracking(spots, identify_camera, sky_catalog, *hint, identify_options);
+  if (tracked.solved) return tracked;
+  // A stale hint (a slew, a skipped frame, a wrong guess): from nothing, and said so.
+  Identification id = starcal::identifyStars(spots, identify_camera, sky_catalog, databases, identify_options);
+  id.mode = "lost_in_space";
+  id.mode_note = "tracking failed: " + tracked.reason + "; searched lost in space";
+  id.time_ms += tracked.time_ms;
+  return id;
+}
+
+std::optional<AttitudeHint> TrackedSequence::next() const {
+  if (!last_) return std::nullopt;
+  const Eigen::Matrix3d predicted = before_last_ ? Eigen::Matrix3d(*last_ * before_last_->transpose() * *last_) : *last_;
+  return AttitudeHint{attitudeFromCameraFromInertial(predicted), uncertainty_deg_, camera_};
+}
+
+void TrackedSequence::record(const Identification& id) {
+  if (!id.solved) {
+    last_.reset();
+    before_last_.reset();
+    return;
+  }
+  before_last_ = last_;
+  last_ = cameraFromInertial(id.attitude);
+  camera_ = id.camera_estimate;
+}
+
 std::optional<double> FrameStages::epochOf(const SpotList& spots) const {
   if (epoch_year) return epoch_year;
   if (time_utc) return julianYearOfUtc(*time_utc);
@@ -132,8 +163,8 @@ Identification FrameStages::identifyStars(const SpotList& spots) const {
   const std::optional<Observation> observation = observationOf(spots);
   // Held while the frame is identified: the shared cache may let it go meanwhile.
   const std::shared_ptr<const StarCatalog> observed = observation ? this->observed->at(moved, *observation) : nullptr;
-  Identification id =
-      starcal::identifyStars(spots, identify_camera, observed ? *observed : moved, databases, identify_options);
+  const StarCatalog& sky_catalog = observed ? *observed : moved;
+  Identification id = identifyWithHint(spots, sky_catalog);
   id.sky = observation;
   if (year) {
     id.epoch_year = CatalogAtEpochs::rounded(*year);

@@ -51,6 +51,7 @@ IdentifiedFiles identifySpotFiles(const std::vector<std::string>& spot_files, co
   stages.epoch_year = job.epoch_year;
   stages.sky = job.sky.where;
   stages.time_utc = job.sky.time_utc;
+  stages.hint = job.hint;
   std::vector<Identification> ids(spot_files.size());
   IdentifiedFiles result;
   result.batch = runBatch(static_cast<int>(spot_files.size()), defaultThreadCount(), [&](int i) {

@@ -54,6 +54,11 @@ void RunOptions::validate() const {
   } else {
     sky.validate();
   }
+  if (track && simulate() && !pointing) {
+    throw UsageError("--track: random attitudes are no sequence: give --from-images (frames in name order) or --pointing");
+  }
+  if (track && shard.count > 1) throw UsageError("--track and --shard: a sequence is tracked from its first frame, in one run");
+  requireWithin(hint_deg, 0.01, kLargestHintUncertaintyDeg, "--hint-deg");
   if (!(shard.index >= 1 && shard.index <= shard.count)) throw UsageError("--shard: " + shard.label() + " is not K/N with 1 <= K <= N");
   if (resume && force) throw UsageError("--resume keeps a run's frames and --force removes them: give one");
 }
@@ -128,13 +133,17 @@ void IdentifyRequest::validate() const {
   requireEpoch(epoch_year);
   sky.validate();
   if (sky.altitude_deg) throw UsageError("--altitude-deg points rendered frames: identify takes the frames as they are");
+  if (hint) {
+    checkedPointing(hint->attitude.ra_deg, hint->attitude.dec_deg, hint->attitude.roll_deg, "--attitude-hint");
+    requireWithin(hint->uncertainty_deg, 0.01, kLargestHintUncertaintyDeg, "--hint-deg");
+  }
 }
 
 IdentifiedFiles identifyRequested(const IdentifyRequest& request, const Sensor& sensor, const BatchHooks& hooks) {
   request.validate();
   const std::string cache_dir = defaultPatternCacheDir();
   return identifySpotFiles(request.spot_files, sensor, catalogFor(request.catalog, sensor.nominal, cache_dir),
-                           {request.out, request.focal_tolerance, cache_dir, request.epoch_year, request.sky}, hooks);
+                           {request.out, request.focal_tolerance, cache_dir, request.epoch_year, request.sky, request.hint}, hooks);
 }
 
 void CalibrateRequest::validate() const {

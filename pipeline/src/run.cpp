@@ -35,7 +35,18 @@ struct RunContext {
   const Sensor& sensor;
   const StarCatalog& catalog;
   FrameStages stages;
+  TrackedSequence* sequence;  // --track: the frames' hints, in order; null otherwise
 };
+
+// A frame's identification, through the sequence's hint when the run tracks.
+Identification identifyFrame(const RunContext& c, const SpotList& spots) {
+  if (!c.sequence) return c.stages.identifyStars(spots);
+  FrameStages hinted = c.stages;
+  hinted.hint = c.sequence->next();
+  Identification id = hinted.identifyStars(spots);
+  c.sequence->record(id);
+  return id;
+}
 
 std::string stemIn(const RunContext& c, const FrameRecord& record) {
   return joinPath(c.options.out, frameNameOf(record.image));
@@ -88,7 +99,10 @@ LoadedImage renderAndWrite(const RunContext& c, const Attitude& attitude, FrameR
 }
 
 void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, FrameRecord& record) {
-  if (c.options.resume && resumeFrame(c, record)) return;
+  if (c.options.resume && resumeFrame(c, record)) {
+    if (c.sequence) c.sequence->record(record.id);
+    return;
+  }
   const std::string stem = stemIn(c, record);
   StageClock clock;
   const LoadedImage image =
@@ -98,7 +112,7 @@ void processFrame(const RunContext& c, const std::optional<Attitude>& attitude, 
   record.spots.image = fileName(record.image);
   writeJsonFile(stem + ".spots.json", toJson(record.spots), Durability::kLater);
   record.times.detect_ms = clock.lap();
-  record.id = c.stages.identifyStars(record.spots);
+  record.id = identifyFrame(c, record.spots);
   record.id.spots_file = fileName(stem) + ".spots.json";
   // A .wcs describes an image file: a rendered frame that is not saved gets none (its fit, a
   // least-squares SIP polynomial, was half of such a frame's cost).
@@ -403,9 +417,10 @@ RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
   stages.epoch_year = options.epoch_year;
   stages.sky = options.sky.where;
   stages.time_utc = options.sky.time_utc;
-  const RunContext context{options, result.sensor, result.catalog, stages};
+  TrackedSequence sequence(options.hint_deg);
+  const RunContext context{options, result.sensor, result.catalog, stages, options.track ? &sequence : nullptr};
   const BatchOutcome batch = runBatch(
-      static_cast<int>(result.frames.size()), defaultThreadCount(),
+      static_cast<int>(result.frames.size()), options.track ? 1 : defaultThreadCount(),
       [&](int i) { processFrame(context, attitudes[i], result.frames[i]); }, hooks);
   result.interrupted = batch.interrupted();
   // A stop requested during the frames, even after the last began, ends the run before the

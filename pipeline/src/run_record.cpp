@@ -16,6 +16,7 @@ RunRecord runRecordOf(const RunOptions& options) {
   record.centroid_method = options.method;
   record.epoch_year = options.epoch_year;
   if (options.sky.given()) record.sky = toJson(options.sky);
+  if (options.track) record.track_hint_deg = options.hint_deg;
   if (options.simulate()) {
     record.frames = options.frames;
     record.seed = options.seed;
@@ -39,6 +40,7 @@ nlohmann::json toJson(const RunRecord& record) {
   json["centroid_method"] = record.centroid_method;
   if (record.epoch_year) json["epoch_year"] = *record.epoch_year;
   if (record.sky) json["sky"] = *record.sky;
+  if (record.track_hint_deg) json["track_hint_deg"] = *record.track_hint_deg;
   if (record.rendered()) {
     json["frames"] = record.frames;
     json["seed"] = record.seed;
@@ -78,6 +80,7 @@ RunRecord runRecordFromJson(const nlohmann::json& json, const std::string& file)
   if (fields.has("catalog_checksum")) record.catalog_checksum = fields.text("catalog_checksum");
   record.centroid_method = fields.text("centroid_method");
   if (fields.has("epoch_year")) record.epoch_year = fields.number("epoch_year");
+  if (fields.has("track_hint_deg")) record.track_hint_deg = fields.number("track_hint_deg");
   if (fields.has("sky")) {
     fields.object("sky");  // present, and an object
     record.sky = json.at("sky");

@@ -28,22 +28,43 @@ SpotList detectFrame(const ImageArgument& argument, const Sensor* sensor, Centro
 
 // As `run --from-images` (processFrame): an image of another size than the camera's is refused
 // (loadFrameFor), then the frame goes through FrameStages::solve.
-// The stages of `identifier` under `sky` (its place and time, as run's --site and --time).
-FrameStages stagesUnder(const Identifier& identifier, CentroidMethod method, double threshold_sigma, const SkyOptions* sky) {
+// attitude_hint= as identify --attitude-hint takes it: a solved Solution's attitude, or
+// (ra_deg, dec_deg, roll_deg); None: lost in space.
+std::optional<AttitudeHint> hintOf(const py::object& attitude_hint, double uncertainty_deg) {
+  if (attitude_hint.is_none()) return std::nullopt;
+  if (uncertainty_deg < 0.01 || uncertainty_deg > kLargestHintUncertaintyDeg) {
+    throw UsageError("hint_uncertainty_deg: " + std::to_string(uncertainty_deg) + " is outside 0.01 to " +
+                     std::to_string(static_cast<int>(kLargestHintUncertaintyDeg)));
+  }
+  if (py::isinstance<Solution>(attitude_hint)) {
+    const Identification& id = attitude_hint.cast<const Solution&>().identification;
+    if (!id.solved) throw UsageError("attitude_hint: the Solution given was not solved: it has no attitude");
+    return AttitudeHint{id.attitude, uncertainty_deg, id.camera_estimate};
+  }
+  const auto [ra, dec, roll] = attitude_hint.cast<std::tuple<double, double, double>>();
+  return AttitudeHint{checkedPointing(ra, dec, roll, "attitude_hint"), uncertainty_deg};
+}
+
+// The stages of `identifier` under `sky` (its place and time, as run's --site and --time) and a
+// tracking hint.
+FrameStages stagesUnder(const Identifier& identifier, CentroidMethod method, double threshold_sigma, const SkyOptions* sky,
+                        const std::optional<AttitudeHint>& hint) {
   FrameStages stages = identifier.stages(method, threshold_sigma);
   if (sky) {
     stages.sky = sky->where;
     stages.time_utc = sky->time_utc;
   }
+  stages.hint = hint;
   return stages;
 }
 
 void solveFrame(const ImageArgument& argument, const Camera& camera, const std::string& catalog_path, double tolerance,
-                CentroidMethod method, double threshold_sigma, const SkyOptions* sky, Solution& solution) {
+                CentroidMethod method, double threshold_sigma, const SkyOptions* sky, const std::optional<AttitudeHint>& hint,
+                Solution& solution) {
   const LoadedImage loaded = loadImageArgument(argument);
   checkSizeBelongsToSensor(loaded.image.width, loaded.image.height, camera.sensor(), argument.what, "image");
   const auto identifier = camera.identifier(catalog_path, tolerance);
-  FrameStages::Solution solved = stagesUnder(*identifier, method, threshold_sigma, sky).solve(loaded);
+  FrameStages::Solution solved = stagesUnder(*identifier, method, threshold_sigma, sky, hint).solve(loaded);
   // The image's name, recorded as the CLI records it in both (identification copies it from the
   // spots and reads it for nothing else).
   solved.spots.image = argument.name;
@@ -67,8 +88,10 @@ py::array detect(const py::object& image, const Camera* camera, const std::strin
 }
 
 SolutionPtr identify(const py::object& spots, const Camera& camera, double tolerance, std::optional<std::string> name,
-                     const py::object& catalog, const SkyOptions* sky) {
+                     const py::object& catalog, const SkyOptions* sky, const py::object& attitude_hint,
+                     double hint_uncertainty_deg) {
   checkFocalTolerance(tolerance);
+  const std::optional<AttitudeHint> hint = hintOf(attitude_hint, hint_uncertainty_deg);
   const std::string catalog_path = catalogPathOr(catalog);
   auto solution = std::make_shared<Solution>();
   solution->spots = spotListOfArray(spots, camera.sensor(), name.value_or(""));
@@ -77,7 +100,7 @@ SolutionPtr identify(const py::object& spots, const Camera& camera, double toler
     const auto identifier = camera.identifier(catalog_path, tolerance);
     // As `starcal identify` (identifySpotFiles): the camera's stages; the centroid method is
     // detection's alone.
-    solution->identification = stagesUnder(*identifier, CentroidMethod::kGaussianFit, DetectOptions{}.threshold_sigma, sky)
+    solution->identification = stagesUnder(*identifier, CentroidMethod::kGaussianFit, DetectOptions{}.threshold_sigma, sky, hint)
                                    .identifyStars(solution->spots);
     solution->catalog = identifier->catalog;
   }
@@ -86,16 +109,17 @@ SolutionPtr identify(const py::object& spots, const Camera& camera, double toler
 
 SolutionPtr solve(const py::object& image, const Camera& camera, double tolerance, const std::string& method,
                   double threshold_sigma, std::optional<double> max_value, std::optional<std::string> name,
-                  const py::object& catalog, const SkyOptions* sky) {
+                  const py::object& catalog, const SkyOptions* sky, const py::object& attitude_hint, double hint_uncertainty_deg) {
   checkFocalTolerance(tolerance);
   checkThreshold(threshold_sigma);
+  const std::optional<AttitudeHint> hint = hintOf(attitude_hint, hint_uncertainty_deg);
   const CentroidMethod centroid = centroidMethodFromString(method);
   const std::string catalog_path = catalogPathOr(catalog);
   const ImageArgument argument = imageArgument(image, max_value, std::move(name));
   auto solution = std::make_shared<Solution>();
   {
     const py::gil_scoped_release released;
-    solveFrame(argument, camera, catalog_path, tolerance, centroid, threshold_sigma, sky, *solution);
+    solveFrame(argument, camera, catalog_path, tolerance, centroid, threshold_sigma, sky, hint, *solution);
   }
   return solution;
 }
@@ -243,6 +267,14 @@ identified are None and ``reason`` says why.
           "The time and place whose observed sky the frame was identified against (a dict, as the .id.json's "
           "\"sky\"), or None: catalog places.")
       .def_property_readonly(
+          "mode", [](Self s) -> py::object {
+            if (s.identification.mode.empty()) return py::none();
+            return py::str(s.identification.mode);
+          },
+          "\"tracking\" (the attitude hint confirmed) or \"lost_in_space\" (the hint was stale: mode_note says why); None "
+          "without a hint.")
+      .def_property_readonly("mode_note", [](Self s) { return s.identification.mode_note; }, "How the hint fared, in words.")
+      .def_property_readonly(
           "spots", [](Self s) { return spotArray(s.spots); },
           "The spots identified from (structured array, as starcal.detect returns), brightest first.")
       .def_property_readonly(
@@ -308,23 +340,29 @@ SPOT_BLENDED, SPOT_CLUTTERED). Raises ValueError for an empty, 3-D or wrongly ty
 The GIL is released while the pixels are read and detected.
 )doc");
   module.def("identify", &identify, py::arg("spots"), py::arg("camera"), py::kw_only(), py::arg("tolerance") = kDefaultFocalTolerance,
-             py::arg("name") = py::none(), py::arg("catalog") = py::none(), py::arg("sky") = py::none(), R"doc(
+             py::arg("name") = py::none(), py::arg("catalog") = py::none(), py::arg("sky") = py::none(),
+             py::arg("attitude_hint") = py::none(), py::arg("hint_uncertainty_deg") = kSequenceHintDeg, R"doc(
 Identifies spots (as detect returns them, brightest first) with catalog stars, lost in space,
 knowing only the nominal camera, as ``starcal identify`` does. ``tolerance``: how far the focal
 length may be off, a fraction (by default the CLI's --focal-tolerance default, 15 %). ``catalog``:
 a star catalog CSV (default the bundled Bright Star Catalogue). The camera keeps the catalog and
 pattern database for later calls. Returns a Solution (not solved, with the reason, when the data
 do not identify it). ``sky``: a Sky with a time and site, to identify against the frame's observed
-sky (as ``--time``/``--site``). The GIL is released while identifying.
+sky (as ``--time``/``--site``). ``attitude_hint``: tracking, as ``--attitude-hint``: where the frame
+looks (a solved Solution, the frame before, or (ra_deg, dec_deg, roll_deg)), within
+``hint_uncertainty_deg``; when the hint is stale the frame is searched lost in space, and
+``Solution.mode`` says which. The GIL is released while identifying.
 )doc");
   module.def("solve", &solve, py::arg("image"), py::arg("camera"), py::kw_only(), py::arg("tolerance") = kDefaultFocalTolerance,
              py::arg("method") = toString(DetectOptions{}.method), py::arg("threshold_sigma") = DetectOptions{}.threshold_sigma,
              py::arg("max_value") = py::none(), py::arg("name") = py::none(), py::arg("catalog") = py::none(),
-             py::arg("sky") = py::none(), R"doc(
+             py::arg("sky") = py::none(), py::arg("attitude_hint") = py::none(), py::arg("hint_uncertainty_deg") = kSequenceHintDeg,
+             R"doc(
 detect then identify, one frame from its pixels to its stars: the per-frame path of
 ``starcal run --from-images`` and of ``detect`` + ``identify``, with the same results. Arguments as
 for detect and identify; an image of another size than the camera's is refused (ValueError).
-``sky``: a Sky (as for identify; with no time, the image's own date). Returns a Solution. The GIL
+``sky``: a Sky (as for identify; with no time, the image's own date); ``attitude_hint``,
+``hint_uncertainty_deg``: tracking, as for identify. Returns a Solution. The GIL
 is released from reading the pixels to the end.
 )doc");
   module.def("search_fov", &searchFov, py::arg("image"), py::arg("fov_range") = std::pair<double, double>{2.0, 60.0},

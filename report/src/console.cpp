@@ -69,6 +69,26 @@ void appendSolvedFrames(std::string& text, const RunResult& run) {
   if (solved > kListed) appendf(text, "  ... and %d more solved frames (their .id.json files hold the same)\n", solved - kListed);
 }
 
+// A tracked sequence (--track): how many frames their hint confirmed, how many fell back.
+void appendTracking(std::string& text, const RunResult& run) {
+  int tracked = 0, fell_back = 0;
+  double tracked_ms = 0.0, fell_back_ms = 0.0;
+  for (const FrameRecord& frame : run.frames) {
+    if (!frame.processed) continue;
+    if (frame.id.mode == "tracking") {
+      ++tracked;
+      tracked_ms += frame.id.time_ms;
+    } else if (frame.id.mode == "lost_in_space") {
+      ++fell_back;
+      fell_back_ms += frame.id.time_ms;
+    }
+  }
+  if (tracked + fell_back == 0) return;
+  appendf(text, "tracking: %d frames identified near the frame before them (%.1f ms each on average), %d searched lost in space "
+                "(a stale hint: %.1f ms each)\n",
+          tracked, tracked > 0 ? tracked_ms / tracked : 0.0, fell_back, fell_back > 0 ? fell_back_ms / fell_back : 0.0);
+}
+
 void appendIdentification(std::string& text, const RunResult& run) {
   const RunSummary& summary = run.summary;
   if (summary.detection) {
@@ -81,6 +101,7 @@ void appendIdentification(std::string& text, const RunResult& run) {
     appendf(text, "identification: %d/%d frames solved\n", summary.frames_identified, summary.frames);
     appendSolvedFrames(text, run);
   }
+  appendTracking(text, run);
   // Every frame that was not identified, by name and reason (summary.json keeps them all).
   constexpr std::size_t kListed = 20;
   const auto& missed = summary.not_identified;

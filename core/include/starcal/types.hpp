@@ -119,6 +119,11 @@ struct Identification {
   // The time and place whose observed sky the frame was identified against (sky.hpp); unset: the
   // catalog places, and the frame's angles include the atmosphere's.
   std::optional<Observation> sky;
+  // How a frame given an attitude hint was identified: "tracking" (the hint confirmed) or
+  // "lost_in_space" (the hint was stale: the search started from nothing), with why in
+  // mode_note; empty when no hint was given.
+  std::string mode;
+  std::string mode_note;
   std::vector<StarMatch> matches;
 };
 

@@ -215,6 +215,28 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
 Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
                              const FieldDatabases& databases, const IdentifyOptions& options);
 
+// Tracking: where a frame is expected to look (the frame before it, or a rate-propagated
+// attitude) and how far off that may be (degrees, the rotation between the two attitudes).
+struct AttitudeHint {
+  Attitude attitude;
+  double uncertainty_deg = 1.0;
+  // The camera the frame before was identified with (its camera_estimate): with it, a hypothesis
+  // refits the attitude alone; without, the camera too, as lost in space does.
+  std::optional<CameraModel> camera = std::nullopt;
+};
+inline constexpr double kLargestHintUncertaintyDeg = 30.0;
+// A hint is confirmed by this many matched stars at least (lost in space needs min_matches).
+inline constexpr int kFewestTrackedMatches = 3;
+
+// Identifies the spots where `hint` says the frame looks: the catalog stars the hinted attitude
+// puts on the detector matched to the brightest spots directly (a spot pair and a star pair of
+// one angle, within the focal tolerance, give an attitude; one further than the uncertainty from
+// the hint is no hypothesis), each hypothesis verified as lost in space verifies it, with the
+// same chance probability. Solved, mode "tracking"; else not solved, with the reason: the caller
+// falls back to lost in space.
+Identification identifyTracking(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
+                                const AttitudeHint& hint, const IdentifyOptions& options);
+
 // Attitude from matched directions (Wahba's problem, SVD): camera = R * inertial.
 Eigen::Matrix3d solveWahba(const std::vector<Eigen::Vector3d>& camera_vectors,
                            const std::vector<Eigen::Vector3d>& inertial_vectors,

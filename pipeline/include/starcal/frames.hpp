@@ -110,8 +110,13 @@ struct FrameStages {
   SkyConditions sky;
   std::optional<std::string> time_utc;
   std::shared_ptr<const ObservedCatalogs> observed = std::make_shared<const ObservedCatalogs>();
+  // Tracking: where every frame is expected to look (a sequence sets it frame by frame from the
+  // last solution): tried first, and lost in space when it is stale (Identification::mode).
+  std::optional<AttitudeHint> hint;
   // The frame's time and place, when its sky can be computed.
   std::optional<Observation> observationOf(const SpotList& spots) const;
+  // identifyStars against `sky_catalog` (the frame's epoch and sky), through the hint if any.
+  Identification identifyWithHint(const SpotList& spots, const StarCatalog& sky_catalog) const;
   // The epoch (Julian year) the frame's catalog is moved to: --epoch, --time, the frame's date.
   std::optional<double> epochOf(const SpotList& spots) const;
   // A rendered frame: the catalog as before, or, given a time (--time) and a place, the observed
@@ -131,6 +136,24 @@ struct FrameStages {
   };
   Solution solve(const LoadedImage& image) const;
 };
+
+// The hints of a sequence of frames (run --track), taken in order: each frame hinted by the
+// solution before it, moved on by the rotation between the two before it when both were solved
+// (a constant rate); none until a frame is solved.
+class TrackedSequence {
+ public:
+  explicit TrackedSequence(double uncertainty_deg) : uncertainty_deg_(uncertainty_deg) {}
+  std::optional<AttitudeHint> next() const;
+  void record(const Identification& id);  // each frame's, in order
+
+ private:
+  double uncertainty_deg_;
+  std::optional<Eigen::Matrix3d> last_, before_last_;  // camera from inertial
+  std::optional<CameraModel> camera_;                  // the last solution's camera estimate
+};
+// The hint uncertainty a sequence gives its frames unless told (--hint-deg): 100 ms frames of a
+// camera turning at 10 deg/s, or a rate that changed by a few deg/s.
+inline constexpr double kSequenceHintDeg = 2.0;
 
 // A rendered frame's counts as detection takes them: like a 16-bit file's, without its type's
 // noise floor (rendered noise is known to be above a count).

@@ -40,6 +40,7 @@ struct IdentifyJob {
   std::string cache_dir;
   std::optional<double> epoch_year;  // --epoch: every frame's; unset: each frame's own date
   SkyOptions sky;                    // the frames' place (and --time): their observed sky
+  std::optional<AttitudeHint> hint;  // --attitude-hint: tracking first
 };
 struct IdentifiedFiles {
   BatchOutcome batch;

@@ -72,6 +72,7 @@ struct IdentifyRequest {
   double focal_tolerance = kDefaultFocalTolerance;  // relative
   std::optional<double> epoch_year;
   SkyOptions sky;  // each frame with a time is identified against its observed sky
+  std::optional<AttitudeHint> hint;  // --attitude-hint, --hint-deg: tracking first, for every file
   void validate() const;
 };
 IdentifiedFiles identifyRequested(const IdentifyRequest& request, const Sensor& sensor, const BatchHooks& hooks = {});

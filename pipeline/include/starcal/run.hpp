@@ -62,6 +62,10 @@ struct RunOptions {
   // The frames' time and place (--time, --site, ...): rendered, a ground test of the observed
   // sky; either way identified and calibrated against it.
   SkyOptions sky;
+  // --track: the frames are a sequence, taken in order on one thread, each hinted by the
+  // solution before it (TrackedSequence) within hint_deg; lost in space when the hint is stale.
+  bool track = false;
+  double hint_deg = kSequenceHintDeg;
   std::string cache_dir;          // pattern databases ("" for none)
   bool resume = false;
   bool force = false;  // empty a non-empty `out` that holds another run's (or no run's) outputs first

@@ -22,6 +22,7 @@ struct RunRecord {
   std::optional<double> epoch_year;
   // The frames' time and place as given (toJson(SkyOptions)); absent when none was.
   std::optional<nlohmann::json> sky;
+  std::optional<double> track_hint_deg;  // --track, with its hint uncertainty
   // A rendered run: its frames, seed, fixed pointing (none: random attitudes) and saved images.
   int frames = 0;
   std::uint64_t seed = 0;
