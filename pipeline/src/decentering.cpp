@@ -55,8 +55,6 @@ DecenteringRow rowOf(const DecenteringFit& fit, const FitsOverSeeds& fits) {
   return row;
 }
 
-nlohmann::json toJson(const OverSeeds& s) { return {{"seeds", s.seeds}, {"mean", s.mean}, {"spread", s.spread}}; }
-
 }  // namespace
 
 Sensor decentredSensor(const Sensor& sensor) {

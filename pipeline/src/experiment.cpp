@@ -22,6 +22,10 @@ std::vector<CalibrationFrame> simulateCalibrationFrames(const FrameStages& stage
   return calibrationFrames(ids, stages.catalog);
 }
 
+nlohmann::json toJson(const OverSeeds& over_seeds) {
+  return {{"seeds", over_seeds.seeds}, {"mean", over_seeds.mean}, {"spread", over_seeds.spread}};
+}
+
 // The spread over seeds, everywhere: the sample standard deviation (n - 1; with 20 seeds the
 // plain one reads 2.5 % low). 0 for fewer than two values.
 double sampleStandardDeviation(const std::vector<double>& values) {
@@ -383,8 +387,6 @@ std::string magnitudeText(double magnitude) {
   std::snprintf(text, sizeof text, "%.1f", magnitude);
   return text;
 }
-
-nlohmann::json toJson(const OverSeeds& s) { return {{"seeds", s.seeds}, {"mean", s.mean}, {"spread", s.spread}}; }
 
 nlohmann::json toJson(const PerFrameAverage& a) {
   return {{"frames", a.frames},

@@ -51,8 +51,6 @@ GroundTestFit fitOf(const FitsOverSeeds& fits) {
   return fit;
 }
 
-nlohmann::json toJson(const OverSeeds& s) { return {{"seeds", s.seeds}, {"mean", s.mean}, {"spread", s.spread}}; }
-
 nlohmann::json toJson(const GroundTestFit& fit) {
   return {{"determined_seeds", fit.determined_seeds}, {"reason", fit.reason},
           {"f_error_um", toJson(fit.f_error_um)},     {"f_standard_error_um", fit.f_standard_error_um},

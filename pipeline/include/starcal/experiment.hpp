@@ -100,6 +100,7 @@ struct OverSeeds {
   double mean = 0.0, spread = 0.0;
 };
 OverSeeds overSeeds(const std::vector<double>& values);
+nlohmann::json toJson(const OverSeeds& over_seeds);  // {"seeds", "mean", "spread"}, in every table.json
 // The spread over seeds, everywhere: the sample standard deviation (n - 1). 0 for fewer than two.
 double sampleStandardDeviation(const std::vector<double>& values);
 
