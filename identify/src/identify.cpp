@@ -162,6 +162,17 @@ std::vector<int> patternSpots(const SpotList& spots, const CameraModel& nominal,
   return chosen;
 }
 
+void recordFrame(Identification& id, const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
+                 std::chrono::steady_clock::time_point start) {
+  id.image = spots.image;
+  id.nominal_camera = nominal;
+  id.star_catalog = catalog.description();
+  id.epoch_year = catalog.epochYear();
+  id.width_px = spots.width_px;
+  id.height_px = spots.height_px;
+  id.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
 void recordSolution(Identification& id, const Verified& verified, const Frame& frame) {
   const CameraModel& camera = verified.model.camera;
   id.solved = true;
@@ -190,6 +201,7 @@ void recordSolution(Identification& id, const Verified& verified, const Frame& f
 namespace {
 
 using verification::patternSpots;
+using verification::recordFrame;
 using verification::recordSolution;
 
 // Why a frame was not identified, as a kind: some reasons hold for every pattern database.
@@ -383,13 +395,7 @@ Attempt identifyWith(const SpotList& spots, const CameraModel& nominal, const St
   Attempt attempt = refusedUpFront(spots, static_cast<int>(pattern_spots.size()), frame, database)
                         .value_or(Attempt{});
   if (attempt.id.reason.empty()) attempt = searchPatterns(pattern_spots, frame, database);
-  attempt.id.image = spots.image;
-  attempt.id.nominal_camera = nominal;
-  attempt.id.star_catalog = catalog.description();
-  attempt.id.epoch_year = catalog.epochYear();
-  attempt.id.width_px = spots.width_px;
-  attempt.id.height_px = spots.height_px;
-  attempt.id.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time).count();
+  recordFrame(attempt.id, spots, nominal, catalog, start_time);
   attempt.id.failure = attempt.failure;
   return attempt;
 }

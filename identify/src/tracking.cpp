@@ -142,10 +142,10 @@ Identification identifyTracking(const SpotList& spots, const CameraModel& nomina
   // nearest-spot queries a tracked frame makes.
   const SpotGrid grid(spots, 64);
   const Frame frame{spots, grid, catalog, nominal, options};
-  TrackingSearch search{frame, hint, verification::patternSpots(spots, nominal, options),
-                        hintedStars(catalog, hint.camera.value_or(nominal), hint, options.verify_magnitude), {}, 0};
-  if (search.spots.size() > static_cast<std::size_t>(kTrackedSpots)) search.spots.resize(kTrackedSpots);
   const CameraModel& believed = hint.camera ? *hint.camera : nominal;
+  TrackingSearch search{frame, hint, verification::patternSpots(spots, nominal, options),
+                        hintedStars(catalog, believed, hint, options.verify_magnitude), {}, 0};
+  if (search.spots.size() > static_cast<std::size_t>(kTrackedSpots)) search.spots.resize(kTrackedSpots);
   for (int index : search.spots) {
     const Spot& spot = spots.spots[index];
     search.bearings.push_back(bearingFromPixel(believed, {spot.x_px, spot.y_px}));
@@ -160,13 +160,7 @@ Identification identifyTracking(const SpotList& spots, const CameraModel& nomina
                 std::to_string(search.spots.size()) + " brightest spots (" + std::to_string(search.hypotheses) + " hypotheses)";
     id.failure = IdentifyFailure::kNoPatternMatched;
   }
-  id.image = spots.image;
-  id.nominal_camera = nominal;
-  id.star_catalog = catalog.description();
-  id.epoch_year = catalog.epochYear();
-  id.width_px = spots.width_px;
-  id.height_px = spots.height_px;
-  id.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_time).count();
+  verification::recordFrame(id, spots, nominal, catalog, start_time);
   return id;
 }
 

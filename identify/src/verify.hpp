@@ -4,6 +4,7 @@
 // proposes hypotheses (identify.cpp), as astrometry.net keeps verify.c apart from solver.c.
 // Internal to the identify library.
 #include <Eigen/Core>
+#include <chrono>
 #include <cmath>
 #include <vector>
 
@@ -108,6 +109,10 @@ Verified verifyTracked(Model model, const Frame& frame);
 
 // The spots patterns are formed from (and tracking pairs): the brightest point-like ones.
 std::vector<int> patternSpots(const SpotList& spots, const CameraModel& nominal, const IdentifyOptions& options);
+// What every identification of a frame records whatever its outcome: the image, its size, the
+// camera and catalog (with its epoch) it was identified with, and the time since `start`.
+void recordFrame(Identification& id, const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
+                 std::chrono::steady_clock::time_point start);
 // An accepted hypothesis into the identification: attitude, camera, matches and their statistics.
 void recordSolution(Identification& id, const Verified& verified, const Frame& frame);
 

@@ -9,13 +9,14 @@ std::string CalibrationOutcome::name() const {
 }
 
 std::vector<CalibrationOutcome> calibrateTable2Fits(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
-                                                    std::optional<DistortionModel> lens) {
+                                                    std::optional<DistortionModel> lens, SkyModel sky_model) {
   std::vector<CalibrationOutcome> outcomes;
   for (const CalibrationFit& fit : kTable2Fits) {
     CalibrationOutcome& outcome = outcomes.emplace_back(CalibrationOutcome{fit, std::nullopt, ""});
     CalibrationOptions options;
     options.model = fit.model;
     options.selection = fit.selection;
+    options.sky_model = sky_model;
     if (fit.model == CalibrationModel::kJoint) options.distortion_model = lens;
     try {
       // The joint model fits what the data determine (a narrow field may hold the principal point).

@@ -85,15 +85,20 @@ const StarCatalog& CatalogAtEpochs::at(double year) const {
 
 std::shared_ptr<const StarCatalog> ObservedCatalogs::at(const StarCatalog& at_epoch, const Observation& observation) const {
   const std::string key = toJson(observation).dump() + "@" + std::to_string(at_epoch.epochYear());
+  const auto kept = [&]() -> std::shared_ptr<const StarCatalog> {
+    for (const auto& [kept_key, catalog] : kept_) {
+      if (kept_key == key) return catalog;
+    }
+    return nullptr;
+  };
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    for (const auto& [kept_key, kept] : kept_) {
-      if (kept_key == key) return kept;
-    }
+    if (auto found = kept()) return found;
   }
   // Made outside the lock: other frames' catalogs are not held up by this one.
   auto made = std::make_shared<const StarCatalog>(observedCatalog(at_epoch, ObservedSky(observation)));
   std::lock_guard<std::mutex> lock(mutex_);
+  if (auto found = kept()) return found;  // another frame of this time made it meanwhile
   if (kept_.size() == kKept) kept_.erase(kept_.begin());
   kept_.emplace_back(key, made);
   return made;

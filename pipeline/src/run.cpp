@@ -359,10 +359,7 @@ void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch,
     // is made on all its frames, by merge --refit.
     const std::optional<DistortionModel> lens =
         options.shard.count > 1 ? std::optional(result.sensor.nominal.distortion_model) : std::nullopt;
-    summary.calibrations = calibrateTable2Fits(result.calibration_frames, result.sensor.nominal, lens);
-    for (auto& outcome : summary.calibrations) {
-      if (outcome.result) outcome.result->sky = skyOfFrames(result.calibration_frames, options.sky.sky_model);
-    }
+    summary.calibrations = calibrateTable2Fits(result.calibration_frames, result.sensor.nominal, lens, options.sky.sky_model);
   }
   writeCalibratedWcs(result, options);
   const double calibrate_ms = msSince(calibrate_start);

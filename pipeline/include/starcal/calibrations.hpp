@@ -30,9 +30,11 @@ struct CalibrationOutcome {
 };
 
 // Every fit of kTable2Fits on the same frames; the joint one through
-// calibrateWhatTheDataDetermine, in the model `lens` names (empty: the data's choice).
+// calibrateWhatTheDataDetermine, in the model `lens` names (empty: the data's choice); each
+// result says which places (`sky_model`) its frames were built from.
 std::vector<CalibrationOutcome> calibrateTable2Fits(const std::vector<CalibrationFrame>& frames, const CameraModel& nominal,
-                                                    std::optional<DistortionModel> lens = std::nullopt);
+                                                    std::optional<DistortionModel> lens = std::nullopt,
+                                                    SkyModel sky_model = SkyModel::kObserved);
 
 // The outcome's JSON (its result's, with "recommended"; "determined": false and the reason when
 // not determined), with "error_vs_truth" when the true camera is known.
