@@ -84,16 +84,45 @@ void SkyFlags::add(CLI::App& app, SkyOptions& sky, bool rendering) {
   }
 }
 
+namespace {
+
+// "X,Y,Z" as three numbers; UsageError naming the option otherwise.
+Eigen::Vector3d vectorFromText(const std::string& text, const std::string& option, const std::string& form) {
+  Eigen::Vector3d v;
+  char extra = 0;
+  if (std::sscanf(text.c_str(), "%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &extra) != 3) {
+    throw UsageError(option + ": \"" + text + "\" is not " + form);
+  }
+  return v;
+}
+
+}  // namespace
+
 void SkyFlags::apply(SkyOptions& sky) const {
   if (!site.empty()) sky.where.site = siteFromString(site);
-  if (!velocity.empty()) {
-    Eigen::Vector3d v;
-    char extra = 0;
-    if (std::sscanf(velocity.c_str(), "%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &extra) != 3) {
-      throw UsageError("--velocity-kms: \"" + velocity + "\" is not VX,VY,VZ (km/s)");
-    }
-    sky.where.velocity_kms = v;
+  if (!velocity.empty()) sky.where.velocity_kms = vectorFromText(velocity, "--velocity-kms", "VX,VY,VZ (km/s)");
+}
+
+void RenderedFlags::add(CLI::App& app, RenderedConditions& conditions, bool sequences) {
+  app.add_option("--rate-deg-s", rate, "The camera turns at WX,WY,WZ deg/s about its x, y, z axes (default: the sensor's "
+                                       "angular_rate_deg_per_s): its stars are smeared along their tracks");
+  app.add_option("--exposure-ms", exposure_ms, "Exposure time (default: the sensor's)");
+  if (sequences) {
+    app.add_option("--interval-ms", interval_ms, "The frames are a sequence, one every this many ms, the camera turning at "
+                                                 "--rate-deg-s between them");
   }
+  app.add_option("--hot-pixels", hot_pixels, "This many hot pixels (the sensor's fixed pattern; default: its hot_pixel_fraction)");
+  app.add_option("--cosmic-rays", conditions.clutter.cosmic_rays, "Radiation hits per frame: sharp tracks of 1-20 px at any angle")
+      ->capture_default_str();
+  app.add_option("--stray-light", conditions.clutter.stray_light_fraction,
+                 "Stray light: a smooth gradient across each frame up to this fraction of full scale")->capture_default_str();
+}
+
+void RenderedFlags::apply(RenderedConditions& conditions) const {
+  if (!rate.empty()) conditions.motion.rate_deg_per_s = vectorFromText(rate, "--rate-deg-s", "WX,WY,WZ (deg/s)");
+  if (exposure_ms) conditions.motion.exposure_s = *exposure_ms / 1000.0;
+  if (interval_ms) conditions.motion.interval_s = *interval_ms / 1000.0;
+  conditions.clutter.hot_pixels = hot_pixels;
 }
 
 void addSkyModelOption(CLI::App& app, std::string& model) {

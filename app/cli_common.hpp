@@ -51,6 +51,17 @@ struct SkyFlags {
   void add(CLI::App& app, SkyOptions& sky, bool rendering);
   void apply(SkyOptions& sky) const;
 };
+// --rate-deg-s WX,WY,WZ and --exposure-ms (with --interval-ms where frames make a sequence), and
+// --hot-pixels N, --cosmic-rays N, --stray-light F: how rendered frames are taken. apply()
+// translates them once the command line is parsed (ms to s, the texts to numbers).
+struct RenderedFlags {
+  std::string rate;
+  std::optional<double> exposure_ms, interval_ms;
+  std::optional<int> hot_pixels;
+  void add(CLI::App& app, RenderedConditions& conditions, bool sequences);
+  void apply(RenderedConditions& conditions) const;
+};
+
 // --sky-model observed|catalog onto `model` (a command that calibrates).
 void addSkyModelOption(CLI::App& app, std::string& model);
 

@@ -35,6 +35,7 @@ std::optional<int> interruptedBatch(const char* command, const BatchOutcome& bat
 struct RenderCommand {
   RenderRequest request;
   SkyFlags sky;
+  RenderedFlags rendered;
   std::string pointing;
   bool no_hot_pixels = false, quiet = false;
   CLI::App* app = nullptr;
@@ -51,12 +52,14 @@ struct RenderCommand {
     app->add_option("--format", request.format, "Image format")->check(CLI::IsMember(std::vector<std::string>(std::begin(kRenderFormats), std::end(kRenderFormats))))->capture_default_str();
     app->add_flag("--no-hot-pixels", no_hot_pixels, "Leave out the sensor's hot pixels");
     sky.add(*app, request.sky, true);
+    rendered.add(*app, request.conditions, true);
     app->add_flag("--quiet", quiet, "No progress output");
   }
 
   int run() {
     if (!pointing.empty()) request.pointing = pointingFromText(pointing, "--pointing");
     sky.apply(request.sky);
+    rendered.apply(request.conditions);
     request.hot_pixels = !no_hot_pixels;
     request.validate();
     const int total = framesRequested(request);
@@ -184,6 +187,7 @@ struct CalibrateCommand {
 
 struct EvalDetectCommand {
   EvalDetectRequest request;
+  RenderedFlags rendered;
   bool no_hot_pixels = false;
   CLI::App* app = nullptr;
 
@@ -196,10 +200,12 @@ struct EvalDetectCommand {
     addMethodOption(*app, request.method);
     app->add_option("--out", request.out, "Write the report as JSON to this file");
     app->add_flag("--no-hot-pixels", no_hot_pixels, "Render without hot pixels");
+    rendered.add(*app, request.conditions, false);
   }
 
   int run() {
     request.hot_pixels = !no_hot_pixels;
+    rendered.apply(request.conditions);
     const DetectionCampaign campaign = evalDetectRequested(request);
     std::printf("%s", toText(campaign.evaluation).c_str());
     std::printf("detect time per frame (two frames at a time on 2 cores): median %.3f ms\n", campaign.detect_ms_median);
@@ -210,6 +216,7 @@ struct EvalDetectCommand {
 
 struct EvalIdentifyCommand {
   EvalIdentifyRequest request;
+  RenderedFlags rendered;
   double focal_error_percent = 100.0 * request.focal_error;
   CLI::App* app = nullptr;
 
@@ -225,14 +232,22 @@ struct EvalIdentifyCommand {
     app->add_option("--false-spots", perturbation.false_spots, "Add this many false spots per frame")->check(CLI::Range(0, kMostFalseSpots));
     app->add_option("--drop-fraction", perturbation.drop_fraction, "Remove this fraction of the spots per frame")->check(CLI::Range(0.0, kLargestDropFraction));
     app->add_flag("--mirror", perturbation.mirror, "Mirror every frame left-right (each is identified as a mirror image, parity -1)");
+    rendered.add(*app, request.conditions, true);
+    app->add_option("--sequence-frames", request.sequence_frames, "--interval-ms: frames of each sequence, each from a random attitude")
+        ->check(CLI::Range(1, kMostSequenceFrames))->capture_default_str();
+    auto* track = app->add_flag("--track", request.track, "Identify each frame of a sequence near the solution before it "
+                                                          "(tracking), lost in space when that fails");
+    app->add_option("--hint-deg", request.hint_deg, "--track: how far a frame may be from the hint (deg)")->needs(track)->capture_default_str();
     app->add_option("--out", request.out, "Write the report as JSON to this file");
   }
 
   int run() {
     request.focal_error = focal_error_percent / 100.0;
+    rendered.apply(request.conditions);
     const IdentificationCampaign campaign = evalIdentifyRequested(request);
     std::printf("pattern database: %zu patterns, %.1f MB, built in %.0f ms\n", campaign.database_patterns,
                 campaign.database_megabytes, campaign.database_build_ms);
+    std::printf("%s", conditionsText(campaign).c_str());
     std::printf("%s", toText(campaign.evaluation).c_str());
     if (!request.out.empty()) writeJsonFile(request.out, toJson(campaign));
     return 0;

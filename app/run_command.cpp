@@ -33,6 +33,7 @@ void RunCommand::add(CLI::App& parent) {
       ->check(CLI::Range(100.0 * kNarrowestFocalTolerance, 100.0 * kWidestFocalTolerance))->capture_default_str();
   app->add_option("--epoch", options.epoch_year, kEpochHelp)->check(CLI::Range(kEarliestEpochYear, kLatestEpochYear));
   sky.add(*app, options.sky, true);
+  rendered.add(*app, options.conditions, true);
   addSkyModelOption(*app, sky_model);
   auto* track = app->add_flag("--track", options.track, "The frames are a sequence: each is identified near the solution before it "
                                                         "(tracking), lost in space when that fails; one thread, in name order");
@@ -51,6 +52,7 @@ int RunCommand::run() {
   if (!save_frames.empty()) options.save_frames = saveFramesFromString(save_frames);
   if (!shard.empty()) options.shard = shardFromString(shard);
   sky.apply(options.sky);
+  rendered.apply(options.conditions);
   options.sky.sky_model = skyModelFromString(sky_model);
   options.focal_tolerance = focal_tolerance_percent / 100.0;
   if (options.simulate()) return runOne(options, {});

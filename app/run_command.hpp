@@ -16,6 +16,7 @@ struct RunCommand {
   double focal_tolerance_percent = 100.0 * kDefaultFocalTolerance;
   std::string pointing, save_frames, shard, sky_model = toString(options.sky.sky_model);
   SkyFlags sky;
+  RenderedFlags rendered;
   bool quiet = false;
   CLI::App* app = nullptr;
 

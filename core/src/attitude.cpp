@@ -105,6 +105,13 @@ double boresightSeparationDeg(const Attitude& a, const Attitude& b) {
   return std::atan2(u.cross(v).norm(), u.dot(v)) * kRadToDeg;
 }
 
+Attitude attitudeTurned(const Attitude& start, const Eigen::Vector3d& rate_deg_per_s, double seconds) {
+  const Eigen::Vector3d turn = -rate_deg_per_s * kDegToRad * seconds;
+  if (turn.norm() == 0.0) return start;
+  const Eigen::Matrix3d step = Eigen::AngleAxisd(turn.norm(), turn.normalized()).toRotationMatrix();
+  return attitudeFromCameraFromInertial(step * cameraFromInertial(start));
+}
+
 double rollDifferenceDeg(const Attitude& a, const Attitude& b) {
   double d = std::fmod(a.roll_deg - b.roll_deg, 360.0);
   if (d > 180.0) d -= 360.0;

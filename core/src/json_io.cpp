@@ -293,6 +293,14 @@ Json toJson(const FrameTruth& t) {
           {"bias_adu", t.bias_adu},
           {"stars", stars}};
   if (t.sky) truth["sky"] = toJson(*t.sky);
+  if (t.motion) {
+    const Eigen::Vector3d& w = t.motion->rate_deg_per_s;
+    truth["motion"] = {{"rate_deg_per_s", {w.x(), w.y(), w.z()}}, {"exposure_s", t.motion->exposure_s}, {"time_s", t.motion->time_s}};
+  }
+  if (t.clutter) {
+    Json& clutter = truth["clutter"] = {{"cosmic_rays", t.clutter->cosmic_rays}, {"stray_light_fraction", t.clutter->stray_light_fraction}};
+    if (t.clutter->hot_pixels) clutter["hot_pixels"] = *t.clutter->hot_pixels;
+  }
   return truth;
 }
 
@@ -313,6 +321,23 @@ FrameTruth truthFromJson(const Json& json, const std::string& file) {
   t.gain_e_per_adu = top.number("gain_e_per_adu");
   t.bias_adu = top.number("bias_adu", 0.0);
   if (top.has("sky")) t.sky = observationFromJson(top.object("sky"));
+  if (top.has("motion")) {
+    const FieldReader m = top.object("motion");
+    const Json& rate = m.array("rate_deg_per_s");
+    if (rate.size() != 3 || !rate[0].is_number() || !rate[1].is_number() || !rate[2].is_number()) {
+      m.fail("rate_deg_per_s", "must be an array of 3 numbers");
+    }
+    t.motion = FrameMotion{{rate[0].get<double>(), rate[1].get<double>(), rate[2].get<double>()},
+                           m.number("exposure_s"), m.number("time_s", 0.0)};
+  }
+  if (top.has("clutter")) {
+    const FieldReader c = top.object("clutter");
+    Clutter clutter;
+    if (c.has("hot_pixels")) clutter.hot_pixels = c.integer("hot_pixels");
+    clutter.cosmic_rays = c.integer("cosmic_rays", 0);
+    clutter.stray_light_fraction = c.number("stray_light_fraction", 0.0);
+    t.clutter = clutter;
+  }
   const Json& stars = top.array("stars");
   for (std::size_t i = 0; i < stars.size(); ++i) {
     const FieldReader f = top.element(stars[i], "stars", i);
@@ -350,6 +375,11 @@ Json toJson(const SpotList& list) {
                      {"saturated", s.saturated},
                      {"blended", s.blended},
                      {"cluttered", s.cluttered}});
+    if (s.length_px > 0.0) {
+      spots.back()["length_px"] = s.length_px;
+      spots.back()["angle_deg"] = s.angle_deg;
+      spots.back()["elongation"] = s.elongation;
+    }
   }
   Json out = {{"image", list.image},         {"width_px", list.width_px},
               {"height_px", list.height_px}, {"method", list.method},
@@ -361,6 +391,9 @@ Json toJson(const SpotList& list) {
   }
   if (!list.time_utc.empty()) out["time_utc"] = list.time_utc;
   if (!list.note.empty()) out["note"] = list.note;
+  if (list.rejected_spikes > 0 || list.rejected_tracks > 0) {
+    out["rejected"] = {{"spikes", list.rejected_spikes}, {"tracks", list.rejected_tracks}};
+  }
   return out;
 }
 
@@ -377,6 +410,11 @@ SpotList spotListFromJson(const Json& json, const std::string& file) {
   list.background_adu = top.number("background_adu", 0.0);
   list.noise_adu = top.number("noise_adu", 0.0);
   list.note = top.text("note", "");
+  if (top.has("rejected")) {
+    const FieldReader rejected = top.object("rejected");
+    list.rejected_spikes = rejected.integer("spikes", 0);
+    list.rejected_tracks = rejected.integer("tracks", 0);
+  }
   if (top.has("epoch_year")) {
     list.epoch_year = top.number("epoch_year");
     if (*list.epoch_year < 1000.0 || *list.epoch_year > 3000.0) top.fail("epoch_year", "must be a year from 1000 to 3000");
@@ -407,6 +445,9 @@ SpotList spotListFromJson(const Json& json, const std::string& file) {
     s.saturated = f.boolean("saturated", false);
     s.blended = f.boolean("blended", false);
     s.cluttered = f.boolean("cluttered", false);
+    s.length_px = f.number("length_px", 0.0);
+    s.angle_deg = f.number("angle_deg", 0.0);
+    s.elongation = f.number("elongation", 1.0);
     list.spots.push_back(s);
   }
   return list;

@@ -1,4 +1,7 @@
 #include <cstdlib>
+#include <cstdio>
+#include <memory>
+#include <optional>
 #include <algorithm>
 #include <cmath>
 #ifdef __SSE2__
@@ -6,14 +9,17 @@
 #include <xmmintrin.h>
 #endif
 
+#include "candidates.hpp"
 #include "centroid.hpp"
 #include "regions.hpp"
 #include "starcal/detect.hpp"
+#include "streaks.hpp"
 #include "starcal/error.hpp"
 
 namespace starcal {
 namespace {
 
+using regions::Candidate;
 using regions::Region;
 using regions::TileLookup;
 using regions::VisitedPixels;
@@ -21,6 +27,12 @@ using regions::growRegion;
 using regions::isSpike;
 using regions::separateMaxima;
 using regions::spikesIn;
+using regions::edgesTouched;
+using regions::isBright;
+using regions::kFreeStreakSigma;
+using regions::rejectSharpTracks;
+using regions::shapeOfRegion;
+using regions::streakOfFrame;
 
 
 // Per-pixel detection limits for one row of tiles, in the pixel type: a pixel is a candidate
@@ -268,6 +280,19 @@ std::vector<detail::CentroidResult> fitBlendTogether(const PixelImage<Pixel>& im
   return {detail::gaussianFit(input)};
 }
 
+// A spot at (x, y) of `flux`, its peak the pixel there over the background.
+template <class Pixel>
+Spot spotAt(const PixelImage<Pixel>& image, double x, double y, double flux, double level) {
+  Spot spot;
+  spot.x_px = x;
+  spot.y_px = y;
+  spot.flux = flux;
+  const int px = std::clamp(static_cast<int>(std::lround(x)), 0, image.width - 1);
+  const int py = std::clamp(static_cast<int>(std::lround(y)), 0, image.height - 1);
+  spot.peak = static_cast<double>(image.at(px, py)) - level;
+  return spot;
+}
+
 // Centroids the separate maxima of one region. With the Gaussian fit, blended maxima are
 // fitted together; the other estimators measure each in its own window with its neighbours'
 // light (from an earlier pass) taken out, three passes, so a faint star beside a bright one is
@@ -287,13 +312,7 @@ void measureRegion(const PixelImage<Pixel>& image, const Region& region, const s
   const double aperture_px = 4.0 * kPi * options.psf_sigma_px * options.psf_sigma_px;
   for (const detail::CentroidResult& c : results) {
     if (!c.ok) continue;
-    Spot spot;
-    spot.x_px = c.x;
-    spot.y_px = c.y;
-    spot.flux = c.flux;
-    const int px = std::clamp(static_cast<int>(std::lround(c.x)), 0, image.width - 1);
-    const int py = std::clamp(static_cast<int>(std::lround(c.y)), 0, image.height - 1);
-    spot.peak = static_cast<double>(image.at(px, py)) - level;
+    Spot spot = spotAt(image, c.x, c.y, c.flux, level);
     spot.npix = static_cast<int>(region.pixels.size());
     spot.saturated = region.saturated;
     spot.blended = maxima.size() > 1;
@@ -360,6 +379,42 @@ Image smoothedByPsf(const PixelImage<Pixel>& image, double psf_sigma_px) {
   return out;
 }
 
+// One region of a frame of streaks as one streak (false: two streaks run together, or the fit
+// failed; the region is then measured as round spots).
+template <class Pixel>
+bool measureStreak(const PixelImage<Pixel>& image, const Candidate& c, const detail::Streak& streak,
+                   const DetectOptions& options, SpotList& list) {
+  const double sigma = options.psf_sigma_px;
+  const double expected_major = std::sqrt(sigma * sigma + (1.0 + streak.length_px * streak.length_px) / 12.0);
+  if (c.shape.measured && c.shape.major_px > 1.6 * expected_major) return false;
+  const double x = c.shape.measured ? c.shape.x : c.region.peak_index % image.width;
+  const double y = c.shape.measured ? c.shape.y : c.region.peak_index / image.width;
+  const int half_x = std::min(15, static_cast<int>(std::ceil(std::abs(std::cos(streak.angle_rad)) * 0.75 * streak.length_px + 3.0 * sigma)));
+  const int half_y = std::min(15, static_cast<int>(std::ceil(std::abs(std::sin(streak.angle_rad)) * 0.75 * streak.length_px + 3.0 * sigma)));
+  detail::Window w;
+  w.x0 = std::max(0, static_cast<int>(std::lround(x)) - half_x);
+  w.y0 = std::max(0, static_cast<int>(std::lround(y)) - half_y);
+  w.width = std::min(image.width, static_cast<int>(std::lround(x)) + half_x + 1) - w.x0;
+  w.height = std::min(image.height, static_cast<int>(std::lround(y)) + half_y + 1) - w.y0;
+  std::vector<float> buffer;
+  auto data = std::make_unique<detail::WindowData>();
+  if (!detail::prepare(windowInput(image, w, c.level, c.noise, options, buffer), *data)) return false;
+  const detail::StreakFit fit = detail::fitStreak(*data, sigma, x, y, streak, isBright(c, kFreeStreakSigma));
+  if (!fit.ok) return false;
+  Spot spot = spotAt(image, fit.x, fit.y, fit.flux, c.level);
+  spot.npix = static_cast<int>(c.region.pixels.size());
+  spot.cluttered = c.cluttered;
+  spot.length_px = std::max(fit.length_px, 1e-3);
+  spot.angle_deg = fit.angle_rad * 180.0 / kPi;
+  spot.elongation = std::sqrt(sigma * sigma + fit.length_px * fit.length_px / 12.0) / sigma;
+  // The aperture a streak's light is summed over: the PSF's, drawn out along the segment.
+  const double aperture_px = 4.0 * kPi * sigma * sigma + 4.0 * sigma * fit.length_px;
+  const double shot = options.gain_e_per_adu > 0 ? fit.flux / options.gain_e_per_adu : 0.0;
+  spot.snr = fit.flux / std::sqrt(shot + aperture_px * c.noise * c.noise);
+  list.spots.push_back(spot);
+  return true;
+}
+
 template <class Pixel>
 SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& options, bool smoothed = false);
 
@@ -393,6 +448,7 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
   const TileLookup tiles(image.width, image.height, tile, background.tiles_x);
   VisitedPixels visited(image.pixels.size());
   std::vector<int> stack;
+  std::vector<Candidate> candidates;
   std::vector<Pixel> limits(static_cast<std::size_t>(image.width));
   const Pixel* last = &image.pixels.back();
   for (int y = 0; y < image.height; ++y) {
@@ -405,7 +461,11 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
         if (visited.test(seed)) continue;
         const Region region = growRegion(image, seed, thresholds.grow, tiles, options.saturation_adu,
                                          options.max_area_px, visited, stack);
-        if (region.too_large || static_cast<int>(region.pixels.size()) < options.min_area_px) continue;
+        if (region.too_large) continue;
+        if (static_cast<int>(region.pixels.size()) < options.min_area_px) {
+          ++list.rejected_spikes;
+          continue;
+        }
         const int px = region.peak_index % image.width, py = region.peak_index / image.width;
         const double level = background.levelAt(px, py);
         const double noise = std::max(background.noiseAt(px, py), 1e-6);
@@ -413,10 +473,27 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
                                       ? std::vector<int>{region.peak_index}
                                       : separateMaxima(image, region, level, options.threshold_sigma * noise);
         std::erase_if(maxima, [&](int index) { return isSpike(image, index, level, options.min_neighbour_ratio); });
+        if (maxima.empty()) {
+          ++list.rejected_spikes;
+          continue;
+        }
+        const detail::Shape shape = shapeOfRegion(image, region, level, noise, options);
         if (maxima.size() > 4) maxima.resize(4);  // brightest four of a crowded clump
-        if (!maxima.empty()) measureRegion(image, region, maxima, level, noise, noise > clutter_noise, options, list);
+        candidates.push_back({region, std::move(maxima), level, noise, noise > clutter_noise, shape, edgesTouched(image, region)});
       }
     }
+  }
+  list.rejected_tracks = rejectSharpTracks(image, candidates);
+  const std::optional<detail::Streak> streak = streakOfFrame(candidates, options.psf_sigma_px);
+  for (const Candidate& c : candidates) {
+    if (streak && !c.region.saturated && measureStreak(image, c, *streak, options, list)) continue;
+    measureRegion(image, c.region, c.maxima, c.level, c.noise, c.cluttered, options, list);
+  }
+  if (streak) {
+    char said[160];
+    std::snprintf(said, sizeof said, "stars drawn out by motion (%.1f px at %.0f deg): measured as streaks, each at its middle",
+                  streak->length_px, streak->angle_rad * 180.0 / kPi);
+    list.note = said;
   }
   // Brightest first; equal fluxes in raster order, so the list does not depend on which pixel
   // of a region the scan reached first.

@@ -111,12 +111,33 @@ std::vector<int> matchStarsToSpots(const FrameDetection& frame, const std::vecto
   return spot_of_star;
 }
 
-// Another star close enough to add more than 1 % of light under this one's PSF.
+// How far a star of the frame moves during its exposure (px): the camera's turn about x and y
+// moves every star alike, its roll moves a star at the corner the most.
+double smearLengthPx(const FrameTruth& truth) {
+  if (!truth.motion) return 0.0;
+  const Eigen::Vector3d rate = truth.motion->rate_deg_per_s * kDegToRad;
+  const CameraModel& c = truth.true_camera;
+  const double corner_px = 0.5 * std::hypot(c.width_px, c.height_px);
+  return (std::hypot(rate.x(), rate.y()) * c.focal_mm / c.pitch_mm + std::abs(rate.z()) * corner_px) * truth.motion->exposure_s;
+}
+
+// A streak the detector's edge cuts: its middle is no longer the middle of its light.
+bool isCutByEdge(const FrameTruth& truth, const TruthStar& star) {
+  const double smear = smearLengthPx(truth);
+  if (smear <= 0.0) return false;
+  const double reach = 0.5 * smear + 3.0 * truth.psf_sigma_px;
+  return star.x_px < reach - 0.5 || star.y_px < reach - 0.5 || star.x_px > truth.true_camera.width_px - 0.5 - reach ||
+         star.y_px > truth.true_camera.height_px - 0.5 - reach;
+}
+
+// Another star close enough to add more than 1 % of light under this one's PSF (drawn out by
+// the frame's motion, two streaks are that much closer).
 bool isCrowded(const FrameTruth& truth, int index) {
   const TruthStar& star = truth.stars[index];
+  const double smear = smearLengthPx(truth);
   for (int k = 0; k < static_cast<int>(truth.stars.size()); ++k) {
     if (k == index) continue;
-    const double d = std::hypot(truth.stars[k].x_px - star.x_px, truth.stars[k].y_px - star.y_px);
+    const double d = std::max(0.0, std::hypot(truth.stars[k].x_px - star.x_px, truth.stars[k].y_px - star.y_px) - smear);
     if (d < 6.0 * truth.psf_sigma_px && truth.stars[k].electrons * std::exp(-d * d / 4.0) > 0.01 * star.electrons) {
       return true;
     }
@@ -135,7 +156,7 @@ MatchedStar measure(const FrameTruth& truth, int index, const Spot& spot, double
   m.phase_y = star.y_px - std::floor(star.y_px + 0.5);
   m.saturated = spot.saturated;
   m.blended = spot.blended;
-  m.crowded = isCrowded(truth, index);
+  m.crowded = isCrowded(truth, index) || isCutByEdge(truth, star);
   return m;
 }
 
@@ -145,6 +166,8 @@ void evaluateFrame(const FrameDetection& frame, int frame_index, DetectionEvalua
   const auto& stars = frame.truth.stars;
   const auto& spots = frame.spots.spots;
   const std::vector<bool> companion = unresolvedCompanions(frame.truth);
+  result.rejected_spikes += frame.spots.rejected_spikes;
+  result.rejected_tracks += frame.spots.rejected_tracks;
   std::vector<int> star_of_spot;
   const std::vector<int> spot_of_star = matchStarsToSpots(frame, companion, result.match_radius_px, star_of_spot);
   for (int j = 0; j < static_cast<int>(spots.size()); ++j) {
@@ -300,6 +323,7 @@ nlohmann::json toJson(const DetectionEvaluation& e) {
   j["unresolved_companions_excluded"] = e.unresolved_companions;
   j["false_detections"] = e.false_detections;
   j["false_detections_per_frame"] = e.falseDetectionsPerFrame();
+  j["rejected"] = {{"spikes", e.rejected_spikes}, {"tracks", e.rejected_tracks}};
   j["completeness_snr_ge_10"] = e.completenessSnrGe10();
   j["stars_snr_ge_10"] = e.stars_snr_ge_10;
   for (const auto& bin : e.by_magnitude) {
@@ -400,6 +424,10 @@ DetectionEvaluation detectionEvaluationFromJson(const nlohmann::json& json, cons
   e.detected = f.integer("detected");
   e.unresolved_companions = f.integer("unresolved_companions_excluded");
   e.false_detections = f.integer("false_detections");
+  if (f.has("rejected")) {
+    e.rejected_spikes = f.object("rejected").integer("spikes", 0);
+    e.rejected_tracks = f.object("rejected").integer("tracks", 0);
+  }
   e.stars_snr_ge_10 = f.integer("stars_snr_ge_10");
   e.found_snr_ge_10 = static_cast<int>(std::lround(f.number("completeness_snr_ge_10") * e.stars_snr_ge_10));
   const std::vector<CompletenessBin> magnitudes = magnitudeBins(), snrs = snrBins();
@@ -455,6 +483,8 @@ DetectionEvaluation combineDetections(const std::vector<DetectionEvaluation>& pa
     out.truth_stars += part.truth_stars;
     out.detected += part.detected;
     out.false_detections += part.false_detections;
+    out.rejected_spikes += part.rejected_spikes;
+    out.rejected_tracks += part.rejected_tracks;
     out.unresolved_companions += part.unresolved_companions;
     out.stars_snr_ge_10 += part.stars_snr_ge_10;
     out.found_snr_ge_10 += part.found_snr_ge_10;
@@ -488,6 +518,9 @@ std::string toText(const DetectionEvaluation& e) {
       "frames %d, truth stars on detector %d (+%d unresolved companions of brighter stars), detected %d, "
       "false detections %d (%.3f/frame)\n",
       e.frames, e.truth_stars, e.unresolved_companions, e.detected, e.false_detections, e.falseDetectionsPerFrame());
+  text += format("rejected as no star: %d spikes of one or two pixels, %d sharp tracks (%.2f and %.2f per frame)\n",
+                 e.rejected_spikes, e.rejected_tracks, e.frames ? double(e.rejected_spikes) / e.frames : 0.0,
+                 e.frames ? double(e.rejected_tracks) / e.frames : 0.0);
   text += format("completeness for SNR >= 10: %.4f (%d stars)\n", e.completenessSnrGe10(), e.stars_snr_ge_10);
   text += "  SNR bin     stars  found  complete  centroid-n  rms/axis px  CRLB px  rms/CRLB\n";
   for (const auto& [bin, c] : e.by_snr) {

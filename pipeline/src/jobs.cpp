@@ -22,7 +22,7 @@ namespace starcal {
 BatchOutcome renderFrames(const Sensor& sensor, const StarCatalog& catalog, const RenderJob& job, const BatchHooks& hooks) {
   createDirectories(job.out);
   return runBatch(static_cast<int>(job.attitudes.size()), defaultThreadCount(), [&](int i) {
-    RenderedFrame frame = renderFrame(sensor, catalog, job.attitudes[i], frameSeed(job.seed, i), job.options);
+    RenderedFrame frame = renderFrame(sensor, catalog, job.attitudes[i], frameSeed(job.seed, i), job.conditions.optionsOfFrame(job.options, i));
     const std::string name = frameStem(i) + job.extension;
     frame.truth.image = name;
     frame.truth.sensor = job.sensor_label;
@@ -242,11 +242,38 @@ nlohmann::json toJson(const DetectionCampaign& campaign) {
 
 std::uint64_t perturbationSeed(std::uint64_t seed, int frame_index) { return frameSeed(seed ^ 0x5bd1e995ULL, frame_index); }
 
+namespace {
+
+double medianOf(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
+// The campaign's counts beyond the evaluation: how frames were identified, and their spots.
+void countModes(const std::vector<FrameIdentification>& results, const std::vector<SpotList>& spots,
+                IdentificationCampaign& campaign) {
+  std::vector<double> tracking_ms, lost_ms, spot_counts;
+  double rejected = 0.0;
+  for (std::size_t i = 0; i < results.size(); ++i) {
+    const Identification& id = results[i].identification;
+    (id.mode == "tracking" ? tracking_ms : lost_ms).push_back(id.time_ms);
+    spot_counts.push_back(static_cast<double>(spots[i].spots.size()));
+    rejected += spots[i].rejected_spikes + spots[i].rejected_tracks;
+  }
+  campaign.tracked_frames = static_cast<int>(tracking_ms.size());
+  campaign.tracking_ms_median = medianOf(tracking_ms);
+  campaign.lost_in_space_ms_median = medianOf(lost_ms);
+  campaign.spots_per_frame_median = medianOf(spot_counts);
+  campaign.rejected_per_frame_mean = results.empty() ? 0.0 : rejected / results.size();
+}
+
+}  // namespace
+
 IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, const StarCatalog& catalog, int frames,
-                                                      std::uint64_t seed, double focal_error,
-                                                      const SpotPerturbation& perturbation) {
+                                                      std::uint64_t seed, const IdentificationConditions& conditions) {
   CameraModel believed = sensor.nominal;
-  believed.focal_mm *= 1.0 + focal_error;
+  believed.focal_mm *= 1.0 + conditions.focal_error;
   // What a user knows: the believed camera, to 10 %. The first database is timed (no cache).
   const FieldDatabases databases(catalog, believed, kRenderedFocalTolerance, "");
   FrameStages stages = FrameStages::forSensor(sensor, catalog, databases, CentroidMethod::kGaussianFit, kRenderedFocalTolerance);
@@ -254,37 +281,113 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
   stages.identify_camera = believed;
   IdentificationCampaign campaign;
   campaign.seed = seed;
-  campaign.focal_error = focal_error;
-  campaign.perturbation = perturbation;
+  campaign.conditions = conditions;
+  campaign.rate_deg_per_s = sensor.angular_rate_deg_per_s;
+  campaign.exposure_s = sensor.photometry.exposure_s;
   const auto build_start = std::chrono::steady_clock::now();
   const PatternDatabase& database = databases.at(0);
   campaign.database_build_ms = msSince(build_start);
   campaign.database_patterns = database.size();
   campaign.database_megabytes = database.memoryBytes() / 1e6;
-  const auto attitudes = randomAttitudes(frames, seed);
+  // Still frames are sequences of one: frame i at random attitude i, as always.
+  const Motion& motion = conditions.rendered.motion;
+  const int length = motion.sequence() ? std::min(conditions.sequence_frames, frames) : 1;
+  const int sequences = (frames + length - 1) / length;
+  const auto starts = randomAttitudes(sequences, seed);
   std::vector<FrameIdentification> results(frames);
-  parallelFor(frames, defaultThreadCount(), [&](int i) {
-    SimulationOptions options;
-    options.perturbation = perturbation;
-    options.perturbation_seed = perturbationSeed(seed, i);
-    SimulatedFrame frame = simulateFrame(stages, attitudes[i], frameSeed(seed, i), options);
-    results[i] = {std::move(frame.truth), std::move(frame.identification)};
+  std::vector<SpotList> spots(frames);
+  parallelFor(sequences, defaultThreadCount(), [&](int s) {
+    const int first = s * length, count = std::min(length, frames - first);
+    const std::vector<Attitude> attitudes =
+        motion.sequence() ? sequenceAttitudes(starts[s], sensor.angular_rate_deg_per_s, *motion.interval_s, count)
+                          : std::vector<Attitude>{starts[s]};
+    FrameStages tracked_stages = stages;
+    TrackedSequence sequence(conditions.hint_deg.value_or(kSequenceHintDeg));
+    for (int k = 0; k < count; ++k) {
+      const int i = first + k;
+      SimulationOptions options;
+      options.render = conditions.rendered.optionsOfFrame({}, k);
+      options.perturbation = conditions.perturbation;
+      options.perturbation_seed = perturbationSeed(seed, i);
+      if (conditions.hint_deg) tracked_stages.hint = sequence.next();
+      SimulatedFrame frame = simulateFrame(tracked_stages, attitudes[k], frameSeed(seed, i), options);
+      sequence.record(frame.identification);
+      results[i] = {std::move(frame.truth), std::move(frame.identification)};
+      spots[i] = std::move(frame.spots);
+    }
   });
   campaign.evaluation = evaluateIdentification(results);
+  countModes(results, spots, campaign);
   return campaign;
 }
 
 nlohmann::json toJson(const IdentificationCampaign& campaign) {
+  const IdentificationConditions& c = campaign.conditions;
   nlohmann::json report = toJson(campaign.evaluation);
   report["seed"] = campaign.seed;
-  report["focal_error_percent"] = 100.0 * campaign.focal_error;
-  report["false_spots_per_frame"] = campaign.perturbation.false_spots;
-  report["drop_fraction"] = campaign.perturbation.drop_fraction;
-  report["mirrored"] = campaign.perturbation.mirror;
+  report["focal_error_percent"] = 100.0 * c.focal_error;
+  report["false_spots_per_frame"] = c.perturbation.false_spots;
+  report["drop_fraction"] = c.perturbation.drop_fraction;
+  report["mirrored"] = c.perturbation.mirror;
   report["database_patterns"] = campaign.database_patterns;
   report["database_megabytes"] = campaign.database_megabytes;
   report["database_build_ms"] = campaign.database_build_ms;
+  report["spots_per_frame_median"] = campaign.spots_per_frame_median;
+  report["rejected_per_frame_mean"] = campaign.rejected_per_frame_mean;
+  const Motion& motion = c.rendered.motion;
+  report["rate_deg_per_s"] = {campaign.rate_deg_per_s.x(), campaign.rate_deg_per_s.y(), campaign.rate_deg_per_s.z()};
+  report["exposure_s"] = campaign.exposure_s;
+  if (motion.interval_s) {
+    report["interval_s"] = *motion.interval_s;
+    report["sequence_frames"] = c.sequence_frames;
+  }
+  if (c.hint_deg) {
+    report["tracking"] = {{"hint_deg", *c.hint_deg},
+                          {"tracked_frames", campaign.tracked_frames},
+                          {"tracking_ms_median", campaign.tracking_ms_median},
+                          {"lost_in_space_ms_median", campaign.lost_in_space_ms_median}};
+  }
+  const Clutter& clutter = c.rendered.clutter;
+  if (clutter.given()) {
+    report["clutter"] = {{"cosmic_rays", clutter.cosmic_rays}, {"stray_light_fraction", clutter.stray_light_fraction}};
+    if (clutter.hot_pixels) report["clutter"]["hot_pixels"] = *clutter.hot_pixels;
+  }
   return report;
+}
+
+std::string conditionsText(const IdentificationCampaign& campaign) {
+  const IdentificationConditions& c = campaign.conditions;
+  const Motion& motion = c.rendered.motion;
+  std::string text;
+  char line[320];
+  if (motion.given() || campaign.rate_deg_per_s.norm() > 0.0) {
+    const Eigen::Vector3d& rate = campaign.rate_deg_per_s;
+    std::snprintf(line, sizeof line, "motion: %.3g, %.3g, %.3g deg/s, %g ms exposures", rate.x(), rate.y(), rate.z(),
+                  1000.0 * campaign.exposure_s);
+    text += line;
+    if (motion.interval_s) {
+      std::snprintf(line, sizeof line, ", sequences of %d frames %g ms apart", c.sequence_frames, 1000.0 * *motion.interval_s);
+      text += line;
+    }
+    text += "\n";
+  }
+  if (c.rendered.clutter.given()) {
+    const Clutter& clutter = c.rendered.clutter;
+    std::snprintf(line, sizeof line, "clutter: %s hot pixels, %d cosmic rays, stray light to %.0f %% of full scale per frame\n",
+                  clutter.hot_pixels ? std::to_string(*clutter.hot_pixels).c_str() : "the sensor's", clutter.cosmic_rays,
+                  100.0 * clutter.stray_light_fraction);
+    text += line;
+  }
+  std::snprintf(line, sizeof line, "spots per frame: median %.0f; rejected as no star: %.1f per frame\n", campaign.spots_per_frame_median,
+                campaign.rejected_per_frame_mean);
+  text += line;
+  if (c.hint_deg) {
+    std::snprintf(line, sizeof line, "tracking (hint %.2g deg): %d of %d frames tracked, identify median %.3f ms; lost in space "
+                  "(first frames and fallbacks) median %.3f ms\n", *c.hint_deg, campaign.tracked_frames, campaign.evaluation.frames,
+                  campaign.tracking_ms_median, campaign.lost_in_space_ms_median);
+    text += line;
+  }
+  return text;
 }
 
 }  // namespace starcal

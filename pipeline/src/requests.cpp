@@ -33,6 +33,11 @@ void requireEpoch(const std::optional<double>& epoch_year) {
   if (epoch_year) requireWithin(*epoch_year, kEarliestEpochYear, kLatestEpochYear, "--epoch");
 }
 
+// --hot-pixels N and --no-hot-pixels say two things about one detector.
+void requireHotPixelsGiven(bool hot_pixels, const Clutter& clutter) {
+  if (!hot_pixels && clutter.hot_pixels) throw UsageError("--hot-pixels and --no-hot-pixels: give one");
+}
+
 }  // namespace
 
 void requireFileOut(const std::string& path, const std::string& option) {
@@ -54,9 +59,14 @@ void RunOptions::validate() const {
   } else {
     sky.validate();
   }
-  if (track && simulate() && !pointing) {
-    throw UsageError("--track: random attitudes are no sequence: give --from-images (frames in name order) or --pointing");
+  if (track && simulate() && !pointing && !conditions.motion.sequence()) {
+    throw UsageError("--track: random attitudes are no sequence: give --from-images (frames in name order), --pointing "
+                     "or --interval-ms");
   }
+  if (!simulate() && conditions.given()) {
+    throw UsageError("--from-images: the images are as they were taken (the motion and clutter options are for rendered frames)");
+  }
+  if (simulate()) conditions.validate(renderedSensor());
   if (track && shard.count > 1) throw UsageError("--track and --shard: a sequence is tracked from its first frame, in one run");
   requireWithin(hint_deg, 0.01, kLargestHintUncertaintyDeg, "--hint-deg");
   if (!(shard.index >= 1 && shard.index <= shard.count)) throw UsageError("--shard: " + shard.label() + " is not K/N with 1 <= K <= N");
@@ -81,6 +91,8 @@ void RenderRequest::validate() const {
   requireOneOf(format, kRenderFormats, "--format");
   sky.validateForRendering();
   if (pointing && sky.altitude_deg) throw UsageError("--altitude-deg and --pointing: give one");
+  if (conditions.motion.sequence() && !pointing) throw UsageError("--interval-ms: a sequence starts at one --pointing");
+  requireHotPixelsGiven(hot_pixels, conditions.clutter);
 }
 
 int framesRequested(const RenderRequest& request) { return request.random > 0 ? request.random : request.frames; }
@@ -89,9 +101,14 @@ BatchOutcome renderRequested(const RenderRequest& request, const BatchHooks& hoo
   request.validate();
   RenderJob job;
   const std::optional<Observation> ground = request.sky.where.site ? request.sky.everyFrame() : std::nullopt;
+  const Sensor rendered = sensorInMotion(loadSensor(request.sensor), request.conditions.motion);
+  request.conditions.validate(rendered);
   if (request.random > 0) {
     job.attitudes = ground ? groundTestAttitudes(request.random, request.seed, ObservedSky(*ground), request.sky.altitude_deg)
                            : randomAttitudes(request.random, request.seed);
+  } else if (request.conditions.motion.sequence()) {
+    job.attitudes = sequenceAttitudes(*request.pointing, rendered.angular_rate_deg_per_s, *request.conditions.motion.interval_s,
+                                      request.frames);
   } else {
     job.attitudes = std::vector<Attitude>(request.frames, *request.pointing);
   }
@@ -100,8 +117,8 @@ BatchOutcome renderRequested(const RenderRequest& request, const BatchHooks& hoo
   job.out = request.out;
   job.extension = "." + request.format;
   job.options.hot_pixels = request.hot_pixels;
+  job.conditions = request.conditions;
   job.sensor_label = fileName(request.sensor);
-  const Sensor rendered = loadSensor(request.sensor);
   const StarCatalog catalog = catalogFor(request.catalog, rendered.nominal, defaultPatternCacheDir());
   // The observed sky of a time is that of the stars moved to its epoch.
   if (job.options.sky) return renderFrames(rendered, catalog.atEpoch(julianYearOfUtc(*request.sky.time_utc)), job, hooks);
@@ -194,13 +211,17 @@ void EvalDetectRequest::validate() const {
   requireWithin(frames, 1, kMostFramesPerCommand, "--random");
   requireCentroidMethod(method);
   requireFileOut(out);
+  if (conditions.motion.sequence()) throw UsageError("eval-detect: its frames are at random attitudes (no --interval-ms)");
+  requireHotPixelsGiven(hot_pixels, conditions.clutter);
 }
 
 DetectionCampaign evalDetectRequested(const EvalDetectRequest& request) {
   request.validate();
   RenderOptions render;
   render.hot_pixels = request.hot_pixels;
-  const Sensor rendered = loadSensor(request.sensor);
+  render.clutter = request.conditions.clutter;
+  const Sensor rendered = sensorInMotion(loadSensor(request.sensor), request.conditions.motion);
+  request.conditions.validate(rendered);
   return evaluateDetectionCampaign(rendered, catalogFor(request.catalog, rendered.nominal, defaultPatternCacheDir()), request.frames,
                                    request.seed, centroidMethodFromString(request.method), render);
 }
@@ -211,13 +232,24 @@ void EvalIdentifyRequest::validate() const {
   requireWithin(perturbation.false_spots, 0, kMostFalseSpots, "--false-spots");
   requireWithin(perturbation.drop_fraction, 0.0, kLargestDropFraction, "--drop-fraction");
   requireFileOut(out);
+  requireWithin(sequence_frames, 1, kMostSequenceFrames, "--sequence-frames");
+  if (track && !conditions.motion.sequence()) throw UsageError("--track: give --interval-ms, the frames' spacing in a sequence");
+  requireWithin(hint_deg, 0.01, kLargestHintUncertaintyDeg, "--hint-deg");
+  requireHotPixelsGiven(true, conditions.clutter);
 }
 
 IdentificationCampaign evalIdentifyRequested(const EvalIdentifyRequest& request) {
   request.validate();
-  const Sensor rendered = loadSensor(request.sensor);
+  const Sensor rendered = sensorInMotion(loadSensor(request.sensor), request.conditions.motion);
+  request.conditions.validate(rendered);
+  IdentificationConditions conditions;
+  conditions.focal_error = request.focal_error;
+  conditions.perturbation = request.perturbation;
+  conditions.rendered = request.conditions;
+  conditions.sequence_frames = request.sequence_frames;
+  if (request.track) conditions.hint_deg = request.hint_deg;
   return evaluateIdentificationCampaign(rendered, catalogFor(request.catalog, rendered.nominal, defaultPatternCacheDir()),
-                                        request.frames, request.seed, request.focal_error, request.perturbation);
+                                        request.frames, request.seed, conditions);
 }
 
 void ExperimentRequest::validate() const {

@@ -89,7 +89,8 @@ bool resumeFrame(const RunContext& c, FrameRecord& record) {
 
 // Renders frame `index` and writes it with its truth; returns its counts for detection.
 LoadedImage renderAndWrite(const RunContext& c, const Attitude& attitude, FrameRecord& record) {
-  RenderedFrame frame = c.stages.render(attitude, frameSeed(c.options.seed, record.index));
+  RenderedFrame frame = c.stages.render(attitude, frameSeed(c.options.seed, record.index),
+                                        c.options.conditions.optionsOfFrame({}, record.index));
   frame.truth.image = fileName(record.image);
   frame.truth.sensor = c.options.sensor_label;
   if (isSaved(c.options, record.index)) writeImage16(record.image, frame.width, frame.height, frame.adu);
@@ -202,10 +203,15 @@ std::vector<std::optional<Attitude>> planFrames(const RunOptions& options, std::
   if (options.simulate()) {
     const std::optional<Observation> ground = options.sky.where.site ? options.sky.everyFrame() : std::nullopt;
     const int random_count = options.pointing ? 0 : options.frames;
-    const auto random = ground ? groundTestAttitudes(random_count, options.seed, ObservedSky(*ground), options.sky.altitude_deg)
-                               : randomAttitudes(random_count, options.seed);
+    auto random = ground ? groundTestAttitudes(random_count, options.seed, ObservedSky(*ground), options.sky.altitude_deg)
+                         : randomAttitudes(random_count, options.seed);
+    // A sequence: from the pointing, or from the first random attitude, turning frame by frame.
+    if (const auto& interval = options.conditions.motion.interval_s) {
+      random = sequenceAttitudes(options.pointing ? *options.pointing : random.front(),
+                                 options.renderedSensor().angular_rate_deg_per_s, *interval, options.frames);
+    }
     for (int i = options.shard.begin(options.frames); i < options.shard.end(options.frames); ++i) {
-      attitudes.push_back(options.pointing ? *options.pointing : random[i]);
+      attitudes.push_back(options.pointing && !options.conditions.motion.interval_s ? *options.pointing : random[i]);
       FrameRecord& record = records.emplace_back();
       record.index = i;
       record.image = joinPath(options.out, frameStem(i) + ".png");
@@ -400,7 +406,7 @@ RunResult runPipeline(const RunOptions& options, const BatchHooks& hooks) {
                      " shard(s) is more than " + std::to_string(kMostFramesInOneRun) + " frames in one; split it with --shard K/N, N >= " +
                      std::to_string((options.frames + kMostFramesInOneRun - 1) / kMostFramesInOneRun));
   }
-  RunResult result(options.sensor, catalogFor(options.catalog, options.sensor.nominal, options.cache_dir), options.simulate());
+  RunResult result(options.renderedSensor(), catalogFor(options.catalog, options.sensor.nominal, options.cache_dir), options.simulate());
   result.started = std::chrono::steady_clock::now();
   const nlohmann::json identity = runIdentity(options);
   const auto attitudes = planFrames(options, result.frames);

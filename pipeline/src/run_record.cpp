@@ -10,13 +10,20 @@ namespace starcal {
 RunRecord runRecordOf(const RunOptions& options) {
   RunRecord record;
   record.sensor_label = options.sensor_label;
-  record.sensor_contents = toJson(options.sensor);
+  record.sensor_contents = toJson(options.renderedSensor());
   record.catalog = catalogRecordName(options.catalog);
   record.catalog_checksum = catalogRecordChecksum(options.catalog);
   record.centroid_method = options.method;
   record.epoch_year = options.epoch_year;
   if (options.sky.given()) record.sky = toJson(options.sky);
   if (options.track) record.track_hint_deg = options.hint_deg;
+  if (options.conditions.motion.interval_s || options.conditions.clutter.given()) {
+    const Clutter& clutter = options.conditions.clutter;
+    nlohmann::json conditions = {{"cosmic_rays", clutter.cosmic_rays}, {"stray_light_fraction", clutter.stray_light_fraction}};
+    if (clutter.hot_pixels) conditions["hot_pixels"] = *clutter.hot_pixels;
+    if (options.conditions.motion.interval_s) conditions["interval_s"] = *options.conditions.motion.interval_s;
+    record.conditions = conditions;
+  }
   if (options.simulate()) {
     record.frames = options.frames;
     record.seed = options.seed;
@@ -41,6 +48,7 @@ nlohmann::json toJson(const RunRecord& record) {
   if (record.epoch_year) json["epoch_year"] = *record.epoch_year;
   if (record.sky) json["sky"] = *record.sky;
   if (record.track_hint_deg) json["track_hint_deg"] = *record.track_hint_deg;
+  if (record.conditions) json["conditions"] = *record.conditions;
   if (record.rendered()) {
     json["frames"] = record.frames;
     json["seed"] = record.seed;
@@ -81,6 +89,10 @@ RunRecord runRecordFromJson(const nlohmann::json& json, const std::string& file)
   record.centroid_method = fields.text("centroid_method");
   if (fields.has("epoch_year")) record.epoch_year = fields.number("epoch_year");
   if (fields.has("track_hint_deg")) record.track_hint_deg = fields.number("track_hint_deg");
+  if (fields.has("conditions")) {
+    fields.object("conditions");  // present, and an object
+    record.conditions = json.at("conditions");
+  }
   if (fields.has("sky")) {
     fields.object("sky");  // present, and an object
     record.sky = json.at("sky");

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <random>
 
+#include "clutter.hpp"
 #include "starcal/random.hpp"
 #include "starcal/sky.hpp"
 
@@ -142,14 +143,26 @@ std::uint64_t frameSeed(std::uint64_t base_seed, int frame_index) {
   return z ^ (z >> 31);
 }
 
-std::vector<std::size_t> hotPixelIndices(const Detector& detector, int width, int height) {
+std::vector<std::size_t> hotPixelIndices(const Detector& detector, int width, int height, std::optional<int> count) {
   const std::size_t total = static_cast<std::size_t>(width) * height;
-  const auto count = static_cast<std::size_t>(std::llround(detector.hot_pixel_fraction * total));
   std::mt19937_64 rng(detector.hot_pixel_seed);
   std::vector<std::size_t> indices;
-  for (std::size_t i = 0; i < count; ++i) indices.push_back(rng() % total);
+  if (!count) {
+    // The sensor's pattern as it always was: its fraction drawn, repeats merged.
+    const auto drawn = static_cast<std::size_t>(std::llround(detector.hot_pixel_fraction * total));
+    for (std::size_t i = 0; i < drawn; ++i) indices.push_back(rng() % total);
+    std::sort(indices.begin(), indices.end());
+    indices.erase(std::unique(indices.begin(), indices.end()), indices.end());
+    return indices;
+  }
+  const std::size_t wanted = std::min(static_cast<std::size_t>(std::max(0, *count)), total);
+  std::vector<std::uint8_t> taken(total, 0);
+  while (indices.size() < wanted) {
+    const std::size_t index = rng() % total;
+    if (!taken[index]) indices.push_back(index);
+    taken[index] = 1;
+  }
   std::sort(indices.begin(), indices.end());
-  indices.erase(std::unique(indices.begin(), indices.end()), indices.end());
   return indices;
 }
 
@@ -220,6 +233,10 @@ RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, cons
   truth.gain_e_per_adu = detector.gain_e_per_adu;
   truth.bias_adu = detector.bias_adu;
   truth.sky = options.sky;
+  if (sensor.angular_rate_deg_per_s.norm() > 0.0 || options.sequence_time_s) {
+    truth.motion = FrameMotion{sensor.angular_rate_deg_per_s, exposure, options.sequence_time_s.value_or(0.0)};
+  }
+  if (options.clutter.given()) truth.clutter = options.clutter;
 
   // Expected star electrons, only where stars are (a few thousand pixels).
   std::vector<float> signal(pixel_count, 0.0f);
@@ -246,20 +263,26 @@ RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, cons
   std::sort(truth.stars.begin(), truth.stars.end(),
             [](const TruthStar& a, const TruthStar& b) { return a.mag < b.mag; });
 
+  clutter::Charge charge{width, height, signal, touched, touched_list};
   if (options.hot_pixels) {
-    for (std::size_t index : hotPixelIndices(detector, width, height)) {
-      signal[index] += static_cast<float>(detector.hot_pixel_dark_e_per_s * exposure);
-      if (!touched[index]) {
-        touched[index] = 1;
-        touched_list.push_back(index);
-      }
+    for (std::size_t index : hotPixelIndices(detector, width, height, options.clutter.hot_pixels)) {
+      charge.add(static_cast<int>(index % width), static_cast<int>(index / width), detector.hot_pixel_dark_e_per_s * exposure);
     }
   }
+  // Hits and stray light from a stream of their own: a frame's stars and noise are the same with
+  // or without them.
+  FastRng clutter_rng(frameSeed(seed, -1));
+  const double full_scale_e = std::min(detector.full_well_e, (max_adu - detector.bias_adu) * detector.gain_e_per_adu);
+  clutter::addCosmicRays(options.clutter.cosmic_rays, full_scale_e, clutter_rng, charge);
+  const clutter::StrayLight stray(options.clutter.stray_light_fraction * full_scale_e, width, height, clutter_rng);
 
   frame.adu.resize(pixel_count);
+  auto stray_at = [&](std::size_t i) {
+    return stray.none() ? 0.0 : stray.at(static_cast<int>(i % width), static_cast<int>(i / width));
+  };
   if (!options.noise) {
     for (std::size_t i = 0; i < pixel_count; ++i) {
-      const double charge = std::min(background_e + signal[i], detector.full_well_e);
+      const double charge = std::min(background_e + stray_at(i) + signal[i], detector.full_well_e);
       frame.adu[i] = digitise(charge, detector.gain_e_per_adu, detector.bias_adu, max_adu);
     }
     return frame;
@@ -272,11 +295,21 @@ RenderedFrame renderFrame(const Sensor& sensor, const StarCatalog& catalog, cons
     frame.adu[i] = background.sample(static_cast<std::uint32_t>(bits));
     if (i + 1 < pixel_count) frame.adu[i + 1] = background.sample(static_cast<std::uint32_t>(bits >> 32));
   }
+  std::normal_distribution<double> unit_normal(0.0, 1.0);
+  if (!stray.none()) {
+    // Stray light's shot noise on top of the background's, as a Gaussian: its means are tens
+    // to thousands of electrons, where Poisson and Gaussian agree.
+    for (std::size_t i = 0; i < pixel_count; ++i) {
+      const double light = stray_at(i);
+      const double extra = std::floor((light + std::sqrt(light) * unit_normal(clutter_rng)) / detector.gain_e_per_adu + 0.5);
+      frame.adu[i] = static_cast<std::uint16_t>(std::clamp(frame.adu[i] + extra, 0.0, static_cast<double>(max_adu)));
+    }
+  }
   // Pixels with star light or hot-pixel charge are simulated in full: Poisson(background) +
   // Poisson(signal) is Poisson(total); charge saturates at the full well before read-out.
   std::normal_distribution<double> read_noise(0.0, 1.0);
   for (std::size_t index : touched_list) {
-    std::poisson_distribution<long long> shot(background_e + signal[index]);
+    std::poisson_distribution<long long> shot(background_e + stray_at(index) + signal[index]);
     const double charge = std::min(static_cast<double>(shot(rng)), detector.full_well_e);
     const double electrons = charge + detector.read_noise_e * read_noise(rng);
     frame.adu[index] = digitise(electrons, detector.gain_e_per_adu, detector.bias_adu, max_adu);

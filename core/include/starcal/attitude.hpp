@@ -33,6 +33,10 @@ Attitude checkedPointing(double ra_deg, double dec_deg, double roll_deg, const s
 // "RA,DEC,ROLL" in degrees, checked as checkedPointing; InputError "<option>: ..." otherwise.
 Attitude pointingFromText(const std::string& text, const std::string& option);
 
+// The attitude of a camera `seconds` after `start`, turning at `rate_deg_per_s` about its own
+// axes (x, y, z of the camera): a fixed star's bearing turns by -rate * seconds.
+Attitude attitudeTurned(const Attitude& start, const Eigen::Vector3d& rate_deg_per_s, double seconds);
+
 // Uniform over all rotations: boresight uniform on the sphere, roll uniform.
 Attitude randomAttitude(std::mt19937_64& rng);
 

@@ -26,6 +26,28 @@ struct TruthStar {
   std::optional<double> catalog_x_px = std::nullopt, catalog_y_px = std::nullopt;
 };
 
+// A frame of a turning camera: its rate about its own axes, its exposure, and when it was taken
+// (mid-exposure, seconds after the first frame of its sequence). The truth's attitude and every
+// star's pixel are at mid-exposure.
+struct FrameMotion {
+  Eigen::Vector3d rate_deg_per_s = Eigen::Vector3d::Zero();
+  double exposure_s = 0.0;
+  double time_s = 0.0;
+};
+
+// What a detector shows besides stars, as rendered: hot pixels (a fixed pattern of the sensor),
+// radiation hits (sharp tracks of 1-20 px at any angle, new in every frame) and stray light (a
+// smooth gradient from dark to `stray_light_fraction` of full scale across the frame).
+struct Clutter {
+  std::optional<int> hot_pixels;  // unset: the sensor's hot_pixel_fraction
+  int cosmic_rays = 0;
+  double stray_light_fraction = 0.0;
+  bool given() const { return hot_pixels || cosmic_rays > 0 || stray_light_fraction > 0.0; }
+};
+// The most a frame may be given of each (render, run, the evaluations).
+inline constexpr int kMostHotPixels = 100000, kMostCosmicRays = 10000;
+inline constexpr double kMostStrayLightFraction = 0.9;
+
 struct FrameTruth {
   std::string image;   // file name of the frame, relative to the truth file's folder
   std::string sensor;  // the sensor file's name (as run.json and summary.json record it)
@@ -40,6 +62,8 @@ struct FrameTruth {
   double bias_adu = 0.0;
   // The time and place whose observed sky was rendered; unset: the catalog places (no atmosphere).
   std::optional<Observation> sky;
+  std::optional<FrameMotion> motion;  // unset: a still camera
+  std::optional<Clutter> clutter;     // unset: the sensor's hot pixels alone
   std::vector<TruthStar> stars;
 };
 
@@ -55,6 +79,10 @@ struct Spot {
   // On a textured background (foreground, lit cloud): its tile's noise is more than twice the
   // frame's median. Such spots are measured but not used to form identification patterns.
   bool cluttered = false;
+  // A streak (its frame's stars are drawn out by motion): the segment the PSF was swept along,
+  // its angle from +x towards +y, and its elongation (rms width along over rms width across).
+  // Its x_px, y_px are the streak's middle: where the star was at mid-exposure. 0: a round spot.
+  double length_px = 0.0, angle_deg = 0.0, elongation = 1.0;
 };
 
 struct SpotList {
@@ -65,6 +93,9 @@ struct SpotList {
   double background_adu = 0.0;  // median background level
   double noise_adu = 0.0;       // median background noise sigma
   std::string note;  // how detection departed from its usual way, and why (empty: it did not)
+  // What detection found above its threshold and rejected as no star: spikes of one or two bright
+  // pixels (hot pixels, radiation hits end-on) and tracks sharper than any optical PSF (hits).
+  int rejected_spikes = 0, rejected_tracks = 0;
   // When the image was taken (Julian year), from its FITS DATE-OBS or EXIF DateTimeOriginal.
   std::optional<double> epoch_year;
   std::string epoch_source;  // the date it came from ("EXIF DateTimeOriginal 2023:01:01 21:03:44")

@@ -66,13 +66,14 @@ struct DetectionEvaluation {
   int truth_stars = 0;  // on the detector, companions excluded
   int detected = 0;
   int false_detections = 0;
+  int rejected_spikes = 0, rejected_tracks = 0;  // what detection rejected as no star (SpotList)
   int unresolved_companions = 0;  // catalogue doubles closer than 2 sigma, left out of completeness
   int stars_snr_ge_10 = 0, found_snr_ge_10 = 0;
   std::vector<CompletenessBin> by_magnitude;
   std::vector<SnrBin> by_snr;
   CentroidAccuracy centroid_snr_ge_20;  // isolated, unsaturated, SNR >= 20
   CentroidAccuracy centroid_saturated;
-  CentroidAccuracy centroid_crowded_or_blended;
+  CentroidAccuracy centroid_crowded_or_blended;  // and streaks the detector's edge cuts
   std::vector<PhaseBin> s_curve_x, s_curve_y;
   double s_curve_max_abs_px = 0, s_curve_max_abs_standard_error_px = 0;
   std::vector<MissedStar> missed_snr_ge_10;     // the first 100

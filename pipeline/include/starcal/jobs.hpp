@@ -24,6 +24,7 @@ struct RenderJob {
   std::string out;
   std::string extension = ".png";
   RenderOptions options;
+  RenderedConditions conditions;  // each frame's clutter and time in its sequence
   std::string sensor_label;
 };
 BatchOutcome renderFrames(const Sensor& sensor, const StarCatalog& catalog, const RenderJob& job, const BatchHooks& hooks = {});
@@ -92,21 +93,39 @@ DetectionCampaign evaluateDetectionCampaign(const Sensor& sensor, const StarCata
                                             CentroidMethod method, const RenderOptions& render);
 
 // `starcal eval-identify`: the same through identification, the identifier believing a camera
-// whose focal length is wrong by `focal_error` (relative), the spots perturbed as asked.
+// whose focal length is wrong by `focal_error` (relative), the spots perturbed as asked, the
+// frames rendered under `rendered` (motion, clutter). With an interval the frames are sequences
+// of `sequence_frames` from random attitudes; with `hint_deg` each frame of a sequence is
+// tracked from the one before (TrackedSequence), lost in space when that fails.
+inline constexpr int kDefaultSequenceFrames = 100, kMostSequenceFrames = 100000;
+struct IdentificationConditions {
+  double focal_error = 0.0;
+  SpotPerturbation perturbation;
+  RenderedConditions rendered;
+  int sequence_frames = kDefaultSequenceFrames;
+  std::optional<double> hint_deg;
+};
 struct IdentificationCampaign {
   IdentifyEvaluation evaluation;
   std::size_t database_patterns = 0;
   double database_megabytes = 0.0, database_build_ms = 0.0;
   std::uint64_t seed = 0;
-  double focal_error = 0.0;
-  SpotPerturbation perturbation;
+  IdentificationConditions conditions;
+  Eigen::Vector3d rate_deg_per_s = Eigen::Vector3d::Zero();  // the rendered camera's, and its exposure
+  double exposure_s = 0.0;
+  // Frames identified by tracking, and the median identify time of those and of the frames
+  // searched lost in space (a tracked campaign; the frames that fell back included).
+  int tracked_frames = 0;
+  double tracking_ms_median = 0.0, lost_in_space_ms_median = 0.0;
+  double spots_per_frame_median = 0.0, rejected_per_frame_mean = 0.0;
 };
 nlohmann::json toJson(const IdentificationCampaign& campaign);  // the evaluation with its conditions
+// "sequences of 100 frames at (0, 1, 0) deg/s, 100 ms exposures, 100 ms apart; tracked: ..."
+std::string conditionsText(const IdentificationCampaign& campaign);
 // The seed of frame i's false and dropped spots in a campaign of `seed` (frame i renders with
 // frameSeed(seed, i)): one frame of a campaign can be simulated again alone.
 std::uint64_t perturbationSeed(std::uint64_t seed, int frame_index);
 IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, const StarCatalog& catalog, int frames,
-                                                      std::uint64_t seed, double focal_error,
-                                                      const SpotPerturbation& perturbation);
+                                                      std::uint64_t seed, const IdentificationConditions& conditions);
 
 }  // namespace starcal

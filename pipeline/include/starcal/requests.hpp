@@ -31,6 +31,7 @@ inline constexpr double kLargestSimulatedFocalError = 0.20;
 inline constexpr int kMostFalseSpots = 1000;
 inline constexpr double kLargestDropFraction = 0.9;
 
+
 // The image formats `render` writes.
 inline constexpr const char* kRenderFormats[] = {"png", "tif", "fits"};
 
@@ -46,6 +47,8 @@ struct RenderRequest {
   bool hot_pixels = true;
   // A time and place: the observed sky (with a site and no pointing: a ground test's attitudes).
   SkyOptions sky;
+  // The camera's motion (a sequence from --pointing, given an interval) and the clutter.
+  RenderedConditions conditions;
   void validate() const;
 };
 // The frames rendered into `out`, each with its truth sidecar (renderFrames).
@@ -101,6 +104,7 @@ struct EvalDetectRequest {
   int frames = 200;
   std::uint64_t seed = 1;
   bool hot_pixels = true;
+  RenderedConditions conditions;  // the camera's rate and exposure, the clutter (no sequence)
   void validate() const;
 };
 DetectionCampaign evalDetectRequested(const EvalDetectRequest& request);
@@ -113,6 +117,13 @@ struct EvalIdentifyRequest {
   std::uint64_t seed = 1;
   double focal_error = 0.0;  // relative: the identifier believes a focal length wrong by this
   SpotPerturbation perturbation;
+  // The camera's motion and the clutter. With an interval the frames are sequences of
+  // `sequence_frames`, each from a random attitude; `track` identifies each frame of a sequence
+  // from the one before (TrackedSequence), lost in space when that fails.
+  RenderedConditions conditions;
+  int sequence_frames = kDefaultSequenceFrames;
+  bool track = false;
+  double hint_deg = kSequenceHintDeg;
   void validate() const;
 };
 IdentificationCampaign evalIdentifyRequested(const EvalIdentifyRequest& request);

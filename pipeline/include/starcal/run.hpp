@@ -66,6 +66,10 @@ struct RunOptions {
   // solution before it (TrackedSequence) within hint_deg; lost in space when the hint is stale.
   bool track = false;
   double hint_deg = kSequenceHintDeg;
+  // Rendered frames: the camera's motion (--rate-deg-s, --exposure-ms; with --interval-ms the
+  // frames are one sequence, from --pointing or a random attitude) and the clutter.
+  RenderedConditions conditions;
+  Sensor renderedSensor() const { return sensorInMotion(sensor, conditions.motion); }
   std::string cache_dir;          // pattern databases ("" for none)
   bool resume = false;
   bool force = false;  // empty a non-empty `out` that holds another run's (or no run's) outputs first

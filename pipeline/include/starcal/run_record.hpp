@@ -23,6 +23,9 @@ struct RunRecord {
   // The frames' time and place as given (toJson(SkyOptions)); absent when none was.
   std::optional<nlohmann::json> sky;
   std::optional<double> track_hint_deg;  // --track, with its hint uncertainty
+  // Rendered frames' sequence spacing and clutter, as given; absent when none was (the rate and
+  // exposure are the sensor's, in sensor_contents).
+  std::optional<nlohmann::json> conditions;
   // A rendered run: its frames, seed, fixed pointing (none: random attitudes) and saved images.
   int frames = 0;
   std::uint64_t seed = 0;
