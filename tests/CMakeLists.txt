@@ -29,8 +29,8 @@ target_compile_definitions(core_tests PRIVATE STARCAL_REAL_FRAMES_DEFAULT="${STA
 pkg_check_modules(WCSLIB REQUIRED IMPORTED_TARGET wcslib)
 starcal_test(wcs_tests core/test_wcs.cpp)
 target_link_libraries(wcs_tests PRIVATE PkgConfig::WCSLIB)
-starcal_test(render_tests render/test_render.cpp)
-starcal_test(detect_tests detect/test_detect.cpp)
+starcal_test(render_tests render/test_render.cpp render/test_motion_and_clutter.cpp)
+starcal_test(detect_tests detect/test_detect.cpp detect/test_streaks_and_hits.cpp)
 starcal_test(identify_tests identify/test_identify.cpp identify/test_narrow_fields.cpp identify/test_fisheye_fields.cpp identify/test_pattern_cache.cpp identify/test_tracking.cpp
              identify/test_regressions.cpp)
 # The regressions are frames of campaigns, simulated again through the per-frame path.

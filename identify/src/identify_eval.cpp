@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <random>
 
+#include "starcal/identify.hpp"
+
 namespace starcal {
 namespace {
 
@@ -79,6 +81,7 @@ IdentificationOutcome identificationOutcome(const FrameIdentification& frame, do
   IdentificationOutcome outcome;
   outcome.time_ms = id.time_ms;
   outcome.solved = id.solved;
+  outcome.tracked = id.mode == "tracking";
   if (!id.solved) {
     outcome.failure = id.reason;
     return outcome;
@@ -119,7 +122,8 @@ IdentifyEvaluation evaluateOutcomes(const std::vector<IdentificationOutcome>& ou
       if (result.failures.size() < kListedFailures) result.failures.push_back({static_cast<int>(f), outcome.failure});
       continue;
     }
-    if (outcome.matches >= 5) ++result.solved;
+    // Lost in space needs 5 stars to count a frame solved, tracking the 3 that confirm a hint.
+    if (outcome.matches >= (outcome.tracked ? kFewestTrackedMatches : 5)) ++result.solved;
     matches.push_back(static_cast<double>(outcome.matches));
     boresight_arcsec.push_back(outcome.boresight_error_arcsec);
     roll_arcsec.push_back(outcome.roll_error_arcsec);
@@ -173,7 +177,7 @@ nlohmann::json toJson(const IdentifyEvaluation& e, bool with_times) {
 std::string toText(const IdentifyEvaluation& e) {
   char text[512];
   std::snprintf(text, sizeof text,
-                "frames %d: solved (>= 5 matches, all correct) %d (%.2f %%), any wrong match %d (%.2f %%), failed %d\n"
+                "frames %d: solved (>= 5 matches, >= 3 tracking; all correct) %d (%.2f %%), any wrong match %d (%.2f %%), failed %d\n"
                 "matches per solved frame: median %.0f; boresight error median %.1f\" (p95 %.1f\"), roll error median "
                 "%.1f\" (p95 %.1f\")\n"
                 "identification time per frame: median %.3f ms, p99 %.3f ms, max %.3f ms\n",

@@ -138,6 +138,12 @@ Identification identifyTracking(const SpotList& spots, const CameraModel& nomina
   // The hint stands in for the pattern: fewer stars can confirm it, and the chance that they do
   // at a wrong attitude is what verification bounds either way.
   options.min_matches = kFewestTrackedMatches;
+  // Nor need they be a share of the catalog stars predicted: a short exposure shows only the
+  // brightest of them. The chance probability still bounds a wrong attitude, per frame as lost in
+  // space bounds it: its budget of hypotheses each at the given probability, here spread over
+  // the few hypotheses tracking verifies.
+  options.min_match_fraction = 0.0;
+  options.max_false_match_probability = given.max_false_match_probability * given.max_hypotheses / kTrackingHypotheses;
   // Cells of 64 px: a tenth of lost in space's 32-px grid's allocations, for the few dozen
   // nearest-spot queries a tracked frame makes.
   const SpotGrid grid(spots, 64);

@@ -163,6 +163,9 @@ std::vector<Pair> withoutStandouts(const std::vector<Pair>& pairs, const Eigen::
   return kept;
 }
 
+// The stars a tracked hypothesis is made from (a pair, by TRIAD).
+constexpr int kTrackedPairStars = 2;
+
 // log P(X >= k) for X ~ Binomial(n, p).
 double logBinomialTail(int n, int k, double p) {
   if (k <= 0) return 0.0;
@@ -178,13 +181,17 @@ double logBinomialTail(int n, int k, double p) {
 }
 
 // Probability that `matched` of `predicted` catalog stars find a spot within `tolerance_px` when
-// the attitude is wrong and the spots lie at random. The four pattern stars are no evidence (the
-// hypothesis was made from them), nor is one more star per fitted camera parameter.
-double falseMatchProbability(const Frame& frame, int predicted, int matched, double tolerance_px, int free_parameters) {
+// the attitude is wrong and the spots lie at random, `given` of them being no evidence (the
+// hypothesis was made from them).
+double chanceOfMatches(const Frame& frame, int predicted, int matched, double tolerance_px, int given) {
   const double area = static_cast<double>(frame.spots.width_px) * frame.spots.height_px;
   const double p = std::min(1.0, frame.spots.spots.size() * kPi * tolerance_px * tolerance_px / area);
-  const int given = 4 + (free_parameters - kAttitudeFocal);
   return std::exp(logBinomialTail(predicted - given, matched - given, p));
+}
+// The same for a pattern's hypothesis: its four stars are no evidence, nor is one more star per
+// camera parameter fitted beyond the attitude and focal length.
+double falseMatchProbability(const Frame& frame, int predicted, int matched, double tolerance_px, int free_parameters) {
+  return chanceOfMatches(frame, predicted, matched, tolerance_px, 4 + (free_parameters - kAttitudeFocal));
 }
 
 
@@ -460,7 +467,9 @@ Verified verifyTracked(Model model, const Frame& frame) {
   result.model = model;
   result.rms_px = rmsPx(r);
   const int matched = static_cast<int>(result.pairs.size());
-  result.false_match_probability = falseMatchProbability(frame, result.predicted, matched, tolerance, kRotationAngles);
+  // The hypothesis came from a pair of stars, which set the three angles fitted: the rest are
+  // the evidence.
+  result.false_match_probability = chanceOfMatches(frame, result.predicted, matched, tolerance, kTrackedPairStars);
   const IdentifyOptions& options = frame.options;
   // Only the attitude was fitted: the camera is the one the frame before was accepted with, whose
   // plausibility its own verification established.

@@ -14,8 +14,13 @@ namespace {
 
 constexpr const char* kHeader =
     "index,image,status,matches,predicted_stars,centre_ra_deg,centre_dec_deg,roll_deg,pixel_scale_arcsec,residual_rms_px,"
+    "wrong_matches,boresight_error_arcsec,roll_error_arcsec,focal_scale_error,mode,turn_deg,rate_deg_per_s";
+constexpr std::size_t kColumns = 17;
+// The table before its mode columns, still read.
+constexpr const char* kHeaderWithoutModes =
+    "index,image,status,matches,predicted_stars,centre_ra_deg,centre_dec_deg,roll_deg,pixel_scale_arcsec,residual_rms_px,"
     "wrong_matches,boresight_error_arcsec,roll_error_arcsec,focal_scale_error";
-constexpr std::size_t kColumns = 14;
+constexpr std::size_t kColumnsWithoutModes = 14;
 // The table before its pointing columns, still read (a campaign's older shards).
 constexpr const char* kHeaderWithoutPointings =
     "index,image,status,matches,wrong_matches,boresight_error_arcsec,roll_error_arcsec,focal_scale_error";
@@ -145,6 +150,8 @@ void writeFrameTable(const std::string& path, const std::vector<FrameTableRow>& 
       } else {
         out << ",,,";
       }
+      out << ',' << csvField(row.mode) << ',' << (row.turn_deg ? exact(*row.turn_deg) : "") << ','
+          << (row.rate_deg_per_s ? exact(*row.rate_deg_per_s) : "");
       out << '\n';
     }
     out.close();
@@ -154,17 +161,29 @@ void writeFrameTable(const std::string& path, const std::vector<FrameTableRow>& 
   syncFolder(parentDirectory(path));
 }
 
+void setTurnsAndRates(std::vector<FrameTableRow>& rows, const std::vector<std::optional<Attitude>>& attitudes,
+                      const std::vector<double>& times_s) {
+  for (std::size_t k = 1; k < rows.size() && k < attitudes.size(); ++k) {
+    if (!attitudes[k] || !attitudes[k - 1]) continue;
+    const Eigen::Matrix3d turn = cameraFromInertial(*attitudes[k]) * cameraFromInertial(*attitudes[k - 1]).transpose();
+    rows[k].turn_deg = Eigen::AngleAxisd(turn).angle() * kRadToDeg;
+    const double elapsed = k < times_s.size() ? times_s[k] - times_s[k - 1] : std::nan("");
+    if (elapsed > 0.0) rows[k].rate_deg_per_s = *rows[k].turn_deg / elapsed;
+  }
+}
+
 std::vector<FrameTableRow> readFrameTable(const std::string& path) {
   const std::string text = readTextFile(path);
   std::size_t at = 0;
   std::vector<std::string> header = csvRecord(text, at);
   std::string first;
   for (const auto& field : header) first += (first.empty() ? "" : ",") + field;
-  const bool with_pointings = first == kHeader;
+  const bool with_modes = first == kHeader;
+  const bool with_pointings = with_modes || first == kHeaderWithoutModes;
   if (!with_pointings && first != kHeaderWithoutPointings) {
     throw InputError(path + ": not a starcal frame table (its first line is not '" + std::string(kHeader) + "')");
   }
-  const std::size_t columns = with_pointings ? kColumns : kColumnsWithoutPointings;
+  const std::size_t columns = with_modes ? kColumns : with_pointings ? kColumnsWithoutModes : kColumnsWithoutPointings;
   std::vector<FrameTableRow> rows;
   for (int line = 2; at < text.size(); ++line) {
     const std::vector<std::string> fields = csvRecord(text, at);
@@ -182,9 +201,15 @@ std::vector<FrameTableRow> readFrameTable(const std::string& path) {
       if (!fields[4].empty()) row.pointing = pointingFrom(fields, where);
       truth_column = 10;
     }
+    if (with_modes) {
+      row.mode = fields[14];
+      if (!fields[15].empty()) row.turn_deg = numberFrom(fields[15], where, "turn_deg");
+      if (!fields[16].empty()) row.rate_deg_per_s = numberFrom(fields[16], where, "rate_deg_per_s");
+    }
     if (fields[truth_column].empty()) continue;  // no truth
     IdentificationOutcome& check = row.truth_check.emplace();
     check.solved = row.status == FrameStatus::kIdentified;
+    check.tracked = row.mode == "tracking";
     check.matches = row.matches;
     check.wrong_matches = countFrom(fields[truth_column], where, "wrong_matches");
     if (!check.allRight()) continue;

@@ -134,17 +134,25 @@ Identification FrameStages::identifyWithHint(const SpotList& spots, const StarCa
 
 std::optional<AttitudeHint> TrackedSequence::next() const {
   if (!last_) return std::nullopt;
-  const Eigen::Matrix3d predicted = before_last_ ? Eigen::Matrix3d(*last_ * before_last_->transpose() * *last_) : *last_;
+  Eigen::Matrix3d predicted = *last_;
+  if (before_last_) {
+    const Eigen::Matrix3d step = *last_ * before_last_->transpose();  // one frame's turn
+    for (int k = 0; k <= missed_; ++k) predicted = step * predicted;
+  }
   return AttitudeHint{attitudeFromCameraFromInertial(predicted), uncertainty_deg_, camera_};
 }
 
 void TrackedSequence::record(const Identification& id) {
   if (!id.solved) {
-    last_.reset();
-    before_last_.reset();
+    if (++missed_ > kFramesCoasted) {
+      last_.reset();
+      before_last_.reset();
+    }
     return;
   }
-  before_last_ = last_;
+  // Two solutions with frames missed between them are no rate of one frame's step.
+  before_last_ = missed_ == 0 ? last_ : std::nullopt;
+  missed_ = 0;
   last_ = cameraFromInertial(id.attitude);
   camera_ = id.camera_estimate;
 }

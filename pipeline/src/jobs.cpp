@@ -244,15 +244,32 @@ std::uint64_t perturbationSeed(std::uint64_t seed, int frame_index) { return fra
 
 namespace {
 
+// The seeds of the acquisition frames are apart from the sequences' own.
+constexpr std::uint64_t kAcquisitionSeed = 0xac901515ULL;
+
 double medianOf(std::vector<double> values) {
   if (values.empty()) return 0.0;
   std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
   return values[values.size() / 2];
 }
 
+// Truth stars on the detector with a spot within 2 px.
+int detectedStars(const FrameTruth& truth, const SpotList& spots) {
+  int found = 0;
+  for (const TruthStar& star : truth.stars) {
+    if (!star.on_detector) continue;
+    found += std::any_of(spots.spots.begin(), spots.spots.end(), [&](const Spot& spot) {
+      return std::hypot(spot.x_px - star.x_px, spot.y_px - star.y_px) <= 2.0;
+    });
+  }
+  return found;
+}
+
 // The campaign's counts beyond the evaluation: how frames were identified, and their spots.
 void countModes(const std::vector<FrameIdentification>& results, const std::vector<SpotList>& spots,
                 IdentificationCampaign& campaign) {
+  std::vector<IdentificationOutcome> outcomes;
+  for (const FrameIdentification& frame : results) outcomes.push_back(identificationOutcome(frame));
   std::vector<double> tracking_ms, lost_ms, spot_counts;
   double rejected = 0.0;
   for (std::size_t i = 0; i < results.size(); ++i) {
@@ -260,6 +277,15 @@ void countModes(const std::vector<FrameIdentification>& results, const std::vect
     (id.mode == "tracking" ? tracking_ms : lost_ms).push_back(id.time_ms);
     spot_counts.push_back(static_cast<double>(spots[i].spots.size()));
     rejected += spots[i].rejected_spikes + spots[i].rejected_tracks;
+  }
+  campaign.by_detected_stars = {{0, 2}, {3, 4}, {5, 8}, {9, 1 << 30}};
+  for (std::size_t i = 0; i < results.size(); ++i) {
+    const int stars = detectedStars(results[i].truth, spots[i]);
+    for (auto& bin : campaign.by_detected_stars) {
+      if (stars < bin.fewest || stars > bin.most) continue;
+      ++bin.frames;
+      bin.solved += outcomes[i].allRight() && outcomes[i].matches >= (outcomes[i].tracked ? kFewestTrackedMatches : 5);
+    }
   }
   campaign.tracked_frames = static_cast<int>(tracking_ms.size());
   campaign.tracking_ms_median = medianOf(tracking_ms);
@@ -296,6 +322,13 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
   const auto starts = randomAttitudes(sequences, seed);
   std::vector<FrameIdentification> results(frames);
   std::vector<SpotList> spots(frames);
+  // A tracked sequence's acquisition frame: the sensor's exposure, identified lost in space.
+  Sensor acquisition_sensor = sensor;
+  acquisition_sensor.photometry.exposure_s = conditions.acquisition_exposure_s.value_or(sensor.photometry.exposure_s);
+  FrameStages acquiring = FrameStages::forSensor(acquisition_sensor, catalog, databases, CentroidMethod::kGaussianFit, kRenderedFocalTolerance);
+  acquiring.identify_options = stages.identify_options;
+  acquiring.identify_camera = believed;
+  std::vector<char> acquired(sequences, 0);
   parallelFor(sequences, defaultThreadCount(), [&](int s) {
     const int first = s * length, count = std::min(length, frames - first);
     const std::vector<Attitude> attitudes =
@@ -303,6 +336,18 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
                           : std::vector<Attitude>{starts[s]};
     FrameStages tracked_stages = stages;
     TrackedSequence sequence(conditions.hint_deg.value_or(kSequenceHintDeg));
+    if (conditions.hint_deg && motion.sequence()) {
+      // Two frames, so that the tracker knows its rate as well as its attitude.
+      bool both = true;
+      for (int k = -2; k <= -1; ++k) {
+        const Attitude before = attitudeTurned(starts[s], sensor.angular_rate_deg_per_s, k * *motion.interval_s);
+        const Identification acquisition =
+            simulateFrame(acquiring, before, frameSeed(seed ^ kAcquisitionSeed, 2 * s - k - 1)).identification;
+        sequence.record(acquisition);
+        both = both && acquisition.solved;
+      }
+      acquired[s] = both;
+    }
     for (int k = 0; k < count; ++k) {
       const int i = first + k;
       SimulationOptions options;
@@ -318,6 +363,8 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
   });
   campaign.evaluation = evaluateIdentification(results);
   countModes(results, spots, campaign);
+  campaign.sequences = motion.sequence() ? sequences : 0;
+  campaign.acquired_sequences = static_cast<int>(std::count(acquired.begin(), acquired.end(), 1));
   return campaign;
 }
 
@@ -343,9 +390,16 @@ nlohmann::json toJson(const IdentificationCampaign& campaign) {
   }
   if (c.hint_deg) {
     report["tracking"] = {{"hint_deg", *c.hint_deg},
+                          {"sequences_acquired", campaign.acquired_sequences},
                           {"tracked_frames", campaign.tracked_frames},
                           {"tracking_ms_median", campaign.tracking_ms_median},
                           {"lost_in_space_ms_median", campaign.lost_in_space_ms_median}};
+  }
+  nlohmann::json& bins = report["by_detected_stars"] = nlohmann::json::array();
+  for (const auto& bin : campaign.by_detected_stars) {
+    nlohmann::json entry = {{"fewest", bin.fewest}, {"frames", bin.frames}, {"solved", bin.solved}};
+    if (bin.most < (1 << 30)) entry["most"] = bin.most;
+    bins.push_back(entry);
   }
   const Clutter& clutter = c.rendered.clutter;
   if (clutter.given()) {
@@ -381,9 +435,18 @@ std::string conditionsText(const IdentificationCampaign& campaign) {
   std::snprintf(line, sizeof line, "spots per frame: median %.0f; rejected as no star: %.1f per frame\n", campaign.spots_per_frame_median,
                 campaign.rejected_per_frame_mean);
   text += line;
+  text += "frames by stars detected on them (solved with every match right):";
+  for (const auto& bin : campaign.by_detected_stars) {
+    if (bin.frames == 0) continue;
+    const std::string range = bin.most < (1 << 30) ? std::to_string(bin.fewest) + "-" + std::to_string(bin.most) : ">= " + std::to_string(bin.fewest);
+    std::snprintf(line, sizeof line, " %s: %d of %d (%.1f %%);", range.c_str(), bin.solved, bin.frames, 100.0 * bin.solved / bin.frames);
+    text += line;
+  }
+  text.back() = '\n';
   if (c.hint_deg) {
-    std::snprintf(line, sizeof line, "tracking (hint %.2g deg): %d of %d frames tracked, identify median %.3f ms; lost in space "
-                  "(first frames and fallbacks) median %.3f ms\n", *c.hint_deg, campaign.tracked_frames, campaign.evaluation.frames,
+    std::snprintf(line, sizeof line, "tracking (hint %.2g deg): %d of %d sequences acquired on a frame before them; %d of %d "
+                  "frames tracked, identify median %.3f ms; lost in space (fallbacks) median %.3f ms\n", *c.hint_deg,
+                  campaign.acquired_sequences, campaign.sequences, campaign.tracked_frames, campaign.evaluation.frames,
                   campaign.tracking_ms_median, campaign.lost_in_space_ms_median);
     text += line;
   }

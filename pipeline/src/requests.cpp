@@ -68,6 +68,9 @@ void RunOptions::validate() const {
   }
   if (simulate()) conditions.validate(renderedSensor());
   if (track && shard.count > 1) throw UsageError("--track and --shard: a sequence is tracked from its first frame, in one run");
+  if (conditions.motion.sequence() && shard.count > 1) {
+    throw UsageError("--interval-ms and --shard: a sequence is rendered from its first frame, in one run");
+  }
   requireWithin(hint_deg, 0.01, kLargestHintUncertaintyDeg, "--hint-deg");
   if (!(shard.index >= 1 && shard.index <= shard.count)) throw UsageError("--shard: " + shard.label() + " is not K/N with 1 <= K <= N");
   if (resume && force) throw UsageError("--resume keeps a run's frames and --force removes them: give one");
@@ -240,9 +243,11 @@ void EvalIdentifyRequest::validate() const {
 
 IdentificationCampaign evalIdentifyRequested(const EvalIdentifyRequest& request) {
   request.validate();
-  const Sensor rendered = sensorInMotion(loadSensor(request.sensor), request.conditions.motion);
+  const Sensor loaded = loadSensor(request.sensor);
+  const Sensor rendered = sensorInMotion(loaded, request.conditions.motion);
   request.conditions.validate(rendered);
   IdentificationConditions conditions;
+  conditions.acquisition_exposure_s = loaded.photometry.exposure_s;
   conditions.focal_error = request.focal_error;
   conditions.perturbation = request.perturbation;
   conditions.rendered = request.conditions;

@@ -1,4 +1,5 @@
 #include "starcal/run.hpp"
+#include "starcal/sky.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -265,8 +266,30 @@ std::vector<FrameTableRow> frameTable(const RunResult& result, const std::vector
     row.matches = r.processed && r.id.solved ? static_cast<int>(r.id.matches.size()) : 0;
     if (r.processed && r.id.solved) row.pointing = framePointing(r.id);
     if (r.processed && checked < truth_checks.size()) row.truth_check = truth_checks[checked++];
+    if (r.processed) row.mode = r.id.mode;
   }
   return rows;
+}
+
+constexpr double kSecondsPerJulianYear = 365.25 * 86400.0;
+
+// Each frame's attitude (identified frames) and time in seconds (NaN: unknown): a rendered
+// sequence's frame k is k intervals in; an image, by its date.
+void setTurnsAndRates(const RunResult& result, const RunOptions& options, std::vector<FrameTableRow>& rows) {
+  // Only the frames of a sequence are consecutive: a folder's photographs or random attitudes
+  // have no turn between them.
+  if (!options.track && !options.conditions.motion.sequence()) return;
+  std::vector<std::optional<Attitude>> attitudes;
+  std::vector<double> times;
+  for (const FrameRecord& r : result.frames) {
+    attitudes.push_back(r.processed && r.id.solved ? std::optional(r.id.attitude) : std::nullopt);
+    if (options.conditions.motion.interval_s) {
+      times.push_back(r.index * *options.conditions.motion.interval_s);
+    } else {
+      times.push_back(r.spots.time_utc.empty() ? std::nan("") : julianYearOfUtc(r.spots.time_utc) * kSecondsPerJulianYear);
+    }
+  }
+  setTurnsAndRates(rows, attitudes, times);
 }
 
 // Rendered runs are checked against their truth: detection, identification, and the residual
@@ -373,6 +396,7 @@ void calibrateAndSummarise(const RunOptions& options, const BatchOutcome& batch,
   summariseFrames(result, batch, summary);
   const std::vector<IdentificationOutcome> checks = result.simulate ? evaluateAgainstTruth(result, summary) : std::vector<IdentificationOutcome>{};
   result.frame_table = frameTable(result, checks);
+  setTurnsAndRates(result, options, result.frame_table);
   writeSummaryFiles(result, options);
   result.timings = timingsOf(result, calibrate_ms);
 }

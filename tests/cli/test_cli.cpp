@@ -56,6 +56,17 @@ TEST_F(Cli, UsageErrorsExitWithTwo) {
   EXPECT_EQ(version.output.rfind("starcal ", 0), 0u) << version.output;
 }
 
+TEST_F(Cli, AMovingCamerasAndAClutteredDetectorsOptionsAreCheckedNamingTheOption) {
+  expectError(starcal("render --pointing 10,20,0 --rate-deg-s 0,1 --out " + path("m")), 2, "--rate-deg-s: \"0,1\" is not WX,WY,WZ");
+  expectError(starcal("render --pointing 10,20,0 --rate-deg-s 0,120,0 --out " + path("m")), 2, "within +-90 deg/s");
+  expectError(starcal("render --pointing 10,20,0 --exposure-ms 200 --interval-ms 100 --out " + path("m")), 2,
+              "--interval-ms: 100 ms is shorter than the exposure (200 ms)");
+  expectError(starcal("render --random 3 --interval-ms 100 --out " + path("m")), 2, "--interval-ms: a sequence starts at one --pointing");
+  expectError(starcal("render --random 3 --hot-pixels 10 --no-hot-pixels --out " + path("m")), 2, "--hot-pixels and --no-hot-pixels");
+  expectError(starcal("eval-detect --random 3 --stray-light 2"), 2, "--stray-light: a fraction of full scale");
+  expectError(starcal("eval-identify --random 3 --track"), 2, "--track: give --interval-ms");
+}
+
 TEST_F(Cli, AMisspeltOptionOrCommandIsAnsweredWithTheNearestName) {
   expectError(starcal("run --from-image " + path("photos") + " --fov-deg 10"), 2, "did you mean --from-images?");
   expectError(starcal("calibrate --modle joint x.id.json"), 2, "did you mean --model?");

@@ -36,10 +36,10 @@ TEST(FrameTable, EveryRowReadsBackExactlyWithAwkwardNames) {
   wrong.wrong_matches = 2;
   std::vector<FrameTableRow> rows(4);
   const FramePointing pointing{83.84031234567891, -5.301123456789012, 359.99999999999994, 20.610000000000003, 30, 0.1 + 0.7};
-  rows[0] = {7, "frame_0007.png", FrameStatus::kIdentified, 58, pointing, right};
-  rows[1] = {8, "night, 2026 \"M42\".jpg", FrameStatus::kIdentified, 12, pointing, wrong};
-  rows[2] = {9, "empty.png", FrameStatus::kNotIdentified, 0, std::nullopt, IdentificationOutcome{}};
-  rows[3] = {10, "broken.png", FrameStatus::kNotProcessed, 0, std::nullopt, std::nullopt};
+  rows[0] = {7, "frame_0007.png", FrameStatus::kIdentified, 58, pointing, right, "lost_in_space", std::nullopt, std::nullopt};
+  rows[1] = {8, "night, 2026 \"M42\".jpg", FrameStatus::kIdentified, 12, pointing, wrong, "tracking", 0.1 + 0.2, 1.0 / 3.0};
+  rows[2] = {9, "empty.png", FrameStatus::kNotIdentified, 0, std::nullopt, IdentificationOutcome{}, "", std::nullopt, std::nullopt};
+  rows[3] = {10, "broken.png", FrameStatus::kNotProcessed, 0, std::nullopt, std::nullopt, "", std::nullopt, std::nullopt};
   const std::string path = scratch() + "/frames.csv";
   writeFrameTable(path, rows);
   const std::vector<FrameTableRow> read = readFrameTable(path);
@@ -66,6 +66,35 @@ TEST(FrameTable, EveryRowReadsBackExactlyWithAwkwardNames) {
   EXPECT_TRUE(read[0].truth_check->allRight());
   EXPECT_EQ(read[1].truth_check->wrong_matches, 2);
   EXPECT_FALSE(read[2].truth_check->solved);
+  // How each was identified, and the turn and rate from the frame before.
+  EXPECT_EQ(read[0].mode, "lost_in_space");
+  EXPECT_FALSE(read[0].truth_check->tracked);
+  EXPECT_EQ(read[1].mode, "tracking");
+  EXPECT_TRUE(read[1].truth_check->tracked);
+  EXPECT_EQ(read[1].turn_deg, 0.1 + 0.2);
+  EXPECT_EQ(read[1].rate_deg_per_s, 1.0 / 3.0);
+  EXPECT_FALSE(read[0].turn_deg.has_value());
+  EXPECT_FALSE(read[2].rate_deg_per_s.has_value());
+}
+
+TEST(FrameTable, TurnsAndRatesComeFromConsecutiveIdentifiedFramesAndTheirTimes) {
+  std::vector<FrameTableRow> rows(4);
+  const Attitude first{10.0, 20.0, 30.0};
+  const Eigen::Vector3d rate{0.0, 1.0, 0.0};  // deg/s about the camera's y
+  const std::vector<std::optional<Attitude>> attitudes = {first, attitudeTurned(first, rate, 0.1), std::nullopt,
+                                                          attitudeTurned(first, rate, 0.3)};
+  setTurnsAndRates(rows, attitudes, {0.0, 0.1, 0.2, 0.3});
+  EXPECT_FALSE(rows[0].turn_deg.has_value());  // nothing before it
+  ASSERT_TRUE(rows[1].rate_deg_per_s.has_value());
+  EXPECT_NEAR(*rows[1].turn_deg, 0.1, 1e-9);
+  EXPECT_NEAR(*rows[1].rate_deg_per_s, 1.0, 1e-7);
+  EXPECT_FALSE(rows[2].turn_deg.has_value());  // not identified
+  EXPECT_FALSE(rows[3].turn_deg.has_value());  // the frame before it was not
+  // Without times, the turn alone.
+  std::vector<FrameTableRow> untimed(2);
+  setTurnsAndRates(untimed, {first, attitudeTurned(first, rate, 0.1)}, {std::nan(""), std::nan("")});
+  EXPECT_NEAR(*untimed[1].turn_deg, 0.1, 1e-9);
+  EXPECT_FALSE(untimed[1].rate_deg_per_s.has_value());
 }
 
 TEST(FrameTable, ATableWrittenBeforeThePointingColumnsStillReads) {

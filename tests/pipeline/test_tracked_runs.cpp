@@ -6,6 +6,8 @@
 
 #include "starcal/error.hpp"
 #include "starcal/json_io.hpp"
+#include "starcal/frame_table.hpp"
+#include "starcal/requests.hpp"
 #include "starcal/run.hpp"
 #include "../core/scratch_folder.hpp"
 
@@ -31,9 +33,21 @@ TEST(TrackedSequence, HintsEachFrameWithTheLastSolutionMovedOnAtTheRateOfTheTwoB
   EXPECT_NEAR(sequence.next()->attitude.ra_deg, 101.0, 1e-6);
   EXPECT_NEAR(sequence.next()->attitude.dec_deg, 20.0, 1e-6);
   EXPECT_NEAR(sequence.next()->attitude.roll_deg, 30.0, 1e-6);
-  Identification lost;
-  sequence.record(lost);  // a frame not identified: the sequence starts again
-  EXPECT_FALSE(sequence.next().has_value());
+}
+
+TEST(TrackedSequence, AFrameNotIdentifiedLeavesTheHintCoastingAtTheRateUntilTooManyAreLost) {
+  TrackedSequence sequence(2.0);
+  sequence.record(solvedAt({100.0, 20.0, 30.0}));
+  sequence.record(solvedAt({100.5, 20.0, 30.0}));
+  const Identification lost;
+  sequence.record(lost);  // frame 3 lost: frame 4 is expected two steps on
+  ASSERT_TRUE(sequence.next().has_value());
+  EXPECT_NEAR(sequence.next()->attitude.ra_deg, 101.5, 1e-6);
+  // Found again after the gap: its rate is not known until the next frame.
+  sequence.record(solvedAt({101.5, 20.0, 30.0}));
+  EXPECT_NEAR(sequence.next()->attitude.ra_deg, 101.5, 1e-6);
+  for (int k = 0; k < 60; ++k) sequence.record(lost);
+  EXPECT_FALSE(sequence.next().has_value());  // lost for long: lost in space again
 }
 
 class TrackedRuns : public testing_support::ScratchFolderTest {
@@ -72,6 +86,94 @@ TEST_F(TrackedRuns, RandomAttitudesAreNoSequence) {
   RunOptions options = tracked("random");
   options.pointing.reset();
   EXPECT_THROW(options.validate(), UsageError);
+}
+
+TEST_F(TrackedRuns, ARenderedSequenceTurnsAtItsRateAndTheFrameTableSaysHowEachWasIdentifiedAndHowFastItTurned) {
+  RunOptions options = tracked("turning");
+  options.pointing.reset();  // from a random attitude
+  options.frames = 8;
+  options.conditions.motion.rate_deg_per_s = Eigen::Vector3d(0.0, 1.0, 0.0);
+  options.conditions.motion.exposure_s = 0.1;
+  options.conditions.motion.interval_s = 0.1;
+  const RunResult result = runPipeline(options);
+  ASSERT_EQ(result.frame_table.size(), 8u);
+  for (std::size_t k = 1; k < result.frame_table.size(); ++k) {
+    const FrameTableRow& row = result.frame_table[k];
+    EXPECT_EQ(row.mode, "tracking") << k;
+    ASSERT_TRUE(row.rate_deg_per_s.has_value()) << k;
+    EXPECT_NEAR(*row.rate_deg_per_s, 1.0, 0.02) << k;
+    EXPECT_NEAR(*row.turn_deg, 0.1, 0.002) << k;
+    EXPECT_LT(boresightSeparationDeg(result.frames[k].id.attitude, result.frames[k].truth->attitude), 0.01);
+  }
+  const std::vector<FrameTableRow> read = readFrameTable(path("turning/frames.csv"));
+  EXPECT_EQ(read[3].mode, "tracking");
+  EXPECT_EQ(read[3].rate_deg_per_s, result.frame_table[3].rate_deg_per_s);
+  // The run records what makes its frames: the rate and exposure in the sensor, the interval.
+  const auto record = readJsonFile(path("turning/run.json"));
+  EXPECT_EQ(record.at("conditions").at("interval_s"), 0.1);
+  EXPECT_EQ(record.at("sensor_contents").at("angular_rate_deg_per_s")[1], 1.0);
+}
+
+TEST_F(TrackedRuns, MotionAndClutterAreForRenderedFramesOnly) {
+  RunOptions options = tracked("images");
+  options.from_images = path("nowhere");
+  options.conditions.clutter.cosmic_rays = 5;
+  EXPECT_THROW(options.validate(), UsageError);
+}
+
+// eval-identify's sequences, at the rates and in the clutter a tracker in orbit sees.
+IdentificationCampaign campaignOf(int frames, double rate_deg_s, double exposure_s, bool track, int sequence_frames = 100) {
+  EvalIdentifyRequest request;
+  request.frames = frames;
+  request.sequence_frames = sequence_frames;
+  request.seed = 5;
+  request.conditions.motion.rate_deg_per_s = Eigen::Vector3d(0.0, rate_deg_s, 0.0);
+  request.conditions.motion.exposure_s = exposure_s;
+  request.conditions.motion.interval_s = 0.1;
+  request.track = track;
+  return evalIdentifyRequested(request);
+}
+
+TEST(TrackedCampaigns, SequencesAtOneDegreePerSecondAreEveryFrameTrackedAndRight) {
+  const IdentificationCampaign campaign = campaignOf(200, 1.0, 0.1, true);
+  EXPECT_EQ(campaign.evaluation.solved, 200);
+  EXPECT_EQ(campaign.evaluation.frames_with_wrong, 0);
+  EXPECT_EQ(campaign.sequences, 2);
+  EXPECT_EQ(campaign.acquired_sequences, 2);
+  EXPECT_EQ(campaign.tracked_frames, 200);
+  EXPECT_LT(campaign.tracking_ms_median, campaign.lost_in_space_ms_median + 1.0);
+}
+
+TEST(TrackedCampaigns, AShortExposureOfFiveToEightStarsIsTrackedWhereLostInSpaceFails) {
+  // 3 ms: the he2016 camera's frames hold a few to a dozen stars; short sequences, many skies.
+  const IdentificationCampaign tracked = campaignOf(200, 0.5, 0.003, true, 10);
+  const IdentificationCampaign lost = campaignOf(200, 0.5, 0.003, false, 10);
+  const auto bin = [](const IdentificationCampaign& c) { return c.by_detected_stars[2]; };  // 5-8 stars
+  ASSERT_EQ(bin(tracked).fewest, 5);
+  ASSERT_GT(bin(tracked).frames, 30);
+  EXPECT_GE(bin(tracked).solved, 0.95 * bin(tracked).frames);
+  EXPECT_LT(bin(lost).solved, bin(tracked).solved);
+  EXPECT_EQ(tracked.evaluation.frames_with_wrong, 0);
+  EXPECT_EQ(lost.evaluation.frames_with_wrong, 0);
+}
+
+TEST(TrackedCampaigns, FramesWithHundredsOfHotPixelsAndFiftyHitsAreIdentifiedAndRight) {
+  Clutter clutter;
+  clutter.hot_pixels = 500;
+  clutter.cosmic_rays = 50;
+  EvalIdentifyRequest request;
+  request.frames = 200;
+  request.conditions.clutter = clutter;
+  const IdentificationCampaign campaign = evalIdentifyRequested(request);
+  EXPECT_GE(campaign.evaluation.solved, 199);
+  EXPECT_EQ(campaign.evaluation.frames_with_wrong, 0);
+  EXPECT_GT(campaign.rejected_per_frame_mean, 500.0);
+}
+
+TEST(TrackedCampaigns, TrackingNeedsASequence) {
+  EvalIdentifyRequest request;
+  request.track = true;
+  EXPECT_THROW(request.validate(), UsageError);
 }
 
 TEST(TrackingStages, AStaleHintFallsBackToLostInSpaceAndSaysSo) {

@@ -16,7 +16,7 @@ struct FrameIdentification {
 
 struct IdentifyEvaluation {
   int frames = 0;
-  int solved = 0;             // solved with at least 5 matches, all correct
+  int solved = 0;             // solved with every match right: at least 5 (tracked: 3)
   int frames_with_wrong = 0;  // solved but with at least one wrong match
   int failed = 0;             // not solved
   int wrong_matches = 0, matches_total = 0;
@@ -49,6 +49,7 @@ void perturbSpots(SpotList& spots, const SpotPerturbation& perturbation, std::ui
 // frame table (frames.csv) lists, so that a campaign's shards are evaluated as one from it.
 struct IdentificationOutcome {
   bool solved = false;  // by the identifier (right or wrong)
+  bool tracked = false;  // from an attitude hint (Identification::mode "tracking")
   int matches = 0, wrong_matches = 0;
   // Solved with every match right only:
   double boresight_error_arcsec = 0, roll_error_arcsec = 0, focal_scale_error = 0;

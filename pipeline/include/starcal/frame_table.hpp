@@ -34,12 +34,22 @@ struct FrameTableRow {
   // Rendered frames that were processed: the identification against the truth (its failure
   // text is not in the table).
   std::optional<IdentificationOutcome> truth_check;
+  // How it was identified (Identification::mode: "tracking", "lost_in_space", or empty when no
+  // hint was tried), and, in a sequence (run --track, or rendered with --interval-ms) when the
+  // frame before it was identified too, how far the camera turned between them and at what rate
+  // (when their times are known: a rendered sequence's interval, or both images' dates).
+  std::string mode;
+  std::optional<double> turn_deg, rate_deg_per_s;
 };
+// The turn and rate of each row from the one before it (rows in run order; `interval_s`: the
+// frames' spacing when known, else `times_s[k]`, each frame's time in seconds, NaN when unknown).
+void setTurnsAndRates(std::vector<FrameTableRow>& rows, const std::vector<std::optional<Attitude>>& attitudes,
+                      const std::vector<double>& times_s);
 
 inline constexpr const char* kFrameTableFile = "frames.csv";
 void writeFrameTable(const std::string& path, const std::vector<FrameTableRow>& rows);
 // InputError naming the file and line for anything but what writeFrameTable writes (or wrote
-// before the pointing columns, whose rows then have none).
+// before the pointing or the mode columns, whose rows then have none).
 std::vector<FrameTableRow> readFrameTable(const std::string& path);
 
 }  // namespace starcal

@@ -139,16 +139,21 @@ struct FrameStages {
 
 // The hints of a sequence of frames (run --track), taken in order: each frame hinted by the
 // solution before it, moved on by the rotation between the two before it when both were solved
-// (a constant rate); none until a frame is solved.
+// (a constant rate); none until a frame is solved. A frame that is not identified leaves the
+// hint coasting at that rate, for up to kFramesCoasted frames (a frame lost to a glint or a
+// short exposure does not lose the sequence); after that, none until a frame is solved again.
 class TrackedSequence {
  public:
   explicit TrackedSequence(double uncertainty_deg) : uncertainty_deg_(uncertainty_deg) {}
   std::optional<AttitudeHint> next() const;
   void record(const Identification& id);  // each frame's, in order
 
+
  private:
+  static constexpr int kFramesCoasted = 50;
   double uncertainty_deg_;
   std::optional<Eigen::Matrix3d> last_, before_last_;  // camera from inertial
+  int missed_ = 0;  // frames not identified since last_
   std::optional<CameraModel> camera_;                  // the last solution's camera estimate
 };
 // The hint uncertainty a sequence gives its frames unless told (--hint-deg): 100 ms frames of a

@@ -96,7 +96,10 @@ DetectionCampaign evaluateDetectionCampaign(const Sensor& sensor, const StarCata
 // whose focal length is wrong by `focal_error` (relative), the spots perturbed as asked, the
 // frames rendered under `rendered` (motion, clutter). With an interval the frames are sequences
 // of `sequence_frames` from random attitudes; with `hint_deg` each frame of a sequence is
-// tracked from the one before (TrackedSequence), lost in space when that fails.
+// tracked from the one before (TrackedSequence), lost in space when that fails; its first frame
+// is tracked from an acquisition: two frames, one and two intervals before it, taken at
+// `acquisition_exposure_s` (the sensor's own exposure) and identified lost in space, as a tracker
+// acquires its attitude and rate before it tracks.
 inline constexpr int kDefaultSequenceFrames = 100, kMostSequenceFrames = 100000;
 struct IdentificationConditions {
   double focal_error = 0.0;
@@ -104,6 +107,7 @@ struct IdentificationConditions {
   RenderedConditions rendered;
   int sequence_frames = kDefaultSequenceFrames;
   std::optional<double> hint_deg;
+  std::optional<double> acquisition_exposure_s;  // unset: the sequence's
 };
 struct IdentificationCampaign {
   IdentifyEvaluation evaluation;
@@ -116,8 +120,15 @@ struct IdentificationCampaign {
   // Frames identified by tracking, and the median identify time of those and of the frames
   // searched lost in space (a tracked campaign; the frames that fell back included).
   int tracked_frames = 0;
+  int acquired_sequences = 0, sequences = 0;
   double tracking_ms_median = 0.0, lost_in_space_ms_median = 0.0;
   double spots_per_frame_median = 0.0, rejected_per_frame_mean = 0.0;
+  // Frames by the stars detection found on them (a truth star with a spot within 2 px), and how
+  // many of each were solved with every match right: how identification fares as signal fails.
+  struct StarsBin {
+    int fewest = 0, most = 0, frames = 0, solved = 0;
+  };
+  std::vector<StarsBin> by_detected_stars;
 };
 nlohmann::json toJson(const IdentificationCampaign& campaign);  // the evaluation with its conditions
 // "sequences of 100 frames at (0, 1, 0) deg/s, 100 ms exposures, 100 ms apart; tracked: ..."
