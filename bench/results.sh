@@ -55,6 +55,27 @@ step "eval-identify"
   --out "$raw/eval_identify_false_and_dropped.json" > /dev/null
 "$starcal" eval-identify --random "$(scale 10000 50)" --seed 33 --false-spots 10 --out "$raw/eval_identify_false.json" > /dev/null
 "$starcal" eval-identify --random "$(scale 10000 50)" --seed 33 --drop-fraction 0.4 --out "$raw/eval_identify_dropped.json" > /dev/null
+step "motion and clutter"
+# Sequences tracked at three rates (about the camera's y axis), 100 ms exposures 100 ms apart.
+for rate in 0.1 0.5 1; do
+  "$starcal" eval-identify --random "$(scale 10000 100)" --seed 21 --rate-deg-s "0,$rate,0" --exposure-ms 100 --interval-ms 100 \
+    --track --out "$raw/eval_track_$rate.json" > /dev/null
+done
+# Low signal: 3 ms exposures, short sequences over many skies, tracked and lost in space alike.
+for mode in tracked lost; do
+  track=""
+  [ "$mode" = tracked ] && track="--track"
+  "$starcal" eval-identify --random "$(scale 2000 100)" --seed 23 --rate-deg-s 0,0.5,0 --exposure-ms 3 --interval-ms 100 \
+    --sequence-frames 10 $track --out "$raw/eval_low_signal_$mode.json" > /dev/null
+done
+# A detector in orbit: 500 hot pixels and 50 radiation hits a frame.
+"$starcal" eval-identify --random "$(scale 10000 100)" --seed 25 --hot-pixels 500 --cosmic-rays 50 \
+  --out "$raw/eval_identify_clutter.json" > /dev/null
+"$starcal" eval-detect --random "$(scale 200 20)" --seed 1 --hot-pixels 500 --cosmic-rays 50 --out "$raw/eval_detect_clutter.json" > /dev/null
+# Smeared stars at 1 deg/s in 100 ms: their centroids, and a calibration from 100 such frames.
+"$starcal" eval-detect --random "$(scale 200 20)" --seed 1 --rate-deg-s 0,1,0 --exposure-ms 100 --out "$raw/eval_detect_smeared.json" > /dev/null
+"$starcal" run --frames 100 --seed 27 --rate-deg-s 0,1,0 --exposure-ms 100 --save-frames none --quiet --out "$raw/smeared_run" > /dev/null
+"$starcal" run --frames 100 --seed 27 --exposure-ms 100 --save-frames none --quiet --out "$raw/still_run" > /dev/null
 step "experiment he2016"
 "$starcal" experiment he2016 --seeds "$(scale 5 2)" --frames "$(scale 100 10)" --out "$raw/experiment" > /dev/null
 step "experiment decentering"

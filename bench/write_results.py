@@ -149,6 +149,67 @@ for name, title in (("eval_identify.json", "Identification"),
          f"{e['database_megabytes']:.1f} MB, {e['database_patterns']} patterns")
     emit("")
 
+# A star tracker in motion and in clutter.
+tracks = [(rate, load(f"eval_track_{rate}.json")) for rate in ("0.1", "0.5", "1")]
+low = {mode: load(f"eval_low_signal_{mode}.json") for mode in ("tracked", "lost")}
+clutter, clutter_detect = load("eval_identify_clutter.json"), load("eval_detect_clutter.json")
+smeared = load("eval_detect_smeared.json")
+if any(e for _, e in tracks) or clutter or smeared:
+    emit("## A star tracker in motion and in clutter")
+    emit("")
+    emit("Rendered he2016 frames. Sequences turn about the camera's y axis; each is tracked from an acquisition "
+         "(two frames before it at the sensor's own 200 ms, identified lost in space). A tracked frame counts as solved "
+         "with ≥ 3 right matches, a lost-in-space one with ≥ 5.")
+    emit("")
+    if any(e for _, e in tracks):
+        emit("| `eval-identify --rate-deg-s 0,W,0 --exposure-ms 100 --interval-ms 100 --track` | frames | solved | wrong | tracked | "
+             "identify median, tracked | boresight median |")
+        emit("|---|---|---|---|---|---|---|")
+        for rate, e in tracks:
+            if not e:
+                continue
+            t = e["tracking"]
+            emit(f"| W = {rate} °/s | {e['frames']} | {100 * e['solved_rate']:.2f} % | {e['frames_with_any_wrong_match']} | "
+                 f"{t['tracked_frames']} | {t['tracking_ms_median']:.3f} ms | {e['boresight_error_arcsec_median']:.1f}″ |")
+        emit("")
+    if low["tracked"] and low["lost"]:
+        emit(f"Low signal: 3 ms exposures, {low['tracked']['frames']} frames in sequences of "
+             f"{low['tracked']['sequence_frames']} (`--exposure-ms 3 --sequence-frames 10`), by the stars detection found on each frame:")
+        emit("")
+        emit("| stars on the frame | frames | tracked: solved | lost in space: solved |")
+        emit("|---|---|---|---|")
+        for t, l in zip(low["tracked"]["by_detected_stars"], low["lost"]["by_detected_stars"]):
+            if not t["frames"]:
+                continue
+            label = f"{t['fewest']}–{t['most']}" if "most" in t else f"≥ {t['fewest']}"
+            emit(f"| {label} | {t['frames']} | {100 * t['solved'] / t['frames']:.1f} % | {100 * l['solved'] / l['frames']:.1f} % |")
+        emit(f"\nWrong: {low['tracked']['frames_with_any_wrong_match']} frames tracked, "
+             f"{low['lost']['frames_with_any_wrong_match']} lost in space.")
+        emit("")
+    if clutter:
+        emit(f"- Clutter, `eval-identify --random {clutter['frames']} --hot-pixels 500 --cosmic-rays 50`: solved "
+             f"{100 * clutter['solved_rate']:.2f} %, frames with a wrong match {clutter['frames_with_any_wrong_match']}, "
+             f"{clutter['rejected_per_frame_mean']:.0f} detections rejected per frame.")
+    if clutter_detect:
+        r = clutter_detect["rejected"]
+        emit(f"- `eval-detect --random {clutter_detect['frames']} --hot-pixels 500 --cosmic-rays 50`: "
+             f"{clutter_detect['false_detections_per_frame']:.2f} false spots per frame after rejection, "
+             f"{r['spikes'] / clutter_detect['frames']:.0f} spikes and {r['tracks'] / clutter_detect['frames']:.1f} sharp tracks rejected "
+             f"per frame; completeness at SNR ≥ 10 {100 * clutter_detect['completeness_snr_ge_10']:.2f} %.")
+    if smeared:
+        c = smeared["centroid_snr_ge_20"]
+        emit(f"- Smeared stars, `eval-detect --random {smeared['frames']} --rate-deg-s 0,1,0 --exposure-ms 100` (5.2 px streaks): "
+             f"centroid error at mid-exposure {c['rms_per_axis_px']:.3f} px per axis ({c['rms_per_axis_px'] * 2 ** 0.5:.3f} px radial) "
+             f"over {c['stars']} isolated stars of SNR ≥ 20 not cut by the detector's edge; detection {smeared['detect_ms_median']:.1f} ms "
+             "per frame.")
+    for name, label in (("smeared_run", "smeared"), ("still_run", "still (control)")):
+        fit = load(f"{name}/calibration_joint_all.json")
+        if fit:
+            emit(f"- Calibration of {fit['frames']} {label} frames (`run --frames {fit['frames']} --seed 27 "
+                 f"{'--rate-deg-s 0,1,0 ' if name == 'smeared_run' else ''}--exposure-ms 100`), joint model: f error "
+                 f"{1000 * fit['error_vs_truth']['f_mm']:+.2f} µm (standard error {1000 * fit['parameters']['f_mm']['standard_error']:.2f} µm).")
+    emit("")
+
 rows = load("experiment/table.json")
 if rows:
     emit("## The paper's Table 2 through the whole pipeline: `starcal experiment he2016`")
