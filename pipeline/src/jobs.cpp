@@ -253,13 +253,13 @@ double medianOf(std::vector<double> values) {
   return values[values.size() / 2];
 }
 
-// Truth stars on the detector with a spot within 2 px.
+// The spots that are stars: within 2 px of a truth star on the detector (a close double that
+// makes one spot is one).
 int detectedStars(const FrameTruth& truth, const SpotList& spots) {
   int found = 0;
-  for (const TruthStar& star : truth.stars) {
-    if (!star.on_detector) continue;
-    found += std::any_of(spots.spots.begin(), spots.spots.end(), [&](const Spot& spot) {
-      return std::hypot(spot.x_px - star.x_px, spot.y_px - star.y_px) <= 2.0;
+  for (const Spot& spot : spots.spots) {
+    found += std::any_of(truth.stars.begin(), truth.stars.end(), [&](const TruthStar& star) {
+      return star.on_detector && std::hypot(spot.x_px - star.x_px, spot.y_px - star.y_px) <= 2.0;
     });
   }
   return found;

@@ -30,12 +30,16 @@ SpotList detectFrame(const ImageArgument& argument, const Sensor* sensor, Centro
 // (loadFrameFor), then the frame goes through FrameStages::solve.
 // attitude_hint= as identify --attitude-hint takes it: a solved Solution's attitude, or
 // (ra_deg, dec_deg, roll_deg); None: lost in space.
-std::optional<AttitudeHint> hintOf(const py::object& attitude_hint, double uncertainty_deg) {
-  if (attitude_hint.is_none()) return std::nullopt;
+void checkHintUncertainty(double uncertainty_deg) {
   if (uncertainty_deg < 0.01 || uncertainty_deg > kLargestHintUncertaintyDeg) {
     throw UsageError("hint_uncertainty_deg: " + std::to_string(uncertainty_deg) + " is outside 0.01 to " +
                      std::to_string(static_cast<int>(kLargestHintUncertaintyDeg)));
   }
+}
+
+std::optional<AttitudeHint> hintOf(const py::object& attitude_hint, double uncertainty_deg) {
+  if (attitude_hint.is_none()) return std::nullopt;
+  checkHintUncertainty(uncertainty_deg);
   if (py::isinstance<Solution>(attitude_hint)) {
     const Identification& id = attitude_hint.cast<const Solution&>().identification;
     if (!id.solved) throw UsageError("attitude_hint: the Solution given was not solved: it has no attitude");
@@ -122,6 +126,30 @@ SolutionPtr solve(const py::object& image, const Camera& camera, double toleranc
     solveFrame(argument, camera, catalog_path, tolerance, centroid, threshold_sigma, sky, hint, *solution);
   }
   return solution;
+}
+
+// As `run --from-images DIR --track`: the frames in the order given, each solved through the hint
+// of the sequence so far (TrackedSequence), lost in space when it is stale.
+std::vector<SolutionPtr> track(const py::iterable& images, const Camera& camera, double tolerance, const std::string& method,
+                               double threshold_sigma, const py::object& catalog, const SkyOptions* sky, double hint_uncertainty_deg) {
+  checkFocalTolerance(tolerance);
+  checkThreshold(threshold_sigma);
+  checkHintUncertainty(hint_uncertainty_deg);
+  const CentroidMethod centroid = centroidMethodFromString(method);
+  const std::string catalog_path = catalogPathOr(catalog);
+  TrackedSequence sequence(hint_uncertainty_deg);
+  std::vector<SolutionPtr> solutions;
+  for (const py::handle item : images) {
+    const ImageArgument argument = imageArgument(py::reinterpret_borrow<py::object>(item), std::nullopt, std::nullopt);
+    auto solution = std::make_shared<Solution>();
+    {
+      const py::gil_scoped_release released;
+      solveFrame(argument, camera, catalog_path, tolerance, centroid, threshold_sigma, sky, sequence.next(), *solution);
+      sequence.record(solution->identification);
+    }
+    solutions.push_back(std::move(solution));
+  }
+  return solutions;
 }
 
 // As `--fov-deg MIN:MAX` (searchCamera, the CLI's search): the frame's spots found as for any
@@ -364,6 +392,17 @@ for detect and identify; an image of another size than the camera's is refused (
 ``sky``: a Sky (as for identify; with no time, the image's own date); ``attitude_hint``,
 ``hint_uncertainty_deg``: tracking, as for identify. Returns a Solution. The GIL
 is released from reading the pixels to the end.
+)doc");
+  module.def("track", &track, py::arg("images"), py::arg("camera"), py::kw_only(), py::arg("tolerance") = kDefaultFocalTolerance,
+             py::arg("method") = toString(DetectOptions{}.method), py::arg("threshold_sigma") = DetectOptions{}.threshold_sigma,
+             py::arg("catalog") = py::none(), py::arg("sky") = py::none(), py::arg("hint_uncertainty_deg") = kSequenceHintDeg,
+             R"doc(
+A star tracker's sequence, as ``starcal run --from-images DIR --track``: ``images`` (an iterable of
+arrays or paths, in the order they were taken) solved one after another, each near the solution
+of the frame before it (moved on at the rate of the two before it, within
+``hint_uncertainty_deg``; a frame not identified leaves the hint coasting at that rate), lost in
+space when the hint is stale. Returns a list of Solutions; ``Solution.mode`` says how each was
+identified. Other arguments as for solve.
 )doc");
   module.def("search_fov", &searchFov, py::arg("image"), py::arg("fov_range") = std::pair<double, double>{2.0, 60.0},
              py::kw_only(), py::arg("max_value") = py::none(), py::arg("name") = py::none(), py::arg("catalog") = py::none(), R"doc(

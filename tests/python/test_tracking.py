@@ -29,3 +29,16 @@ def test_a_frame_hinted_by_the_frame_before_is_tracked_and_a_stale_hint_is_searc
     assert "tracking failed" in stale.mode_note
     with pytest.raises(ValueError, match="hint_uncertainty_deg"):
         starcal.solve(second, camera, attitude_hint=before, hint_uncertainty_deg=90.0)
+
+
+def test_a_sequence_of_frames_is_tracked_in_order_as_run_track_does(camera):
+    # A camera turning 0.2 deg a frame in RA: every frame after the first is tracked.
+    frames = [starcal.render(camera, 120.0 + 0.2 * k, 30.0, 15.0, seed=k + 1)[0] for k in range(5)]
+    solutions = starcal.track(iter(frames), camera, hint_uncertainty_deg=1.0)
+    assert len(solutions) == 5
+    assert solutions[0].solved and solutions[0].mode is None
+    for k, solution in enumerate(solutions[1:], start=1):
+        assert solution.solved and solution.mode == "tracking", solution.mode_note
+        assert abs(solution.boresight_ra_deg - (120.0 + 0.2 * k)) < 0.01
+    with pytest.raises(ValueError, match="hint_uncertainty_deg"):
+        starcal.track(frames, camera, hint_uncertainty_deg=0.0)

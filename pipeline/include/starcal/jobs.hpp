@@ -123,7 +123,7 @@ struct IdentificationCampaign {
   int acquired_sequences = 0, sequences = 0;
   double tracking_ms_median = 0.0, lost_in_space_ms_median = 0.0;
   double spots_per_frame_median = 0.0, rejected_per_frame_mean = 0.0;
-  // Frames by the stars detection found on them (a truth star with a spot within 2 px), and how
+  // Frames by the stars detection found on them (spots within 2 px of a truth star), and how
   // many of each were solved with every match right: how identification fares as signal fails.
   struct StarsBin {
     int fewest = 0, most = 0, frames = 0, solved = 0;
