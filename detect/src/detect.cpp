@@ -157,6 +157,7 @@ DetectOptions detectOptionsFor(const Sensor& sensor, CentroidMethod method) {
   const double adc_max = std::ldexp(1.0, sensor.detector.adc_bits) - 1.0;
   const double full_well_adu = sensor.detector.bias_adu + sensor.detector.full_well_e / sensor.detector.gain_e_per_adu;
   options.saturation_adu = std::min(adc_max, std::floor(full_well_adu));
+  options.camera_turns = sensor.angular_rate_deg_per_s.norm() > 0.0;
   return options;
 }
 
@@ -484,7 +485,8 @@ SpotList detectSpotsIn(const PixelImage<Pixel>& image, const DetectOptions& opti
     }
   }
   list.rejected_tracks = rejectSharpTracks(image, candidates);
-  const std::optional<detail::Streak> streak = streakOfFrame(candidates, options.psf_sigma_px);
+  const std::optional<detail::Streak> streak =
+      options.camera_turns ? streakOfFrame(candidates, options.psf_sigma_px) : std::nullopt;
   for (const Candidate& c : candidates) {
     if (streak && !c.region.saturated && measureStreak(image, c, *streak, options, list)) continue;
     measureRegion(image, c.region, c.maxima, c.level, c.noise, c.cluttered, options, list);

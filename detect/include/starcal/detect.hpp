@@ -35,6 +35,10 @@ struct DetectOptions {
   double gain_e_per_adu = 0.0;   // for the star's own shot noise in the SNR (<= 0: unknown)
   double psf_sigma_px = 1.0;     // starting width for the Gaussian fit and IWCoG weights
   int max_spots = 2000;          // brightest kept when more are found
+  // The camera turns during the exposure (the sensor's angular rate): when the frame's bright
+  // spots are streaks, they are measured as streaks. Off, elongated stars (coma, a mount shaken
+  // by wind) are measured as round spots: nothing is assumed of a camera nobody said moves.
+  bool camera_turns = false;
   // Smallest background noise believed (ADU). A sky clipped to black or a flat synthetic
   // background measures 0; integer files get one count (below it is quantisation).
   double min_noise_adu = 0.0;
