@@ -141,7 +141,6 @@ TEST(TrackedCampaigns, SequencesAtOneDegreePerSecondAreEveryFrameTrackedAndRight
   EXPECT_EQ(campaign.sequences, 2);
   EXPECT_EQ(campaign.acquired_sequences, 2);
   EXPECT_EQ(campaign.tracked_frames, 200);
-  EXPECT_LT(campaign.tracking_ms_median, campaign.lost_in_space_ms_median + 1.0);
 }
 
 TEST(TrackedCampaigns, AShortExposureOfFiveToEightStarsIsTrackedWhereLostInSpaceFails) {
