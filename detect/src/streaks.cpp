@@ -5,10 +5,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "starcal/attitude.hpp"
+
 namespace starcal::detail {
 namespace {
 
-constexpr double kPiHere = 3.14159265358979323846;
 constexpr double kSharpestOpticalWidthPx = 0.5;  // between a track's <= 0.45 and a PSF's >= 0.6
 constexpr double kTrackPieceWidthPx = 0.4;
 constexpr int kFewestStreaksToJudge = 5;
@@ -174,7 +175,7 @@ StreakFit fitStreak(const WindowData& data, double sigma, double x, double y, co
   fit.y = p[1];
   fit.flux = p[2];
   fit.length_px = p[3];
-  fit.angle_rad = std::remainder(p[4], kPiHere);
+  fit.angle_rad = std::remainder(p[4], kPi);
   fit.ok = fit.flux > 0.0 && insideWindow(data, fit.x, fit.y) && std::isfinite(fit.x) && std::isfinite(fit.y);
   return fit;
 }
