@@ -75,6 +75,10 @@ std::vector<double> absolute(std::vector<double> values) {
 
 }  // namespace
 
+bool IdentificationOutcome::countsAsSolved() const {
+  return allRight() && matches >= (tracked ? kFewestTrackedMatches : 5);
+}
+
 IdentificationOutcome identificationOutcome(const FrameIdentification& frame, double radius_px) {
   const auto& truth = frame.truth;
   const auto& id = frame.identification;
@@ -122,8 +126,7 @@ IdentifyEvaluation evaluateOutcomes(const std::vector<IdentificationOutcome>& ou
       if (result.failures.size() < kListedFailures) result.failures.push_back({static_cast<int>(f), outcome.failure});
       continue;
     }
-    // Lost in space needs 5 stars to count a frame solved, tracking the 3 that confirm a hint.
-    if (outcome.matches >= (outcome.tracked ? kFewestTrackedMatches : 5)) ++result.solved;
+    if (outcome.countsAsSolved()) ++result.solved;
     matches.push_back(static_cast<double>(outcome.matches));
     boresight_arcsec.push_back(outcome.boresight_error_arcsec);
     roll_arcsec.push_back(outcome.roll_error_arcsec);

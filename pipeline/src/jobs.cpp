@@ -266,10 +266,8 @@ int detectedStars(const FrameTruth& truth, const SpotList& spots) {
 }
 
 // The campaign's counts beyond the evaluation: how frames were identified, and their spots.
-void countModes(const std::vector<FrameIdentification>& results, const std::vector<SpotList>& spots,
-                IdentificationCampaign& campaign) {
-  std::vector<IdentificationOutcome> outcomes;
-  for (const FrameIdentification& frame : results) outcomes.push_back(identificationOutcome(frame));
+void countModes(const std::vector<FrameIdentification>& results, const std::vector<IdentificationOutcome>& outcomes,
+                const std::vector<SpotList>& spots, IdentificationCampaign& campaign) {
   std::vector<double> tracking_ms, lost_ms, spot_counts;
   double rejected = 0.0;
   for (std::size_t i = 0; i < results.size(); ++i) {
@@ -284,7 +282,7 @@ void countModes(const std::vector<FrameIdentification>& results, const std::vect
     for (auto& bin : campaign.by_detected_stars) {
       if (stars < bin.fewest || stars > bin.most) continue;
       ++bin.frames;
-      bin.solved += outcomes[i].allRight() && outcomes[i].matches >= (outcomes[i].tracked ? kFewestTrackedMatches : 5);
+      bin.solved += outcomes[i].countsAsSolved();
     }
   }
   campaign.tracked_frames = static_cast<int>(tracking_ms.size());
@@ -361,8 +359,10 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
       spots[i] = std::move(frame.spots);
     }
   });
-  campaign.evaluation = evaluateIdentification(results);
-  countModes(results, spots, campaign);
+  std::vector<IdentificationOutcome> outcomes;
+  for (const FrameIdentification& frame : results) outcomes.push_back(identificationOutcome(frame));
+  campaign.evaluation = evaluateOutcomes(outcomes);
+  countModes(results, outcomes, spots, campaign);
   campaign.sequences = motion.sequence() ? sequences : 0;
   campaign.acquired_sequences = static_cast<int>(std::count(acquired.begin(), acquired.end(), 1));
   return campaign;

@@ -56,6 +56,9 @@ struct IdentificationOutcome {
   double time_ms = 0;
   std::string failure;  // not solved: the reason; wrong matches: each said
   bool allRight() const { return solved && wrong_matches == 0; }
+  // What an evaluation counts solved: every match right, at least 5 of them (lost in space) or
+  // the 3 that confirm a hint (tracking).
+  bool countsAsSolved() const;
 };
 // A match is wrong when its catalog star is not within `radius_px` of the spot in the truth.
 IdentificationOutcome identificationOutcome(const FrameIdentification& frame, double radius_px = 3.0);
