@@ -130,7 +130,7 @@ struct IdentifyCommand {
     if (!hint.empty()) request.hint = AttitudeHint{pointingFromText(hint, "--attitude-hint"), hint_deg};
     request.validate();
     const SearchedField camera = cameraOfSpotFiles(request.camera, request.spot_files, request.catalog);
-    if (request.camera.searchesField()) std::fprintf(stderr, "starcal: %s\n", describeSearch(camera, *request.camera.fov_range).c_str());
+    if (camera.range) std::fprintf(stderr, "starcal: %s\n", describeSearch(camera).c_str());
     const int total = static_cast<int>(request.spot_files.size());
     ProgressLine progress("identify", total, quiet);
     const IdentifiedFiles result = identifyRequested(request, camera.sensor, batchHooks(progress));

@@ -58,7 +58,7 @@ int RunCommand::run() {
   if (options.simulate()) return runOne(options, {});
   for (const std::string& line : ignoredIn(options.from_images)) std::fprintf(stderr, "starcal: note: %s\n", line.c_str());
   const std::vector<ImageGroup> groups = imagesBySize(imagesIn(options.from_images));
-  requireOneCameraUnlessSearched(options.from_images, groups, camera.searchesField());
+  requireOneCameraUnlessSearched(options.from_images, groups, camera.searchesImages());
   if (groups.size() == 1) return runOne(options, groups.front().images);
   // Several cameras, each field searched: one run of each into a folder of its own.
   std::fprintf(stderr, "starcal: %s: %s; each is searched and calibrated on its own, into %s/<size>/\n", options.from_images.c_str(),
@@ -84,9 +84,9 @@ int RunCommand::run() {
 
 int RunCommand::runOne(RunOptions& options, const std::vector<std::string>& images) {
   const SearchedField found = cameraOfRun(camera, options.from_images, images, options.catalog);
-  if (camera.searchesField()) std::fprintf(stderr, "starcal: %s\n", describeSearch(found, *camera.fov_range).c_str());
+  if (found.range) std::fprintf(stderr, "starcal: %s\n", describeSearch(found).c_str());
   options.sensor = found.sensor;
-  options.sensor_label = camera.label(defaultSensorPath(), found.width_deg);
+  options.sensor_label = camera.label(defaultSensorPath(), found);
   options.cache_dir = defaultPatternCacheDir();
   options.catalog = resolvedCatalogChoice(options.catalog, options.sensor.nominal);
   const int all_frames = options.simulate() ? options.frames : static_cast<int>(images.size());

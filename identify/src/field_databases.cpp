@@ -1,6 +1,6 @@
-// The databases a camera uses: the shared levels of field (every 2 % of focal length, from 2 deg
-// to the widest field), the nominal camera's own and its tolerance's ends, each built once or
-// read from the cache folder. pattern_db.cpp makes one database, pattern_storage.cpp packs,
+// The databases a camera uses: the shared levels of field (kDatabaseLevelStep apart in focal
+// length), the one nearest the nominal camera's and those of its tolerance's ends, each built once
+// or read from the cache folder. pattern_db.cpp makes one database, pattern_storage.cpp packs,
 // stores and reads it.
 #include <algorithm>
 #include <cmath>
@@ -50,7 +50,9 @@ FieldDatabases::FieldDatabases(const StarCatalog& catalog, const CameraModel& no
                                std::string cache_dir)
     : catalog_(catalog), cache_dir_(std::move(cache_dir)) {
   requireIdentifiableField(nominal, focal_tolerance);
-  options_.push_back(patternOptionsFor(nominal, catalog));
+  // The level nearest the nominal field first: every camera takes the shared levels' databases,
+  // so that a new camera, or a new guess of one, adds no file to the cache.
+  options_.push_back(patternOptionsFor(atNearestDatabaseLevel(nominal), catalog));
   for (double factor : {1.0 + focal_tolerance, 1.0 / (1.0 + focal_tolerance)}) {
     CameraModel other = nominal;
     other.focal_mm *= factor;

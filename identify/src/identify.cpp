@@ -12,6 +12,7 @@
 
 #include "starcal/identify.hpp"
 
+#include "pattern_search.hpp"
 #include "verify.hpp"
 
 namespace starcal {
@@ -24,14 +25,10 @@ using verification::Model;
 using verification::SpotGrid;
 using verification::verify;
 using verification::Verified;
-
-// The four spots of an image pattern, their nominal-camera bearings and sorted edges.
-struct ImagePattern {
-  std::array<int, 4> spots;
-  std::array<Eigen::Vector3d, 4> bearings;
-  std::array<double, 6> edges;
-  Eigen::Vector2d centre;
-};
+using pattern_search::ImagePattern;
+using pattern_search::Parity;
+using pattern_search::SearchBudget;
+using pattern_search::SearchSpending;
 
 // The sign of the volume the four directions span: a rotation keeps it, a mirror turns it over.
 bool handedness(const std::array<Eigen::Vector3d, 4>& v) {
@@ -68,9 +65,6 @@ bool rotatesOntoTheSky(const ImagePattern& image, const std::array<Eigen::Vector
 // their sizes, the star correspondence from the best permutation, the attitude from Wahba.
 // Empty when the scale is outside the tolerance or the pattern cannot be rotated onto the sky
 // in either parity (a different shape).
-// Which camera a search tries: the one it was told, or (once that found nothing) its mirror image.
-enum class Parity { kTold, kMirrored };
-
 std::optional<Model> hypothesisFrom(const ImagePattern& image, const PatternDatabase::Pattern& pattern, const Frame& frame,
                                     Parity parity) {
   const auto& stars = frame.catalog.stars();
@@ -198,19 +192,7 @@ void recordSolution(Identification& id, const Verified& verified, const Frame& f
 
 }  // namespace verification
 
-namespace {
-
-using verification::patternSpots;
-using verification::recordFrame;
-using verification::recordSolution;
-
-// Why a frame was not identified, as a kind: some reasons hold for every pattern database.
-using Failure = IdentifyFailure;
-
-struct Attempt {
-  Identification id;
-  Failure failure = Failure::kNone;
-};
+namespace pattern_search {
 
 // The 4-sets of the first `count` spots, brightest first: all sets of the first k spots before
 // any set that needs spot k+1.
@@ -244,6 +226,54 @@ std::optional<ImagePattern> imagePattern(const std::array<int, 4>& quad, const s
   return image;
 }
 
+std::vector<Eigen::Vector3d> patternBearings(const std::vector<int>& pattern_spots, const Frame& frame) {
+  std::vector<Eigen::Vector3d> bearings;
+  for (int index : pattern_spots) {
+    const Spot& spot = frame.spots.spots[index];
+    bearings.push_back(bearingFromPixel(frame.nominal, {spot.x_px, spot.y_px}));
+  }
+  return bearings;
+}
+
+std::optional<Verified> verifiedFromPattern(const ImagePattern& image, const Frame& frame, const PatternDatabase& database,
+                                            const SearchBudget& budget, Parity parity, SearchSpending& spending,
+                                            std::vector<std::uint32_t>& candidates) {
+  std::array<double, 5> ratios;
+  for (int r = 0; r < 5; ++r) ratios[r] = image.edges[r] / image.edges[5];
+  database.lookup(ratios, candidates);
+  for (std::uint32_t candidate : candidates) {
+    if (spending.hypotheses >= budget.max_hypotheses || ++spending.lookups > 50L * budget.max_hypotheses) {
+      spending.exhausted = true;
+      return std::nullopt;
+    }
+    const auto model = hypothesisFrom(image, database.pattern(candidate), frame, parity);
+    if (!model) continue;
+    if (std::abs(frame.nominal.focal_mm / model->camera.focal_mm - 1.0) <= budget.skip_scales_within) continue;
+    ++spending.hypotheses;
+    Verified verified = verify(*model, image.centre, frame);
+    if (!verified.ok) continue;
+    Verified grown = grownOutwards(verified, image.centre, frame);
+    if (grown.ok) return grown;
+  }
+  return std::nullopt;
+}
+
+}  // namespace pattern_search
+
+namespace {
+
+using verification::patternSpots;
+using verification::recordFrame;
+using verification::recordSolution;
+
+// Why a frame was not identified, as a kind: some reasons hold for every pattern database.
+using Failure = IdentifyFailure;
+
+struct Attempt {
+  Identification id;
+  Failure failure = Failure::kNone;
+};
+
 // A frame that no database can identify, said before any pattern is tried.
 std::optional<Attempt> refusedUpFront(const SpotList& spots, int usable, const Frame& frame, const PatternDatabase& database) {
   Attempt attempt;
@@ -267,13 +297,6 @@ std::optional<Attempt> refusedUpFront(const SpotList& spots, int usable, const F
   return attempt;
 }
 
-// How far a pattern search may go, and which focal scales it leaves out (those an earlier search
-// of the same frame tried already).
-struct SearchBudget {
-  int max_hypotheses = 0;
-  double skip_scales_within = -1.0;  // |scale - 1| at or below this: not tried again
-};
-
 struct SearchOutcome {
   std::optional<Verified> verified;
   bool budget_spent = false;
@@ -283,31 +306,15 @@ struct SearchOutcome {
 // verified in full, until one holds or the budget is spent.
 SearchOutcome firstVerifiedHypothesis(const std::vector<int>& pattern_spots, const Frame& frame,
                                       const PatternDatabase& database, const SearchBudget& budget, Parity parity = Parity::kTold) {
-  std::vector<Eigen::Vector3d> bearings;
-  for (int index : pattern_spots) {
-    const Spot& spot = frame.spots.spots[index];
-    bearings.push_back(bearingFromPixel(frame.nominal, {spot.x_px, spot.y_px}));
-  }
+  const std::vector<Eigen::Vector3d> bearings = pattern_search::patternBearings(pattern_spots, frame);
   std::vector<std::uint32_t> candidates;
-  int hypotheses = 0;  // verified in full (the expensive step)
-  long lookups = 0;    // candidate patterns looked at
-  for (const auto& quad : brightestFirstQuads(static_cast<int>(pattern_spots.size()))) {
-    const auto image = imagePattern(quad, pattern_spots, bearings, frame);
+  SearchSpending spending;
+  for (const auto& quad : pattern_search::brightestFirstQuads(static_cast<int>(pattern_spots.size()))) {
+    const auto image = pattern_search::imagePattern(quad, pattern_spots, bearings, frame);
     if (!image) continue;
-    std::array<double, 5> ratios;
-    for (int r = 0; r < 5; ++r) ratios[r] = image->edges[r] / image->edges[5];
-    database.lookup(ratios, candidates);
-    for (std::uint32_t candidate : candidates) {
-      if (hypotheses >= budget.max_hypotheses || ++lookups > 50L * budget.max_hypotheses) return {std::nullopt, true};
-      const auto model = hypothesisFrom(*image, database.pattern(candidate), frame, parity);
-      if (!model) continue;
-      if (std::abs(frame.nominal.focal_mm / model->camera.focal_mm - 1.0) <= budget.skip_scales_within) continue;
-      ++hypotheses;
-      Verified verified = verify(*model, image->centre, frame);
-      if (!verified.ok) continue;
-      Verified grown = grownOutwards(verified, image->centre, frame);
-      if (grown.ok) return {std::move(grown), false};
-    }
+    auto verified = pattern_search::verifiedFromPattern(*image, frame, database, budget, parity, spending, candidates);
+    if (verified) return {std::move(verified), false};
+    if (spending.exhausted) return {std::nullopt, true};
   }
   return {};
 }

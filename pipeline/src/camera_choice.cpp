@@ -82,17 +82,18 @@ SearchedField CameraChoice::search(const std::vector<SpotList>& frames, const st
   const FieldSearch field_search(*fov_range, catalog, defaultPatternCacheDir());
   std::string reason;
   if (const auto searched = searchCamera(field_search, frames, "--fov-deg", &reason)) {
-    return {searched->sensor, searched->found.width_deg, names[searched->frame], searched->found.rungs_tried};
+    return {searched->sensor, *fov_range, false, searched->found.width_deg, names[searched->frame], searched->found.levels_searched};
   }
   throw NoSolutionError("--fov-deg " + formatted("%g:%g", fov_range->min_deg, fov_range->max_deg) +
                         ": no field of view in the range identifies any of the first " +
                         std::to_string(std::min<std::size_t>(frames.size(), kFieldSearchFrames)) + " frames (the last: " + reason + ")");
 }
 
-std::string CameraChoice::label(const std::string& fallback, double searched_width_deg) const {
+std::string CameraChoice::label(const std::string& fallback, const SearchedField& found) const {
   char text[96];
-  if (fov_range) {
-    std::snprintf(text, sizeof text, "--fov-deg %g:%g (searched: %.3f)", fov_range->min_deg, fov_range->max_deg, searched_width_deg);
+  if (found.range) {
+    std::snprintf(text, sizeof text, "%s %g:%g (searched: %.3f)", found.default_range ? "no camera given: fields" : "--fov-deg",
+                  found.range->min_deg, found.range->max_deg, found.width_deg);
     return text;
   }
   if (fov_deg > 0.0) return formatted("--fov-deg %g", fov_deg);
@@ -100,10 +101,11 @@ std::string CameraChoice::label(const std::string& fallback, double searched_wid
   return fileName(sensor.empty() ? fallback : sensor);
 }
 
-std::string describeSearch(const SearchedField& found, const FieldRange& range) {
+std::string describeSearch(const SearchedField& found) {
+  if (!found.range) return "";
   return formatted("field of view %.3f deg across the width", found.width_deg) + ", searched in " +
-         formatted("%g:%g", range.min_deg, range.max_deg) + " on " + found.frame + " (" + std::to_string(found.fields_tried) +
-         " fields tried)";
+         formatted("%g:%g", found.range->min_deg, found.range->max_deg) + (found.default_range ? " (no camera given)" : "") +
+         " on " + found.frame + " (" + std::to_string(found.levels_searched) + " database levels at once)";
 }
 
 SearchedField cameraOfSpotFiles(const CameraChoice& camera, const std::vector<std::string>& spot_files, const std::string& catalog) {
@@ -151,8 +153,12 @@ SearchedField cameraOfRun(const CameraChoice& camera, const std::string& from_im
     return knownCamera(camera.resolve(0, 0, defaultSensorPath(), ""));
   }
   if (!camera.givesCamera() && !camera.searchesField()) {
-    throw InputError(from_images + ": --from-images needs the camera: --sensor FILE, --fov-deg W (or MIN:MAX to search it), or "
-                                   "--focal-mm F with --pitch-mm P");
+    // Photographs of an unknown camera: its field is searched over every field identification supports.
+    CameraChoice searched = camera;
+    searched.fov_range = kDefaultSearchedFields;
+    SearchedField found = searchOnImages(searched, images, catalog);
+    found.default_range = true;
+    return found;
   }
   if (camera.searchesField()) return searchOnImages(camera, images, catalog);
   if (images.empty()) throw InputError(from_images + ": holds no readable image");

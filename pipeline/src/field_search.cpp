@@ -6,7 +6,6 @@
 
 #include "starcal/camera.hpp"
 #include "starcal/error.hpp"
-#include "starcal/frames.hpp"
 #include "starcal/sensor.hpp"
 
 namespace starcal {
@@ -34,73 +33,63 @@ std::optional<FieldRange> fieldRangeFromString(const std::string& text) {
   return range;
 }
 
-std::vector<double> fieldLadder(const FieldRange& range, int width_px) {
-  // In focal length per pixel width: the rungs are every other shared database level, each
-  // accepting its focal length +-tolerance, so that the levels between are its tolerance's ends
-  // (and their databases every search's and camera's). From the rung whose tolerance holds the
-  // widest field to the first whose tolerance reaches the narrowest.
-  static_assert(1.0 + kFieldSearchTolerance == kDatabaseLevelStep, "a rung's tolerance ends are the levels beside it");
+double levelFieldDeg(int level, int width_px) {
+  return std::min(fieldForFocalPx(databaseLevelFocalWidths(level) * width_px, width_px), kWidestFieldOfViewDeg);
+}
+
+std::vector<int> searchedLevels(const FieldRange& range, int width_px) {
   const double shortest = focalPxForField(range.max_deg, width_px) / width_px;
   const double longest = focalPxForField(range.min_deg, width_px) / width_px;
-  std::vector<double> fields;
-  for (int level = 2 * static_cast<int>(std::lround(0.5 * databaseLevelOf(shortest)));; level += 2) {
-    const double focal_widths = databaseLevelFocalWidths(level);
-    // No rung narrower than identification supports, even at its tolerance's widest.
-    if (fieldForFocalPx(focal_widths * width_px / (1.0 + kFieldSearchTolerance), width_px) < kNarrowestIdentifiedFieldDeg) break;
-    // The widest rung's level may lie beyond the widest camera; its tolerance still reaches MAX.
-    fields.push_back(std::min(fieldForFocalPx(focal_widths * width_px, width_px), kWidestFieldOfViewDeg));
-    if (focal_widths * (1.0 + kFieldSearchTolerance) >= longest) break;
+  std::vector<int> levels;
+  for (int level : databaseLevelsBetween(shortest, longest)) {
+    // No level whose window lies wholly below what identification supports.
+    const double widest_deg = fieldForFocalPx(databaseLevelFocalWidths(level) * width_px / (1.0 + kLevelScaleWindow), width_px);
+    if (widest_deg >= kNarrowestIdentifiedFieldDeg * (1.0 - 1e-4)) levels.push_back(level);
   }
-  if (fields.empty()) {
+  if (levels.empty()) {
     char text[200];
     std::snprintf(text, sizeof text, "--fov-deg %g:%g: the whole range is narrower than identification supports (%g deg and wider)",
                   range.min_deg, range.max_deg, kNarrowestIdentifiedFieldDeg);
     throw InputError(text);
   }
-  return fields;
+  return levels;
 }
 
 FieldSearch::FieldSearch(FieldRange range, std::string catalog_choice, std::string cache_dir)
     : range_(range), cache_dir_(cache_dir), catalogs_(std::move(catalog_choice), std::move(cache_dir)) {}
 
-const FieldDatabases& FieldSearch::databasesFor(const StarCatalog& catalog, const CameraModel& nominal) const {
-  const std::string key = PatternDatabase::cacheFileName(catalog, patternOptionsFor(nominal, catalog)) + "/" +
-                          std::to_string(nominal.focal_mm / nominal.pitch_mm);
+const PatternDatabase& FieldSearch::database(const StarCatalog& catalog, const PatternDatabaseOptions& options) const {
+  const std::string key = PatternDatabase::cacheFileName(catalog, options);
   std::lock_guard<std::mutex> lock(mutex_);
   auto& slot = databases_[key];
-  if (!slot) slot = std::make_unique<FieldDatabases>(catalog, nominal, kFieldSearchTolerance, cache_dir_);
+  if (!slot) slot = std::make_unique<PatternDatabase>(cachedPatternDatabase(catalog, options, cache_dir_));
   return *slot;
 }
 
-// Every rung in the told parity first, and only then every rung as a mirror image: a frame that
-// is what it was said to be costs no mirrored search on the rungs it fails.
-std::optional<FoundField> FieldSearch::search(const SpotList& spots, std::string* reason) const {
-  std::string told_reason;
-  if (auto found = searchRungs(spots, ParitySearch::kToldOnly, &told_reason)) return found;
-  if (reason) *reason = told_reason;  // the reason a user can act on, not the mirror image's
-  auto found = searchRungs(spots, ParitySearch::kMirroredOnly, nullptr);
-  if (found) found->rungs_tried += static_cast<int>(fieldLadder(range_, spots.width_px).size());
-  return found;
+std::vector<FieldLevel> FieldSearch::levelsFor(int width_px, int height_px) const {
+  std::vector<FieldLevel> levels;
+  for (int level : searchedLevels(range_, width_px)) {
+    FieldLevel searched;
+    searched.level = level;
+    searched.nominal = sensorFromFieldOfView(width_px, height_px, levelFieldDeg(level, width_px), "--fov-deg").nominal;
+    searched.catalog = &catalogs_.forCamera(searched.nominal);
+    searched.database = &database(*searched.catalog, patternOptionsFor(searched.nominal, *searched.catalog));
+    searched.options = levelIdentifyOptions(searched.nominal, *searched.catalog);
+    levels.push_back(std::move(searched));
+  }
+  return levels;
 }
 
-std::optional<FoundField> FieldSearch::searchRungs(const SpotList& spots, ParitySearch parity, std::string* reason) const {
+std::optional<FoundField> FieldSearch::search(const SpotList& spots, std::string* reason) const {
+  const std::vector<FieldLevel> levels = levelsFor(spots.width_px, spots.height_px);
+  const Identification id = identifyAcrossLevels(spots, levels, ParitySearch::kToldThenMirrored);
+  if (reason) *reason = id.reason;
+  if (!id.solved) return std::nullopt;
   FoundField found;
-  for (double rung : fieldLadder(range_, spots.width_px)) {
-    ++found.rungs_tried;
-    const Sensor sensor = sensorFromFieldOfView(spots.width_px, spots.height_px, rung, "--fov-deg");
-    const StarCatalog& catalog = catalogs_.forCamera(sensor.nominal);
-    FrameStages stages = FrameStages::forSensor(sensor, catalog, databasesFor(catalog, sensor.nominal),
-                                                CentroidMethod::kGaussianFit, kFieldSearchTolerance);
-    stages.identify_options.explain_beyond_tolerance = false;  // the next rung tries that focal length
-    stages.identify_options.parity_search = parity;
-    const Identification id = stages.identifyStars(spots);
-    if (reason) *reason = id.reason;
-    if (!id.solved) continue;
-    found.rung_deg = rung;
-    found.width_deg = fieldForFocalPx(sensor.nominal.focal_mm / sensor.nominal.pitch_mm * id.focal_scale, spots.width_px);
-    return found;
-  }
-  return std::nullopt;
+  found.levels_searched = static_cast<int>(levels.size());
+  found.level_deg = fieldOfView(*id.nominal_camera).width_deg;
+  found.width_deg = fieldForFocalPx(id.nominal_camera->focal_mm / id.nominal_camera->pitch_mm * id.focal_scale, spots.width_px);
+  return found;
 }
 
 std::optional<SearchedCamera> searchCamera(const FieldSearch& search, const std::vector<SpotList>& frames,

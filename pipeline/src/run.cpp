@@ -471,7 +471,7 @@ void writeTimings(const RunResult& result, const std::string& out) {
 void requireOneCameraUnlessSearched(const std::string& folder, const std::vector<ImageGroup>& groups, bool field_searched) {
   if (groups.size() <= 1 || field_searched) return;
   throw UsageError(folder + ": holds frames of " + describeImageGroups(groups) +
-                   "; give one folder per camera, or --fov-deg MIN:MAX to search and calibrate each");
+                   "; give one folder per camera, or no camera (or --fov-deg MIN:MAX) to search and calibrate each");
 }
 
 std::string cameraRunFolder(const std::string& out, const ImageSize& size) { return joinPath(out, sizeLabel(size)); }

@@ -152,28 +152,41 @@ std::vector<SolutionPtr> track(const py::iterable& images, const Camera& camera,
   return solutions;
 }
 
-// As `--fov-deg MIN:MAX` (searchCamera, the CLI's search): the frame's spots found as for any
-// camera known by its geometry alone, the field searched on them, and the camera of that field.
+// starcal.FieldSearch: the multiscale search of a range of fields with its catalogs and level
+// databases loaded once, so a loop of searches pays for them once, as one run does.
+class PyFieldSearch {
+ public:
+  PyFieldSearch(std::pair<double, double> fov_range, const py::object& catalog) : text_(rangeText(fov_range)) {
+    search_ = std::make_unique<FieldSearch>(*fieldRangeFromString(text_), catalogPathOr(catalog), defaultPatternCacheDir());
+  }
+  // As `--fov-deg MIN:MAX` (searchCamera, the CLI's search): the frame's spots found as for any
+  // camera known by its geometry alone, the field searched on them, and the camera of that field.
+  CameraPtr camera(const py::object& image, std::optional<double> max_value, std::optional<std::string> name) const {
+    const ImageArgument argument = imageArgument(image, max_value, std::move(name));
+    std::optional<SearchedCamera> searched;
+    std::string reason;
+    {
+      const py::gil_scoped_release released;
+      const SpotList spots = SpotFinder::forSensor(nullptr).detect(loadImageArgument(argument));
+      searched = searchCamera(*search_, {spots}, "search_fov", &reason);
+    }
+    if (!searched) throw NoSolutionError(argument.what + ": no field of view in " + text_ + " identifies it (" + reason + ")");
+    return std::make_shared<Camera>(std::move(searched->sensor));
+  }
+
+ private:
+  static std::string rangeText(std::pair<double, double> range) {
+    char text[80];
+    std::snprintf(text, sizeof text, "%.17g:%.17g", range.first, range.second);
+    return text;  // read by the CLI's parser, so the CLI's checks and message
+  }
+  std::string text_;
+  std::unique_ptr<FieldSearch> search_;
+};
+
 CameraPtr searchFov(const py::object& image, std::pair<double, double> fov_range, std::optional<double> max_value,
                     std::optional<std::string> name, const py::object& catalog) {
-  char text[80];
-  std::snprintf(text, sizeof text, "%.17g:%.17g", fov_range.first, fov_range.second);
-  const FieldRange range = *fieldRangeFromString(text);  // the CLI's checks and message
-  const std::string catalog_choice = catalogPathOr(catalog);
-  const ImageArgument argument = imageArgument(image, max_value, std::move(name));
-  std::optional<SearchedCamera> searched;
-  std::string reason;
-  {
-    const py::gil_scoped_release released;
-    const SpotList spots = SpotFinder::forSensor(nullptr).detect(loadImageArgument(argument));
-    const FieldSearch search(range, catalog_choice, defaultPatternCacheDir());
-    searched = searchCamera(search, {spots}, "search_fov", &reason);
-  }
-  if (!searched) {
-    throw NoSolutionError(argument.what + ": no field of view in " + std::string(text) + " identifies it (the last field tried: " +
-                          reason + ")");
-  }
-  return std::make_shared<Camera>(std::move(searched->sensor));
+  return PyFieldSearch(fov_range, catalog).camera(image, max_value, std::move(name));
 }
 
 py::array loadImageArray(const py::object& path) {
@@ -404,17 +417,27 @@ of the frame before it (moved on at the rate of the two before it, within
 space when the hint is stale. Returns a list of Solutions; ``Solution.mode`` says how each was
 identified. Other arguments as for solve.
 )doc");
-  module.def("search_fov", &searchFov, py::arg("image"), py::arg("fov_range") = std::pair<double, double>{2.0, 60.0},
-             py::kw_only(), py::arg("max_value") = py::none(), py::arg("name") = py::none(), py::arg("catalog") = py::none(), R"doc(
+  const std::pair<double, double> default_range{kDefaultSearchedFields.min_deg, kDefaultSearchedFields.max_deg};
+  module.def("search_fov", &searchFov, py::arg("image"), py::arg("fov_range") = default_range, py::kw_only(),
+             py::arg("max_value") = py::none(), py::arg("name") = py::none(), py::arg("catalog") = py::none(), R"doc(
 The camera of a frame whose field of view is not known, as ``--fov-deg MIN:MAX``: the frame's
-spots are found (with no camera), the field is searched on them over ``fov_range`` (degrees
-across the width, widest first), and the camera of the field the identification measures is
-returned, as ``Camera.from_fov`` of that field: then ``solve(image, camera)`` and ``calibrate``
-go on as with a known field, and give what ``run --from-images --fov-deg MIN:MAX`` gives for the
-same first frame. The first search of narrow fields builds their pattern databases (seconds);
-they are cached. Raises ValueError for a range outside 0.5..170 deg, NoSolutionError (with the
-reason) when no field in the range identifies the frame.
+spots are found (with no camera), every shared database level of ``fov_range`` (degrees across
+the width) is searched on them at once, and the camera of the field the identification measures
+is returned, as ``Camera.from_fov`` of that field: then ``solve(image, camera)`` and
+``calibrate`` go on as with a known field, and give what ``run --from-images --fov-deg MIN:MAX``
+gives for the same first frame. Each call loads the levels' databases (a first search builds
+them, tens of seconds, then they are cached): for many frames use one FieldSearch. Raises
+ValueError for a range outside 0.5..170 deg or narrower than identification supports,
+NoSolutionError (with the reason) when no field in the range identifies the frame.
 )doc");
+  py::class_<PyFieldSearch>(module, "FieldSearch", R"doc(
+The field search of ``search_fov`` with its catalogs and pattern databases loaded once:
+``FieldSearch((1, 60)).camera(image)`` for each frame of unknown field costs the search alone.
+)doc")
+      .def(py::init<std::pair<double, double>, const py::object&>(), py::arg("fov_range") = default_range, py::kw_only(),
+           py::arg("catalog") = py::none())
+      .def("camera", &PyFieldSearch::camera, py::arg("image"), py::kw_only(), py::arg("max_value") = py::none(),
+           py::arg("name") = py::none(), "The camera of the frame's field, as search_fov gives it.");
   module.def("render", &render, py::arg("camera"), py::arg("ra_deg"), py::arg("dec_deg"), py::arg("roll_deg"),
              py::arg("seed") = 1, py::kw_only(), py::arg("hot_pixels") = true, py::arg("catalog") = py::none(),
              py::arg("sky") = py::none(), R"doc(

@@ -1,5 +1,5 @@
-// A camera of unknown field (--fov-deg MIN:MAX): the field is found by identifying a frame on a
-// ladder of fields whose tolerances overlap, and measured by the identification.
+// A camera of unknown field (--fov-deg MIN:MAX): the field is found by identifying a frame on
+// the shared database levels of the range at once, and measured by the identification.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -40,32 +40,42 @@ TEST(FieldSearch, ARangeIsMinColonMaxAndAnythingElseIsRefusedNamingTheOption) {
   }
 }
 
-TEST(FieldSearch, TheLadderRunsWidestFirstAndEveryFieldOfTheRangeLiesWithinARungsTolerance) {
+TEST(FieldSearch, TheLevelsRunWidestFirstAndEveryFieldOfTheRangeLiesInALevelsWindow) {
   constexpr int kWidth = 1024;
-  const std::vector<double> rungs = fieldLadder({2.0, 60.0}, kWidth);
-  ASSERT_GE(rungs.size(), 10u);
-  for (std::size_t k = 1; k < rungs.size(); ++k) EXPECT_LT(rungs[k], rungs[k - 1]);
+  const std::vector<int> levels = searchedLevels({1.0, 60.0}, kWidth);
+  ASSERT_GE(levels.size(), 25u);
+  for (std::size_t k = 1; k < levels.size(); ++k) EXPECT_LT(levelFieldDeg(levels[k], kWidth), levelFieldDeg(levels[k - 1], kWidth));
   const auto focal = [](double field_deg) { return 0.5 * kWidth / std::tan(0.5 * field_deg * kDegToRad); };
-  for (int k = 0; k <= 200; ++k) {
-    const double field = 2.0 * std::pow(30.0, k / 200.0);
+  for (int k = 0; k <= 400; ++k) {
+    const double field = 1.0 * std::pow(60.0, k / 400.0);
     bool covered = false;
-    for (double rung : rungs) covered = covered || std::abs(focal(field) / focal(rung) - 1.0) <= kFieldSearchTolerance;
-    EXPECT_TRUE(covered) << field << " deg is in no rung's tolerance";
+    for (int level : levels) covered = covered || std::abs(focal(field) / focal(levelFieldDeg(level, kWidth)) - 1.0) <= kLevelScaleWindow;
+    EXPECT_TRUE(covered) << field << " deg is in no level's window";
   }
 }
 
-TEST(FieldSearch, EveryRungOfARangeTheParserTakesIsACameraTheFieldOfViewMakes) {
-  for (const char* text : {"2:169.9", "100:170", "2:60"}) {
+TEST(FieldSearch, EveryLevelOfARangeTheParserTakesIsACameraTheFieldOfViewMakes) {
+  for (const char* text : {"1:169.9", "100:170", "1:60"}) {
     const auto range = fieldRangeFromString(text);
     ASSERT_TRUE(range.has_value()) << text;
-    for (double rung : fieldLadder(*range, 1024)) {
-      EXPECT_LE(rung, kWidestFieldOfViewDeg) << text;
-      EXPECT_NO_THROW(sensorFromFieldOfView(1024, 768, rung, "--fov-deg")) << text << ": rung " << rung;
+    for (int level : searchedLevels(*range, 1024)) {
+      const double field = levelFieldDeg(level, 1024);
+      EXPECT_LE(field, kWidestFieldOfViewDeg) << text;
+      EXPECT_NO_THROW(sensorFromFieldOfView(1024, 768, field, "--fov-deg")) << text << ": level " << level;
     }
   }
   EXPECT_NO_THROW(sensorFromFieldOfView(1024, 768, kWidestFieldOfViewDeg, "--fov-deg"));
   EXPECT_THROW(sensorFromFieldOfView(1024, 768, kWidestFieldOfViewDeg + 0.01, "--fov-deg"), InputError);
   EXPECT_THROW(fieldRangeFromString("2:170.01"), InputError);
+}
+
+TEST(FieldSearch, ARangeNarrowerThanTheCatalogsSupportIsRefusedUpFrontNamingTheSupportedRange) {
+  try {
+    searchedLevels({0.5, 0.8}, 1024);
+    ADD_FAILURE() << "a 0.5-0.8 deg range was searched";
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("narrower than identification supports"), std::string::npos) << error.what();
+  }
 }
 
 // The database a camera's field takes (its options' cache file name, which names the options).
@@ -75,27 +85,24 @@ std::string databaseOf(const CameraModel& camera, const StarCatalog& catalog) {
 
 TEST(FieldSearch, SearchesOfAnyRangeAndEveryCamerasToleranceShareTheLevelsDatabases) {
   const StarCatalog bundled = StarCatalog::load(defaultCatalogPath());
-  // Every database the 2:60 search of a 1024 px camera takes: its rungs' and the levels between.
-  std::set<std::string> ladder;
-  for (double rung : fieldLadder({2.0, 60.0}, 1024)) {
-    const CameraModel camera = sensorFromFieldOfView(1024, 1024, rung, "test").nominal;
-    for (double factor : {1.0, 1.0 + kFieldSearchTolerance, 1.0 / (1.0 + kFieldSearchTolerance)}) {
-      CameraModel end = camera;
-      end.focal_mm *= factor;
-      ladder.insert(databaseOf(end, bundled));
-      EXPECT_EQ(databaseOf(atNearestDatabaseLevel(end), bundled), databaseOf(end, bundled)) << "rungs and their ends are levels";
-    }
+  // Every database the 1:60 search of a 1024 px camera takes.
+  std::set<std::string> searched;
+  for (int level : searchedLevels({1.0, 60.0}, 1024)) {
+    const CameraModel camera = sensorFromFieldOfView(1024, 1024, levelFieldDeg(level, 1024), "test").nominal;
+    searched.insert(databaseOf(camera, bundled));
+    EXPECT_EQ(databaseOf(atNearestDatabaseLevel(camera), bundled), databaseOf(camera, bundled)) << "levels are levels";
   }
   // A search of another range, by a camera of another pixel count, takes the same databases.
-  for (double rung : fieldLadder({7.0, 30.0}, 3000)) {
-    EXPECT_TRUE(ladder.count(databaseOf(sensorFromFieldOfView(3000, 2000, rung, "test").nominal, bundled))) << rung;
+  for (int level : searchedLevels({7.0, 30.0}, 3000)) {
+    EXPECT_TRUE(searched.count(databaseOf(sensorFromFieldOfView(3000, 2000, levelFieldDeg(level, 3000), "test").nominal, bundled)))
+        << level;
   }
-  // So do the ends of a known camera's tolerance, whatever its focal guess.
+  // So do a known camera's nominal field and its tolerance's ends, whatever its focal guess.
   for (double fov_deg : {8.4, 11.3, 19.7, 20.0, 33.0}) {
-    for (double tolerance : {0.10, 0.15, 0.25}) {
+    for (double tolerance : {0.0, 0.10, 0.15, 0.25}) {
       CameraModel end = sensorFromFieldOfView(640, 480, fov_deg, "test").nominal;
       end.focal_mm *= 1.0 + tolerance;
-      EXPECT_TRUE(ladder.count(databaseOf(atNearestDatabaseLevel(end), bundled))) << fov_deg << " deg +" << tolerance;
+      EXPECT_TRUE(searched.count(databaseOf(atNearestDatabaseLevel(end), bundled))) << fov_deg << " deg +" << tolerance;
     }
   }
 }

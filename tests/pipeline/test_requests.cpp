@@ -111,7 +111,7 @@ TEST(CameraChoices, OneWayOfGivingTheCameraAtATime) {
   by_geometry.focal_mm = 50.0;
   by_geometry.pitch_mm = 0.005;
   EXPECT_EQ(refusal([&] { by_geometry.validate(); }), "");
-  EXPECT_EQ(by_geometry.label("unused.json"), "--focal-mm 50 --pitch-mm 0.005");
+  EXPECT_EQ(by_geometry.label("unused.json", SearchedField{}), "--focal-mm 50 --pitch-mm 0.005");
 }
 
 TEST(CameraChoices, TheDefaultCameraIsNeverAssumedForDataOfAnotherSize) {

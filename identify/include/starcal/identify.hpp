@@ -131,7 +131,7 @@ CameraModel atNearestDatabaseLevel(const CameraModel& camera);
 // The narrowest field identification supports (degrees across the width): below it the deep
 // catalog (to V 10.5) holds too few stars for patterns and their verification. A camera whose
 // widest field within its focal tolerance is narrower is refused before any work.
-inline constexpr double kNarrowestIdentifiedFieldDeg = 2.0;
+inline constexpr double kNarrowestIdentifiedFieldDeg = 1.0;
 // InputError naming the field, the tolerance and the supported range when `nominal` is too narrow.
 void requireIdentifiableField(const CameraModel& nominal, double focal_tolerance);
 
@@ -214,6 +214,43 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
 // identifyStars with each database of the set in turn until one solves the frame.
 Identification identifyStars(const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,
                              const FieldDatabases& databases, const IdentifyOptions& options);
+
+// The multiscale search, for a frame whose field is known only to lie in a range: the shared
+// database levels of that range searched together, not one after another. Patterns are
+// scale-free; the size of a catalog pattern against the image pattern's gives the focal length,
+// and each level takes only the focal lengths of its own share of the scale, kLevelScaleWindow
+// of its own (the levels are kDatabaseLevelStep apart, so the windows meet with 1 % to spare).
+// Each image pattern, brightest first, is looked up in every level before the next is formed,
+// so the frame is identified as soon as the level of its field meets a pattern it holds, and
+// each hypothesis is verified as for a known camera (the same chance probability, the same
+// budget per level).
+inline constexpr double kLevelScaleWindow = 0.083;
+// A frame no level's own window identifies is searched once more, each level then taking the
+// focal lengths out to its neighbours' own (with their thinner or denser databases, as a known
+// camera's tolerance ends take theirs).
+inline constexpr double kLevelScaleWindowBeside = kDatabaseLevelStep - 1.0;
+static_assert((1.0 + kLevelScaleWindow) * (1.0 + kLevelScaleWindow) > kDatabaseLevelStep * 1.01,
+              "the levels' windows must meet, with margin");
+// One level as a frame's search uses it: a pinhole camera of the level's focal length at the
+// frame's pixel count, the catalog its field takes, that catalog's database for the level, and
+// the identification settings of that camera within the level's window.
+struct FieldLevel {
+  int level = 0;
+  CameraModel nominal;
+  const StarCatalog* catalog = nullptr;
+  const PatternDatabase* database = nullptr;
+  IdentifyOptions options;
+};
+// The settings a level searches with: identifyOptionsFor(nominal, catalog, kLevelScaleWindow),
+// with image patterns as large as the level's database holds.
+IdentifyOptions levelIdentifyOptions(const CameraModel& level_nominal, const StarCatalog& catalog);
+// The levels nearest the focal lengths (in pixel widths) from `shortest` to `longest`, whose
+// windows take all of them, shortest focal length (widest field) first.
+std::vector<int> databaseLevelsBetween(double shortest_focal_widths, double longest_focal_widths);
+// Identifies the frame on all `levels` at once (told parity, or mirrored, as `parity` says:
+// kToldThenMirrored searches every level in the told parity before any as a mirror image).
+// Solved: nominal_camera and focal_scale are those of the level that identified it.
+Identification identifyAcrossLevels(const SpotList& spots, const std::vector<FieldLevel>& levels, ParitySearch parity);
 
 // Tracking: where a frame is expected to look (the frame before it, or a rate-propagated
 // attitude) and how far off that may be (degrees, the rotation between the two attitudes).

@@ -22,12 +22,15 @@ inline constexpr double kShortestFocalMm = 0.1, kLongestFocalMm = 1e5;
 inline constexpr double kSmallestPitchMm = 1e-4, kLargestPitchMm = 1.0;
 inline constexpr double kNarrowestGivenFieldDeg = 0.5;
 
-// A field found by the search, on which frame, and after how many fields.
+// The camera a command goes on with; when its field was searched, the range searched, the field
+// found, on which frame, and over how many database levels.
 struct SearchedField {
   Sensor sensor;
+  std::optional<FieldRange> range;  // set when the field was searched
+  bool default_range = false;       // the range searched for images given no camera at all
   double width_deg = 0.0;
   std::string frame;
-  int fields_tried = 0;
+  int levels_searched = 0;
 };
 
 struct CameraChoice {
@@ -39,6 +42,8 @@ struct CameraChoice {
   bool givesGeometry() const { return fov_deg > 0.0 || focal_mm > 0.0; }
   bool givesCamera() const { return givesGeometry() || !sensor.empty(); }
   bool searchesField() const { return fov_range.has_value(); }
+  // Images' field is searched: a range given, or no camera at all (kDefaultSearchedFields).
+  bool searchesImages() const { return searchesField() || !givesCamera(); }
 
   // --fov-deg's text: a field W (deg across the width) or a range MIN:MAX to search; InputError
   // naming --fov-deg for anything else.
@@ -55,18 +60,19 @@ struct CameraChoice {
   SearchedField search(const std::vector<SpotList>& frames, const std::vector<std::string>& names,
                        const std::string& catalog) const;
   // What summary.json records as the sensor (the searched field when there was a search).
-  std::string label(const std::string& fallback, double searched_width_deg = 0.0) const;
+  std::string label(const std::string& fallback, const SearchedField& found) const;
 };
 
-// "field of view 11.020 deg across the width, searched in 2:30 on a.png (3 fields tried)".
-std::string describeSearch(const SearchedField& found, const FieldRange& range);
+// "field of view 11.020 deg across the width, searched in 2:30 on a.png (8 database levels at
+// once)"; empty when the field was not searched.
+std::string describeSearch(const SearchedField& found);
 
 // The camera of spot files (identify): searched on the first that read when a range is given.
 SearchedField cameraOfSpotFiles(const CameraChoice& camera, const std::vector<std::string>& spot_files,
                                 const std::string& catalog);
-// The camera of a run: rendering needs a sensor file (default: defaultSensorPath()); images need
-// the camera said, never assumed (InputError naming `from_images`), and a range is searched on
-// the first images that read. `images` are the run's, of one size.
+// The camera of a run: rendering needs a sensor file (default: defaultSensorPath()); images are
+// searched on the first that read over the range given, or over kDefaultSearchedFields when no
+// camera is given at all. `images` are the run's, of one size.
 SearchedField cameraOfRun(const CameraChoice& camera, const std::string& from_images, const std::vector<std::string>& images,
                           const std::string& catalog);
 

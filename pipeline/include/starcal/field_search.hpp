@@ -1,9 +1,8 @@
 #pragma once
-// A camera whose field of view is not known (`--fov-deg MIN:MAX`): the field is found from a
-// frame by identifying it on a ladder of fields from the widest down, each rung a nominal
-// camera known to +-kFieldSearchTolerance and the rungs overlapping, until one identifies it.
-// The identification's focal length then gives the field, and the frames go on exactly as if
-// `--fov-deg` had named it.
+// A camera whose field of view is not known (`--fov-deg MIN:MAX`, or no camera at all for
+// images): the field is found from a frame by the multiscale search (identify.hpp), every shared
+// database level of the range searched at once. The identification's focal length then gives
+// the field, and the frames go on exactly as if `--fov-deg` had named it.
 #include <map>
 #include <memory>
 #include <mutex>
@@ -25,39 +24,42 @@ struct FieldRange {
 // (nullopt). InputError naming --fov-deg otherwise.
 std::optional<FieldRange> fieldRangeFromString(const std::string& text);
 
-// How far each rung's nominal focal length may be off. The rungs are every other shared database
-// level (identify.hpp), (1 + tolerance)^2 apart in focal length, so that their tolerances meet and
-// the levels between hold their tolerances' ends: a search of any range, and any camera's
-// tolerance, take the same levels' databases, each built and cached once.
-inline constexpr double kFieldSearchTolerance = 0.15;
+// The range searched when images come with no camera at all: from the narrowest field
+// identification supports to a wide lens's.
+inline constexpr FieldRange kDefaultSearchedFields{kNarrowestIdentifiedFieldDeg, 60.0};
 
-// The rungs' fields (degrees across `width_px`: the levels' fields, whatever the pixel count),
-// widest first, covering the range.
-std::vector<double> fieldLadder(const FieldRange& range, int width_px);
+// The levels a search of `range` takes for frames `width_px` wide: those whose windows reach
+// into the range, none narrower than identification supports, widest first. InputError naming
+// the supported range when the whole range is narrower.
+std::vector<int> searchedLevels(const FieldRange& range, int width_px);
+// A level's field, degrees across `width_px` (capped at the widest field a camera may have).
+double levelFieldDeg(int level, int width_px);
 
 struct FoundField {
   double width_deg = 0.0;  // measured by the identification (its focal length)
-  double rung_deg = 0.0;   // the rung that identified it
-  int rungs_tried = 0;
+  double level_deg = 0.0;  // the field of the level that identified it
+  int levels_searched = 0;
 };
 
-// Safe to share between threads; the rungs' catalogs and databases are loaded once each.
+// Safe to share between threads; the levels' catalogs and databases are loaded once each, and
+// serve every frame size and every range.
 class FieldSearch {
  public:
   FieldSearch(FieldRange range, std::string catalog_choice, std::string cache_dir);
-  // The field of the camera that took `spots`, or nullopt when no rung identifies them (the
-  // reason of the last rung in `reason`).
+  // The field of the camera that took `spots`, or nullopt when no level identifies them (the
+  // reason in `reason`).
   std::optional<FoundField> search(const SpotList& spots, std::string* reason = nullptr) const;
   const FieldRange& range() const { return range_; }
+  // The levels of the range for frames of this size, their databases built or loaded.
+  std::vector<FieldLevel> levelsFor(int width_px, int height_px) const;
 
  private:
-  const FieldDatabases& databasesFor(const StarCatalog& catalog, const CameraModel& nominal) const;
-  std::optional<FoundField> searchRungs(const SpotList& spots, ParitySearch parity, std::string* reason) const;
+  const PatternDatabase& database(const StarCatalog& catalog, const PatternDatabaseOptions& options) const;
   FieldRange range_;
   std::string cache_dir_;
   CatalogShelf catalogs_;
   mutable std::mutex mutex_;
-  mutable std::map<std::string, std::unique_ptr<FieldDatabases>> databases_;
+  mutable std::map<std::string, std::unique_ptr<PatternDatabase>> databases_;
 };
 
 // Frames the field is searched on before the search gives up.

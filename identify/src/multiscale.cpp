@@ -1,0 +1,174 @@
+// The multiscale search (identify.hpp): one frame's image patterns, brightest first, each looked
+// up in every level's database before the next is formed.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include "starcal/identify.hpp"
+
+#include "pattern_search.hpp"
+#include "verify.hpp"
+
+namespace starcal {
+namespace {
+
+using pattern_search::Parity;
+using pattern_search::SearchBudget;
+using pattern_search::SearchSpending;
+using verification::Frame;
+using verification::SpotGrid;
+using verification::Verified;
+
+// One level's share of a frame's search: its settings for the pass, the spots its patterns are
+// formed from with their bearings through its camera, and what it has spent in the pass.
+struct LevelSearch {
+  const FieldLevel& level;
+  IdentifyOptions options;
+  std::vector<int> pattern_spots;
+  std::vector<Eigen::Vector3d> bearings;
+  SearchSpending spending;
+};
+
+// The levels a frame can be searched on: a level whose catalog cannot fill its field, or whose
+// camera sees fewer than four pattern spots, has nothing to offer and is left out.
+std::vector<LevelSearch> levelSearches(const SpotList& spots, const SpotGrid& grid, const std::vector<FieldLevel>& levels) {
+  std::vector<LevelSearch> searches;
+  for (const FieldLevel& level : levels) {
+    if (catalogStarsPerField(*level.catalog, level.nominal, level.database->options().max_magnitude) < kMinCatalogStarsPerField) continue;
+    std::vector<int> pattern_spots = verification::patternSpots(spots, level.nominal, level.options);
+    if (pattern_spots.size() < 4) continue;
+    const Frame frame{spots, grid, *level.catalog, level.nominal, level.options};
+    std::vector<Eigen::Vector3d> bearings = pattern_search::patternBearings(pattern_spots, frame);
+    searches.push_back({level, level.options, std::move(pattern_spots), std::move(bearings), {}});
+  }
+  return searches;
+}
+
+// A pass over the levels: the focal lengths within `outer` of each level's own, in one parity.
+// A second pass does not skip the focal lengths the first took: a hypothesis there may have
+// been refused only because its fit left the first pass's window.
+struct Pass {
+  Parity parity;
+  double outer = kLevelScaleWindow;
+};
+
+// The passes of a search: each level's own window first, then the focal lengths out to the
+// levels beside it (a sparse frame may hold the patterns of the thinner database of the wider
+// level only: the known-field path's databases of its tolerance's ends), in the told parity and
+// then mirrored, as `parity_search` allows.
+std::vector<Pass> passesOf(ParitySearch parity_search) {
+  std::vector<Pass> passes;
+  for (const Parity parity : {Parity::kTold, Parity::kMirrored}) {
+    if (parity == Parity::kTold && parity_search == ParitySearch::kMirroredOnly) continue;
+    if (parity == Parity::kMirrored && parity_search == ParitySearch::kToldOnly) continue;
+    passes.push_back({parity});
+    passes.push_back({parity, kLevelScaleWindowBeside});
+  }
+  return passes;
+}
+
+struct Found {
+  const LevelSearch* search;
+  Verified verified;
+};
+
+// Quads brightest first, each tried on every level that still has budget and the quad's spots,
+// until one is verified.
+std::optional<Found> firstVerifiedOnAnyLevel(const SpotList& spots, const SpotGrid& grid, std::vector<LevelSearch>& searches,
+                                             const Pass& pass, bool& budget_spent) {
+  std::size_t most_spots = 0;
+  for (auto& search : searches) {
+    search.spending = {};
+    search.options.max_focal_scale_error = pass.outer;
+    most_spots = std::max(most_spots, search.pattern_spots.size());
+  }
+  std::vector<std::uint32_t> candidates;
+  for (const auto& quad : pattern_search::brightestFirstQuads(static_cast<int>(most_spots))) {
+    bool any_searching = false;
+    for (LevelSearch& search : searches) {
+      if (search.spending.exhausted || quad[3] >= static_cast<int>(search.pattern_spots.size())) continue;
+      any_searching = true;
+      const Frame frame{spots, grid, *search.level.catalog, search.level.nominal, search.options};
+      const auto image = pattern_search::imagePattern(quad, search.pattern_spots, search.bearings, frame);
+      if (!image) continue;
+      const SearchBudget budget{search.options.max_hypotheses};
+      auto verified = pattern_search::verifiedFromPattern(*image, frame, *search.level.database, budget, pass.parity,
+                                                          search.spending, candidates);
+      if (verified) return Found{&search, std::move(*verified)};
+    }
+    if (!any_searching) break;
+  }
+  budget_spent = std::all_of(searches.begin(), searches.end(), [](const LevelSearch& s) { return s.spending.exhausted; });
+  return std::nullopt;
+}
+
+std::string levelsDescription(const std::vector<FieldLevel>& levels) {
+  const double widest = fieldOfView(levels.front().nominal).width_deg, narrowest = fieldOfView(levels.back().nominal).width_deg;
+  char text[160];
+  std::snprintf(text, sizeof text, "%zu database levels of %.3g to %.3g deg across the width, focal length within +-%.1f %% of each",
+                levels.size(), widest, narrowest, 100.0 * kLevelScaleWindow);
+  return text;
+}
+
+}  // namespace
+
+IdentifyOptions levelIdentifyOptions(const CameraModel& level_nominal, const StarCatalog& catalog) {
+  IdentifyOptions options = identifyOptionsFor(level_nominal, catalog, kLevelScaleWindow);
+  // The level's database holds patterns to kDatabasePatternEdgeOfField of its field (on the 2 %
+  // grid, up to 1 % narrower); a frame of the window's widest field shows them that much larger.
+  // (Larger image patterns only cost lookups that a sparse frame's search cannot afford.)
+  const double reach_deg = kDatabasePatternEdgeOfField * 0.99 / (1.0 + kLevelScaleWindow) * patternFieldDeg(level_nominal);
+  options.max_pattern_edge_deg = std::min(options.max_pattern_edge_deg, std::floor(reach_deg * 1000.0) / 1000.0);
+  options.explain_beyond_tolerance = false;  // another level takes the focal lengths beyond the window
+  return options;
+}
+
+std::vector<int> databaseLevelsBetween(double shortest_focal_widths, double longest_focal_widths) {
+  // Each focal length has one nearest level; the windows overlap the neighbours' by 1 %, so the
+  // nearest levels of the range's ends and those between take every focal length of it.
+  const int first = static_cast<int>(std::lround(databaseLevelOf(shortest_focal_widths)));
+  const int last = static_cast<int>(std::lround(databaseLevelOf(longest_focal_widths)));
+  std::vector<int> levels;
+  for (int level = first; level <= last; ++level) levels.push_back(level);
+  return levels;
+}
+
+Identification identifyAcrossLevels(const SpotList& spots, const std::vector<FieldLevel>& levels, ParitySearch parity_search) {
+  if (levels.empty()) throw std::invalid_argument("identifyAcrossLevels: no level to search");
+  const auto start_time = std::chrono::steady_clock::now();
+  const SpotGrid grid(spots, 32);
+  std::vector<LevelSearch> searches = levelSearches(spots, grid, levels);
+  Identification id;
+  bool budget_spent = false;
+  const std::vector<Pass> passes = passesOf(parity_search);
+  for (const Pass& pass : passes) {
+    bool spent = false;
+    if (auto found = firstVerifiedOnAnyLevel(spots, grid, searches, pass, spent)) {
+      const LevelSearch& search = *found->search;
+      const Frame frame{spots, grid, *search.level.catalog, search.level.nominal, search.options};
+      verification::recordSolution(id, found->verified, frame);
+      verification::recordFrame(id, spots, search.level.nominal, *search.level.catalog, start_time);
+      return id;
+    }
+    // The first pass's outcome is the one a user can act on.
+    if (&pass == &passes.front()) budget_spent = spent;
+  }
+  if (searches.empty()) {
+    id.reason = "too few point-like spots (" + std::to_string(spots.spots.size()) + " spots) to form a 4-star pattern, or no " +
+                "field of the range that the catalogs can fill";
+    id.failure = IdentifyFailure::kTooFewSpots;
+  } else if (budget_spent) {
+    id.reason = "no pattern hypothesis verified within each level's " + std::to_string(levels.front().options.max_hypotheses) +
+                " tries (" + levelsDescription(levels) + ")";
+    id.failure = IdentifyFailure::kBudgetSpent;
+  } else {
+    id.reason = "no 4-star pattern of the brightest spots matched the catalog at any field (" + levelsDescription(levels) + ")";
+    id.failure = IdentifyFailure::kNoPatternMatched;
+  }
+  verification::recordFrame(id, spots, levels.front().nominal, *levels.front().catalog, start_time);
+  return id;
+}
+
+}  // namespace starcal
