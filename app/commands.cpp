@@ -217,6 +217,7 @@ struct EvalDetectCommand {
 struct EvalIdentifyCommand {
   EvalIdentifyRequest request;
   RenderedFlags rendered;
+  std::string field_range;
   double focal_error_percent = 100.0 * request.focal_error;
   CLI::App* app = nullptr;
 
@@ -238,11 +239,14 @@ struct EvalIdentifyCommand {
     auto* track = app->add_flag("--track", request.track, "Identify each frame of a sequence near the solution before it "
                                                           "(tracking), lost in space when that fails");
     app->add_option("--hint-deg", request.hint_deg, "--track: how far a frame may be from the hint (deg)")->needs(track)->capture_default_str();
+    app->add_option("--fov-deg", field_range, "No camera given: identify each frame by searching its field in MIN:MAX (deg across the width)")
+        ->check(fieldRangeValidator());
     app->add_option("--out", request.out, "Write the report as JSON to this file");
   }
 
   int run() {
     request.focal_error = focal_error_percent / 100.0;
+    if (!field_range.empty()) request.field_range = fieldRangeFromString(field_range);
     rendered.apply(request.conditions);
     const IdentificationCampaign campaign = evalIdentifyRequested(request);
     std::printf("pattern database: %zu patterns, %.1f MB, built in %.0f ms\n", campaign.database_patterns,

@@ -66,7 +66,14 @@ const PatternDatabase& FieldSearch::database(const StarCatalog& catalog, const P
   return *slot;
 }
 
-std::vector<FieldLevel> FieldSearch::levelsFor(int width_px, int height_px) const {
+const std::vector<FieldLevel>& FieldSearch::levelsFor(int width_px, int height_px) const {
+  std::lock_guard<std::mutex> lock(levels_mutex_);
+  auto& slot = levels_[{width_px, height_px}];
+  if (!slot) slot = std::make_unique<const std::vector<FieldLevel>>(makeLevels(width_px, height_px));
+  return *slot;
+}
+
+std::vector<FieldLevel> FieldSearch::makeLevels(int width_px, int height_px) const {
   std::vector<FieldLevel> levels;
   for (int level : searchedLevels(range_, width_px)) {
     FieldLevel searched;
@@ -80,13 +87,16 @@ std::vector<FieldLevel> FieldSearch::levelsFor(int width_px, int height_px) cons
   return levels;
 }
 
+Identification FieldSearch::identify(const SpotList& spots) const {
+  return identifyAcrossLevels(spots, levelsFor(spots.width_px, spots.height_px), ParitySearch::kToldThenMirrored);
+}
+
 std::optional<FoundField> FieldSearch::search(const SpotList& spots, std::string* reason) const {
-  const std::vector<FieldLevel> levels = levelsFor(spots.width_px, spots.height_px);
-  const Identification id = identifyAcrossLevels(spots, levels, ParitySearch::kToldThenMirrored);
+  const Identification id = identify(spots);
   if (reason) *reason = id.reason;
   if (!id.solved) return std::nullopt;
   FoundField found;
-  found.levels_searched = static_cast<int>(levels.size());
+  found.levels_searched = static_cast<int>(searchedLevels(range_, spots.width_px).size());
   found.level_deg = fieldOfView(*id.nominal_camera).width_deg;
   found.width_deg = fieldForFocalPx(id.nominal_camera->focal_mm / id.nominal_camera->pitch_mm * id.focal_scale, spots.width_px);
   return found;

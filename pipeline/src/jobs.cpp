@@ -327,6 +327,10 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
   acquiring.identify_options = stages.identify_options;
   acquiring.identify_camera = believed;
   std::vector<char> acquired(sequences, 0);
+  const std::unique_ptr<FieldSearch> search =
+      conditions.field_range ? std::make_unique<FieldSearch>(*conditions.field_range, conditions.catalog_choice, defaultPatternCacheDir())
+                             : nullptr;
+  if (search) search->levelsFor(sensor.nominal.width_px, sensor.nominal.height_px);  // every level's database, before the frames
   parallelFor(sequences, defaultThreadCount(), [&](int s) {
     const int first = s * length, count = std::min(length, frames - first);
     const std::vector<Attitude> attitudes =
@@ -353,7 +357,9 @@ IdentificationCampaign evaluateIdentificationCampaign(const Sensor& sensor, cons
       options.perturbation = conditions.perturbation;
       options.perturbation_seed = perturbationSeed(seed, i);
       if (conditions.hint_deg) tracked_stages.hint = sequence.next();
+      options.identify = search == nullptr;
       SimulatedFrame frame = simulateFrame(tracked_stages, attitudes[k], frameSeed(seed, i), options);
+      if (search) frame.identification = search->identify(frame.spots);
       sequence.record(frame.identification);
       results[i] = {std::move(frame.truth), std::move(frame.identification)};
       spots[i] = std::move(frame.spots);
@@ -379,6 +385,7 @@ nlohmann::json toJson(const IdentificationCampaign& campaign) {
   report["database_patterns"] = campaign.database_patterns;
   report["database_megabytes"] = campaign.database_megabytes;
   report["database_build_ms"] = campaign.database_build_ms;
+  if (c.field_range) report["fov_range_deg"] = {c.field_range->min_deg, c.field_range->max_deg};
   report["spots_per_frame_median"] = campaign.spots_per_frame_median;
   report["rejected_per_frame_mean"] = campaign.rejected_per_frame_mean;
   const Motion& motion = c.rendered.motion;
@@ -430,6 +437,10 @@ std::string conditionsText(const IdentificationCampaign& campaign) {
     std::snprintf(line, sizeof line, "clutter: %s hot pixels, %d cosmic rays, stray light to %.0f %% of full scale per frame\n",
                   clutter.hot_pixels ? std::to_string(*clutter.hot_pixels).c_str() : "the sensor's", clutter.cosmic_rays,
                   100.0 * clutter.stray_light_fraction);
+    text += line;
+  }
+  if (c.field_range) {
+    std::snprintf(line, sizeof line, "no field given: each frame searched over %g:%g deg\n", c.field_range->min_deg, c.field_range->max_deg);
     text += line;
   }
   std::snprintf(line, sizeof line, "spots per frame: median %.0f; rejected as no star: %.1f per frame\n", campaign.spots_per_frame_median,

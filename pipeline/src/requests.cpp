@@ -237,6 +237,10 @@ void EvalIdentifyRequest::validate() const {
   requireFileOut(out);
   requireWithin(sequence_frames, 1, kMostSequenceFrames, "--sequence-frames");
   if (track && !conditions.motion.sequence()) throw UsageError("--track: give --interval-ms, the frames' spacing in a sequence");
+  if (field_range && (track || focal_error != 0.0)) {
+    throw UsageError("--fov-deg MIN:MAX: the frames are identified with no camera given; --track and --focal-error need one");
+  }
+  if (field_range) searchedLevels(*field_range, 1);  // a range narrower than identification supports, said before any frame
   requireWithin(hint_deg, 0.01, kLargestHintUncertaintyDeg, "--hint-deg");
   requireHotPixelsGiven(true, conditions.clutter);
 }
@@ -253,6 +257,8 @@ IdentificationCampaign evalIdentifyRequested(const EvalIdentifyRequest& request)
   conditions.rendered = request.conditions;
   conditions.sequence_frames = request.sequence_frames;
   if (request.track) conditions.hint_deg = request.hint_deg;
+  conditions.field_range = request.field_range;
+  conditions.catalog_choice = request.catalog;
   return evaluateIdentificationCampaign(rendered, catalogFor(request.catalog, rendered.nominal, defaultPatternCacheDir()),
                                         request.frames, request.seed, conditions);
 }

@@ -430,7 +430,7 @@ TEST_F(Cli, FromImagesWorksOnNonSquareEightBitColourJpegs) {
 }
 
 // The same photographs with only the field of view known: the camera from --fov-deg and the
-// image size, a WCS beside every solved frame; without any camera --from-images refuses.
+// image size, a WCS beside every solved frame; without any camera the field is searched.
 TEST_F(Cli, FromImagesWithOnlyAFieldOfViewSolvesAndWritesAWcsPerFrame) {
   const std::string sensor = assetPath("sensors/narrow-8bit.json");
   ASSERT_EQ(starcal("render --random 4 --seed 5 --quiet --sensor " + sensor + " --out " + path("frames")).exit_code, 0);
@@ -483,7 +483,12 @@ TEST_F(Cli, FromImagesWithOnlyAFieldOfViewSolvesAndWritesAWcsPerFrame) {
     ++pointings;
   }
   EXPECT_EQ(pointings, summary["frames_identified"].get<int>());
-  expectError(starcal("run --from-images " + path("photos") + " --out " + path("out2")), 3, "--from-images needs the camera");
+  // With no camera at all the field is searched over every field identification supports.
+  const Outcome unknown = starcal("run --from-images " + path("photos") + " --quiet --out " + path("out2"));
+  EXPECT_EQ(unknown.exit_code, 0) << unknown.output;
+  EXPECT_NE(unknown.output.find("searched in 1:60 (no camera given)"), std::string::npos) << unknown.output;
+  const std::string searched = readJsonFile(path("out2/summary.json"))["sensor"].get<std::string>();
+  EXPECT_EQ(searched.rfind("no camera given: fields 1:60 (searched: 12.", 0), 0u) << searched;
   expectError(starcal("run --from-images " + path("photos") + " --fov-deg 12 --sensor " + sensor + " --out " + path("out3")), 2,
               "excludes");
   expectError(starcal("identify x.spots.json --focal-mm 35"), 2, "requires --pitch-mm");
@@ -495,12 +500,13 @@ TEST_F(Cli, AFieldNarrowerThanIdentificationSupportsIsRefusedUpFront) {
   const std::string image = flatImage("narrow.png", 1024, 1024, 100);
   fs::create_directories(path("photos"));
   fs::copy(image, path("photos/narrow.png"));
-  const Outcome run = starcal("run --from-images " + path("photos") + " --fov-deg 1.4 --out " + path("out"));
-  expectError(run, 3, "is narrower than identification supports (2 deg and wider)");
+  const Outcome run = starcal("run --from-images " + path("photos") + " --fov-deg 0.8 --out " + path("out"));
+  expectError(run, 3, "is narrower than identification supports (1 deg and wider)");
   EXPECT_EQ(run.output.find("--focal-tolerance allows"), std::string::npos) << run.output;
   EXPECT_FALSE(fs::exists(path("out/run.json"))) << "the folder was claimed before the refusal";
-  expectError(starcal("run --from-images " + path("photos") + " --fov-deg 0.5:1.5 --out " + path("out2")), 3,
-              "--fov-deg 0.5:1.5: the whole range is narrower than identification supports");
+  expectError(starcal("run --from-images " + path("photos") + " --fov-deg 0.5:0.8 --out " + path("out2")), 3,
+              "--fov-deg 0.5:0.8: the whole range is narrower than identification supports");
+  expectError(starcal("eval-identify --random 1 --fov-deg 0.5:0.8"), 3, "--fov-deg 0.5:0.8: the whole range is narrower");
 }
 
 // One calibration is of one camera: a folder of frames of three sizes (the shipped frames: 507,

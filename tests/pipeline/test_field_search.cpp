@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <random>
 #include <set>
 
@@ -105,6 +106,46 @@ TEST(FieldSearch, SearchesOfAnyRangeAndEveryCamerasToleranceShareTheLevelsDataba
       EXPECT_TRUE(searched.count(databaseOf(atNearestDatabaseLevel(end), bundled))) << fov_deg << " deg +" << tolerance;
     }
   }
+}
+
+std::set<std::string> filesIn(const std::string& dir) {
+  std::set<std::string> names;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) names.insert(entry.path().filename().string());
+  return names;
+}
+
+// The he2016 sensor with its lens changed for one of another field (nominal and truth alike).
+Sensor withFieldOfView(Sensor sensor, double field_deg) {
+  const double focal_mm = 0.5 * sensor.nominal.width_px * sensor.nominal.pitch_mm / std::tan(0.5 * field_deg * kDegToRad);
+  sensor.nominal.focal_mm = sensor.truth.focal_mm = focal_mm;
+  return sensor;
+}
+
+TEST(FieldSearch, TwentyCamerasOfDifferentFieldsSolvedOneAfterAnotherAddNothingToTheCache) {
+  const testing_support::ScratchFolder folder("starcal_cache_growth_test");
+  const std::string cache = (folder.path() / "cache").string();
+  const StarCatalog bundled = StarCatalog::load(defaultCatalogPath());
+  const Sensor he2016 = loadSensor(assetPath("sensors/he2016.json"));
+  // A search of 8-45 deg fills the cache with its levels' databases, once.
+  const FieldSearch search({8.0, 45.0}, kBundledCatalog, cache);
+  search.levelsFor(he2016.nominal.width_px, he2016.nominal.height_px);
+  const std::set<std::string> filled = filesIn(cache);
+  ASSERT_GE(filled.size(), 10u);
+  std::mt19937_64 rng(41);
+  int solved = 0;
+  for (int k = 0; k < 20; ++k) {
+    const Sensor camera = withFieldOfView(he2016, 12.0 * std::pow(35.0 / 12.0, k / 19.0));
+    const RenderedFrame frame = renderFrame(camera, bundled, randomAttitude(rng), 41 + k);
+    const SpotList spots = detectSpots(imageFromFrame(frame), detectOptionsFor(camera));
+    const FieldDatabases databases(bundled, camera.nominal, kDefaultFocalTolerance, cache);
+    const Identification id =
+        identifyStars(spots, camera.nominal, bundled, databases, identifyOptionsFor(camera.nominal, bundled, kDefaultFocalTolerance));
+    solved += id.solved;
+    // Every database a camera might take, not only those its frame needed.
+    for (int d = 0; d < databases.count(); ++d) databases.at(d);
+    EXPECT_EQ(filesIn(cache), filled) << "camera " << k << " of " << fieldOfView(camera.nominal).width_deg << " deg";
+  }
+  EXPECT_GE(solved, 19) << "the cameras' frames are identified with the levels' databases";
 }
 
 // The field found for a rendered frame of a sensor whose nominal camera nobody gave.

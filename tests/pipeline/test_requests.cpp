@@ -124,9 +124,11 @@ TEST(CameraChoices, TheDefaultCameraIsNeverAssumedForDataOfAnotherSize) {
   EXPECT_EQ(sensor.nominal.width_px, 640);
 }
 
-TEST(CameraChoices, ARunOfPhotographsNeedsTheCameraSaid) {
+TEST(CameraChoices, PhotographsOfNoCameraSaidAreSearchedAndRenderingNeedsASensorFile) {
   const CameraChoice none;
-  EXPECT_NE(refusal([&] { cameraOfRun(none, "photos", {"photos/a.png"}, kAutomaticCatalog); }).find("photos: --from-images needs the camera"),
+  EXPECT_TRUE(none.searchesImages());
+  // Searched: so the images are read, and a folder of none that read is said to be one.
+  EXPECT_NE(refusal([&] { cameraOfRun(none, "photos", {"photos/a.png"}, kAutomaticCatalog); }).find("photos: holds no readable image"),
             std::string::npos);
   CameraChoice by_field;
   by_field.fov_deg = 10.0;

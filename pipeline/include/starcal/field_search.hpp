@@ -49,17 +49,24 @@ class FieldSearch {
   // The field of the camera that took `spots`, or nullopt when no level identifies them (the
   // reason in `reason`).
   std::optional<FoundField> search(const SpotList& spots, std::string* reason = nullptr) const;
+  // The frame identified by the search: solved on the level whose window holds its focal
+  // length (nominal_camera that level's camera), or the reason none did.
+  Identification identify(const SpotList& spots) const;
   const FieldRange& range() const { return range_; }
-  // The levels of the range for frames of this size, their databases built or loaded.
-  std::vector<FieldLevel> levelsFor(int width_px, int height_px) const;
+  // The levels of the range for frames of this size, their databases built or loaded (once for
+  // each size).
+  const std::vector<FieldLevel>& levelsFor(int width_px, int height_px) const;
 
  private:
   const PatternDatabase& database(const StarCatalog& catalog, const PatternDatabaseOptions& options) const;
+  std::vector<FieldLevel> makeLevels(int width_px, int height_px) const;
   FieldRange range_;
   std::string cache_dir_;
   CatalogShelf catalogs_;
   mutable std::mutex mutex_;
   mutable std::map<std::string, std::unique_ptr<PatternDatabase>> databases_;
+  mutable std::mutex levels_mutex_;
+  mutable std::map<std::pair<int, int>, std::unique_ptr<const std::vector<FieldLevel>>> levels_;
 };
 
 // Frames the field is searched on before the search gives up.

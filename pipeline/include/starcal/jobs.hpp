@@ -9,6 +9,7 @@
 #include "starcal/calibrate.hpp"
 #include "starcal/catalog.hpp"
 #include "starcal/detect_eval.hpp"
+#include "starcal/field_search.hpp"
 #include "starcal/frames.hpp"
 #include "starcal/ground_test.hpp"
 #include "starcal/identify_eval.hpp"
@@ -108,6 +109,10 @@ struct IdentificationConditions {
   int sequence_frames = kDefaultSequenceFrames;
   std::optional<double> hint_deg;
   std::optional<double> acquisition_exposure_s;  // unset: the sequence's
+  // No field given: each frame identified by the multiscale search of this range (FieldSearch),
+  // with the catalogs `catalog_choice` names, as `run --from-images` with no camera does.
+  std::optional<FieldRange> field_range;
+  std::string catalog_choice = kAutomaticCatalog;
 };
 struct IdentificationCampaign {
   IdentifyEvaluation evaluation;

@@ -124,6 +124,8 @@ struct EvalIdentifyRequest {
   int sequence_frames = kDefaultSequenceFrames;
   bool track = false;
   double hint_deg = kSequenceHintDeg;
+  // No field given (--fov-deg MIN:MAX): each frame searched over the range.
+  std::optional<FieldRange> field_range;
   void validate() const;
 };
 IdentificationCampaign evalIdentifyRequested(const EvalIdentifyRequest& request);
