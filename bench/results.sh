@@ -29,7 +29,7 @@ step "worked example"
 mkdir -p "$work/cedar-frames"
 cp assets/real-frames/cedar_{crappy,orion2,orion_trees,roof}.jpg "$work/cedar-frames/"
 (cd "$work" && "$starcal" run --from-images cedar-frames/ --fov-deg 10.2 --out cedar-out --quiet) > "$raw/worked_example.txt"
-(cd "$work" && "$starcal" run --from-images cedar-frames/ --fov-deg 2:60 --out cedar-search --quiet) > "$raw/worked_example_search.txt" 2>&1
+(cd "$work" && "$starcal" run --from-images cedar-frames/ --out cedar-search --quiet) > "$raw/worked_example_search.txt" 2>&1
 
 # The main job on its defaults, three times: the range of its whole-process time, and the same
 # for a fixed control workload in the same sitting (the machine's state at the time).
@@ -105,11 +105,32 @@ done
 step "camera models of the real cameras"
 # Each folder as a user runs it with no field known: each image size is a camera, searched,
 # calibrated, and its model chosen by the data (OUT/<w>x<h>/calibration_joint_all.json).
-"$starcal" run --from-images assets/real-frames --fov-deg 2:60 --quiet --out "$raw/models_1_shipped" > "$raw/models_1_shipped.txt" 2>&1 || true
+"$starcal" run --from-images assets/real-frames --quiet --out "$raw/models_1_shipped" > "$raw/models_1_shipped.txt" 2>&1 || true
 k=2
 for dir in "$@"; do
   name=$(basename "$dir")
-  "$starcal" run --from-images "$dir" --fov-deg 2:60 --quiet --out "$raw/models_${k}_$name" > "$raw/models_${k}_$name.txt" 2>&1 || true
+  "$starcal" run --from-images "$dir" --quiet --out "$raw/models_${k}_$name" > "$raw/models_${k}_$name.txt" 2>&1 || true
+  k=$((k + 1))
+done
+
+step "no field given"
+# Every shared database level of 1-60 deg, built (not read from the cache) and sized.
+build/bench/database_sizes 1:60 > "$raw/database_sizes.txt"
+# Real frames solved with no field in one Python process, beside the same frames with the field
+# known to 5 % (the further folders when given: the shipped frames are some of theirs).
+blind_dirs=("$@")
+[ ${#blind_dirs[@]} -eq 0 ] && blind_dirs=(assets/real-frames)
+PYTHONPATH=build/python /usr/bin/python3 bench/blind_search.py "${blind_dirs[@]}" > "$raw/blind_search.txt" 2>&1 || true
+# Rendered frames identified with no camera given, for four fields.
+for sensor in he2016 wide40 narrow4 narrow1.4; do
+  "$starcal" eval-identify --sensor "assets/sensors/$sensor.json" --random "$(scale 10000 50)" --seed 35 --fov-deg 1:60 \
+    --out "$raw/eval_blind_$sensor.json" > /dev/null
+done
+# run --from-images with no camera option, whole process, the cache built: seconds and frames.
+k=1
+for dir in "${blind_dirs[@]}"; do
+  timed "$raw/blind_run_$k.time" "$starcal" run --from-images "$dir" --quiet --out "$work/blind-run-$k"
+  find "$dir" -maxdepth 1 \( -name '*.png' -o -name '*.jpg' \) | wc -l > "$raw/blind_run_$k.frames"
   k=$((k + 1))
 done
 

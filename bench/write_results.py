@@ -90,7 +90,8 @@ emit("```text")
 emit(text("worked_example.txt") or "(not run)")
 emit("```")
 emit("")
-emit("The same frames with no field given, `--fov-deg 2:60` (the search's line is on stderr):")
+emit("The same frames with no camera option at all, `starcal run --from-images cedar-frames/ --out cedar-search --quiet` "
+     "(the search's line is on stderr):")
 emit("")
 emit("```text")
 emit(text("worked_example_search.txt") or "(not run)")
@@ -148,6 +149,51 @@ for name, title in (("eval_identify.json", "Identification"),
     emit(f"- time per frame: median {e['time_ms_median']:.2f} ms, 99 % {e['time_ms_p99']:.2f} ms; pattern database "
          f"{e['database_megabytes']:.1f} MB, {e['database_patterns']} patterns")
     emit("")
+
+# No field given: the multiscale search.
+blind_text = text("blind_search.txt")
+blind_evals = [(name, load(f"eval_blind_{name}.json")) for name in ("he2016", "wide40", "narrow4", "narrow1.4")]
+sizes = text("database_sizes.txt")
+if blind_text or any(e for _, e in blind_evals) or sizes:
+    emit("## No field given: the multiscale search")
+    emit("")
+    if blind_text:
+        emit("Real frames in one Python process, `PYTHONPATH=build/python python3 bench/blind_search.py DIR...`: each frame "
+             "solved with `Camera.from_fov` of the reference field + 5 % (known) and with `FieldSearch((1, 60)).camera` "
+             "then `solve` (blind), interleaved, median of 3 after a pass that loads the databases. Right: the image centre "
+             "within 1 % of the field of the reference solve.")
+        emit("")
+        emit("```text")
+        emit(blind_text)
+        emit("```")
+        emit("")
+    if any(e for _, e in blind_evals):
+        emit("Rendered frames with no camera given, `eval-identify --sensor assets/sensors/S.json --random N --seed 35 --fov-deg 1:60`:")
+        emit("")
+        emit("| sensor | frames | solved | frames with a wrong match | identify median | p99 | max |")
+        emit("|---|---|---|---|---|---|---|")
+        for name, e in blind_evals:
+            if not e:
+                continue
+            emit(f"| {name} | {e['frames']} | {100 * e['solved_rate']:.2f} % | {e['frames_with_any_wrong_match']} | "
+                 f"{e['time_ms_median']:.2f} ms | {e['time_ms_p99']:.1f} ms | {e['time_ms_max']:.0f} ms |")
+        emit("")
+    runs = []
+    for k in range(1, 10):
+        seconds, frames = text(f"blind_run_{k}.time"), text(f"blind_run_{k}.frames")
+        if seconds and frames:
+            runs.append((float(seconds), int(frames)))
+    if runs:
+        emit("`starcal run --from-images DIR --quiet` with no camera option (the cache built), whole process: " +
+             "; ".join(f"{sec:.2f} s for {n} frames ({sec / n:.2f} s per frame)" for sec, n in runs) + ".")
+        emit("")
+    if sizes:
+        emit("Every database level of 1–60°, built afresh by `build/bench/database_sizes 1:60`:")
+        emit("")
+        emit("```text")
+        emit(sizes)
+        emit("```")
+        emit("")
 
 # A star tracker in motion and in clutter.
 tracks = [(rate, load(f"eval_track_{rate}.json")) for rate in ("0.1", "0.5", "1")]
@@ -326,7 +372,7 @@ if any(e for _, e in fisheyes):
 
 model_runs = sorted(p for p in raw.glob("models_*") if p.is_dir())
 if model_runs:
-    emit("## The camera model each real camera's data choose: `starcal run --from-images DIR --fov-deg 2:60`")
+    emit("## The camera model each real camera's data choose: `starcal run --from-images DIR` (no camera given)")
     emit("")
     emit("Each camera (image size) of each folder; the robust residual (1.4826 × median pair angle error) after each model's "
          "fit, Wald's statistic of p1, p2 and its threshold 2 ln n, as `model_choice` in each calibration JSON "
