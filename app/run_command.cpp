@@ -83,7 +83,7 @@ int RunCommand::run() {
 }
 
 int RunCommand::runOne(RunOptions& options, const std::vector<std::string>& images) {
-  const SearchedField found = cameraOfRun(camera, options.from_images, images, options.catalog);
+  const SearchedField found = cameraOfRun(camera, options.from_images, images, options.catalog, &searches);
   if (found.range) std::fprintf(stderr, "starcal: %s\n", describeSearch(found).c_str());
   options.sensor = found.sensor;
   options.sensor_label = camera.label(defaultSensorPath(), found);

@@ -19,6 +19,7 @@ struct RunCommand {
   RenderedFlags rendered;
   bool quiet = false;
   CLI::App* app = nullptr;
+  FieldSearches searches;  // one search of the range for every camera of the folder
 
   void add(CLI::App& parent);
   // 0; 3 when some frames could not be processed; 4 when none was identified; 5 (an OutputError,

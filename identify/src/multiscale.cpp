@@ -107,8 +107,9 @@ std::optional<Found> firstVerifiedOnAnyLevel(const SpotList& spots, const SpotGr
 std::string levelsDescription(const std::vector<FieldLevel>& levels) {
   const double widest = fieldOfView(levels.front().nominal).width_deg, narrowest = fieldOfView(levels.back().nominal).width_deg;
   char text[160];
-  std::snprintf(text, sizeof text, "%zu database levels of %.3g to %.3g deg across the width, focal length within +-%.1f %% of each",
-                levels.size(), widest, narrowest, 100.0 * kLevelScaleWindow);
+  std::snprintf(text, sizeof text,
+                "%zu database levels of %.3g to %.3g deg across the width, focal length within +-%.1f %% of each, then +-%.0f %%",
+                levels.size(), widest, narrowest, 100.0 * kLevelScaleWindow, 100.0 * kLevelScaleWindowBeside);
   return text;
 }
 

@@ -77,9 +77,16 @@ Sensor CameraChoice::resolve(int width_px, int height_px, const std::string& fal
   return preset;
 }
 
+const FieldSearch& FieldSearches::of(const FieldRange& range, const std::string& catalog) {
+  auto& slot = searches_[formatted("%.17g:%.17g/", range.min_deg, range.max_deg) + catalog];
+  if (!slot) slot = std::make_unique<FieldSearch>(range, catalog, defaultPatternCacheDir());
+  return *slot;
+}
+
 SearchedField CameraChoice::search(const std::vector<SpotList>& frames, const std::vector<std::string>& names,
-                                   const std::string& catalog) const {
-  const FieldSearch field_search(*fov_range, catalog, defaultPatternCacheDir());
+                                   const std::string& catalog, FieldSearches* searches) const {
+  FieldSearches own;
+  const FieldSearch& field_search = (searches ? *searches : own).of(*fov_range, catalog);
   std::string reason;
   if (const auto searched = searchCamera(field_search, frames, "--fov-deg", &reason)) {
     return {searched->sensor, *fov_range, false, searched->found.width_deg, names[searched->frame], searched->found.levels_searched};
@@ -127,7 +134,8 @@ namespace {
 
 // The field searched on the first images that read, their spots found as for any camera known
 // by its geometry alone; a bad image is skipped here and reported later like any bad frame.
-SearchedField searchOnImages(const CameraChoice& camera, const std::vector<std::string>& images, const std::string& catalog) {
+SearchedField searchOnImages(const CameraChoice& camera, const std::vector<std::string>& images, const std::string& catalog,
+                             FieldSearches* searches) {
   std::vector<SpotList> frames;
   std::vector<std::string> names;
   for (const std::string& path : images) {
@@ -139,13 +147,13 @@ SearchedField searchOnImages(const CameraChoice& camera, const std::vector<std::
     }
   }
   if (frames.empty()) throw InputError(parentDirectory(images.front()) + ": holds no readable image");
-  return camera.search(frames, names, catalog);
+  return camera.search(frames, names, catalog, searches);
 }
 
 }  // namespace
 
 SearchedField cameraOfRun(const CameraChoice& camera, const std::string& from_images, const std::vector<std::string>& images,
-                          const std::string& catalog) {
+                          const std::string& catalog, FieldSearches* searches) {
   if (from_images.empty()) {
     if (camera.givesGeometry() || camera.searchesField()) {
       throw UsageError("--fov-deg and --focal-mm describe a real camera for --from-images; rendering needs a --sensor file");
@@ -156,11 +164,11 @@ SearchedField cameraOfRun(const CameraChoice& camera, const std::string& from_im
     // Photographs of an unknown camera: its field is searched over every field identification supports.
     CameraChoice searched = camera;
     searched.fov_range = kDefaultSearchedFields;
-    SearchedField found = searchOnImages(searched, images, catalog);
+    SearchedField found = searchOnImages(searched, images, catalog, searches);
     found.default_range = true;
     return found;
   }
-  if (camera.searchesField()) return searchOnImages(camera, images, catalog);
+  if (camera.searchesField()) return searchOnImages(camera, images, catalog, searches);
   if (images.empty()) throw InputError(from_images + ": holds no readable image");
   const FirstFrame first = firstFrameOf(images);  // not a bad file or a thumbnail that sorts first
   return knownCamera(camera.resolve(first.image.image.width, first.image.image.height, defaultSensorPath(), first.path));

@@ -56,7 +56,9 @@ std::vector<int> searchedLevels(const FieldRange& range, int width_px) {
 }
 
 FieldSearch::FieldSearch(FieldRange range, std::string catalog_choice, std::string cache_dir)
-    : range_(range), cache_dir_(cache_dir), catalogs_(std::move(catalog_choice), std::move(cache_dir)) {}
+    : range_(range), cache_dir_(cache_dir), catalogs_(std::move(catalog_choice), std::move(cache_dir)) {
+  searchedLevels(range_, 1);  // a range below what identification supports is refused before any work
+}
 
 const PatternDatabase& FieldSearch::database(const StarCatalog& catalog, const PatternDatabaseOptions& options) const {
   const std::string key = PatternDatabase::cacheFileName(catalog, options);

@@ -571,6 +571,19 @@ def test_search_fov_refuses_a_bad_range_and_says_when_no_field_identifies_the_fr
         starcal.search_fov(blank, (5, 30))
 
 
+def test_a_field_search_made_once_gives_each_frame_the_camera_search_fov_gives():
+    """starcal.FieldSearch keeps its databases across frames; each frame's camera is the one
+    search_fov (and run --from-images with no camera: 1 to 60 deg) finds for it."""
+    search = starcal.FieldSearch((1, 60))
+    for frame in SOLVABLE[:3]:
+        pixels, max_value = frame_pixels(frame.image)
+        camera = search.camera(pixels, max_value=max_value)
+        assert camera.focal_mm == starcal.search_fov(pixels, max_value=max_value).focal_mm
+        assert abs(camera.fov_deg[0] - frame.fov_deg) < 0.04 * frame.fov_deg, frame.image
+    with pytest.raises(ValueError, match="narrower than identification supports"):
+        starcal.FieldSearch((0.5, 0.8))
+
+
 def test_identify_of_detected_spots_is_solve():
     frame = SOLVABLE[0]
     pixels, max_value = frame_pixels(frame.image)

@@ -3,6 +3,8 @@
 // file; a real camera by its field of view across the width or by focal length and pixel pitch,
 // its pixel count then read from the data; or a field range to search on the first frames.
 // The CLI's --sensor/--fov-deg/--focal-mm/--pitch-mm map onto it one to one.
+#include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -33,6 +35,17 @@ struct SearchedField {
   int levels_searched = 0;
 };
 
+// A command's field searches, each made once: a folder of several cameras searched over one
+// range loads that range's catalogs and databases once. Filled from one thread; each search is
+// safe to share.
+class FieldSearches {
+ public:
+  const FieldSearch& of(const FieldRange& range, const std::string& catalog);
+
+ private:
+  std::map<std::string, std::unique_ptr<FieldSearch>> searches_;
+};
+
 struct CameraChoice {
   std::string sensor;                    // a sensor JSON file
   double fov_deg = 0.0;                  // > 0: a real camera of this field across the width
@@ -57,8 +70,9 @@ struct CameraChoice {
   Sensor resolve(int width_px, int height_px, const std::string& fallback, const std::string& what) const;
   // With a field range: the field searched on these frames' spots in turn (the first the search
   // identifies gives it); NoSolutionError naming the range when none does.
-  SearchedField search(const std::vector<SpotList>& frames, const std::vector<std::string>& names,
-                       const std::string& catalog) const;
+  // `searches` keeps the search for the next camera of the command (none: made for this one).
+  SearchedField search(const std::vector<SpotList>& frames, const std::vector<std::string>& names, const std::string& catalog,
+                       FieldSearches* searches = nullptr) const;
   // What summary.json records as the sensor (the searched field when there was a search).
   std::string label(const std::string& fallback, const SearchedField& found) const;
 };
@@ -74,6 +88,6 @@ SearchedField cameraOfSpotFiles(const CameraChoice& camera, const std::vector<st
 // searched on the first that read over the range given, or over kDefaultSearchedFields when no
 // camera is given at all. `images` are the run's, of one size.
 SearchedField cameraOfRun(const CameraChoice& camera, const std::string& from_images, const std::vector<std::string>& images,
-                          const std::string& catalog);
+                          const std::string& catalog, FieldSearches* searches = nullptr);
 
 }  // namespace starcal

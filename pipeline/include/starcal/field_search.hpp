@@ -45,6 +45,7 @@ struct FoundField {
 // serve every frame size and every range.
 class FieldSearch {
  public:
+  // InputError (as searchedLevels) for a range wholly below what identification supports.
   FieldSearch(FieldRange range, std::string catalog_choice, std::string cache_dir);
   // The field of the camera that took `spots`, or nullopt when no level identifies them (the
   // reason in `reason`).
