@@ -19,6 +19,8 @@ import statistics
 import sys
 import time
 
+from control_workload import control_ms
+
 REPEATS = 3
 FIELDS = (1.0, 60.0)
 
@@ -45,16 +47,6 @@ def verdict(solution, ref):
         return "wrong (no reference solve)"
     off = separation_deg(solution.centre_ra_deg, solution.centre_dec_deg, ref["centre_ra_deg"], ref["centre_dec_deg"])
     return "right" if off <= 0.01 * ref["fov_width_deg"] else f"wrong ({off:.3f} deg off)"
-
-
-def control_ms(np):
-    a = np.ones((960, 1280), dtype=np.float32)
-    times = []
-    for _ in range(50):
-        t = time.perf_counter()
-        a.sum()
-        times.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(times)
 
 
 def main():

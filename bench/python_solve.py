@@ -16,6 +16,8 @@ import subprocess
 import sys
 import time
 
+from control_workload import control_ms
+
 HERE = pathlib.Path(__file__).resolve().parent
 FRAMES = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else HERE.parent / "assets" / "real-frames")
 REPEATS = 7
@@ -44,16 +46,6 @@ def frames_by_size(starcal):
 def field_for(width):
     # The cedar camera: 10.2 deg across 507/512 px, 10.95 deg across 1280 px (INDEX.md).
     return 10.95 if width >= 1000 else 10.2
-
-
-def control_ms(np):
-    a = np.ones((960, 1280), dtype=np.float32)
-    times = []
-    for _ in range(50):
-        t = time.perf_counter()
-        a.sum()
-        times.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(times)
 
 
 def main():

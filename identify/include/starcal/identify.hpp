@@ -116,10 +116,9 @@ PatternDatabase cachedPatternDatabase(const StarCatalog& catalog, const PatternD
 std::string defaultPatternCacheDir();
 
 // The shared database levels: cameras whose focal length is kDatabaseLevelStep^k times that of
-// a 20 deg field, in pixel widths (focal_px / width_px), so for any pixel count. The ends of every
-// camera's focal tolerance and the field search's rungs take the levels' databases, so that
-// cameras, focal guesses and searches of any range share them; a camera's own field keeps the
-// database of its own field (on patternOptionsFor's 2 % grid).
+// a 20 deg field, in pixel widths (focal_px / width_px), so for any pixel count. Every camera's
+// nominal field and focal tolerance, and every field search, take the levels' databases, so that
+// cameras, focal guesses and searches of any range share them and no camera adds one.
 inline constexpr double kDatabaseLevelStep = 1.15;
 // Level k's focal length, in pixel widths.
 double databaseLevelFocalWidths(int level);
@@ -135,7 +134,8 @@ inline constexpr double kNarrowestIdentifiedFieldDeg = 1.0;
 // InputError naming the field, the tolerance and the supported range when `nominal` is too narrow.
 void requireIdentifiableField(const CameraModel& nominal, double focal_tolerance);
 
-// The databases for a camera whose field is known to +-tolerance: the nominal field's first, then
+// The databases for a camera whose field is known to +-tolerance: the level nearest the nominal
+// field's first, then
 // (built or loaded only when a frame needs them) those of the levels nearest the narrowest and the
 // widest field the tolerance allows, so that a guess 10 % off still finds a database thinned for
 // about the true field. Safe to share between threads.
