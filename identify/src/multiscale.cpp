@@ -144,7 +144,8 @@ Identification identifyAcrossLevels(const SpotList& spots, const std::vector<Fie
   Identification id;
   bool budget_spent = false;
   const std::vector<Pass> passes = passesOf(parity_search);
-  for (const Pass& pass : passes) {
+  for (std::size_t p = 0; p < passes.size(); ++p) {
+    const Pass& pass = passes[p];
     bool spent = false;
     if (auto found = firstVerifiedOnAnyLevel(spots, grid, searches, pass, spent)) {
       const LevelSearch& search = *found->search;
@@ -154,7 +155,7 @@ Identification identifyAcrossLevels(const SpotList& spots, const std::vector<Fie
       return id;
     }
     // The first pass's outcome is the one a user can act on.
-    if (&pass == &passes.front()) budget_spent = spent;
+    if (p == 0) budget_spent = spent;
   }
   if (searches.empty()) {
     id.reason = "too few point-like spots (" + std::to_string(spots.spots.size()) + " spots) to form a 4-star pattern, or no " +

@@ -98,7 +98,7 @@ std::optional<FoundField> FieldSearch::search(const SpotList& spots, std::string
   if (reason) *reason = id.reason;
   if (!id.solved) return std::nullopt;
   FoundField found;
-  found.levels_searched = static_cast<int>(searchedLevels(range_, spots.width_px).size());
+  found.levels_searched = static_cast<int>(levelsFor(spots.width_px, spots.height_px).size());  // as identify() took them
   found.level_deg = fieldOfView(*id.nominal_camera).width_deg;
   found.width_deg = fieldForFocalPx(id.nominal_camera->focal_mm / id.nominal_camera->pitch_mm * id.focal_scale, spots.width_px);
   return found;
