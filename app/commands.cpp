@@ -12,6 +12,7 @@
 #include "starcal/deep_catalog.hpp"
 #include "starcal/error.hpp"
 #include "starcal/experiment.hpp"
+#include "starcal/field_search.hpp"
 #include "starcal/files.hpp"
 #include "starcal/inspect.hpp"
 #include "starcal/jobs.hpp"
@@ -373,7 +374,7 @@ struct CacheCommand {
       std::printf("removed %d files from %s\n", clearCache(cache_dir), cache_dir.c_str());
       return 0;
     }
-    std::printf("%s", cacheListing(cache_dir).c_str());
+    std::printf("%s", cacheReport(cache_dir).c_str());
     return 0;
   }
 };

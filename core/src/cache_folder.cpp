@@ -61,14 +61,15 @@ void requireCacheFolder(const std::string& cache_dir) {
   if (cache_dir.empty()) throw InputError("no cache folder: set STARCAL_CACHE_DIR or HOME, or give --cache-dir");
 }
 
-std::string cacheListing(const std::string& cache_dir) {
+std::string cacheListing(const std::string& cache_dir, const std::map<std::string, std::string>& labels) {
   requireCacheFolder(cache_dir);
   std::string listing;
   std::uint64_t total = 0;
   char line[64];
   for (const auto& entry : cacheEntries(cache_dir)) {
     std::snprintf(line, sizeof line, "%8.1f MB  %6.1f days old  ", entry.bytes / 1e6, entry.age_days);
-    listing += line + entry.path + "\n";
+    const auto label = labels.find(std::filesystem::path(entry.path).filename().string());
+    listing += line + entry.path + (label == labels.end() ? "" : "  (" + label->second + ")") + "\n";
     total += entry.bytes;
   }
   std::snprintf(line, sizeof line, "%.1f MB in ", total / 1e6);

@@ -324,6 +324,25 @@ std::string stellariumStarsDir() {
   return "/usr/share/stellarium/stars/default";
 }
 
+namespace {
+
+std::string deepCacheName(std::uint64_t fingerprint) {
+  char name[64];
+  std::snprintf(name, sizeof name, "deep-catalog-v%u-%016llx.bin", kCacheVersion, static_cast<unsigned long long>(fingerprint));
+  return name;
+}
+
+}  // namespace
+
+std::optional<StarCatalog> cachedDeepCatalog(const std::string& cache_dir, const std::string& source_dir) {
+  const std::vector<std::string> files = sourceFiles(source_dir);
+  if (files.empty() || cache_dir.empty()) return std::nullopt;
+  const std::uint64_t fingerprint = sourceFingerprint(files);
+  auto cached = starsFromCache(joinPath(cache_dir, deepCacheName(fingerprint)), fingerprint);
+  if (!cached) return std::nullopt;
+  return StarCatalog(std::move(*cached), deepDescription(), kDeepCatalogDepth, kDeepMotions);
+}
+
 StarCatalog loadDeepCatalog(const std::string& cache_dir, const std::string& source_dir) {
   const std::vector<std::string> files = sourceFiles(source_dir);
   if (files.empty()) {
@@ -332,10 +351,7 @@ StarCatalog loadDeepCatalog(const std::string& cache_dir, const std::string& sou
                      "STARCAL_STELLARIUM_STARS to their folder");
   }
   const std::uint64_t fingerprint = sourceFingerprint(files);
-  char name[64];
-  std::snprintf(name, sizeof name, "deep-catalog-v%u-%016llx.bin", kCacheVersion,
-                static_cast<unsigned long long>(fingerprint));
-  const std::string path = cache_dir.empty() ? "" : joinPath(cache_dir, name);
+  const std::string path = cache_dir.empty() ? "" : joinPath(cache_dir, deepCacheName(fingerprint));
   if (!path.empty()) {
     if (auto cached = starsFromCache(path, fingerprint)) {
       return StarCatalog(std::move(*cached), deepDescription(), kDeepCatalogDepth, kDeepMotions);
@@ -347,7 +363,7 @@ StarCatalog loadDeepCatalog(const std::string& cache_dir, const std::string& sou
   return StarCatalog(std::move(stars), deepDescription(), kDeepCatalogDepth, kDeepMotions);
 }
 
-StarCatalog loadBundledCatalog(const std::string& cache_dir, const std::string& source_dir) {
+StarCatalog loadBundledCatalog(const std::string& cache_dir, const std::string& source_dir, CacheWrites writes) {
   const StarCatalog bundled = StarCatalog::load(defaultCatalogPath());
   const std::string cross_id = joinPath(source_dir, "cross-id.dat"), hip_pm = joinPath(source_dir, "hip_pm.dat");
   std::error_code error;
@@ -364,7 +380,7 @@ StarCatalog loadBundledCatalog(const std::string& cache_dir, const std::string& 
       path.empty() ? std::nullopt : recordsFromFile<HrMotion>(path, kMotionsMagic, kMotionsVersion, fingerprint);
   if (!motions) {
     motions = motionsFromStellarium(cross_id, hip_pm);
-    if (!path.empty()) storeInCache(cache_dir, path, recordFileBytes(kMotionsMagic, kMotionsVersion, fingerprint, *motions),
+    if (!path.empty() && writes == CacheWrites::kStore) storeInCache(cache_dir, path, recordFileBytes(kMotionsMagic, kMotionsVersion, fingerprint, *motions),
                                     "the bundled catalog's proper motions");
   }
   std::vector<CatalogStar> stars = bundled.stars();

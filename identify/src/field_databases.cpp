@@ -24,11 +24,20 @@ double databaseLevelOf(double focal_widths) {
   return std::log(focal_widths / databaseLevelFocalWidths(0)) / std::log(kDatabaseLevelStep);
 }
 
+int narrowestDatabaseLevel() {
+  const double narrowest_focal_widths = 0.5 / std::tan(0.5 * kNarrowestIdentifiedFieldDeg * kDegToRad);
+  const double window_steps = std::log(1.0 + kLevelScaleWindow) / std::log(kDatabaseLevelStep);
+  return static_cast<int>(std::ceil(databaseLevelOf(narrowest_focal_widths) - window_steps));
+}
+
+int nearestDatabaseLevel(double focal_widths) {
+  return std::min(static_cast<int>(std::lround(databaseLevelOf(focal_widths))), narrowestDatabaseLevel());
+}
+
 CameraModel atNearestDatabaseLevel(const CameraModel& camera) {
   const double focal_widths = camera.focal_mm / camera.pitch_mm / camera.width_px;
   CameraModel level = camera;
-  level.focal_mm = databaseLevelFocalWidths(static_cast<int>(std::lround(databaseLevelOf(focal_widths)))) * camera.width_px *
-                   camera.pitch_mm;
+  level.focal_mm = databaseLevelFocalWidths(nearestDatabaseLevel(focal_widths)) * camera.width_px * camera.pitch_mm;
   return level;
 }
 

@@ -128,9 +128,10 @@ IdentifyOptions levelIdentifyOptions(const CameraModel& level_nominal, const Sta
 
 std::vector<int> databaseLevelsBetween(double shortest_focal_widths, double longest_focal_widths) {
   // Each focal length has one nearest level; the windows overlap the neighbours' by 1 %, so the
-  // nearest levels of the range's ends and those between take every focal length of it.
-  const int first = static_cast<int>(std::lround(databaseLevelOf(shortest_focal_widths)));
-  const int last = static_cast<int>(std::lround(databaseLevelOf(longest_focal_widths)));
+  // nearest levels of the range's ends and those between take every focal length of it. The
+  // narrowest level's window reaches the narrowest field identified, and no field beyond it.
+  const int first = nearestDatabaseLevel(shortest_focal_widths);
+  const int last = nearestDatabaseLevel(longest_focal_widths);
   std::vector<int> levels;
   for (int level = first; level <= last; ++level) levels.push_back(level);
   return levels;

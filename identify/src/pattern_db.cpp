@@ -231,17 +231,24 @@ void nearestNeighbourPatternsFrom(int position, const std::vector<int>& stars, c
   }
 }
 
-// Every 4-set of pattern stars within max_edge of each other whose lowest catalog index is `a`.
-void patternsFrom(int a, const StarCatalog& catalog, const std::vector<std::uint8_t>& is_pattern_star,
-                  const PatternDatabaseOptions& options, double bin_width, std::vector<BuiltPattern>& out) {
-  const auto& all = catalog.stars();
-  const double max_edge = options.max_edge_deg * kDegToRad;
-  const double min_dot = std::cos(max_edge);
+// The pattern stars of a higher catalog index than `a` within max_edge of it, ascending: the
+// stars a pattern of any four stars whose lowest star is `a` is made of.
+std::vector<int> laterPatternStarsNear(int a, const StarCatalog& catalog, const std::vector<std::uint8_t>& is_pattern_star,
+                                       const PatternDatabaseOptions& options) {
   std::vector<int> near;
-  for (int b : catalog.queryCone(all[a].unit, max_edge, options.max_magnitude)) {
+  for (int b : catalog.queryCone(catalog.stars()[a].unit, options.max_edge_deg * kDegToRad, options.max_magnitude)) {
     if (b > a && is_pattern_star[b]) near.push_back(b);
   }
   std::sort(near.begin(), near.end());
+  return near;
+}
+
+// Every 4-set of pattern stars within max_edge of each other whose lowest catalog index is `a`
+// (`near`: its later pattern stars within max_edge).
+void patternsFrom(int a, const std::vector<int>& near, const StarCatalog& catalog, const PatternDatabaseOptions& options,
+                  double bin_width, std::vector<BuiltPattern>& out) {
+  const auto& all = catalog.stars();
+  const double min_dot = std::cos(options.max_edge_deg * kDegToRad);
   const int n = static_cast<int>(near.size());
   for (int i = 0; i < n; ++i) {
     for (int j = i + 1; j < n; ++j) {
@@ -309,6 +316,8 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
   for (int s : stars) is_pattern_star[s] = 1;
   StarCells pattern_cells(catalog, options.max_edge_deg * kDegToRad);
   NearestPatternStars nearest;
+  ForwardPatternStars forward;
+  if (options.nearest_neighbours == 0) forward.resize(stars.size());
   if (options.nearest_neighbours > 0) {
     for (int s : stars) pattern_cells.add(s);
     nearest = nearestPatternStars(stars, catalog, pattern_cells, options.nearest_neighbours);
@@ -327,7 +336,8 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
       if (options.nearest_neighbours > 0) {
         nearestNeighbourPatternsFrom(s, stars, catalog, nearest, storage->triples, options, db.bin_width_, per_chunk[c]);
       } else {
-        patternsFrom(stars[s], catalog, is_pattern_star, options, db.bin_width_, per_chunk[c]);
+        forward[s] = laterPatternStarsNear(stars[s], catalog, is_pattern_star, options);
+        patternsFrom(stars[s], forward[s], catalog, options, db.bin_width_, per_chunk[c]);
       }
     }
   });
@@ -354,7 +364,7 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
     });
     std::inplace_merge(all.begin(), middle, all.end(), by_key_then_stars);
   }
-  storage->built = packedPayload(all, storage->buckets, stars, nearest, storage->triples, catalog.stars().size());
+  storage->built = packedPayload(all, storage->buckets, stars, nearest, forward, storage->triples, catalog.stars().size());
   storage->payload = storage->built;
   storage->layout = *parseLayout(storage->built.data(), storage->built.size(), all.size(), storage->buckets.count());
   storage->copyUnits(catalog);

@@ -29,18 +29,23 @@ std::optional<Layout> parseLayout(const unsigned char* payload, std::size_t size
                                   std::uint64_t bucket_count) {
   if (size < kLayoutHeaderBytes || count > 8 * static_cast<std::uint64_t>(size)) return std::nullopt;
   std::size_t offset = 0;
-  std::array<std::uint32_t, 6> fields;
+  std::array<std::uint32_t, 8> fields;
   for (auto& field : fields) field = readScalar<std::uint32_t>(payload, offset);
   const auto file_buckets = readScalar<std::uint64_t>(payload, offset);
   const auto pattern_star_count = readScalar<std::uint64_t>(payload, offset);
-  const auto [nearest_neighbours, star_bits, anchor_bits, base_bits, offset_bits, position_bits] = fields;
+  const auto forward_count = readScalar<std::uint64_t>(payload, offset);
+  const auto [nearest_neighbours, star_bits, anchor_bits, base_bits, offset_bits, position_bits, forward_bits, forward_begin_bits] =
+      fields;
   const auto bitsOk = [](std::uint32_t bits) { return bits >= 1 && bits <= kMostPackedBits; };
+  const bool counts_ok = pattern_star_count <= 8 * static_cast<std::uint64_t>(size) && forward_count <= 8 * static_cast<std::uint64_t>(size);
   if (file_buckets != bucket_count || nearest_neighbours > 64 || !bitsOk(position_bits) || !bitsOk(star_bits) || !bitsOk(anchor_bits) ||
-      !bitsOk(base_bits) || !bitsOk(offset_bits) || pattern_star_count > 8 * static_cast<std::uint64_t>(size)) {
+      !bitsOk(base_bits) || !bitsOk(offset_bits) || !bitsOk(forward_begin_bits) || forward_bits < 1 ||
+      !bitsOk(position_bits + 3 * forward_bits) || !counts_ok) {
     return std::nullopt;
   }
   Layout layout;
   layout.nearest_neighbours = nearest_neighbours;
+  layout.forward_bits = static_cast<int>(forward_bits);
   const auto take = [&](PackedValues& values, std::uint32_t bits, std::uint64_t n) {
     values = {payload + offset, static_cast<int>(bits), n};
     offset += packedBytes(n, static_cast<int>(bits));
@@ -53,7 +58,8 @@ std::optional<Layout> parseLayout(const unsigned char* payload, std::size_t size
     inside = inside && take(layout.neighbours, position_bits, pattern_star_count * nearest_neighbours) &&
              take(layout.anchors, anchor_bits, count);
   } else {
-    inside = inside && take(layout.stars, position_bits, 4 * count);
+    inside = inside && take(layout.forward_begins, forward_begin_bits, pattern_star_count + 1) &&
+             take(layout.forward, position_bits, forward_count) && take(layout.stars, position_bits + 3 * forward_bits, count);
   }
   inside = inside && take(layout.quarters, 10, count);
 
@@ -62,9 +68,41 @@ std::optional<Layout> parseLayout(const unsigned char* payload, std::size_t size
 }
 
 // The payload of built patterns (sorted by key): the layout's header, then its arrays.
+namespace {
+
+// A pattern of any four stars as stored: its lowest star's position (in catalog order) above the
+// indices of the other three in that star's forward list.
+struct ForwardPacking {
+  int forward_bits = 1;
+  std::uint64_t longest_list = 0, listed = 0;
+  ForwardPacking(const ForwardPatternStars& forward) {
+    for (const auto& list : forward) {
+      longest_list = std::max<std::uint64_t>(longest_list, list.size());
+      listed += list.size();
+    }
+    forward_bits = bitsToHold(std::max<std::uint64_t>(1, longest_list) - 1);
+  }
+};
+
+std::uint64_t forwardPatternValue(const BuiltPattern& p, const ForwardPatternStars& forward, const std::vector<int>& in_stars,
+                                  const std::vector<int>& position, int forward_bits) {
+  const std::vector<int>& list = forward[static_cast<std::size_t>(in_stars[p.pattern.stars[0]])];
+  std::uint64_t value = static_cast<std::uint64_t>(position[p.pattern.stars[0]]);
+  for (int k = 1; k < 4; ++k) {
+    const auto at = std::lower_bound(list.begin(), list.end(), static_cast<int>(p.pattern.stars[k]));
+    if (at == list.end() || *at != static_cast<int>(p.pattern.stars[k])) throw std::logic_error("a pattern's star is not in its lowest star's list");
+    value = (value << forward_bits) | static_cast<std::uint64_t>(at - list.begin());
+  }
+  return value;
+}
+
+}  // namespace
+
+// The payload of built patterns (sorted by key): the layout's header, then its arrays.
 std::vector<unsigned char> packedPayload(const std::vector<BuiltPattern>& all, const BinTuples& buckets,
                                          const std::vector<int>& stars, const NearestPatternStars& nearest,
-                                         const NeighbourTriples& triples, std::size_t catalog_size) {
+                                         const ForwardPatternStars& forward, const NeighbourTriples& triples,
+                                         std::size_t catalog_size) {
   std::vector<std::uint64_t> begins(buckets.count() + 1, 0);
   for (const BuiltPattern& p : all) {
     const std::int64_t bucket = buckets.bucketOf(binsOfKey(p.key));
@@ -75,16 +113,20 @@ std::vector<unsigned char> packedPayload(const std::vector<BuiltPattern>& all, c
   std::uint64_t largest_offset = 0;
   for (std::size_t b = 0; b < begins.size(); ++b) largest_offset = std::max(largest_offset, begins[b] - begins[b / kBucketsPerBase * kBucketsPerBase]);
   const bool nearest_mode = nearest.per_star > 0;
+  const ForwardPacking packing(nearest_mode ? ForwardPatternStars{} : forward);
   const int star_bits = bitsToHold(catalog_size);
   const int anchor_bits = bitsToHold(std::max<std::uint64_t>(1, stars.size() * triples.triples.size()));
   const int base_bits = bitsToHold(all.size()), offset_bits = bitsToHold(largest_offset);
+  const int forward_begin_bits = bitsToHold(packing.listed);
   std::vector<unsigned char> out;
   const int position_bits = bitsToHold(stars.size());  // the pattern stars' count itself: none
-  for (int field : {nearest.per_star, star_bits, anchor_bits, base_bits, offset_bits, position_bits}) {
+  if (position_bits + 3 * packing.forward_bits > kMostPackedBits) throw std::length_error("pattern stars too many to pack");
+  for (int field : {nearest.per_star, star_bits, anchor_bits, base_bits, offset_bits, position_bits, packing.forward_bits, forward_begin_bits}) {
     appendScalar(out, static_cast<std::uint32_t>(field));
   }
   appendScalar(out, static_cast<std::uint64_t>(buckets.count()));
   appendScalar(out, static_cast<std::uint64_t>(stars.size()));
+  appendScalar(out, packing.listed);
   appendPacked(out, base_bits, (buckets.count() + kBucketsPerBase) / kBucketsPerBase,
                [&](std::uint64_t i) { return begins[i * kBucketsPerBase]; });
   appendPacked(out, offset_bits, begins.size(), [&](std::uint64_t b) { return begins[b] - begins[b / kBucketsPerBase * kBucketsPerBase]; });
@@ -92,8 +134,9 @@ std::vector<unsigned char> packedPayload(const std::vector<BuiltPattern>& all, c
   // the sky too, so a database's directions are gathered from the catalog in one sweep.
   std::vector<int> in_catalog_order = stars;
   std::sort(in_catalog_order.begin(), in_catalog_order.end());
-  std::vector<int> position(catalog_size, -1);
+  std::vector<int> position(catalog_size, -1), in_stars(catalog_size, -1);
   for (std::size_t p = 0; p < in_catalog_order.size(); ++p) position[in_catalog_order[p]] = static_cast<int>(p);
+  for (std::size_t p = 0; p < stars.size(); ++p) in_stars[stars[p]] = static_cast<int>(p);
   appendPacked(out, star_bits, stars.size(), [&](std::uint64_t i) { return static_cast<std::uint64_t>(in_catalog_order[i]); });
   if (nearest_mode) {
     // Star `p` of the catalog order is star nearest.position[in_catalog_order[p]] of `stars`.
@@ -110,12 +153,51 @@ std::vector<unsigned char> packedPayload(const std::vector<BuiltPattern>& all, c
       return static_cast<std::uint64_t>(position[stars[made_by]]) * choices + all[i].anchor % choices;
     });
   } else {
-    appendPacked(out, position_bits, 4 * all.size(),
-                 [&](std::uint64_t i) { return static_cast<std::uint64_t>(position[all[i / 4].pattern.stars[i % 4]]); });
+    // The forward lists in catalog order, each naming its stars by position in that order.
+    std::vector<int> listed_in_order;
+    listed_in_order.reserve(packing.listed);
+    std::vector<std::uint64_t> list_begins{0};
+    for (int owner : in_catalog_order) {
+      for (int star : forward[static_cast<std::size_t>(in_stars[owner])]) listed_in_order.push_back(position[star]);
+      list_begins.push_back(listed_in_order.size());
+    }
+    appendPacked(out, forward_begin_bits, list_begins.size(), [&](std::uint64_t i) { return list_begins[i]; });
+    appendPacked(out, position_bits, listed_in_order.size(), [&](std::uint64_t i) { return static_cast<std::uint64_t>(listed_in_order[i]); });
+    appendPacked(out, position_bits + 3 * packing.forward_bits, all.size(),
+                 [&](std::uint64_t i) { return forwardPatternValue(all[i], forward, in_stars, position, packing.forward_bits); });
   }
   appendPacked(out, 10, all.size(), [&](std::uint64_t i) { return all[i].quarters; });
   return out;
 }
+
+namespace {
+
+// Each forward list lies inside the lists, names later pattern stars, ascending; each pattern
+// names its lowest star and three of that star's list, in order.
+bool forwardPatternsInside(const Layout& layout, std::uint64_t count) {
+  const std::uint64_t pattern_stars = layout.pattern_stars.count;
+  if (layout.forward_begins[0] != 0 || layout.forward_begins[pattern_stars] != layout.forward.count) return false;
+  for (std::uint64_t p = 0; p < pattern_stars; ++p) {
+    const std::uint64_t begin = layout.forward_begins[p], end = layout.forward_begins[p + 1];
+    if (end < begin || end > layout.forward.count) return false;
+    std::uint64_t previous = p;
+    for (std::uint64_t e = begin; e < end; ++e) {
+      if (layout.forward[e] <= previous || layout.forward[e] >= pattern_stars) return false;
+      previous = layout.forward[e];
+    }
+  }
+  const std::uint64_t bits = static_cast<std::uint64_t>(layout.forward_bits), mask = (std::uint64_t{1} << bits) - 1;
+  for (std::uint64_t i = 0; i < count; ++i) {
+    const std::uint64_t packed = layout.stars[i], lowest = packed >> (3 * bits);
+    if (lowest >= pattern_stars) return false;
+    const std::uint64_t length = layout.forward_begins[lowest + 1] - layout.forward_begins[lowest];
+    const std::uint64_t a = (packed >> (2 * bits)) & mask, b = (packed >> bits) & mask, c = packed & mask;
+    if (!(a < b && b < c && c < length)) return false;
+  }
+  return true;
+}
+
+}  // namespace
 
 // Every pattern of a parsed layout names catalog stars, and every bucket lies inside the patterns:
 // nothing a lookup reads from a file that passed its checksum can point outside it.
@@ -132,12 +214,7 @@ bool patternsInside(const Layout& layout, const NeighbourTriples& triples, std::
   for (std::uint64_t p = 0; p < pattern_stars; ++p) {
     if (layout.pattern_stars[p] >= catalog_size) return false;
   }
-  if (layout.nearest_neighbours == 0) {
-    for (std::uint64_t i = 0; i < 4 * count; ++i) {
-      if (layout.stars[i] >= pattern_stars) return false;
-    }
-    return true;
-  }
+  if (layout.nearest_neighbours == 0) return forwardPatternsInside(layout, count);
   // Each pattern star's neighbour list: other pattern stars, then only "none" (their count).
   const std::uint64_t per_star = layout.nearest_neighbours;
   std::vector<std::uint8_t> listed(pattern_stars, 0);
@@ -168,7 +245,8 @@ namespace {
 // 3: a faster payload checksum, and the key array aligned to 4 bytes for reading it in place.
 // 4: 32-bit star indices (the deep catalog holds more than 65 535 stars).
 // 5: packed patterns in buckets of ratio bins, without their ratios: a third of the size.
-constexpr std::uint32_t kCacheVersion = 5;
+// 6: a pattern of any four stars as its lowest star and three of that star's later neighbours.
+constexpr std::uint32_t kCacheVersion = 6;
 constexpr char kCacheMagic[8] = {'S', 'C', 'P', 'A', 'T', 'D', 'B', '\n'};
 
 // FNV-1a over raw bytes: a fingerprint, not a defence against a forged file.

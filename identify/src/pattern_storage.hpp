@@ -67,6 +67,10 @@ struct NearestPatternStars {
   }
 };
 
+// Patterns of any four stars: each pattern star's pattern stars of a higher catalog index within
+// max_edge, ascending (a pattern's lowest star and three of these make it), by position in `stars`.
+using ForwardPatternStars = std::vector<std::vector<int>>;
+
 // ---- The packed layout (docs/formats.md) -------------------------------------------------------
 
 // Unsigned values of `bits` bits (1..57) back to back, least significant bit first, followed by 8
@@ -154,7 +158,7 @@ class BinTuples {
 };
 
 constexpr int kBucketsPerBase = 16;  // a full-width start every 16 buckets, a short offset for each
-constexpr std::size_t kLayoutHeaderBytes = 6 * 4 + 2 * 8;
+constexpr std::size_t kLayoutHeaderBytes = 8 * 4 + 3 * 8;
 
 // The payload's arrays, in the order the file holds them.
 struct Layout {
@@ -166,7 +170,14 @@ struct Layout {
   // pattern_stars; their count where there is none) ...
   PackedValues neighbours;
   PackedValues anchors;         // ... and each pattern's making star and three neighbours
-  PackedValues stars;           // other patterns: four positions in pattern_stars each
+  // Patterns of any four stars: each pattern star's later pattern stars within max_edge
+  // (positions; a star's list from forward_begins[p] to forward_begins[p + 1]) ...
+  PackedValues forward_begins;
+  PackedValues forward;
+  // ... and each pattern's lowest star (its position) above three indices into that star's list,
+  // of forward_bits each.
+  PackedValues stars;
+  int forward_bits = 1;
   PackedValues quarters;        // 10 bits a pattern: the quarter of its bin each ratio lies in
   std::uint64_t bucketBegin(std::uint64_t bucket) const { return bucket_bases[bucket / kBucketsPerBase] + bucket_offsets[bucket]; }
 };
@@ -179,7 +190,8 @@ std::optional<Layout> parseLayout(const unsigned char* payload, std::size_t size
 // The payload of built patterns (sorted by key): the layout's header, then its arrays.
 std::vector<unsigned char> packedPayload(const std::vector<BuiltPattern>& all, const BinTuples& buckets,
                                          const std::vector<int>& stars, const NearestPatternStars& nearest,
-                                         const NeighbourTriples& triples, std::size_t catalog_size);
+                                         const ForwardPatternStars& forward, const NeighbourTriples& triples,
+                                         std::size_t catalog_size);
 
 // Every pattern of a parsed layout names catalog stars, and every bucket lies inside the patterns:
 // nothing a lookup reads from a file that passed its checksum can point outside it.
@@ -220,11 +232,20 @@ struct PatternDatabase::Storage {
       }
     }
   }
+  // A pattern of any four stars: its stars' positions among the pattern stars, ascending (the
+  // order of their catalog indices).
+  std::array<std::uint64_t, 4> forwardPositionsOf(std::uint64_t index) const {
+    const std::uint64_t packed = layout.stars[index], bits = static_cast<std::uint64_t>(layout.forward_bits);
+    const std::uint64_t mask = (std::uint64_t{1} << bits) - 1, lowest = packed >> (3 * bits);
+    const std::uint64_t begin = layout.forward_begins[lowest];
+    return {lowest, layout.forward[begin + ((packed >> (2 * bits)) & mask)], layout.forward[begin + ((packed >> bits) & mask)],
+            layout.forward[begin + (packed & mask)]};
+  }
   // Pattern `index`'s four directions, in no particular order.
   std::array<Eigen::Vector3d, 4> directionsOf(std::uint64_t index) const {
     if (layout.nearest_neighbours == 0) {
-      return {units[layout.stars[4 * index]], units[layout.stars[4 * index + 1]], units[layout.stars[4 * index + 2]],
-              units[layout.stars[4 * index + 3]]};
+      const std::array<std::uint64_t, 4> p = forwardPositionsOf(index);
+      return {units[p[0]], units[p[1]], units[p[2]], units[p[3]]};
     }
     const std::uint64_t anchor = layout.anchors[index], choices = triples.triples.size();
     const std::uint64_t block = anchor / choices * blockSize();
@@ -246,10 +267,11 @@ struct PatternDatabase::Storage {
   };
   Stars starsOf(std::uint64_t index) const {
     Stars s;
-    if (layout.nearest_neighbours == 0) {  // stored ascending by catalog index
+    if (layout.nearest_neighbours == 0) {  // ascending by catalog index as stored
+      const std::array<std::uint64_t, 4> p = forwardPositionsOf(index);
       for (int k = 0; k < 4; ++k) {
-        s.position[k] = static_cast<std::uint32_t>(layout.stars[4 * index + k]);
-        s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[s.position[k]]);
+        s.position[k] = static_cast<std::uint32_t>(p[k]);
+        s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[p[k]]);
       }
       return s;
     }

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 
+#include "starcal/cache_folder.hpp"
 #include "starcal/camera.hpp"
 #include "starcal/error.hpp"
 #include "starcal/sensor.hpp"
@@ -38,21 +40,18 @@ double levelFieldDeg(int level, int width_px) {
 }
 
 std::vector<int> searchedLevels(const FieldRange& range, int width_px) {
-  const double shortest = focalPxForField(range.max_deg, width_px) / width_px;
-  const double longest = focalPxForField(range.min_deg, width_px) / width_px;
-  std::vector<int> levels;
-  for (int level : databaseLevelsBetween(shortest, longest)) {
-    // No level whose window lies wholly below what identification supports.
-    const double widest_deg = fieldForFocalPx(databaseLevelFocalWidths(level) * width_px / (1.0 + kLevelScaleWindow), width_px);
-    if (widest_deg >= kNarrowestIdentifiedFieldDeg * (1.0 - 1e-4)) levels.push_back(level);
-  }
-  if (levels.empty()) {
+  // A hair below the limit is the limit written with rounding.
+  if (range.max_deg < kNarrowestIdentifiedFieldDeg * (1.0 - 1e-4)) {
     char text[200];
     std::snprintf(text, sizeof text, "--fov-deg %g:%g: the whole range is narrower than identification supports (%g deg and wider)",
                   range.min_deg, range.max_deg, kNarrowestIdentifiedFieldDeg);
     throw InputError(text);
   }
-  return levels;
+  // The narrowest level's window takes the narrowest field identified; a range reaching below it
+  // searches the fields the levels hold.
+  const double shortest = focalPxForField(range.max_deg, width_px) / width_px;
+  const double longest = focalPxForField(range.min_deg, width_px) / width_px;
+  return databaseLevelsBetween(shortest, longest);
 }
 
 FieldSearch::FieldSearch(FieldRange range, std::string catalog_choice, std::string cache_dir)
@@ -102,6 +101,65 @@ std::optional<FoundField> FieldSearch::search(const SpotList& spots, std::string
   found.level_deg = fieldOfView(*id.nominal_camera).width_deg;
   found.width_deg = fieldForFocalPx(id.nominal_camera->focal_mm / id.nominal_camera->pitch_mm * id.focal_scale, spots.width_px);
   return found;
+}
+
+bool CachedLevel::built() const {
+  return std::any_of(files.begin(), files.end(), [](const CachedLevelFile& file) { return file.present; });
+}
+
+std::vector<CachedLevel> cachedLevels(const std::string& cache_dir) {
+  requireCacheFolder(cache_dir);
+  constexpr int kWidth = 1024;  // the levels' fields are the same at every pixel count
+  // Read only: a listing changes nothing in the folder.
+  const StarCatalog bundled = loadBundledCatalog(cache_dir, stellariumStarsDir(), CacheWrites::kNever);
+  std::optional<std::optional<StarCatalog>> deep;  // looked for once, at the first deep level
+  std::vector<CachedLevel> levels;
+  for (int level : searchedLevels(kDefaultSearchedFields, kWidth)) {
+    CachedLevel cached;
+    cached.field_deg = levelFieldDeg(level, kWidth);
+    // A square frame and one of 2:1, the tallest and the flattest usual: the catalog is chosen by
+    // the stars the whole frame holds.
+    for (int height : {kWidth, kWidth / 2}) {
+      const CameraModel camera = sensorFromFieldOfView(kWidth, height, cached.field_deg, "level").nominal;
+      CachedLevelFile file;
+      const bool needs_deep = !bundledCatalogFills(bundled, camera);  // as CatalogShelf chooses
+      file.catalog = needs_deep ? kDeepCatalog : kBundledCatalog;
+      const bool seen = std::any_of(cached.files.begin(), cached.files.end(), [&](const CachedLevelFile& f) { return f.catalog == file.catalog; });
+      if (seen) continue;
+      if (needs_deep && !deep) deep = cachedDeepCatalog(cache_dir);
+      if (!needs_deep || *deep) {
+        const StarCatalog& catalog = needs_deep ? **deep : bundled;
+        file.file_name = PatternDatabase::cacheFileName(catalog, patternOptionsFor(camera, catalog));
+        std::error_code error;
+        const std::filesystem::path path = std::filesystem::path(cache_dir) / file.file_name;
+        file.present = std::filesystem::is_regular_file(path, error);
+        if (file.present) file.bytes = std::filesystem::file_size(path, error);
+      }
+      cached.files.push_back(file);
+    }
+    levels.push_back(cached);
+  }
+  return levels;
+}
+
+std::string cacheReport(const std::string& cache_dir) {
+  const std::vector<CachedLevel> levels = cachedLevels(cache_dir);
+  std::map<std::string, std::string> labels;
+  int built = 0;
+  std::uint64_t bytes = 0;
+  char text[200];
+  for (const CachedLevel& level : levels) {
+    for (const CachedLevelFile& file : level.files) {
+      std::snprintf(text, sizeof text, "level of %.2f deg, %s catalog", level.field_deg, file.catalog.c_str());
+      if (!file.file_name.empty()) labels[file.file_name] = text;
+      bytes += file.bytes;
+    }
+    built += level.built() ? 1 : 0;
+  }
+  std::snprintf(text, sizeof text, "the %g-%g deg set that every camera and search takes: %d of %zu levels built, %.1f MB%s\n",
+                kDefaultSearchedFields.min_deg, kDefaultSearchedFields.max_deg, built, levels.size(), bytes / 1e6,
+                built == static_cast<int>(levels.size()) ? "" : " (the others are built when a camera or search first needs them)");
+  return cacheListing(cache_dir, labels) + text;
 }
 
 std::optional<SearchedCamera> searchCamera(const FieldSearch& search, const std::vector<SpotList>& frames,

@@ -242,15 +242,15 @@ TEST(CacheFolder, ALimitFromTheEnvironmentOutsideZeroToAPetabyteIsRefusedNamingT
 TEST(CacheFolder, AFileThisProcessWroteOrMappedIsNeverEvicted) {
   const std::filesystem::path dir = scratch().path() / "in-use";
   std::filesystem::create_directories(dir);
-  for (const char* name : {"patterns-v5-mapped.bin", "patterns-v5-written.bin", "patterns-v5-unused.bin"}) {
+  for (const char* name : {"patterns-v6-mapped.bin", "patterns-v6-written.bin", "patterns-v6-unused.bin"}) {
     std::ofstream(dir / name, std::ios::binary) << std::string(1000, 'x');
   }
-  keepWhileRunning((dir / "patterns-v5-mapped.bin").string());
-  evictOldestBeyond(dir.string(), 0, (dir / "patterns-v5-written.bin").string());
-  evictOldestBeyond(dir.string(), 0, (dir / "patterns-v5-other.bin").string());  // a later write: the earlier stays
-  EXPECT_TRUE(std::filesystem::exists(dir / "patterns-v5-mapped.bin"));
-  EXPECT_TRUE(std::filesystem::exists(dir / "patterns-v5-written.bin"));
-  EXPECT_FALSE(std::filesystem::exists(dir / "patterns-v5-unused.bin"));
+  keepWhileRunning((dir / "patterns-v6-mapped.bin").string());
+  evictOldestBeyond(dir.string(), 0, (dir / "patterns-v6-written.bin").string());
+  evictOldestBeyond(dir.string(), 0, (dir / "patterns-v6-other.bin").string());  // a later write: the earlier stays
+  EXPECT_TRUE(std::filesystem::exists(dir / "patterns-v6-mapped.bin"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "patterns-v6-written.bin"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "patterns-v6-unused.bin"));
 }
 
 }  // namespace

@@ -112,9 +112,9 @@ TEST(PatternDatabase, PatternsAreFourDistinctStarsInCatalogOrderAndStoredCompact
       ASSERT_TRUE(stars[0] < stars[1] && stars[1] < stars[2] && stars[2] < stars[3]) << "pattern " << i;
       ASSERT_LT(stars[3], catalog.stars().size());
     }
-    // Version 4 files took 30 bytes a pattern. Beside the patterns, the table of where each bucket
-    // of ratio bins begins takes about 240 kB whatever the database's size.
-    EXPECT_LT(database.fileBytes(), (neighbours > 0 ? 5u : 8u) * database.size() + 300'000u) << neighbours << " neighbours";
+    // Version 4 files took 30 bytes a pattern, version 5 up to 8. Beside the patterns, the table of
+    // where each bucket of ratio bins begins takes about 240 kB whatever the database's size.
+    EXPECT_LT(database.fileBytes(), 5u * database.size() + 300'000u) << neighbours << " neighbours";
   }
 }
 

@@ -99,7 +99,7 @@ TEST(FieldSearch, SearchesOfAnyRangeAndEveryCamerasToleranceShareTheLevelsDataba
         << level;
   }
   // So do a known camera's nominal field and its tolerance's ends, whatever its focal guess.
-  for (double fov_deg : {8.4, 11.3, 19.7, 20.0, 33.0}) {
+  for (double fov_deg : {1.0, 1.4, 8.4, 11.3, 19.7, 20.0, 33.0}) {
     for (double tolerance : {0.0, 0.10, 0.15, 0.25}) {
       CameraModel end = sensorFromFieldOfView(640, 480, fov_deg, "test").nominal;
       end.focal_mm *= 1.0 + tolerance;
@@ -179,6 +179,42 @@ TEST(FieldSearch, AFrameOfNoStarsFindsNoFieldAndSaysWhy) {
   std::string reason;
   EXPECT_FALSE(search.search(spots, &reason).has_value());
   EXPECT_FALSE(reason.empty());
+}
+
+// `starcal cache list` says which of the shared levels are built: the set of 1-60 deg, with each
+// level's file named by its field and catalog.
+TEST(FieldSearch, TheCacheReportSaysWhichLevelsOfTheSetAreBuilt) {
+  const testing_support::ScratchFolder folder("starcal_cache_report_test");
+  const std::string cache = (folder.path() / "cache").string();
+  std::filesystem::create_directories(cache);
+  const std::vector<CachedLevel> empty = cachedLevels(cache);
+  ASSERT_EQ(empty.size(), searchedLevels(kDefaultSearchedFields, 1024).size());
+  EXPECT_NEAR(empty.front().field_deg, 56.7, 0.1);
+  EXPECT_GE(empty.back().field_deg, kNarrowestIdentifiedFieldDeg) << "no level narrower than is identified";
+  EXPECT_LT(empty.back().field_deg, kNarrowestIdentifiedFieldDeg * kDatabaseLevelStep);
+  for (const CachedLevel& level : empty) {
+    EXPECT_FALSE(level.built()) << level.field_deg;
+    ASSERT_FALSE(level.files.empty());
+    for (const CachedLevelFile& file : level.files) {
+      EXPECT_EQ(file.file_name.empty(), file.catalog == kDeepCatalog) << "deep levels wait for the deep catalog";
+    }
+  }
+  EXPECT_NE(cacheReport(cache).find("0 of " + std::to_string(empty.size()) + " levels built"), std::string::npos) << cacheReport(cache);
+
+  // A search of 15-25 deg builds the bundled catalog's levels of that range, and no other file.
+  const FieldSearch search({15.0, 25.0}, kAutomaticCatalog, cache);
+  const std::size_t searched = search.levelsFor(1024, 1024).size();
+  std::size_t built = 0;
+  for (const CachedLevel& level : cachedLevels(cache)) {
+    if (!level.built()) continue;
+    ++built;
+    EXPECT_GT(level.files.front().bytes, 0u);
+    EXPECT_TRUE(level.field_deg > 15.0 / kDatabaseLevelStep && level.field_deg < 25.0 * kDatabaseLevelStep) << level.field_deg;
+  }
+  EXPECT_EQ(built, searched);
+  const std::string report = cacheReport(cache);
+  EXPECT_NE(report.find(std::to_string(built) + " of " + std::to_string(empty.size()) + " levels built"), std::string::npos) << report;
+  EXPECT_NE(report.find("(level of 20.00 deg, bsc catalog)"), std::string::npos) << report;
 }
 
 }  // namespace

@@ -671,7 +671,7 @@ def test_solve_refuses_a_frame_of_another_size():
 
 def test_the_pattern_database_is_cached_where_the_cli_caches_it():
     solve_frame(SOLVABLE[0])
-    cached = list(pathlib.Path(os.environ["STARCAL_CACHE_DIR"]).glob("patterns-v5-*.bin"))
+    cached = list(pathlib.Path(os.environ["STARCAL_CACHE_DIR"]).glob("patterns-v6-*.bin"))
     assert cached, "no pattern database in $STARCAL_CACHE_DIR"
 
 

@@ -2,6 +2,7 @@
 // The cache folder starcal keeps its derived files in (pattern databases, the converted deep
 // catalog): what is there, emptying it, and a size limit kept by evicting the oldest files.
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -23,9 +24,10 @@ std::vector<CacheEntry> cacheEntries(const std::string& cache_dir);
 // read-only folder) is an InputError naming it, once the others are removed.
 int clearCache(const std::string& cache_dir);
 
-// `starcal cache list`: one line per file (size, age, path), then the total and the limit.
-// InputError when there is no cache folder (`cache_dir` empty).
-std::string cacheListing(const std::string& cache_dir);
+// `starcal cache list`: one line per file (size, age, path, and its label from `labels` by file
+// name, where it has one), then the total and the limit. InputError when there is no cache
+// folder (`cache_dir` empty).
+std::string cacheListing(const std::string& cache_dir, const std::map<std::string, std::string>& labels = {});
 // InputError when there is no cache folder to list or clear.
 void requireCacheFolder(const std::string& cache_dir);
 

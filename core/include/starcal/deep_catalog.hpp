@@ -7,6 +7,7 @@
 // (GPL data: never copied into starcal) and converted at first use into a compact cached file.
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,13 +39,20 @@ std::string stellariumStarsDir();
 // (no cache when cache_dir is empty or not writable). Throws InputError naming the folder and
 // how to install it when the files are missing.
 StarCatalog loadDeepCatalog(const std::string& cache_dir, const std::string& source_dir = stellariumStarsDir());
+// The deep catalog only as cache_dir's converted copy holds it (intact, of these source files):
+// nothing is read from the Stellarium files nor written. nullopt when there is no such copy.
+std::optional<StarCatalog> cachedDeepCatalog(const std::string& cache_dir, const std::string& source_dir = stellariumStarsDir());
 
 // The bundled catalog (assets/catalog/bsc5.csv) with proper motions. Its source copy has none, so
 // each HR star gets its Hipparcos proper motion through stellarium-data's cross-identification
 // (cross-id.dat: HR -> HIP; hip_pm.dat: HIP -> mas/yr), read at run time like the deep catalog
 // and kept converted in cache_dir. Without those files the stars stay at their J2000.0 positions,
 // and properMotionSource() says so.
-StarCatalog loadBundledCatalog(const std::string& cache_dir, const std::string& source_dir = stellariumStarsDir());
+// Whether a loader may store what it converted in the cache folder (never: `starcal cache list`
+// looks at the folder without changing it).
+enum class CacheWrites { kStore, kNever };
+StarCatalog loadBundledCatalog(const std::string& cache_dir, const std::string& source_dir = stellariumStarsDir(),
+                               CacheWrites writes = CacheWrites::kStore);
 
 // A catalog file: the bundled one (by path) through loadBundledCatalog, any other CSV as it is.
 StarCatalog loadCatalogFile(const std::string& path, const std::string& cache_dir);

@@ -124,7 +124,13 @@ inline constexpr double kDatabaseLevelStep = 1.15;
 double databaseLevelFocalWidths(int level);
 // The level nearest a focal length (in pixel widths), in log steps.
 double databaseLevelOf(double focal_widths);
-// `camera` with its focal length moved to the nearest level.
+// The narrowest level there is: the first whose own window (kLevelScaleWindow) takes a field of
+// kNarrowestIdentifiedFieldDeg. A narrower one would hold only fields identification refuses,
+// and would be the largest file of the set.
+int narrowestDatabaseLevel();
+// The level a focal length (in pixel widths) takes: the nearest, or the narrowest level there is.
+int nearestDatabaseLevel(double focal_widths);
+// `camera` with its focal length moved to the level it takes.
 CameraModel atNearestDatabaseLevel(const CameraModel& camera);
 
 // The narrowest field identification supports (degrees across the width): below it the deep

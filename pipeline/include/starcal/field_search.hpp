@@ -28,9 +28,9 @@ std::optional<FieldRange> fieldRangeFromString(const std::string& text);
 // identification supports to a wide lens's.
 inline constexpr FieldRange kDefaultSearchedFields{kNarrowestIdentifiedFieldDeg, 60.0};
 
-// The levels a search of `range` takes for frames `width_px` wide: those whose windows reach
-// into the range, none narrower than identification supports, widest first. InputError naming
-// the supported range when the whole range is narrower.
+// The levels a search of `range` takes for frames `width_px` wide: those nearest its ends and
+// those between, none narrower than narrowestDatabaseLevel(), widest first. InputError naming
+// the supported range when the whole range is narrower than identification supports.
 std::vector<int> searchedLevels(const FieldRange& range, int width_px);
 // A level's field, degrees across `width_px` (capped at the widest field a camera may have).
 double levelFieldDeg(int level, int width_px);
@@ -69,6 +69,28 @@ class FieldSearch {
   mutable std::mutex levels_mutex_;
   mutable std::map<std::pair<int, int>, std::unique_ptr<const std::vector<FieldLevel>>> levels_;
 };
+
+// A level of the shared set as the cache folder holds it: the file of each catalog it may take
+// (which one depends on the frame's height: a level near 7 deg takes the bundled catalog for a
+// square frame, the deep one for a flatter frame), there or not yet built.
+struct CachedLevelFile {
+  std::string catalog;    // "bsc" or "deep"
+  std::string file_name;  // in the cache folder; empty for a deep level with no converted deep catalog
+  bool present = false;
+  std::uint64_t bytes = 0;
+};
+struct CachedLevel {
+  double field_deg = 0.0;  // across the width
+  std::vector<CachedLevelFile> files;
+  bool built() const;      // one of its files is there
+};
+// The set of kDefaultSearchedFields, which every camera and search takes its levels from, widest
+// first. Nothing in the folder is written: the deep catalog is taken from its converted copy
+// there, and without one no deep level can be there either.
+std::vector<CachedLevel> cachedLevels(const std::string& cache_dir);
+// `starcal cache list`: cacheListing with each level's file labelled, then a line of how much of
+// the set is built ("the 1-60 deg set: 30 of 30 levels built, 187.9 MB").
+std::string cacheReport(const std::string& cache_dir);
 
 // Frames the field is searched on before the search gives up.
 inline constexpr int kFieldSearchFrames = 5;
