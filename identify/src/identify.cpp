@@ -126,6 +126,39 @@ std::string assumptions(const CameraModel& nominal, const IdentifyOptions& optio
 
 namespace verification {
 
+namespace {
+
+// In a dense frame (a cluster, the Milky Way through a telescope: hundreds of point-like spots)
+// the brightest spots may all lie in one clump, and patterns of them alone may all be the
+// cluster's, or its halo's, or a nebula's knots. There each of kDenseFrameCells x
+// kDenseFrameCells cells of the frame gives at most a quarter of the pattern spots, brightest
+// first, so that at least four cells take part; cells with fewer spots leave their share to the
+// next brightest anywhere.
+std::vector<int> spreadOverTheFrame(const SpotList& spots, const std::vector<int>& eligible, int wanted) {
+  const int per_cell = (wanted + 3) / 4;
+  std::array<int, kDenseFrameCells * kDenseFrameCells> taken{};
+  std::vector<int> chosen, passed_over;
+  for (int index : eligible) {
+    if (static_cast<int>(chosen.size()) >= wanted) break;
+    const Spot& s = spots.spots[index];
+    const int cx = std::clamp(static_cast<int>((s.x_px + 0.5) / spots.width_px * kDenseFrameCells), 0, kDenseFrameCells - 1);
+    const int cy = std::clamp(static_cast<int>((s.y_px + 0.5) / spots.height_px * kDenseFrameCells), 0, kDenseFrameCells - 1);
+    int& in_cell = taken[static_cast<std::size_t>(cy * kDenseFrameCells + cx)];
+    if (in_cell < per_cell) {
+      ++in_cell;
+      chosen.push_back(index);
+    } else {
+      passed_over.push_back(index);
+    }
+  }
+  // Too few cells hold spots to fill the share: the brightest passed over make up the rest.
+  for (std::size_t k = 0; k < passed_over.size() && static_cast<int>(chosen.size()) < wanted; ++k) chosen.push_back(passed_over[k]);
+  std::sort(chosen.begin(), chosen.end());  // brightest first, as patterns are formed
+  return chosen;
+}
+
+}  // namespace
+
 // The spots patterns are formed from: the brightest point-like ones (a fisheye's near its principal
 // point, max_pattern_spot_angle_deg). Spots on a textured
 // background (trees, roofs, lit cloud) and spots spread far wider than the frame's compact
@@ -146,14 +179,19 @@ std::vector<int> patternSpots(const SpotList& spots, const CameraModel& nominal,
     std::nth_element(spread.begin(), spread.begin() + spread.size() / 5, spread.end());
     typical = spread[spread.size() / 5];
   }
-  std::vector<int> chosen;
-  for (int i = 0; i < static_cast<int>(spots.spots.size()) && static_cast<int>(chosen.size()) < options.brightest_spots; ++i) {
+  std::vector<int> eligible;
+  const int dense = kDenseFramePatternSpotFactor * options.brightest_spots;
+  for (int i = 0; i < static_cast<int>(spots.spots.size()); ++i) {
     const Spot& s = spots.spots[i];
     const bool extended = typical > 0.0 && !s.saturated && s.peak > 0.0 && s.flux / s.peak > 3.0 * typical;
     const bool near_enough = everywhere || bearingFromPixel(nominal, {s.x_px, s.y_px}).z() >= min_cosine;
-    if (!s.cluttered && !extended && near_enough) chosen.push_back(i);
+    if (!s.cluttered && !extended && near_enough) eligible.push_back(i);
   }
-  return chosen;
+  if (static_cast<int>(eligible.size()) <= dense) {
+    eligible.resize(std::min<std::size_t>(eligible.size(), static_cast<std::size_t>(options.brightest_spots)));
+    return eligible;
+  }
+  return spreadOverTheFrame(spots, eligible, options.brightest_spots);
 }
 
 void recordFrame(Identification& id, const SpotList& spots, const CameraModel& nominal, const StarCatalog& catalog,

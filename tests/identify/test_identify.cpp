@@ -61,6 +61,32 @@ TEST(Identify, SolvesSeededFramesWithTheUncalibratedNominalCameraAndNoWrongMatch
   EXPECT_GE(evaluation.matches_per_solved_frame_median, 30.0);
 }
 
+// A cluster, or a nebula's knots, brighter than every star of the frame: hundreds of point-like
+// spots in one corner. Brightest first alone, every pattern spot would be the clump's; a dense
+// frame spreads them over the frame, and the stars elsewhere identify it.
+TEST(Identify, ADenseClumpOfBrightSpotsInOneCornerCannotTakeEveryPatternSpot) {
+  std::vector<Frame> frames = renderAndDetect(10, 41);
+  std::mt19937_64 rng(43);
+  std::uniform_real_distribution<double> in_corner(10.0, 90.0);
+  for (Frame& frame : frames) {
+    ASSERT_FALSE(frame.spots.spots.empty());
+    const Spot brightest = frame.spots.spots.front();
+    std::vector<Spot> clump;
+    for (int k = 0; k < 400; ++k) {
+      Spot spot = brightest;  // as compact as a star
+      spot.x_px = in_corner(rng);
+      spot.y_px = in_corner(rng);
+      spot.flux = brightest.flux * (20.0 - 0.01 * k);
+      spot.peak = brightest.peak * (20.0 - 0.01 * k);
+      clump.push_back(spot);
+    }
+    frame.spots.spots.insert(frame.spots.spots.begin(), clump.begin(), clump.end());  // brightest first
+  }
+  const IdentifyEvaluation evaluation = identifyAll(frames, world().sensor.nominal);
+  EXPECT_GE(evaluation.solved, 9);
+  EXPECT_EQ(evaluation.frames_with_wrong, 0);
+}
+
 TEST(Identify, ToleratesNominalFocalLengthFivePercentOffEitherWay) {
   const auto frames = renderAndDetect(30, 6);
   for (double factor : {0.95, 1.05}) {

@@ -167,6 +167,13 @@ std::array<double, 6> sortedEdges(const std::array<Eigen::Vector3d, 4>& vectors)
 // Which parities a search tries (see IdentifyOptions::parity_search).
 enum class ParitySearch { kToldThenMirrored, kToldOnly, kMirroredOnly };
 
+// A frame holding more than this many times brightest_spots point-like spots is dense: its pattern
+// spots are spread over kDenseFrameCells x kDenseFrameCells cells of the frame, at most a quarter
+// of them from any one cell, so that one bright clump cannot take them all. A usual frame (tens
+// of spots) takes its brightest spots wherever they are.
+inline constexpr int kDenseFramePatternSpotFactor = 10;
+inline constexpr int kDenseFrameCells = 4;
+
 struct IdentifyOptions {
   int brightest_spots = 13;             // patterns are formed from these
   double max_pattern_spot_angle_deg = 180.0;  // ... among the spots this close to the principal point
