@@ -164,6 +164,14 @@ StarCatalog::StarCatalog(std::vector<CatalogStar> stars, std::string description
   for (const auto& star : stars_) sorted_magnitudes_.push_back(star.vmag);
   std::sort(sorted_magnitudes_.begin(), sorted_magnitudes_.end());
   buildZones();
+  shareUnits();
+}
+
+void StarCatalog::shareUnits() {
+  auto units = std::make_shared<std::vector<Eigen::Vector3d>>();
+  units->reserve(stars_.size());
+  for (const CatalogStar& star : stars_) units->push_back(star.unit);
+  units_ = std::move(units);
 }
 
 std::size_t StarCatalog::countToMagnitude(double magnitude) const {
@@ -183,12 +191,14 @@ StarCatalog StarCatalog::atEpoch(double year) const {
   for (auto& star : moved.stars_) {
     if (moves(star)) star.unit = movedUnit(star, year - 2000.0);
   }
+  moved.shareUnits();
   return moved;
 }
 
 StarCatalog StarCatalog::withUnitsMoved(const std::function<Eigen::Vector3d(const Eigen::Vector3d&)>& move) const {
   StarCatalog moved = *this;
   for (auto& star : moved.stars_) star.unit = move(star.unit);
+  moved.shareUnits();
   return moved;
 }
 

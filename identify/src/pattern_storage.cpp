@@ -408,7 +408,7 @@ std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, co
     return std::nullopt;
   }
   storage->layout = *layout;
-  storage->copyUnits(catalog);
+  storage->shareUnits(catalog);
   PatternDatabase db;
   db.options_ = options;
   db.bin_width_ = bin_width;

@@ -7,6 +7,7 @@
 #include <array>
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <optional>
 #include <span>
 #include <vector>
@@ -206,32 +207,11 @@ struct PatternDatabase::Storage {
   patterns::Layout layout;
   patterns::BinTuples buckets;
   patterns::NeighbourTriples triples;
-  // The pattern stars' directions, copied from the catalog so that a lookup measures candidates'
-  // ratios without reaching into the catalog's much larger records: by position for patterns of
-  // any four stars; for nearest-neighbour patterns a block for each pattern star of its own
-  // direction and its neighbours' (a candidate's four directions in one place, not four).
-  std::vector<Eigen::Vector3d> units;
+  // The catalog's directions (StarCatalog::units), shared: a lookup measures candidates' ratios
+  // from this compact array without reaching into the catalog's much larger records.
+  std::shared_ptr<const std::vector<Eigen::Vector3d>> units;
   Storage(double bin_width, int nearest_neighbours) : buckets(bin_width), triples(nearest_neighbours) {}
-  std::uint64_t blockSize() const { return 1 + layout.nearest_neighbours; }
-  void copyUnits(const StarCatalog& catalog) {
-    const auto& stars = catalog.stars();
-    const std::uint64_t pattern_stars = layout.pattern_stars.count;
-    std::vector<Eigen::Vector3d> own;  // in catalog order: one sweep through the catalog
-    own.reserve(pattern_stars);
-    for (std::uint64_t p = 0; p < pattern_stars; ++p) own.push_back(stars[layout.pattern_stars[p]].unit);
-    if (layout.nearest_neighbours == 0) {
-      units = std::move(own);
-      return;
-    }
-    units.assign(pattern_stars * blockSize(), Eigen::Vector3d::Zero());
-    for (std::uint64_t p = 0; p < pattern_stars; ++p) {
-      units[p * blockSize()] = own[p];
-      for (std::uint64_t k = 0; k < layout.nearest_neighbours; ++k) {
-        const std::uint64_t neighbour = layout.neighbours[p * layout.nearest_neighbours + k];
-        if (neighbour < pattern_stars) units[p * blockSize() + 1 + k] = own[neighbour];
-      }
-    }
-  }
+  void shareUnits(const StarCatalog& catalog) { units = catalog.units(); }
   // A pattern of any four stars: its stars' positions among the pattern stars, ascending (the
   // order of their catalog indices).
   std::array<std::uint64_t, 4> forwardPositionsOf(std::uint64_t index) const {
@@ -241,22 +221,24 @@ struct PatternDatabase::Storage {
     return {lowest, layout.forward[begin + ((packed >> (2 * bits)) & mask)], layout.forward[begin + ((packed >> bits) & mask)],
             layout.forward[begin + (packed & mask)]};
   }
+  // A nearest-neighbour pattern: its making star's position and its three neighbours'.
+  std::array<std::uint64_t, 4> anchoredPositionsOf(std::uint64_t index) const {
+    const std::uint64_t anchor = layout.anchors[index], choices = triples.triples.size();
+    const std::uint64_t position = anchor / choices, list = position * layout.nearest_neighbours;
+    const std::array<int, 3>& triple = triples.triples[anchor % choices];
+    return {position, layout.neighbours[list + triple[0]], layout.neighbours[list + triple[1]], layout.neighbours[list + triple[2]]};
+  }
   // Pattern `index`'s four directions, in no particular order.
   std::array<Eigen::Vector3d, 4> directionsOf(std::uint64_t index) const {
-    if (layout.nearest_neighbours == 0) {
-      const std::array<std::uint64_t, 4> p = forwardPositionsOf(index);
-      return {units[p[0]], units[p[1]], units[p[2]], units[p[3]]};
-    }
-    const std::uint64_t anchor = layout.anchors[index], choices = triples.triples.size();
-    const std::uint64_t block = anchor / choices * blockSize();
-    const std::array<int, 3>& triple = triples.triples[anchor % choices];
-    return {units[block], units[block + 1 + triple[0]], units[block + 1 + triple[1]], units[block + 1 + triple[2]]};
+    const std::array<std::uint64_t, 4> p = layout.nearest_neighbours == 0 ? forwardPositionsOf(index) : anchoredPositionsOf(index);
+    const std::vector<Eigen::Vector3d>& u = *units;
+    return {u[layout.pattern_stars[p[0]]], u[layout.pattern_stars[p[1]]], u[layout.pattern_stars[p[2]]], u[layout.pattern_stars[p[3]]]};
   }
   // ... and in the order of its stars' catalog indices, the order its ratios were measured in.
   std::array<Eigen::Vector3d, 4> directionsInCatalogOrder(std::uint64_t index) const {
     const Stars stars = starsOf(index);
-    const std::uint64_t step = layout.nearest_neighbours == 0 ? 1 : blockSize();
-    return {units[stars.position[0] * step], units[stars.position[1] * step], units[stars.position[2] * step], units[stars.position[3] * step]};
+    const std::vector<Eigen::Vector3d>& u = *units;
+    return {u[stars.catalog[0]], u[stars.catalog[1]], u[stars.catalog[2]], u[stars.catalog[3]]};
   }
   // Whether pattern `index`'s ratios lie within `tolerance` of `wanted` (defined below).
   bool ratiosMatch(std::uint64_t index, const std::array<double, 5>& wanted, double tolerance) const;
@@ -267,20 +249,13 @@ struct PatternDatabase::Storage {
   };
   Stars starsOf(std::uint64_t index) const {
     Stars s;
-    if (layout.nearest_neighbours == 0) {  // ascending by catalog index as stored
-      const std::array<std::uint64_t, 4> p = forwardPositionsOf(index);
-      for (int k = 0; k < 4; ++k) {
-        s.position[k] = static_cast<std::uint32_t>(p[k]);
-        s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[p[k]]);
-      }
-      return s;
+    const bool any_four = layout.nearest_neighbours == 0;
+    const std::array<std::uint64_t, 4> p = any_four ? forwardPositionsOf(index) : anchoredPositionsOf(index);
+    for (int k = 0; k < 4; ++k) {
+      s.position[k] = static_cast<std::uint32_t>(p[k]);
+      s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[p[k]]);
     }
-    const std::uint64_t anchor = layout.anchors[index], choices = triples.triples.size();
-    const std::uint64_t position = anchor / choices, list = position * layout.nearest_neighbours;
-    const std::array<int, 3>& triple = triples.triples[anchor % choices];
-    s.position = {static_cast<std::uint32_t>(position), static_cast<std::uint32_t>(layout.neighbours[list + triple[0]]),
-              static_cast<std::uint32_t>(layout.neighbours[list + triple[1]]), static_cast<std::uint32_t>(layout.neighbours[list + triple[2]])};
-    for (int k = 0; k < 4; ++k) s.catalog[k] = static_cast<std::uint32_t>(layout.pattern_stars[s.position[k]]);
+    if (any_four) return s;  // ascending by catalog index as stored
     // Ascending by catalog index, as the pattern was made (its ratios measured in that order).
     for (int i = 1; i < 4; ++i) {
       for (int j = i; j > 0 && s.catalog[j - 1] > s.catalog[j]; --j) {

@@ -4,6 +4,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -66,6 +67,10 @@ class StarCatalog {
   // One star's unit vector at the epoch `year` (its J2000.0 one when it has no proper motion).
   Eigen::Vector3d unitAtEpoch(int index, double year) const;
   bool hasProperMotions() const { return has_proper_motions_; }
+  // Every star's unit vector (as stars()[i].unit) in one compact array, shared with the pattern
+  // databases made or loaded from this catalog: a lookup reads a candidate's four directions from
+  // it, and no database keeps a copy of its own.
+  const std::shared_ptr<const std::vector<Eigen::Vector3d>>& units() const { return units_; }
   // Where the stars' proper motions come from, or why there are none, for the identification's
   // epoch ("Hipparcos, through stellarium-data's cross-id.dat and hip_pm.dat (9 0xx stars)").
   const std::string& properMotionSource() const { return proper_motion_source_; }
@@ -83,8 +88,10 @@ class StarCatalog {
 
  private:
   void buildZones();
+  void shareUnits();
 
   std::vector<CatalogStar> stars_;
+  std::shared_ptr<const std::vector<Eigen::Vector3d>> units_;
   std::string description_;
   std::string proper_motion_source_;
   double faintest_ = 0.0;
