@@ -367,7 +367,7 @@ PatternDatabase PatternDatabase::build(const StarCatalog& catalog, const Pattern
   storage->built = packedPayload(all, storage->buckets, stars, nearest, forward, storage->triples, catalog.stars().size());
   storage->payload = storage->built;
   storage->layout = *parseLayout(storage->built.data(), storage->built.size(), all.size(), storage->buckets.count());
-  storage->shareUnits(catalog);
+  storage->prepareLookups(catalog);
   db.count_ = all.size();
   db.storage_ = std::move(storage);
   return db;
@@ -410,7 +410,8 @@ void PatternDatabase::lookup(const std::array<double, 5>& ratios, std::vector<st
 }
 
 std::size_t PatternDatabase::memoryBytes() const {
-  return storage_->payload.size();  // the directions are the catalog's
+  return storage_->payload.size() + sizeof(std::uint32_t) * (storage_->blocks.size() + storage_->lowest_catalog.size() +
+                                                       storage_->forward_catalog.size());  // the directions are the catalog's
 }
 
 }  // namespace starcal

@@ -408,7 +408,7 @@ std::optional<PatternDatabase> PatternDatabase::load(const std::string& path, co
     return std::nullopt;
   }
   storage->layout = *layout;
-  storage->shareUnits(catalog);
+  storage->prepareLookups(catalog);
   PatternDatabase db;
   db.options_ = options;
   db.bin_width_ = bin_width;

@@ -208,10 +208,34 @@ struct PatternDatabase::Storage {
   patterns::BinTuples buckets;
   patterns::NeighbourTriples triples;
   // The catalog's directions (StarCatalog::units), shared: a lookup measures candidates' ratios
-  // from this compact array without reaching into the catalog's much larger records.
+  // from this compact array without reaching into the catalog's much larger records ...
   std::shared_ptr<const std::vector<Eigen::Vector3d>> units;
+  // ... through the catalog indices of a candidate's stars, unpacked where a lookup reads them:
+  // for nearest-neighbour patterns a block for each pattern star of its own index and its
+  // neighbours' (a candidate's four in one place, not four); for patterns of any four stars each
+  // pattern star's and each forward list entry's.
+  std::vector<std::uint32_t> blocks, lowest_catalog, forward_catalog;
   Storage(double bin_width, int nearest_neighbours) : buckets(bin_width), triples(nearest_neighbours) {}
-  void shareUnits(const StarCatalog& catalog) { units = catalog.units(); }
+  std::uint64_t blockSize() const { return 1 + layout.nearest_neighbours; }
+  void prepareLookups(const StarCatalog& catalog) {
+    units = catalog.units();
+    const std::uint64_t pattern_stars = layout.pattern_stars.count;
+    if (layout.nearest_neighbours == 0) {
+      lowest_catalog.resize(pattern_stars);
+      for (std::uint64_t p = 0; p < pattern_stars; ++p) lowest_catalog[p] = static_cast<std::uint32_t>(layout.pattern_stars[p]);
+      forward_catalog.resize(layout.forward.count);
+      for (std::uint64_t e = 0; e < layout.forward.count; ++e) forward_catalog[e] = lowest_catalog[layout.forward[e]];
+      return;
+    }
+    blocks.assign(pattern_stars * blockSize(), 0);  // a missing neighbour stays 0: no pattern names it
+    for (std::uint64_t p = 0; p < pattern_stars; ++p) {
+      blocks[p * blockSize()] = static_cast<std::uint32_t>(layout.pattern_stars[p]);
+      for (std::uint64_t k = 0; k < layout.nearest_neighbours; ++k) {
+        const std::uint64_t neighbour = layout.neighbours[p * layout.nearest_neighbours + k];
+        if (neighbour < pattern_stars) blocks[p * blockSize() + 1 + k] = static_cast<std::uint32_t>(layout.pattern_stars[neighbour]);
+      }
+    }
+  }
   // A pattern of any four stars: its stars' positions among the pattern stars, ascending (the
   // order of their catalog indices).
   std::array<std::uint64_t, 4> forwardPositionsOf(std::uint64_t index) const {
@@ -230,9 +254,17 @@ struct PatternDatabase::Storage {
   }
   // Pattern `index`'s four directions, in no particular order.
   std::array<Eigen::Vector3d, 4> directionsOf(std::uint64_t index) const {
-    const std::array<std::uint64_t, 4> p = layout.nearest_neighbours == 0 ? forwardPositionsOf(index) : anchoredPositionsOf(index);
     const std::vector<Eigen::Vector3d>& u = *units;
-    return {u[layout.pattern_stars[p[0]]], u[layout.pattern_stars[p[1]]], u[layout.pattern_stars[p[2]]], u[layout.pattern_stars[p[3]]]};
+    if (layout.nearest_neighbours == 0) {
+      const std::uint64_t packed = layout.stars[index], bits = static_cast<std::uint64_t>(layout.forward_bits);
+      const std::uint64_t mask = (std::uint64_t{1} << bits) - 1, lowest = packed >> (3 * bits);
+      const std::uint32_t* list = forward_catalog.data() + layout.forward_begins[lowest];
+      return {u[lowest_catalog[lowest]], u[list[(packed >> (2 * bits)) & mask]], u[list[(packed >> bits) & mask]], u[list[packed & mask]]};
+    }
+    const std::uint64_t anchor = layout.anchors[index], choices = triples.triples.size();
+    const std::uint32_t* block = blocks.data() + anchor / choices * blockSize();
+    const std::array<int, 3>& triple = triples.triples[anchor % choices];
+    return {u[block[0]], u[block[1 + triple[0]]], u[block[1 + triple[1]]], u[block[1 + triple[2]]]};
   }
   // ... and in the order of its stars' catalog indices, the order its ratios were measured in.
   std::array<Eigen::Vector3d, 4> directionsInCatalogOrder(std::uint64_t index) const {
