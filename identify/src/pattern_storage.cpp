@@ -186,13 +186,11 @@ bool forwardPatternsInside(const Layout& layout, std::uint64_t count) {
       previous = layout.forward[e];
     }
   }
-  const std::uint64_t bits = static_cast<std::uint64_t>(layout.forward_bits), mask = (std::uint64_t{1} << bits) - 1;
   for (std::uint64_t i = 0; i < count; ++i) {
-    const std::uint64_t packed = layout.stars[i], lowest = packed >> (3 * bits);
+    const auto [lowest, entries] = layout.forwardPattern(i);
     if (lowest >= pattern_stars) return false;
     const std::uint64_t length = layout.forward_begins[lowest + 1] - layout.forward_begins[lowest];
-    const std::uint64_t a = (packed >> (2 * bits)) & mask, b = (packed >> bits) & mask, c = packed & mask;
-    if (!(a < b && b < c && c < length)) return false;
+    if (!(entries[0] < entries[1] && entries[1] < entries[2] && entries[2] < length)) return false;
   }
   return true;
 }

@@ -181,6 +181,17 @@ struct Layout {
   int forward_bits = 1;
   PackedValues quarters;        // 10 bits a pattern: the quarter of its bin each ratio lies in
   std::uint64_t bucketBegin(std::uint64_t bucket) const { return bucket_bases[bucket / kBucketsPerBase] + bucket_offsets[bucket]; }
+  // A pattern of any four stars as stored: its lowest star's position, and which three entries of
+  // that star's forward list (ascending, as written) the others are.
+  struct ForwardPattern {
+    std::uint64_t lowest;
+    std::array<std::uint64_t, 3> entries;
+  };
+  ForwardPattern forwardPattern(std::uint64_t index) const {
+    const std::uint64_t packed = stars[index], bits = static_cast<std::uint64_t>(forward_bits);
+    const std::uint64_t mask = (std::uint64_t{1} << bits) - 1;
+    return {packed >> (3 * bits), {(packed >> (2 * bits)) & mask, (packed >> bits) & mask, packed & mask}};
+  }
 };
 
 // The layout of a payload of `size` bytes holding `count` patterns, if it is consistent (every
@@ -239,11 +250,9 @@ struct PatternDatabase::Storage {
   // A pattern of any four stars: its stars' positions among the pattern stars, ascending (the
   // order of their catalog indices).
   std::array<std::uint64_t, 4> forwardPositionsOf(std::uint64_t index) const {
-    const std::uint64_t packed = layout.stars[index], bits = static_cast<std::uint64_t>(layout.forward_bits);
-    const std::uint64_t mask = (std::uint64_t{1} << bits) - 1, lowest = packed >> (3 * bits);
+    const auto [lowest, entries] = layout.forwardPattern(index);
     const std::uint64_t begin = layout.forward_begins[lowest];
-    return {lowest, layout.forward[begin + ((packed >> (2 * bits)) & mask)], layout.forward[begin + ((packed >> bits) & mask)],
-            layout.forward[begin + (packed & mask)]};
+    return {lowest, layout.forward[begin + entries[0]], layout.forward[begin + entries[1]], layout.forward[begin + entries[2]]};
   }
   // A nearest-neighbour pattern: its making star's position and its three neighbours'.
   std::array<std::uint64_t, 4> anchoredPositionsOf(std::uint64_t index) const {
@@ -256,10 +265,9 @@ struct PatternDatabase::Storage {
   std::array<Eigen::Vector3d, 4> directionsOf(std::uint64_t index) const {
     const std::vector<Eigen::Vector3d>& u = *units;
     if (layout.nearest_neighbours == 0) {
-      const std::uint64_t packed = layout.stars[index], bits = static_cast<std::uint64_t>(layout.forward_bits);
-      const std::uint64_t mask = (std::uint64_t{1} << bits) - 1, lowest = packed >> (3 * bits);
+      const auto [lowest, entries] = layout.forwardPattern(index);
       const std::uint32_t* list = forward_catalog.data() + layout.forward_begins[lowest];
-      return {u[lowest_catalog[lowest]], u[list[(packed >> (2 * bits)) & mask]], u[list[(packed >> bits) & mask]], u[list[packed & mask]]};
+      return {u[lowest_catalog[lowest]], u[list[entries[0]]], u[list[entries[1]]], u[list[entries[2]]]};
     }
     const std::uint64_t anchor = layout.anchors[index], choices = triples.triples.size();
     const std::uint32_t* block = blocks.data() + anchor / choices * blockSize();
