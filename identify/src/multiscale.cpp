@@ -28,8 +28,18 @@ struct LevelSearch {
   IdentifyOptions options;
   std::vector<int> pattern_spots;
   std::vector<Eigen::Vector3d> bearings;
+  std::vector<std::array<int, 4>> quads;  // 4-sets of the pattern spots, in the order they are tried
   SearchSpending spending;
 };
+
+// The order a level tries its image patterns in: brightest first; for a database of each star's
+// nearest neighbours, the sets made as it makes its own first (in a sparse or a dense frame, few
+// of the brightest spots' other sets are among its patterns).
+std::vector<std::array<int, 4>> quadsInTheOrderTried(const FieldLevel& level, const std::vector<Eigen::Vector3d>& bearings) {
+  const int neighbours = level.database->options().nearest_neighbours;
+  if (neighbours == 0) return pattern_search::brightestFirstQuads(static_cast<int>(bearings.size()));
+  return pattern_search::nearestNeighbourQuadsFirst(bearings, neighbours);
+}
 
 // The levels a frame can be searched on: a level whose catalog cannot fill its field, or whose
 // camera sees fewer than four pattern spots, has nothing to offer and is left out.
@@ -41,7 +51,8 @@ std::vector<LevelSearch> levelSearches(const SpotList& spots, const SpotGrid& gr
     if (pattern_spots.size() < 4) continue;
     const Frame frame{spots, grid, *level.catalog, level.nominal, level.options};
     std::vector<Eigen::Vector3d> bearings = pattern_search::patternBearings(pattern_spots, frame);
-    searches.push_back({level, level.options, std::move(pattern_spots), std::move(bearings), {}});
+    std::vector<std::array<int, 4>> quads = quadsInTheOrderTried(level, bearings);
+    searches.push_back({level, level.options, std::move(pattern_spots), std::move(bearings), std::move(quads), {}});
   }
   return searches;
 }
@@ -74,31 +85,69 @@ struct Found {
   Verified verified;
 };
 
-// Quads brightest first, each tried on every level that still has budget and the quad's spots,
-// until one is verified.
+// Which image patterns a sweep of the quads looks up, by their largest edge in the level's nominal
+// angles. First those the level's database holds at every focal length of the pass (the level's
+// reach, levelIdentifyOptions). Then, when none of them was verified, the larger ones it can hold
+// only if the frame's field is narrower than the level's: out to the database's largest edge at
+// the pass's shortest sky-to-nominal scale. A sparse frame's stored patterns are often its
+// largest, since its stars' nearest pattern neighbours lie far apart: of the 1.4 deg frames with
+// 5 to 8 stars that found none, most held a stored pattern only beyond the reach.
+enum class Sweep { kWithinReach, kBeyondReach };
+
+// The largest edge (deg) a sweep looks up on a level in a pass.
+double largestEdgeOfSweep(const LevelSearch& search, const Pass& pass, Sweep sweep) {
+  const double reach_deg = search.level.options.max_pattern_edge_deg;
+  if (sweep == Sweep::kWithinReach) return reach_deg;
+  const double held_deg = search.level.database->options().max_edge_deg / (1.0 - pass.outer);
+  return std::max(reach_deg, std::floor(held_deg * 1000.0) / 1000.0);
+}
+
+// One image pattern of a level looked up in its database and its hypotheses verified; nothing
+// when the pattern's edges do not fit the sweep.
+std::optional<Found> verifiedFromQuad(const SpotList& spots, const SpotGrid& grid, LevelSearch& search, const std::array<int, 4>& quad,
+                                      const Pass& pass, Sweep sweep, std::vector<std::uint32_t>& candidates) {
+  const Frame frame{spots, grid, *search.level.catalog, search.level.nominal, search.options};
+  const auto image = pattern_search::imagePattern(quad, search.pattern_spots, search.bearings, frame);
+  if (!image) return std::nullopt;
+  // The second sweep looks up only what the first could not.
+  if (sweep == Sweep::kBeyondReach && image->edges[5] <= search.level.options.max_pattern_edge_deg * kDegToRad) return std::nullopt;
+  const SearchBudget budget{search.options.max_hypotheses};
+  auto verified = pattern_search::verifiedFromPattern(*image, frame, *search.level.database, budget, pass.parity, search.spending,
+                                                      candidates);
+  if (verified) return Found{&search, std::move(*verified)};
+  return std::nullopt;
+}
+
+// Each level's quads in its own order until one is verified, the next pattern always the one of
+// the level that has looked at the fewest candidates so far: a level whose database offers each
+// pattern hundreds (the deep catalog's, for a frame of any field) takes no more of the search than
+// one that offers few. The budget of a level is spent across both sweeps of a pass.
+std::optional<Found> firstVerifiedInSweep(const SpotList& spots, const SpotGrid& grid, std::vector<LevelSearch>& searches,
+                                          const Pass& pass, Sweep sweep) {
+  for (auto& search : searches) search.options.max_pattern_edge_deg = largestEdgeOfSweep(search, pass, sweep);
+  std::vector<std::uint32_t> candidates;
+  std::vector<std::size_t> next(searches.size(), 0);
+  for (;;) {
+    std::optional<std::size_t> chosen;
+    for (std::size_t i = 0; i < searches.size(); ++i) {
+      if (searches[i].spending.exhausted || next[i] >= searches[i].quads.size()) continue;
+      if (!chosen || searches[i].spending.lookups < searches[*chosen].spending.lookups) chosen = i;
+    }
+    if (!chosen) return std::nullopt;
+    LevelSearch& search = searches[*chosen];
+    if (auto found = verifiedFromQuad(spots, grid, search, search.quads[next[*chosen]++], pass, sweep, candidates)) return found;
+  }
+}
+
+// A pass: the patterns within each level's reach, then those beyond it.
 std::optional<Found> firstVerifiedOnAnyLevel(const SpotList& spots, const SpotGrid& grid, std::vector<LevelSearch>& searches,
                                              const Pass& pass, bool& budget_spent) {
-  std::size_t most_spots = 0;
   for (auto& search : searches) {
     search.spending = {};
     search.options.max_focal_scale_error = pass.outer;
-    most_spots = std::max(most_spots, search.pattern_spots.size());
   }
-  std::vector<std::uint32_t> candidates;
-  for (const auto& quad : pattern_search::brightestFirstQuads(static_cast<int>(most_spots))) {
-    bool any_searching = false;
-    for (LevelSearch& search : searches) {
-      if (search.spending.exhausted || quad[3] >= static_cast<int>(search.pattern_spots.size())) continue;
-      any_searching = true;
-      const Frame frame{spots, grid, *search.level.catalog, search.level.nominal, search.options};
-      const auto image = pattern_search::imagePattern(quad, search.pattern_spots, search.bearings, frame);
-      if (!image) continue;
-      const SearchBudget budget{search.options.max_hypotheses};
-      auto verified = pattern_search::verifiedFromPattern(*image, frame, *search.level.database, budget, pass.parity,
-                                                          search.spending, candidates);
-      if (verified) return Found{&search, std::move(*verified)};
-    }
-    if (!any_searching) break;
+  for (const Sweep sweep : {Sweep::kWithinReach, Sweep::kBeyondReach}) {
+    if (auto found = firstVerifiedInSweep(spots, grid, searches, pass, sweep)) return found;
   }
   budget_spent = std::all_of(searches.begin(), searches.end(), [](const LevelSearch& s) { return s.spending.exhausted; });
   return std::nullopt;
@@ -119,7 +168,8 @@ IdentifyOptions levelIdentifyOptions(const CameraModel& level_nominal, const Sta
   IdentifyOptions options = identifyOptionsFor(level_nominal, catalog, kLevelScaleWindow);
   // The level's database holds patterns to kDatabasePatternEdgeOfField of its field (on the 2 %
   // grid, up to 1 % narrower); a frame of the window's widest field shows them that much larger.
-  // (Larger image patterns only cost lookups that a sparse frame's search cannot afford.)
+  // Larger image patterns, which it holds only for narrower frames, are looked up after these
+  // (Sweep::kBeyondReach), so that a dense frame does not spend its budget on them first.
   const double reach_deg = kDatabasePatternEdgeOfField * 0.99 / (1.0 + kLevelScaleWindow) * patternFieldDeg(level_nominal);
   options.max_pattern_edge_deg = std::min(options.max_pattern_edge_deg, std::floor(reach_deg * 1000.0) / 1000.0);
   options.explain_beyond_tolerance = false;  // another level takes the focal lengths beyond the window

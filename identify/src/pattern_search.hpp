@@ -22,6 +22,7 @@ struct ImagePattern {
   std::array<Eigen::Vector3d, 4> bearings;
   std::array<double, 6> edges;
   Eigen::Vector2d centre;
+  double radius_px = 0.0;  // from the centre to the farthest of its spots
 };
 
 // Which camera a search tries: the one it was told, or (once that found nothing) its mirror image.
@@ -45,6 +46,11 @@ struct SearchSpending {
 // The 4-sets of the first `count` spots, brightest first: all sets of the first k spots before
 // any set that needs spot k+1.
 std::vector<std::array<int, 4>> brightestFirstQuads(int count);
+// The same 4-sets in the order a database of nearest-neighbour patterns most likely holds them:
+// first each spot, brightest first, with three of its `neighbours` nearest spots (by their
+// bearings), as such a database makes its patterns of its stars, then every other set brightest
+// first. Each set once, its spots ascending.
+std::vector<std::array<int, 4>> nearestNeighbourQuadsFirst(const std::vector<Eigen::Vector3d>& bearings, int neighbours);
 
 // The nominal camera's bearings of the pattern spots.
 std::vector<Eigen::Vector3d> patternBearings(const std::vector<int>& pattern_spots, const Frame& frame);
@@ -54,6 +60,13 @@ std::vector<Eigen::Vector3d> patternBearings(const std::vector<int>& pattern_spo
 std::optional<ImagePattern> imagePattern(const std::array<int, 4>& quad, const std::vector<int>& pattern_spots,
                                          const std::vector<Eigen::Vector3d>& bearings, const Frame& frame);
 
+// A database of nearest-neighbour patterns (the deep catalog's, millions of them) offers an image
+// pattern many candidates of its shape within the tolerances, and the right one, when there,
+// fits it best: of 598 frames rendered at 1.4 and 4 deg and identified, its verified hypothesis
+// was the best-fitting of its pattern's in 597 and the second in one. Such a pattern's hypotheses
+// are verified best-fitting first, at most this many, so that the budget reaches more of the
+// frame's patterns.
+inline constexpr std::size_t kVerifiedPerDeepImagePattern = 3;
 // The candidates of one image pattern in `database`, each a hypothesis verified in full, until
 // one holds: the accepted fit, or nothing. `spending` counts what was tried and is marked
 // exhausted when the budget ran out; `candidates` is scratch space.

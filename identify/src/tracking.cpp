@@ -98,7 +98,8 @@ struct TrackingSearch {
       return std::nullopt;
     }
     const Eigen::Vector2d centre(0.5 * (sa.x_px + sb.x_px), 0.5 * (sa.y_px + sb.y_px));
-    Verified verified = verification::verify(model, centre, frame);
+    const double pair_radius_px = 0.5 * std::hypot(sa.x_px - sb.x_px, sa.y_px - sb.y_px);
+    Verified verified = verification::verify(model, centre, pair_radius_px, frame);
     if (!verified.ok) return std::nullopt;
     Verified grown = verification::grownOutwards(verified, centre, frame);
     if (!grown.ok) return std::nullopt;

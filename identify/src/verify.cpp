@@ -2,7 +2,6 @@
 #include <Eigen/Cholesky>
 #include <Eigen/SVD>
 #include <algorithm>
-#include <cstdlib>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -375,7 +374,7 @@ double earnedTolerancePx(double rms_px) { return std::clamp(4.0 * rms_px, 1.0, 2
 
 // Grows the match from the pattern outwards, refitting the camera as more stars join, then
 // accepts the hypothesis only if the camera is plausible and chance cannot explain the matches.
-Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame& frame) {
+Verified verify(Model model, const Eigen::Vector2d& pattern_centre, double pattern_radius_px, const Frame& frame) {
   struct Round {
     double reach_px, tolerance_px;
   };
@@ -383,7 +382,8 @@ Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame&
   const Round rounds[] = {{0.3 * diagonal, 10.0}, {0.6 * diagonal, 8.0}, {2.0 * diagonal, 5.0}, {2.0 * diagonal, 2.5}};
   Verified result;
   for (const Round& round : rounds) {
-    std::vector<Pair> pairs = matchPredictions(model, frame, pattern_centre, round.reach_px, round.tolerance_px, &result.predicted);
+    const double reach_px = std::max(round.reach_px, pattern_radius_px + round.tolerance_px);
+    std::vector<Pair> pairs = matchPredictions(model, frame, pattern_centre, reach_px, round.tolerance_px, &result.predicted);
     if (pairs.size() < 4) return result;
     model = refine(model, pairs, frame, freeParametersFor(pairs.size())).model;
     result.pairs = std::move(pairs);
@@ -494,7 +494,8 @@ Verified grownOutwards(const Verified& accepted, const Eigen::Vector2d& pattern_
     matched = pairs.size();
     model = refine(model, pairs, frame, freeParametersFor(pairs.size())).model;
   }
-  Verified grown = verify(model, pattern_centre, frame);
+  // Its matches reach the frame's edge now: the first round needs no pattern of its own.
+  Verified grown = verify(model, pattern_centre, 0.0, frame);
   if (grown.pairs.size() <= accepted.pairs.size()) return accepted;  // nothing more to find: the fit stands
   if (grown.ok) return grown;
   // More stars fit a camera the checks refuse (a focal length beyond the tolerance, most often):

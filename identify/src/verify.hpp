@@ -94,7 +94,9 @@ struct Verified {
 
 // Grows the match from the pattern outwards, refitting the camera as more stars join, then
 // accepts the hypothesis only if the camera is plausible and chance cannot explain the matches.
-Verified verify(Model model, const Eigen::Vector2d& pattern_centre, const Frame& frame);
+// The first round reaches at least `pattern_radius_px` from the centre, so that it holds the
+// spots the hypothesis was made from however large their pattern.
+Verified verify(Model model, const Eigen::Vector2d& pattern_centre, double pattern_radius_px, const Frame& frame);
 
 // An accepted fit whose matches stop short of the frame (the focal length and the distortion
 // traded against each other on the inner stars: residuals far above the centroid noise, the outer

@@ -13,6 +13,9 @@
 #include "starcal/detect.hpp"
 #include "starcal/error.hpp"
 #include "starcal/field_search.hpp"
+#include "starcal/frames.hpp"
+#include "starcal/identify_eval.hpp"
+#include "starcal/jobs.hpp"
 #include "starcal/json_io.hpp"
 #include "starcal/render.hpp"
 #include "starcal/sensor.hpp"
@@ -215,6 +218,49 @@ TEST(FieldSearch, TheCacheReportSaysWhichLevelsOfTheSetAreBuilt) {
   const std::string report = cacheReport(cache);
   EXPECT_NE(report.find(std::to_string(built) + " of " + std::to_string(empty.size()) + " levels built"), std::string::npos) << report;
   EXPECT_NE(report.find("(level of 20.00 deg, bsc catalog)"), std::string::npos) << report;
+}
+
+// Frame `frame` of `eval-identify --sensor narrow1.4.json --random 10000 --seed 35 --fov-deg 1:60`
+// (rendered with frameSeed(35, k) at randomAttitudes(k + 1, 35)[k], the path every command takes)
+// searched again alone, on the levels about its 1.37 deg field: its evaluation against the truth.
+IdentifyEvaluation narrowCampaignFrameSearched(int frame) {
+  constexpr std::uint64_t kSeed = 35;
+  const Sensor sensor = loadSensor(assetPath("sensors/narrow1.4.json"));
+  const StarCatalog catalog = catalogFor(kAutomaticCatalog, sensor.nominal, scratchCache());
+  const FieldDatabases unused(catalog, sensor.nominal, kRenderedFocalTolerance, "");  // the stages want one; none is built
+  const FrameStages stages = FrameStages::forSensor(sensor, catalog, unused, CentroidMethod::kGaussianFit, kRenderedFocalTolerance);
+  SimulationOptions options;
+  options.identify = false;
+  SimulatedFrame simulated = simulateFrame(stages, randomAttitudes(frame + 1, kSeed)[frame], frameSeed(kSeed, frame), options);
+  const FieldSearch search({1.2, 1.7}, kAutomaticCatalog, scratchCache());
+  return evaluateIdentification({{simulated.truth, search.identify(simulated.spots)}});
+}
+
+void expectSolvedWithoutAWrongMatch(int frame) {
+  const IdentifyEvaluation evaluation = narrowCampaignFrameSearched(frame);
+  EXPECT_EQ(evaluation.solved, 1) << "frame " << frame << ": " << (evaluation.failures.empty() ? "" : evaluation.failures.front().reason);
+  EXPECT_EQ(evaluation.frames_with_wrong, 0) << "frame " << frame;
+}
+
+// A sparse frame (6 or 7 stars) whose only patterns in the database are its largest: larger than
+// the level's reach at every focal length of its window, and spread wider than the first round
+// of verification once reached from the pattern's centre.
+TEST(FieldSearch, ASparseFrameWhoseStoredPatternsAreItsLargestIsIdentified) {
+  for (const int frame : {927, 1285, 2875}) expectSolvedWithoutAWrongMatch(frame);
+}
+
+// Frames of 50 to 63 stars whose brightest spots' first few hundred 4-sets are none of the
+// database's nearest-neighbour patterns: the sets made as the database makes its own are tried
+// first, each pattern's best-fitting hypotheses verified, within the budget. And frames the
+// brightest-first order solved, which these orders must still solve.
+TEST(FieldSearch, ADenseSkyFrameReachesTheNearestNeighbourPatternsItsDatabaseHolds) {
+  for (const int frame : {1029, 2909, 110, 2624}) expectSolvedWithoutAWrongMatch(frame);
+}
+
+// A 1.37 deg frame lies 19 % from the 1.63 deg level beside its own, whose database alone holds
+// its patterns: the second pass takes the neighbours' whole windows.
+TEST(FieldSearch, AFrameFarFromTheLevelBesideItsOwnIsTriedOnThatLevelsDatabase) {
+  for (const int frame : {1981, 4083, 5224}) expectSolvedWithoutAWrongMatch(frame);
 }
 
 }  // namespace

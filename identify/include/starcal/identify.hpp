@@ -239,9 +239,11 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
 // budget per level).
 inline constexpr double kLevelScaleWindow = 0.083;
 // A frame no level's own window identifies is searched once more, each level then taking the
-// focal lengths out to its neighbours' own (with their thinner or denser databases, as a known
-// camera's tolerance ends take theirs).
-inline constexpr double kLevelScaleWindowBeside = kDatabaseLevelStep - 1.0;
+// focal lengths of its neighbours' whole windows, so that every frame is tried on both levels
+// beside its own (with their thinner or denser databases, as a known camera's tolerance ends
+// take theirs): a sparse 1.4 deg frame often holds patterns of the wider level's database only,
+// a level step and more than its own window away.
+inline constexpr double kLevelScaleWindowBeside = (1.0 + kLevelScaleWindow) * kDatabaseLevelStep - 1.0;
 static_assert((1.0 + kLevelScaleWindow) * (1.0 + kLevelScaleWindow) > kDatabaseLevelStep * 1.01,
               "the levels' windows must meet, with margin");
 // One level as a frame's search uses it: a pinhole camera of the level's focal length at the
