@@ -1,5 +1,6 @@
-// The multiscale search (identify.hpp): one frame's image patterns, brightest first, each looked
-// up in every level's database before the next is formed.
+// The multiscale search (identify.hpp): one frame's image patterns looked up in every level's
+// database at once, each level in its own order, the levels sharing the search by the candidates
+// they have looked at.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -90,8 +91,8 @@ struct Found {
 // reach, levelIdentifyOptions). Then, when none of them was verified, the larger ones it can hold
 // only if the frame's field is narrower than the level's: out to the database's largest edge at
 // the pass's shortest sky-to-nominal scale. A sparse frame's stored patterns are often its
-// largest, since its stars' nearest pattern neighbours lie far apart: of the 1.4 deg frames with
-// 5 to 8 stars that found none, most held a stored pattern only beyond the reach.
+// largest, since its stars' nearest pattern neighbours lie far apart: of six 1.4 deg frames of 6
+// or 7 stars that found none, three held stored patterns only beyond the reach (the others none).
 enum class Sweep { kWithinReach, kBeyondReach };
 
 // The largest edge (deg) a sweep looks up on a level in a pass.

@@ -233,10 +233,10 @@ Identification identifyStars(const SpotList& spots, const CameraModel& nominal, 
 // scale-free; the size of a catalog pattern against the image pattern's gives the focal length,
 // and each level takes only the focal lengths of its own share of the scale, kLevelScaleWindow
 // of its own (the levels are kDatabaseLevelStep apart, so the windows meet with 1 % to spare).
-// Each image pattern, brightest first, is looked up in every level before the next is formed,
-// so the frame is identified as soon as the level of its field meets a pattern it holds, and
-// each hypothesis is verified as for a known camera (the same chance probability, the same
-// budget per level).
+// The levels take turns, the next pattern always the one of the level that has looked at the
+// fewest candidates (multiscale.cpp), so the frame is identified as soon as the level of its
+// field meets a pattern it holds, and each hypothesis is verified as for a known camera (the same
+// chance probability, the same budget per level).
 inline constexpr double kLevelScaleWindow = 0.083;
 // A frame no level's own window identifies is searched once more, each level then taking the
 // focal lengths of its neighbours' whole windows, so that every frame is tried on both levels
